@@ -1,0 +1,75 @@
+//! Parameter validation errors.
+
+/// A parameter outside its valid range. `field` is the parameter's name as in the params struct.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ParamError {
+    /// A real-valued parameter is out of range (or not finite).
+    #[error("{field} = {value} is invalid: it must be {requirement}")]
+    OutOfRange {
+        /// Name of the parameter.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// What the value must be.
+        requirement: &'static str,
+    },
+    /// A count is out of range.
+    #[error("{field} = {value} is invalid: it must be {requirement}")]
+    CountOutOfRange {
+        /// Name of the parameter.
+        field: &'static str,
+        /// The value given.
+        value: usize,
+        /// What the value must be.
+        requirement: &'static str,
+    },
+}
+
+pub(crate) fn positive(field: &'static str, value: f64) -> Result<(), ParamError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::OutOfRange {
+            field,
+            value,
+            requirement: "finite and > 0",
+        })
+    }
+}
+
+pub(crate) fn non_negative(field: &'static str, value: f64) -> Result<(), ParamError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::OutOfRange {
+            field,
+            value,
+            requirement: "finite and ≥ 0",
+        })
+    }
+}
+
+pub(crate) fn in_open_unit_interval(field: &'static str, value: f64) -> Result<(), ParamError> {
+    if value > 0.0 && value < 1.0 {
+        Ok(())
+    } else {
+        Err(ParamError::OutOfRange {
+            field,
+            value,
+            requirement: "in (0, 1)",
+        })
+    }
+}
+
+pub(crate) fn at_least(field: &'static str, value: usize, min: usize) -> Result<(), ParamError> {
+    if value >= min {
+        Ok(())
+    } else {
+        Err(ParamError::CountOutOfRange {
+            field,
+            value,
+            requirement: if min == 2 { "≥ 2" } else { "≥ 1" },
+        })
+    }
+}
