@@ -244,6 +244,16 @@ impl EstimatorBank {
     }
 }
 
+impl std::fmt::Debug for EstimatorBank {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("EstimatorBank")
+            .field("outputs", &self.outputs)
+            .field("instrument_length", &self.instrument_length)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
 /// Which tip estimate a controller reads, resolved once from a label.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TipSelector {

@@ -7,7 +7,6 @@ use nalgebra::{Matrix3, Point3, Rotation3, SMatrix, SVector, Vector3};
 
 type Vector5 = SVector<f64, 5>;
 type Vector6 = SVector<f64, 6>;
-type Matrix5 = SMatrix<f64, 5, 5>;
 type Matrix6 = SMatrix<f64, 6, 6>;
 type Matrix5x6 = SMatrix<f64, 5, 6>;
 

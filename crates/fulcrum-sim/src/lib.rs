@@ -1,1 +1,16 @@
-//! placeholder
+//! # fulcrum-sim
+//!
+//! The simulation side of fulcrum: the estimator configuration shared by every front end
+//! ([`estimators`]), prescribed incision and wrist motions ([`motion`]) and the orientation
+//! sensor models of the paper's kinematic experiments ([`sensors`]).
+//!
+//! Randomness lives here, never in `fulcrum-estimation`: every noise source takes an explicit
+//! RNG, so a scene and a seed give the same numbers bit for bit.
+
+pub mod estimators;
+pub mod motion;
+pub mod sensors;
+
+pub use estimators::{EstimatorConfigError, EstimatorsConfig};
+pub use motion::{IncisionMotion, MotionError, WristCircle};
+pub use sensors::DirectionSensor;

@@ -1,0 +1,377 @@
+//! The estimator configuration (TOML), shared by `fulcrum estimate`, the experiments' sidecar
+//! files and scenes, and its translation into an [`EstimatorBank`].
+//!
+//! Angles are in degrees here, at the user-facing edge, and named so (`*_deg`); everything else
+//! is SI. Every field has a default, so an empty table is a valid configuration.
+
+use fulcrum_estimation::{
+    AngleFrame, BankError, CovarianceUpdate, DongLeastSquares, DongParams, EkfParams,
+    EstimatorBank, FilteredDirection, FulcrumEkf, FulcrumRefinement, InitialFulcrum, MotionGate,
+    OrtmaierPairwise, OrtmaierParams, ParamError,
+};
+use nalgebra::Point3;
+use serde::{Deserialize, Serialize};
+
+/// Which estimators run, and with what parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorsConfig {
+    /// Instrument length l used for the tip estimates, m (default: 0.4).
+    pub instrument_length: f64,
+    /// Sample rate of the stream, Hz, used by the direction filter (default: 1000).
+    pub sample_rate_hz: f64,
+    /// Cut-off of the filtered-direction tip, Hz (default: 10).
+    pub filter_cutoff_hz: f64,
+    /// Correction gain γ of the refinement, per sample (default: 0.01).
+    pub refine_gain: f64,
+    /// The EKF, if it runs (default: one EKF, refined).
+    pub ekf: Option<EkfConfig>,
+    /// Dong estimators, one per buffer size (default: n = 20, refined).
+    pub dong: Vec<DongConfig>,
+    /// Ortmaier estimators (default: none).
+    pub ortmaier: Vec<OrtmaierConfig>,
+}
+
+impl Default for EstimatorsConfig {
+    fn default() -> Self {
+        Self {
+            instrument_length: 0.4,
+            sample_rate_hz: 1000.0,
+            filter_cutoff_hz: FilteredDirection::PAPER_CUTOFF_HZ,
+            refine_gain: FulcrumRefinement::DEFAULT_GAIN,
+            ekf: Some(EkfConfig::default()),
+            dong: vec![DongConfig::default()],
+            ortmaier: Vec::new(),
+        }
+    }
+}
+
+/// Angle frame of the EKF.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrameChoice {
+    /// Re-centred on the measured direction (singularity-free).
+    Recentring,
+    /// Eq. 7 in the world frame, as printed.
+    World,
+}
+
+/// Covariance update form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CovarianceChoice {
+    /// Joseph form.
+    Joseph,
+    /// `(I − KH) P`.
+    Standard,
+}
+
+/// The EKF's parameters as written in TOML.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EkfConfig {
+    /// Output label (default: "ekf").
+    pub label: String,
+    /// Also report the refined estimate (default: true).
+    pub refine: bool,
+    /// Random-walk intensity of the wrist, m/√s (default: 0.05).
+    pub wrist_process_std: f64,
+    /// Random-walk intensity of the fulcrum, m/√s (default: 1e-4).
+    pub fulcrum_process_std: f64,
+    /// Wrist position measurement noise, m (default: 1e-5).
+    pub wrist_measurement_std: f64,
+    /// Altitude measurement noise σα, degrees (default: 0.2).
+    pub angle_measurement_std_deg: f64,
+    /// Initial fulcrum: this far along the first axis, m (default: 0.15), unless
+    /// `initial_fulcrum` is given.
+    pub initial_fulcrum_depth: f64,
+    /// Initial fulcrum position, world frame, m (default: none).
+    pub initial_fulcrum: Option<[f64; 3]>,
+    /// Initial fulcrum standard deviation per axis, m (default: 0.1).
+    pub initial_fulcrum_std: f64,
+    /// Initial wrist standard deviation per axis, m (default: 1e-3).
+    pub initial_wrist_std: f64,
+    /// Angle frame (default: recentring).
+    pub frame: FrameChoice,
+    /// Largest deviation from the recentring frame's axis, degrees (default: 60).
+    pub frame_max_deviation_deg: f64,
+    /// Covariance update form (default: joseph).
+    pub covariance_update: CovarianceChoice,
+    /// χ² gate on the normalised innovation (default: none).
+    pub nis_gate: Option<f64>,
+}
+
+impl Default for EkfConfig {
+    fn default() -> Self {
+        let p = EkfParams::default();
+        Self {
+            label: "ekf".into(),
+            refine: true,
+            wrist_process_std: p.wrist_process_std,
+            fulcrum_process_std: p.fulcrum_process_std,
+            wrist_measurement_std: p.wrist_measurement_std,
+            angle_measurement_std_deg: 0.2,
+            initial_fulcrum_depth: 0.15,
+            initial_fulcrum: None,
+            initial_fulcrum_std: p.initial_fulcrum_std,
+            initial_wrist_std: p.initial_wrist_std,
+            frame: FrameChoice::Recentring,
+            frame_max_deviation_deg: 60.0,
+            covariance_update: CovarianceChoice::Joseph,
+            nis_gate: None,
+        }
+    }
+}
+
+impl EkfConfig {
+    /// The estimation crate's parameters (degrees converted to radians).
+    pub fn params(&self) -> EkfParams {
+        EkfParams {
+            wrist_process_std: self.wrist_process_std,
+            fulcrum_process_std: self.fulcrum_process_std,
+            wrist_measurement_std: self.wrist_measurement_std,
+            angle_measurement_std: self.angle_measurement_std_deg.to_radians(),
+            initial_fulcrum: match self.initial_fulcrum {
+                Some(p) => InitialFulcrum::At(Point3::from(p)),
+                None => InitialFulcrum::AlongFirstAxis {
+                    depth: self.initial_fulcrum_depth,
+                },
+            },
+            initial_fulcrum_std: self.initial_fulcrum_std,
+            initial_wrist_std: self.initial_wrist_std,
+            frame: match self.frame {
+                FrameChoice::World => AngleFrame::World,
+                FrameChoice::Recentring => AngleFrame::Recentring {
+                    max_deviation: self.frame_max_deviation_deg.to_radians(),
+                },
+            },
+            covariance_update: match self.covariance_update {
+                CovarianceChoice::Joseph => CovarianceUpdate::Joseph,
+                CovarianceChoice::Standard => CovarianceUpdate::Standard,
+            },
+            nis_gate: self.nis_gate,
+        }
+    }
+}
+
+/// Motion gate as written in TOML.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GateConfig {
+    /// Wrist displacement that admits a new axis, m (default: 0.005).
+    pub min_translation: f64,
+    /// Direction change that admits a new axis, degrees (default: acos 0.99 ≈ 8.11).
+    pub min_rotation_deg: f64,
+}
+
+impl Default for GateConfig {
+    fn default() -> Self {
+        let g = MotionGate::default();
+        Self {
+            min_translation: g.min_translation,
+            min_rotation_deg: g.min_rotation.to_degrees(),
+        }
+    }
+}
+
+impl GateConfig {
+    fn gate(&self) -> MotionGate {
+        MotionGate {
+            min_translation: self.min_translation,
+            min_rotation: self.min_rotation_deg.to_radians(),
+        }
+    }
+}
+
+/// Dong's estimator as written in TOML.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DongConfig {
+    /// Output label (default: "dong<n>").
+    pub label: Option<String>,
+    /// Also report the refined estimate (default: true).
+    pub refine: bool,
+    /// Buffer size n (default: 20).
+    pub buffer_len: usize,
+    /// Motion gate.
+    #[serde(flatten)]
+    pub gate: GateConfig,
+    /// Smallest λmin/λmax accepted (default: 1e-4).
+    pub min_conditioning: f64,
+    /// Largest RMS residual accepted, m (default: none).
+    pub max_rms_residual: Option<f64>,
+}
+
+impl Default for DongConfig {
+    fn default() -> Self {
+        let p = DongParams::default();
+        Self {
+            label: None,
+            refine: true,
+            buffer_len: p.buffer_len,
+            gate: GateConfig::default(),
+            min_conditioning: p.min_conditioning,
+            max_rms_residual: p.max_rms_residual,
+        }
+    }
+}
+
+impl DongConfig {
+    /// A refined Dong estimator with buffer size n and default thresholds.
+    pub fn with_buffer(buffer_len: usize) -> Self {
+        Self {
+            buffer_len,
+            ..Self::default()
+        }
+    }
+
+    /// The output label.
+    pub fn label(&self) -> String {
+        self.label
+            .clone()
+            .unwrap_or_else(|| format!("dong{}", self.buffer_len))
+    }
+
+    /// The estimation crate's parameters.
+    pub fn params(&self) -> DongParams {
+        DongParams {
+            buffer_len: self.buffer_len,
+            gate: self.gate.gate(),
+            min_conditioning: self.min_conditioning,
+            max_rms_residual: self.max_rms_residual,
+        }
+    }
+}
+
+/// Ortmaier's estimator as written in TOML.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OrtmaierConfig {
+    /// Output label (default: "ortmaier").
+    pub label: String,
+    /// Also report the refined estimate (default: false).
+    pub refine: bool,
+    /// Pair points averaged (default: 20).
+    pub window: usize,
+    /// Motion gate.
+    #[serde(flatten)]
+    pub gate: GateConfig,
+    /// Smallest angle between the two axes of a pair, degrees (default: 0.5).
+    pub min_pair_angle_deg: f64,
+}
+
+impl Default for OrtmaierConfig {
+    fn default() -> Self {
+        let p = OrtmaierParams::default();
+        Self {
+            label: "ortmaier".into(),
+            refine: false,
+            window: p.window,
+            gate: GateConfig::default(),
+            min_pair_angle_deg: p.min_pair_angle.to_degrees(),
+        }
+    }
+}
+
+impl OrtmaierConfig {
+    /// The estimation crate's parameters.
+    pub fn params(&self) -> OrtmaierParams {
+        OrtmaierParams {
+            window: self.window,
+            gate: self.gate.gate(),
+            min_pair_angle: self.min_pair_angle_deg.to_radians(),
+        }
+    }
+}
+
+/// A configuration that could not be turned into estimators: `section` says which table.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("[{section}] {source}")]
+pub struct EstimatorConfigError {
+    /// The table (`ekf`, `dong[1]`, `ortmaier[0]`, or the top level).
+    pub section: String,
+    /// What is wrong.
+    #[source]
+    pub source: BankError,
+}
+
+impl EstimatorsConfig {
+    /// Builds the bank: the EKF first, then the Dong and Ortmaier estimators in file order.
+    pub fn build(&self) -> Result<EstimatorBank, EstimatorConfigError> {
+        let top = |source: BankError| EstimatorConfigError {
+            section: "estimators".into(),
+            source,
+        };
+        let filter = FilteredDirection::new(self.filter_cutoff_hz, self.sample_rate_hz)
+            .map_err(|e| top(e.into()))?;
+        let mut bank = EstimatorBank::new(self.instrument_length, filter).map_err(top)?;
+        let gain = |refine: bool| refine.then_some(self.refine_gain);
+        let wrap = |section: String| {
+            move |e: ParamError| EstimatorConfigError {
+                section,
+                source: e.into(),
+            }
+        };
+        if let Some(ekf) = &self.ekf {
+            let est = FulcrumEkf::new(ekf.params()).map_err(wrap("ekf".into()))?;
+            bank.add(ekf.label.clone(), Box::new(est), gain(ekf.refine))
+                .map_err(|source| EstimatorConfigError {
+                    section: "ekf".into(),
+                    source,
+                })?;
+        }
+        for (k, d) in self.dong.iter().enumerate() {
+            let section = format!("dong[{k}]");
+            let est = DongLeastSquares::new(d.params()).map_err(wrap(section.clone()))?;
+            bank.add(d.label(), Box::new(est), gain(d.refine))
+                .map_err(|source| EstimatorConfigError { section, source })?;
+        }
+        for (k, o) in self.ortmaier.iter().enumerate() {
+            let section = format!("ortmaier[{k}]");
+            let est = OrtmaierPairwise::new(o.params()).map_err(wrap(section.clone()))?;
+            bank.add(o.label.clone(), Box::new(est), gain(o.refine))
+                .map_err(|source| EstimatorConfigError { section, source })?;
+        }
+        Ok(bank)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_toml_is_the_default() {
+        let c: EstimatorsConfig = toml::from_str("").expect("parses");
+        assert_eq!(c, EstimatorsConfig::default());
+        let bank = c.build().expect("builds");
+        let labels: Vec<_> = bank.tip_labels().collect();
+        // The six tip estimators of Sec. V-D.
+        assert_eq!(labels, ["raw", "filtered", "ekf", "ekf+refined", "dong20", "dong20+refined"]);
+    }
+
+    #[test]
+    fn round_trips_through_toml_exactly() {
+        let mut c = EstimatorsConfig::default();
+        c.dong = vec![DongConfig::with_buffer(10), DongConfig::with_buffer(100)];
+        c.ortmaier = vec![OrtmaierConfig::default()];
+        let text = toml::to_string(&c).expect("serialises");
+        let back: EstimatorsConfig = toml::from_str(&text).expect("parses");
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn errors_name_the_table_and_field() {
+        let c: EstimatorsConfig = toml::from_str("[[dong]]\nbuffer_len = 1\n").expect("parses");
+        let err = c.build().expect_err("n < 2").to_string();
+        assert!(err.contains("[dong[0]]") && err.contains("buffer_len = 1"), "{err}");
+        let c: EstimatorsConfig =
+            toml::from_str("[ekf]\nangle_measurement_std_deg = -0.2\n").expect("parses");
+        let err = c.build().expect_err("negative").to_string();
+        assert!(err.contains("[ekf]") && err.contains("angle_measurement_std"), "{err}");
+        let err = toml::from_str::<EstimatorsConfig>("[ekf]\nbogus = 1\n")
+            .expect_err("unknown key")
+            .to_string();
+        assert!(err.contains("bogus"), "{err}");
+    }
+}
