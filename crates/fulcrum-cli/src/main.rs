@@ -1,2 +1,281 @@
-//! placeholder
-fn main() {}
+//! `fulcrum`: the paper's experiments and the estimators over recorded streams, headless.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use fulcrum_experiments::replay::EstimateConfigFile;
+use fulcrum_experiments::stats::Spread;
+use fulcrum_experiments::{
+    MovingFulcrumParams, OutputOptions, SweepKind, SweepParams, read_toml, replay_csv,
+    run_moving_fulcrum, run_sweep,
+};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(
+    name = "fulcrum",
+    version,
+    about = "Fulcrum and tip estimation for robotic MIS: experiments and replay"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one of the paper's simulation experiments (Fig. 3a-d).
+    Experiment(ExperimentArgs),
+    /// Run the estimators over a recorded measurement stream (CSV) and write their estimates.
+    Estimate(EstimateArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ExperimentName {
+    /// Fig. 3a: fulcrum error against Gaussian orientation noise.
+    Noise,
+    /// Fig. 3b: fulcrum error against orientation quantization.
+    Quantization,
+    /// Fig. 3c/d: the fulcrum moves 5 cm while the instrument is held still.
+    MovingFulcrum,
+}
+
+#[derive(Args)]
+struct ExperimentArgs {
+    /// Which experiment.
+    name: ExperimentName,
+    /// Output folder (created if missing).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Runs per level (noise, quantization) or in all (moving-fulcrum).
+    #[arg(long)]
+    seeds: Option<usize>,
+    /// Base seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Levels to sweep, degrees: σ for noise, the step for quantization (comma-separated).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    levels_deg: Option<Vec<f64>>,
+    /// Orientation noise σ of moving-fulcrum, degrees.
+    #[arg(long, allow_negative_numbers = true)]
+    noise_std_deg: Option<f64>,
+    /// Simulated seconds per run.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Start of the window over which errors are summarised, s (noise, quantization).
+    #[arg(long)]
+    window_start: Option<f64>,
+    /// Estimator configuration (TOML with an [estimators] table) replacing the paper's set.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Every parameter from a file (a params.toml written by an earlier run); flags override it.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Do not write the per-run CSV traces.
+    #[arg(long)]
+    no_traces: bool,
+    /// Do not draw the PNG figures.
+    #[arg(long)]
+    no_plots: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Args)]
+struct EstimateArgs {
+    /// Input CSV with columns t, p_x, p_y, p_z, i_x, i_y, i_z (world frame, SI); empty = missing.
+    #[arg(long)]
+    input: PathBuf,
+    /// Estimator configuration (TOML with an [estimators] table); the paper's defaults if omitted.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output CSV (its folder must exist).
+    #[arg(long)]
+    output: PathBuf,
+}
+
+fn progress_bar(len: usize) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} runs, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+fn estimators_from(path: &PathBuf) -> Result<fulcrum_sim::EstimatorsConfig> {
+    let file: EstimateConfigFile = read_toml(path)?;
+    Ok(file.estimators)
+}
+
+fn experiment(args: ExperimentArgs) -> Result<()> {
+    if let Some(n) = args.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("--threads")?;
+    }
+    let out = OutputOptions {
+        dir: args.out.clone(),
+        traces: !args.no_traces,
+        plots: !args.no_plots,
+    };
+    let started = Instant::now();
+    match args.name {
+        ExperimentName::Noise | ExperimentName::Quantization => {
+            let kind = match args.name {
+                ExperimentName::Noise => SweepKind::Noise,
+                _ => SweepKind::Quantization,
+            };
+            if args.noise_std_deg.is_some() {
+                bail!("--noise-std-deg applies to moving-fulcrum; sweep levels with --levels-deg");
+            }
+            let mut p = match &args.params {
+                Some(path) => read_toml::<SweepParams>(path)?,
+                None => SweepParams::paper(kind),
+            };
+            if p.kind != kind {
+                bail!(
+                    "{}: kind = {:?} does not match the experiment `{}`",
+                    args.params
+                        .as_ref()
+                        .map_or(String::new(), |p| p.display().to_string()),
+                    p.kind.name(),
+                    kind.name()
+                );
+            }
+            if let Some(v) = args.levels_deg {
+                p.levels_deg = v;
+            }
+            if let Some(v) = args.seeds {
+                p.seeds = v;
+            }
+            if let Some(v) = args.seed {
+                p.base_seed = v;
+            }
+            if let Some(v) = args.duration {
+                p.duration = v;
+            }
+            if let Some(v) = args.window_start {
+                p.window_start = v;
+            }
+            if let Some(c) = &args.config {
+                p.estimators = estimators_from(c)?;
+            }
+            p.validate()?;
+            let bar = progress_bar(p.levels_deg.len() * p.seeds);
+            let result = run_sweep(&p, Some(&out), &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            println!(
+                "{}: {} runs of {} s in {:.2} s -> {}",
+                kind.name(),
+                p.levels_deg.len() * p.seeds,
+                p.duration,
+                started.elapsed().as_secs_f64(),
+                out.dir.display()
+            );
+            print!("{:>8}", "level°");
+            for l in &result.labels {
+                print!(" {l:>20}");
+            }
+            println!("   (mean ± std of the fulcrum error over seeds, mm)");
+            for &level in &p.levels_deg {
+                print!("{level:>8.3}");
+                for l in &result.labels {
+                    match result.stat(l, level) {
+                        Some(s) => print!(
+                            " {:>20}",
+                            format!("{:.3} ± {:.3}", s.mean_error_m * 1e3, s.std_error_m * 1e3)
+                        ),
+                        None => print!(" {:>20}", "-"),
+                    }
+                }
+                println!();
+            }
+        }
+        ExperimentName::MovingFulcrum => {
+            if args.levels_deg.is_some() || args.window_start.is_some() {
+                bail!("--levels-deg and --window-start apply to the noise and quantization sweeps");
+            }
+            let mut p = match &args.params {
+                Some(path) => read_toml::<MovingFulcrumParams>(path)?,
+                None => MovingFulcrumParams::default(),
+            };
+            if let Some(v) = args.seeds {
+                p.seeds = v;
+            }
+            if let Some(v) = args.seed {
+                p.base_seed = v;
+            }
+            if let Some(v) = args.noise_std_deg {
+                p.noise_std_deg = v;
+            }
+            if let Some(v) = args.duration {
+                p.duration = v;
+            }
+            if let Some(c) = &args.config {
+                p.estimators = estimators_from(c)?;
+            }
+            p.validate()?;
+            let bar = progress_bar(p.seeds);
+            let result = run_moving_fulcrum(&p, Some(&out), &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            println!(
+                "moving-fulcrum: {} runs of {} s in {:.2} s -> {}",
+                p.seeds,
+                p.duration,
+                started.elapsed().as_secs_f64(),
+                out.dir.display()
+            );
+            println!(
+                "{:>16} {:>14} {:>14} {:>16} {:>14} {:>14}",
+                "estimator", "before mm", "hold max mm", "late hold mm", "end mm", "recovery s"
+            );
+            for l in &result.first_run.labels {
+                let col = |f: fn(&fulcrum_experiments::moving::MovingRow) -> f64| {
+                    Spread::of(result.rows_of(l).map(f)).mean
+                };
+                println!(
+                    "{:>16} {:>14.3} {:>14.3} {:>16.3} {:>14.3} {:>14.3}",
+                    l,
+                    col(|r| r.before_mean_error_m) * 1e3,
+                    col(|r| r.hold_max_error_m) * 1e3,
+                    col(|r| r.late_hold_mean_error_m) * 1e3,
+                    col(|r| r.end_mean_error_m) * 1e3,
+                    col(|r| r.recovery_time_s),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn estimate(args: EstimateArgs) -> Result<()> {
+    let config = match &args.config {
+        Some(c) => estimators_from(c)?,
+        None => fulcrum_sim::EstimatorsConfig::default(),
+    };
+    let started = Instant::now();
+    let s = replay_csv(&args.input, &config, &args.output)?;
+    println!(
+        "{} rows ({} skipped as missing or invalid) through {} in {:.3} s -> {}",
+        s.rows,
+        s.invalid,
+        s.labels.join(", "),
+        started.elapsed().as_secs_f64(),
+        args.output.display()
+    );
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Experiment(a) => experiment(a),
+        Command::Estimate(a) => estimate(a),
+    }
+}

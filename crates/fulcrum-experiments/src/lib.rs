@@ -1,1 +1,29 @@
-//! placeholder
+//! # fulcrum-experiments
+//!
+//! The paper's simulation experiments (Sec. V-A to V-C), runnable from the `fulcrum` binary and
+//! callable from tests without a subprocess:
+//!
+//! - [`run_sweep`] with [`SweepKind::Noise`] (Fig. 3a) or [`SweepKind::Quantization`] (Fig. 3b);
+//! - [`run_moving_fulcrum`] (Fig. 3c/3d);
+//! - [`replay_csv`]: the estimators over a recorded stream (`fulcrum estimate`).
+//!
+//! Runs are seeded per run from a base seed ([`run_seed`]) and executed in parallel with rayon;
+//! the results do not depend on the number of threads.
+
+mod error;
+pub mod kinematic;
+pub mod moving;
+pub mod output;
+pub mod plot;
+pub mod replay;
+pub mod stats;
+pub mod sweep;
+pub mod trace;
+
+pub use error::ExperimentError;
+pub use kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic, run_seed};
+pub use moving::{MovingFulcrumParams, MovingResult, run_moving_fulcrum};
+pub use output::OutputOptions;
+pub use replay::{EstimateConfigFile, ReplaySummary, read_toml, replay_csv, write_toml};
+pub use sweep::{SweepKind, SweepParams, SweepResult, run_sweep};
+pub use trace::{RowWriter, TraceWriter};

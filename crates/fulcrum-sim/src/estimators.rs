@@ -347,7 +347,17 @@ mod tests {
         let bank = c.build().expect("builds");
         let labels: Vec<_> = bank.tip_labels().collect();
         // The six tip estimators of Sec. V-D.
-        assert_eq!(labels, ["raw", "filtered", "ekf", "ekf+refined", "dong20", "dong20+refined"]);
+        assert_eq!(
+            labels,
+            [
+                "raw",
+                "filtered",
+                "ekf",
+                "ekf+refined",
+                "dong20",
+                "dong20+refined"
+            ]
+        );
     }
 
     #[test]
@@ -364,11 +374,17 @@ mod tests {
     fn errors_name_the_table_and_field() {
         let c: EstimatorsConfig = toml::from_str("[[dong]]\nbuffer_len = 1\n").expect("parses");
         let err = c.build().expect_err("n < 2").to_string();
-        assert!(err.contains("[dong[0]]") && err.contains("buffer_len = 1"), "{err}");
+        assert!(
+            err.contains("[dong[0]]") && err.contains("buffer_len = 1"),
+            "{err}"
+        );
         let c: EstimatorsConfig =
             toml::from_str("[ekf]\nangle_measurement_std_deg = -0.2\n").expect("parses");
         let err = c.build().expect_err("negative").to_string();
-        assert!(err.contains("[ekf]") && err.contains("angle_measurement_std"), "{err}");
+        assert!(
+            err.contains("[ekf]") && err.contains("angle_measurement_std"),
+            "{err}"
+        );
         let err = toml::from_str::<EstimatorsConfig>("[ekf]\nbogus = 1\n")
             .expect_err("unknown key")
             .to_string();

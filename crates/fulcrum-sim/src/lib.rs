@@ -9,6 +9,7 @@
 
 pub mod estimators;
 pub mod motion;
+pub mod palette;
 pub mod sensors;
 
 pub use estimators::{EstimatorConfigError, EstimatorsConfig};

@@ -83,7 +83,13 @@ impl IncisionMotion {
 
     /// Checks the parameters.
     pub fn validate(&self) -> Result<(), MotionError> {
-        let bad = |field, value, requirement| Err(MotionError::Invalid { field, value, requirement });
+        let bad = |field, value, requirement| {
+            Err(MotionError::Invalid {
+                field,
+                value,
+                requirement,
+            })
+        };
         match self {
             Self::Ramp { t_start, t_end, .. } if !(t_end > t_start) => {
                 bad("t_end", *t_end, "greater than t_start")
@@ -126,7 +132,10 @@ impl IncisionMotion {
                 displacement,
                 t_start,
                 t_end,
-            } => Point3::from(*at) + Vector3::from(*displacement) * smooth_fraction(t, *t_start, *t_end),
+            } => {
+                Point3::from(*at)
+                    + Vector3::from(*displacement) * smooth_fraction(t, *t_start, *t_end)
+            }
             Self::Breathing {
                 at,
                 amplitude,
@@ -161,6 +170,9 @@ pub struct WristCircle {
     pub radius: f64,
     /// Time per revolution, s (default: 2).
     pub period: f64,
+    /// Angle on the circle at t = 0, rad, measured from +x towards +y (default: 0).
+    #[serde(default)]
+    pub phase: f64,
     /// Intervals `[t0, t1]` during which the wrist is held still (default: none).
     #[serde(default)]
     pub holds: Vec<[f64; 2]>,
@@ -172,6 +184,7 @@ impl Default for WristCircle {
             center: [0.0, 0.0, 0.25],
             radius: 0.075,
             period: 2.0,
+            phase: 0.0,
             holds: Vec::new(),
         }
     }
@@ -216,7 +229,7 @@ impl WristCircle {
 
     /// Wrist position at time `t`, world frame, m.
     pub fn position_world(&self, t: f64) -> Point3<f64> {
-        let phase = TAU * self.moving_time(t) / self.period;
+        let phase = self.phase + TAU * self.moving_time(t) / self.period;
         Point3::from(self.center) + Vector3::new(phase.cos(), phase.sin(), 0.0) * self.radius
     }
 }
@@ -270,7 +283,10 @@ mod tests {
         };
         assert_eq!(c.position_world(10.0), c.position_world(12.5));
         // After the hold the wrist carries on from where it stopped: 13.5 s is 10.5 s of motion.
-        assert_eq!(c.position_world(13.5), WristCircle::default().position_world(10.5));
+        assert_eq!(
+            c.position_world(13.5),
+            WristCircle::default().position_world(10.5)
+        );
         // One revolution per period while moving.
         assert!((c.position_world(2.0) - c.position_world(0.0)).norm() < 1e-12);
     }

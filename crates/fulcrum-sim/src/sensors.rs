@@ -48,7 +48,11 @@ pub fn direction_from_gimbal(a: f64, b: f64) -> Unit<Vector3<f64>> {
 
 /// Rounds `x` to the nearest multiple of `step` (no-op for `step == 0`).
 pub fn quantize(x: f64, step: f64) -> f64 {
-    if step > 0.0 { (x / step).round() * step } else { x }
+    if step > 0.0 {
+        (x / step).round() * step
+    } else {
+        x
+    }
 }
 
 /// The kinematic orientation sensor: isotropic noise, then quantization of the gimbal angles,

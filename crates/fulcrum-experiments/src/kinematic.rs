@@ -1,0 +1,257 @@
+//! The kinematic experiment of Sec. V-A: steps 6–8 of the loop on a prescribed wrist motion,
+//! without physics. The wrist follows a circle, the instrument passes through the incision, the
+//! orientation sensor perturbs the direction, the estimators run.
+
+use crate::ExperimentError;
+use crate::trace::TraceWriter;
+use fulcrum_estimation::Sample;
+use fulcrum_sim::{DirectionSensor, EstimatorsConfig, IncisionMotion, WristCircle};
+use nalgebra::{Unit, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Everything one kinematic run needs besides its seed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KinematicSetup {
+    /// Wrist trajectory.
+    pub wrist: WristCircle,
+    /// Where the incision is over time.
+    pub incision: IncisionMotion,
+    /// Orientation sensor.
+    pub sensor: DirectionSensor,
+    /// Estimators.
+    pub estimators: EstimatorsConfig,
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Step, s.
+    pub dt: f64,
+}
+
+/// A named time window over which errors are summarised.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Window {
+    /// Name (a CSV column prefix).
+    pub name: String,
+    /// Start, s (inclusive).
+    pub start: f64,
+    /// End, s (inclusive).
+    pub end: f64,
+}
+
+impl Window {
+    /// A window from `start` to `end`.
+    pub fn new(name: &str, start: f64, end: f64) -> Self {
+        Self {
+            name: name.into(),
+            start,
+            end,
+        }
+    }
+}
+
+/// Fulcrum error of one estimator over one window, m.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ErrorStats {
+    /// Mean distance from the true fulcrum.
+    pub mean: f64,
+    /// Root mean square distance.
+    pub rms: f64,
+    /// Largest distance.
+    pub max: f64,
+    /// Steps in the window with an estimate.
+    pub samples: u64,
+    /// Steps in the window without one.
+    pub missing: u64,
+}
+
+#[derive(Default, Clone, Copy)]
+struct Accumulator {
+    sum: f64,
+    sum_sq: f64,
+    max: f64,
+    n: u64,
+    missing: u64,
+}
+
+impl Accumulator {
+    fn push(&mut self, e: Option<f64>) {
+        match e {
+            Some(e) => {
+                self.sum += e;
+                self.sum_sq += e * e;
+                self.max = self.max.max(e);
+                self.n += 1;
+            }
+            None => self.missing += 1,
+        }
+    }
+
+    fn stats(&self) -> ErrorStats {
+        let n = self.n as f64;
+        ErrorStats {
+            mean: if self.n > 0 { self.sum / n } else { f64::NAN },
+            rms: if self.n > 0 {
+                (self.sum_sq / n).sqrt()
+            } else {
+                f64::NAN
+            },
+            max: if self.n > 0 { self.max } else { f64::NAN },
+            samples: self.n,
+            missing: self.missing,
+        }
+    }
+}
+
+/// Error time series of every output, decimated for plotting.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ErrorSeries {
+    /// Times, s.
+    pub t: Vec<f64>,
+    /// Per output (same order as labels), the error at each time, m (NaN: no estimate yet).
+    pub errors: Vec<Vec<f64>>,
+}
+
+/// What a run produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutcome {
+    /// Fulcrum output labels, in bank order.
+    pub labels: Vec<String>,
+    /// `stats[w][j]`: window `w`, output `j`.
+    pub stats: Vec<Vec<ErrorStats>>,
+    /// Final error per output, m (NaN without an estimate).
+    pub final_error: Vec<f64>,
+    /// Rejected measurements per output.
+    pub rejected: Vec<u64>,
+    /// Samples skipped as invalid (dropouts).
+    pub invalid_samples: u64,
+    /// Decimated error series.
+    pub series: ErrorSeries,
+}
+
+/// Runs one kinematic experiment. `series_every` decimates the error series (0: none); `trace`
+/// receives every step.
+pub fn run_kinematic(
+    setup: &KinematicSetup,
+    seed: u64,
+    windows: &[Window],
+    series_every: usize,
+    mut trace: Option<&mut TraceWriter>,
+) -> Result<RunOutcome, ExperimentError> {
+    setup.wrist.validate()?;
+    setup.incision.validate()?;
+    if !(setup.dt > 0.0) {
+        return Err(ExperimentError::param("dt", setup.dt, "> 0 s"));
+    }
+    if !(setup.duration > 0.0) {
+        return Err(ExperimentError::param("duration", setup.duration, "> 0 s"));
+    }
+    let mut bank = setup.estimators.build()?;
+    let labels: Vec<String> = bank.outputs().iter().map(|o| o.label.clone()).collect();
+    let n_out = labels.len();
+    let mut acc = vec![vec![Accumulator::default(); n_out]; windows.len()];
+    let mut series = ErrorSeries {
+        t: Vec::new(),
+        errors: vec![Vec::new(); n_out],
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let steps = (setup.duration / setup.dt).round() as u64;
+    let mut errors = vec![None; n_out];
+    for k in 0..=steps {
+        // Time from the step count, never accumulated.
+        let t = k as f64 * setup.dt;
+        let p = setup.wrist.position_world(t);
+        let f = setup.incision.position_world(t);
+        let dir_true = Unit::new_normalize(f - p);
+        let dir = setup
+            .sensor
+            .read(&dir_true, &mut rng)
+            .map_or(Vector3::repeat(f64::NAN), |d| d.into_inner());
+        let sample = Sample {
+            t,
+            p_world: p.coords,
+            dir_world: dir,
+        };
+        // An invalid sample (dropout) is counted by the bank and every estimate holds.
+        let _ = bank.update(&sample);
+        for (e, o) in errors.iter_mut().zip(bank.outputs()) {
+            *e = o.fulcrum_world.map(|est| (est - f).norm());
+        }
+        for (w, a) in windows.iter().zip(acc.iter_mut()) {
+            if t >= w.start && t <= w.end {
+                a.iter_mut().zip(&errors).for_each(|(a, e)| a.push(*e));
+            }
+        }
+        if series_every > 0 && k % series_every as u64 == 0 {
+            series.t.push(t);
+            for (s, e) in series.errors.iter_mut().zip(&errors) {
+                s.push(e.unwrap_or(f64::NAN));
+            }
+        }
+        if let Some(tr) = trace.as_deref_mut() {
+            tr.write(&sample, &p, &f, bank.outputs())?;
+        }
+    }
+    if let Some(tr) = trace {
+        tr.flush()?;
+    }
+    Ok(RunOutcome {
+        labels,
+        stats: acc
+            .iter()
+            .map(|a| a.iter().map(Accumulator::stats).collect())
+            .collect(),
+        final_error: errors.iter().map(|e| e.unwrap_or(f64::NAN)).collect(),
+        rejected: bank.outputs().iter().map(|o| o.rejected).collect(),
+        invalid_samples: bank.stats().invalid,
+        series,
+    })
+}
+
+/// A run's seed from the experiment's base seed and the run's indices (SplitMix64 finaliser):
+/// every run draws from its own stream, so parallel runs give the same numbers as serial ones.
+pub fn run_seed(base: u64, level: usize, repetition: usize) -> u64 {
+    let mut z = base
+        ^ (level as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (repetition as u64).wrapping_mul(0xD1B5_4A32_D192_ED69);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fulcrum_estimation::{DongLeastSquares, DongParams, FulcrumEstimator, Measurement};
+    use nalgebra::Point3;
+
+    #[test]
+    fn the_largest_dong_buffer_is_full_before_the_default_window() {
+        // The sweeps summarise [4 s, 6 s]; Fig. 3a needs every buffer full by then.
+        let circle = WristCircle::default();
+        let mut dong = DongLeastSquares::new(DongParams {
+            buffer_len: 100,
+            ..DongParams::default()
+        })
+        .expect("valid");
+        let mut full_at = None;
+        for k in 0..6000 {
+            let t = k as f64 * 1e-3;
+            let p = circle.position_world(t);
+            dong.update(&Measurement::new(t, p, Point3::origin() - p).expect("valid"));
+            if dong.is_full() && full_at.is_none() {
+                full_at = Some(t);
+            }
+        }
+        // 5 mm gate at 0.236 m/s: an axis every 21 ms, 100 axes in ≈ 2.1 s.
+        let full_at = full_at.expect("fills");
+        assert!(full_at > 2.0 && full_at < 2.3, "{full_at}");
+    }
+
+    #[test]
+    fn seeds_differ_per_run_and_repeat() {
+        assert_eq!(run_seed(1, 2, 3), run_seed(1, 2, 3));
+        assert_ne!(run_seed(1, 2, 3), run_seed(1, 3, 2));
+        assert_ne!(run_seed(1, 0, 0), run_seed(2, 0, 0));
+    }
+}

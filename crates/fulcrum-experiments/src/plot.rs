@@ -1,0 +1,178 @@
+//! PNG figures labelled like the paper's (plotters, bitmap backend, bundled DejaVu Sans).
+
+use crate::ExperimentError;
+use fulcrum_sim::palette::color_for;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+fn register_font() {
+    REGISTER.call_once(|| {
+        // The font is bundled and known to parse (a test draws every figure).
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+fn rgb(label: &str) -> RGBColor {
+    let [r, g, b] = color_for(label);
+    RGBColor(r, g, b)
+}
+
+fn plot_err(path: &Path) -> impl Fn(String) -> ExperimentError + '_ {
+    move |message| ExperimentError::Plot {
+        path: path.to_owned(),
+        message,
+    }
+}
+
+/// One curve of a sweep plot: per level, mean and spread.
+pub struct SweepCurve<'a> {
+    /// Estimator label.
+    pub label: &'a str,
+    /// `(level, mean, std)` points.
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// Smallest error drawn on a log axis, m (exact zero-noise estimates sit here).
+const LOG_FLOOR: f64 = 1e-6;
+
+/// Error against sweep level, log error axis, mean with ±1 std error bars.
+pub fn plot_sweep(
+    path: &Path,
+    caption: &str,
+    x_desc: &str,
+    curves: &[SweepCurve<'_>],
+) -> Result<(), ExperimentError> {
+    register_font();
+    let err = plot_err(path);
+    let (mut x0, mut x1) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut y1 = LOG_FLOOR * 10.0;
+    for c in curves {
+        for &(x, m, s) in &c.points {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            if (m + s).is_finite() {
+                y1 = y1.max(m + s);
+            }
+        }
+    }
+    if !(x1 > x0) {
+        x1 = x0 + 1.0;
+    }
+    let pad = 0.03 * (x1 - x0);
+    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(80)
+        .build_cartesian_2d((x0 - pad)..(x1 + pad), (LOG_FLOOR..y1 * 2.0).log_scale())
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc("fulcrum error [m]")
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    for c in curves {
+        let color = rgb(c.label);
+        let pts: Vec<(f64, f64)> = c
+            .points
+            .iter()
+            .filter(|p| p.1.is_finite())
+            .map(|&(x, m, _)| (x, m.max(LOG_FLOOR)))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+            .map_err(|e| err(e.to_string()))?
+            .label(c.label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
+            });
+        chart
+            .draw_series(
+                c.points
+                    .iter()
+                    .filter(|p| p.1.is_finite())
+                    .map(|&(x, m, s)| {
+                        ErrorBar::new_vertical(
+                            x,
+                            (m - s).max(LOG_FLOOR),
+                            m.max(LOG_FLOOR),
+                            (m + s).max(LOG_FLOOR),
+                            color.filled(),
+                            8,
+                        )
+                    }),
+            )
+            .map_err(|e| err(e.to_string()))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    root.present().map_err(|e| err(e.to_string()))
+}
+
+/// Error against time for every output, on a linear axis, over `t_range`.
+pub fn plot_series(
+    path: &Path,
+    caption: &str,
+    t: &[f64],
+    curves: &[(&str, &[f64])],
+    t_range: (f64, f64),
+    y_max: f64,
+) -> Result<(), ExperimentError> {
+    register_font();
+    let err = plot_err(path);
+    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(80)
+        .build_cartesian_2d(t_range.0..t_range.1, 0.0..y_max)
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .x_desc("time [s]")
+        .y_desc("fulcrum error [m]")
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    for (label, e) in curves {
+        let color = rgb(label);
+        let pts = t
+            .iter()
+            .zip(e.iter())
+            .filter(|(ti, ei)| **ti >= t_range.0 && **ti <= t_range.1 && ei.is_finite())
+            .map(|(ti, ei)| (*ti, ei.min(y_max)));
+        chart
+            .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+            .map_err(|e| err(e.to_string()))?
+            .label(*label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    root.present().map_err(|e| err(e.to_string()))
+}
