@@ -39,6 +39,8 @@ enum ExperimentName {
     Quantization,
     /// Fig. 3c/d: the fulcrum moves 5 cm while the instrument is held still.
     MovingFulcrum,
+    /// All three, each into its own sub-folder of --out.
+    All,
 }
 
 #[derive(Args)]
@@ -107,8 +109,11 @@ fn progress_bar(len: usize) -> ProgressBar {
     bar
 }
 
-fn estimators_from(path: &PathBuf) -> Result<fulcrum_sim::EstimatorsConfig> {
+fn estimators_from(path: &std::path::Path) -> Result<fulcrum_sim::EstimatorsConfig> {
     let file: EstimateConfigFile = read_toml(path)?;
+    file.estimators
+        .build()
+        .with_context(|| format!("{}: invalid estimator configuration", path.display()))?;
     Ok(file.estimators)
 }
 
@@ -119,6 +124,38 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
             .build_global()
             .context("--threads")?;
     }
+    if !matches!(args.name, ExperimentName::All) {
+        return experiment_one(args.name, &args, args.out.clone());
+    }
+    if args.levels_deg.is_some()
+        || args.noise_std_deg.is_some()
+        || args.window_start.is_some()
+        || args.params.is_some()
+        || args.duration.is_some()
+    {
+        bail!(
+            "`experiment all` takes only --out, --seeds, --seed, --config and the output switches"
+        );
+    }
+    for (name, dir) in [
+        (ExperimentName::Noise, "noise"),
+        (ExperimentName::Quantization, "quantization"),
+        (ExperimentName::MovingFulcrum, "moving-fulcrum"),
+    ] {
+        experiment_one(name, &args, args.out.join(dir))?;
+    }
+    Ok(())
+}
+
+fn experiment_one(name: ExperimentName, args: &ExperimentArgs, dir: PathBuf) -> Result<()> {
+    let args = ExperimentArgs {
+        name,
+        out: dir,
+        levels_deg: args.levels_deg.clone(),
+        config: args.config.clone(),
+        params: args.params.clone(),
+        ..*args
+    };
     let out = OutputOptions {
         dir: args.out.clone(),
         traces: !args.no_traces,
@@ -197,6 +234,7 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
                 println!();
             }
         }
+        ExperimentName::All => unreachable!("expanded by experiment()"),
         ExperimentName::MovingFulcrum => {
             if args.levels_deg.is_some() || args.window_start.is_some() {
                 bail!("--levels-deg and --window-start apply to the noise and quantization sweeps");
@@ -272,10 +310,18 @@ fn estimate(args: EstimateArgs) -> Result<()> {
     Ok(())
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    let result = match cli.command {
         Command::Experiment(a) => experiment(a),
         Command::Estimate(a) => estimate(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // The whole chain on one line: file, then field, then what is wrong.
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
     }
 }

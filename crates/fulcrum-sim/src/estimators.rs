@@ -286,7 +286,7 @@ impl OrtmaierConfig {
 
 /// A configuration that could not be turned into estimators: `section` says which table.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("[{section}] {source}")]
+#[error("[{section}]")]
 pub struct EstimatorConfigError {
     /// The table (`ekf`, `dong[1]`, `ortmaier[0]`, or the top level).
     pub section: String,
@@ -362,25 +362,39 @@ mod tests {
 
     #[test]
     fn round_trips_through_toml_exactly() {
-        let mut c = EstimatorsConfig::default();
-        c.dong = vec![DongConfig::with_buffer(10), DongConfig::with_buffer(100)];
-        c.ortmaier = vec![OrtmaierConfig::default()];
+        let c = EstimatorsConfig {
+            dong: vec![DongConfig::with_buffer(10), DongConfig::with_buffer(100)],
+            ortmaier: vec![OrtmaierConfig::default()],
+            ..EstimatorsConfig::default()
+        };
         let text = toml::to_string(&c).expect("serialises");
         let back: EstimatorsConfig = toml::from_str(&text).expect("parses");
         assert_eq!(back, c);
     }
 
+    /// The error and its sources, as the CLI prints them.
+    fn chain(e: &dyn std::error::Error) -> String {
+        let mut s = e.to_string();
+        let mut cur = e.source();
+        while let Some(c) = cur {
+            s.push_str(": ");
+            s.push_str(&c.to_string());
+            cur = c.source();
+        }
+        s
+    }
+
     #[test]
     fn errors_name_the_table_and_field() {
         let c: EstimatorsConfig = toml::from_str("[[dong]]\nbuffer_len = 1\n").expect("parses");
-        let err = c.build().expect_err("n < 2").to_string();
+        let err = chain(&c.build().expect_err("n < 2"));
         assert!(
             err.contains("[dong[0]]") && err.contains("buffer_len = 1"),
             "{err}"
         );
         let c: EstimatorsConfig =
             toml::from_str("[ekf]\nangle_measurement_std_deg = -0.2\n").expect("parses");
-        let err = c.build().expect_err("negative").to_string();
+        let err = chain(&c.build().expect_err("negative"));
         assert!(
             err.contains("[ekf]") && err.contains("angle_measurement_std"),
             "{err}"

@@ -1,0 +1,236 @@
+//! The `fulcrum` binary end to end: bad input is refused with a message naming the flag, file,
+//! line or field, a non-zero exit and no panic; a stream it wrote replays to the same estimates.
+
+use fulcrum_tests::TextCsv;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn fulcrum(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fulcrum"))
+        .args(args)
+        .output()
+        .expect("runs the binary")
+}
+
+/// Asserts a clean failure (exit 1 from an error, 2 from clap; 101 would be a panic) whose
+/// stderr mentions every needle.
+fn fails_with(out: &Output, needles: &[&str]) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let code = out.status.code();
+    assert!(
+        matches!(code, Some(1) | Some(2)),
+        "exit {code:?}, stderr:\n{stderr}"
+    );
+    for n in needles {
+        assert!(stderr.contains(n), "stderr lacks {n:?}:\n{stderr}");
+    }
+}
+
+#[test]
+fn negative_noise_names_the_flag_and_value() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("o");
+    let out = out.to_str().expect("utf8");
+    fails_with(
+        &fulcrum(&[
+            "experiment",
+            "noise",
+            "--levels-deg",
+            "0.5,-1",
+            "--out",
+            out,
+        ]),
+        &["--levels-deg", "-1"],
+    );
+    fails_with(
+        &fulcrum(&[
+            "experiment",
+            "moving-fulcrum",
+            "--noise-std-deg",
+            "-0.2",
+            "--out",
+            out,
+        ]),
+        &["--noise-std-deg", "-0.2"],
+    );
+    fails_with(
+        &fulcrum(&["experiment", "noise", "--seeds", "0", "--out", out]),
+        &["--seeds"],
+    );
+}
+
+#[test]
+fn buffer_below_two_names_the_file_table_and_field() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cfg = dir.path().join("bad.toml");
+    std::fs::write(&cfg, "[[estimators.dong]]\nbuffer_len = 1\n").expect("writes");
+    let out = dir.path().join("o");
+    fails_with(
+        &fulcrum(&[
+            "experiment",
+            "noise",
+            "--config",
+            cfg.to_str().expect("utf8"),
+            "--out",
+            out.to_str().expect("utf8"),
+        ]),
+        &["bad.toml", "dong[0]", "buffer_len = 1"],
+    );
+    std::fs::write(&cfg, "[estimators.ekf]\nangle_std = 1\n").expect("writes");
+    fails_with(
+        &fulcrum(&[
+            "estimate",
+            "--input",
+            "x.csv",
+            "--config",
+            cfg.to_str().expect("utf8"),
+            "--output",
+            "y.csv",
+        ]),
+        &["bad.toml", "angle_std"],
+    );
+}
+
+#[test]
+fn unwritable_output_folder_is_named() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "").expect("writes");
+    // A folder below a regular file can never be created.
+    let out = file.join("out");
+    fails_with(
+        &fulcrum(&[
+            "experiment",
+            "noise",
+            "--seeds",
+            "1",
+            "--out",
+            out.to_str().expect("utf8"),
+        ]),
+        &["a-file"],
+    );
+    let input = write_csv(dir.path(), "t,p_x,p_y,p_z,i_x,i_y,i_z\n0,0,0,0.25,0,0,-1\n");
+    fails_with(
+        &fulcrum(&[
+            "estimate",
+            "--input",
+            &input,
+            "--output",
+            out.join("e.csv").to_str().expect("utf8"),
+        ]),
+        &["a-file"],
+    );
+}
+
+#[test]
+fn unknown_flag_is_refused_by_clap() {
+    let out = fulcrum(&["experiment", "noise", "--sigma", "3"]);
+    assert_eq!(out.status.code(), Some(2));
+    fails_with(&out, &["--sigma"]);
+}
+
+fn write_csv(dir: &Path, text: &str) -> String {
+    let p = dir.join("in.csv");
+    std::fs::write(&p, text).expect("writes");
+    p.to_str().expect("utf8").to_owned()
+}
+
+#[test]
+fn malformed_csv_names_file_line_and_column_and_keeps_earlier_rows() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let output = dir.path().join("est.csv");
+    let output_s = output.to_str().expect("utf8");
+    let input = write_csv(dir.path(), "t,p_x,p_y,i_x,i_y,i_z\n0,0,0,0,0,-1\n");
+    fails_with(
+        &fulcrum(&["estimate", "--input", &input, "--output", output_s]),
+        &["in.csv", "`p_z`"],
+    );
+
+    let input = write_csv(
+        dir.path(),
+        "t,p_x,p_y,p_z,i_x,i_y,i_z\n0,0,0,0.25,0,0,-1\n0.001,0,0,0.25,0,0,-1\n0.002,0,0,0.25,zero,0,-1\n",
+    );
+    fails_with(
+        &fulcrum(&["estimate", "--input", &input, "--output", output_s]),
+        &["in.csv:4", "`i_x`", "\"zero\""],
+    );
+    // The two good rows before the bad one were written.
+    assert_eq!(TextCsv::read(&output).rows.len(), 2);
+}
+
+#[test]
+fn empty_and_nan_fields_are_missing_samples_not_errors() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let input = write_csv(
+        dir.path(),
+        "t,p_x,p_y,p_z,i_x,i_y,i_z\n0,0,0,0.25,0,0,-1\n0.001,,0,0.25,0,0,-1\n0.002,0,0,0.25,NaN,0,-1\n0.003,0,0,0.25,0,0,-1\n",
+    );
+    let output = dir.path().join("est.csv");
+    let out = fulcrum(&[
+        "estimate",
+        "--input",
+        &input,
+        "--output",
+        output.to_str().expect("utf8"),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("4 rows (2 skipped"), "{stdout}");
+    assert_eq!(TextCsv::read(&output).rows.len(), 4);
+}
+
+#[test]
+fn estimate_on_a_stream_the_experiment_wrote_reproduces_its_estimates() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("moving");
+    let out_s = out.to_str().expect("utf8");
+    let run = fulcrum(&[
+        "experiment",
+        "moving-fulcrum",
+        "--seeds",
+        "1",
+        "--duration",
+        "14",
+        "--out",
+        out_s,
+        "--no-plots",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let trace = out.join("runs/moving-fulcrum_S00.csv");
+    let sidecar = out.join("runs/moving-fulcrum_S00.toml");
+    let est = dir.path().join("est.csv");
+    let replay = fulcrum(&[
+        "estimate",
+        "--input",
+        trace.to_str().expect("utf8"),
+        "--config",
+        sidecar.to_str().expect("utf8"),
+        "--output",
+        est.to_str().expect("utf8"),
+    ]);
+    assert!(
+        replay.status.success(),
+        "{}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
+    let a = TextCsv::read(&trace);
+    let b = TextCsv::read(&est);
+    assert_eq!(a.rows.len(), 14_001);
+    for label in ["ekf", "dong10", "dong20", "dong100", "ortmaier"] {
+        for axis in ["x", "y", "z"] {
+            let col = format!("{label}_{axis}");
+            assert_eq!(a.column(&col), b.column(&col), "{col}");
+        }
+    }
+    for f in ["params.toml", "summary.csv"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+}
