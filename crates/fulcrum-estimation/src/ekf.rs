@@ -1,13 +1,15 @@
 //! The Extended Kalman Filter of eqs. 1–8.
 
-use crate::angles::{AngleFrame, alt_azimuth, alt_azimuth_jacobian, frame_centred_on, wrap_angle};
+use crate::angles::{AngleFrame, alt_azimuth, alt_azimuth_jacobian, frame_centred_on};
 use crate::error::{ParamError, non_negative, positive};
+use crate::linalg::{cholesky_lower, solve_lower, solve_lower_transposed};
 use crate::{FulcrumEstimator, Measurement, Rejection, UpdateOutcome};
-use nalgebra::{Matrix3, Point3, Rotation3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix2x3, Matrix3, Point3, Rotation3, SMatrix, SVector, Vector3};
 
 type Vector5 = SVector<f64, 5>;
 type Vector6 = SVector<f64, 6>;
 type Matrix6 = SMatrix<f64, 6, 6>;
+type Matrix5 = SMatrix<f64, 5, 5>;
 type Matrix5x6 = SMatrix<f64, 5, 6>;
 
 /// How the covariance is updated after a measurement.
@@ -150,8 +152,26 @@ pub struct FulcrumEkf {
     params: EkfParams,
     state: Option<State>,
     frame_from_world: Rotation3<f64>,
+    /// cos of the recentring frame's largest deviation (computed once).
+    recentre_below_cos: f64,
     recentrings: u64,
     last_nis: f64,
+}
+
+/// The angle residuals `(α~ − α, β~ − β)` of eq. 7, wrapped to [−π, π], from the measured
+/// direction `i` and the predicted `d`, both in the angle frame.
+///
+/// Each is computed as one `atan2` of the cross and dot products of the two angles' unit
+/// vectors, which *is* the difference wrapped to (−π, π]: α lives in the (ρ, z) half-plane,
+/// β in the (x, y) plane. It equals `wrap_angle(α~ − α)` (tested) at half the `atan2` calls.
+pub fn angle_residuals(i_frame: &Vector3<f64>, d_frame: &Vector3<f64>) -> (f64, f64) {
+    let rho_m = (i_frame.x * i_frame.x + i_frame.y * i_frame.y).sqrt();
+    let rho_h = (d_frame.x * d_frame.x + d_frame.y * d_frame.y).sqrt();
+    let alpha =
+        (i_frame.z * rho_h - d_frame.z * rho_m).atan2(rho_m * rho_h + i_frame.z * d_frame.z);
+    let beta = (d_frame.x * i_frame.y - d_frame.y * i_frame.x)
+        .atan2(d_frame.x * i_frame.x + d_frame.y * i_frame.y);
+    (alpha, beta)
 }
 
 /// Relative distance to the pole below which the angle Jacobian is not trusted.
@@ -165,10 +185,15 @@ impl FulcrumEkf {
             AngleFrame::Fixed { frame_from_world } => frame_from_world,
             AngleFrame::World | AngleFrame::Recentring { .. } => Rotation3::identity(),
         };
+        let recentre_below_cos = match params.frame {
+            AngleFrame::Recentring { max_deviation } => max_deviation.cos(),
+            _ => f64::NEG_INFINITY,
+        };
         Ok(Self {
             params,
             state: None,
             frame_from_world,
+            recentre_below_cos,
             recentrings: 0,
             last_nis: f64::NAN,
         })
@@ -248,9 +273,9 @@ impl FulcrumEkf {
     }
 
     fn recentre_if_needed(&mut self, m: &Measurement) {
-        if let AngleFrame::Recentring { max_deviation } = self.params.frame {
+        if let AngleFrame::Recentring { .. } = self.params.frame {
             let x_axis = self.frame_from_world.matrix().row(0).transpose();
-            if x_axis.dot(m.dir_world()) < max_deviation.cos() {
+            if x_axis.dot(m.dir_world()) < self.recentre_below_cos {
                 self.frame_from_world = frame_centred_on(m.dir_world());
                 self.recentrings += 1;
             }
@@ -285,38 +310,49 @@ impl FulcrumEstimator for FulcrumEkf {
         }
         let x = prior.x;
 
-        let Some(h) = self.measurement_jacobian(&x) else {
+        // d = f − p in the angle frame; J = ∂(α, β)/∂f = −∂(α, β)/∂p (world), so that
+        // H = [[I, 0], [−J, J]]. Every product below uses that structure instead of dense H.
+        let d_world = x.fixed_rows::<3>(3) - x.fixed_rows::<3>(0);
+        let d_frame = self.frame_from_world * d_world;
+        let Some(j_frame) = alt_azimuth_jacobian(&d_frame, POLE_EPS) else {
             self.frame_from_world = saved_frame;
             return UpdateOutcome::Rejected(Rejection::DegenerateGeometry);
         };
-        let predicted = self.measurement_model(&x);
+        let j: Matrix2x3<f64> = j_frame * self.frame_from_world.matrix();
         let i_frame = self.frame_from_world * m.dir_world().into_inner();
-        let (alpha_m, beta_m) = alt_azimuth(&i_frame);
+        let (alpha_res, beta_res) = angle_residuals(&i_frame, &d_frame);
         let pm = m.p_world();
-        let innovation = Vector5::new(
-            pm.x - predicted[0],
-            pm.y - predicted[1],
-            pm.z - predicted[2],
-            wrap_angle(alpha_m - predicted[3]),
-            wrap_angle(beta_m - predicted[4]),
-        );
+        let innovation = Vector5::new(pm.x - x[0], pm.y - x[1], pm.z - x[2], alpha_res, beta_res);
 
-        // Measurement noise, eq. 8: σβ = σα / cos α (cos α floored so R stays finite at the pole).
+        // Measurement noise, eq. 8: σβ = σα / cos α with cos²α~ = i_x² + i_y² for the unit
+        // measured direction (floored so R stays finite at the pole).
         let sp2 = self.params.wrist_measurement_std.powi(2);
         let sa2 = self.params.angle_measurement_std.powi(2);
-        let cos2 = alpha_m.cos().powi(2).max(1e-12);
+        let cos2 = (i_frame.x * i_frame.x + i_frame.y * i_frame.y).max(1e-12);
         let r_diag = Vector5::new(sp2, sp2, sp2, sa2, sa2 / cos2);
 
-        let hp = h * p;
-        let mut s = hp * h.transpose();
+        // HP: the wrist rows of P, then J (P_f − P_p).
+        let mut hp = Matrix5x6::zeros();
+        let p_rows = p.fixed_view::<3, 6>(0, 0);
+        hp.fixed_view_mut::<3, 6>(0, 0).copy_from(&p_rows);
+        hp.fixed_view_mut::<2, 6>(3, 0)
+            .copy_from(&(j * (p.fixed_view::<3, 6>(3, 0) - p_rows)));
+        // S = HP Hᵀ + R: columns 0..3 are HP's, columns 3..5 are (HP_f − HP_p) Jᵀ.
+        let mut s = Matrix5::zeros();
+        s.fixed_view_mut::<5, 3>(0, 0)
+            .copy_from(&hp.fixed_view::<5, 3>(0, 0));
+        s.fixed_view_mut::<5, 2>(0, 3).copy_from(
+            &((hp.fixed_view::<5, 3>(0, 3) - hp.fixed_view::<5, 3>(0, 0)) * j.transpose()),
+        );
         for k in 0..5 {
             s[(k, k)] += r_diag[k];
         }
-        let Some(chol) = s.cholesky() else {
+        let Some(l) = cholesky_lower(&s) else {
             self.frame_from_world = saved_frame;
             return UpdateOutcome::Rejected(Rejection::SingularInnovation);
         };
-        let nis = innovation.dot(&chol.solve(&innovation));
+        // NIS = ‖L⁻¹ y‖².
+        let nis = solve_lower(&l, &innovation).norm_squared();
         if let Some(gate) = self.params.nis_gate
             && !(nis <= gate)
         {
@@ -324,21 +360,27 @@ impl FulcrumEstimator for FulcrumEkf {
             return UpdateOutcome::Rejected(Rejection::OutlierGate);
         }
         // K = P Hᵀ S⁻¹  ⇔  Kᵀ = S⁻¹ (H P) since P and S are symmetric.
-        let k_gain = chol.solve(&hp).transpose();
+        let k_gain = solve_lower_transposed(&l, &solve_lower(&l, &hp)).transpose();
         let x_new = x + k_gain * innovation;
-        let mut i_kh = -k_gain * h;
-        for k in 0..6 {
-            i_kh[(k, k)] += 1.0;
-        }
+        // B = (I − KH) P = P − K (HP).
+        let b = p - k_gain * hp;
         let mut p_new = match self.params.covariance_update {
             CovarianceUpdate::Joseph => {
-                let mut kr = k_gain;
+                // (I − KH) P (I − KH)ᵀ + K R Kᵀ = B − (B Hᵀ) Kᵀ + K R Kᵀ = B + (K R − B Hᵀ) Kᵀ,
+                // the Joseph form for any K, evaluated in this order to use H's structure.
+                let mut kr_minus_bh = k_gain;
                 for c in 0..5 {
-                    kr.column_mut(c).scale_mut(r_diag[c]);
+                    kr_minus_bh.column_mut(c).scale_mut(r_diag[c]);
                 }
-                i_kh * p * i_kh.transpose() + kr * k_gain.transpose()
+                let b_p = b.fixed_view::<6, 3>(0, 0);
+                let bh_angles = (b.fixed_view::<6, 3>(0, 3) - b_p) * j.transpose();
+                let mut bh = SMatrix::<f64, 6, 5>::zeros();
+                bh.fixed_view_mut::<6, 3>(0, 0).copy_from(&b_p);
+                bh.fixed_view_mut::<6, 2>(0, 3).copy_from(&bh_angles);
+                kr_minus_bh -= bh;
+                b + kr_minus_bh * k_gain.transpose()
             }
-            CovarianceUpdate::Standard => i_kh * p,
+            CovarianceUpdate::Standard => b,
         };
         p_new = (p_new + p_new.transpose()) * 0.5;
         if !x_new.iter().all(|v| v.is_finite()) || !p_new.iter().all(|v| v.is_finite()) {
@@ -361,16 +403,13 @@ impl FulcrumEstimator for FulcrumEkf {
     }
 
     fn reset(&mut self) {
-        *self = Self {
-            params: self.params,
-            state: None,
-            frame_from_world: match self.params.frame {
-                AngleFrame::Fixed { frame_from_world } => frame_from_world,
-                _ => Rotation3::identity(),
-            },
-            recentrings: 0,
-            last_nis: f64::NAN,
+        self.state = None;
+        self.frame_from_world = match self.params.frame {
+            AngleFrame::Fixed { frame_from_world } => frame_from_world,
+            _ => Rotation3::identity(),
         };
+        self.recentrings = 0;
+        self.last_nis = f64::NAN;
     }
 }
 
@@ -387,6 +426,8 @@ impl FulcrumEkf {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::angles::wrap_angle;
+    use nalgebra::Vector3;
     use std::f64::consts::PI;
 
     fn circle(t: f64) -> Point3<f64> {
@@ -453,6 +494,128 @@ mod tests {
         // Noise-free data with σα = 0.2° assumed: after two revolutions the remaining error is a
         // few µm (the prior's pull); 0.1 mm is the slack for the default tuning.
         assert!(err < 1e-4, "error {err}");
+    }
+
+    /// The structured update against the textbook one written with dense H, on a state with
+    /// correlated covariance and a non-trivial angle frame.
+    #[test]
+    fn structured_update_equals_the_dense_joseph_form() {
+        let frame = AngleFrame::Fixed {
+            frame_from_world: Rotation3::from_euler_angles(0.2, 0.4, -0.3),
+        };
+        for update in [CovarianceUpdate::Joseph, CovarianceUpdate::Standard] {
+            let params = EkfParams {
+                frame,
+                covariance_update: update,
+                ..EkfParams::default()
+            };
+            let mut ekf = FulcrumEkf::new(params).expect("valid");
+            let f = Point3::new(0.01, -0.02, 0.0);
+            for k in 0..50 {
+                let t = k as f64 * 1e-3;
+                let p = circle(t * 10.0);
+                ekf.update(&Measurement::new(t, p, f - p).expect("valid"));
+            }
+            let before = ekf.state.expect("initialised");
+            let t = 0.051;
+            let p_meas = circle(0.6) + Vector3::new(1e-5, -2e-5, 0.0);
+            let dir = Vector3::new(0.002, 0.001, 0.0) + (f - p_meas);
+            let m = Measurement::new(t, p_meas, dir).expect("valid");
+            ekf.update(&m);
+            let after = ekf.state.expect("initialised");
+
+            // Dense reference.
+            let mut p = before.p;
+            let dt = t - before.t;
+            for k in 0..3 {
+                p[(k, k)] += params.wrist_process_std.powi(2) * dt;
+                p[(k + 3, k + 3)] += params.fulcrum_process_std.powi(2) * dt;
+            }
+            let h = ekf.measurement_jacobian(&before.x).expect("regular");
+            let z_h = ekf.measurement_model(&before.x);
+            let (am, bm) = alt_azimuth(&(ekf.frame_from_world() * m.dir_world().into_inner()));
+            let y = Vector5::new(
+                p_meas.x - z_h[0],
+                p_meas.y - z_h[1],
+                p_meas.z - z_h[2],
+                wrap_angle(am - z_h[3]),
+                wrap_angle(bm - z_h[4]),
+            );
+            let sp2 = params.wrist_measurement_std.powi(2);
+            let sa2 = params.angle_measurement_std.powi(2);
+            let r =
+                Matrix5::from_diagonal(&Vector5::new(sp2, sp2, sp2, sa2, sa2 / am.cos().powi(2)));
+            let s = h * p * h.transpose() + r;
+            let k = p * h.transpose() * s.try_inverse().expect("invertible");
+            let x_ref = before.x + k * y;
+            let ikh = Matrix6::identity() - k * h;
+            let p_ref = match update {
+                CovarianceUpdate::Joseph => ikh * p * ikh.transpose() + k * r * k.transpose(),
+                CovarianceUpdate::Standard => ikh * p,
+            };
+            // Same algebra, different rounding order; P's entries are ≥ 1e-12, so 1e-9
+            // relative to its largest entry is rounding, while any structural slip is O(1).
+            assert!((after.x - x_ref).norm() < 1e-12, "{update:?}: x");
+            let scale = p_ref.amax();
+            assert!((after.p - p_ref).amax() < 1e-9 * scale, "{update:?}: P");
+        }
+    }
+
+    #[test]
+    fn direct_residuals_equal_wrapped_differences() {
+        let dirs = [
+            Vector3::new(-1.0, 1e-3, 0.2),
+            Vector3::new(-1.0, -1e-3, -0.3),
+            Vector3::new(0.3, 0.4, -0.8),
+            Vector3::new(0.0, -0.9, 0.1),
+            Vector3::new(0.7, 0.1, 0.7),
+        ];
+        for i in &dirs {
+            for d in &dirs {
+                let i = i.normalize();
+                let (ra, rb) = angle_residuals(&i, &(d * 0.3));
+                let (am, bm) = alt_azimuth(&i);
+                let (ah, bh) = alt_azimuth(d);
+                assert!((ra - wrap_angle(am - ah)).abs() < 1e-12, "α: {i:?} {d:?}");
+                let diff = wrap_angle(rb - wrap_angle(bm - bh));
+                assert!(diff.abs() < 1e-12, "β: {i:?} {d:?}");
+            }
+        }
+    }
+
+    /// An instrument pointing along world −x sits on the ±π cut of β in the world frame: noisy
+    /// measurements land on both sides of it. Without the wrap, every second innovation would be
+    /// ≈ 2π and the filter would be thrown across the workspace.
+    #[test]
+    fn beta_cut_at_pi_does_not_disturb_the_filter() {
+        let f = Point3::new(0.0, 0.0, 0.0);
+        let mut ekf = FulcrumEkf::new(EkfParams {
+            frame: AngleFrame::World,
+            ..EkfParams::default()
+        })
+        .expect("valid");
+        for k in 0..4000 {
+            let t = k as f64 * 1e-3;
+            let phase = PI * t;
+            // The wrist circles in the y–z plane on the +x side: d points along −x.
+            let p = Point3::new(0.25, 0.075 * phase.cos(), 0.075 * phase.sin());
+            let d = f - p;
+            // Alternate a tiny azimuth error to either side of the cut.
+            let wobble = if k % 2 == 0 { 1e-4 } else { -1e-4 };
+            let meas = Vector3::new(d.x, d.y + wobble * d.norm(), d.z);
+            let (_, beta) = alt_azimuth(&meas);
+            if k > 0 {
+                assert!(beta.abs() > 2.0, "β {beta} should sit near ±π");
+            }
+            assert!(
+                !ekf.update(&Measurement::new(t, p, meas).expect("valid"))
+                    .is_rejected()
+            );
+        }
+        let err = (ekf.fulcrum_world().expect("initialised") - f).norm();
+        // ±1e-4 rad alternating errors average out; 1 mm bounds what 0.1 mrad of bias could do
+        // at 25 cm, while an unwrapped 2π innovation would leave metres of error.
+        assert!(err < 1e-3, "error {err}");
     }
 
     #[test]

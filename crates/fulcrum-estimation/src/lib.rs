@@ -52,6 +52,7 @@ mod ekf;
 mod error;
 mod estimator;
 mod filter;
+mod linalg;
 mod measurement;
 mod ortmaier;
 mod refine;
@@ -67,7 +68,7 @@ pub use bank::{
     TipSelector,
 };
 pub use dong::{DongLeastSquares, DongParams};
-pub use ekf::{CovarianceUpdate, EkfParams, FulcrumEkf, InitialFulcrum};
+pub use ekf::{CovarianceUpdate, EkfParams, FulcrumEkf, InitialFulcrum, angle_residuals};
 pub use error::ParamError;
 pub use estimator::{FulcrumEstimator, Rejection, UpdateOutcome};
 pub use filter::{Butterworth2, FilteredDirection};
