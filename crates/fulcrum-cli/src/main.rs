@@ -5,7 +5,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use fulcrum_experiments::replay::EstimateConfigFile;
 use fulcrum_experiments::stats::Spread;
 use fulcrum_experiments::{
-    MovingFulcrumParams, OutputOptions, SweepKind, SweepParams, read_toml, replay_csv,
+    MovingFulcrumParams, OutputOptions, SweepKind, SweepParams, Traces, read_toml, replay_csv,
     run_moving_fulcrum, run_sweep,
 };
 use indicatif::{ProgressBar, ProgressStyle};
@@ -43,6 +43,16 @@ enum ExperimentName {
     All,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum TraceChoice {
+    /// No traces.
+    None,
+    /// The first seed of each level.
+    FirstSeed,
+    /// Every run.
+    All,
+}
+
 #[derive(Args)]
 struct ExperimentArgs {
     /// Which experiment.
@@ -68,15 +78,15 @@ struct ExperimentArgs {
     /// Start of the window over which errors are summarised, s (noise, quantization).
     #[arg(long)]
     window_start: Option<f64>,
-    /// Estimator configuration (TOML with an [estimators] table) replacing the paper's set.
+    /// Estimator configuration (TOML with an `[estimators]` table) replacing the paper's set.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Every parameter from a file (a params.toml written by an earlier run); flags override it.
     #[arg(long)]
     params: Option<PathBuf>,
-    /// Do not write the per-run CSV traces.
-    #[arg(long)]
-    no_traces: bool,
+    /// Which runs write a per-step CSV trace and its sidecar TOML.
+    #[arg(long, value_enum, default_value = "first-seed")]
+    traces: TraceChoice,
     /// Do not draw the PNG figures.
     #[arg(long)]
     no_plots: bool,
@@ -90,7 +100,7 @@ struct EstimateArgs {
     /// Input CSV with columns t, p_x, p_y, p_z, i_x, i_y, i_z (world frame, SI); empty = missing.
     #[arg(long)]
     input: PathBuf,
-    /// Estimator configuration (TOML with an [estimators] table); the paper's defaults if omitted.
+    /// Estimator configuration (TOML with an `[estimators]` table); the paper's defaults if omitted.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Output CSV (its folder must exist).
@@ -158,7 +168,11 @@ fn experiment_one(name: ExperimentName, args: &ExperimentArgs, dir: PathBuf) -> 
     };
     let out = OutputOptions {
         dir: args.out.clone(),
-        traces: !args.no_traces,
+        traces: match args.traces {
+            TraceChoice::None => Traces::None,
+            TraceChoice::FirstSeed => Traces::FirstSeed,
+            TraceChoice::All => Traces::All,
+        },
         plots: !args.no_plots,
     };
     let started = Instant::now();

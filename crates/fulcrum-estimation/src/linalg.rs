@@ -1,6 +1,9 @@
 //! Small fixed-size Cholesky factorisation and solves: nalgebra's generic ones dominated the EKF
 //! step in a profile (its adjoint triangular solve alone took a quarter of the time).
 
+// Triangular index arithmetic reads like the textbook algorithms; iterator chains would hide it.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::SMatrix;
 
 /// A lower Cholesky factor `L` (`S = L Lᵀ`) with the reciprocals of its diagonal, so the solves

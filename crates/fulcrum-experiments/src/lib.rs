@@ -23,7 +23,7 @@ pub mod trace;
 pub use error::ExperimentError;
 pub use kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic, run_seed};
 pub use moving::{MovingFulcrumParams, MovingResult, run_moving_fulcrum};
-pub use output::OutputOptions;
+pub use output::{OutputOptions, Traces};
 pub use replay::{EstimateConfigFile, ReplaySummary, read_toml, replay_csv, write_toml};
 pub use sweep::{SweepKind, SweepParams, SweepResult, run_sweep};
 pub use trace::{RowWriter, TraceWriter};

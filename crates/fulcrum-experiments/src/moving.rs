@@ -183,7 +183,7 @@ pub fn run_moving_fulcrum(
         .into_par_iter()
         .map(|si| {
             let seed = run_seed(params.base_seed, 0, si);
-            let mut trace = match out.filter(|o| o.traces) {
+            let mut trace = match out.filter(|o| o.traces.wants(si)) {
                 Some(o) => {
                     let name = format!("moving-fulcrum_S{si:02}");
                     let mut run = toml::Table::new();

@@ -3,13 +3,37 @@
 use crate::ExperimentError;
 use std::path::{Path, PathBuf};
 
+/// Which runs get a per-step CSV trace (and its sidecar TOML).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Traces {
+    /// None.
+    None,
+    /// The first seed of every level (default): enough to replay and inspect, a tenth of the
+    /// disk of `All` for the default sweeps (about 2.3 MB per 6 s run).
+    #[default]
+    FirstSeed,
+    /// Every run.
+    All,
+}
+
+impl Traces {
+    /// Does the run with this seed index get a trace?
+    pub fn wants(self, seed_index: usize) -> bool {
+        match self {
+            Self::None => false,
+            Self::FirstSeed => seed_index == 0,
+            Self::All => true,
+        }
+    }
+}
+
 /// Where an experiment writes, and what.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutputOptions {
     /// The folder (created with its parents if missing).
     pub dir: PathBuf,
-    /// Write a per-step CSV (and its sidecar TOML) for every run.
-    pub traces: bool,
+    /// Which runs write a per-step trace.
+    pub traces: Traces,
     /// Draw the PNG figures.
     pub plots: bool,
 }
@@ -19,7 +43,7 @@ impl OutputOptions {
     pub fn all(dir: impl Into<PathBuf>) -> Self {
         Self {
             dir: dir.into(),
-            traces: true,
+            traces: Traces::All,
             plots: true,
         }
     }
@@ -29,7 +53,7 @@ impl OutputOptions {
     pub fn prepare(&self) -> Result<(), ExperimentError> {
         let mk = |p: &Path| std::fs::create_dir_all(p).map_err(ExperimentError::io(p));
         mk(&self.dir)?;
-        if self.traces {
+        if self.traces != Traces::None {
             mk(&self.runs_dir())?;
         }
         let probe = self.dir.join(".fulcrum-write-probe");

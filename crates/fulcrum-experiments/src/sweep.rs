@@ -302,7 +302,7 @@ pub fn run_sweep(
             let seed = run_seed(params.base_seed, li, si);
             let setup = params.setup_for(level, seed);
             let name = format!("{}_L{li:02}_S{si:02}", params.kind.name());
-            let mut trace = match out.filter(|o| o.traces) {
+            let mut trace = match out.filter(|o| o.traces.wants(si)) {
                 Some(o) => {
                     let dir = o.runs_dir();
                     let sidecar = EstimateConfigFile {

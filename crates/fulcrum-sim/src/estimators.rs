@@ -187,7 +187,7 @@ impl GateConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DongConfig {
-    /// Output label (default: "dong<n>").
+    /// Output label (default: `dong<n>`, e.g. `dong20`).
     pub label: Option<String>,
     /// Also report the refined estimate (default: true).
     pub refine: bool,
