@@ -10,6 +10,8 @@
 pub mod estimators;
 pub mod motion;
 pub mod palette;
+pub mod physics;
+pub mod robot;
 pub mod sensors;
 
 pub use estimators::{EstimatorConfigError, EstimatorsConfig};

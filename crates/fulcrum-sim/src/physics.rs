@@ -1,0 +1,314 @@
+//! The robot in rapier3d: a reduced-coordinate multibody loaded from the URDF with rapier3d-urdf.
+//!
+//! rapier runs in f32 (rapier3d-urdf exists only for that build); everything crossing this module's
+//! boundary is f64 nalgebra. Facts about rapier 0.36 this relies on (see DESIGN.md): the loader
+//! starts at q = 0 and ignores `<dynamics>`, so the start pose, damping and friction are set
+//! here; a joint torque is an equal and opposite torque pair on the child and parent bodies; user
+//! forces persist across steps and are reset every step.
+
+use crate::robot::{KinematicChain, RobotError};
+use nalgebra::{Isometry3, Point3, Vector3};
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use std::path::Path;
+
+fn v32(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+fn v64(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x as f64, v.y as f64, v.z as f64)
+}
+
+/// One movable joint of the chain, located in rapier.
+#[derive(Debug, Clone, Copy)]
+struct JointSlot {
+    handle: MultibodyJointHandle,
+    child: RigidBodyHandle,
+    parent: RigidBodyHandle,
+    /// Index of this joint's degree of freedom in the multibody's generalized coordinates.
+    dof: usize,
+    /// The parent is the fixed root: no reaction torque to apply.
+    parent_fixed: bool,
+}
+
+/// The robot simulated by rapier.
+pub struct PhysicsRobot {
+    world: PhysicsWorld,
+    slots: Vec<JointSlot>,
+    /// Rigid body of each chain link (`KinematicChain::links` order).
+    link_bodies: Vec<RigidBodyHandle>,
+    /// Multibody handle used to reach the multibody.
+    any_joint: MultibodyJointHandle,
+}
+
+impl PhysicsRobot {
+    /// Loads `urdf` as a multibody whose root is fixed at `world_from_root`, matches its joints to
+    /// `chain`, and sets the configuration `q0` (chain order), the joints' viscous damping
+    /// `damping` (N·m·s/rad, chain order) and the physics time step `dt` (s).
+    pub fn load(
+        urdf: &Path,
+        chain: &KinematicChain,
+        world_from_root: &Isometry3<f64>,
+        q0: &[f64],
+        damping: &[f64],
+        dt: f64,
+        gravity_world: &Vector3<f64>,
+    ) -> Result<Self, RobotError> {
+        let structure = |message: String| RobotError::Structure {
+            path: urdf.to_owned(),
+            message,
+        };
+        let options = UrdfLoaderOptions {
+            // Masses from the URDF inertials; no collision shapes (nothing here collides) keeps
+            // the step cheap.
+            create_colliders_from_collision_shapes: false,
+            create_colliders_from_visual_shapes: false,
+            apply_imported_mass_props: true,
+            make_roots_fixed: true,
+            shift: world_from_root.cast::<f32>().into(),
+            ..UrdfLoaderOptions::default()
+        };
+        let (robot, urdf_robot) =
+            UrdfRobot::from_file(urdf, options, None).map_err(|e| RobotError::Parse {
+                path: urdf.to_owned(),
+                message: e.to_string(),
+            })?;
+        let joint_names: Vec<String> = robot
+            .joints
+            .iter()
+            .map(|j| urdf_robot.joints[j.urdf_joint_index].name.clone())
+            .collect();
+        let link_names: Vec<String> = robot
+            .links
+            .iter()
+            .map(|l| urdf_robot.links[l.urdf_link_index].name.clone())
+            .collect();
+        let mut world = PhysicsWorld::new();
+        world.gravity = v32(gravity_world);
+        world.integration_parameters.dt = dt as f32;
+        // One solver iteration: an explicit body-wall spring is stable there (DESIGN.md), and
+        // the step costs a third of the default's.
+        world.integration_parameters.num_solver_iterations = 1;
+        let handles = robot.insert_using_multibody_joints(
+            &mut world.bodies,
+            &mut world.colliders,
+            &mut world.multibody_joints,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
+        let link_bodies = chain
+            .links
+            .iter()
+            .map(|l| {
+                link_names
+                    .iter()
+                    .position(|n| *n == l.name)
+                    .map(|i| handles.links[i].body)
+                    .ok_or_else(|| {
+                        structure(format!("link `{}` was not loaded by rapier3d-urdf", l.name))
+                    })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let root_body = link_bodies[0];
+        let mut slots = Vec::new();
+        for &k in &chain.movable {
+            let name = &chain.joints[k].name;
+            let i = joint_names.iter().position(|n| n == name).ok_or_else(|| {
+                structure(format!("joint `{name}` was not loaded by rapier3d-urdf"))
+            })?;
+            let h = &handles.joints[i];
+            let handle = h.joint.ok_or_else(|| {
+                structure(format!("joint `{name}` could not be a multibody joint"))
+            })?;
+            slots.push(JointSlot {
+                handle,
+                child: h.link2,
+                parent: h.link1,
+                dof: 0,
+                parent_fixed: h.link1 == root_body,
+            });
+        }
+        let any_joint = slots
+            .first()
+            .map(|s| s.handle)
+            .ok_or_else(|| structure("the chain has no movable joint".into()))?;
+        let mut robot = Self {
+            world,
+            slots,
+            link_bodies,
+            any_joint,
+        };
+        // The multibody counts its fixed root as free until the first forward kinematics.
+        robot.with_multibody(|mb, bodies| mb.forward_kinematics(bodies, true));
+        for s in 0..robot.slots.len() {
+            let handle = robot.slots[s].handle;
+            let dof = robot
+                .world
+                .multibody_joints
+                .get(handle)
+                .and_then(|(mb, link)| mb.link(link).map(|l| l.assembly_id()))
+                .ok_or_else(|| structure("multibody link vanished".into()))?;
+            robot.slots[s].dof = dof;
+        }
+        robot.set_configuration(q0);
+        let dofs: Vec<usize> = robot.slots.iter().map(|s| s.dof).collect();
+        robot.with_multibody(|mb, _| {
+            let d = mb.damping_mut();
+            d.fill(0.0);
+            for (&dof, &c) in dofs.iter().zip(damping) {
+                d[dof] = c as f32;
+            }
+        });
+        Ok(robot)
+    }
+
+    fn with_multibody<R>(&mut self, f: impl FnOnce(&mut Multibody, &mut RigidBodySet) -> R) -> R {
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(self.any_joint)
+            .unwrap_or_else(|| unreachable!("the robot's multibody exists while the robot does"));
+        f(mb, &mut self.world.bodies)
+    }
+
+    /// Sets the joint angles (chain order) with zero velocity.
+    pub fn set_configuration(&mut self, q: &[f64]) {
+        let current = self.joint_positions();
+        let slots = self.slots.clone();
+        self.with_multibody(|mb, bodies| {
+            for (s, (&target, now)) in slots.iter().zip(q.iter().zip(current)) {
+                let link = mb.links().position(|l| l.rigid_body_handle() == s.child);
+                if let Some(link) = link.and_then(|i| mb.link_mut(i)) {
+                    link.joint.apply_displacement(&[(target - now) as f32]);
+                }
+            }
+            mb.generalized_velocity_mut().fill(0.0);
+            mb.forward_kinematics(bodies, true);
+            mb.update_rigid_bodies(bodies, true);
+        });
+    }
+
+    /// Joint angles, rad (chain order).
+    pub fn joint_positions(&self) -> Vec<f64> {
+        let mut out = vec![0.0; self.slots.len()];
+        self.read_joint_positions(&mut out);
+        out
+    }
+
+    /// Joint angles into `out` (chain order), rad.
+    pub fn read_joint_positions(&self, out: &mut [f64]) {
+        for (o, s) in out.iter_mut().zip(&self.slots) {
+            *o = self
+                .world
+                .multibody_joints
+                .get(s.handle)
+                .and_then(|(mb, link)| mb.link(link))
+                .map_or(f64::NAN, |l| l.joint().coords()[3] as f64);
+        }
+    }
+
+    /// Joint velocities into `out` (chain order), rad/s.
+    pub fn read_joint_velocities(&self, out: &mut [f64]) {
+        let Some((mb, _)) = self.world.multibody_joints.get(self.any_joint) else {
+            return;
+        };
+        let v = mb.generalized_velocity();
+        for (o, s) in out.iter_mut().zip(&self.slots) {
+            *o = v[s.dof] as f64;
+        }
+    }
+
+    /// Clears every user force and torque (they persist across steps in rapier).
+    pub fn clear_forces(&mut self) {
+        for (_, b) in self.world.bodies.iter_mut() {
+            b.reset_forces(false);
+            b.reset_torques(false);
+        }
+    }
+
+    /// Applies torque `tau` (N·m) on movable joint `j` (chain order) about its axis `axis_world`:
+    /// `+tau` on the child link, `−tau` on the parent.
+    pub fn apply_joint_torque(&mut self, j: usize, axis_world: &Vector3<f64>, tau: f64) {
+        let s = self.slots[j];
+        let t = v32(&(axis_world * tau));
+        if let Some(b) = self.world.bodies.get_mut(s.child) {
+            b.add_torque(t, true);
+        }
+        if !s.parent_fixed
+            && let Some(b) = self.world.bodies.get_mut(s.parent)
+        {
+            b.add_torque(-t, true);
+        }
+    }
+
+    /// Applies a force (N, world) at a point (m, world) of chain link `link`.
+    pub fn apply_force_at_point(
+        &mut self,
+        link: usize,
+        force_world: &Vector3<f64>,
+        point_world: &Point3<f64>,
+    ) {
+        if let Some(b) = self.world.bodies.get_mut(self.link_bodies[link]) {
+            b.add_force_at_point(v32(force_world), v32(&point_world.coords), true);
+        }
+    }
+
+    /// Applies a torque (N·m, world) on chain link `link`.
+    pub fn apply_torque(&mut self, link: usize, torque_world: &Vector3<f64>) {
+        if let Some(b) = self.world.bodies.get_mut(self.link_bodies[link]) {
+            b.add_torque(v32(torque_world), true);
+        }
+    }
+
+    /// World pose of chain link `link`.
+    pub fn link_pose(&self, link: usize) -> Isometry3<f64> {
+        self.world
+            .bodies
+            .get(self.link_bodies[link])
+            .map_or(Isometry3::identity(), |b| {
+                nalgebra::Isometry3::<f32>::from(*b.position()).cast::<f64>()
+            })
+    }
+
+    /// Velocity (m/s, world) of the material point of chain link `link` now at `point_world`,
+    /// and the link's angular velocity (rad/s, world).
+    pub fn link_velocity_at(
+        &self,
+        link: usize,
+        point_world: &Point3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        self.world.bodies.get(self.link_bodies[link]).map_or(
+            (Vector3::zeros(), Vector3::zeros()),
+            |b| {
+                (
+                    v64(b.velocity_at_point(v32(&point_world.coords))),
+                    v64(b.angvel()),
+                )
+            },
+        )
+    }
+
+    /// Kinetic energy of every link, J.
+    pub fn kinetic_energy(&self) -> f64 {
+        self.link_bodies
+            .iter()
+            .filter_map(|h| self.world.bodies.get(*h))
+            .map(|b| b.kinetic_energy() as f64)
+            .sum()
+    }
+
+    /// Gravitational potential energy of every link relative to z = 0, J.
+    pub fn potential_energy(&self) -> f64 {
+        let g = v64(self.world.gravity);
+        self.link_bodies
+            .iter()
+            .filter_map(|h| self.world.bodies.get(*h))
+            .map(|b| -(b.mass() as f64) * g.dot(&v64(b.center_of_mass())))
+            .sum()
+    }
+
+    /// Advances the physics by one step of `dt` (as given at load time).
+    pub fn step(&mut self) {
+        self.world.step();
+    }
+}

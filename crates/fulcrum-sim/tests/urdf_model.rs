@@ -1,0 +1,159 @@
+//! The controller's model of the robot (our chain from the URDF) and rapier's multibody from the
+//! same URDF agree on every link pose, and gravity torques match finite differences of the
+//! potential energy.
+
+use fulcrum_sim::physics::PhysicsRobot;
+use fulcrum_sim::robot::{KinematicChain, read_urdf};
+use nalgebra::{Isometry3, Vector3};
+use std::path::PathBuf;
+
+fn urdf() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../urdf/achilles.urdf")
+}
+
+fn chain() -> KinematicChain {
+    let path = urdf();
+    let robot = read_urdf(&path).expect("reads");
+    KinematicChain::from_urdf(&robot, &path, "instrument").expect("chain")
+}
+
+#[test]
+fn chain_has_the_arms_joints_in_order() {
+    let c = chain();
+    let names: Vec<&str> = c
+        .movable
+        .iter()
+        .map(|&k| c.joints[k].name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "j_yaw",
+            "j_shoulder",
+            "j_elbow",
+            "w_roll_x",
+            "w_pitch_y",
+            "w_spin"
+        ]
+    );
+    assert_eq!(c.links.first().map(|l| l.name.as_str()), Some("base"));
+}
+
+#[test]
+fn our_forward_kinematics_matches_rapier() {
+    let c = chain();
+    let world_from_root = Isometry3::translation(-0.45, 0.0, 0.0);
+    let configs = [
+        [0.0; 6],
+        [0.3, -0.4, 1.2, 0.2, -0.3, 0.5],
+        [-0.8, 0.9, -1.5, -0.6, 0.7, -2.0],
+    ];
+    for q in configs {
+        let robot = PhysicsRobot::load(
+            &urdf(),
+            &c,
+            &world_from_root,
+            &q,
+            &[0.0; 6],
+            1e-3,
+            &Vector3::new(0.0, 0.0, -9.81),
+        )
+        .expect("loads");
+        let read = robot.joint_positions();
+        for (a, b) in read.iter().zip(&q) {
+            // f32 joint coordinates.
+            assert!((a - b).abs() < 1e-6, "joint reads {a}, set {b}");
+        }
+        let mut links = Vec::new();
+        let mut frames = Vec::new();
+        c.poses(&world_from_root, &q, &mut links, &mut frames);
+        for (k, ours) in links.iter().enumerate() {
+            let theirs = robot.link_pose(k);
+            let dp = (ours.translation.vector - theirs.translation.vector).norm();
+            let dr = ours.rotation.angle_to(&theirs.rotation);
+            // f32 physics: positions to ~1e-6 m over a 1 m chain, rotations to ~1e-6 rad.
+            assert!(
+                dp < 1e-5 && dr < 1e-5,
+                "{q:?} link {}: Δp {dp}, Δθ {dr}",
+                c.links[k].name
+            );
+        }
+    }
+}
+
+#[test]
+fn gravity_torques_are_the_gradient_of_potential_energy() {
+    let c = chain();
+    let root = Isometry3::translation(-0.45, 0.0, 0.0);
+    let g = Vector3::new(0.0, 0.0, -9.81);
+    let q = [0.3, -0.4, 1.2, 0.2, -0.3, 0.5];
+    let potential = |q: &[f64]| -> f64 {
+        let mut links = Vec::new();
+        let mut frames = Vec::new();
+        c.poses(&root, q, &mut links, &mut frames);
+        c.links
+            .iter()
+            .zip(&links)
+            .map(|(l, pose)| -l.mass * g.dot(&(pose * l.com_link).coords))
+            .sum()
+    };
+    let mut tau = [0.0; 6];
+    c.gravity_torques(&root, &q, &g, &mut tau);
+    for k in 0..6 {
+        let h = 1e-6;
+        let mut qp = q;
+        let mut qm = q;
+        qp[k] += h;
+        qm[k] -= h;
+        // Q = −∂V/∂q; central differences are exact to O(h²) ≈ 1e-12 here.
+        let fd = -(potential(&qp) - potential(&qm)) / (2.0 * h);
+        assert!((tau[k] - fd).abs() < 1e-6, "joint {k}: {} vs {fd}", tau[k]);
+    }
+}
+
+#[test]
+fn gravity_compensation_through_joint_torques_holds_the_robot_still_in_rapier() {
+    let c = chain();
+    let root = Isometry3::translation(-0.45, 0.0, 0.0);
+    let g = Vector3::new(0.0, 0.0, -9.81);
+    let q0 = [0.2, -0.5, 1.3, 0.3, -0.2, 0.1];
+    let mut robot =
+        PhysicsRobot::load(&urdf(), &c, &root, &q0, &[0.0; 6], 1e-3, &g).expect("loads");
+    let mut q = [0.0; 6];
+    let mut tau = [0.0; 6];
+    let mut links = Vec::new();
+    let mut frames = Vec::new();
+    for _ in 0..1000 {
+        robot.read_joint_positions(&mut q);
+        c.gravity_torques(&root, &q, &g, &mut tau);
+        c.poses(&root, &q, &mut links, &mut frames);
+        robot.clear_forces();
+        for (j, &k) in c.movable.iter().enumerate() {
+            let axis = frames[k].rotation * c.joints[k].axis.into_inner();
+            robot.apply_joint_torque(j, &axis, -tau[j]);
+        }
+        robot.step();
+    }
+    robot.read_joint_positions(&mut q);
+    // The roll about the shaft (w_spin, last) has 3e-7 kg·m² of inertia about the shaft:
+    // rounding-level coupling torques spin it slowly (≈ 0.01 rad/s), and it does not move the
+    // instrument's axis. The five joints that place the axis must hold.
+    let drift = q[..5]
+        .iter()
+        .zip(&q0)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    // Without compensation the arm falls by radians in 1 s; with it only f32 rounding and the
+    // one-step lag of the torques remain.
+    assert!(drift < 1e-3, "drift {drift} rad: {q:?}");
+    let mut q_free = q0;
+    q_free[5] = 0.0;
+    c.poses(&root, &q_free, &mut links, &mut frames);
+    let axis_start = links[links.len() - 1].rotation * Vector3::new(0.0, 0.0, -1.0);
+    let axis_end = robot.link_pose(c.links.len() - 1).rotation * Vector3::new(0.0, 0.0, -1.0);
+    assert!(
+        axis_start.angle(&axis_end) < 1e-3,
+        "axis moved {}",
+        axis_start.angle(&axis_end)
+    );
+}
