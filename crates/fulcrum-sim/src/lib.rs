@@ -7,6 +7,7 @@
 //! Randomness lives here, never in `fulcrum-estimation`: every noise source takes an explicit
 //! RNG, so a scene and a seed give the same numbers bit for bit.
 
+pub mod body_wall;
 pub mod estimators;
 pub mod motion;
 pub mod palette;
