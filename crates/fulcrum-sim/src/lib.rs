@@ -7,13 +7,16 @@
 //! Randomness lives here, never in `fulcrum-estimation`: every noise source takes an explicit
 //! RNG, so a scene and a seed give the same numbers bit for bit.
 
+pub mod arm;
 pub mod body_wall;
 pub mod estimators;
 pub mod motion;
 pub mod palette;
 pub mod physics;
 pub mod robot;
+pub mod scene;
 pub mod sensors;
+pub mod world;
 
 pub use estimators::{EstimatorConfigError, EstimatorsConfig};
 pub use motion::{IncisionMotion, MotionError, WristCircle};

@@ -140,3 +140,48 @@ mod tests {
         }
     }
 }
+
+/// The robot's joint sensors: encoders on the actuated joints, potentiometers on the wrist.
+/// All angles in rad.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointSensors {
+    /// Encoder resolution of the actuated joints, rad.
+    pub encoder_resolution: f64,
+    /// Gaussian noise of the actuated joints, rad.
+    pub encoder_noise_std: f64,
+    /// Gaussian noise of each wrist potentiometer, rad.
+    pub wrist_noise_std: f64,
+    /// Quantization step of the potentiometers, rad.
+    pub wrist_quantization: f64,
+    /// Probability that a whole sample is lost.
+    pub dropout_probability: f64,
+}
+
+impl JointSensors {
+    /// Reads the true angles `q_true` into `q_measured`; `false` when the sample is lost.
+    pub fn read<R: Rng + ?Sized>(
+        &self,
+        q_true: &[f64],
+        actuated: &[usize],
+        wrist: &[usize],
+        rng: &mut R,
+        q_measured: &mut [f64],
+    ) -> bool {
+        q_measured.copy_from_slice(q_true);
+        for &k in actuated {
+            let noise: f64 = StandardNormal.sample(rng);
+            q_measured[k] = quantize(
+                q_true[k] + noise * self.encoder_noise_std,
+                self.encoder_resolution,
+            );
+        }
+        for &k in wrist {
+            let noise: f64 = StandardNormal.sample(rng);
+            q_measured[k] = quantize(
+                q_true[k] + noise * self.wrist_noise_std,
+                self.wrist_quantization,
+            );
+        }
+        !(self.dropout_probability > 0.0 && rng.random::<f64>() < self.dropout_probability)
+    }
+}

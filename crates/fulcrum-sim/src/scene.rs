@@ -1,0 +1,502 @@
+//! Scene files (`scenes/*.toml`): the robot and the roles of its joints, the start pose, the
+//! incision and how it moves, the body wall, the sensors, the controller and its scripted wrist
+//! target, the estimators, duration and seed. Unknown keys are rejected; every value is checked
+//! before anything runs, and an error names the file, the field and the value.
+
+use crate::body_wall::{
+    AxialFriction, BodyWall, CompositeBodyWall, ExponentialStiffening, InclinationMoment,
+    LinearSpringDamper, StandardLinearSolid,
+};
+use crate::estimators::EstimatorsConfig;
+use crate::motion::{IncisionMotion, WristCircle};
+use nalgebra::{Unit, Vector3};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A scene, as written in TOML.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Name used for output files (default: the file's stem).
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Control, sensor and estimator period, s (default: 0.001).
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    /// Physics substeps per control step: the body wall is recomputed on each (default: 2).
+    #[serde(default = "default_substeps")]
+    pub physics_substeps: usize,
+    /// Seed of every noise source (default: 0).
+    #[serde(default)]
+    pub seed: u64,
+    /// Gravity, world frame, m/s² (default: [0, 0, −9.81]).
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+    /// The robot.
+    pub robot: RobotSection,
+    /// Where the robot starts.
+    #[serde(default)]
+    pub start: StartSection,
+    /// The incision.
+    pub incision: IncisionSection,
+    /// The body wall.
+    pub body_wall: BodyWallSection,
+    /// What the robot measures.
+    #[serde(default)]
+    pub sensors: SensorsSection,
+    /// The wrist controller and its scripted target.
+    pub controller: ControllerSection,
+    /// The estimators in the loop.
+    #[serde(default)]
+    pub estimators: EstimatorsConfig,
+}
+
+fn default_dt() -> f64 {
+    1e-3
+}
+fn default_substeps() -> usize {
+    2
+}
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+/// `[robot]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSection {
+    /// URDF file, relative to the scene file.
+    pub urdf: PathBuf,
+    /// Position of the URDF root in the world, m.
+    #[serde(default)]
+    pub base_position: [f64; 3],
+    /// Orientation of the URDF root (roll, pitch, yaw about fixed x, y, z), degrees.
+    #[serde(default)]
+    pub base_rpy_deg: [f64; 3],
+    /// Joints the controller drives (three, placing the wrist).
+    pub actuated: Vec<String>,
+    /// Passive wrist joints (their axes must meet at the wrist point).
+    pub wrist: Vec<String>,
+    /// The instrument's link.
+    pub instrument_link: String,
+    /// Instrument axis in the instrument link's frame, wrist towards tip (default: [0, 0, −1]).
+    #[serde(default = "default_axis")]
+    pub instrument_axis: [f64; 3],
+    /// Wrist point to tip, m (default: 0.4).
+    #[serde(default = "default_length")]
+    pub instrument_length: f64,
+    /// Torque limit of each actuated joint, N·m (default: the URDF's effort limits).
+    #[serde(default)]
+    pub torque_limits: Option<Vec<f64>>,
+    /// Viscous damping of each wrist joint, N·m·s/rad (default: the URDF's `<dynamics>`).
+    #[serde(default)]
+    pub wrist_damping: Option<Vec<f64>>,
+}
+
+fn default_axis() -> [f64; 3] {
+    [0.0, 0.0, -1.0]
+}
+fn default_length() -> f64 {
+    0.4
+}
+
+/// `[start]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct StartSection {
+    /// Initial guess for the inverse kinematics, degrees, by joint name (default: the elbow-up
+    /// guess `j_shoulder = −35`, `j_elbow = 70` when those joints exist, 0 otherwise).
+    #[serde(default)]
+    pub guess_deg: BTreeMap<String, f64>,
+}
+
+/// `[incision]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IncisionSection {
+    /// How the incision moves.
+    pub motion: IncisionMotion,
+}
+
+/// A lateral body-wall model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum LateralModel {
+    /// `F = −k δ − c v` (Kelvin–Voigt).
+    Linear {
+        /// N/m.
+        stiffness: f64,
+        /// N·s/m.
+        #[serde(default)]
+        damping: f64,
+    },
+    /// The same as `linear`: Kelvin–Voigt is a spring and a damper in parallel.
+    KelvinVoigt {
+        /// N/m.
+        stiffness: f64,
+        /// N·s/m.
+        damping: f64,
+    },
+    /// `|F| = k δ₀ (e^{|δ|/δ₀} − 1)` plus damping.
+    Exponential {
+        /// Stiffness at zero deflection, N/m.
+        stiffness: f64,
+        /// Stiffening length δ₀, m.
+        length: f64,
+        /// N·s/m.
+        #[serde(default)]
+        damping: f64,
+    },
+    /// Standard linear solid.
+    StandardLinearSolid {
+        /// Equilibrium stiffness, N/m.
+        stiffness_equilibrium: f64,
+        /// Maxwell arm stiffness, N/m.
+        stiffness_maxwell: f64,
+        /// Relaxation time, s.
+        relaxation_time: f64,
+    },
+}
+
+/// `[body_wall]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodyWallSection {
+    /// Lateral model.
+    pub lateral: LateralModel,
+    /// Optional moment resisting inclination away from the start direction.
+    #[serde(default)]
+    pub inclination: Option<InclinationSection>,
+    /// Optional seal friction along the shaft.
+    #[serde(default)]
+    pub axial_friction: Option<AxialFrictionSection>,
+}
+
+/// `[body_wall.inclination]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InclinationSection {
+    /// N·m/rad.
+    pub stiffness: f64,
+    /// N·m·s/rad.
+    #[serde(default)]
+    pub damping: f64,
+}
+
+/// `[body_wall.axial_friction]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxialFrictionSection {
+    /// Coulomb friction, N.
+    pub coulomb: f64,
+    /// Viscous friction, N·s/m.
+    #[serde(default)]
+    pub viscous: f64,
+    /// Smooth stick–slip velocity scale, m/s (0: sign).
+    #[serde(default)]
+    pub stick_velocity: f64,
+}
+
+/// `[sensors]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorsSection {
+    /// Encoder resolution of the actuated joints, degrees (default: 0.001, µm at the wrist).
+    pub encoder_resolution_deg: f64,
+    /// Gaussian noise on the actuated joints, degrees (default: 0).
+    pub encoder_noise_std_deg: f64,
+    /// Gaussian noise on each wrist potentiometer, degrees (default: 0.2, as the paper measured).
+    pub wrist_noise_std_deg: f64,
+    /// Quantization step of the potentiometers, degrees (default: 0).
+    pub wrist_quantization_deg: f64,
+    /// Probability that a whole sample is lost (default: 0).
+    pub dropout_probability: f64,
+}
+
+impl Default for SensorsSection {
+    fn default() -> Self {
+        Self {
+            encoder_resolution_deg: 0.001,
+            encoder_noise_std_deg: 0.0,
+            wrist_noise_std_deg: 0.2,
+            wrist_quantization_deg: 0.0,
+            dropout_probability: 0.0,
+        }
+    }
+}
+
+/// `[controller]`: Cartesian impedance of the wrist point towards a scripted target, with
+/// gravity compensation, through the actuated joints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSection {
+    /// Wrist stiffness, N/m (default: 1500).
+    #[serde(default = "default_kp")]
+    pub stiffness: f64,
+    /// Wrist damping, N·s/m (default: 60).
+    #[serde(default = "default_kd")]
+    pub damping: f64,
+    /// Compensate gravity (default: true).
+    #[serde(default = "default_true")]
+    pub gravity_compensation: bool,
+    /// The scripted wrist target: the paper's circle (until the agents land).
+    pub target: WristCircle,
+}
+
+fn default_kp() -> f64 {
+    1500.0
+}
+fn default_kd() -> f64 {
+    60.0
+}
+fn default_true() -> bool {
+    true
+}
+
+/// A scene that cannot be used: names the file, the field and the value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SceneError {
+    /// Reading the file failed.
+    #[error("{path}: {message}")]
+    Read {
+        /// The scene file.
+        path: PathBuf,
+        /// What failed.
+        message: String,
+    },
+    /// TOML syntax, an unknown key or a value of the wrong type (the message names the key and
+    /// the line).
+    #[error("{path}: {message}")]
+    Parse {
+        /// The scene file.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value out of range.
+    #[error("{path}: {field} = {value} is invalid: it must be {requirement}")]
+    Invalid {
+        /// The scene file.
+        path: PathBuf,
+        /// Dotted path of the field.
+        field: String,
+        /// The value.
+        value: String,
+        /// What it must be.
+        requirement: &'static str,
+    },
+}
+
+impl Scene {
+    /// Reads and validates a scene file.
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError::Read {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        let scene: Scene = toml::from_str(&text).map_err(|e| SceneError::Parse {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        scene.validate(path)?;
+        Ok(scene)
+    }
+
+    /// The name of the scene: `name`, or the file stem.
+    pub fn name_or(&self, path: &Path) -> String {
+        self.name.clone().unwrap_or_else(|| {
+            path.file_stem()
+                .map_or("scene".into(), |s| s.to_string_lossy().into_owned())
+        })
+    }
+
+    /// The URDF path, resolved against the scene file's folder.
+    pub fn urdf_path(&self, scene_path: &Path) -> PathBuf {
+        scene_path
+            .parent()
+            .unwrap_or_else(|| Path::new("."))
+            .join(&self.robot.urdf)
+    }
+
+    /// Checks every value (the URDF-dependent checks happen when the world is built).
+    pub fn validate(&self, path: &Path) -> Result<(), SceneError> {
+        let bad = |field: &str, value: f64, requirement: &'static str| SceneError::Invalid {
+            path: path.to_owned(),
+            field: field.into(),
+            value: value.to_string(),
+            requirement,
+        };
+        let positive = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(field, v, "finite and > 0"))
+            }
+        };
+        let non_negative = |field: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(bad(field, v, "finite and ≥ 0"))
+            }
+        };
+        positive("duration", self.duration)?;
+        positive("dt", self.dt)?;
+        if self.physics_substeps == 0 {
+            return Err(bad("physics_substeps", 0.0, "≥ 1"));
+        }
+        positive("robot.instrument_length", self.robot.instrument_length)?;
+        if Vector3::from(self.robot.instrument_axis).norm() == 0.0 {
+            return Err(bad("robot.instrument_axis", 0.0, "a non-zero vector"));
+        }
+        if let Some(l) = &self.robot.torque_limits {
+            if l.len() != self.robot.actuated.len() {
+                return Err(bad(
+                    "robot.torque_limits",
+                    l.len() as f64,
+                    "one per actuated joint",
+                ));
+            }
+            for (k, v) in l.iter().enumerate() {
+                positive(&format!("robot.torque_limits[{k}]"), *v)?;
+            }
+        }
+        if let Some(d) = &self.robot.wrist_damping {
+            if d.len() != self.robot.wrist.len() {
+                return Err(bad(
+                    "robot.wrist_damping",
+                    d.len() as f64,
+                    "one per wrist joint",
+                ));
+            }
+            for (k, v) in d.iter().enumerate() {
+                non_negative(&format!("robot.wrist_damping[{k}]"), *v)?;
+            }
+        }
+        self.incision
+            .motion
+            .validate()
+            .map_err(|e| SceneError::Invalid {
+                path: path.to_owned(),
+                field: "incision.motion".into(),
+                value: e.to_string(),
+                requirement: "a valid motion",
+            })?;
+        match &self.body_wall.lateral {
+            LateralModel::Linear { stiffness, damping }
+            | LateralModel::KelvinVoigt { stiffness, damping } => {
+                non_negative("body_wall.lateral.stiffness", *stiffness)?;
+                non_negative("body_wall.lateral.damping", *damping)?;
+            }
+            LateralModel::Exponential {
+                stiffness,
+                length,
+                damping,
+            } => {
+                non_negative("body_wall.lateral.stiffness", *stiffness)?;
+                positive("body_wall.lateral.length", *length)?;
+                non_negative("body_wall.lateral.damping", *damping)?;
+            }
+            LateralModel::StandardLinearSolid {
+                stiffness_equilibrium,
+                stiffness_maxwell,
+                relaxation_time,
+            } => {
+                non_negative(
+                    "body_wall.lateral.stiffness_equilibrium",
+                    *stiffness_equilibrium,
+                )?;
+                non_negative("body_wall.lateral.stiffness_maxwell", *stiffness_maxwell)?;
+                positive("body_wall.lateral.relaxation_time", *relaxation_time)?;
+            }
+        }
+        if let Some(i) = &self.body_wall.inclination {
+            non_negative("body_wall.inclination.stiffness", i.stiffness)?;
+            non_negative("body_wall.inclination.damping", i.damping)?;
+        }
+        if let Some(a) = &self.body_wall.axial_friction {
+            non_negative("body_wall.axial_friction.coulomb", a.coulomb)?;
+            non_negative("body_wall.axial_friction.viscous", a.viscous)?;
+            non_negative("body_wall.axial_friction.stick_velocity", a.stick_velocity)?;
+        }
+        let s = &self.sensors;
+        non_negative("sensors.encoder_resolution_deg", s.encoder_resolution_deg)?;
+        non_negative("sensors.encoder_noise_std_deg", s.encoder_noise_std_deg)?;
+        non_negative("sensors.wrist_noise_std_deg", s.wrist_noise_std_deg)?;
+        non_negative("sensors.wrist_quantization_deg", s.wrist_quantization_deg)?;
+        if !(0.0..1.0).contains(&s.dropout_probability) {
+            return Err(bad(
+                "sensors.dropout_probability",
+                s.dropout_probability,
+                "in [0, 1)",
+            ));
+        }
+        non_negative("controller.stiffness", self.controller.stiffness)?;
+        non_negative("controller.damping", self.controller.damping)?;
+        self.controller
+            .target
+            .validate()
+            .map_err(|e| SceneError::Invalid {
+                path: path.to_owned(),
+                field: "controller.target".into(),
+                value: e.to_string(),
+                requirement: "a valid circle",
+            })?;
+        self.estimators.build().map_err(|e| SceneError::Invalid {
+            path: path.to_owned(),
+            field: format!("estimators.{}", e.section),
+            value: e.source.to_string(),
+            requirement: "valid estimator parameters",
+        })?;
+        Ok(())
+    }
+}
+
+impl BodyWallSection {
+    /// The model, with the inclination moment's rest direction `rest_dir_world`.
+    pub fn build(&self, rest_dir_world: Unit<Vector3<f64>>) -> Box<dyn BodyWall> {
+        let mut parts: Vec<Box<dyn BodyWall>> = vec![match self.lateral {
+            LateralModel::Linear { stiffness, damping }
+            | LateralModel::KelvinVoigt { stiffness, damping } => {
+                Box::new(LinearSpringDamper { stiffness, damping })
+            }
+            LateralModel::Exponential {
+                stiffness,
+                length,
+                damping,
+            } => Box::new(ExponentialStiffening {
+                stiffness,
+                length,
+                damping,
+            }),
+            LateralModel::StandardLinearSolid {
+                stiffness_equilibrium,
+                stiffness_maxwell,
+                relaxation_time,
+            } => Box::new(StandardLinearSolid::new(
+                stiffness_equilibrium,
+                stiffness_maxwell,
+                relaxation_time,
+            )),
+        }];
+        if let Some(i) = &self.inclination {
+            parts.push(Box::new(InclinationMoment {
+                stiffness: i.stiffness,
+                damping: i.damping,
+                rest_dir_world,
+            }));
+        }
+        if let Some(a) = &self.axial_friction {
+            parts.push(Box::new(AxialFriction {
+                coulomb: a.coulomb,
+                viscous: a.viscous,
+                stick_velocity: a.stick_velocity,
+            }));
+        }
+        Box::new(CompositeBodyWall::new(parts))
+    }
+}
