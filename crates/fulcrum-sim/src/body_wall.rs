@@ -81,6 +81,24 @@ impl std::ops::Add for BodyWallWrench {
     }
 }
 
+/// A linear lateral spring-damper that the simulation integrates implicitly (a soft joint in
+/// rapier's solver). A model declares the part of itself that is one; the world applies the rest
+/// of [`BodyWall::wrench`] explicitly.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ImplicitLateral {
+    /// N/m.
+    pub stiffness: f64,
+    /// N·s/m.
+    pub damping: f64,
+}
+
+impl ImplicitLateral {
+    /// The force this part exerts at the given state: `−k δ − c v⊥`.
+    pub fn force(&self, s: &ShaftState) -> Vector3<f64> {
+        -s.lateral_offset() * self.stiffness - s.lateral_velocity() * self.damping
+    }
+}
+
 /// A body-wall model.
 pub trait BodyWall: Send {
     /// The wrench for the current shaft state. `dt` is the time since the previous call (models
@@ -92,6 +110,13 @@ pub trait BodyWall: Send {
 
     /// Forgets internal state.
     fn reset(&mut self) {}
+
+    /// The part of [`BodyWall::wrench`] that is a linear lateral spring-damper, for implicit
+    /// integration (default: none, all explicit). Stiff parts belong here: explicitly, a 10 kN/m
+    /// wall pumps energy into the arm.
+    fn implicit_lateral(&self) -> ImplicitLateral {
+        ImplicitLateral::default()
+    }
 }
 
 /// Linear lateral spring-damper (Kelvin–Voigt): `F = −k δ − c v⊥` (default model).
@@ -104,6 +129,12 @@ pub struct LinearSpringDamper {
 }
 
 impl BodyWall for LinearSpringDamper {
+    fn implicit_lateral(&self) -> ImplicitLateral {
+        ImplicitLateral {
+            stiffness: self.stiffness,
+            damping: self.damping,
+        }
+    }
     fn wrench(&mut self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
         BodyWallWrench {
             force_world: -s.lateral_offset() * self.stiffness - s.lateral_velocity() * self.damping,
@@ -128,6 +159,13 @@ pub struct ExponentialStiffening {
 }
 
 impl BodyWall for ExponentialStiffening {
+    /// The small-deflection stiffness and the damping are implicit; the stiffening is explicit.
+    fn implicit_lateral(&self) -> ImplicitLateral {
+        ImplicitLateral {
+            stiffness: self.stiffness,
+            damping: self.damping,
+        }
+    }
     fn wrench(&mut self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
         let d = s.lateral_offset();
         let x = d.norm();
@@ -174,6 +212,13 @@ impl StandardLinearSolid {
 }
 
 impl BodyWall for StandardLinearSolid {
+    /// The equilibrium spring is implicit; the Maxwell arm's relaxing force is explicit.
+    fn implicit_lateral(&self) -> ImplicitLateral {
+        ImplicitLateral {
+            stiffness: self.stiffness_equilibrium,
+            damping: 0.0,
+        }
+    }
     fn wrench(&mut self, s: &ShaftState, dt: f64) -> BodyWallWrench {
         // dF₁/dt = k₁ v − F₁/τ  ⇒  F₁(t+dt) = e^{−dt/τ} F₁ + k₁ τ (1 − e^{−dt/τ}) v.
         let decay = (-dt / self.relaxation_time).exp();
@@ -290,6 +335,17 @@ impl BodyWall for CompositeBodyWall {
     }
     fn reset(&mut self) {
         self.parts.iter_mut().for_each(|p| p.reset());
+    }
+    fn implicit_lateral(&self) -> ImplicitLateral {
+        self.parts
+            .iter()
+            .fold(ImplicitLateral::default(), |acc, p| {
+                let i = p.implicit_lateral();
+                ImplicitLateral {
+                    stiffness: acc.stiffness + i.stiffness,
+                    damping: acc.damping + i.damping,
+                }
+            })
     }
 }
 

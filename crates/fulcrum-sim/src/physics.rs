@@ -32,9 +32,19 @@ struct JointSlot {
     parent_fixed: bool,
 }
 
+/// The trocar: a kinematic body at the incision, tied to the instrument by a soft joint that
+/// carries the body wall's linear lateral spring-damper implicitly.
+#[derive(Debug, Clone, Copy)]
+struct Trocar {
+    body: RigidBodyHandle,
+    joint: ImpulseJointHandle,
+    link: usize,
+}
+
 /// The robot simulated by rapier.
 pub struct PhysicsRobot {
     world: PhysicsWorld,
+    trocar: Option<Trocar>,
     slots: Vec<JointSlot>,
     /// Rigid body of each chain link (`KinematicChain::links` order).
     link_bodies: Vec<RigidBodyHandle>,
@@ -66,6 +76,8 @@ impl PhysicsRobot {
             create_colliders_from_visual_shapes: false,
             apply_imported_mass_props: true,
             make_roots_fixed: true,
+            // rapier put a body to sleep mid-oscillation in a probe: nothing here may sleep.
+            rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
             shift: world_from_root.cast::<f32>().into(),
             ..UrdfLoaderOptions::default()
         };
@@ -134,6 +146,7 @@ impl PhysicsRobot {
             .ok_or_else(|| structure("the chain has no movable joint".into()))?;
         let mut robot = Self {
             world,
+            trocar: None,
             slots,
             link_bodies,
             any_joint,
@@ -305,6 +318,82 @@ impl PhysicsRobot {
             .filter_map(|h| self.world.bodies.get(*h))
             .map(|b| -(b.mass() as f64) * g.dot(&v64(b.center_of_mass())))
             .sum()
+    }
+
+    /// Adds the trocar at `incision_world`, holding chain link `link` (the instrument) with a
+    /// lateral spring of `stiffness` (N/m) and `damping` (N·s/m) that rapier's solver integrates
+    /// implicitly (a soft joint: force-based motors on the joint's two lateral axes). Explicit
+    /// springs held over a step inject energy once the wall is stiff (a 10 kN/m wall more than
+    /// tripled the energy of a passive system at one substep); the soft joint does not.
+    pub fn add_trocar(
+        &mut self,
+        incision_world: &Point3<f64>,
+        link: usize,
+        stiffness: f64,
+        damping: f64,
+    ) {
+        let body = self.world.bodies.insert(
+            RigidBodyBuilder::kinematic_position_based()
+                .can_sleep(false)
+                .translation(v32(&incision_world.coords)),
+        );
+        let (k, c) = (stiffness as f32, damping as f32);
+        let mut joint = GenericJointBuilder::new(JointAxesMask::empty()).build();
+        for axis in [JointAxis::LinY, JointAxis::LinZ] {
+            joint.set_motor_model(axis, MotorModel::ForceBased);
+            joint.set_motor_position(axis, 0.0, k, c);
+        }
+        let handle = self
+            .world
+            .impulse_joints
+            .insert(body, self.link_bodies[link], joint, true);
+        self.trocar = Some(Trocar {
+            body,
+            joint: handle,
+            link,
+        });
+    }
+
+    /// Re-anchors the trocar joint for the coming step: its x axis along the shaft `dir_world`,
+    /// anchored at the incision on the trocar and at the crossing point on the instrument, so that
+    /// the joint's lateral offset is the wall's deflection. The trocar moves to
+    /// `incision_next_world` over the step.
+    pub fn update_trocar(
+        &mut self,
+        incision_world: &Point3<f64>,
+        incision_next_world: &Point3<f64>,
+        crossing_world: &Point3<f64>,
+        dir_world: &nalgebra::Unit<Vector3<f64>>,
+    ) {
+        let Some(t) = self.trocar else { return };
+        let rot = nalgebra::UnitQuaternion::rotation_between(&Vector3::x(), dir_world)
+            .unwrap_or_else(|| {
+                nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
+            });
+        let instrument = self.link_pose(t.link);
+        let frame1 = Isometry3::from_parts(nalgebra::Translation3::identity(), rot);
+        let world_frame2 =
+            Isometry3::from_parts(nalgebra::Translation3::from(crossing_world.coords), rot);
+        let frame2 = instrument.inverse() * world_frame2;
+        if let Some(b) = self.world.bodies.get_mut(t.body) {
+            b.set_translation(v32(&incision_world.coords), false);
+            b.set_next_kinematic_translation(v32(&incision_next_world.coords));
+        }
+        if let Some(j) = self.world.impulse_joints.get_mut(t.joint, true) {
+            j.data.set_local_frame1(frame1.cast::<f32>().into());
+            j.data.set_local_frame2(frame2.cast::<f32>().into());
+        }
+    }
+
+    /// World poses of the trocar joint's two frames as rapier holds them (diagnostics).
+    pub fn trocar_frames_world(&self) -> Option<(Isometry3<f64>, Isometry3<f64>)> {
+        let t = self.trocar?;
+        let j = self.world.impulse_joints.get(t.joint)?;
+        let b1 = self.world.bodies.get(t.body)?;
+        let b2 = self.world.bodies.get(self.link_bodies[t.link])?;
+        let f1 = nalgebra::Isometry3::<f32>::from(*b1.position() * j.data.local_frame1);
+        let f2 = nalgebra::Isometry3::<f32>::from(*b2.position() * j.data.local_frame2);
+        Some((f1.cast(), f2.cast()))
     }
 
     /// Advances the physics by one step of `dt` (as given at load time).

@@ -174,8 +174,17 @@ impl World {
         )?;
         let s = &scene.sensors;
         let n = arm.chain.dof();
+        let body_wall = scene.body_wall.build(dir0);
+        let mut physics = physics;
+        let implicit = body_wall.implicit_lateral();
+        physics.add_trocar(
+            &incision0,
+            arm.chain.links.len() - 1,
+            implicit.stiffness,
+            implicit.damping,
+        );
         Ok(Self {
-            body_wall: scene.body_wall.build(dir0),
+            body_wall,
             incision: scene.incision.motion.clone(),
             target: scene.controller.target.clone(),
             sensors: JointSensors {
@@ -222,6 +231,12 @@ impl World {
     /// The arm (kinematics and roles).
     pub fn arm(&self) -> &Arm {
         &self.arm
+    }
+
+    /// World poses of the trocar joint's frames (on the incision and on the shaft) as the
+    /// physics engine holds them after the last step's re-anchoring.
+    pub fn trocar_frames_world(&self) -> Option<(Isometry3<f64>, Isometry3<f64>)> {
+        self.physics.trocar_frames_world()
     }
 
     /// The control period, s.
@@ -309,13 +324,22 @@ impl World {
             let t = t0 + s as f64 * sub_dt;
             let shaft = self.shaft_state(t);
             let wrench = self.body_wall.wrench(&shaft, sub_dt);
+            // The linear lateral part is integrated implicitly by the trocar joint; only the
+            // rest of the model's force is applied explicitly.
+            let explicit = wrench.force_world - self.body_wall.implicit_lateral().force(&shaft);
+            self.physics.update_trocar(
+                &shaft.incision_world,
+                &self.incision.position_world(t + sub_dt),
+                &shaft.crossing_world(),
+                &shaft.dir_world,
+            );
             self.physics.clear_forces();
             for (c, axis) in axes.iter().enumerate() {
                 self.physics
                     .apply_joint_torque(self.arm.actuated[c], axis, torques[c]);
             }
             self.physics
-                .apply_force_at_point(last, &wrench.force_world, &shaft.crossing_world());
+                .apply_force_at_point(last, &explicit, &shaft.crossing_world());
             self.physics.apply_torque(last, &wrench.torque_world);
             self.last_force = wrench.force_world;
             self.last_deflection = shaft.lateral_offset().norm();

@@ -1,32 +1,200 @@
-//! The physics world of a scene, end to end.
+//! The physics world of a scene, end to end: pivoting, energy, long runs, estimators in the loop.
 
+use fulcrum_sim::motion::{IncisionMotion, WristCircle};
+use fulcrum_sim::scene::{LateralModel, Scene};
 use fulcrum_sim::world::World;
+use nalgebra::Vector3;
 use std::path::PathBuf;
 
-fn scene(name: &str) -> PathBuf {
+fn scene_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../scenes")
         .join(name)
 }
 
+fn circle() -> (Scene, PathBuf) {
+    let p = scene_path("circle.toml");
+    (Scene::load(&p).expect("loads"), p)
+}
+
+/// The wrist held still at the circle's start point.
+fn held(mut s: Scene) -> Scene {
+    s.controller.target = WristCircle {
+        holds: vec![[0.0, 1e9]],
+        ..s.controller.target
+    };
+    s
+}
+
 #[test]
-fn circle_scene_pivots_about_the_incision_and_the_estimators_converge() {
-    let mut world = World::from_file(&scene("circle.toml")).expect("builds");
-    let mut max_dev: f64 = 0.0;
-    let mut last = None;
-    for _ in 0..4000 {
-        let r = world.step();
-        max_dev = max_dev.max(r.body_wall_deflection);
-        last = Some(r);
+fn static_pivot_the_wall_balances_the_instruments_weight_about_the_passive_wrist() {
+    // The passive wrist transmits no moment, so at rest the wall's lateral force at depth d
+    // balances the instrument's gravity moment about the wrist: F = m g r_com sinθ / d, and the
+    // linear wall deflects by δ = F / k. URDF: m = 0.09 kg, COM 0.16 m down the shaft.
+    let (mut s, p) = circle();
+    s = held(s);
+    s.body_wall.axial_friction = None;
+    s.sensors.wrist_noise_std_deg = 0.0;
+    let k = 2000.0;
+    s.body_wall.lateral = LateralModel::Linear {
+        stiffness: k,
+        damping: 5.0,
+    };
+    let mut world = World::new(&s, &p).expect("builds");
+    let mut r = world.step();
+    for _ in 0..2000 {
+        r = world.step();
     }
-    let r = last.expect("stepped");
-    eprintln!("{r:#?}");
-    for o in world.estimators().outputs() {
-        eprintln!(
-            "{}: {:?}",
-            o.label,
-            o.fulcrum_world.map(|f| (f - r.truth.incision_world).norm())
+    let d = (r.truth.incision_world - r.truth.wrist_world).norm();
+    let tilt = r.truth.dir_world.angle(&-Vector3::z_axis());
+    let (m, r_com, g) = (0.09, 0.16, 9.81);
+    let expected_force = m * g * r_com * tilt.sin() / d;
+    let force = r.body_wall_force_world.norm();
+    let expected_deflection = expected_force / k;
+    // 2 %: the controller holds the wrist within µm, the wrist joints' damping is negligible at
+    // rest; what remains is f32 physics and the wall's tiny axial component of the force.
+    assert!(
+        (force - expected_force).abs() < 0.02 * expected_force,
+        "force {force} vs {expected_force}"
+    );
+    assert!(
+        (r.body_wall_deflection - expected_deflection).abs() < 0.02 * expected_deflection,
+        "deflection {} vs {expected_deflection}",
+        r.body_wall_deflection
+    );
+}
+
+/// No gravity, no controller, no friction: the arm and instrument are a passive damped system
+/// pre-loaded by an incision that jumped 3 mm sideways. Its energy (kinetic + stored in the wall)
+/// may only decrease.
+fn energy_only_decays(stiffness: f64, substeps: usize) {
+    let (mut s, p) = circle();
+    s = held(s);
+    s.gravity = [0.0; 3];
+    s.controller.stiffness = 0.0;
+    s.controller.damping = 0.0;
+    s.controller.gravity_compensation = false;
+    s.physics_substeps = substeps;
+    s.body_wall.axial_friction = None;
+    s.body_wall.lateral = LateralModel::Linear {
+        stiffness,
+        damping: 2.0,
+    };
+    s.incision.motion = IncisionMotion::Step {
+        at: [0.0; 3],
+        displacement: [0.0, 0.003, 0.0],
+        t_start: 1e-9,
+    };
+    let mut world = World::new(&s, &p).expect("builds");
+    world.step();
+    let e0 = world.energy();
+    let mut prev = e0;
+    let mut max_rise: f64 = 0.0;
+    let mut peak: f64 = 0.0;
+    for _ in 0..3000 {
+        world.step();
+        let e = world.energy();
+        assert!(e.is_finite());
+        max_rise = max_rise.max(e - prev);
+        peak = peak.max(e);
+        prev = e;
+    }
+    // Never above where it started. An explicit wall force held over the step broke this badly
+    // (10 kN/m: 3.5 E0 at one substep, 1.5 E0 at two); the implicit trocar joint does not.
+    assert!(
+        peak <= e0 * (1.0 + 1e-6),
+        "k = {stiffness}: energy peaked at {peak} J > E0 = {e0} J"
+    );
+    // Step to step it decays up to the single solver iteration's inexact solution of the
+    // implicit system (measured ≤ 1.1 % of E0 per step at two substeps, 0 from four on).
+    assert!(
+        max_rise <= 0.02 * e0,
+        "k = {stiffness}: energy rose by {max_rise} J in a step (E0 = {e0})"
+    );
+    assert!(
+        prev < 0.5 * e0,
+        "k = {stiffness}: energy {prev} did not decay from {e0}"
+    );
+}
+
+#[test]
+fn energy_only_decays_with_the_default_wall() {
+    energy_only_decays(2000.0, 2);
+}
+
+#[test]
+fn energy_only_decays_with_a_stiff_wall() {
+    // The top of the literature range: 10 kN/m, with the passive wrist's light damping.
+    energy_only_decays(10_000.0, 2);
+}
+
+#[test]
+fn estimators_converge_on_the_incision_in_the_loop() {
+    let (s, p) = circle();
+    let mut world = World::new(&s, &p).expect("builds");
+    for _ in 0..6000 {
+        world.step();
+    }
+    let f = s.incision.motion.position_world(6.0);
+    let err = |label: &str| {
+        let o = world.estimators().output(label).expect("output");
+        (o.fulcrum_world.expect("estimate") - f).norm()
+    };
+    // Kinematic experiment at σ = 0.2°: EKF ≈ 0.1 mm, Dong20 ≈ 1–2 mm. The physics adds the
+    // wall's deflection (≤ 0.1 mm here), so 1 mm and 5 mm bound them.
+    assert!(err("ekf") < 1e-3, "ekf {}", err("ekf"));
+    assert!(err("ekf+refined") < 1e-3);
+    assert!(err("dong20") < 5e-3, "dong20 {}", err("dong20"));
+}
+
+/// Regression: a text edit once dropped the per-substep re-anchoring, leaving the trocar joint
+/// with identity frames: it then pulled the *wrist* towards the incision with hundreds of newtons
+/// and the arm collapsed. The joint must sit at the incision and at the shaft's crossing point.
+#[test]
+fn trocar_joint_is_anchored_at_the_incision_and_the_crossing_point() {
+    let (s, p) = circle();
+    let mut world = World::new(&s, &p).expect("builds");
+    for _ in 0..50 {
+        let r = world.step();
+        let (f1, f2) = world.trocar_frames_world().expect("trocar");
+        let axis = f1.rotation * Vector3::x();
+        // frame 1 at the incision, x along the shaft (f32 physics: 1e-5).
+        assert!((f1.translation.vector - r.truth.incision_world.coords).norm() < 1e-5);
+        assert!(axis.angle(&r.truth.dir_world) < 1e-3);
+        // frame 2 on the shaft, beside the incision by the wall's deflection (≤ 1 mm here).
+        let offset = f2.translation.vector - f1.translation.vector;
+        assert!(
+            offset.dot(&axis).abs() < 1e-3 && offset.norm() < 1e-3,
+            "{offset:?}"
         );
     }
-    eprintln!("max deflection {max_dev}");
+}
+
+#[test]
+fn ten_simulated_minutes_without_nan_or_drift() {
+    let (s, p) = circle();
+    let mut world = World::new(&s, &p).expect("builds");
+    let steps = 600_000;
+    let mut early = (0.0, 0u32);
+    let mut late = (0.0, 0u32);
+    for k in 0..steps {
+        let r = world.step();
+        assert!(
+            r.truth.wrist_world.coords.iter().all(|v| v.is_finite()),
+            "NaN at step {k}"
+        );
+        let track = (r.target_world - r.truth.wrist_world).norm();
+        if (4_000..6_000).contains(&k) {
+            early = (early.0 + track, early.1 + 1);
+        }
+        if k >= steps - 2_000 {
+            late = (late.0 + track, late.1 + 1);
+        }
+    }
+    let (early, late) = (early.0 / early.1 as f64, late.0 / late.1 as f64);
+    // The same revolution's tracking error after 10 minutes as after 4 s, to 10 µm: no drift.
+    assert!((late - early).abs() < 1e-5, "tracking {early} → {late}");
+    let f = s.incision.motion.position_world(600.0);
+    let ekf = world.estimators().output("ekf").expect("ekf");
+    assert!((ekf.fulcrum_world.expect("estimate") - f).norm() < 1e-3);
 }
