@@ -5,8 +5,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use fulcrum_experiments::replay::EstimateConfigFile;
 use fulcrum_experiments::stats::Spread;
 use fulcrum_experiments::{
-    MovingFulcrumParams, OutputOptions, SweepKind, SweepParams, Traces, read_toml, replay_csv,
-    run_moving_fulcrum, run_sweep,
+    MovingFulcrumParams, OutputOptions, RunOutputs, SweepKind, SweepParams, Traces, read_toml,
+    replay_csv, run_moving_fulcrum, run_scene, run_sweep,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -29,6 +29,28 @@ enum Command {
     Experiment(ExperimentArgs),
     /// Run the estimators over a recorded measurement stream (CSV) and write their estimates.
     Estimate(EstimateArgs),
+    /// Run a scene headless: the physics world with the estimators in the loop.
+    Run(RunArgs),
+    /// Validate a scene (and its URDF) without running it.
+    CheckScene(CheckSceneArgs),
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// The scene file (TOML).
+    scene: PathBuf,
+    /// Output folder (created if missing): `<scene>.csv` per step and `<scene>-summary.csv`.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Do not write the per-step CSV (the summary is still written).
+    #[arg(long)]
+    no_csv: bool,
+}
+
+#[derive(Args)]
+struct CheckSceneArgs {
+    /// The scene file (TOML).
+    scene: PathBuf,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -324,11 +346,81 @@ fn estimate(args: EstimateArgs) -> Result<()> {
     Ok(())
 }
 
+fn run(args: RunArgs) -> Result<()> {
+    let outputs = RunOutputs {
+        dir: args.out.clone(),
+        csv: !args.no_csv,
+    };
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {percent}% simulated, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let summary = run_scene(&args.scene, Some(&outputs), |done, total| {
+        if done % 100 == 0 {
+            bar.set_length(total);
+            bar.set_position(done);
+        }
+        true
+    })?;
+    bar.finish_and_clear();
+    println!(
+        "{}: {:.1} s simulated in {:.2} s ({:.0}× real time, {:.1} µs per step), {} samples lost",
+        summary.scene,
+        summary.simulated,
+        summary.wall_clock,
+        summary.real_time_factor(),
+        summary.wall_clock / summary.steps.max(1) as f64 * 1e6,
+        summary.invalid_samples
+    );
+    println!("second half of the run (after convergence), mm or N:");
+    println!(
+        "{:>26} {:>16} {:>10} {:>10} {:>10}",
+        "quantity", "estimator", "mean", "rms", "max"
+    );
+    for r in &summary.rows {
+        let scale = if r.quantity.ends_with("_m") { 1e3 } else { 1.0 };
+        println!(
+            "{:>26} {:>16} {:>10.3} {:>10.3} {:>10.3}",
+            r.quantity.trim_end_matches("_m").trim_end_matches("_n"),
+            r.estimator,
+            r.mean * scale,
+            r.rms * scale,
+            r.max * scale
+        );
+    }
+    println!("-> {}", args.out.display());
+    Ok(())
+}
+
+fn check_scene(args: CheckSceneArgs) -> Result<()> {
+    let world = fulcrum_sim::world::World::from_file(&args.scene)?;
+    let arm = world.arm();
+    println!(
+        "{}: ok ({} from {}, {} movable joints, instrument {} m, estimators: {})",
+        args.scene.display(),
+        arm.chain.robot_name,
+        arm.chain.source.display(),
+        arm.chain.dof(),
+        arm.instrument_length,
+        world
+            .estimators()
+            .tip_labels()
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Ok(())
+}
+
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Experiment(a) => experiment(a),
         Command::Estimate(a) => estimate(a),
+        Command::Run(a) => run(a),
+        Command::CheckScene(a) => check_scene(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

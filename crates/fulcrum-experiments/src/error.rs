@@ -70,6 +70,9 @@ pub enum ExperimentError {
     /// A motion description is invalid.
     #[error(transparent)]
     Motion(#[from] fulcrum_sim::MotionError),
+    /// A scene or its robot is invalid.
+    #[error(transparent)]
+    Scene(#[from] fulcrum_sim::world::WorldError),
     /// Drawing a plot failed.
     #[error("{path}: plotting failed: {message}")]
     Plot {

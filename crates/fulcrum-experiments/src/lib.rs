@@ -16,6 +16,7 @@ pub mod moving;
 pub mod output;
 pub mod plot;
 pub mod replay;
+pub mod scene_run;
 pub mod stats;
 pub mod sweep;
 pub mod trace;
@@ -25,5 +26,6 @@ pub use kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic, run_seed}
 pub use moving::{MovingFulcrumParams, MovingResult, run_moving_fulcrum};
 pub use output::{OutputOptions, Traces};
 pub use replay::{EstimateConfigFile, ReplaySummary, read_toml, replay_csv, write_toml};
+pub use scene_run::{RunOutputs, RunSummary, run_scene};
 pub use sweep::{SweepKind, SweepParams, SweepResult, run_sweep};
 pub use trace::{RowWriter, TraceWriter};

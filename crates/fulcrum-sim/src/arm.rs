@@ -27,8 +27,8 @@ pub struct Arm {
 /// Scratch buffers for forward kinematics without allocation in the loop.
 #[derive(Debug, Clone, Default)]
 pub struct FkScratch {
-    links: Vec<Isometry3<f64>>,
-    frames: Vec<Isometry3<f64>>,
+    pub(crate) links: Vec<Isometry3<f64>>,
+    pub(crate) frames: Vec<Isometry3<f64>>,
 }
 
 impl Arm {

@@ -101,9 +101,15 @@ impl ImplicitLateral {
 
 /// A body-wall model.
 pub trait BodyWall: Send {
-    /// The wrench for the current shaft state. `dt` is the time since the previous call (models
-    /// with internal state, such as the standard linear solid, advance it by `dt`).
-    fn wrench(&mut self, shaft: &ShaftState, dt: f64) -> BodyWallWrench;
+    /// The wrench over the coming step of `dt` s, at the shaft state at its start. Does not
+    /// change the model: internal state moves on in [`BodyWall::advance`].
+    fn wrench(&self, shaft: &ShaftState, dt: f64) -> BodyWallWrench;
+
+    /// Moves internal state (if any) over a step of `dt` s that ended at `shaft` (default:
+    /// nothing). Called after the physics step, with the velocity the step produced: a model
+    /// that updated its state from the velocity at the step's start lagged the implicit solver by
+    /// one step and, for the standard linear solid, threw the arm 0.5 m about.
+    fn advance(&mut self, _shaft: &ShaftState, _dt: f64) {}
 
     /// Elastic energy stored in the wall, J (for energy checks; 0 for purely dissipative parts).
     fn stored_energy(&self, shaft: &ShaftState) -> f64;
@@ -111,10 +117,10 @@ pub trait BodyWall: Send {
     /// Forgets internal state.
     fn reset(&mut self) {}
 
-    /// The part of [`BodyWall::wrench`] that is a linear lateral spring-damper, for implicit
-    /// integration (default: none, all explicit). Stiff parts belong here: explicitly, a 10 kN/m
+    /// The part of [`BodyWall::wrench`] over the coming step of `dt` s that is a linear lateral
+    /// spring-damper, for implicit integration (default: none, all explicit). Stiff parts belong here: explicitly, a 10 kN/m
     /// wall pumps energy into the arm.
-    fn implicit_lateral(&self) -> ImplicitLateral {
+    fn implicit_lateral(&self, _dt: f64) -> ImplicitLateral {
         ImplicitLateral::default()
     }
 }
@@ -129,13 +135,13 @@ pub struct LinearSpringDamper {
 }
 
 impl BodyWall for LinearSpringDamper {
-    fn implicit_lateral(&self) -> ImplicitLateral {
+    fn implicit_lateral(&self, _dt: f64) -> ImplicitLateral {
         ImplicitLateral {
             stiffness: self.stiffness,
             damping: self.damping,
         }
     }
-    fn wrench(&mut self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
+    fn wrench(&self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
         BodyWallWrench {
             force_world: -s.lateral_offset() * self.stiffness - s.lateral_velocity() * self.damping,
             torque_world: Vector3::zeros(),
@@ -160,13 +166,13 @@ pub struct ExponentialStiffening {
 
 impl BodyWall for ExponentialStiffening {
     /// The small-deflection stiffness and the damping are implicit; the stiffening is explicit.
-    fn implicit_lateral(&self) -> ImplicitLateral {
+    fn implicit_lateral(&self, _dt: f64) -> ImplicitLateral {
         ImplicitLateral {
             stiffness: self.stiffness,
             damping: self.damping,
         }
     }
-    fn wrench(&mut self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
+    fn wrench(&self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
         let d = s.lateral_offset();
         let x = d.norm();
         let elastic = if x > 0.0 {
@@ -212,23 +218,30 @@ impl StandardLinearSolid {
 }
 
 impl BodyWall for StandardLinearSolid {
-    /// The equilibrium spring is implicit; the Maxwell arm's relaxing force is explicit.
-    fn implicit_lateral(&self) -> ImplicitLateral {
+    /// The equilibrium spring is implicit, and so is the Maxwell arm's response to this step's
+    /// velocity: over a step `F₁ ← e^{−dt/τ} F₁ + k₁ τ (1 − e^{−dt/τ}) v` is a damper of
+    /// `c = k₁ τ (1 − e^{−dt/τ})` on top of the decaying memory `e^{−dt/τ} F₁` (explicit).
+    fn implicit_lateral(&self, dt: f64) -> ImplicitLateral {
         ImplicitLateral {
             stiffness: self.stiffness_equilibrium,
-            damping: 0.0,
+            damping: self.maxwell_gain(dt),
         }
     }
-    fn wrench(&mut self, s: &ShaftState, dt: f64) -> BodyWallWrench {
-        // dF₁/dt = k₁ v − F₁/τ  ⇒  F₁(t+dt) = e^{−dt/τ} F₁ + k₁ τ (1 − e^{−dt/τ}) v.
+    fn wrench(&self, s: &ShaftState, dt: f64) -> BodyWallWrench {
+        // The Maxwell force at the end of the step, predicted with the velocity at its start.
         let decay = (-dt / self.relaxation_time).exp();
-        self.maxwell_force = self.maxwell_force * decay
-            + s.lateral_velocity()
-                * (self.stiffness_maxwell * self.relaxation_time * (1.0 - decay));
+        let f1 = self.maxwell_force * decay + s.lateral_velocity() * self.maxwell_gain(dt);
         BodyWallWrench {
-            force_world: -s.lateral_offset() * self.stiffness_equilibrium - self.maxwell_force,
+            force_world: -s.lateral_offset() * self.stiffness_equilibrium - f1,
             torque_world: Vector3::zeros(),
         }
+    }
+    fn advance(&mut self, s: &ShaftState, dt: f64) {
+        // dF₁/dt = k₁ v − F₁/τ  ⇒  F₁(t+dt) = e^{−dt/τ} F₁ + k₁ τ (1 − e^{−dt/τ}) v, with the
+        // velocity the step produced.
+        let decay = (-dt / self.relaxation_time).exp();
+        self.maxwell_force =
+            self.maxwell_force * decay + s.lateral_velocity() * self.maxwell_gain(dt);
     }
     fn stored_energy(&self, s: &ShaftState) -> f64 {
         let arm = if self.stiffness_maxwell > 0.0 {
@@ -240,6 +253,13 @@ impl BodyWall for StandardLinearSolid {
     }
     fn reset(&mut self) {
         self.maxwell_force = Vector3::zeros();
+    }
+}
+
+impl StandardLinearSolid {
+    /// `k₁ τ (1 − e^{−dt/τ})`: the Maxwell arm's force per unit velocity over a step.
+    fn maxwell_gain(&self, dt: f64) -> f64 {
+        -self.stiffness_maxwell * self.relaxation_time * (-dt / self.relaxation_time).exp_m1()
     }
 }
 
@@ -257,7 +277,7 @@ pub struct InclinationMoment {
 }
 
 impl BodyWall for InclinationMoment {
-    fn wrench(&mut self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
+    fn wrench(&self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
         let i = s.dir_world.into_inner();
         let axis = i.cross(&self.rest_dir_world);
         let sin = axis.norm();
@@ -293,7 +313,7 @@ pub struct AxialFriction {
 }
 
 impl BodyWall for AxialFriction {
-    fn wrench(&mut self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
+    fn wrench(&self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
         let v = s.axial_velocity();
         let coulomb = if self.stick_velocity > 0.0 {
             self.coulomb * (v / self.stick_velocity).tanh()
@@ -325,9 +345,12 @@ impl CompositeBodyWall {
 }
 
 impl BodyWall for CompositeBodyWall {
-    fn wrench(&mut self, s: &ShaftState, dt: f64) -> BodyWallWrench {
+    fn advance(&mut self, s: &ShaftState, dt: f64) {
+        self.parts.iter_mut().for_each(|p| p.advance(s, dt));
+    }
+    fn wrench(&self, s: &ShaftState, dt: f64) -> BodyWallWrench {
         self.parts
-            .iter_mut()
+            .iter()
             .fold(BodyWallWrench::default(), |acc, p| acc + p.wrench(s, dt))
     }
     fn stored_energy(&self, s: &ShaftState) -> f64 {
@@ -336,11 +359,11 @@ impl BodyWall for CompositeBodyWall {
     fn reset(&mut self) {
         self.parts.iter_mut().for_each(|p| p.reset());
     }
-    fn implicit_lateral(&self) -> ImplicitLateral {
+    fn implicit_lateral(&self, dt: f64) -> ImplicitLateral {
         self.parts
             .iter()
             .fold(ImplicitLateral::default(), |acc, p| {
-                let i = p.implicit_lateral();
+                let i = p.implicit_lateral(dt);
                 ImplicitLateral {
                     stiffness: acc.stiffness + i.stiffness,
                     damping: acc.damping + i.damping,
@@ -379,7 +402,7 @@ mod tests {
 
     #[test]
     fn linear_spring_damper_closed_form() {
-        let mut m = LinearSpringDamper {
+        let m = LinearSpringDamper {
             stiffness: 2000.0,
             damping: 5.0,
         };
@@ -391,7 +414,7 @@ mod tests {
 
     #[test]
     fn exponential_stiffening_closed_form_and_energy_is_its_integral() {
-        let mut m = ExponentialStiffening {
+        let m = ExponentialStiffening {
             stiffness: 1000.0,
             length: 0.01,
             damping: 0.0,
@@ -430,6 +453,7 @@ mod tests {
                 Vector3::new(x_final / 1e-3, 0.0, 0.0),
             );
             f = m.wrench(&s, dt).force_world.x;
+            m.advance(&s, dt);
         }
         // Just after the ramp: ≈ (k∞ + k₁) x, less the relaxation during the 1 ms ramp
         // (≈ 0.25 %, τ = 200 ms).
@@ -439,6 +463,7 @@ mod tests {
         );
         let held = shaft(Vector3::new(x_final, 0.0, 0.0), Vector3::zeros());
         let f_tau = m.wrench(&held, tau).force_world.x;
+        m.advance(&held, tau);
         // After one τ held: k∞ x + k₁ x e^{-1} (to the same 0.25 %).
         let expected = k_inf * x_final + k1 * x_final * (-1f64).exp();
         assert!(
@@ -446,13 +471,14 @@ mod tests {
             "{f_tau} vs {expected}"
         );
         let f_inf = m.wrench(&held, 20.0 * tau).force_world.x;
+        m.advance(&held, 20.0 * tau);
         assert!((f_inf + k_inf * x_final).abs() < 1e-6);
     }
 
     #[test]
     fn inclination_moment_turns_the_axis_back_to_rest() {
         let rest = -Vector3::z_axis();
-        let mut m = InclinationMoment {
+        let m = InclinationMoment {
             stiffness: 0.5,
             damping: 0.0,
             rest_dir_world: rest,
@@ -472,7 +498,7 @@ mod tests {
 
     #[test]
     fn axial_friction_opposes_sliding() {
-        let mut sharp = AxialFriction {
+        let sharp = AxialFriction {
             coulomb: 1.0,
             viscous: 2.0,
             stick_velocity: 0.0,
@@ -481,7 +507,7 @@ mod tests {
         // Moving deeper (along −z = the axis) at 5 cm/s: F = −(1 + 2·0.05) along the axis.
         let f = sharp.wrench(&s, 1e-3).force_world;
         assert!((f - Vector3::new(0.0, 0.0, 1.1)).norm() < 1e-12);
-        let mut smooth = AxialFriction {
+        let smooth = AxialFriction {
             stick_velocity: 0.01,
             ..sharp
         };
@@ -493,7 +519,7 @@ mod tests {
 
     #[test]
     fn composite_adds_its_parts() {
-        let mut c = CompositeBodyWall::new(vec![
+        let c = CompositeBodyWall::new(vec![
             Box::new(LinearSpringDamper {
                 stiffness: 1000.0,
                 damping: 0.0,

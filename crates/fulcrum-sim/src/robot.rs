@@ -349,29 +349,25 @@ impl KinematicChain {
     }
 
     /// Generalized gravity torques `Q = Σ_l J_lᵀ m_l g` on every movable joint (`q` order), N·m:
-    /// the torques gravity applies; a controller compensates with `−Q`.
+    /// the torques gravity applies; a controller compensates with `−Q`. `links` and `frames` are
+    /// scratch buffers (see [`KinematicChain::poses`]), reused so the 1 kHz loop does not allocate.
     pub fn gravity_torques(
         &self,
         world_from_root: &Isometry3<f64>,
         q: &[f64],
         gravity_world: &Vector3<f64>,
+        links: &mut Vec<Isometry3<f64>>,
+        frames: &mut Vec<Isometry3<f64>>,
         out: &mut [f64],
     ) {
-        let mut links = Vec::with_capacity(self.links.len());
-        let mut frames = Vec::with_capacity(self.joints.len());
-        self.poses(world_from_root, q, &mut links, &mut frames);
-        let coms: Vec<Point3<f64>> = self
-            .links
-            .iter()
-            .zip(&links)
-            .map(|(l, pose)| pose * l.com_link)
-            .collect();
+        self.poses(world_from_root, q, links, frames);
         for (slot, &k) in out.iter_mut().zip(&self.movable) {
             let o = frames[k].translation.vector;
             let axis = frames[k].rotation * self.joints[k].axis.into_inner();
             *slot = (k + 1..self.links.len())
                 .map(|l| {
-                    axis.cross(&(coms[l].coords - o))
+                    let com = links[l] * self.links[l].com_link;
+                    axis.cross(&(com.coords - o))
                         .dot(&(gravity_world * self.links[l].mass))
                 })
                 .sum();

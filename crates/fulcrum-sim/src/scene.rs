@@ -26,7 +26,9 @@ pub struct Scene {
     /// Control, sensor and estimator period, s (default: 0.001).
     #[serde(default = "default_dt")]
     pub dt: f64,
-    /// Physics substeps per control step: the body wall is recomputed on each (default: 2).
+    /// Physics substeps per control step: the body wall is re-anchored and recomputed on each
+    /// (default: 1; the wall's stiff linear part is implicit, so one is stable; 4 make the energy
+    /// of a passive system strictly monotone step to step, at about 4× the cost).
     #[serde(default = "default_substeps")]
     pub physics_substeps: usize,
     /// Seed of every noise source (default: 0).
@@ -58,7 +60,7 @@ fn default_dt() -> f64 {
     1e-3
 }
 fn default_substeps() -> usize {
-    2
+    1
 }
 fn default_gravity() -> [f64; 3] {
     [0.0, 0.0, -9.81]

@@ -176,7 +176,7 @@ impl World {
         let n = arm.chain.dof();
         let body_wall = scene.body_wall.build(dir0);
         let mut physics = physics;
-        let implicit = body_wall.implicit_lateral();
+        let implicit = body_wall.implicit_lateral(scene.dt / scene.physics_substeps as f64);
         physics.add_trocar(
             &incision0,
             arm.chain.links.len() - 1,
@@ -301,6 +301,8 @@ impl World {
                 &self.arm.world_from_root,
                 &self.q_meas,
                 &self.gravity_world,
+                &mut self.fk.links,
+                &mut self.fk.frames,
                 &mut self.gravity_tau,
             );
         } else {
@@ -326,7 +328,8 @@ impl World {
             let wrench = self.body_wall.wrench(&shaft, sub_dt);
             // The linear lateral part is integrated implicitly by the trocar joint; only the
             // rest of the model's force is applied explicitly.
-            let explicit = wrench.force_world - self.body_wall.implicit_lateral().force(&shaft);
+            let explicit =
+                wrench.force_world - self.body_wall.implicit_lateral(sub_dt).force(&shaft);
             self.physics.update_trocar(
                 &shaft.incision_world,
                 &self.incision.position_world(t + sub_dt),
@@ -344,6 +347,8 @@ impl World {
             self.last_force = wrench.force_world;
             self.last_deflection = shaft.lateral_offset().norm();
             self.physics.step();
+            let after = self.shaft_state(t + sub_dt);
+            self.body_wall.advance(&after, sub_dt);
         }
         self.step += 1;
 

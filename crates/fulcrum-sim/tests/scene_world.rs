@@ -67,7 +67,7 @@ fn static_pivot_the_wall_balances_the_instruments_weight_about_the_passive_wrist
 /// No gravity, no controller, no friction: the arm and instrument are a passive damped system
 /// pre-loaded by an incision that jumped 3 mm sideways. Its energy (kinetic + stored in the wall)
 /// may only decrease.
-fn energy_only_decays(stiffness: f64, substeps: usize) {
+fn energy_only_decays(stiffness: f64, substeps: usize, max_step_rise: f64) {
     let (mut s, p) = circle();
     s = held(s);
     s.gravity = [0.0; 3];
@@ -105,11 +105,12 @@ fn energy_only_decays(stiffness: f64, substeps: usize) {
         peak <= e0 * (1.0 + 1e-6),
         "k = {stiffness}: energy peaked at {peak} J > E0 = {e0} J"
     );
-    // Step to step it decays up to the single solver iteration's inexact solution of the
-    // implicit system (measured ≤ 1.1 % of E0 per step at two substeps, 0 from four on).
+    // Step to step: strictly non-increasing from four substeps on (f32 slack 1e-6 of E0); at one
+    // and two substeps a step may give back part of what the last took (measured ≤ 7 % and
+    // ≤ 1.1 % of E0 during the first oscillation), never above E0 (asserted above).
     assert!(
-        max_rise <= 0.02 * e0,
-        "k = {stiffness}: energy rose by {max_rise} J in a step (E0 = {e0})"
+        max_rise <= max_step_rise * e0,
+        "k = {stiffness}, {substeps} substeps: energy rose by {max_rise} J in a step (E0 = {e0})"
     );
     assert!(
         prev < 0.5 * e0,
@@ -119,13 +120,16 @@ fn energy_only_decays(stiffness: f64, substeps: usize) {
 
 #[test]
 fn energy_only_decays_with_the_default_wall() {
-    energy_only_decays(2000.0, 2);
+    energy_only_decays(2000.0, 1, 0.1);
+    energy_only_decays(2000.0, 4, 1e-6);
 }
 
 #[test]
 fn energy_only_decays_with_a_stiff_wall() {
     // The top of the literature range: 10 kN/m, with the passive wrist's light damping.
-    energy_only_decays(10_000.0, 2);
+    energy_only_decays(10_000.0, 1, 0.1);
+    energy_only_decays(10_000.0, 2, 0.02);
+    energy_only_decays(10_000.0, 4, 1e-6);
 }
 
 #[test]

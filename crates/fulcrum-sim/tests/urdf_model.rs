@@ -98,7 +98,7 @@ fn gravity_torques_are_the_gradient_of_potential_energy() {
             .sum()
     };
     let mut tau = [0.0; 6];
-    c.gravity_torques(&root, &q, &g, &mut tau);
+    c.gravity_torques(&root, &q, &g, &mut Vec::new(), &mut Vec::new(), &mut tau);
     for k in 0..6 {
         let h = 1e-6;
         let mut qp = q;
@@ -125,7 +125,7 @@ fn gravity_compensation_through_joint_torques_holds_the_robot_still_in_rapier() 
     let mut frames = Vec::new();
     for _ in 0..1000 {
         robot.read_joint_positions(&mut q);
-        c.gravity_torques(&root, &q, &g, &mut tau);
+        c.gravity_torques(&root, &q, &g, &mut Vec::new(), &mut Vec::new(), &mut tau);
         c.poses(&root, &q, &mut links, &mut frames);
         robot.clear_forces();
         for (j, &k) in c.movable.iter().enumerate() {

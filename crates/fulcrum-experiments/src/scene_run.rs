@@ -1,0 +1,224 @@
+//! `fulcrum run`: a scene, headless, with a per-step CSV and a summary.
+
+use crate::ExperimentError;
+use crate::sweep::write_rows;
+use crate::trace::{RowWriter, xyz};
+use fulcrum_sim::world::World;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Where a scene run writes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutputs {
+    /// The folder (created with its parents).
+    pub dir: PathBuf,
+    /// Write the per-step CSV.
+    pub csv: bool,
+}
+
+/// One row of a run's summary: a quantity for one estimator (or `-`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SummaryRow {
+    /// The scene's name.
+    pub scene: String,
+    /// `fulcrum_error_m`, `tip_error_m`, `body_wall_force_n`, `body_wall_deflection_m`,
+    /// `wrist_tracking_error_m`.
+    pub quantity: String,
+    /// Estimator or tip label, `-` for the world's own quantities.
+    pub estimator: String,
+    /// Mean over the summarised steps.
+    pub mean: f64,
+    /// Root mean square.
+    pub rms: f64,
+    /// Largest value.
+    pub max: f64,
+    /// Steps summarised.
+    pub samples: u64,
+}
+
+/// What a scene run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Scene name.
+    pub scene: String,
+    /// Steps run.
+    pub steps: u64,
+    /// Simulated time, s.
+    pub simulated: f64,
+    /// Wall-clock time of the loop, s.
+    pub wall_clock: f64,
+    /// Samples lost (dropouts) and skipped by the estimators.
+    pub invalid_samples: u64,
+    /// The summary rows (second half of the run: after convergence).
+    pub rows: Vec<SummaryRow>,
+}
+
+impl RunSummary {
+    /// Simulated seconds per wall-clock second.
+    pub fn real_time_factor(&self) -> f64 {
+        self.simulated / self.wall_clock
+    }
+
+    /// The row of `quantity` for `estimator`.
+    pub fn row(&self, quantity: &str, estimator: &str) -> Option<&SummaryRow> {
+        self.rows
+            .iter()
+            .find(|r| r.quantity == quantity && r.estimator == estimator)
+    }
+}
+
+#[derive(Default, Clone, Copy)]
+struct Acc {
+    sum: f64,
+    sq: f64,
+    max: f64,
+    n: u64,
+}
+
+impl Acc {
+    fn push(&mut self, v: f64) {
+        self.sum += v;
+        self.sq += v * v;
+        self.max = self.max.max(v);
+        self.n += 1;
+    }
+    fn row(&self, scene: &str, quantity: &str, estimator: &str) -> SummaryRow {
+        let n = self.n.max(1) as f64;
+        SummaryRow {
+            scene: scene.into(),
+            quantity: quantity.into(),
+            estimator: estimator.into(),
+            mean: if self.n > 0 { self.sum / n } else { f64::NAN },
+            rms: if self.n > 0 {
+                (self.sq / n).sqrt()
+            } else {
+                f64::NAN
+            },
+            max: if self.n > 0 { self.max } else { f64::NAN },
+            samples: self.n,
+        }
+    }
+}
+
+/// Runs the scene at `scene_path` for its duration. `on_step` is called every step (a progress
+/// bar, an interrupt check: return `false` to stop early; the files keep every finished step).
+pub fn run_scene(
+    scene_path: &Path,
+    outputs: Option<&RunOutputs>,
+    mut on_step: impl FnMut(u64, u64) -> bool,
+) -> Result<RunSummary, ExperimentError> {
+    let scene = fulcrum_sim::scene::Scene::load(scene_path)
+        .map_err(|e| ExperimentError::Scene(e.into()))?;
+    let name = scene.name_or(scene_path);
+    let mut world = World::new(&scene, scene_path).map_err(ExperimentError::Scene)?;
+    let fulcrum_labels: Vec<String> = world
+        .estimators()
+        .outputs()
+        .iter()
+        .map(|o| o.label.clone())
+        .collect();
+    let tip_labels: Vec<String> = world.estimators().tip_labels().map(str::to_owned).collect();
+    let mut writer = match outputs {
+        Some(o) => {
+            std::fs::create_dir_all(&o.dir).map_err(ExperimentError::io(&o.dir))?;
+            if o.csv {
+                let mut header: Vec<String> = ["t", "p_x", "p_y", "p_z", "i_x", "i_y", "i_z"]
+                    .iter()
+                    .map(|s| s.to_string())
+                    .collect();
+                for c in ["true_p", "true_tip", "true_f", "target", "wall_force"] {
+                    header.extend(xyz(c));
+                }
+                header.push("wall_deflection".into());
+                header.extend(["tau_0", "tau_1", "tau_2"].map(String::from));
+                fulcrum_labels.iter().for_each(|l| header.extend(xyz(l)));
+                tip_labels
+                    .iter()
+                    .for_each(|l| header.extend(xyz(&format!("tip_{l}"))));
+                Some(RowWriter::create(
+                    &o.dir.join(format!("{name}.csv")),
+                    &header,
+                )?)
+            } else {
+                None
+            }
+        }
+        None => None,
+    };
+    let steps = (scene.duration / scene.dt).round() as u64;
+    let summarise_from = steps / 2;
+    let mut fulcrum_acc = vec![Acc::default(); fulcrum_labels.len()];
+    let mut tip_acc = vec![Acc::default(); tip_labels.len()];
+    let (mut force_acc, mut defl_acc, mut track_acc) =
+        (Acc::default(), Acc::default(), Acc::default());
+    let started = Instant::now();
+    let mut done = 0;
+    for k in 0..steps {
+        let r = world.step();
+        done = k + 1;
+        if k >= summarise_from {
+            for (a, o) in fulcrum_acc.iter_mut().zip(world.estimators().outputs()) {
+                if let Some(f) = o.fulcrum_world {
+                    a.push((f - r.truth.incision_world).norm());
+                }
+            }
+            for (a, (_, tip)) in tip_acc.iter_mut().zip(world.estimators().tips()) {
+                if let Some(t) = tip {
+                    a.push((t - r.truth.tip_world).norm());
+                }
+            }
+            force_acc.push(r.body_wall_force_world.norm());
+            defl_acc.push(r.body_wall_deflection);
+            track_acc.push((r.target_world - r.truth.wrist_world).norm());
+        }
+        if let Some(w) = writer.as_mut() {
+            w.number(r.t);
+            r.sample.p_world.iter().for_each(|v| w.number(*v));
+            r.sample.dir_world.iter().for_each(|v| w.number(*v));
+            w.point(Some(&r.truth.wrist_world));
+            w.point(Some(&r.truth.tip_world));
+            w.point(Some(&r.truth.incision_world));
+            w.point(Some(&r.target_world));
+            r.body_wall_force_world.iter().for_each(|v| w.number(*v));
+            w.number(r.body_wall_deflection);
+            r.torques.iter().for_each(|v| w.number(*v));
+            for o in world.estimators().outputs() {
+                w.point(o.fulcrum_world.as_ref());
+            }
+            for (_, tip) in world.estimators().tips() {
+                w.point(tip.as_ref());
+            }
+            w.end_row()?;
+        }
+        if !on_step(k + 1, steps) {
+            break;
+        }
+    }
+    let wall_clock = started.elapsed().as_secs_f64();
+    if let Some(w) = writer.as_mut() {
+        w.flush()?;
+    }
+    let mut rows = Vec::new();
+    for (l, a) in fulcrum_labels.iter().zip(&fulcrum_acc) {
+        rows.push(a.row(&name, "fulcrum_error_m", l));
+    }
+    for (l, a) in tip_labels.iter().zip(&tip_acc) {
+        rows.push(a.row(&name, "tip_error_m", l));
+    }
+    rows.push(force_acc.row(&name, "body_wall_force_n", "-"));
+    rows.push(defl_acc.row(&name, "body_wall_deflection_m", "-"));
+    rows.push(track_acc.row(&name, "wrist_tracking_error_m", "-"));
+    let summary = RunSummary {
+        scene: name.clone(),
+        steps: done,
+        simulated: done as f64 * scene.dt,
+        wall_clock,
+        invalid_samples: world.estimators().stats().invalid,
+        rows,
+    };
+    if let Some(o) = outputs {
+        write_rows(&o.dir.join(format!("{name}-summary.csv")), &summary.rows)?;
+    }
+    Ok(summary)
+}
