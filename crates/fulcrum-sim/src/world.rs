@@ -20,9 +20,21 @@ pub enum WorldError {
     /// The scene file.
     #[error(transparent)]
     Scene(#[from] SceneError),
-    /// The URDF or the roles the scene gives its joints.
+    /// The URDF itself.
     #[error(transparent)]
     Robot(#[from] RobotError),
+    /// A scene field that names something in the URDF (a joint, the instrument link) or asks
+    /// the robot for something it cannot do.
+    #[error("{scene}: {field}")]
+    SceneRobot {
+        /// The scene file.
+        scene: std::path::PathBuf,
+        /// The scene field.
+        field: &'static str,
+        /// What the URDF side says.
+        #[source]
+        source: RobotError,
+    },
 }
 
 /// The truth at one step, for evaluation only (never seen by the estimators).
@@ -100,7 +112,15 @@ impl World {
         scene.validate(scene_path)?;
         let urdf = scene.urdf_path(scene_path);
         let robot = read_urdf(&urdf)?;
-        let chain = KinematicChain::from_urdf(&robot, &urdf, &scene.robot.instrument_link)?;
+        let in_scene = |field: &'static str| {
+            move |source: RobotError| WorldError::SceneRobot {
+                scene: scene_path.to_owned(),
+                field,
+                source,
+            }
+        };
+        let chain = KinematicChain::from_urdf(&robot, &urdf, &scene.robot.instrument_link)
+            .map_err(in_scene("robot.instrument_link"))?;
         let r = &scene.robot;
         let [roll, pitch, yaw] = r.base_rpy_deg.map(f64::to_radians);
         let world_from_root = Isometry3::from_parts(
@@ -114,7 +134,8 @@ impl World {
             &r.wrist,
             Vector3::from(r.instrument_axis),
             r.instrument_length,
-        )?;
+        )
+        .map_err(in_scene("robot.actuated / robot.wrist"))?;
         if arm.actuated.len() != 3 {
             return Err(SceneError::Invalid {
                 path: scene_path.to_owned(),
@@ -149,10 +170,15 @@ impl World {
             }
         }
         for (name, deg) in &scene.start.guess_deg {
-            let k = arm.chain.dof_index(name)?;
+            let k = arm
+                .chain
+                .dof_index(name)
+                .map_err(in_scene("start.guess_deg"))?;
             guess[k] = deg.to_radians();
         }
-        let q0 = arm.inverse_kinematics(&guess, &wrist0, &dir0)?;
+        let q0 = arm
+            .inverse_kinematics(&guess, &wrist0, &dir0)
+            .map_err(in_scene("controller.target"))?;
         let mut damping = vec![0.0; arm.chain.dof()];
         for (d, slot) in damping.iter_mut().enumerate() {
             *slot = arm.chain.joints[arm.chain.movable[d]].damping;
