@@ -33,7 +33,7 @@ pub enum WorldError {
         field: &'static str,
         /// What the URDF side says.
         #[source]
-        source: RobotError,
+        source: Box<RobotError>,
     },
 }
 
@@ -116,7 +116,7 @@ impl World {
             move |source: RobotError| WorldError::SceneRobot {
                 scene: scene_path.to_owned(),
                 field,
-                source,
+                source: Box::new(source),
             }
         };
         let chain = KinematicChain::from_urdf(&robot, &urdf, &scene.robot.instrument_link)
