@@ -80,7 +80,7 @@
     <origin xyz="0.35 0 0"/>
     <axis xyz="1 0 0"/>
     <limit lower="-1.5" upper="1.5" effort="0" velocity="20"/>
-    <dynamics damping="0.0005" friction="0.0"/>
+    <dynamics damping="0.0005" friction="0.0005"/>
   </joint>
   <link name="wrist_outer">
     <inertial>
@@ -95,7 +95,7 @@
     <origin xyz="0 0 0"/>
     <axis xyz="0 1 0"/>
     <limit lower="-1.5" upper="1.5" effort="0" velocity="20"/>
-    <dynamics damping="0.0005" friction="0.0"/>
+    <dynamics damping="0.0005" friction="0.0005"/>
   </joint>
   <link name="wrist_inner">
     <inertial>
@@ -109,7 +109,7 @@
     <parent link="wrist_inner"/><child link="instrument"/>
     <origin xyz="0 0 0"/>
     <axis xyz="0 0 -1"/>
-    <dynamics damping="0.0005" friction="0.0"/>
+    <dynamics damping="0.0005" friction="0.0005"/>
   </joint>
   <!-- 40 cm shaft along -z from the wrist point, 5 mm diameter, plus a 3 cm handle above it. -->
   <link name="instrument">

@@ -41,6 +41,24 @@ struct Trocar {
     link: usize,
 }
 
+/// How [`PhysicsRobot::load`] sets the robot up. Per-joint slices are in chain order.
+#[derive(Debug, Clone, Copy)]
+pub struct LoadOptions<'a> {
+    /// Pose of the URDF root in the world.
+    pub world_from_root: Isometry3<f64>,
+    /// Start configuration, rad.
+    pub q0: &'a [f64],
+    /// Viscous damping, N·m·s/rad.
+    pub damping: &'a [f64],
+    /// Dry friction, N·m: the largest torque friction can produce (rapier's per-DoF
+    /// `frictions`, MuJoCo's `frictionloss`).
+    pub friction: &'a [f64],
+    /// Physics time step, s.
+    pub dt: f64,
+    /// Gravity, m/s².
+    pub gravity_world: Vector3<f64>,
+}
+
 /// The robot simulated by rapier.
 pub struct PhysicsRobot {
     world: PhysicsWorld,
@@ -53,23 +71,18 @@ pub struct PhysicsRobot {
 }
 
 impl PhysicsRobot {
-    /// Loads `urdf` as a multibody whose root is fixed at `world_from_root`, matches its joints to
-    /// `chain`, and sets the configuration `q0` (chain order), the joints' viscous damping
-    /// `damping` (N·m·s/rad, chain order) and the physics time step `dt` (s).
+    /// Loads `urdf` as a multibody whose root is fixed at `options.world_from_root` and matches
+    /// its joints to `chain`.
     pub fn load(
         urdf: &Path,
         chain: &KinematicChain,
-        world_from_root: &Isometry3<f64>,
-        q0: &[f64],
-        damping: &[f64],
-        dt: f64,
-        gravity_world: &Vector3<f64>,
+        options: &LoadOptions<'_>,
     ) -> Result<Self, RobotError> {
         let structure = |message: String| RobotError::Structure {
             path: urdf.to_owned(),
             message,
         };
-        let options = UrdfLoaderOptions {
+        let urdf_options = UrdfLoaderOptions {
             // Masses from the URDF inertials; no collision shapes (nothing here collides) keeps
             // the step cheap.
             create_colliders_from_collision_shapes: false,
@@ -78,11 +91,11 @@ impl PhysicsRobot {
             make_roots_fixed: true,
             // rapier put a body to sleep mid-oscillation in a probe: nothing here may sleep.
             rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
-            shift: world_from_root.cast::<f32>().into(),
+            shift: options.world_from_root.cast::<f32>().into(),
             ..UrdfLoaderOptions::default()
         };
         let (robot, urdf_robot) =
-            UrdfRobot::from_file(urdf, options, None).map_err(|e| RobotError::Parse {
+            UrdfRobot::from_file(urdf, urdf_options, None).map_err(|e| RobotError::Parse {
                 path: urdf.to_owned(),
                 message: e.to_string(),
             })?;
@@ -97,8 +110,8 @@ impl PhysicsRobot {
             .map(|l| urdf_robot.links[l.urdf_link_index].name.clone())
             .collect();
         let mut world = PhysicsWorld::new();
-        world.gravity = v32(gravity_world);
-        world.integration_parameters.dt = dt as f32;
+        world.gravity = v32(&options.gravity_world);
+        world.integration_parameters.dt = options.dt as f32;
         // One solver iteration: an explicit body-wall spring is stable there (DESIGN.md), and
         // the step costs a third of the default's.
         world.integration_parameters.num_solver_iterations = 1;
@@ -163,13 +176,18 @@ impl PhysicsRobot {
                 .ok_or_else(|| structure("multibody link vanished".into()))?;
             robot.slots[s].dof = dof;
         }
-        robot.set_configuration(q0);
+        robot.set_configuration(options.q0);
         let dofs: Vec<usize> = robot.slots.iter().map(|s| s.dof).collect();
         robot.with_multibody(|mb, _| {
             let d = mb.damping_mut();
             d.fill(0.0);
-            for (&dof, &c) in dofs.iter().zip(damping) {
+            for (&dof, &c) in dofs.iter().zip(options.damping) {
                 d[dof] = c as f32;
+            }
+            let f = mb.frictions_mut();
+            f.fill(0.0);
+            for (&dof, &c) in dofs.iter().zip(options.friction) {
+                f[dof] = c as f32;
             }
         });
         Ok(robot)

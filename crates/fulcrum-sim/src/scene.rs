@@ -96,6 +96,9 @@ pub struct RobotSection {
     /// Viscous damping of each wrist joint, N·m·s/rad (default: the URDF's `<dynamics>`).
     #[serde(default)]
     pub wrist_damping: Option<Vec<f64>>,
+    /// Dry friction of each wrist joint, N·m (default: the URDF's `<dynamics>`).
+    #[serde(default)]
+    pub wrist_friction: Option<Vec<f64>>,
 }
 
 fn default_axis() -> [f64; 3] {
@@ -367,16 +370,17 @@ impl Scene {
                 positive(&format!("robot.torque_limits[{k}]"), *v)?;
             }
         }
-        if let Some(d) = &self.robot.wrist_damping {
-            if d.len() != self.robot.wrist.len() {
-                return Err(bad(
-                    "robot.wrist_damping",
-                    d.len() as f64,
-                    "one per wrist joint",
-                ));
-            }
-            for (k, v) in d.iter().enumerate() {
-                non_negative(&format!("robot.wrist_damping[{k}]"), *v)?;
+        for (field, values) in [
+            ("robot.wrist_damping", &self.robot.wrist_damping),
+            ("robot.wrist_friction", &self.robot.wrist_friction),
+        ] {
+            if let Some(d) = values {
+                if d.len() != self.robot.wrist.len() {
+                    return Err(bad(field, d.len() as f64, "one per wrist joint"));
+                }
+                for (k, v) in d.iter().enumerate() {
+                    non_negative(&format!("{field}[{k}]"), *v)?;
+                }
             }
         }
         self.incision

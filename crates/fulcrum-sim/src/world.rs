@@ -3,7 +3,7 @@
 use crate::arm::{Arm, FkScratch};
 use crate::body_wall::{BodyWall, ShaftState};
 use crate::motion::{IncisionMotion, WristCircle};
-use crate::physics::PhysicsRobot;
+use crate::physics::{LoadOptions, PhysicsRobot};
 use crate::robot::{KinematicChain, RobotError, read_urdf};
 use crate::scene::{Scene, SceneError};
 use crate::sensors::JointSensors;
@@ -188,15 +188,26 @@ impl World {
                 damping[d] = c;
             }
         }
+        let mut friction: Vec<f64> = (0..arm.chain.dof())
+            .map(|d| arm.chain.joints[arm.chain.movable[d]].friction)
+            .collect();
+        if let Some(wf) = &r.wrist_friction {
+            for (&d, &f) in arm.wrist.iter().zip(wf) {
+                friction[d] = f;
+            }
+        }
         let gravity_world = Vector3::from(scene.gravity);
         let physics = PhysicsRobot::load(
             &urdf,
             &arm.chain,
-            &world_from_root,
-            &q0,
-            &damping,
-            scene.dt / scene.physics_substeps as f64,
-            &gravity_world,
+            &LoadOptions {
+                world_from_root,
+                q0: &q0,
+                damping: &damping,
+                friction: &friction,
+                dt: scene.dt / scene.physics_substeps as f64,
+                gravity_world,
+            },
         )?;
         let s = &scene.sensors;
         let n = arm.chain.dof();

@@ -34,6 +34,9 @@ fn static_pivot_the_wall_balances_the_instruments_weight_about_the_passive_wrist
     let (mut s, p) = circle();
     s = held(s);
     s.body_wall.axial_friction = None;
+    // The wrist bearings' dry friction (0.5 mN·m, ≈ 1 % of the moment) would take part in the
+    // balance: the closed form is for a frictionless wrist.
+    s.robot.wrist_friction = Some(vec![0.0; 3]);
     s.sensors.wrist_noise_std_deg = 0.0;
     let k = 2000.0;
     s.body_wall.lateral = LateralModel::Linear {

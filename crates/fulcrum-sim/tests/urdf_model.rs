@@ -2,7 +2,7 @@
 //! same URDF agree on every link pose, and gravity torques match finite differences of the
 //! potential energy.
 
-use fulcrum_sim::physics::PhysicsRobot;
+use fulcrum_sim::physics::{LoadOptions, PhysicsRobot};
 use fulcrum_sim::robot::{KinematicChain, read_urdf};
 use nalgebra::{Isometry3, Vector3};
 use std::path::PathBuf;
@@ -52,11 +52,14 @@ fn our_forward_kinematics_matches_rapier() {
         let robot = PhysicsRobot::load(
             &urdf(),
             &c,
-            &world_from_root,
-            &q,
-            &[0.0; 6],
-            1e-3,
-            &Vector3::new(0.0, 0.0, -9.81),
+            &LoadOptions {
+                world_from_root,
+                q0: &q,
+                damping: &[0.0; 6],
+                friction: &[0.0; 6],
+                dt: 1e-3,
+                gravity_world: Vector3::new(0.0, 0.0, -9.81),
+            },
         )
         .expect("loads");
         let read = robot.joint_positions();
@@ -117,8 +120,19 @@ fn gravity_compensation_through_joint_torques_holds_the_robot_still_in_rapier() 
     let root = Isometry3::translation(-0.45, 0.0, 0.0);
     let g = Vector3::new(0.0, 0.0, -9.81);
     let q0 = [0.2, -0.5, 1.3, 0.3, -0.2, 0.1];
-    let mut robot =
-        PhysicsRobot::load(&urdf(), &c, &root, &q0, &[0.0; 6], 1e-3, &g).expect("loads");
+    let mut robot = PhysicsRobot::load(
+        &urdf(),
+        &c,
+        &LoadOptions {
+            world_from_root: root,
+            q0: &q0,
+            damping: &[0.0; 6],
+            friction: &[0.0; 6],
+            dt: 1e-3,
+            gravity_world: g,
+        },
+    )
+    .expect("loads");
     let mut q = [0.0; 6];
     let mut tau = [0.0; 6];
     let mut links = Vec::new();
@@ -156,4 +170,42 @@ fn gravity_compensation_through_joint_torques_holds_the_robot_still_in_rapier() 
         "axis moved {}",
         axis_start.angle(&axis_end)
     );
+}
+
+#[test]
+fn dry_joint_friction_holds_below_its_limit_and_slips_above() {
+    // The wrist pitch joint (index 4) with 0.01 N·m of dry friction, no gravity: a torque of
+    // 0.005 N·m must not move it, 0.02 N·m must.
+    let c = chain();
+    let root = Isometry3::translation(-0.45, 0.0, 0.0);
+    let mut friction = [0.0; 6];
+    friction[4] = 0.01;
+    let moved = |torque: f64| {
+        let mut robot = PhysicsRobot::load(
+            &urdf(),
+            &c,
+            &LoadOptions {
+                world_from_root: root,
+                q0: &[0.0; 6],
+                damping: &[0.0; 6],
+                friction: &friction,
+                dt: 1e-3,
+                gravity_world: Vector3::zeros(),
+            },
+        )
+        .expect("loads");
+        let mut links = Vec::new();
+        let mut frames = Vec::new();
+        c.poses(&root, &[0.0; 6], &mut links, &mut frames);
+        let k = c.movable[4];
+        let axis = frames[k].rotation * c.joints[k].axis.into_inner();
+        for _ in 0..200 {
+            robot.clear_forces();
+            robot.apply_joint_torque(4, &axis, torque);
+            robot.step();
+        }
+        robot.joint_positions()[4].abs()
+    };
+    assert!(moved(0.005) < 1e-6, "held: {}", moved(0.005));
+    assert!(moved(0.02) > 1e-3, "slipped: {}", moved(0.02));
 }
