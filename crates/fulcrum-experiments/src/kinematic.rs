@@ -3,6 +3,8 @@
 //! orientation sensor perturbs the direction, the estimators run.
 
 use crate::ExperimentError;
+use crate::stats::ErrorAccumulator as Accumulator;
+pub use crate::stats::ErrorStats;
 use crate::trace::TraceWriter;
 use fulcrum_estimation::Sample;
 use fulcrum_sim::{DirectionSensor, EstimatorsConfig, IncisionMotion, WristCircle};
@@ -46,59 +48,6 @@ impl Window {
             name: name.into(),
             start,
             end,
-        }
-    }
-}
-
-/// Fulcrum error of one estimator over one window, m.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct ErrorStats {
-    /// Mean distance from the true fulcrum.
-    pub mean: f64,
-    /// Root mean square distance.
-    pub rms: f64,
-    /// Largest distance.
-    pub max: f64,
-    /// Steps in the window with an estimate.
-    pub samples: u64,
-    /// Steps in the window without one.
-    pub missing: u64,
-}
-
-#[derive(Default, Clone, Copy)]
-struct Accumulator {
-    sum: f64,
-    sum_sq: f64,
-    max: f64,
-    n: u64,
-    missing: u64,
-}
-
-impl Accumulator {
-    fn push(&mut self, e: Option<f64>) {
-        match e {
-            Some(e) => {
-                self.sum += e;
-                self.sum_sq += e * e;
-                self.max = self.max.max(e);
-                self.n += 1;
-            }
-            None => self.missing += 1,
-        }
-    }
-
-    fn stats(&self) -> ErrorStats {
-        let n = self.n as f64;
-        ErrorStats {
-            mean: if self.n > 0 { self.sum / n } else { f64::NAN },
-            rms: if self.n > 0 {
-                (self.sum_sq / n).sqrt()
-            } else {
-                f64::NAN
-            },
-            max: if self.n > 0 { self.max } else { f64::NAN },
-            samples: self.n,
-            missing: self.missing,
         }
     }
 }

@@ -1,6 +1,7 @@
 //! `fulcrum run`: a scene, headless, with a per-step CSV and a summary.
 
 use crate::ExperimentError;
+use crate::stats::ErrorAccumulator;
 use crate::sweep::write_rows;
 use crate::trace::{RowWriter, xyz};
 use fulcrum_sim::world::World;
@@ -68,36 +69,16 @@ impl RunSummary {
     }
 }
 
-#[derive(Default, Clone, Copy)]
-struct Acc {
-    sum: f64,
-    sq: f64,
-    max: f64,
-    n: u64,
-}
-
-impl Acc {
-    fn push(&mut self, v: f64) {
-        self.sum += v;
-        self.sq += v * v;
-        self.max = self.max.max(v);
-        self.n += 1;
-    }
-    fn row(&self, scene: &str, quantity: &str, estimator: &str) -> SummaryRow {
-        let n = self.n.max(1) as f64;
-        SummaryRow {
-            scene: scene.into(),
-            quantity: quantity.into(),
-            estimator: estimator.into(),
-            mean: if self.n > 0 { self.sum / n } else { f64::NAN },
-            rms: if self.n > 0 {
-                (self.sq / n).sqrt()
-            } else {
-                f64::NAN
-            },
-            max: if self.n > 0 { self.max } else { f64::NAN },
-            samples: self.n,
-        }
+fn row(acc: &ErrorAccumulator, scene: &str, quantity: &str, estimator: &str) -> SummaryRow {
+    let s = acc.stats();
+    SummaryRow {
+        scene: scene.into(),
+        quantity: quantity.into(),
+        estimator: estimator.into(),
+        mean: s.mean,
+        rms: s.rms,
+        max: s.max,
+        samples: s.samples,
     }
 }
 
@@ -148,10 +129,13 @@ pub fn run_scene(
     };
     let steps = (scene.duration / scene.dt).round() as u64;
     let summarise_from = steps / 2;
-    let mut fulcrum_acc = vec![Acc::default(); fulcrum_labels.len()];
-    let mut tip_acc = vec![Acc::default(); tip_labels.len()];
-    let (mut force_acc, mut defl_acc, mut track_acc) =
-        (Acc::default(), Acc::default(), Acc::default());
+    let mut fulcrum_acc = vec![ErrorAccumulator::default(); fulcrum_labels.len()];
+    let mut tip_acc = vec![ErrorAccumulator::default(); tip_labels.len()];
+    let (mut force_acc, mut defl_acc, mut track_acc) = (
+        ErrorAccumulator::default(),
+        ErrorAccumulator::default(),
+        ErrorAccumulator::default(),
+    );
     let started = Instant::now();
     let mut done = 0;
     for k in 0..steps {
@@ -160,17 +144,17 @@ pub fn run_scene(
         if k >= summarise_from {
             for (a, o) in fulcrum_acc.iter_mut().zip(world.estimators().outputs()) {
                 if let Some(f) = o.fulcrum_world {
-                    a.push((f - r.truth.incision_world).norm());
+                    a.push(Some((f - r.truth.incision_world).norm()));
                 }
             }
             for (a, (_, tip)) in tip_acc.iter_mut().zip(world.estimators().tips()) {
                 if let Some(t) = tip {
-                    a.push((t - r.truth.tip_world).norm());
+                    a.push(Some((t - r.truth.tip_world).norm()));
                 }
             }
-            force_acc.push(r.body_wall_force_world.norm());
-            defl_acc.push(r.body_wall_deflection);
-            track_acc.push((r.target_world - r.truth.wrist_world).norm());
+            force_acc.push(Some(r.body_wall_force_world.norm()));
+            defl_acc.push(Some(r.body_wall_deflection));
+            track_acc.push(Some((r.target_world - r.truth.wrist_world).norm()));
         }
         if let Some(w) = writer.as_mut() {
             w.number(r.t);
@@ -201,14 +185,14 @@ pub fn run_scene(
     }
     let mut rows = Vec::new();
     for (l, a) in fulcrum_labels.iter().zip(&fulcrum_acc) {
-        rows.push(a.row(&name, "fulcrum_error_m", l));
+        rows.push(row(a, &name, "fulcrum_error_m", l));
     }
     for (l, a) in tip_labels.iter().zip(&tip_acc) {
-        rows.push(a.row(&name, "tip_error_m", l));
+        rows.push(row(a, &name, "tip_error_m", l));
     }
-    rows.push(force_acc.row(&name, "body_wall_force_n", "-"));
-    rows.push(defl_acc.row(&name, "body_wall_deflection_m", "-"));
-    rows.push(track_acc.row(&name, "wrist_tracking_error_m", "-"));
+    rows.push(row(&force_acc, &name, "body_wall_force_n", "-"));
+    rows.push(row(&defl_acc, &name, "body_wall_deflection_m", "-"));
+    rows.push(row(&track_acc, &name, "wrist_tracking_error_m", "-"));
     let summary = RunSummary {
         scene: name.clone(),
         steps: done,

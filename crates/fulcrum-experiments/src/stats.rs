@@ -48,6 +48,63 @@ impl Spread {
     }
 }
 
+/// Summary of an error signal over a window (m for distances): what [`ErrorAccumulator`] gives.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ErrorStats {
+    /// Mean distance from the true fulcrum.
+    pub mean: f64,
+    /// Root mean square distance.
+    pub rms: f64,
+    /// Largest distance.
+    pub max: f64,
+    /// Steps in the window with an estimate.
+    pub samples: u64,
+    /// Steps in the window without one.
+    pub missing: u64,
+}
+
+/// Running mean, RMS and maximum of an error signal that may be missing at some steps; no
+/// allocation, one per estimator and window in the 1 kHz loops.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+pub struct ErrorAccumulator {
+    sum: f64,
+    sum_sq: f64,
+    max: f64,
+    n: u64,
+    missing: u64,
+}
+
+impl ErrorAccumulator {
+    /// Adds one step's error, or counts it missing.
+    pub fn push(&mut self, e: Option<f64>) {
+        match e {
+            Some(e) => {
+                self.sum += e;
+                self.sum_sq += e * e;
+                self.max = self.max.max(e);
+                self.n += 1;
+            }
+            None => self.missing += 1,
+        }
+    }
+
+    /// The summary so far (NaN statistics before the first value).
+    pub fn stats(&self) -> ErrorStats {
+        let n = self.n as f64;
+        ErrorStats {
+            mean: if self.n > 0 { self.sum / n } else { f64::NAN },
+            rms: if self.n > 0 {
+                (self.sum_sq / n).sqrt()
+            } else {
+                f64::NAN
+            },
+            max: if self.n > 0 { self.max } else { f64::NAN },
+            samples: self.n,
+            missing: self.missing,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
