@@ -8,8 +8,11 @@ use fulcrum_experiments::{
     MovingFulcrumParams, OutputOptions, RunOutputs, SweepKind, SweepParams, Traces, read_toml,
     replay_csv, run_moving_fulcrum, run_scene, run_sweep,
 };
+use fulcrum_record::{RecordOptions, RrdTarget, rrd_path};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 #[derive(Parser)]
@@ -39,12 +42,31 @@ enum Command {
 struct RunArgs {
     /// The scene file (TOML).
     scene: PathBuf,
-    /// Output folder (created if missing): `<scene>.csv` per step and `<scene>-summary.csv`.
+    /// Output folder (created if missing): `<scene>.csv` per step, `<scene>-summary.csv`, and
+    /// the recording `<scene>.rrd`.
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Simulated seconds (default: the scene's duration).
+    #[arg(long)]
+    duration: Option<f64>,
     /// Do not write the per-step CSV (the summary is still written).
     #[arg(long)]
     no_csv: bool,
+    /// Do not record to rerun.
+    #[arg(long, conflicts_with_all = ["rrd", "spawn", "connect"])]
+    no_rrd: bool,
+    /// Write the recording here instead of `<out>/<scene>.rrd`.
+    #[arg(long, conflicts_with_all = ["spawn", "connect"])]
+    rrd: Option<PathBuf>,
+    /// Stream to a rerun viewer spawned for the run (needs `rerun` on the PATH).
+    #[arg(long, conflicts_with = "connect")]
+    spawn: bool,
+    /// Stream to a running rerun viewer (optionally at this gRPC URL).
+    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    connect: Option<String>,
+    /// Rate of the recorded 3D scene, Hz.
+    #[arg(long, default_value_t = 50.0)]
+    rrd_3d_hz: f64,
 }
 
 #[derive(Args)]
@@ -347,10 +369,43 @@ fn estimate(args: EstimateArgs) -> Result<()> {
 }
 
 fn run(args: RunArgs) -> Result<()> {
+    if !(args.rrd_3d_hz > 0.0 && args.rrd_3d_hz.is_finite()) {
+        bail!(
+            "--rrd-3d-hz = {} is invalid: it must be > 0",
+            args.rrd_3d_hz
+        );
+    }
+    let scene_name = fulcrum_sim::scene::Scene::load(&args.scene)?.name_or(&args.scene);
+    let rrd = if args.no_rrd {
+        None
+    } else if args.spawn {
+        Some(RrdTarget::Spawn)
+    } else if let Some(url) = &args.connect {
+        Some(RrdTarget::Connect((!url.is_empty()).then(|| url.clone())))
+    } else {
+        Some(RrdTarget::File(
+            args.rrd
+                .clone()
+                .unwrap_or_else(|| rrd_path(&args.out, &scene_name)),
+        ))
+    };
     let outputs = RunOutputs {
         dir: args.out.clone(),
         csv: !args.no_csv,
+        rrd: rrd.clone(),
+        record: RecordOptions {
+            rate_3d_hz: args.rrd_3d_hz,
+            ..RecordOptions::default()
+        },
     };
+    // Ctrl-C ends the run after the current step: the CSV and the recording keep every
+    // finished step and stay valid.
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+            .context("installing the Ctrl-C handler")?;
+    }
     let bar = ProgressBar::new(0);
     bar.set_style(
         ProgressStyle::with_template(
@@ -358,12 +413,12 @@ fn run(args: RunArgs) -> Result<()> {
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let summary = run_scene(&args.scene, Some(&outputs), |done, total| {
+    let summary = run_scene(&args.scene, args.duration, Some(&outputs), |done, total| {
         if done % 100 == 0 {
             bar.set_length(total);
             bar.set_position(done);
         }
-        true
+        !interrupted.load(Ordering::SeqCst)
     })?;
     bar.finish_and_clear();
     println!(
@@ -391,7 +446,18 @@ fn run(args: RunArgs) -> Result<()> {
             r.max * scale
         );
     }
-    println!("-> {}", args.out.display());
+    if interrupted.load(Ordering::SeqCst) {
+        println!(
+            "interrupted after {} steps: the files hold every finished step",
+            summary.steps
+        );
+    }
+    match &rrd {
+        Some(RrdTarget::File(p)) => {
+            println!("-> {} (recording {})", args.out.display(), p.display())
+        }
+        _ => println!("-> {}", args.out.display()),
+    }
     Ok(())
 }
 

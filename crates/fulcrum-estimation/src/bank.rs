@@ -27,6 +27,9 @@ pub struct FulcrumOutput {
     pub tip_world: Option<Point3<f64>>,
     /// Measurements this estimate's estimator refused so far.
     pub rejected: u64,
+    /// RMS standard deviation of the fulcrum estimate over the three axes, `√(tr P_f / 3)`, m,
+    /// for estimators that keep a covariance (the EKF; not its refined output).
+    pub fulcrum_std: Option<f64>,
 }
 
 struct Slot {
@@ -123,6 +126,7 @@ impl EstimatorBank {
             fulcrum_world: None,
             tip_world: None,
             rejected: 0,
+            fulcrum_std: None,
         });
         self.outputs.len() - 1
     }
@@ -153,6 +157,10 @@ impl EstimatorBank {
                 out.rejected += 1;
             }
             out.fulcrum_world = f;
+            out.fulcrum_std = slot
+                .estimator
+                .fulcrum_covariance_world()
+                .map(|c| (c.trace() / 3.0).max(0.0).sqrt());
             out.tip_world = f.and_then(|f| tip_through_fulcrum(m.p_world(), &f, l));
             if let (Some((refinement, idx)), Some(f)) = (&mut slot.refinement, f) {
                 let fr = refinement.update(&f, m);
@@ -236,6 +244,7 @@ impl EstimatorBank {
             o.fulcrum_world = None;
             o.tip_world = None;
             o.rejected = 0;
+            o.fulcrum_std = None;
         }
         self.direction_filter.reset();
         self.raw_tip = None;

@@ -402,6 +402,10 @@ impl FulcrumEstimator for FulcrumEkf {
             .map(|s| Point3::from(s.x.fixed_rows::<3>(3).into_owned()))
     }
 
+    fn fulcrum_covariance_world(&self) -> Option<Matrix3<f64>> {
+        self.fulcrum_covariance()
+    }
+
     fn reset(&mut self) {
         self.state = None;
         self.frame_from_world = match self.params.frame {

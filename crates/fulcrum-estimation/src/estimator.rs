@@ -1,7 +1,7 @@
 //! The one trait every fulcrum estimator implements.
 
 use crate::Measurement;
-use nalgebra::Point3;
+use nalgebra::{Matrix3, Point3};
 
 /// A fulcrum estimator: fed one validated [`Measurement`] per control step, it keeps an estimate of
 /// the fulcrum (incision point) in the world frame.
@@ -17,6 +17,12 @@ pub trait FulcrumEstimator {
 
     /// Forgets every measurement: back to the state right after construction.
     fn reset(&mut self);
+
+    /// Covariance of the fulcrum estimate (world frame, m²), for estimators that keep one
+    /// (default: none).
+    fn fulcrum_covariance_world(&self) -> Option<Matrix3<f64>> {
+        None
+    }
 }
 
 impl<E: FulcrumEstimator + ?Sized> FulcrumEstimator for Box<E> {
@@ -28,6 +34,9 @@ impl<E: FulcrumEstimator + ?Sized> FulcrumEstimator for Box<E> {
     }
     fn reset(&mut self) {
         (**self).reset()
+    }
+    fn fulcrum_covariance_world(&self) -> Option<Matrix3<f64>> {
+        (**self).fulcrum_covariance_world()
     }
 }
 

@@ -73,6 +73,9 @@ pub enum ExperimentError {
     /// A scene or its robot is invalid.
     #[error(transparent)]
     Scene(#[from] fulcrum_sim::world::WorldError),
+    /// Recording to rerun failed.
+    #[error(transparent)]
+    Record(#[from] fulcrum_record::RecordError),
     /// Drawing a plot failed.
     #[error("{path}: plotting failed: {message}")]
     Plot {

@@ -4,6 +4,7 @@ use crate::ExperimentError;
 use crate::stats::ErrorAccumulator;
 use crate::sweep::write_rows;
 use crate::trace::{RowWriter, xyz};
+use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
 use fulcrum_sim::world::World;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -16,6 +17,10 @@ pub struct RunOutputs {
     pub dir: PathBuf,
     /// Write the per-step CSV.
     pub csv: bool,
+    /// Record to rerun (a `.rrd` file, or a live viewer).
+    pub rrd: Option<RrdTarget>,
+    /// What the recording holds and how often.
+    pub record: RecordOptions,
 }
 
 /// One row of a run's summary: a quantity for one estimator (or `-`).
@@ -82,15 +87,23 @@ fn row(acc: &ErrorAccumulator, scene: &str, quantity: &str, estimator: &str) -> 
     }
 }
 
-/// Runs the scene at `scene_path` for its duration. `on_step` is called every step (a progress
-/// bar, an interrupt check: return `false` to stop early; the files keep every finished step).
+/// Runs the scene at `scene_path` for its duration (or `duration` s). `on_step` is called every
+/// step (a progress bar, an interrupt check: return `false` to stop early; the CSV and the
+/// recording keep every finished step).
 pub fn run_scene(
     scene_path: &Path,
+    duration: Option<f64>,
     outputs: Option<&RunOutputs>,
     mut on_step: impl FnMut(u64, u64) -> bool,
 ) -> Result<RunSummary, ExperimentError> {
-    let scene = fulcrum_sim::scene::Scene::load(scene_path)
+    let mut scene = fulcrum_sim::scene::Scene::load(scene_path)
         .map_err(|e| ExperimentError::Scene(e.into()))?;
+    if let Some(d) = duration {
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(ExperimentError::param("--duration", d, "> 0 s"));
+        }
+        scene.duration = d;
+    }
     let name = scene.name_or(scene_path);
     let mut world = World::new(&scene, scene_path).map_err(ExperimentError::Scene)?;
     let fulcrum_labels: Vec<String> = world
@@ -124,6 +137,16 @@ pub fn run_scene(
             } else {
                 None
             }
+        }
+        None => None,
+    };
+    let mut recorder = match outputs.and_then(|o| o.rrd.as_ref().map(|t| (o, t))) {
+        Some((o, target)) => {
+            let text =
+                std::fs::read_to_string(scene_path).map_err(ExperimentError::io(scene_path))?;
+            Some(RrdRecorder::new(
+                target, &name, &text, &mut world, o.record,
+            )?)
         }
         None => None,
     };
@@ -175,6 +198,9 @@ pub fn run_scene(
             }
             w.end_row()?;
         }
+        if let Some(rec) = recorder.as_mut() {
+            rec.record(&r, &mut world)?;
+        }
         if !on_step(k + 1, steps) {
             break;
         }
@@ -182,6 +208,9 @@ pub fn run_scene(
     let wall_clock = started.elapsed().as_secs_f64();
     if let Some(w) = writer.as_mut() {
         w.flush()?;
+    }
+    if let Some(rec) = recorder {
+        rec.finish()?;
     }
     let mut rows = Vec::new();
     for (l, a) in fulcrum_labels.iter().zip(&fulcrum_acc) {

@@ -3,6 +3,7 @@
 //! gravity compensation. Nothing here is hard coded for one arm: the scene names the joints.
 
 use nalgebra::{Isometry3, Matrix3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
+pub use rapier3d_urdf::urdf_rs;
 use std::path::{Path, PathBuf};
 
 /// What can be wrong with a URDF or the roles a scene gives its joints; every variant names the

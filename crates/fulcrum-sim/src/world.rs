@@ -276,6 +276,18 @@ impl World {
         self.physics.trocar_frames_world()
     }
 
+    /// World poses of every link of the chain (`arm().chain.links` order) at the true
+    /// configuration, into `out`.
+    pub fn link_poses_world(&mut self, out: &mut Vec<Isometry3<f64>>) {
+        self.physics.read_joint_positions(&mut self.q_true);
+        self.arm.chain.poses(
+            &self.arm.world_from_root,
+            &self.q_true,
+            out,
+            &mut self.fk.frames,
+        );
+    }
+
     /// The control period, s.
     pub fn dt(&self) -> f64 {
         self.dt

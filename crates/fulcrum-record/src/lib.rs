@@ -1,0 +1,485 @@
+//! # fulcrum-record
+//!
+//! Rerun recordings of a simulated scene: the 3D world (robot links with their URDF shapes, the
+//! instrument, the true incision, every estimator's fulcrum and tip, the true tip and its trail,
+//! the body-wall force) and 1 kHz time series (fulcrum and tip error per estimator, body-wall force
+//! and deflection, the EKF's fulcrum standard deviation, the measured direction's angles).
+//!
+//! Time series are buffered and sent in columns (`send_columns`, a batch every
+//! [`RecordOptions::batch_rows`] steps): row logging costs tens of µs per step. 3D is logged at a
+//! lower rate ([`RecordOptions::rate_3d_hz`]). Timelines: `step` (sequence) and `sim_time`
+//! (duration from the step count, never accumulated). The scene's TOML is logged as a static text
+//! document so that a recording explains itself.
+//!
+//! Dropping a [`RrdRecorder`] flushes everything recorded so far: an interrupted or failed run
+//! leaves a valid file.
+
+use fulcrum_estimation::alt_azimuth;
+use fulcrum_sim::palette::color_for;
+use fulcrum_sim::robot::read_urdf;
+use fulcrum_sim::world::{StepReport, World};
+use nalgebra::{Isometry3, Point3};
+use rerun::{RecordingStream, TimeColumn};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+
+/// Where a recording goes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RrdTarget {
+    /// A `.rrd` file (headless; always works).
+    File(PathBuf),
+    /// A viewer spawned as a child process (`rerun` must be on the `PATH`).
+    Spawn,
+    /// A running viewer at this gRPC URL (default: the viewer's default address).
+    Connect(Option<String>),
+}
+
+/// What is recorded, and how often.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecordOptions {
+    /// Rate of the 3D scene, Hz (default: 50).
+    pub rate_3d_hz: f64,
+    /// Record the time series every this many steps (default: 1, full rate).
+    pub series_every: u64,
+    /// Steps buffered per `send_columns` batch (default: 1000).
+    pub batch_rows: usize,
+    /// Length of the true tip's trail, s (default: 2).
+    pub trail_seconds: f64,
+}
+
+impl Default for RecordOptions {
+    fn default() -> Self {
+        Self {
+            rate_3d_hz: 50.0,
+            series_every: 1,
+            batch_rows: 1000,
+            trail_seconds: 2.0,
+        }
+    }
+}
+
+/// A recording that could not be made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecordError {
+    /// The rerun SDK refused (file not writable, no viewer to spawn or connect to, …).
+    #[error("{target}: {message}")]
+    Rerun {
+        /// The file or viewer.
+        target: String,
+        /// The SDK's message.
+        message: String,
+    },
+}
+
+/// Entity path part for a label (`ekf+refined` → `ekf_refined`).
+pub fn entity_name(label: &str) -> String {
+    label
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// One buffered scalar series.
+struct Series {
+    path: String,
+    values: Vec<f64>,
+}
+
+/// Records a [`World`] run into rerun.
+pub struct RrdRecorder {
+    rec: RecordingStream,
+    target: String,
+    options: RecordOptions,
+    every_3d: u64,
+    steps: Vec<i64>,
+    times: Vec<f64>,
+    series: Vec<Series>,
+    fulcrum_labels: Vec<String>,
+    tip_labels: Vec<String>,
+    link_paths: Vec<String>,
+    link_poses: Vec<Isometry3<f64>>,
+    trail: VecDeque<Point3<f64>>,
+    trail_len: usize,
+}
+
+fn rerun_err(target: &str) -> impl Fn(String) -> RecordError + '_ {
+    move |message| RecordError::Rerun {
+        target: target.to_owned(),
+        message,
+    }
+}
+
+fn p32(p: &Point3<f64>) -> [f32; 3] {
+    [p.x as f32, p.y as f32, p.z as f32]
+}
+
+impl RrdRecorder {
+    /// Opens a recording of `world` named after the scene, logs the static parts (scene text,
+    /// coordinate frame, robot shapes, series styles).
+    pub fn new(
+        target: &RrdTarget,
+        scene_name: &str,
+        scene_text: &str,
+        world: &mut World,
+        options: RecordOptions,
+    ) -> Result<Self, RecordError> {
+        let builder = rerun::RecordingStreamBuilder::new("fulcrum").recording_name(scene_name);
+        let (rec, target_name) = match target {
+            RrdTarget::File(path) => (builder.save(path), path.display().to_string()),
+            RrdTarget::Spawn => (builder.spawn(), "rerun viewer (spawn)".to_string()),
+            RrdTarget::Connect(url) => match url {
+                Some(u) => (builder.connect_grpc_opts(u.clone()), u.clone()),
+                None => (
+                    builder.connect_grpc(),
+                    "rerun viewer (default address)".to_string(),
+                ),
+            },
+        };
+        let err = rerun_err(&target_name);
+        let rec = rec.map_err(|e| err(e.to_string()))?;
+        Self::with_stream(rec, target_name.clone(), scene_text, world, options)
+            .map_err(|e| err(e.to_string()))
+    }
+
+    fn with_stream(
+        rec: RecordingStream,
+        target: String,
+        scene_text: &str,
+        world: &mut World,
+        options: RecordOptions,
+    ) -> Result<Self, rerun::RecordingStreamError> {
+        rec.log_static(
+            "scene",
+            &rerun::TextDocument::from_markdown(format!("```toml\n{scene_text}\n```")),
+        )?;
+        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        let fulcrum_labels: Vec<String> = world
+            .estimators()
+            .outputs()
+            .iter()
+            .map(|o| o.label.clone())
+            .collect();
+        let tip_labels: Vec<String> = world.estimators().tip_labels().map(str::to_owned).collect();
+
+        // Robot shapes from the URDF's collision geometry, each under its link's entity.
+        let chain = &world.arm().chain;
+        let link_paths: Vec<String> = chain
+            .links
+            .iter()
+            .map(|l| format!("world/robot/{}", entity_name(&l.name)))
+            .collect();
+        if let Ok(robot) = read_urdf(&chain.source) {
+            use rerun::external::glam;
+            for (path, link) in link_paths.iter().zip(&chain.links) {
+                let Some(urdf_link) = robot.links.iter().find(|l| l.name == link.name) else {
+                    continue;
+                };
+                for (k, c) in urdf_link.collision.iter().enumerate() {
+                    let [x, y, z] = c.origin.xyz.0;
+                    let [r, p, yw] = c.origin.rpy.0;
+                    let q = nalgebra::UnitQuaternion::from_euler_angles(r, p, yw);
+                    let shape_path = format!("{path}/shape_{k}");
+                    rec.log_static(
+                        shape_path.as_str(),
+                        &rerun::Transform3D::from_translation_rotation(
+                            [x as f32, y as f32, z as f32],
+                            rerun::Quaternion::from_xyzw([
+                                q.i as f32, q.j as f32, q.k as f32, q.w as f32,
+                            ]),
+                        ),
+                    )?;
+                    let grey = rerun::Color::from_rgb(170, 170, 180);
+                    use fulcrum_sim::robot::urdf_rs::Geometry;
+                    match &c.geometry {
+                        Geometry::Box { size } => rec.log_static(
+                            shape_path.as_str(),
+                            &rerun::Boxes3D::from_half_sizes([glam::Vec3::new(
+                                size.0[0] as f32 / 2.0,
+                                size.0[1] as f32 / 2.0,
+                                size.0[2] as f32 / 2.0,
+                            )])
+                            .with_colors([grey]),
+                        )?,
+                        Geometry::Cylinder { radius, length } => rec.log_static(
+                            shape_path.as_str(),
+                            &rerun::Cylinders3D::from_lengths_and_radii(
+                                [*length as f32],
+                                [*radius as f32],
+                            )
+                            .with_colors([grey]),
+                        )?,
+                        Geometry::Sphere { radius } => rec.log_static(
+                            shape_path.as_str(),
+                            &rerun::Points3D::new([[0.0f32; 3]])
+                                .with_radii([*radius as f32])
+                                .with_colors([grey]),
+                        )?,
+                        _ => {}
+                    }
+                }
+            }
+        }
+
+        // Series and their styles.
+        let mut series = Vec::new();
+        let mut style = |path: String,
+                         label: &str,
+                         rec: &RecordingStream|
+         -> Result<(), rerun::RecordingStreamError> {
+            let [r, g, b] = color_for(label);
+            rec.log_static(
+                path.as_str(),
+                &rerun::SeriesLines::new()
+                    .with_colors([rerun::Color::from_rgb(r, g, b)])
+                    .with_names([label]),
+            )?;
+            series.push(Series {
+                path,
+                values: Vec::new(),
+            });
+            Ok(())
+        };
+        for l in &fulcrum_labels {
+            style(format!("errors/fulcrum/{}", entity_name(l)), l, &rec)?;
+        }
+        for l in &tip_labels {
+            style(format!("errors/tip/{}", entity_name(l)), l, &rec)?;
+        }
+        style("body_wall/force".into(), "body-wall force [N]", &rec)?;
+        style("body_wall/deflection".into(), "deflection [m]", &rec)?;
+        style("ekf/fulcrum_std".into(), "EKF fulcrum std [m]", &rec)?;
+        style("measurement/alpha".into(), "measured α [rad]", &rec)?;
+        style("measurement/beta".into(), "measured β [rad]", &rec)?;
+        let dt = world.dt();
+        let every_3d = ((1.0 / options.rate_3d_hz) / dt).round().max(1.0) as u64;
+        let trail_len = ((options.trail_seconds * options.rate_3d_hz).round() as usize).max(2);
+        Ok(Self {
+            rec,
+            target,
+            options,
+            every_3d,
+            steps: Vec::with_capacity(options.batch_rows),
+            times: Vec::with_capacity(options.batch_rows),
+            series,
+            fulcrum_labels,
+            tip_labels,
+            link_paths,
+            link_poses: Vec::new(),
+            trail: VecDeque::with_capacity(trail_len),
+            trail_len,
+        })
+    }
+
+    /// Records one step (call after [`World::step`]).
+    pub fn record(&mut self, r: &StepReport, world: &mut World) -> Result<(), RecordError> {
+        if r.step.is_multiple_of(self.options.series_every.max(1)) {
+            self.push_series(r, world);
+            if self.steps.len() >= self.options.batch_rows {
+                self.flush_series()
+                    .map_err(|e| rerun_err(&self.target)(e))?;
+            }
+        }
+        if r.step.is_multiple_of(self.every_3d) {
+            self.log_3d(r, world)
+                .map_err(|e| rerun_err(&self.target)(e.to_string()))?;
+        }
+        Ok(())
+    }
+
+    fn push_series(&mut self, r: &StepReport, world: &World) {
+        self.steps.push(r.step as i64);
+        // Time from the step count, never accumulated.
+        self.times.push(r.t);
+        let bank = world.estimators();
+        let mut k = 0;
+        for o in bank.outputs() {
+            self.series[k].values.push(
+                o.fulcrum_world
+                    .map_or(f64::NAN, |f| (f - r.truth.incision_world).norm()),
+            );
+            k += 1;
+        }
+        for (_, tip) in bank.tips() {
+            self.series[k]
+                .values
+                .push(tip.map_or(f64::NAN, |t| (t - r.truth.tip_world).norm()));
+            k += 1;
+        }
+        let ekf_std = bank
+            .outputs()
+            .iter()
+            .find_map(|o| o.fulcrum_std)
+            .unwrap_or(f64::NAN);
+        let (alpha, beta) = alt_azimuth(&r.sample.dir_world);
+        for v in [
+            r.body_wall_force_world.norm(),
+            r.body_wall_deflection,
+            ekf_std,
+            alpha,
+            beta,
+        ] {
+            self.series[k].values.push(v);
+            k += 1;
+        }
+    }
+
+    /// Sends the buffered series as columns.
+    fn flush_series(&mut self) -> Result<(), String> {
+        if self.steps.is_empty() {
+            return Ok(());
+        }
+        let steps = std::mem::take(&mut self.steps);
+        let times = std::mem::take(&mut self.times);
+        for s in &mut self.series {
+            let values = std::mem::take(&mut s.values);
+            let columns = rerun::Scalars::update_fields()
+                .with_scalars(values)
+                .columns_of_unit_batches()
+                .map_err(|e| e.to_string())?;
+            self.rec
+                .send_columns(
+                    s.path.as_str(),
+                    [
+                        TimeColumn::new_sequence("step", steps.iter().copied()),
+                        TimeColumn::new_duration_secs("sim_time", times.iter().copied()),
+                    ],
+                    columns,
+                )
+                .map_err(|e| e.to_string())?;
+        }
+        self.steps = Vec::with_capacity(self.options.batch_rows);
+        self.times = Vec::with_capacity(self.options.batch_rows);
+        Ok(())
+    }
+
+    fn log_3d(
+        &mut self,
+        r: &StepReport,
+        world: &mut World,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        let rec = &self.rec;
+        rec.set_time_sequence("step", r.step as i64);
+        rec.set_duration_secs("sim_time", r.t);
+        world.link_poses_world(&mut self.link_poses);
+        for (path, pose) in self.link_paths.iter().zip(&self.link_poses) {
+            let t = pose.translation.vector;
+            let q = pose.rotation;
+            rec.log(
+                path.as_str(),
+                &rerun::Transform3D::from_translation_rotation(
+                    [t.x as f32, t.y as f32, t.z as f32],
+                    rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
+                ),
+            )?;
+        }
+        let truth = &r.truth;
+        rec.log(
+            "world/truth/incision",
+            &rerun::Points3D::new([p32(&truth.incision_world)])
+                .with_radii([0.004])
+                .with_colors([rerun::Color::from_rgb(0, 0, 0)])
+                .with_labels(["incision"]),
+        )?;
+        rec.log(
+            "world/truth/instrument",
+            &rerun::LineStrips3D::new([[p32(&truth.wrist_world), p32(&truth.tip_world)]])
+                .with_radii([0.0025])
+                .with_colors([rerun::Color::from_rgb(90, 90, 100)]),
+        )?;
+        if self.trail.len() == self.trail_len {
+            self.trail.pop_front();
+        }
+        self.trail.push_back(truth.tip_world);
+        let trail: Vec<[f32; 3]> = self.trail.iter().map(p32).collect();
+        rec.log(
+            "world/truth/tip",
+            &rerun::Points3D::new([p32(&truth.tip_world)])
+                .with_radii([0.003])
+                .with_colors([rerun::Color::from_rgb(0, 0, 0)])
+                .with_labels(["true tip"]),
+        )?;
+        rec.log(
+            "world/truth/tip_trail",
+            &rerun::LineStrips3D::new([trail]).with_colors([rerun::Color::from_rgb(60, 60, 60)]),
+        )?;
+        let bank = world.estimators();
+        for o in bank.outputs() {
+            let [cr, cg, cb] = color_for(&o.label);
+            let color = rerun::Color::from_rgb(cr, cg, cb);
+            if let Some(f) = o.fulcrum_world {
+                rec.log(
+                    format!("world/estimates/fulcrum/{}", entity_name(&o.label)).as_str(),
+                    &rerun::Points3D::new([p32(&f)])
+                        .with_radii([0.003])
+                        .with_colors([color])
+                        .with_labels([o.label.as_str()]),
+                )?;
+            }
+        }
+        for (label, tip) in bank.tips() {
+            let [cr, cg, cb] = color_for(label);
+            if let Some(t) = tip {
+                rec.log(
+                    format!("world/estimates/tip/{}", entity_name(label)).as_str(),
+                    &rerun::Points3D::new([p32(&t)])
+                        .with_radii([0.002])
+                        .with_colors([rerun::Color::from_rgb(cr, cg, cb)])
+                        .with_labels([label]),
+                )?;
+            }
+        }
+        // The body-wall force, drawn at the incision, 5 cm per newton.
+        let f = r.body_wall_force_world * 0.05;
+        rec.log(
+            "world/forces/body_wall",
+            &rerun::Arrows3D::from_vectors([[f.x as f32, f.y as f32, f.z as f32]])
+                .with_origins([p32(&truth.incision_world)])
+                .with_colors([rerun::Color::from_rgb(220, 50, 50)]),
+        )?;
+        Ok(())
+    }
+
+    /// Flushes every buffered series and waits until the sink has written them.
+    pub fn finish(mut self) -> Result<(), RecordError> {
+        self.flush_series()
+            .map_err(|e| rerun_err(&self.target)(e))?;
+        self.rec
+            .flush_blocking()
+            .map_err(|e| rerun_err(&self.target)(e.to_string()))
+    }
+
+    /// Labels recorded, fulcrum outputs then tips (for readers of the file).
+    pub fn labels(&self) -> (&[String], &[String]) {
+        (&self.fulcrum_labels, &self.tip_labels)
+    }
+
+    /// Where the recording goes.
+    pub fn target(&self) -> &str {
+        &self.target
+    }
+}
+
+impl Drop for RrdRecorder {
+    fn drop(&mut self) {
+        // Keep what was recorded when a run is interrupted or fails.
+        let _ = self.flush_series();
+        let _ = self.rec.flush_blocking();
+    }
+}
+
+/// The series entity of a fulcrum or tip error (for readers).
+pub fn error_entity(kind: &str, label: &str) -> String {
+    format!("/errors/{kind}/{}", entity_name(label))
+}
+
+/// The recording file of a scene in `dir`.
+pub fn rrd_path(dir: &Path, scene_name: &str) -> PathBuf {
+    dir.join(format!("{scene_name}.rrd"))
+}

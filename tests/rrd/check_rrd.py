@@ -1,0 +1,66 @@
+#!/usr/bin/env python3
+"""Reads a fulcrum recording back with rerun's own tools, of the version our rerun crate uses.
+
+    check_rrd.py RRD CSV
+
+1. `rerun rrd verify RRD` must accept the file.
+2. The EKF's fulcrum-error series, read with rerun's Python API, must equal the error computed
+   from the CSV of the same run (columns ekf_x/y/z and true_f_x/y/z), step for step.
+Run by .ci/run in a virtual environment with rerun-sdk pinned to Cargo.lock's rerun.
+"""
+
+import csv
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+
+def rerun_cli() -> str:
+    here = Path(sys.executable).parent / "rerun"
+    return str(here) if here.exists() else (shutil.which("rerun") or "rerun")
+
+
+def read_series(rrd: str, entity: str):
+    from rerun.experimental import RrdReader
+
+    table = RrdReader(rrd).stream().collect().reader(index="step", contents=entity).to_arrow_table()
+    names = table.column_names
+    value_col = next(n for n in names if n.startswith(entity) and "scalars" in n.lower())
+    steps = table.column("step").to_pylist()
+    values = table.column(value_col).to_pylist()
+    out = {}
+    for s, v in zip(steps, values):
+        if v is None:
+            continue
+        out[int(s)] = v[0] if isinstance(v, list) else v
+    return out
+
+
+def main() -> int:
+    rrd, csv_path = sys.argv[1], sys.argv[2]
+    subprocess.run([rerun_cli(), "rrd", "verify", rrd], check=True)
+    series = read_series(rrd, "/errors/fulcrum/ekf")
+    with open(csv_path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if len(series) != len(rows):
+        print(f"{rrd}: {len(series)} recorded steps, {csv_path}: {len(rows)} rows", file=sys.stderr)
+        return 1
+    worst = 0.0
+    for step, row in enumerate(rows, start=1):
+        e = math.dist(
+            [float(row[f"ekf_{a}"]) for a in "xyz"], [float(row[f"true_f_{a}"]) for a in "xyz"]
+        )
+        worst = max(worst, abs(e - series[step]))
+    # The CSV holds the shortest round-trip decimal of each f64, the recording the f64 error
+    # itself: the only difference is the last bit of the norm, ~1e-16 m.
+    if worst > 1e-12:
+        print(f"{rrd}: EKF error differs from the CSV by {worst} m", file=sys.stderr)
+        return 1
+    print(f"{rrd}: verified; {len(rows)} steps of /errors/fulcrum/ekf equal the CSV (max diff {worst:.1e} m)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
