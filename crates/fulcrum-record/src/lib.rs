@@ -160,6 +160,28 @@ impl RrdRecorder {
             &rerun::TextDocument::from_markdown(format!("```toml\n{scene_text}\n```")),
         )?;
         rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        // Default layout: the 3D view beside the error plots.
+        {
+            use rerun::blueprint::{
+                Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TimeSeriesView, Vertical,
+            };
+            Blueprint::new(Horizontal::new([
+                Spatial3DView::new("3D").with_origin("/world").into(),
+                Vertical::new([
+                    TimeSeriesView::new("fulcrum error [m]")
+                        .with_origin("/errors/fulcrum")
+                        .into(),
+                    TimeSeriesView::new("tip error [m]")
+                        .with_origin("/errors/tip")
+                        .into(),
+                    TimeSeriesView::new("body wall")
+                        .with_origin("/body_wall")
+                        .into(),
+                ])
+                .into(),
+            ]))
+            .send(&rec, BlueprintActivation::default())?;
+        }
         let fulcrum_labels: Vec<String> = world
             .estimators()
             .outputs()
