@@ -372,17 +372,7 @@ mod tests {
         assert_eq!(back, c);
     }
 
-    /// The error and its sources, as the CLI prints them.
-    fn chain(e: &dyn std::error::Error) -> String {
-        let mut s = e.to_string();
-        let mut cur = e.source();
-        while let Some(c) = cur {
-            s.push_str(": ");
-            s.push_str(&c.to_string());
-            cur = c.source();
-        }
-        s
-    }
+    use crate::error_chain as chain;
 
     #[test]
     fn errors_name_the_table_and_field() {

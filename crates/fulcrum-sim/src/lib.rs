@@ -19,5 +19,17 @@ pub mod sensors;
 pub mod world;
 
 pub use estimators::{EstimatorConfigError, EstimatorsConfig};
+
+/// An error and its sources on one line, `outer: inner: innermost`, as the CLI prints them.
+pub fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cur = e.source();
+    while let Some(c) = cur {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        cur = c.source();
+    }
+    s
+}
 pub use motion::{IncisionMotion, MotionError, WristCircle};
 pub use sensors::DirectionSensor;

@@ -21,17 +21,7 @@ fn scene_with(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
     path
 }
 
-/// The chain of messages of an error, as the CLI prints it.
-fn message(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut cur = e.source();
-    while let Some(c) = cur {
-        s.push_str(": ");
-        s.push_str(&c.to_string());
-        cur = c.source();
-    }
-    s
-}
+use fulcrum_sim::error_chain as message;
 
 fn refused(path: &Path, needles: &[&str]) {
     let err = match World::from_file(path) {
