@@ -26,6 +26,40 @@ pub enum ParamError {
     },
 }
 
+impl ParamError {
+    /// Name of the parameter.
+    pub fn field(&self) -> &'static str {
+        match self {
+            Self::OutOfRange { field, .. } | Self::CountOutOfRange { field, .. } => field,
+        }
+    }
+
+    /// The value given, as text.
+    pub fn value_text(&self) -> String {
+        match self {
+            Self::OutOfRange { value, .. } => value.to_string(),
+            Self::CountOutOfRange { value, .. } => value.to_string(),
+        }
+    }
+
+    /// The value given, as a number.
+    pub fn value(&self) -> f64 {
+        match self {
+            Self::OutOfRange { value, .. } => *value,
+            Self::CountOutOfRange { value, .. } => *value as f64,
+        }
+    }
+
+    /// What the value must be.
+    pub fn requirement(&self) -> &'static str {
+        match self {
+            Self::OutOfRange { requirement, .. } | Self::CountOutOfRange { requirement, .. } => {
+                requirement
+            }
+        }
+    }
+}
+
 pub(crate) fn positive(field: &'static str, value: f64) -> Result<(), ParamError> {
     if value.is_finite() && value > 0.0 {
         Ok(())

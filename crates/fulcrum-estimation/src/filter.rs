@@ -4,9 +4,9 @@ use crate::Measurement;
 use crate::error::{ParamError, positive};
 use nalgebra::{Unit, Vector3};
 
-/// A second-order Butterworth low-pass on 3-vectors (bilinear transform with pre-warping), in
-/// direct form I. The first input primes the state to steady state, so there is no start-up
-/// transient.
+/// A second-order Butterworth low-pass or high-pass on 3-vectors (bilinear transform with
+/// pre-warping), in direct form I. The first input primes the state to the steady state of a
+/// constant input, so there is no start-up transient.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Butterworth2 {
     b: [f64; 3],
@@ -22,6 +22,33 @@ impl Butterworth2 {
     /// A low-pass with cut-off `cutoff_hz` at a sample rate of `sample_rate_hz`
     /// (cut-off below Nyquist).
     pub fn low_pass(cutoff_hz: f64, sample_rate_hz: f64) -> Result<Self, ParamError> {
+        let (k, norm, a) = Self::poles(cutoff_hz, sample_rate_hz)?;
+        let b0 = k * k * norm;
+        Ok(Self::with_coefficients([b0, 2.0 * b0, b0], a))
+    }
+
+    /// A high-pass with cut-off `cutoff_hz` at a sample rate of `sample_rate_hz`
+    /// (cut-off below Nyquist).
+    pub fn high_pass(cutoff_hz: f64, sample_rate_hz: f64) -> Result<Self, ParamError> {
+        let (_, norm, a) = Self::poles(cutoff_hz, sample_rate_hz)?;
+        Ok(Self::with_coefficients([norm, -2.0 * norm, norm], a))
+    }
+
+    fn with_coefficients(b: [f64; 3], a: [f64; 2]) -> Self {
+        Self {
+            b,
+            a,
+            x1: Vector3::zeros(),
+            x2: Vector3::zeros(),
+            y1: Vector3::zeros(),
+            y2: Vector3::zeros(),
+            primed: false,
+        }
+    }
+
+    /// Pre-warped `k = tan(π f_c / f_s)`, the normalisation and the denominator shared by the
+    /// low-pass and the high-pass.
+    fn poles(cutoff_hz: f64, sample_rate_hz: f64) -> Result<(f64, f64, [f64; 2]), ParamError> {
         positive("cutoff_hz", cutoff_hz)?;
         positive("sample_rate_hz", sample_rate_hz)?;
         if cutoff_hz >= 0.5 * sample_rate_hz {
@@ -34,22 +61,21 @@ impl Butterworth2 {
         let k = (std::f64::consts::PI * cutoff_hz / sample_rate_hz).tan();
         let sqrt2 = std::f64::consts::SQRT_2;
         let norm = 1.0 / (1.0 + sqrt2 * k + k * k);
-        let b0 = k * k * norm;
-        Ok(Self {
-            b: [b0, 2.0 * b0, b0],
-            a: [2.0 * (k * k - 1.0) * norm, (1.0 - sqrt2 * k + k * k) * norm],
-            x1: Vector3::zeros(),
-            x2: Vector3::zeros(),
-            y1: Vector3::zeros(),
-            y2: Vector3::zeros(),
-            primed: false,
-        })
+        Ok((
+            k,
+            norm,
+            [2.0 * (k * k - 1.0) * norm, (1.0 - sqrt2 * k + k * k) * norm],
+        ))
     }
 
     /// Filters one sample.
     pub fn filter(&mut self, x: &Vector3<f64>) -> Vector3<f64> {
         if !self.primed {
-            (self.x1, self.x2, self.y1, self.y2) = (*x, *x, *x, *x);
+            // Steady state of a constant input: the output is the input times the DC gain
+            // (1 for the low-pass, 0 for the high-pass).
+            let dc = (self.b[0] + self.b[1] + self.b[2]) / (1.0 + self.a[0] + self.a[1]);
+            let y = x * dc;
+            (self.x1, self.x2, self.y1, self.y2) = (*x, *x, y, y);
             self.primed = true;
         }
         let y = x * self.b[0] + self.x1 * self.b[1] + self.x2 * self.b[2]
@@ -161,6 +187,22 @@ mod tests {
         for _ in 0..10 {
             let u = f.update(&m).expect("direction");
             assert!((u.into_inner() - Vector3::new(0.0, 0.6, -0.8)).norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn high_pass_gains_are_the_closed_form_and_a_constant_is_removed() {
+        let fs = 1000.0;
+        let mut f = Butterworth2::high_pass(5.0, fs).expect("valid");
+        assert!(f.gain_at(0.0, fs) < 1e-12);
+        assert!((f.gain_at(5.0, fs) - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);
+        // Analog |H| = (f/fc)² / √(1+(f/fc)⁴): 0.0099 at fc / 10.
+        let g = f.gain_at(0.5, fs);
+        assert!((g - 0.01 / (1.0f64 + 1e-4).sqrt()).abs() < 1e-4, "{g}");
+        assert!((f.gain_at(200.0, fs) - 1.0).abs() < 1e-3);
+        // Primed on a constant: zero output from the first sample on.
+        for _ in 0..10 {
+            assert!(f.filter(&Vector3::new(3.0, -2.0, 1.0)).norm() < 1e-12);
         }
     }
 
