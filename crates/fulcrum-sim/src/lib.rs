@@ -7,9 +7,11 @@
 //! Randomness lives here, never in `fulcrum-estimation`: every noise source takes an explicit
 //! RNG, so a scene and a seed give the same numbers bit for bit.
 
+pub mod agent;
 pub mod arm;
 pub mod body_wall;
 pub mod estimators;
+pub mod haptics;
 pub mod motion;
 pub mod palette;
 pub mod physics;

@@ -1,8 +1,9 @@
 //! Scene files (`scenes/*.toml`): the robot and the roles of its joints, the start pose, the
 //! incision and how it moves, the body wall, the sensors, the controller and its scripted wrist
-//! target, the estimators, duration and seed. Unknown keys are rejected; every value is checked
+//! target, the haptic virtual wall, the comanipulating hand, the estimators, duration and seed. Unknown keys are rejected; every value is checked
 //! before anything runs, and an error names the file, the field and the value.
 
+use crate::agent::{Gesture, StopCriterion, Subject};
 use crate::body_wall::{
     AxialFriction, BodyWall, CompositeBodyWall, ExponentialStiffening, InclinationMoment,
     LinearSpringDamper, StandardLinearSolid,
@@ -50,7 +51,15 @@ pub struct Scene {
     #[serde(default)]
     pub sensors: SensorsSection,
     /// The wrist controller and its scripted target.
+    #[serde(default)]
     pub controller: ControllerSection,
+    /// The haptic virtual wall the robot renders at an estimated tip (default: none).
+    #[serde(default)]
+    pub virtual_wall: Option<VirtualWallSection>,
+    /// The hand comanipulating the instrument (default: none; the robot follows
+    /// `controller.target` alone).
+    #[serde(default)]
+    pub agent: Option<AgentSection>,
     /// The estimators in the loop.
     #[serde(default)]
     pub estimators: EstimatorsConfig,
@@ -112,6 +121,11 @@ fn default_length() -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct StartSection {
+    /// Wrist point at t = 0, world frame, m (default: the controller's target at t = 0; with
+    /// a hand and no target, above the incision along the wall normal with the tip the
+    /// gesture's warm-up clearance above the wall).
+    #[serde(default)]
+    pub wrist_world: Option<[f64; 3]>,
     /// Initial guess for the inverse kinematics, degrees, by joint name (default: the elbow-up
     /// guess `j_shoulder = −35`, `j_elbow = 70` when those joints exist, 0 otherwise).
     #[serde(default)]
@@ -247,8 +261,145 @@ pub struct ControllerSection {
     /// Compensate gravity (default: true).
     #[serde(default = "default_true")]
     pub gravity_compensation: bool,
-    /// The scripted wrist target: the paper's circle (until the agents land).
-    pub target: WristCircle,
+    /// The scripted wrist target: the paper's circle (default: none — the robot is
+    /// transparent, gravity compensated, and a hand moves it; `damping` then acts on the wrist
+    /// velocity alone).
+    #[serde(default)]
+    pub target: Option<WristCircle>,
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        Self {
+            stiffness: default_kp(),
+            damping: default_kd(),
+            gravity_compensation: true,
+            target: None,
+        }
+    }
+}
+
+/// `[virtual_wall]`: a plane below the incision, rendered at one of the six tip estimates
+/// through the lever about a fulcrum estimate (Sec. V-D).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VirtualWallSection {
+    /// Depth of the plane below the incision (at t = 0) along the normal, m (default: 0.075).
+    #[serde(default = "default_wall_depth")]
+    pub depth_below_incision: f64,
+    /// Normal of the plane, out of the forbidden side, world frame (default: [0, 0, 1]).
+    #[serde(default = "default_wall_normal")]
+    pub normal: [f64; 3],
+    /// N/m (default: 2000, as in the paper).
+    #[serde(default = "default_wall_stiffness")]
+    pub stiffness: f64,
+    /// N·s/m on the estimated penetration rate (default: 0).
+    #[serde(default)]
+    pub damping: f64,
+    /// The tip estimate the wall is rendered at: `raw`, `filtered`, or an estimator label
+    /// (`dong`, `dong+refined`, `ekf`, `ekf+refined`, …; default: `ekf+refined`).
+    #[serde(default = "default_wall_tip")]
+    pub tip: String,
+    /// The fulcrum estimate the lever is computed about (default: `ekf+refined`). The same for
+    /// every tip, so that the tips are compared on the tip alone.
+    #[serde(default = "default_wall_tip")]
+    pub lever_fulcrum: String,
+    /// Shortest lever arm (wrist to fulcrum) rendered, m (default: 0.02).
+    #[serde(default = "default_min_lever")]
+    pub min_lever_arm: f64,
+}
+
+fn default_wall_depth() -> f64 {
+    0.075
+}
+fn default_wall_normal() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
+}
+fn default_wall_stiffness() -> f64 {
+    2000.0
+}
+fn default_wall_tip() -> String {
+    "ekf+refined".into()
+}
+fn default_min_lever() -> f64 {
+    0.02
+}
+
+impl Default for VirtualWallSection {
+    fn default() -> Self {
+        Self {
+            depth_below_incision: default_wall_depth(),
+            normal: default_wall_normal(),
+            stiffness: default_wall_stiffness(),
+            damping: 0.0,
+            tip: default_wall_tip(),
+            lever_fulcrum: default_wall_tip(),
+            min_lever_arm: default_min_lever(),
+        }
+    }
+}
+
+/// `[agent]`: the hand.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum AgentSection {
+    /// The paper's gesture by a simulated subject (needs `[virtual_wall]`).
+    Scripted {
+        /// The subject's mechanics and habits.
+        #[serde(default)]
+        subject: Subject,
+        /// The gesture.
+        #[serde(default)]
+        gesture: Gesture,
+        /// When the subject stops.
+        #[serde(default)]
+        stop: StopCriterion,
+    },
+    /// A recorded hand (CSV: `t` and `force_x,force_y,force_z` or `target_x,target_y,target_z`).
+    Replay {
+        /// The recording, relative to the scene file.
+        file: PathBuf,
+        /// Stiffness pulling the handle to a recorded target, N/m (default: 400).
+        #[serde(default = "default_hand_stiffness")]
+        stiffness: f64,
+        /// Damping, N·s/m (default: 20).
+        #[serde(default = "default_hand_damping")]
+        damping: f64,
+    },
+    /// Hand commands over UDP (format in `fulcrum_sim::agent::live`).
+    Live {
+        /// Address to listen on (default: `127.0.0.1:7070`).
+        #[serde(default = "default_live_address")]
+        address: String,
+        /// Stiffness pulling the handle to a streamed target, N/m (default: 400).
+        #[serde(default = "default_hand_stiffness")]
+        stiffness: f64,
+        /// Damping, N·s/m (default: 20).
+        #[serde(default = "default_hand_damping")]
+        damping: f64,
+        /// Let go when no message came for this long, s of wall-clock time (default: 0.25).
+        #[serde(default = "default_stale_after")]
+        stale_after: f64,
+        /// Wait this long for the first message, s (default: 10).
+        #[serde(default = "default_wait_first")]
+        wait_first: f64,
+    },
+}
+
+fn default_hand_stiffness() -> f64 {
+    400.0
+}
+fn default_hand_damping() -> f64 {
+    20.0
+}
+fn default_live_address() -> String {
+    "127.0.0.1:7070".into()
+}
+fn default_stale_after() -> f64 {
+    0.25
+}
+fn default_wait_first() -> f64 {
+    10.0
 }
 
 fn default_kp() -> f64 {
@@ -443,15 +594,78 @@ impl Scene {
         }
         non_negative("controller.stiffness", self.controller.stiffness)?;
         non_negative("controller.damping", self.controller.damping)?;
-        self.controller
-            .target
-            .validate()
-            .map_err(|e| SceneError::Invalid {
+        if let Some(target) = &self.controller.target {
+            target.validate().map_err(|e| SceneError::Invalid {
                 path: path.to_owned(),
                 field: "controller.target".into(),
                 value: e.to_string(),
                 requirement: "a valid circle",
             })?;
+        }
+        if let Some(w) = &self.start.wrist_world
+            && !w.iter().all(|v| v.is_finite())
+        {
+            return Err(SceneError::Invalid {
+                path: path.to_owned(),
+                field: "start.wrist_world".into(),
+                value: format!("{w:?}"),
+                requirement: "finite",
+            });
+        }
+        if let Some(w) = &self.virtual_wall {
+            positive("virtual_wall.depth_below_incision", w.depth_below_incision)?;
+            let n = Vector3::from(w.normal);
+            if !(n.norm() > 0.0) || !n.iter().all(|v| v.is_finite()) {
+                return Err(bad(
+                    "virtual_wall.normal",
+                    n.norm(),
+                    "a finite non-zero vector",
+                ));
+            }
+            non_negative("virtual_wall.stiffness", w.stiffness)?;
+            non_negative("virtual_wall.damping", w.damping)?;
+            positive("virtual_wall.min_lever_arm", w.min_lever_arm)?;
+        }
+        match &self.agent {
+            Some(AgentSection::Scripted { subject, .. }) => {
+                if self.virtual_wall.is_none() {
+                    return Err(SceneError::Invalid {
+                        path: path.to_owned(),
+                        field: "agent.kind".into(),
+                        value: "\"scripted\"".into(),
+                        requirement: "used with a [virtual_wall] (the gesture slides over it)",
+                    });
+                }
+                non_negative("agent.subject.stiffness", subject.stiffness)?;
+            }
+            Some(AgentSection::Replay {
+                stiffness, damping, ..
+            }) => {
+                non_negative("agent.stiffness", *stiffness)?;
+                non_negative("agent.damping", *damping)?;
+            }
+            Some(AgentSection::Live {
+                address,
+                stiffness,
+                damping,
+                stale_after,
+                wait_first,
+            }) => {
+                if address.parse::<std::net::SocketAddr>().is_err() {
+                    return Err(SceneError::Invalid {
+                        path: path.to_owned(),
+                        field: "agent.address".into(),
+                        value: format!("{address:?}"),
+                        requirement: "an IP address and port, e.g. \"127.0.0.1:7070\"",
+                    });
+                }
+                non_negative("agent.stiffness", *stiffness)?;
+                non_negative("agent.damping", *damping)?;
+                positive("agent.stale_after", *stale_after)?;
+                positive("agent.wait_first", *wait_first)?;
+            }
+            None => {}
+        }
         self.estimators.build().map_err(|e| SceneError::Invalid {
             path: path.to_owned(),
             field: format!("estimators.{}", e.section),

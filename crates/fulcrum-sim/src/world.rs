@@ -1,13 +1,19 @@
-//! The one loop (DESIGN.md): incision, controller, body wall, physics, sensors, estimators.
+//! The one loop (DESIGN.md): incision, hand, controller and virtual wall, body wall, physics,
+//! sensors, estimators.
 
+use crate::agent::{
+    Gesture, HandAction, HandAgent, HandPhase, Impedance, LiveHand, LiveStats, Perception,
+    ReplayError, ReplayHand, ScriptedHand, StopReason,
+};
 use crate::arm::{Arm, FkScratch};
 use crate::body_wall::{BodyWall, ShaftState};
+use crate::haptics::{VirtualWall, joint_torques, wrist_force_through_lever};
 use crate::motion::{IncisionMotion, WristCircle};
 use crate::physics::{LoadOptions, PhysicsRobot};
 use crate::robot::{KinematicChain, RobotError, read_urdf};
-use crate::scene::{Scene, SceneError};
+use crate::scene::{AgentSection, Scene, SceneError};
 use crate::sensors::JointSensors;
-use fulcrum_estimation::{EstimatorBank, Sample};
+use fulcrum_estimation::{EstimatorBank, Sample, TipSelector};
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -34,6 +40,19 @@ pub enum WorldError {
         /// What the URDF side says.
         #[source]
         source: Box<RobotError>,
+    },
+    /// The hand's recording.
+    #[error(transparent)]
+    Replay(#[from] ReplayError),
+    /// The live hand's socket.
+    #[error("{scene}: agent.address = {address:?}: {message}")]
+    Live {
+        /// The scene file.
+        scene: std::path::PathBuf,
+        /// The address.
+        address: String,
+        /// What the socket said.
+        message: String,
     },
 }
 
@@ -67,8 +86,49 @@ pub struct StepReport {
     pub body_wall_deflection: f64,
     /// Torques commanded on the actuated joints, N·m.
     pub torques: [f64; 3],
-    /// The wrist target, m.
-    pub target_world: Point3<f64>,
+    /// Whether a torque limit clipped them.
+    pub torque_limited: bool,
+    /// The controller's wrist target, m (scenes with `controller.target`).
+    pub target_world: Option<Point3<f64>>,
+    /// What the hand did (scenes with an `[agent]`).
+    pub hand: Option<HandReport>,
+    /// The virtual wall (scenes with a `[virtual_wall]`).
+    pub wall: Option<WallReport>,
+}
+
+/// The hand in one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandReport {
+    /// Force on the handle (the wrist point), N.
+    pub force_world: Vector3<f64>,
+    /// Phase of the task.
+    pub phase: HandPhase,
+    /// Set on the step the hand let go: the run is over.
+    pub stop: Option<StopReason>,
+    /// Where the hand wanted the handle, m (hands with a target).
+    pub target_world: Option<Point3<f64>>,
+}
+
+/// The virtual wall in one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WallReport {
+    /// Penetration of the true tip after the step, m (positive inside the wall).
+    pub true_penetration: f64,
+    /// Penetration of the tip estimate the wall was rendered at, m (`None` before it exists).
+    pub estimated_penetration: Option<f64>,
+    /// Force rendered on the (estimated) tip, N.
+    pub tip_force_world: Vector3<f64>,
+    /// The same through the lever: the force the actuated joints exert at the wrist, N.
+    pub haptic_force_world: Vector3<f64>,
+}
+
+/// The wall controller's state.
+struct WallController {
+    wall: VirtualWall,
+    tip: TipSelector,
+    lever: usize,
+    min_lever_arm: f64,
+    prev_depth: Option<f64>,
 }
 
 /// The simulated world of a scene.
@@ -77,7 +137,9 @@ pub struct World {
     physics: PhysicsRobot,
     body_wall: Box<dyn BodyWall>,
     incision: IncisionMotion,
-    target: WristCircle,
+    target: Option<WristCircle>,
+    wall: Option<WallController>,
+    agent: Option<Box<dyn HandAgent>>,
     sensors: JointSensors,
     bank: EstimatorBank,
     rng: ChaCha8Rng,
@@ -98,6 +160,8 @@ pub struct World {
     wrist_vel_filtered: Vector3<f64>,
     last_force: Vector3<f64>,
     last_deflection: f64,
+    last_haptic_force: Vector3<f64>,
+    truth: Truth,
 }
 
 impl World {
@@ -154,12 +218,48 @@ impl World {
                 .map(|e| if e > 0.0 { e } else { f64::INFINITY })
                 .collect(),
         };
-        // Start: the wrist on the target at t = 0, the instrument through the incision.
-        let wrist0 = scene.controller.target.position_world(0.0);
+        // Start: the wrist on the target at t = 0 (or where [start] or the hand's gesture puts
+        // it), the instrument through the incision.
         let incision0 = scene.incision.motion.position_world(0.0);
+        let wall = scene.virtual_wall.as_ref().map(|w| {
+            let normal = Unit::new_normalize(Vector3::from(w.normal));
+            VirtualWall {
+                point_world: incision0 - normal.into_inner() * w.depth_below_incision,
+                normal_world: normal,
+                stiffness: w.stiffness,
+                damping: w.damping,
+            }
+        });
+        let length = r.instrument_length;
+        let wrist0 = match (
+            &scene.start.wrist_world,
+            &scene.controller.target,
+            &scene.agent,
+            &wall,
+        ) {
+            (Some(w), _, _, _) => Point3::from(*w),
+            (None, Some(target), _, _) => target.position_world(0.0),
+            (None, None, Some(agent), Some(wall)) => {
+                let clearance = match agent {
+                    AgentSection::Scripted { gesture, .. } => gesture.warmup_clearance,
+                    _ => Gesture::default().warmup_clearance,
+                };
+                let depth = (incision0 - wall.point_world).dot(&wall.normal_world);
+                incision0 + wall.normal_world.into_inner() * (length - (depth - clearance))
+            }
+            _ => {
+                return Err(SceneError::Invalid {
+                    path: scene_path.to_owned(),
+                    field: "controller.target".into(),
+                    value: "none".into(),
+                    requirement: "given, or a [start] wrist_world, or an [agent] with a [virtual_wall]",
+                }
+                .into());
+            }
+        };
         let dir0 = Unit::try_new(incision0 - wrist0, 1e-6).ok_or_else(|| SceneError::Invalid {
             path: scene_path.to_owned(),
-            field: "controller.target".into(),
+            field: "start.wrist_world / controller.target".into(),
             value: format!("{wrist0:?}"),
             requirement: "a start point away from the incision",
         })?;
@@ -220,10 +320,116 @@ impl World {
             implicit.stiffness,
             implicit.damping,
         );
+        let bank = scene.estimators.build().map_err(|e| SceneError::Invalid {
+            path: scene_path.to_owned(),
+            field: format!("estimators.{}", e.section),
+            value: e.source.to_string(),
+            requirement: "valid estimator parameters",
+        })?;
+        let wall = match (wall, &scene.virtual_wall) {
+            (Some(wall), Some(section)) => {
+                let unknown = |field: &str, value: &str| SceneError::Invalid {
+                    path: scene_path.to_owned(),
+                    field: format!("virtual_wall.{field}"),
+                    value: format!("{value:?}"),
+                    requirement: "a tip label of the estimator bank (raw, filtered, or an estimator's label, e.g. ekf+refined)",
+                };
+                let tip = bank
+                    .tip_selector(&section.tip)
+                    .ok_or_else(|| unknown("tip", &section.tip))?;
+                let lever = bank
+                    .outputs()
+                    .iter()
+                    .position(|o| o.label == section.lever_fulcrum)
+                    .ok_or_else(|| unknown("lever_fulcrum", &section.lever_fulcrum))?;
+                Some(WallController {
+                    wall,
+                    tip,
+                    lever,
+                    min_lever_arm: section.min_lever_arm,
+                    prev_depth: None,
+                })
+            }
+            _ => None,
+        };
+        let agent: Option<Box<dyn HandAgent>> = match &scene.agent {
+            None => None,
+            Some(AgentSection::Scripted {
+                subject,
+                gesture,
+                stop,
+            }) => {
+                let Some(w) = &wall else {
+                    unreachable!("validate() requires a [virtual_wall] with a scripted hand")
+                };
+                let hand = ScriptedHand::new(
+                    *subject, *gesture, *stop, &w.wall, &incision0, length, scene.dt, scene.seed,
+                )
+                .map_err(|e| SceneError::Invalid {
+                    path: scene_path.to_owned(),
+                    field: e.field().to_string(),
+                    value: e.value_text(),
+                    requirement: e.requirement(),
+                })?;
+                Some(Box::new(hand))
+            }
+            Some(AgentSection::Replay {
+                file,
+                stiffness,
+                damping,
+            }) => {
+                let path = scene_path
+                    .parent()
+                    .unwrap_or_else(|| Path::new("."))
+                    .join(file);
+                let imp = Impedance {
+                    stiffness: *stiffness,
+                    damping: *damping,
+                };
+                Some(Box::new(ReplayHand::from_csv(&path, Some(imp))?))
+            }
+            Some(AgentSection::Live {
+                address,
+                stiffness,
+                damping,
+                stale_after,
+                wait_first,
+            }) => {
+                let live_err = |message: String| WorldError::Live {
+                    scene: scene_path.to_owned(),
+                    address: address.clone(),
+                    message,
+                };
+                let addr = address
+                    .parse()
+                    .map_err(|e: std::net::AddrParseError| live_err(e.to_string()))?;
+                let hand = LiveHand::bind(
+                    addr,
+                    Impedance {
+                        stiffness: *stiffness,
+                        damping: *damping,
+                    },
+                    std::time::Duration::from_secs_f64(*stale_after),
+                    std::time::Duration::from_secs_f64(*wait_first),
+                )
+                .map_err(|e| live_err(e.to_string()))?;
+                Some(Box::new(hand))
+            }
+        };
+        let truth = Truth {
+            wrist_world: wrist0,
+            dir_world: dir0,
+            tip_world: wrist0 + dir0.into_inner() * length,
+            incision_world: incision0,
+        };
         Ok(Self {
             body_wall,
             incision: scene.incision.motion.clone(),
             target: scene.controller.target.clone(),
+            wall,
+            agent,
+            truth,
+            last_haptic_force: Vector3::zeros(),
             sensors: JointSensors {
                 encoder_resolution: s.encoder_resolution_deg.to_radians(),
                 encoder_noise_std: s.encoder_noise_std_deg.to_radians(),
@@ -231,12 +437,7 @@ impl World {
                 wrist_quantization: s.wrist_quantization_deg.to_radians(),
                 dropout_probability: s.dropout_probability,
             },
-            bank: scene.estimators.build().map_err(|e| SceneError::Invalid {
-                path: scene_path.to_owned(),
-                field: format!("estimators.{}", e.section),
-                value: e.source.to_string(),
-                requirement: "valid estimator parameters",
-            })?,
+            bank,
             rng: ChaCha8Rng::seed_from_u64(scene.seed),
             dt: scene.dt,
             substeps: scene.physics_substeps,
@@ -328,12 +529,32 @@ impl World {
     pub fn step(&mut self) -> StepReport {
         let t0 = self.step as f64 * self.dt;
         let t1 = (self.step + 1) as f64 * self.dt;
+        let last = self.arm.chain.links.len() - 1;
 
-        // 2–3. Controller on the measured wrist: impedance towards the target + gravity.
-        let target = self.target.position_world(t0);
-        let target_vel = (self.target.position_world(t0 + 0.5 * self.dt)
-            - self.target.position_world(t0 - 0.5 * self.dt))
-            / self.dt;
+        // 2. The hand, on what it perceives of the state at t0.
+        let hand = match self.agent.as_mut() {
+            Some(agent) => {
+                let (v, _) = self.physics.link_velocity_at(last, &self.truth.wrist_world);
+                let action: HandAction = agent.act(&Perception {
+                    t: t0,
+                    handle_world: self.truth.wrist_world,
+                    handle_velocity_world: v,
+                    incision_world: self.incision.position_world(t0),
+                    haptic_force_world: self.last_haptic_force,
+                    tip_world: self.truth.tip_world,
+                });
+                Some(HandReport {
+                    force_world: action.force_world,
+                    phase: action.phase,
+                    stop: action.stop,
+                    target_world: agent.target_world(),
+                })
+            }
+            None => None,
+        };
+
+        // 3. Controller on the measured wrist: impedance towards the target (or damping alone
+        // when a hand moves the robot), the virtual wall at the selected tip estimate, gravity.
         let (wrist_meas, _) = self.arm.wrist_and_direction(&self.q_meas, &mut self.fk);
         if let Some(prev) = self.wrist_meas_prev {
             // Velocity from encoder differences, low-passed at ≈ 80 Hz (α = 0.4 at 1 kHz).
@@ -341,10 +562,51 @@ impl World {
             self.wrist_vel_filtered += (raw - self.wrist_vel_filtered) * 0.4;
         }
         self.wrist_meas_prev = Some(wrist_meas);
-        let force =
-            (target - wrist_meas) * self.kp + (target_vel - self.wrist_vel_filtered) * self.kd;
+        let (mut force, target) = match &self.target {
+            Some(circle) => {
+                let target = circle.position_world(t0);
+                let target_vel = (circle.position_world(t0 + 0.5 * self.dt)
+                    - circle.position_world(t0 - 0.5 * self.dt))
+                    / self.dt;
+                (
+                    (target - wrist_meas) * self.kp
+                        + (target_vel - self.wrist_vel_filtered) * self.kd,
+                    Some(target),
+                )
+            }
+            None => (-self.wrist_vel_filtered * self.kd, None),
+        };
+        let mut wall = None;
+        if let Some(wc) = self.wall.as_mut() {
+            let depth = self.bank.tip(wc.tip).map(|t| wc.wall.penetration(&t));
+            let rate = match (depth, wc.prev_depth) {
+                (Some(d), Some(p)) => (d - p) / self.dt,
+                _ => 0.0,
+            };
+            wc.prev_depth = depth;
+            let tip_force = depth.map_or_else(Vector3::zeros, |d| wc.wall.tip_force(d, rate));
+            let haptic = self.bank.outputs()[wc.lever]
+                .fulcrum_world
+                .and_then(|f| {
+                    wrist_force_through_lever(
+                        &tip_force,
+                        &wrist_meas,
+                        &f,
+                        self.arm.instrument_length,
+                        wc.min_lever_arm,
+                    )
+                })
+                .unwrap_or_else(Vector3::zeros);
+            force += haptic;
+            self.last_haptic_force = haptic;
+            wall = Some(WallReport {
+                true_penetration: f64::NAN, // after the step, below
+                estimated_penetration: depth,
+                tip_force_world: tip_force,
+                haptic_force_world: haptic,
+            });
+        }
         let jac = self.arm.actuated_jacobian(&self.fk);
-        let tau_task = jac.transpose() * force;
         if self.gravity_compensation {
             self.arm.chain.gravity_torques(
                 &self.arm.world_from_root,
@@ -357,20 +619,17 @@ impl World {
         } else {
             self.gravity_tau.fill(0.0);
         }
-        let mut torques = [0.0; 3];
-        for (c, &d) in self.arm.actuated.iter().enumerate() {
-            let lim = self.torque_limits[c];
-            torques[c] = (tau_task[c] - self.gravity_tau[d]).clamp(-lim, lim);
-        }
+        let bias: [f64; 3] = std::array::from_fn(|c| -self.gravity_tau[self.arm.actuated[c]]);
+        let (torques, torque_limited) = joint_torques(&jac, &force, &bias, &self.torque_limits);
         // Joint axes for the torques, at the true configuration (the motors act on the real joints).
         self.physics.read_joint_positions(&mut self.q_true);
         self.arm.wrist_and_direction(&self.q_true, &mut self.fk);
         let axes: [Vector3<f64>; 3] =
             std::array::from_fn(|c| self.arm.joint_axis_world(self.arm.actuated[c], &self.fk));
+        let hand_force = hand.map_or_else(Vector3::zeros, |h| h.force_world);
 
         // 4–5. Physics substeps, the body wall recomputed on each.
         let sub_dt = self.dt / self.substeps as f64;
-        let last = self.arm.chain.links.len() - 1;
         for s in 0..self.substeps {
             let t = t0 + s as f64 * sub_dt;
             let shaft = self.shaft_state(t);
@@ -393,6 +652,9 @@ impl World {
             self.physics
                 .apply_force_at_point(last, &explicit, &shaft.crossing_world());
             self.physics.apply_torque(last, &wrench.torque_world);
+            // The hand holds the handle at the wrist point: no torque on the passive wrist.
+            self.physics
+                .apply_force_at_point(last, &hand_force, &shaft.wrist_world);
             self.last_force = wrench.force_world;
             self.last_deflection = shaft.lateral_offset().norm();
             self.physics.step();
@@ -424,20 +686,47 @@ impl World {
         let _ = self.bank.update(&sample);
         // 8. Report.
         let (wrist, dir) = self.arm.wrist_and_direction(&self.q_true, &mut self.fk);
+        self.truth = Truth {
+            wrist_world: wrist,
+            dir_world: dir,
+            tip_world: wrist + dir.into_inner() * self.arm.instrument_length,
+            incision_world: self.incision.position_world(t1),
+        };
+        if let (Some(w), Some(wc)) = (wall.as_mut(), self.wall.as_ref()) {
+            w.true_penetration = wc.wall.penetration(&self.truth.tip_world);
+        }
         StepReport {
             step: self.step,
             t: t1,
-            truth: Truth {
-                wrist_world: wrist,
-                dir_world: dir,
-                tip_world: wrist + dir.into_inner() * self.arm.instrument_length,
-                incision_world: self.incision.position_world(t1),
-            },
+            truth: self.truth,
             sample,
             body_wall_force_world: self.last_force,
             body_wall_deflection: self.last_deflection,
             torques,
+            torque_limited,
             target_world: target,
+            hand,
+            wall,
         }
+    }
+
+    /// The virtual wall, if the scene has one.
+    pub fn virtual_wall(&self) -> Option<&VirtualWall> {
+        self.wall.as_ref().map(|w| &w.wall)
+    }
+
+    /// What the live hand's stream delivered, for scenes with a live hand.
+    pub fn live_stats(&self) -> Option<LiveStats> {
+        self.agent.as_ref().and_then(|a| a.live_stats())
+    }
+
+    /// The joint positions the controller last measured (`q` order), rad.
+    pub fn measured_joint_positions(&self) -> &[f64] {
+        &self.q_meas
+    }
+
+    /// Whether a hand drives the scene.
+    pub fn has_hand(&self) -> bool {
+        self.agent.is_some()
     }
 }

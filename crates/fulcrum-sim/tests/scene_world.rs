@@ -19,10 +19,15 @@ fn circle() -> (Scene, PathBuf) {
 
 /// The wrist held still at the circle's start point.
 fn held(mut s: Scene) -> Scene {
-    s.controller.target = WristCircle {
+    let circle = s
+        .controller
+        .target
+        .take()
+        .expect("circle.toml has a target");
+    s.controller.target = Some(WristCircle {
         holds: vec![[0.0, 1e9]],
-        ..s.controller.target
-    };
+        ..circle
+    });
     s
 }
 
@@ -190,7 +195,7 @@ fn ten_simulated_minutes_without_nan_or_drift() {
             r.truth.wrist_world.coords.iter().all(|v| v.is_finite()),
             "NaN at step {k}"
         );
-        let track = (r.target_world - r.truth.wrist_world).norm();
+        let track = (r.target_world.expect("a target") - r.truth.wrist_world).norm();
         if (4_000..6_000).contains(&k) {
             early = (early.0 + track, early.1 + 1);
         }

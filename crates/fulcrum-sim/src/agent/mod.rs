@@ -1,0 +1,164 @@
+//! The comanipulating hand (step 2 of the loop in DESIGN.md): what a person perceives in, a
+//! force on the handle out. The handle is at the wrist point, so the hand's force moves the arm
+//! without turning the passive wrist; the instrument follows through the incision.
+//!
+//! - [`ScriptedHand`]: the paper's gesture (Sec. V-D) by a simulated subject — an impedance with
+//!   reaction delay and physiological tremor that slides the tip over the wall and stops when
+//!   fully inserted or when the contact feels unsafe ([`VibrationMonitor`]).
+//! - [`ReplayHand`]: a recorded hand (CSV of time and force or target).
+//! - [`LiveHand`]: hand commands streamed over UDP (see [`live`] for the message format).
+
+pub mod live;
+mod replay;
+mod scripted;
+mod vibration;
+
+pub use live::{LiveHand, LiveStats};
+pub use replay::{ReplayError, ReplayHand};
+pub use scripted::{Gesture, ScriptedHand, StopCriterion, StopSignal, Subject};
+pub use vibration::VibrationMonitor;
+
+use nalgebra::{Point3, Vector3};
+
+/// What the hand perceives at the start of a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Perception {
+    /// Time, s.
+    pub t: f64,
+    /// The handle (the wrist point), world frame, m.
+    pub handle_world: Point3<f64>,
+    /// Its velocity, m/s.
+    pub handle_velocity_world: Vector3<f64>,
+    /// The incision, as the person sees the port, m.
+    pub incision_world: Point3<f64>,
+    /// The force the robot renders at the handle for the virtual wall (what the hand feels of
+    /// the wall), N.
+    pub haptic_force_world: Vector3<f64>,
+    /// The instrument tip, as the person sees it on the endoscope, m.
+    pub tip_world: Point3<f64>,
+}
+
+/// Where a hand is in its task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum HandPhase {
+    /// Moving the instrument about before the task (the estimators see motion).
+    Warmup,
+    /// Bringing the tip to the wall, instrument perpendicular.
+    Approach,
+    /// Holding the start pose in soft contact.
+    Settle,
+    /// Sliding over the wall: the measured part of the task.
+    Slide,
+    /// Driven from outside (a replay, a live stream).
+    External,
+    /// Let go: the run is over.
+    Done,
+}
+
+impl HandPhase {
+    /// Lower-case name, for CSV files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Warmup => "warmup",
+            Self::Approach => "approach",
+            Self::Settle => "settle",
+            Self::Slide => "slide",
+            Self::External => "external",
+            Self::Done => "done",
+        }
+    }
+}
+
+/// Why a hand let go.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StopReason {
+    /// The instrument is fully inserted: the task is complete.
+    FullyInserted,
+    /// The contact felt unsafe: the vibration measure reached `value` (threshold `threshold`).
+    Unsafe {
+        /// The measure, in the stop signal's unit.
+        value: f64,
+        /// Its threshold.
+        threshold: f64,
+    },
+    /// A recorded hand ran out of samples.
+    EndOfRecording,
+    /// A live stream asked to let go.
+    Released,
+    /// A live stream went quiet for longer than allowed.
+    Stale,
+}
+
+impl StopReason {
+    /// Short name, for CSV files and summaries.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::FullyInserted => "fully-inserted",
+            Self::Unsafe { .. } => "unsafe",
+            Self::EndOfRecording => "end-of-recording",
+            Self::Released => "released",
+            Self::Stale => "stale",
+        }
+    }
+}
+
+/// What the hand does in a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandAction {
+    /// Force on the handle, world frame, N.
+    pub force_world: Vector3<f64>,
+    /// Task phase after this step's decision.
+    pub phase: HandPhase,
+    /// Set once, on the step the hand lets go (the force is then zero).
+    pub stop: Option<StopReason>,
+}
+
+impl HandAction {
+    /// Letting go for `reason`.
+    pub fn release(reason: StopReason) -> Self {
+        Self {
+            force_world: Vector3::zeros(),
+            phase: HandPhase::Done,
+            stop: Some(reason),
+        }
+    }
+}
+
+/// A comanipulating hand.
+pub trait HandAgent: Send {
+    /// The force on the handle for the step starting at `p.t`. Called once per control step.
+    fn act(&mut self, p: &Perception) -> HandAction;
+
+    /// Where the hand would like the handle to be, if it has such a target (for recordings).
+    fn target_world(&self) -> Option<Point3<f64>> {
+        None
+    }
+
+    /// What a live stream delivered and dropped, for hands driven by one.
+    fn live_stats(&self) -> Option<LiveStats> {
+        None
+    }
+}
+
+/// An impedance pulling the handle towards a target: `K (x* − x) + D (v* − v)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Impedance {
+    /// N/m.
+    pub stiffness: f64,
+    /// N·s/m.
+    pub damping: f64,
+}
+
+impl Impedance {
+    /// The force towards `target` (moving at `target_velocity`) for a handle at `x` moving at
+    /// `v`.
+    pub fn force(
+        &self,
+        target: &Point3<f64>,
+        target_velocity: &Vector3<f64>,
+        x: &Point3<f64>,
+        v: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        (target - x) * self.stiffness + (target_velocity - v) * self.damping
+    }
+}

@@ -1,0 +1,277 @@
+//! A recorded hand: a CSV of time and either the force on the handle or a handle target (pulled
+//! by an impedance), held from each row's time to the next. The hand files `fulcrum run` writes
+//! (`<scene>-hand.csv`) are such recordings: replaying one reproduces the run.
+
+use super::{HandAction, HandAgent, HandPhase, Impedance, Perception, StopReason};
+use nalgebra::{Point3, Vector3};
+use std::path::{Path, PathBuf};
+
+/// A replay file that cannot be used: names the file, the line, the column and the value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReplayError {
+    /// Reading failed.
+    #[error("{path}: {message}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        message: String,
+    },
+    /// The header lacks the columns a replay needs.
+    #[error(
+        "{path}: the header needs `t` and either `force_x,force_y,force_z` or `target_x,target_y,target_z` (found: {found})"
+    )]
+    Columns {
+        /// The file.
+        path: PathBuf,
+        /// The header found.
+        found: String,
+    },
+    /// A value that is not a finite number, or a time that does not increase.
+    #[error("{path}:{line}: {column} = `{value}` is invalid: it must be {requirement}")]
+    Value {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// The column.
+        column: String,
+        /// The text found.
+        value: String,
+        /// What it must be.
+        requirement: &'static str,
+    },
+    /// Target mode without an impedance to pull the handle with.
+    #[error("{path}: a target recording needs the hand's stiffness and damping")]
+    NoImpedance {
+        /// The file.
+        path: PathBuf,
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Mode {
+    Force,
+    Target(Impedance),
+}
+
+/// A hand replaying a recording.
+#[derive(Debug, Clone)]
+pub struct ReplayHand {
+    times: Vec<f64>,
+    values: Vec<Vector3<f64>>,
+    phases: Vec<HandPhase>,
+    mode: Mode,
+    next: usize,
+    done: bool,
+}
+
+/// Tolerance on row times: a row written for the step starting at `k·dt` applies to it even if
+/// the file was written with fewer digits.
+const TIME_EPS: f64 = 1e-9;
+
+impl ReplayHand {
+    /// Reads `path`. A target recording is pulled by `impedance` (required for one).
+    pub fn from_csv(path: &Path, impedance: Option<Impedance>) -> Result<Self, ReplayError> {
+        let read = |e: &dyn std::fmt::Display| ReplayError::Read {
+            path: path.to_owned(),
+            message: e.to_string(),
+        };
+        let mut reader = csv::Reader::from_path(path).map_err(|e| read(&e))?;
+        let header = reader.headers().map_err(|e| read(&e))?.clone();
+        let col = |name: &str| header.iter().position(|h| h == name);
+        let columns = |prefix: &str| -> Option<[usize; 3]> {
+            Some([
+                col(&format!("{prefix}_x"))?,
+                col(&format!("{prefix}_y"))?,
+                col(&format!("{prefix}_z"))?,
+            ])
+        };
+        let no_columns = || ReplayError::Columns {
+            path: path.to_owned(),
+            found: header.iter().collect::<Vec<_>>().join(","),
+        };
+        let t_col = col("t").ok_or_else(no_columns)?;
+        let (mode, xyz) = if let Some(c) = columns("force") {
+            (Mode::Force, c)
+        } else if let Some(c) = columns("target") {
+            let imp = impedance.ok_or_else(|| ReplayError::NoImpedance {
+                path: path.to_owned(),
+            })?;
+            (Mode::Target(imp), c)
+        } else {
+            return Err(no_columns());
+        };
+        let phase_col = col("phase");
+        let (mut times, mut values, mut phases) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, record) in reader.records().enumerate() {
+            let record = record.map_err(|e| read(&e))?;
+            let line = record.position().map_or(i as u64 + 2, |p| p.line());
+            let number = |c: usize| -> Result<f64, ReplayError> {
+                let text = record.get(c).unwrap_or("");
+                match text.trim().parse::<f64>() {
+                    Ok(v) if v.is_finite() => Ok(v),
+                    _ => Err(ReplayError::Value {
+                        path: path.to_owned(),
+                        line,
+                        column: header.get(c).unwrap_or("?").to_owned(),
+                        value: text.to_owned(),
+                        requirement: "a finite number",
+                    }),
+                }
+            };
+            let t = number(t_col)?;
+            if times.last().is_some_and(|&last| !(t > last)) {
+                return Err(ReplayError::Value {
+                    path: path.to_owned(),
+                    line,
+                    column: "t".into(),
+                    value: t.to_string(),
+                    requirement: "after the previous row's time",
+                });
+            }
+            times.push(t);
+            values.push(Vector3::new(
+                number(xyz[0])?,
+                number(xyz[1])?,
+                number(xyz[2])?,
+            ));
+            let phase = match phase_col.and_then(|c| record.get(c)) {
+                Some("warmup") => HandPhase::Warmup,
+                Some("approach") => HandPhase::Approach,
+                Some("settle") => HandPhase::Settle,
+                Some("slide") => HandPhase::Slide,
+                _ => HandPhase::External,
+            };
+            phases.push(phase);
+        }
+        if times.is_empty() {
+            return Err(read(&"no rows"));
+        }
+        Ok(Self {
+            times,
+            values,
+            phases,
+            mode,
+            next: 0,
+            done: false,
+        })
+    }
+
+    /// Rows in the recording.
+    pub fn len(&self) -> usize {
+        self.times.len()
+    }
+
+    /// Whether the recording has no rows (never: [`ReplayHand::from_csv`] refuses that).
+    pub fn is_empty(&self) -> bool {
+        self.times.is_empty()
+    }
+}
+
+impl HandAgent for ReplayHand {
+    fn act(&mut self, p: &Perception) -> HandAction {
+        let last = self.times.len() - 1;
+        if self.done || p.t > self.times[last] + TIME_EPS {
+            self.done = true;
+            return HandAction::release(StopReason::EndOfRecording);
+        }
+        while self.next < last && self.times[self.next + 1] <= p.t + TIME_EPS {
+            self.next += 1;
+        }
+        let v = self.values[self.next];
+        let force = match self.mode {
+            Mode::Force => v,
+            Mode::Target(imp) => imp.force(
+                &Point3::from(v),
+                &Vector3::zeros(),
+                &p.handle_world,
+                &p.handle_velocity_world,
+            ),
+        };
+        HandAction {
+            force_world: force,
+            phase: self.phases[self.next],
+            stop: None,
+        }
+    }
+
+    fn target_world(&self) -> Option<Point3<f64>> {
+        match self.mode {
+            Mode::Target(_) => self.values.get(self.next).map(|v| Point3::from(*v)),
+            Mode::Force => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    fn file(text: &str) -> tempfile::NamedTempFile {
+        let mut f = tempfile::NamedTempFile::new().expect("temp");
+        f.write_all(text.as_bytes()).expect("write");
+        f
+    }
+
+    fn at(t: f64) -> Perception {
+        Perception {
+            t,
+            handle_world: Point3::new(0.0, 0.0, 0.3),
+            handle_velocity_world: Vector3::zeros(),
+            incision_world: Point3::origin(),
+            haptic_force_world: Vector3::zeros(),
+            tip_world: Point3::new(0.0, 0.0, -0.1),
+        }
+    }
+
+    #[test]
+    fn rows_are_held_until_the_next_and_the_end_lets_go() {
+        let f = file("t,force_x,force_y,force_z,phase\n0,1,0,0,warmup\n0.002,2,0,0,slide\n");
+        let mut h = ReplayHand::from_csv(f.path(), None).expect("valid");
+        assert_eq!(h.act(&at(0.0)).force_world.x, 1.0);
+        assert_eq!(h.act(&at(0.001)).force_world.x, 1.0);
+        let a = h.act(&at(0.002));
+        assert_eq!((a.force_world.x, a.phase), (2.0, HandPhase::Slide));
+        assert_eq!(h.act(&at(0.003)).stop, Some(StopReason::EndOfRecording));
+    }
+
+    #[test]
+    fn a_target_recording_pulls_the_handle_with_the_impedance() {
+        let f = file("t,target_x,target_y,target_z\n0,0.01,0,0.3\n");
+        let imp = Impedance {
+            stiffness: 500.0,
+            damping: 10.0,
+        };
+        assert!(matches!(
+            ReplayHand::from_csv(f.path(), None),
+            Err(ReplayError::NoImpedance { .. })
+        ));
+        let mut h = ReplayHand::from_csv(f.path(), Some(imp)).expect("valid");
+        assert!((h.act(&at(0.0)).force_world - Vector3::new(5.0, 0.0, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn bad_files_name_the_line_column_and_value() {
+        let f = file("t,force_x,force_y,force_z\n0,1,0,0\n0.001,nan,0,0\n");
+        let e = ReplayHand::from_csv(f.path(), None)
+            .expect_err("nan")
+            .to_string();
+        assert!(e.contains(":3: force_x = `nan`"), "{e}");
+        let f = file("t,force_x,force_y,force_z\n0.1,1,0,0\n0.1,1,0,0\n");
+        let e = ReplayHand::from_csv(f.path(), None)
+            .expect_err("time")
+            .to_string();
+        assert!(
+            e.contains(":3: t = `0.1`") && e.contains("after the previous"),
+            "{e}"
+        );
+        let f = file("time,fx\n0,1\n");
+        let e = ReplayHand::from_csv(f.path(), None)
+            .expect_err("header")
+            .to_string();
+        assert!(e.contains("found: time,fx"), "{e}");
+    }
+}

@@ -1,0 +1,519 @@
+//! The paper's gesture by a simulated subject (Sec. V-D): start with the instrument
+//! perpendicular to the wall and touching it, slide sideways keeping soft contact (inserting
+//! deeper to follow the wall), stop when fully inserted or when the contact becomes unsafe.
+
+use super::{
+    HandAction, HandAgent, HandPhase, Impedance, Perception, StopReason, VibrationMonitor,
+};
+use crate::haptics::VirtualWall;
+use fulcrum_estimation::ParamError;
+use nalgebra::{Point3, Unit, Vector3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::f64::consts::{PI, TAU};
+
+/// A simulated subject: the hand's mechanics and habits (a subject is this plus a seed).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Subject {
+    /// Arm stiffness at the handle, N/m (default: 400; human arms hold 200–1000 N/m).
+    pub stiffness: f64,
+    /// Arm damping at the handle, N·s/m (default: 20). Acts on the present velocity: muscle
+    /// viscosity is mechanical, not a reaction.
+    pub damping: f64,
+    /// Reaction delay of the stiffness term: it pulls towards the target from where the handle
+    /// was this long ago, s (default: 0.03, a spinal reflex).
+    pub reaction_delay: f64,
+    /// Physiological tremor, amplitude of the force on each axis, N (default: 0.2).
+    pub tremor_amplitude: f64,
+    /// Band of the tremor frequencies, Hz; each axis gets its own, drawn from the seed
+    /// (default: [8, 12]).
+    pub tremor_band_hz: [f64; 2],
+    /// Sliding speed of the tip over the wall, m/s (default: 0.02).
+    pub slide_speed: f64,
+    /// How far below the wall the subject aims the tip to keep soft contact, m (default: 0.002).
+    pub press_depth: f64,
+}
+
+impl Default for Subject {
+    fn default() -> Self {
+        Self {
+            stiffness: 400.0,
+            damping: 20.0,
+            reaction_delay: 0.03,
+            tremor_amplitude: 0.2,
+            tremor_band_hz: [8.0, 12.0],
+            slide_speed: 0.02,
+            press_depth: 0.002,
+        }
+    }
+}
+
+/// The gesture's geometry and timing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gesture {
+    /// Direction of the slide over the wall, world frame (projected onto the wall; default:
+    /// [0, 1, 0]).
+    pub slide_direction: [f64; 3],
+    /// Warm-up: the subject circles the handle about the axis first, so the estimators see
+    /// motion, s (default: 3; 0 skips it).
+    pub warmup: f64,
+    /// Radius of the warm-up circle at the handle, m (default: 0.03).
+    pub warmup_radius: f64,
+    /// Period of one warm-up circle, s (default: 1).
+    pub warmup_period: f64,
+    /// Height of the tip above the wall during the warm-up, m (default: 0.02).
+    pub warmup_clearance: f64,
+    /// Time to bring the tip down onto the wall, s (default: 1).
+    pub approach: f64,
+    /// Time held in contact before sliding, s (default: 0.5).
+    pub settle: f64,
+    /// Time over which the slide reaches its speed, s (default: 0.5).
+    pub slide_ramp: f64,
+    /// Fully inserted: the handle this close to the incision, m (default: 0.03).
+    pub min_outside: f64,
+}
+
+impl Default for Gesture {
+    fn default() -> Self {
+        Self {
+            slide_direction: [0.0, 1.0, 0.0],
+            warmup: 3.0,
+            warmup_radius: 0.03,
+            warmup_period: 1.0,
+            warmup_clearance: 0.02,
+            approach: 1.0,
+            settle: 0.5,
+            slide_ramp: 0.5,
+            min_outside: 0.03,
+        }
+    }
+}
+
+/// Which signal the subject judges unsafe when it vibrates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopSignal {
+    /// The wall force the robot renders at the handle (felt), N.
+    HandleForce,
+    /// The tip's position (seen on the endoscope), m.
+    TipPosition,
+}
+
+/// When the contact becomes unsafe: the windowed RMS of the band-passed signal above a
+/// threshold while sliding.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StopCriterion {
+    /// The signal (default: `handle-force`).
+    pub signal: StopSignal,
+    /// Band felt as vibration, Hz (default: [5, 100]).
+    pub band_hz: [f64; 2],
+    /// RMS window, s (default: 0.2).
+    pub window: f64,
+    /// Threshold, in the signal's unit (default: 1.0 N).
+    pub threshold: f64,
+    /// Time after the slide starts before the criterion applies, s (default: 0.5).
+    pub grace: f64,
+}
+
+impl Default for StopCriterion {
+    fn default() -> Self {
+        Self {
+            signal: StopSignal::HandleForce,
+            band_hz: [5.0, 100.0],
+            window: 0.2,
+            threshold: 1.0,
+            grace: 0.5,
+        }
+    }
+}
+
+/// The scripted subject.
+#[derive(Debug, Clone)]
+pub struct ScriptedHand {
+    subject: Subject,
+    gesture: Gesture,
+    stop: StopCriterion,
+    impedance: Impedance,
+    /// Depth of the wall plane below the incision along its normal, m.
+    wall_depth: f64,
+    normal: Unit<Vector3<f64>>,
+    slide: Unit<Vector3<f64>>,
+    side: Vector3<f64>,
+    length: f64,
+    dt: f64,
+    tremor: [(f64, f64); 3],
+    delayed: VecDeque<Point3<f64>>,
+    delay_steps: usize,
+    monitor: VibrationMonitor,
+    t_start: Option<f64>,
+    last_target: Option<Point3<f64>>,
+    done: bool,
+}
+
+impl ScriptedHand {
+    /// A subject doing the gesture on `wall` through the incision at `incision_world` (the
+    /// wall depth is taken there), with an instrument of `length` m, at control period `dt`;
+    /// `seed` draws the tremor.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        subject: Subject,
+        gesture: Gesture,
+        stop: StopCriterion,
+        wall: &VirtualWall,
+        incision_world: &Point3<f64>,
+        length: f64,
+        dt: f64,
+        seed: u64,
+    ) -> Result<Self, ParamError> {
+        let normal = wall.normal_world;
+        let wall_depth = (incision_world - wall.point_world).dot(&normal);
+        if !(wall_depth > 0.0 && wall_depth + subject.press_depth < length - gesture.min_outside) {
+            return Err(ParamError::OutOfRange {
+                field: "virtual_wall.depth_below_incision",
+                value: wall_depth,
+                requirement: "positive and reachable by the instrument",
+            });
+        }
+        let d = Vector3::from(gesture.slide_direction);
+        let in_plane = d - normal.into_inner() * d.dot(&normal);
+        let slide = Unit::try_new(in_plane, 1e-9).ok_or(ParamError::OutOfRange {
+            field: "agent.gesture.slide_direction",
+            value: d.norm(),
+            requirement: "a direction not along the wall normal",
+        })?;
+        let side = normal.cross(&slide);
+        let [lo, hi] = subject.tremor_band_hz;
+        if !(lo > 0.0 && hi >= lo) {
+            return Err(ParamError::OutOfRange {
+                field: "agent.subject.tremor_band_hz",
+                value: lo,
+                requirement: "0 < low <= high",
+            });
+        }
+        for (field, v) in [
+            ("agent.subject.stiffness", subject.stiffness),
+            ("agent.subject.slide_speed", subject.slide_speed),
+            ("agent.gesture.warmup_period", gesture.warmup_period),
+            ("agent.gesture.approach", gesture.approach),
+            ("agent.gesture.slide_ramp", gesture.slide_ramp),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(ParamError::OutOfRange {
+                    field,
+                    value: v,
+                    requirement: "> 0",
+                });
+            }
+        }
+        for (field, v) in [
+            ("agent.subject.damping", subject.damping),
+            ("agent.subject.reaction_delay", subject.reaction_delay),
+            ("agent.subject.tremor_amplitude", subject.tremor_amplitude),
+            ("agent.subject.press_depth", subject.press_depth),
+            ("agent.gesture.warmup", gesture.warmup),
+            ("agent.gesture.warmup_radius", gesture.warmup_radius),
+            ("agent.gesture.warmup_clearance", gesture.warmup_clearance),
+            ("agent.gesture.settle", gesture.settle),
+            ("agent.gesture.min_outside", gesture.min_outside),
+            ("agent.stop.grace", stop.grace),
+            ("agent.stop.threshold", stop.threshold),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(ParamError::OutOfRange {
+                    field,
+                    value: v,
+                    requirement: ">= 0",
+                });
+            }
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x68a4_d5c3_7e1f_0b29);
+        let tremor = std::array::from_fn(|_| {
+            let f = if hi > lo {
+                rng.random_range(lo..hi)
+            } else {
+                lo
+            };
+            (f, rng.random_range(0.0..TAU))
+        });
+        let monitor =
+            VibrationMonitor::new(stop.band_hz[0], stop.band_hz[1], stop.window, 1.0 / dt)
+                .map_err(|e| ParamError::OutOfRange {
+                    field: if e.field() == "window" {
+                        "agent.stop.window"
+                    } else {
+                        "agent.stop.band_hz"
+                    },
+                    value: e.value(),
+                    requirement: e.requirement(),
+                })?;
+        let delay_steps = (subject.reaction_delay / dt).round() as usize;
+        Ok(Self {
+            impedance: Impedance {
+                stiffness: subject.stiffness,
+                damping: subject.damping,
+            },
+            subject,
+            gesture,
+            stop,
+            wall_depth,
+            normal,
+            slide,
+            side,
+            length,
+            dt,
+            tremor,
+            delayed: VecDeque::with_capacity(delay_steps + 1),
+            delay_steps,
+            monitor,
+            t_start: None,
+            last_target: None,
+            done: false,
+        })
+    }
+
+    /// Start of the slide, s after the hand's first step.
+    pub fn slide_start(&self) -> f64 {
+        self.gesture.warmup + self.gesture.approach + self.gesture.settle
+    }
+
+    /// The phase at `tau` s after the first step.
+    fn phase_at(&self, tau: f64) -> HandPhase {
+        let g = &self.gesture;
+        if tau < g.warmup {
+            HandPhase::Warmup
+        } else if tau < g.warmup + g.approach {
+            HandPhase::Approach
+        } else if tau < self.slide_start() {
+            HandPhase::Settle
+        } else {
+            HandPhase::Slide
+        }
+    }
+
+    /// Distance slid along the wall at `tau` (smooth start, then constant speed), m.
+    fn slide_distance(&self, tau: f64) -> f64 {
+        let s = (tau - self.slide_start()).max(0.0);
+        let (v, ramp) = (self.subject.slide_speed, self.gesture.slide_ramp);
+        if s < ramp {
+            v * s * s / (2.0 * ramp)
+        } else {
+            v * (s - 0.5 * ramp)
+        }
+    }
+
+    /// The tip the subject aims at while sliding, for an incision at `incision`.
+    fn slide_tip(&self, tau: f64, incision: &Point3<f64>) -> Point3<f64> {
+        incision - self.normal.into_inner() * (self.wall_depth + self.subject.press_depth)
+            + self.slide.into_inner() * self.slide_distance(tau)
+    }
+
+    /// Where the subject wants the handle at `tau` s, for an incision at `incision`.
+    fn handle_target(&self, tau: f64, incision: &Point3<f64>) -> Point3<f64> {
+        let g = &self.gesture;
+        let n = self.normal.into_inner();
+        let contact = self.length - self.wall_depth - self.subject.press_depth;
+        match self.phase_at(tau) {
+            HandPhase::Warmup => {
+                let above = self.length - (self.wall_depth - g.warmup_clearance);
+                // The radius swells and shrinks (sin²) so the circle starts and ends on the axis.
+                let r = g.warmup_radius * (PI * tau / g.warmup).sin().powi(2);
+                let a = TAU * tau / g.warmup_period;
+                incision + n * above + (self.slide.into_inner() * a.cos() + self.side * a.sin()) * r
+            }
+            HandPhase::Approach | HandPhase::Settle => {
+                let above = self.length - (self.wall_depth - g.warmup_clearance);
+                let b = ((tau - g.warmup) / g.approach).clamp(0.0, 1.0);
+                let smooth = b * b * (3.0 - 2.0 * b);
+                incision + n * (above + smooth * (contact - above))
+            }
+            _ => {
+                let tip = self.slide_tip(tau, incision);
+                let to_incision = incision - tip;
+                tip + to_incision * (self.length / to_incision.norm())
+            }
+        }
+    }
+
+    fn tremor_force(&self, t: f64) -> Vector3<f64> {
+        let a = self.subject.tremor_amplitude;
+        Vector3::from_fn(|i, _| a * (TAU * self.tremor[i].0 * t + self.tremor[i].1).sin())
+    }
+}
+
+impl HandAgent for ScriptedHand {
+    fn act(&mut self, p: &Perception) -> HandAction {
+        if self.done {
+            return HandAction::release(StopReason::FullyInserted);
+        }
+        let t0 = *self.t_start.get_or_insert(p.t);
+        let tau = p.t - t0;
+        let phase = self.phase_at(tau);
+        // The vibration measure runs all along (its filters settle before the slide).
+        let signal = match self.stop.signal {
+            StopSignal::HandleForce => p.haptic_force_world,
+            StopSignal::TipPosition => p.tip_world.coords,
+        };
+        let vibration = self.monitor.push(&signal);
+        if phase == HandPhase::Slide {
+            let tip = self.slide_tip(tau, &p.incision_world);
+            if (p.incision_world - tip).norm() >= self.length - self.gesture.min_outside {
+                self.done = true;
+                return HandAction::release(StopReason::FullyInserted);
+            }
+            if let Some(v) = vibration
+                && tau - self.slide_start() >= self.stop.grace
+                && v > self.stop.threshold
+            {
+                self.done = true;
+                return HandAction::release(StopReason::Unsafe {
+                    value: v,
+                    threshold: self.stop.threshold,
+                });
+            }
+        }
+        self.delayed.push_back(p.handle_world);
+        while self.delayed.len() > self.delay_steps + 1 {
+            self.delayed.pop_front();
+        }
+        let seen = self.delayed.front().copied().unwrap_or(p.handle_world);
+        let target = self.handle_target(tau, &p.incision_world);
+        let h = 0.5 * self.dt;
+        let velocity = (self.handle_target(tau + h, &p.incision_world)
+            - self.handle_target((tau - h).max(0.0), &p.incision_world))
+            / (tau + h - (tau - h).max(0.0));
+        self.last_target = Some(target);
+        // Stiffness on the delayed position, damping on the present velocity.
+        let force = (target - seen) * self.impedance.stiffness
+            + (velocity - p.handle_velocity_world) * self.impedance.damping
+            + self.tremor_force(p.t);
+        HandAction {
+            force_world: force,
+            phase,
+            stop: None,
+        }
+    }
+
+    fn target_world(&self) -> Option<Point3<f64>> {
+        self.last_target
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hand(stop: StopCriterion) -> ScriptedHand {
+        let wall = VirtualWall {
+            point_world: Point3::new(0.0, 0.0, -0.075),
+            normal_world: Vector3::z_axis(),
+            stiffness: 2000.0,
+            damping: 0.0,
+        };
+        ScriptedHand::new(
+            Subject::default(),
+            Gesture::default(),
+            stop,
+            &wall,
+            &Point3::origin(),
+            0.4,
+            1e-3,
+            7,
+        )
+        .expect("valid")
+    }
+
+    fn perception(t: f64, force: Vector3<f64>) -> Perception {
+        Perception {
+            t,
+            handle_world: Point3::new(0.0, 0.0, 0.323),
+            handle_velocity_world: Vector3::zeros(),
+            incision_world: Point3::origin(),
+            haptic_force_world: force,
+            tip_world: Point3::new(0.0, 0.0, -0.077),
+        }
+    }
+
+    /// Drives the hand with a synthetic haptic force: `amplitude` N at `freq_hz` on y, over a
+    /// steady 3 N push; returns when and why it stopped.
+    fn run(amplitude: f64, freq_hz: f64, from: f64) -> Option<(f64, StopReason)> {
+        let mut h = hand(StopCriterion::default());
+        for k in 0..30_000 {
+            let t = k as f64 * 1e-3;
+            let osc = if t >= from {
+                amplitude * (TAU * freq_hz * t).sin()
+            } else {
+                0.0
+            };
+            let a = h.act(&perception(t, Vector3::new(0.0, osc, 3.0)));
+            if let Some(r) = a.stop {
+                return Some((t, r));
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn an_oscillation_above_threshold_in_band_stops_the_subject() {
+        // Slide starts at 4.5 s; a 20 Hz, 2 N oscillation (RMS 1.41 N > 1 N) from 6 s on.
+        let (t, r) = run(2.0, 20.0, 6.0).expect("stopped");
+        match r {
+            StopReason::Unsafe { value, threshold } => {
+                assert!(value > threshold && threshold == 1.0);
+            }
+            other => panic!("{other:?}"),
+        }
+        // The 0.2 s window must fill to RMS 1 N: a fraction of the window after onset.
+        assert!((6.0..6.25).contains(&t), "{t}");
+    }
+
+    #[test]
+    fn below_threshold_out_of_band_or_before_the_slide_it_carries_on_to_full_insertion() {
+        // 20 Hz at RMS 0.85 N < 1 N; 1 Hz at 10 N (slow motion, not vibration); 20 Hz at 2 N
+        // during the warm-up only (the criterion applies while sliding).
+        for (amplitude, freq, from) in [(1.2, 20.0, 6.0), (10.0, 1.0, 6.0)] {
+            let (_, r) = run(amplitude, freq, from).expect("stops at full insertion");
+            assert_eq!(r, StopReason::FullyInserted, "{amplitude} N at {freq} Hz");
+        }
+        let mut h = hand(StopCriterion::default());
+        for k in 0..4000 {
+            let t = k as f64 * 1e-3;
+            let a = h.act(&perception(
+                t,
+                Vector3::new(0.0, 2.0 * (TAU * 20.0 * t).sin(), 0.0),
+            ));
+            assert!(a.stop.is_none(), "stopped at {t} before the slide");
+        }
+    }
+
+    #[test]
+    fn full_insertion_is_reached_at_the_predicted_distance() {
+        // The tip aims at 7.7 cm below the incision; the handle 3 cm out leaves 37 cm of
+        // instrument inside: s = √(0.37² − 0.077²) = 0.3619 m. At 2 cm/s after a 0.5 s ramp the
+        // slide takes s/v + ramp/2 = 18.35 s, plus 4.5 s before it.
+        let (t, r) = run(0.0, 20.0, 0.0).expect("stopped");
+        assert_eq!(r, StopReason::FullyInserted);
+        let expected = 4.5 + (0.37f64.powi(2) - 0.077f64.powi(2)).sqrt() / 0.02 + 0.25;
+        assert!((t - expected).abs() < 2e-3, "{t} vs {expected}");
+    }
+
+    #[test]
+    fn the_handle_target_keeps_the_instrument_through_the_incision_at_the_tip_target() {
+        let h = hand(StopCriterion::default());
+        let inc = Point3::new(0.01, -0.02, 0.0);
+        for tau in [5.0, 8.0, 12.0] {
+            let tip = h.slide_tip(tau, &inc);
+            let w = h.handle_target(tau, &inc);
+            assert!(((w - tip).norm() - 0.4).abs() < 1e-12);
+            // The incision lies on the segment handle–tip.
+            let u = (tip - w).normalize();
+            let miss = (inc - w) - u * (inc - w).dot(&u);
+            assert!(miss.norm() < 1e-12);
+            assert!((tip.z - (-0.077)).abs() < 1e-12);
+        }
+    }
+}
