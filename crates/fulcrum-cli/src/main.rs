@@ -5,8 +5,9 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use fulcrum_experiments::replay::EstimateConfigFile;
 use fulcrum_experiments::stats::Spread;
 use fulcrum_experiments::{
-    MovingFulcrumParams, OutputOptions, RunOutputs, SweepKind, SweepParams, Traces, read_toml,
-    replay_csv, run_moving_fulcrum, run_scene, run_sweep,
+    HapticParams, MovingFulcrumParams, OutputOptions, RunOptions, RunOutputs, SweepKind,
+    SweepParams, Traces, read_toml, replay_csv, run_haptic_wall, run_moving_fulcrum, run_scene,
+    run_sweep,
 };
 use fulcrum_record::{RecordOptions, RrdTarget, rrd_path};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -46,9 +47,12 @@ struct RunArgs {
     /// the recording `<scene>.rrd`.
     #[arg(long, default_value = "out")]
     out: PathBuf,
-    /// Simulated seconds (default: the scene's duration).
+    /// Simulated seconds (default: the scene's duration; a hand may end the run sooner).
     #[arg(long)]
     duration: Option<f64>,
+    /// Pace the loop to the wall clock (1 kHz for dt = 1 ms), e.g. for a live hand.
+    #[arg(long)]
+    realtime: bool,
     /// Do not write the per-step CSV (the summary is still written).
     #[arg(long)]
     no_csv: bool,
@@ -83,7 +87,10 @@ enum ExperimentName {
     Quantization,
     /// Fig. 3c/d: the fulcrum moves 5 cm while the instrument is held still.
     MovingFulcrum,
-    /// All three, each into its own sub-folder of --out.
+    /// Fig. 3e/f: simulated subjects slide the tip over a haptic virtual wall rendered at six
+    /// tip estimates.
+    HapticWall,
+    /// All four, each into its own sub-folder of --out.
     All,
 }
 
@@ -137,6 +144,16 @@ struct ExperimentArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Simulated subjects (haptic-wall).
+    #[arg(long)]
+    subjects: Option<usize>,
+    /// Repetitions per subject and tip (haptic-wall).
+    #[arg(long)]
+    repetitions: Option<usize>,
+    /// The base scene with the wall and the nominal subject (haptic-wall; default:
+    /// scenes/haptic-wall.toml).
+    #[arg(long)]
+    scene: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -195,6 +212,7 @@ fn experiment(args: ExperimentArgs) -> Result<()> {
         (ExperimentName::Noise, "noise"),
         (ExperimentName::Quantization, "quantization"),
         (ExperimentName::MovingFulcrum, "moving-fulcrum"),
+        (ExperimentName::HapticWall, "haptic-wall"),
     ] {
         experiment_one(name, &args, args.out.join(dir))?;
     }
@@ -208,6 +226,7 @@ fn experiment_one(name: ExperimentName, args: &ExperimentArgs, dir: PathBuf) -> 
         levels_deg: args.levels_deg.clone(),
         config: args.config.clone(),
         params: args.params.clone(),
+        scene: args.scene.clone(),
         ..*args
     };
     let out = OutputOptions {
@@ -293,6 +312,66 @@ fn experiment_one(name: ExperimentName, args: &ExperimentArgs, dir: PathBuf) -> 
             }
         }
         ExperimentName::All => unreachable!("expanded by experiment()"),
+        ExperimentName::HapticWall => {
+            if args.levels_deg.is_some()
+                || args.window_start.is_some()
+                || args.noise_std_deg.is_some()
+                || args.duration.is_some()
+                || args.config.is_some()
+            {
+                bail!(
+                    "haptic-wall takes --subjects, --repetitions, --seed, --scene and --params (the scene sets the rest)"
+                );
+            }
+            let mut p = match &args.params {
+                Some(path) => read_toml::<HapticParams>(path)?,
+                None => HapticParams::default(),
+            };
+            if let Some(v) = args.subjects {
+                p.subjects = v;
+            }
+            if let Some(v) = args.repetitions {
+                p.repetitions = v;
+            }
+            if let Some(v) = args.seed {
+                p.seed = v;
+            }
+            if let Some(v) = &args.scene {
+                p.scene = v.clone();
+            }
+            p.base_scene()?;
+            let trials = p.subjects * p.repetitions * p.tips.len();
+            let bar = progress_bar(trials);
+            let result = run_haptic_wall(&p, (!args.no_plots).then_some(&*out.dir), || bar.inc(1))?;
+            bar.finish_and_clear();
+            println!(
+                "haptic-wall: {trials} trials ({} subjects × {} repetitions × {} tips) in {:.2} s -> {}",
+                p.subjects,
+                p.repetitions,
+                p.tips.len(),
+                started.elapsed().as_secs_f64(),
+                out.dir.display()
+            );
+            println!(
+                "{:>16} {:>12} {:>12} {:>12} {:>10} {:>14}",
+                "tip", "median mm", "min mm", "max mm", "unsafe", "penetr. mm"
+            );
+            for t in &p.tips {
+                let d = Spread::of(result.distances(t));
+                let rows: Vec<_> = result.trials.iter().filter(|r| &r.tip == t).collect();
+                let unsafe_stops = rows.iter().filter(|r| r.stop == "unsafe").count();
+                let pen = Spread::of(rows.iter().map(|r| r.penetration_mean_m));
+                println!(
+                    "{:>16} {:>12.1} {:>12.1} {:>12.1} {:>10} {:>14.3}",
+                    t,
+                    result.median_distance(t) * 1e3,
+                    d.min * 1e3,
+                    d.max * 1e3,
+                    format!("{unsafe_stops}/{}", rows.len()),
+                    pen.mean * 1e3
+                );
+            }
+        }
         ExperimentName::MovingFulcrum => {
             if args.levels_deg.is_some() || args.window_start.is_some() {
                 bail!("--levels-deg and --window-start apply to the noise and quantization sweeps");
@@ -413,7 +492,11 @@ fn run(args: RunArgs) -> Result<()> {
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let summary = run_scene(&args.scene, args.duration, Some(&outputs), |done, total| {
+    let options = RunOptions {
+        duration: args.duration,
+        realtime: args.realtime,
+    };
+    let summary = run_scene(&args.scene, &options, Some(&outputs), |done, total| {
         if done % 100 == 0 {
             bar.set_length(total);
             bar.set_position(done);
@@ -430,7 +513,34 @@ fn run(args: RunArgs) -> Result<()> {
         summary.wall_clock / summary.steps.max(1) as f64 * 1e6,
         summary.invalid_samples
     );
-    println!("second half of the run (after convergence), mm or N:");
+    if let Some(h) = &summary.hand {
+        match (&h.stop, h.stop_time) {
+            (Some(s), Some(t)) => println!("hand let go at {t:.3} s: {}", describe_stop(s)),
+            _ => println!("the hand was still at work when the run ended"),
+        }
+        if let Some(d) = h.slide_distance {
+            println!("tip travelled {:.1} mm over the wall", d * 1e3);
+        }
+        if let Some(l) = &h.live {
+            println!(
+                "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order)",
+                l.received,
+                l.accepted,
+                l.dropped(),
+                l.malformed,
+                l.non_finite,
+                l.out_of_order
+            );
+        }
+    }
+    println!(
+        "{} (after convergence), mm or N:",
+        if summary.window == "second half" {
+            "second half of the run"
+        } else {
+            "during the hand's task"
+        }
+    );
     println!(
         "{:>26} {:>16} {:>10} {:>10} {:>10}",
         "quantity", "estimator", "mean", "rms", "max"
@@ -459,6 +569,15 @@ fn run(args: RunArgs) -> Result<()> {
         _ => println!("-> {}", args.out.display()),
     }
     Ok(())
+}
+
+fn describe_stop(s: &fulcrum_sim::agent::StopReason) -> String {
+    match s {
+        fulcrum_sim::agent::StopReason::Unsafe { value, threshold } => {
+            format!("unsafe contact (vibration {value:.3} above {threshold:.3})")
+        }
+        other => other.name().to_string(),
+    }
 }
 
 fn check_scene(args: CheckSceneArgs) -> Result<()> {

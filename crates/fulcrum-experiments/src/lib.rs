@@ -11,6 +11,7 @@
 //! the results do not depend on the number of threads.
 
 mod error;
+pub mod haptic;
 pub mod kinematic;
 pub mod moving;
 pub mod output;
@@ -22,10 +23,11 @@ pub mod sweep;
 pub mod trace;
 
 pub use error::ExperimentError;
+pub use haptic::{HapticParams, HapticResult, run_haptic_wall};
 pub use kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic, run_seed};
 pub use moving::{MovingFulcrumParams, MovingResult, run_moving_fulcrum};
 pub use output::{OutputOptions, Traces};
 pub use replay::{EstimateConfigFile, ReplaySummary, read_toml, replay_csv, write_toml};
-pub use scene_run::{RunOutputs, RunSummary, run_scene};
+pub use scene_run::{HandOutcome, RunOptions, RunOutputs, RunSummary, run_scene};
 pub use sweep::{SweepKind, SweepParams, SweepResult, run_sweep};
 pub use trace::{RowWriter, TraceWriter};

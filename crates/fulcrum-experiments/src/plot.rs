@@ -176,3 +176,137 @@ pub fn plot_series(
         .map_err(|e| err(e.to_string()))?;
     root.present().map_err(|e| err(e.to_string()))
 }
+
+/// Box plots (median, quartiles, 1.5 IQR whiskers) of one set of values per label, in the
+/// labels' order; values in m, drawn in mm.
+pub fn plot_boxes(
+    path: &Path,
+    caption: &str,
+    y_desc: &str,
+    groups: &[(&str, Vec<f64>)],
+) -> Result<(), ExperimentError> {
+    register_font();
+    let err = plot_err(path);
+    let labels: Vec<&str> = groups.iter().map(|(l, _)| *l).collect();
+    let y_max = groups
+        .iter()
+        .flat_map(|(_, v)| v.iter())
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max)
+        * 1e3
+        * 1.1;
+    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(80)
+        .build_cartesian_2d(labels[..].into_segmented(), 0f32..(y_max.max(1.0) as f32))
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .y_desc(y_desc)
+        .x_label_formatter(&|v| match v {
+            SegmentValue::CenterOf(s) | SegmentValue::Exact(s) => s.to_string(),
+            SegmentValue::Last => String::new(),
+        })
+        .label_style(("sans-serif", 16))
+        .light_line_style(WHITE)
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    for (label, values) in groups {
+        let mm: Vec<f64> = values
+            .iter()
+            .filter(|v| v.is_finite())
+            .map(|v| v * 1e3)
+            .collect();
+        if mm.is_empty() {
+            continue;
+        }
+        let q = Quartiles::new(&mm);
+        let color = rgb(label);
+        chart
+            .draw_series(std::iter::once(
+                Boxplot::new_vertical(SegmentValue::CenterOf(label), &q)
+                    .width(40)
+                    .whisker_width(0.5)
+                    .style(color.stroke_width(2)),
+            ))
+            .map_err(|e| err(e.to_string()))?;
+        chart
+            .draw_series(mm.iter().map(|v| {
+                Circle::new(
+                    (SegmentValue::CenterOf(label), *v as f32),
+                    3,
+                    color.mix(0.5).filled(),
+                )
+            }))
+            .map_err(|e| err(e.to_string()))?;
+    }
+    root.present().map_err(|e| err(e.to_string()))
+}
+
+/// One line per label through `(x, y)` points, both in m, drawn in mm, with a zero line.
+pub fn plot_lines(
+    path: &Path,
+    caption: &str,
+    x_desc: &str,
+    y_desc: &str,
+    curves: &[(&str, Vec<(f64, f64)>)],
+) -> Result<(), ExperimentError> {
+    register_font();
+    let err = plot_err(path);
+    let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    let pts = || curves.iter().flat_map(|(_, c)| c.iter().filter(finite));
+    let x_max = pts().map(|p| p.0).fold(0.0f64, f64::max) * 1e3;
+    let (y_min, y_max) = pts().fold((0.0f64, 0.0f64), |(lo, hi), p| {
+        (lo.min(p.1 * 1e3), hi.max(p.1 * 1e3))
+    });
+    let pad = ((y_max - y_min) * 0.1).max(0.5);
+    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..x_max.max(1.0), (y_min - pad)..(y_max + pad))
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .draw_series(LineSeries::new(
+            [(0.0, 0.0), (x_max.max(1.0), 0.0)],
+            BLACK.mix(0.4).stroke_width(1),
+        ))
+        .map_err(|e| err(e.to_string()))?;
+    for (label, c) in curves {
+        let color = rgb(label);
+        chart
+            .draw_series(LineSeries::new(
+                c.iter().filter(finite).map(|p| (p.0 * 1e3, p.1 * 1e3)),
+                color.stroke_width(2),
+            ))
+            .map_err(|e| err(e.to_string()))?
+            .label(*label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    root.present().map_err(|e| err(e.to_string()))
+}

@@ -81,7 +81,8 @@ impl ErrorAccumulator {
             Some(e) => {
                 self.sum += e;
                 self.sum_sq += e * e;
-                self.max = self.max.max(e);
+                // The first value sets the maximum (signed signals can stay below zero).
+                self.max = if self.n == 0 { e } else { self.max.max(e) };
                 self.n += 1;
             }
             None => self.missing += 1,

@@ -1,0 +1,76 @@
+//! A recorded hand reproduces its run exactly: `fulcrum run` writes the scripted subject's
+//! force per step to `<scene>-hand.csv`; a scene that replays that file gives the same per-step
+//! CSV, byte for byte, and ends on the same step.
+
+use fulcrum_experiments::{RunOptions, RunOutputs, run_scene};
+use fulcrum_record::RecordOptions;
+use fulcrum_sim::scene::{AgentSection, Scene};
+use std::path::PathBuf;
+
+fn outputs(dir: PathBuf) -> RunOutputs {
+    RunOutputs {
+        dir,
+        csv: true,
+        rrd: None,
+        record: RecordOptions::default(),
+    }
+}
+
+#[test]
+fn replaying_the_recorded_hand_reproduces_the_run_byte_for_byte() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let scene_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/haptic-wall.toml");
+    // The raw tip stops the subject as unsafe within ~15 s: the whole task, stop included.
+    let mut scene = Scene::load(&scene_path).expect("loads");
+    scene.virtual_wall.as_mut().expect("wall").tip = "raw".into();
+    scene.robot.urdf = scene_path
+        .parent()
+        .expect("dir")
+        .join(&scene.robot.urdf)
+        .canonicalize()
+        .expect("urdf");
+    let write = |name: &str, s: &Scene| {
+        let p = tmp.path().join(format!("{name}.toml"));
+        std::fs::write(&p, toml::to_string(s).expect("serialises")).expect("write");
+        p
+    };
+    let original = write("original", &scene);
+    let a = run_scene(
+        &original,
+        &RunOptions::default(),
+        Some(&outputs(tmp.path().join("a"))),
+        |_, _| true,
+    )
+    .expect("runs");
+    let hand = a.hand.as_ref().expect("hand");
+    assert_eq!(hand.stop.map(|s| s.name()), Some("unsafe"), "{hand:?}");
+
+    scene.agent = Some(AgentSection::Replay {
+        file: tmp.path().join("a/original-hand.csv"),
+        stiffness: 400.0,
+        damping: 20.0,
+    });
+    scene.name = Some("original".into());
+    let replay = write("replay", &scene);
+    let b = run_scene(
+        &replay,
+        &RunOptions::default(),
+        Some(&outputs(tmp.path().join("b"))),
+        |_, _| true,
+    )
+    .expect("runs");
+    assert_eq!(b.steps, a.steps, "ends on the same step");
+    assert_eq!(
+        b.hand.as_ref().and_then(|h| h.stop).map(|s| s.name()),
+        Some("end-of-recording")
+    );
+    let csv_a = std::fs::read(tmp.path().join("a/original.csv")).expect("a");
+    let csv_b = std::fs::read(tmp.path().join("b/original.csv")).expect("b");
+    assert!(csv_a.len() > 1_000_000, "{} bytes", csv_a.len());
+    assert!(
+        csv_a == csv_b,
+        "the replayed run differs from the recorded one"
+    );
+    // The summaries agree too (same steps summarised: the replay carries the phases).
+    assert_eq!(a.rows, b.rows);
+}
