@@ -6,6 +6,7 @@
 1. `rerun rrd verify RRD` must accept the file.
 2. The EKF's fulcrum-error series, read with rerun's Python API, must equal the error computed
    from the CSV of the same run (columns ekf_x/y/z and true_f_x/y/z), step for step.
+3. With a virtual wall (column penetration_true), /wall/penetration/true must equal it too.
 Run by .ci/run in a virtual environment with rerun-sdk pinned to Cargo.lock's rerun.
 """
 
@@ -59,6 +60,14 @@ def main() -> int:
         print(f"{rrd}: EKF error differs from the CSV by {worst} m", file=sys.stderr)
         return 1
     print(f"{rrd}: verified; {len(rows)} steps of /errors/fulcrum/ekf equal the CSV (max diff {worst:.1e} m)")
+    if rows and "penetration_true" in rows[0]:
+        wall = read_series(rrd, "/wall/penetration/true")
+        diff = max(abs(float(row["penetration_true"]) - wall[step]) for step, row in enumerate(rows, start=1))
+        # Shortest round-trip decimals: exact.
+        if len(wall) != len(rows) or diff != 0.0:
+            print(f"{rrd}: wall penetration: {len(wall)} steps, max diff {diff} m", file=sys.stderr)
+            return 1
+        print(f"{rrd}: {len(rows)} steps of /wall/penetration/true equal the CSV exactly")
     return 0
 
 

@@ -2,8 +2,10 @@
 //!
 //! Rerun recordings of a simulated scene: the 3D world (robot links with their URDF shapes, the
 //! instrument, the true incision, every estimator's fulcrum and tip, the true tip and its trail,
-//! the body-wall force) and 1 kHz time series (fulcrum and tip error per estimator, body-wall force
-//! and deflection, the EKF's fulcrum standard deviation, the measured direction's angles).
+//! the virtual wall's plane, the body-wall force, the hand's force and the wall force rendered at
+//! the wrist) and 1 kHz time series (fulcrum and tip error per estimator, body-wall force and
+//! deflection, true and estimated wall penetration, hand force, the EKF's fulcrum standard
+//! deviation, the measured direction's angles).
 //!
 //! Time series are buffered and sent in columns (`send_columns`, a batch every
 //! [`RecordOptions::batch_rows`] steps): row logging costs tens of µs per step. 3D is logged at a
@@ -21,6 +23,7 @@ use fulcrum_sim::world::{StepReport, World};
 use nalgebra::{Isometry3, Point3};
 use rerun::{RecordingStream, TimeColumn};
 use std::collections::VecDeque;
+use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
 /// Where a recording goes.
@@ -107,6 +110,8 @@ pub struct RrdRecorder {
     link_poses: Vec<Isometry3<f64>>,
     trail: VecDeque<Point3<f64>>,
     trail_len: usize,
+    has_wall: bool,
+    has_hand: bool,
 }
 
 fn rerun_err(target: &str) -> impl Fn(String) -> RecordError + '_ {
@@ -165,22 +170,52 @@ impl RrdRecorder {
             use rerun::blueprint::{
                 Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TimeSeriesView, Vertical,
             };
+            let mut plots = vec![
+                TimeSeriesView::new("fulcrum error [m]")
+                    .with_origin("/errors/fulcrum")
+                    .into(),
+                TimeSeriesView::new("tip error [m]")
+                    .with_origin("/errors/tip")
+                    .into(),
+                TimeSeriesView::new("body wall")
+                    .with_origin("/body_wall")
+                    .into(),
+            ];
+            if world.virtual_wall().is_some() {
+                plots.push(
+                    TimeSeriesView::new("virtual wall penetration [m]")
+                        .with_origin("/wall")
+                        .into(),
+                );
+            }
             Blueprint::new(Horizontal::new([
                 Spatial3DView::new("3D").with_origin("/world").into(),
-                Vertical::new([
-                    TimeSeriesView::new("fulcrum error [m]")
-                        .with_origin("/errors/fulcrum")
-                        .into(),
-                    TimeSeriesView::new("tip error [m]")
-                        .with_origin("/errors/tip")
-                        .into(),
-                    TimeSeriesView::new("body wall")
-                        .with_origin("/body_wall")
-                        .into(),
-                ])
-                .into(),
+                Vertical::new(plots).into(),
             ]))
             .send(&rec, BlueprintActivation::default())?;
+        }
+        // The virtual wall: a 50 cm square, 1 mm thick, on its plane.
+        if let Some(w) = world.virtual_wall() {
+            let q = nalgebra::UnitQuaternion::rotation_between(
+                &nalgebra::Vector3::z(),
+                &w.normal_world,
+            )
+            .unwrap_or_else(|| {
+                nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), PI)
+            });
+            rec.log_static(
+                "world/virtual_wall",
+                &rerun::Transform3D::from_translation_rotation(
+                    p32(&w.point_world),
+                    rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
+                ),
+            )?;
+            rec.log_static(
+                "world/virtual_wall",
+                &rerun::Boxes3D::from_half_sizes([[0.25f32, 0.25, 0.0005]])
+                    .with_colors([rerun::Color::from_unmultiplied_rgba(80, 160, 220, 90)])
+                    .with_labels(["virtual wall"]),
+            )?;
         }
         let fulcrum_labels: Vec<String> = world
             .estimators()
@@ -279,6 +314,19 @@ impl RrdRecorder {
         style("ekf/fulcrum_std".into(), "EKF fulcrum std [m]", &rec)?;
         style("measurement/alpha".into(), "measured α [rad]", &rec)?;
         style("measurement/beta".into(), "measured β [rad]", &rec)?;
+        let has_wall = world.virtual_wall().is_some();
+        let has_hand = world.has_hand();
+        if has_wall {
+            style("wall/penetration/true".into(), "truth", &rec)?;
+            style(
+                "wall/penetration/estimated".into(),
+                "estimate rendered at",
+                &rec,
+            )?;
+        }
+        if has_hand {
+            style("hand/force".into(), "hand force [N]", &rec)?;
+        }
         let dt = world.dt();
         let every_3d = ((1.0 / options.rate_3d_hz) / dt).round().max(1.0) as u64;
         let trail_len = ((options.trail_seconds * options.rate_3d_hz).round() as usize).max(2);
@@ -296,6 +344,8 @@ impl RrdRecorder {
             link_poses: Vec::new(),
             trail: VecDeque::with_capacity(trail_len),
             trail_len,
+            has_wall,
+            has_hand,
         })
     }
 
@@ -349,6 +399,22 @@ impl RrdRecorder {
         ] {
             self.series[k].values.push(v);
             k += 1;
+        }
+        if self.has_wall {
+            let (t, e) = r.wall.map_or((f64::NAN, f64::NAN), |w| {
+                (
+                    w.true_penetration,
+                    w.estimated_penetration.unwrap_or(f64::NAN),
+                )
+            });
+            self.series[k].values.push(t);
+            self.series[k + 1].values.push(e);
+            k += 2;
+        }
+        if self.has_hand {
+            self.series[k]
+                .values
+                .push(r.hand.map_or(f64::NAN, |h| h.force_world.norm()));
         }
     }
 
@@ -465,6 +531,27 @@ impl RrdRecorder {
                 .with_origins([p32(&truth.incision_world)])
                 .with_colors([rerun::Color::from_rgb(220, 50, 50)]),
         )?;
+        // The hand's force and the wall force the joints render, at the wrist, 5 cm per newton.
+        let arrow = |v: &nalgebra::Vector3<f64>| {
+            let v = v * 0.05;
+            [v.x as f32, v.y as f32, v.z as f32]
+        };
+        if let Some(h) = &r.hand {
+            rec.log(
+                "world/forces/hand",
+                &rerun::Arrows3D::from_vectors([arrow(&h.force_world)])
+                    .with_origins([p32(&truth.wrist_world)])
+                    .with_colors([rerun::Color::from_rgb(40, 120, 220)]),
+            )?;
+        }
+        if let Some(w) = &r.wall {
+            rec.log(
+                "world/forces/virtual_wall",
+                &rerun::Arrows3D::from_vectors([arrow(&w.haptic_force_world)])
+                    .with_origins([p32(&truth.wrist_world)])
+                    .with_colors([rerun::Color::from_rgb(240, 150, 30)]),
+            )?;
+        }
         Ok(())
     }
 
