@@ -234,3 +234,58 @@ fn estimate_on_a_stream_the_experiment_wrote_reproduces_its_estimates() {
         assert!(out.join(f).is_file(), "{f}");
     }
 }
+
+#[test]
+fn sweep_with_a_path_not_in_the_scene_fails_before_running_and_names_it() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().join("sweep");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/circle.toml");
+    let o = fulcrum(&[
+        "sweep",
+        scene,
+        "--set",
+        "body_wall.lateral.stifness=500,1000",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    fails_with(&o, &["body_wall.lateral.stifness", "exists in the scene"]);
+    assert!(!out.exists(), "nothing ran, nothing was written");
+    let o = fulcrum(&["sweep", scene, "--shard", "4/3"]);
+    fails_with(&o, &["--shard", "4/3"]);
+}
+
+#[test]
+fn a_short_sweep_writes_its_csv_and_summary() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/circle.toml");
+    let o = fulcrum(&[
+        "sweep",
+        scene,
+        "--set",
+        "sensors.wrist_noise_std_deg=0.1,0.5",
+        "--seeds",
+        "2",
+        "--duration",
+        "0.2",
+        "--out",
+        dir.path().to_str().expect("utf-8"),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(stdout.contains("2 points × 2 seeds = 4 runs"), "{stdout}");
+    assert!(
+        stdout.contains("tip_error_m (mm, mean ± std over seeds)"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(dir.path().join("circle.csv")).expect("csv");
+    assert!(csv.starts_with("run,sensors.wrist_noise_std_deg,seed_index,seed,quantity"));
+    assert!(
+        dir.path()
+            .join("circle-sensors_wrist_noise_std_deg-tip_error.png")
+            .exists()
+    );
+}

@@ -522,6 +522,7 @@ fn write_outputs(result: &HapticResult, dir: &Path) -> Result<(), ExperimentErro
         "Fig. 3f: true tip penetration into the wall",
         "distance travelled [mm]",
         "penetration [mm] (negative: above the wall)",
+        1e3,
         &curves,
     )
 }

@@ -10,6 +10,7 @@
 //! Runs are seeded per run from a base seed ([`run_seed`]) and executed in parallel with rayon;
 //! the results do not depend on the number of threads.
 
+pub mod bench;
 mod error;
 pub mod haptic;
 pub mod kinematic;
@@ -18,6 +19,7 @@ pub mod output;
 pub mod plot;
 pub mod replay;
 pub mod scene_run;
+pub mod scene_sweep;
 pub mod stats;
 pub mod sweep;
 pub mod trace;
@@ -28,6 +30,10 @@ pub use kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic, run_seed}
 pub use moving::{MovingFulcrumParams, MovingResult, run_moving_fulcrum};
 pub use output::{OutputOptions, Traces};
 pub use replay::{EstimateConfigFile, ReplaySummary, read_toml, replay_csv, write_toml};
-pub use scene_run::{HandOutcome, RunOptions, RunOutputs, RunSummary, run_scene};
+pub use scene_run::{HandOutcome, RunOptions, RunOutputs, RunSummary, run_scene, run_scene_value};
+pub use scene_sweep::{
+    Shard, SweepPlan, SweepRun, SweepSpec, SweptParameter, merge_shards, plan_sweep,
+    plot_sweep_cells, run_scene_sweep, summarise_sweep,
+};
 pub use sweep::{SweepKind, SweepParams, SweepResult, run_sweep};
 pub use trace::{RowWriter, TraceWriter};

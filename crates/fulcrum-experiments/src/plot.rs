@@ -248,19 +248,22 @@ pub fn plot_boxes(
     root.present().map_err(|e| err(e.to_string()))
 }
 
-/// One line per label through `(x, y)` points, both in m, drawn in mm, with a zero line.
+/// One line per label through `(x, y)` points, `y` in m drawn in mm, `x` drawn times `x_scale`
+/// (1e3 for metres as mm), with a zero line.
 pub fn plot_lines(
     path: &Path,
     caption: &str,
     x_desc: &str,
     y_desc: &str,
+    x_scale: f64,
     curves: &[(&str, Vec<(f64, f64)>)],
 ) -> Result<(), ExperimentError> {
     register_font();
     let err = plot_err(path);
     let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
     let pts = || curves.iter().flat_map(|(_, c)| c.iter().filter(finite));
-    let x_max = pts().map(|p| p.0).fold(0.0f64, f64::max) * 1e3;
+    let x_min = pts().map(|p| p.0).fold(0.0f64, f64::min) * x_scale;
+    let x_max = pts().map(|p| p.0).fold(0.0f64, f64::max) * x_scale;
     let (y_min, y_max) = pts().fold((0.0f64, 0.0f64), |(lo, hi), p| {
         (lo.min(p.1 * 1e3), hi.max(p.1 * 1e3))
     });
@@ -272,7 +275,10 @@ pub fn plot_lines(
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(80)
-        .build_cartesian_2d(0.0..x_max.max(1.0), (y_min - pad)..(y_max + pad))
+        .build_cartesian_2d(
+            x_min..x_max.max(x_min + 1e-9) * 1.02,
+            (y_min - pad)..(y_max + pad),
+        )
         .map_err(|e| err(e.to_string()))?;
     chart
         .configure_mesh()
@@ -283,7 +289,7 @@ pub fn plot_lines(
         .map_err(|e| err(e.to_string()))?;
     chart
         .draw_series(LineSeries::new(
-            [(0.0, 0.0), (x_max.max(1.0), 0.0)],
+            [(x_min, 0.0), (x_max * 1.02, 0.0)],
             BLACK.mix(0.4).stroke_width(1),
         ))
         .map_err(|e| err(e.to_string()))?;
@@ -291,7 +297,7 @@ pub fn plot_lines(
         let color = rgb(label);
         chart
             .draw_series(LineSeries::new(
-                c.iter().filter(finite).map(|p| (p.0 * 1e3, p.1 * 1e3)),
+                c.iter().filter(finite).map(|p| (p.0 * x_scale, p.1 * 1e3)),
                 color.stroke_width(2),
             ))
             .map_err(|e| err(e.to_string()))?
