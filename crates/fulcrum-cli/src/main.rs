@@ -5,9 +5,10 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use fulcrum_experiments::replay::EstimateConfigFile;
 use fulcrum_experiments::stats::Spread;
 use fulcrum_experiments::{
-    HapticParams, MovingFulcrumParams, OutputOptions, RunOptions, RunOutputs, SweepKind,
-    SweepParams, Traces, read_toml, replay_csv, run_haptic_wall, run_moving_fulcrum, run_scene,
-    run_sweep,
+    HapticParams, MovingFulcrumParams, OutputOptions, RunOptions, RunOutputs, Shard, SweepKind,
+    SweepParams, SweepRun, SweepSpec, SweptParameter, Traces, merge_shards, plan_sweep,
+    plot_sweep_cells, read_toml, replay_csv, run_haptic_wall, run_moving_fulcrum, run_scene,
+    run_scene_sweep, run_sweep, summarise_sweep,
 };
 use fulcrum_record::{RecordOptions, RrdTarget, rrd_path};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -37,6 +38,75 @@ enum Command {
     Run(RunArgs),
     /// Validate a scene (and its URDF) without running it.
     CheckScene(CheckSceneArgs),
+    /// Run one scene over a grid of parameters × seeds, in parallel, into one tidy CSV.
+    Sweep(SweepArgs),
+    /// Join the CSVs of a sweep's shards into the file one machine would have written.
+    SweepMerge(SweepMergeArgs),
+    /// The performance report: estimator steps, a physics step, real-time factors, sweep
+    /// throughput (median and spread of repeated rounds; run it with --release).
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Rounds of each measurement.
+    #[arg(long, default_value_t = 5)]
+    rounds: usize,
+    /// The default scene.
+    #[arg(long, default_value = "scenes/circle.toml")]
+    scene: PathBuf,
+    /// Simulated seconds of each real-time-factor run.
+    #[arg(long, default_value_t = 10.0)]
+    scene_seconds: f64,
+}
+
+#[derive(Args)]
+struct SweepArgs {
+    /// The scene file (or give a `[sweep]` file with --config).
+    #[arg(required_unless_present = "config")]
+    scene: Option<PathBuf>,
+    /// A `[sweep]` TOML file: scene, seeds, duration, and a `[sweep.set]` table of
+    /// "dotted.path" = [values].
+    #[arg(long, conflicts_with = "scene")]
+    config: Option<PathBuf>,
+    /// A swept parameter: a dotted path into the scene and its values,
+    /// e.g. `--set body_wall.lateral.stiffness=200,500,1000` (repeat for a grid).
+    #[arg(long = "set", value_name = "PATH=V1,V2,...")]
+    set: Vec<String>,
+    /// Seeds per point of the grid.
+    #[arg(long)]
+    seeds: Option<usize>,
+    /// Simulated seconds per run (default: the scene's duration).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Output folder.
+    #[arg(long, default_value = "out/sweep")]
+    out: PathBuf,
+    /// Run only the K-th of N disjoint parts (1-based), e.g. `--shard 2/8` for a batch array.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Keep the finished runs of an interrupted sweep into the same folder; run the rest.
+    #[arg(long)]
+    resume: bool,
+    /// Do not draw the PNG plots.
+    #[arg(long)]
+    no_plots: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Args)]
+struct SweepMergeArgs {
+    /// The shards' CSVs (`<scene>-shard-K-of-N.csv`).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// The merged CSV.
+    #[arg(long)]
+    output: PathBuf,
+    /// Do not draw the PNG plots (beside the output).
+    #[arg(long)]
+    no_plots: bool,
 }
 
 #[derive(Args)]
@@ -571,6 +641,176 @@ fn run(args: RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn sweep(args: SweepArgs) -> Result<()> {
+    if let Some(n) = args.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("--threads")?;
+    }
+    let mut spec = match (&args.config, &args.scene) {
+        (Some(c), _) => SweepSpec::from_file(c)?,
+        (None, Some(s)) => SweepSpec {
+            scene: s.clone(),
+            seeds: 1,
+            duration: None,
+            set: Vec::new(),
+        },
+        (None, None) => bail!("give a scene or --config"),
+    };
+    for s in &args.set {
+        spec.set.push(SweptParameter::parse(s)?);
+    }
+    if let Some(n) = args.seeds {
+        spec.seeds = n;
+    }
+    if args.duration.is_some() {
+        spec.duration = args.duration;
+    }
+    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    let planned = Instant::now();
+    let plan = plan_sweep(&spec)?;
+    let owned = plan.runs_of(shard).len();
+    println!(
+        "{}: {} points × {} seeds = {} runs{} (checked in {:.2} s)",
+        plan.name,
+        plan.points.len(),
+        plan.seeds.len(),
+        plan.runs(),
+        shard.map_or(String::new(), |s| format!(
+            ", shard {}/{}: {owned} of them",
+            s.index, s.count
+        )),
+        planned.elapsed().as_secs_f64()
+    );
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+            .context("installing the Ctrl-C handler")?;
+    }
+    let bar = progress_bar(owned);
+    let started = Instant::now();
+    let outcome = run_scene_sweep(
+        &plan,
+        &SweepRun {
+            out: args.out.clone(),
+            shard,
+            resume: args.resume,
+        },
+        || bar.inc(1),
+        || interrupted.load(Ordering::SeqCst),
+    )?;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    let ran = owned - outcome.resumed;
+    println!(
+        "{} runs in {:.2} s ({:.2} runs/s, {:.0}× real time over all cores){}",
+        ran,
+        wall,
+        ran as f64 / wall,
+        outcome.simulated / wall,
+        if outcome.resumed > 0 {
+            format!("; {} kept from the interrupted sweep", outcome.resumed)
+        } else {
+            String::new()
+        }
+    );
+    if interrupted.load(Ordering::SeqCst) {
+        println!(
+            "interrupted: finished runs are in {}; run again with --resume",
+            outcome.csv.display()
+        );
+        return Ok(());
+    }
+    report_sweep(&outcome.csv, &plan.name, !args.no_plots && shard.is_none())
+}
+
+fn bench(args: BenchArgs) -> Result<()> {
+    use fulcrum_experiments::bench::{BenchOptions, format_report, run_bench};
+    let options = BenchOptions {
+        rounds: args.rounds,
+        scene: args.scene.clone(),
+        scene_seconds: args.scene_seconds,
+        ..BenchOptions::default()
+    };
+    let timings = run_bench(&options, |s| eprintln!("timing: {s}"))?;
+    print!(
+        "{}",
+        format_report(&timings, rayon::current_num_threads(), &args.scene)
+    );
+    Ok(())
+}
+
+fn sweep_merge(args: SweepMergeArgs) -> Result<()> {
+    let runs = merge_shards(&args.inputs, &args.output)?;
+    println!(
+        "{} shards, {runs} runs -> {}",
+        args.inputs.len(),
+        args.output.display()
+    );
+    let name = args
+        .output
+        .file_stem()
+        .map_or("sweep".into(), |s| s.to_string_lossy().into_owned());
+    report_sweep(&args.output, &name, !args.no_plots)
+}
+
+/// The terminal summary of a sweep CSV (mean ± std over seeds per point and estimator) and its
+/// plots.
+fn report_sweep(csv: &std::path::Path, name: &str, plots: bool) -> Result<()> {
+    let (params, cells) = summarise_sweep(csv)?;
+    let mut quantities: Vec<&str> = Vec::new();
+    for c in &cells {
+        if !quantities.contains(&c.quantity.as_str()) {
+            quantities.push(&c.quantity);
+        }
+    }
+    for q in quantities {
+        let unit = if q.ends_with("_m") { "mm" } else { "N" };
+        let scale = if q.ends_with("_m") { 1e3 } else { 1.0 };
+        let mut labels: Vec<&str> = Vec::new();
+        let mut points: Vec<&Vec<String>> = Vec::new();
+        for c in cells.iter().filter(|c| c.quantity == q) {
+            if !labels.contains(&c.estimator.as_str()) {
+                labels.push(&c.estimator);
+            }
+            if !points.contains(&&c.values) {
+                points.push(&c.values);
+            }
+        }
+        println!("\n{q} ({unit}, mean ± std over seeds)");
+        print!("{:>28}", params.join(" "));
+        for l in &labels {
+            print!(" {l:>20}");
+        }
+        println!();
+        for v in points {
+            print!("{:>28}", v.join(" "));
+            for l in &labels {
+                match cells
+                    .iter()
+                    .find(|c| c.quantity == q && &c.estimator == l && &c.values == v)
+                {
+                    Some(c) => print!(
+                        " {:>20}",
+                        format!("{:.3} ± {:.3}", c.spread.mean * scale, c.spread.std * scale)
+                    ),
+                    None => print!(" {:>20}", "-"),
+                }
+            }
+            println!();
+        }
+    }
+    if plots {
+        let dir = csv.parent().unwrap_or_else(|| std::path::Path::new("."));
+        let files = plot_sweep_cells(dir, name, &params, &cells)?;
+        println!("\n{} plots -> {}", files.len(), dir.display());
+    }
+    println!("-> {}", csv.display());
+    Ok(())
+}
+
 fn describe_stop(s: &fulcrum_sim::agent::StopReason) -> String {
     match s {
         fulcrum_sim::agent::StopReason::Unsafe { value, threshold } => {
@@ -606,6 +846,9 @@ fn main() -> std::process::ExitCode {
         Command::Estimate(a) => estimate(a),
         Command::Run(a) => run(a),
         Command::CheckScene(a) => check_scene(a),
+        Command::Sweep(a) => sweep(a),
+        Command::SweepMerge(a) => sweep_merge(a),
+        Command::Bench(a) => bench(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,0 +1,294 @@
+//! `fulcrum bench`: the performance report. Each figure is the median and the spread (min–max)
+//! of repeated rounds, timed in the build that runs it (use `--release`); the criterion benches
+//! (`cargo bench -p fulcrum-estimation -p fulcrum-sim`) time the same hot paths.
+
+use crate::ExperimentError;
+use crate::scene_run::{RunOptions, RunOutputs, run_scene_value};
+use crate::sweep::{SweepKind, SweepParams, run_sweep};
+use fulcrum_estimation::{
+    DongLeastSquares, DongParams, EkfParams, FulcrumEkf, FulcrumEstimator, FulcrumRefinement,
+    Measurement,
+};
+use fulcrum_record::{RecordOptions, RrdTarget};
+use fulcrum_sim::scene::Scene;
+use fulcrum_sim::world::World;
+use nalgebra::Point3;
+use std::hint::black_box;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// One line of the report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Timing {
+    /// What was timed.
+    pub name: String,
+    /// Unit of the figures.
+    pub unit: &'static str,
+    /// Median over the rounds.
+    pub median: f64,
+    /// Smallest.
+    pub min: f64,
+    /// Largest.
+    pub max: f64,
+    /// The target, as text, and whether the median meets it.
+    pub target: Option<(String, bool)>,
+}
+
+impl Timing {
+    fn of(name: &str, unit: &'static str, mut v: Vec<f64>) -> Self {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let median = if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        };
+        Self {
+            name: name.into(),
+            unit,
+            median,
+            min: v[0],
+            max: v[n - 1],
+            target: None,
+        }
+    }
+
+    fn at_most(mut self, limit: f64) -> Self {
+        self.target = Some((format!("≤ {limit}"), self.median <= limit));
+        self
+    }
+
+    fn at_least(mut self, limit: f64) -> Self {
+        self.target = Some((format!("≥ {limit}"), self.median >= limit));
+        self
+    }
+}
+
+/// What the report runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchOptions {
+    /// Rounds of each measurement (default: 5).
+    pub rounds: usize,
+    /// The default scene (default: `scenes/circle.toml`).
+    pub scene: PathBuf,
+    /// Simulated seconds of the real-time-factor runs (default: 10).
+    pub scene_seconds: f64,
+    /// Folder for the recording runs' files (deleted afterwards).
+    pub scratch: PathBuf,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        Self {
+            rounds: 5,
+            scene: PathBuf::from("scenes/circle.toml"),
+            scene_seconds: 10.0,
+            scratch: std::env::temp_dir().join(format!("fulcrum-bench-{}", std::process::id())),
+        }
+    }
+}
+
+/// The paper's circle at 1 kHz, pre-computed so that the estimators are timed, not the circle.
+fn stream(n: usize) -> Vec<Measurement> {
+    (0..n)
+        .filter_map(|k| {
+            let t = k as f64 * 1e-3;
+            let phase = std::f64::consts::PI * t;
+            let p = Point3::new(0.075 * phase.cos(), 0.075 * phase.sin(), 0.25);
+            Measurement::new(t, p, Point3::origin() - p).ok()
+        })
+        .collect()
+}
+
+fn per_call(rounds: usize, calls: usize, mut f: impl FnMut()) -> Vec<f64> {
+    (0..rounds)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..calls {
+                f();
+            }
+            t.elapsed().as_secs_f64() / calls as f64
+        })
+        .collect()
+}
+
+fn param(e: fulcrum_estimation::ParamError) -> ExperimentError {
+    ExperimentError::param(e.field(), e.value_text(), e.requirement())
+}
+
+/// Runs the report, calling `stage` with the name of each measurement as it starts.
+pub fn run_bench(
+    o: &BenchOptions,
+    mut stage: impl FnMut(&str),
+) -> Result<Vec<Timing>, ExperimentError> {
+    if o.rounds == 0 {
+        return Err(ExperimentError::param("--rounds", 0, "≥ 1"));
+    }
+    let mut out = Vec::new();
+    let samples = stream(20_000);
+    let n = samples.len();
+
+    stage("EKF step");
+    let mut ekf = FulcrumEkf::new(EkfParams::default()).map_err(param)?;
+    let mut k = 0;
+    let v = per_call(o.rounds, 100_000, || {
+        if k == n {
+            k = 0;
+            ekf.reset();
+        }
+        black_box(ekf.update(black_box(&samples[k])));
+        k += 1;
+    });
+    out.push(Timing::of("EKF step", "µs", v.iter().map(|s| s * 1e6).collect()).at_most(0.3));
+
+    for buffer_len in [10usize, 100, 1000] {
+        stage(&format!("Dong update, n = {buffer_len}"));
+        let mut dong = DongLeastSquares::new(DongParams {
+            buffer_len,
+            ..DongParams::default()
+        })
+        .map_err(param)?;
+        for m in &samples {
+            dong.update(m);
+        }
+        // The steady state a controller pays (add + evict), time kept increasing by shifting
+        // the stream on each pass (as the criterion bench does).
+        let mut k = 0;
+        let mut t0 = samples.last().map_or(0.0, |m| m.t());
+        let v = per_call(o.rounds, 100_000, || {
+            if k == n {
+                k = 0;
+                t0 += n as f64 * 1e-3;
+            }
+            let s = &samples[k];
+            if let Ok(m) = Measurement::new(t0 + s.t(), *s.p_world(), s.dir_world().into_inner()) {
+                black_box(dong.update(black_box(&m)));
+            }
+            k += 1;
+        });
+        out.push(
+            Timing::of(
+                &format!("Dong update, n = {buffer_len}"),
+                "µs",
+                v.iter().map(|s| s * 1e6).collect(),
+            )
+            .at_most(0.1),
+        );
+    }
+
+    stage("refinement step");
+    let mut refine = FulcrumRefinement::new(0.01).map_err(param)?;
+    let f = Point3::new(0.001, 0.0, 0.0);
+    let mut k = 0;
+    let v = per_call(o.rounds, 200_000, || {
+        k = (k + 1) % n;
+        black_box(refine.update(black_box(&f), black_box(&samples[k])));
+    });
+    out.push(Timing::of(
+        "refinement step",
+        "µs",
+        v.iter().map(|s| s * 1e6).collect(),
+    ));
+
+    stage("physics step of the default scene");
+    let scene = Scene::load(&o.scene).map_err(|e| ExperimentError::Scene(e.into()))?;
+    let mut world = World::new(&scene, &o.scene).map_err(ExperimentError::Scene)?;
+    for _ in 0..2000 {
+        world.step();
+    }
+    let v = per_call(o.rounds, 5000, || {
+        black_box(world.step());
+    });
+    out.push(
+        Timing::of(
+            &format!(
+                "physics step, {} with {} tips",
+                scene.name_or(&o.scene),
+                world.estimators().tip_labels().count()
+            ),
+            "µs",
+            v.iter().map(|s| s * 1e6).collect(),
+        )
+        .at_most(20.0),
+    );
+
+    let rtf = |outputs: Option<&RunOutputs>| -> Result<Vec<f64>, ExperimentError> {
+        (0..o.rounds)
+            .map(|_| {
+                let s = run_scene_value(
+                    scene.clone(),
+                    &o.scene,
+                    &RunOptions {
+                        duration: Some(o.scene_seconds),
+                        realtime: false,
+                    },
+                    outputs,
+                    |_, _| true,
+                )?;
+                Ok(s.real_time_factor())
+            })
+            .collect()
+    };
+    stage("real-time factor, headless");
+    out.push(Timing::of("real-time factor, headless", "×", rtf(None)?).at_least(50.0));
+    stage("real-time factor, recording");
+    let rec = RunOutputs {
+        dir: o.scratch.clone(),
+        csv: true,
+        rrd: Some(RrdTarget::File(o.scratch.join("bench.rrd"))),
+        record: RecordOptions::default(),
+    };
+    let recorded = rtf(Some(&rec));
+    let _ = std::fs::remove_dir_all(&o.scratch);
+    out.push(
+        Timing::of(
+            "real-time factor, recording .rrd + CSV at full rate",
+            "×",
+            recorded?,
+        )
+        .at_least(20.0),
+    );
+
+    stage("Fig. 3a sweep, 20 levels × 20 seeds × 6 s");
+    let mut p = SweepParams::paper(SweepKind::Noise);
+    p.levels_deg = (0..20).map(|k| k as f64 * 0.25).collect();
+    p.seeds = 20;
+    let mut secs = Vec::new();
+    for _ in 0..o.rounds.min(3) {
+        let t = Instant::now();
+        run_sweep(&p, None, &|| ())?;
+        secs.push(t.elapsed().as_secs_f64());
+    }
+    let runs = (p.levels_deg.len() * p.seeds) as f64;
+    out.push(Timing::of("Fig. 3a sweep, 400 runs", "s", secs.clone()).at_most(10.0));
+    out.push(Timing::of(
+        "sweep throughput",
+        "runs/s",
+        secs.iter().map(|s| runs / s).collect(),
+    ));
+    Ok(out)
+}
+
+/// The report as a table.
+pub fn format_report(timings: &[Timing], threads: usize, scene: &Path) -> String {
+    let mut s = format!(
+        "fulcrum bench ({} build, {threads} threads, scene {}): median [min – max]\n",
+        if cfg!(debug_assertions) {
+            "DEBUG — use --release"
+        } else {
+            "release"
+        },
+        scene.display()
+    );
+    for t in timings {
+        let target = match &t.target {
+            Some((text, met)) => format!("target {text} {}", if *met { "met" } else { "NOT met" }),
+            None => String::new(),
+        };
+        s.push_str(&format!(
+            "{:<52} {:>10.3} {:<6} [{:.3} – {:.3}]  {target}\n",
+            t.name, t.median, t.unit, t.min, t.max
+        ));
+    }
+    s
+}
