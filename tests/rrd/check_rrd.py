@@ -48,8 +48,10 @@ def main() -> int:
     if len(series) != len(rows):
         print(f"{rrd}: {len(series)} recorded steps, {csv_path}: {len(rows)} rows", file=sys.stderr)
         return 1
+    # Scene runs number steps from 1 (after the step), kinematic runs from 0 (the sample).
+    steps = sorted(series)
     worst = 0.0
-    for step, row in enumerate(rows, start=1):
+    for step, row in zip(steps, rows):
         e = math.dist(
             [float(row[f"ekf_{a}"]) for a in "xyz"], [float(row[f"true_f_{a}"]) for a in "xyz"]
         )
@@ -62,7 +64,7 @@ def main() -> int:
     print(f"{rrd}: verified; {len(rows)} steps of /errors/fulcrum/ekf equal the CSV (max diff {worst:.1e} m)")
     if rows and "penetration_true" in rows[0]:
         wall = read_series(rrd, "/wall/penetration/true")
-        diff = max(abs(float(row["penetration_true"]) - wall[step]) for step, row in enumerate(rows, start=1))
+        diff = max(abs(float(row["penetration_true"]) - wall[step]) for step, row in zip(sorted(wall), rows))
         # Shortest round-trip decimals: exact.
         if len(wall) != len(rows) or diff != 0.0:
             print(f"{rrd}: wall penetration: {len(wall)} steps, max diff {diff} m", file=sys.stderr)

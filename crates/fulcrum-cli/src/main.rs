@@ -211,6 +211,10 @@ struct ExperimentArgs {
     /// Do not draw the PNG figures.
     #[arg(long)]
     no_plots: bool,
+    /// Record each traced run (see --traces; haptic-wall: each trial of the traced subjects) to
+    /// rerun, `runs/<name>.rrd`.
+    #[arg(long)]
+    rrd: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -307,7 +311,11 @@ fn experiment_one(name: ExperimentName, args: &ExperimentArgs, dir: PathBuf) -> 
             TraceChoice::All => Traces::All,
         },
         plots: !args.no_plots,
+        rrd: args.rrd,
     };
+    if args.rrd && out.traces == Traces::None {
+        bail!("--rrd records the traced runs: it needs --traces first-seed or all");
+    }
     let started = Instant::now();
     match args.name {
         ExperimentName::Noise | ExperimentName::Quantization => {
@@ -412,7 +420,7 @@ fn experiment_one(name: ExperimentName, args: &ExperimentArgs, dir: PathBuf) -> 
             p.base_scene()?;
             let trials = p.subjects * p.repetitions * p.tips.len();
             let bar = progress_bar(trials);
-            let result = run_haptic_wall(&p, (!args.no_plots).then_some(&*out.dir), || bar.inc(1))?;
+            let result = run_haptic_wall(&p, Some(&out), || bar.inc(1))?;
             bar.finish_and_clear();
             println!(
                 "haptic-wall: {trials} trials ({} subjects × {} repetitions × {} tips) in {:.2} s -> {}",

@@ -4,10 +4,12 @@
 
 use crate::ExperimentError;
 use crate::kinematic::run_seed;
+use crate::output::OutputOptions;
 use crate::plot::{plot_boxes, plot_lines};
 use crate::replay::write_toml;
 use crate::sweep::write_rows;
 use fulcrum_estimation::{FILTERED_TIP, RAW_TIP, REFINED_SUFFIX};
+use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
 use fulcrum_sim::agent::{HandPhase, StopCriterion, StopReason, Subject};
 use fulcrum_sim::scene::{AgentSection, Scene};
 use fulcrum_sim::world::World;
@@ -362,8 +364,25 @@ fn run_trial(
     scene_path: &Path,
     trial: &Trial,
     bin: f64,
+    rrd: Option<PathBuf>,
 ) -> Result<(TrialRow, Vec<ProfileRow>), ExperimentError> {
     let mut world = World::new(scene, scene_path).map_err(ExperimentError::Scene)?;
+    let mut recorder = match rrd {
+        Some(path) => {
+            let text = toml::to_string(scene).map_err(|e| ExperimentError::Toml {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            Some(RrdRecorder::new(
+                &RrdTarget::File(path),
+                &trial_name(trial),
+                &text,
+                &mut world,
+                RecordOptions::default(),
+            )?)
+        }
+        None => None,
+    };
     let normal = world
         .virtual_wall()
         .map(|w| w.normal_world)
@@ -375,6 +394,9 @@ fn run_trial(
     let mut stop: Option<StopReason> = None;
     for _ in 0..steps {
         let r = world.step();
+        if let Some(rec) = recorder.as_mut() {
+            rec.record(&r, &mut world)?;
+        }
         let (Some(h), Some(w)) = (r.hand, r.wall) else {
             continue;
         };
@@ -395,6 +417,9 @@ fn run_trial(
             stop = h.stop;
             break;
         }
+    }
+    if let Some(rec) = recorder {
+        rec.finish()?;
     }
     let profile = bins
         .iter()
@@ -427,22 +452,40 @@ fn run_trial(
     Ok((row, profile))
 }
 
+/// File name of a trial's recording (without extension).
+fn trial_name(t: &Trial) -> String {
+    format!(
+        "haptic_{}_S{:02}_R{:02}",
+        t.tip.replace('+', "-"),
+        t.subject,
+        t.repetition
+    )
+}
+
 /// Runs every trial of `params` (in parallel; the results do not depend on the thread count),
 /// calling `progress` after each. With `out`, writes `haptic_trials.csv`,
-/// `haptic_penetration.csv`, `haptic_subjects.csv`, `params.toml`, `fig3e.png` and `fig3f.png`.
+/// `haptic_penetration.csv`, `haptic_subjects.csv`, `params.toml`, and with `out.plots`
+/// `fig3e.png` and `fig3f.png`; with `out.rrd`, the recording of each trial of the subjects
+/// `out.traces` selects (`runs/haptic_<tip>_S<subject>_R<repetition>.rrd`).
 pub fn run_haptic_wall(
     params: &HapticParams,
-    out: Option<&Path>,
+    out: Option<&OutputOptions>,
     progress: impl Fn() + Sync,
 ) -> Result<HapticResult, ExperimentError> {
     let (scene, subject, stop) = params.base_scene()?;
+    if let Some(o) = out {
+        o.prepare()?;
+    }
     let subjects = draw_subjects(&subject, &stop, params.subjects, params.spread, params.seed);
     let plan = trial_plan(params);
     let results: Vec<(TrialRow, Vec<ProfileRow>)> = plan
         .par_iter()
         .map(|trial| {
             let s = trial_scene(&scene, trial, &subjects[trial.subject]);
-            let r = run_trial(&s, &params.scene, trial, params.bin);
+            let rrd = out
+                .filter(|o| o.rrd && o.traces.wants(trial.subject))
+                .map(|o| o.runs_dir().join(format!("{}.rrd", trial_name(trial))));
+            let r = run_trial(&s, &params.scene, trial, params.bin, rrd);
             progress();
             r
         })
@@ -454,8 +497,8 @@ pub fn run_haptic_wall(
         trials,
         profiles: profiles.into_iter().flatten().collect(),
     };
-    if let Some(dir) = out {
-        write_outputs(&result, dir)?;
+    if let Some(o) = out {
+        write_outputs(&result, &o.dir, o.plots)?;
     }
     Ok(result)
 }
@@ -472,7 +515,7 @@ struct SubjectRow {
     stop_threshold: f64,
 }
 
-fn write_outputs(result: &HapticResult, dir: &Path) -> Result<(), ExperimentError> {
+fn write_outputs(result: &HapticResult, dir: &Path, plots: bool) -> Result<(), ExperimentError> {
     std::fs::create_dir_all(dir).map_err(ExperimentError::io(dir))?;
     write_toml(&dir.join("params.toml"), &result.params)?;
     write_rows(&dir.join("haptic_trials.csv"), &result.trials)?;
@@ -492,6 +535,9 @@ fn write_outputs(result: &HapticResult, dir: &Path) -> Result<(), ExperimentErro
         })
         .collect();
     write_rows(&dir.join("haptic_subjects.csv"), &subjects)?;
+    if !plots {
+        return Ok(());
+    }
     let tips = &result.params.tips;
     let groups: Vec<(&str, Vec<f64>)> = tips
         .iter()

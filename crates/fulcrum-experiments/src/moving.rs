@@ -190,18 +190,11 @@ pub fn run_moving_fulcrum(
                     run.insert("experiment".into(), "moving-fulcrum".into());
                     run.insert("seed_index".into(), (si as i64).into());
                     run.insert("seed".into(), seed.to_string().into());
-                    write_toml(
-                        &o.runs_dir().join(format!("{name}.toml")),
-                        &EstimateConfigFile {
-                            estimators: setup.estimators.clone(),
-                            run: Some(run),
-                        },
-                    )?;
-                    let bank = setup.estimators.build()?;
-                    Some(TraceWriter::create(
-                        &o.runs_dir().join(format!("{name}.csv")),
-                        bank.outputs().iter().map(|o| o.label.as_str()),
-                    )?)
+                    let sidecar = EstimateConfigFile {
+                        estimators: setup.estimators.clone(),
+                        run: Some(run),
+                    };
+                    Some(TraceWriter::for_run(o, &name, &sidecar, &setup)?)
                 }
                 None => None,
             };

@@ -36,6 +36,8 @@ pub struct OutputOptions {
     pub traces: Traces,
     /// Draw the PNG figures.
     pub plots: bool,
+    /// Record every traced run to rerun too (`runs/<name>.rrd`).
+    pub rrd: bool,
 }
 
 impl OutputOptions {
@@ -45,6 +47,7 @@ impl OutputOptions {
             dir: dir.into(),
             traces: Traces::All,
             plots: true,
+            rrd: false,
         }
     }
 

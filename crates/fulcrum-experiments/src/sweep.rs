@@ -304,19 +304,11 @@ pub fn run_sweep(
             let name = format!("{}_L{li:02}_S{si:02}", params.kind.name());
             let mut trace = match out.filter(|o| o.traces.wants(si)) {
                 Some(o) => {
-                    let dir = o.runs_dir();
                     let sidecar = EstimateConfigFile {
                         estimators: setup.estimators.clone(),
                         run: Some(run_table(params, level, si, seed)),
                     };
-                    write_toml(&dir.join(format!("{name}.toml")), &sidecar)?;
-                    let labels = setup.estimators.build()?;
-                    let labels: Vec<String> =
-                        labels.outputs().iter().map(|o| o.label.clone()).collect();
-                    Some(TraceWriter::create(
-                        &dir.join(format!("{name}.csv")),
-                        labels.iter().map(String::as_str),
-                    )?)
+                    Some(TraceWriter::for_run(o, &name, &sidecar, &setup)?)
                 }
                 None => None,
             };

@@ -2,7 +2,11 @@
 //! are the ones `fulcrum estimate` reads, so a trace can be replayed through the estimators.
 
 use crate::ExperimentError;
+use crate::kinematic::KinematicSetup;
+use crate::output::OutputOptions;
+use crate::replay::{EstimateConfigFile, write_toml};
 use fulcrum_estimation::{FulcrumOutput, Sample};
+use fulcrum_record::{RecordOptions, RrdTarget, StreamRecorder};
 use nalgebra::Point3;
 use std::fs::File;
 use std::io::BufWriter;
@@ -98,9 +102,10 @@ pub fn xyz(name: &str) -> [String; 3] {
     ]
 }
 
-/// The per-step trace of a kinematic run.
+/// The per-step trace of a kinematic run: a CSV, and a rerun recording with `--rrd`.
 pub struct TraceWriter {
     rows: RowWriter,
+    rrd: Option<StreamRecorder>,
 }
 
 impl TraceWriter {
@@ -117,7 +122,42 @@ impl TraceWriter {
         }
         Ok(Self {
             rows: RowWriter::create(path, &header)?,
+            rrd: None,
         })
+    }
+
+    /// The trace of the run `name` of an experiment writing to `out`: its sidecar TOML (the
+    /// estimators and the run's parameters, for `fulcrum estimate`), the CSV, and with
+    /// `out.rrd` the recording `runs/<name>.rrd`.
+    pub fn for_run(
+        out: &OutputOptions,
+        name: &str,
+        sidecar: &EstimateConfigFile,
+        setup: &KinematicSetup,
+    ) -> Result<Self, ExperimentError> {
+        let dir = out.runs_dir();
+        let toml_path = dir.join(format!("{name}.toml"));
+        write_toml(&toml_path, sidecar)?;
+        let bank = setup.estimators.build()?;
+        let labels: Vec<String> = bank.outputs().iter().map(|o| o.label.clone()).collect();
+        let mut trace = Self::create(
+            &dir.join(format!("{name}.csv")),
+            labels.iter().map(String::as_str),
+        )?;
+        if out.rrd {
+            let text =
+                std::fs::read_to_string(&toml_path).map_err(ExperimentError::io(&toml_path))?;
+            trace.rrd = Some(StreamRecorder::new(
+                &RrdTarget::File(dir.join(format!("{name}.rrd"))),
+                name,
+                &text,
+                &labels,
+                setup.estimators.instrument_length,
+                setup.dt,
+                RecordOptions::default(),
+            )?);
+        }
+        Ok(trace)
     }
 
     /// One step: the sample as fed to the estimators, the truth, and the estimates after it.
@@ -137,11 +177,19 @@ impl TraceWriter {
         for o in outputs {
             r.point(o.fulcrum_world.as_ref());
         }
-        r.end_row()
+        r.end_row()?;
+        if let Some(rec) = self.rrd.as_mut() {
+            rec.record(sample, p_true, f_true, outputs)?;
+        }
+        Ok(())
     }
 
     /// Flushes to disk.
     pub fn flush(&mut self) -> Result<(), ExperimentError> {
-        self.rows.flush()
+        self.rows.flush()?;
+        if let Some(rec) = self.rrd.as_mut() {
+            rec.flush()?;
+        }
+        Ok(())
     }
 }

@@ -16,6 +16,10 @@
 //! Dropping a [`RrdRecorder`] flushes everything recorded so far: an interrupted or failed run
 //! leaves a valid file.
 
+mod stream;
+
+pub use stream::StreamRecorder;
+
 use fulcrum_estimation::alt_azimuth;
 use fulcrum_sim::palette::color_for;
 use fulcrum_sim::robot::read_urdf;
@@ -95,15 +99,110 @@ struct Series {
     values: Vec<f64>,
 }
 
+/// Scalar series buffered step by step and sent in columns.
+struct SeriesBatch {
+    steps: Vec<i64>,
+    times: Vec<f64>,
+    series: Vec<Series>,
+    batch_rows: usize,
+}
+
+impl SeriesBatch {
+    fn new(batch_rows: usize) -> Self {
+        Self {
+            steps: Vec::with_capacity(batch_rows),
+            times: Vec::with_capacity(batch_rows),
+            series: Vec::new(),
+            batch_rows,
+        }
+    }
+
+    /// Adds a series at `path`, its line named `label` in the palette's colour of `label`.
+    fn add(
+        &mut self,
+        rec: &RecordingStream,
+        path: String,
+        label: &str,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        let [r, g, b] = color_for(label);
+        rec.log_static(
+            path.as_str(),
+            &rerun::SeriesLines::new()
+                .with_colors([rerun::Color::from_rgb(r, g, b)])
+                .with_names([label]),
+        )?;
+        self.series.push(Series {
+            path,
+            values: Vec::new(),
+        });
+        Ok(())
+    }
+
+    /// Starts a row at `step` and time `t` (from the step count, never accumulated).
+    fn row(&mut self, step: u64, t: f64) {
+        self.steps.push(step as i64);
+        self.times.push(t);
+    }
+
+    fn full(&self) -> bool {
+        self.steps.len() >= self.batch_rows
+    }
+
+    /// Sends the buffered rows as columns.
+    fn flush(&mut self, rec: &RecordingStream) -> Result<(), String> {
+        if self.steps.is_empty() {
+            return Ok(());
+        }
+        let steps = std::mem::take(&mut self.steps);
+        let times = std::mem::take(&mut self.times);
+        for s in &mut self.series {
+            let values = std::mem::take(&mut s.values);
+            let columns = rerun::Scalars::update_fields()
+                .with_scalars(values)
+                .columns_of_unit_batches()
+                .map_err(|e| e.to_string())?;
+            rec.send_columns(
+                s.path.as_str(),
+                [
+                    TimeColumn::new_sequence("step", steps.iter().copied()),
+                    TimeColumn::new_duration_secs("sim_time", times.iter().copied()),
+                ],
+                columns,
+            )
+            .map_err(|e| e.to_string())?;
+        }
+        self.steps = Vec::with_capacity(self.batch_rows);
+        self.times = Vec::with_capacity(self.batch_rows);
+        Ok(())
+    }
+}
+
+/// Opens a recording stream named `name` to `target`; returns it and a description of the
+/// target for error messages.
+fn open(target: &RrdTarget, name: &str) -> Result<(RecordingStream, String), RecordError> {
+    let builder = rerun::RecordingStreamBuilder::new("fulcrum").recording_name(name);
+    let (rec, target_name) = match target {
+        RrdTarget::File(path) => (builder.save(path), path.display().to_string()),
+        RrdTarget::Spawn => (builder.spawn(), "rerun viewer (spawn)".to_string()),
+        RrdTarget::Connect(url) => match url {
+            Some(u) => (builder.connect_grpc_opts(u.clone()), u.clone()),
+            None => (
+                builder.connect_grpc(),
+                "rerun viewer (default address)".to_string(),
+            ),
+        },
+    };
+    let rec = rec.map_err(|e| rerun_err(&target_name)(e.to_string()))?;
+    Ok((rec, target_name))
+}
+
 /// Records a [`World`] run into rerun.
 pub struct RrdRecorder {
     rec: RecordingStream,
     target: String,
     options: RecordOptions,
     every_3d: u64,
-    steps: Vec<i64>,
-    times: Vec<f64>,
-    series: Vec<Series>,
+    batch: SeriesBatch,
     fulcrum_labels: Vec<String>,
     tip_labels: Vec<String>,
     link_paths: Vec<String>,
@@ -135,22 +234,9 @@ impl RrdRecorder {
         world: &mut World,
         options: RecordOptions,
     ) -> Result<Self, RecordError> {
-        let builder = rerun::RecordingStreamBuilder::new("fulcrum").recording_name(scene_name);
-        let (rec, target_name) = match target {
-            RrdTarget::File(path) => (builder.save(path), path.display().to_string()),
-            RrdTarget::Spawn => (builder.spawn(), "rerun viewer (spawn)".to_string()),
-            RrdTarget::Connect(url) => match url {
-                Some(u) => (builder.connect_grpc_opts(u.clone()), u.clone()),
-                None => (
-                    builder.connect_grpc(),
-                    "rerun viewer (default address)".to_string(),
-                ),
-            },
-        };
-        let err = rerun_err(&target_name);
-        let rec = rec.map_err(|e| err(e.to_string()))?;
+        let (rec, target_name) = open(target, scene_name)?;
         Self::with_stream(rec, target_name.clone(), scene_text, world, options)
-            .map_err(|e| err(e.to_string()))
+            .map_err(|e| rerun_err(&target_name)(e.to_string()))
     }
 
     fn with_stream(
@@ -285,24 +371,9 @@ impl RrdRecorder {
         }
 
         // Series and their styles.
-        let mut series = Vec::new();
-        let mut style = |path: String,
-                         label: &str,
-                         rec: &RecordingStream|
-         -> Result<(), rerun::RecordingStreamError> {
-            let [r, g, b] = color_for(label);
-            rec.log_static(
-                path.as_str(),
-                &rerun::SeriesLines::new()
-                    .with_colors([rerun::Color::from_rgb(r, g, b)])
-                    .with_names([label]),
-            )?;
-            series.push(Series {
-                path,
-                values: Vec::new(),
-            });
-            Ok(())
-        };
+        let mut batch = SeriesBatch::new(options.batch_rows);
+        let mut style =
+            |path: String, label: &str, rec: &RecordingStream| batch.add(rec, path, label);
         for l in &fulcrum_labels {
             style(format!("errors/fulcrum/{}", entity_name(l)), l, &rec)?;
         }
@@ -335,9 +406,7 @@ impl RrdRecorder {
             target,
             options,
             every_3d,
-            steps: Vec::with_capacity(options.batch_rows),
-            times: Vec::with_capacity(options.batch_rows),
-            series,
+            batch,
             fulcrum_labels,
             tip_labels,
             link_paths,
@@ -353,8 +422,9 @@ impl RrdRecorder {
     pub fn record(&mut self, r: &StepReport, world: &mut World) -> Result<(), RecordError> {
         if r.step.is_multiple_of(self.options.series_every.max(1)) {
             self.push_series(r, world);
-            if self.steps.len() >= self.options.batch_rows {
-                self.flush_series()
+            if self.batch.full() {
+                self.batch
+                    .flush(&self.rec)
                     .map_err(|e| rerun_err(&self.target)(e))?;
             }
         }
@@ -366,20 +436,19 @@ impl RrdRecorder {
     }
 
     fn push_series(&mut self, r: &StepReport, world: &World) {
-        self.steps.push(r.step as i64);
-        // Time from the step count, never accumulated.
-        self.times.push(r.t);
+        self.batch.row(r.step, r.t);
+        let series = &mut self.batch.series;
         let bank = world.estimators();
         let mut k = 0;
         for o in bank.outputs() {
-            self.series[k].values.push(
+            series[k].values.push(
                 o.fulcrum_world
                     .map_or(f64::NAN, |f| (f - r.truth.incision_world).norm()),
             );
             k += 1;
         }
         for (_, tip) in bank.tips() {
-            self.series[k]
+            series[k]
                 .values
                 .push(tip.map_or(f64::NAN, |t| (t - r.truth.tip_world).norm()));
             k += 1;
@@ -397,7 +466,7 @@ impl RrdRecorder {
             alpha,
             beta,
         ] {
-            self.series[k].values.push(v);
+            series[k].values.push(v);
             k += 1;
         }
         if self.has_wall {
@@ -407,44 +476,15 @@ impl RrdRecorder {
                     w.estimated_penetration.unwrap_or(f64::NAN),
                 )
             });
-            self.series[k].values.push(t);
-            self.series[k + 1].values.push(e);
+            series[k].values.push(t);
+            series[k + 1].values.push(e);
             k += 2;
         }
         if self.has_hand {
-            self.series[k]
+            series[k]
                 .values
                 .push(r.hand.map_or(f64::NAN, |h| h.force_world.norm()));
         }
-    }
-
-    /// Sends the buffered series as columns.
-    fn flush_series(&mut self) -> Result<(), String> {
-        if self.steps.is_empty() {
-            return Ok(());
-        }
-        let steps = std::mem::take(&mut self.steps);
-        let times = std::mem::take(&mut self.times);
-        for s in &mut self.series {
-            let values = std::mem::take(&mut s.values);
-            let columns = rerun::Scalars::update_fields()
-                .with_scalars(values)
-                .columns_of_unit_batches()
-                .map_err(|e| e.to_string())?;
-            self.rec
-                .send_columns(
-                    s.path.as_str(),
-                    [
-                        TimeColumn::new_sequence("step", steps.iter().copied()),
-                        TimeColumn::new_duration_secs("sim_time", times.iter().copied()),
-                    ],
-                    columns,
-                )
-                .map_err(|e| e.to_string())?;
-        }
-        self.steps = Vec::with_capacity(self.options.batch_rows);
-        self.times = Vec::with_capacity(self.options.batch_rows);
-        Ok(())
     }
 
     fn log_3d(
@@ -557,7 +597,8 @@ impl RrdRecorder {
 
     /// Flushes every buffered series and waits until the sink has written them.
     pub fn finish(mut self) -> Result<(), RecordError> {
-        self.flush_series()
+        self.batch
+            .flush(&self.rec)
             .map_err(|e| rerun_err(&self.target)(e))?;
         self.rec
             .flush_blocking()
@@ -578,7 +619,7 @@ impl RrdRecorder {
 impl Drop for RrdRecorder {
     fn drop(&mut self) {
         // Keep what was recorded when a run is interrupted or fails.
-        let _ = self.flush_series();
+        let _ = self.batch.flush(&self.rec);
         let _ = self.rec.flush_blocking();
     }
 }
