@@ -572,3 +572,81 @@ fn write_outputs(result: &HapticResult, dir: &Path, plots: bool) -> Result<(), E
         &curves,
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeSet;
+
+    #[test]
+    fn every_subject_does_every_tip_and_repetition_once_in_a_seeded_order() {
+        let p = HapticParams::default();
+        let plan = trial_plan(&p);
+        assert_eq!(plan.len(), 5 * 2 * 6);
+        for s in 0..5 {
+            let mine: Vec<&Trial> = plan.iter().filter(|t| t.subject == s).collect();
+            let mut pairs: Vec<(usize, &str)> = mine
+                .iter()
+                .map(|t| (t.repetition, t.tip.as_str()))
+                .collect();
+            pairs.sort();
+            pairs.dedup();
+            assert_eq!(pairs.len(), 12, "subject {s}");
+            assert_eq!(
+                mine.iter().map(|t| t.order).collect::<Vec<_>>(),
+                (0..12).collect::<Vec<_>>()
+            );
+            // Paired: one seed per (subject, repetition), whatever the tip.
+            for rep in 0..2 {
+                let seeds: BTreeSet<u64> = mine
+                    .iter()
+                    .filter(|t| t.repetition == rep)
+                    .map(|t| t.seed)
+                    .collect();
+                assert_eq!(seeds.len(), 1);
+            }
+        }
+        // Shuffled (not the tip order), and the same shuffle every time.
+        let first: Vec<&str> = plan.iter().take(6).map(|t| t.tip.as_str()).collect();
+        assert_ne!(first, p.tips.iter().map(String::as_str).collect::<Vec<_>>());
+        assert_eq!(plan, trial_plan(&p));
+    }
+
+    #[test]
+    fn subjects_stay_within_the_spread() {
+        let base = Subject::default();
+        let stop = StopCriterion::default();
+        let subjects = draw_subjects(&base, &stop, 50, 0.25, 7);
+        for s in &subjects {
+            for (v, b) in [
+                (s.subject.stiffness, base.stiffness),
+                (s.subject.reaction_delay, base.reaction_delay),
+                (s.subject.slide_speed, base.slide_speed),
+                (s.stop.threshold, stop.threshold),
+            ] {
+                assert!(v >= 0.75 * b && v <= 1.25 * b, "{v} vs {b}");
+            }
+        }
+        assert_ne!(subjects[0].subject, subjects[1].subject);
+        assert_eq!(subjects, draw_subjects(&base, &stop, 50, 0.25, 7));
+        let same = draw_subjects(&base, &stop, 3, 0.0, 7);
+        assert!(same.iter().all(|s| s.subject == base));
+    }
+
+    #[test]
+    fn the_slide_distance_is_measured_in_the_wall_plane_from_the_slide_start() {
+        let mut t = SlideTracker::new(Vector3::z_axis());
+        assert_eq!(
+            t.update(HandPhase::Settle, &Point3::new(0.0, 0.0, -0.07)),
+            None
+        );
+        assert_eq!(
+            t.update(HandPhase::Slide, &Point3::new(0.0, 0.01, -0.075)),
+            Some(0.0)
+        );
+        // 3-4-5 in the plane; the height change does not count.
+        let d = t.update(HandPhase::Slide, &Point3::new(0.03, 0.05, -0.08));
+        assert!((d.expect("sliding") - 0.05).abs() < 1e-12);
+        assert_eq!(t.distance(), d);
+    }
+}
