@@ -364,7 +364,7 @@ impl FulcrumEstimator for FulcrumEkf {
         let x_new = x + k_gain * innovation;
         // B = (I − KH) P = P − K (HP).
         let b = p - k_gain * hp;
-        let mut p_new = match self.params.covariance_update {
+        let p_new = match self.params.covariance_update {
             CovarianceUpdate::Joseph => {
                 // (I − KH) P (I − KH)ᵀ + K R Kᵀ = B − (B Hᵀ) Kᵀ + K R Kᵀ = B + (K R − B Hᵀ) Kᵀ,
                 // the Joseph form for any K, evaluated in this order to use H's structure.
@@ -378,11 +378,23 @@ impl FulcrumEstimator for FulcrumEkf {
                 bh.fixed_view_mut::<6, 3>(0, 0).copy_from(&b_p);
                 bh.fixed_view_mut::<6, 2>(0, 3).copy_from(&bh_angles);
                 kr_minus_bh -= bh;
-                b + kr_minus_bh * k_gain.transpose()
+                // The result is symmetric in exact arithmetic: evaluate the upper triangle
+                // only (21 of 36 entries) and mirror it, which also symmetrises.
+                let mut out = Matrix6::zeros();
+                for c in 0..6 {
+                    for r in 0..=c {
+                        let mut v = b[(r, c)];
+                        for k in 0..5 {
+                            v += kr_minus_bh[(r, k)] * k_gain[(c, k)];
+                        }
+                        out[(r, c)] = v;
+                        out[(c, r)] = v;
+                    }
+                }
+                out
             }
-            CovarianceUpdate::Standard => b,
+            CovarianceUpdate::Standard => (b + b.transpose()) * 0.5,
         };
-        p_new = (p_new + p_new.transpose()) * 0.5;
         if !x_new.iter().all(|v| v.is_finite()) || !p_new.iter().all(|v| v.is_finite()) {
             self.frame_from_world = saved_frame;
             return UpdateOutcome::Rejected(Rejection::SingularInnovation);
