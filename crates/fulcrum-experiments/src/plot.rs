@@ -28,6 +28,47 @@ fn plot_err(path: &Path) -> impl Fn(String) -> ExperimentError + '_ {
     }
 }
 
+/// A line in the colour of `label`, with its legend entry.
+fn labelled_line<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    label: &str,
+    points: impl IntoIterator<Item = CT::From>,
+    path: &Path,
+) -> Result<(), ExperimentError>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+    CT::From: Clone + 'static,
+{
+    let color = rgb(label);
+    chart
+        .draw_series(LineSeries::new(points, color.stroke_width(2)))
+        .map_err(|e| plot_err(path)(e.to_string()))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2)));
+    Ok(())
+}
+
+/// The legend box of every plot.
+fn legend<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    path: &Path,
+) -> Result<(), ExperimentError>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| plot_err(path)(e.to_string()))
+}
+
 /// One curve of a sweep plot: per level, mean and spread.
 pub struct SweepCurve<'a> {
     /// Estimator label.
@@ -88,13 +129,7 @@ pub fn plot_sweep(
             .filter(|p| p.1.is_finite())
             .map(|&(x, m, _)| (x, m.max(LOG_FLOOR)))
             .collect();
-        chart
-            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-            .map_err(|e| err(e.to_string()))?
-            .label(c.label)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
-            });
+        labelled_line(&mut chart, c.label, pts.clone(), path)?;
         chart
             .draw_series(
                 c.points
@@ -113,14 +148,7 @@ pub fn plot_sweep(
             )
             .map_err(|e| err(e.to_string()))?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(e.to_string()))?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, path)?;
     root.present().map_err(|e| err(e.to_string()))
 }
 
@@ -152,28 +180,14 @@ pub fn plot_series(
         .draw()
         .map_err(|e| err(e.to_string()))?;
     for (label, e) in curves {
-        let color = rgb(label);
         let pts = t
             .iter()
             .zip(e.iter())
             .filter(|(ti, ei)| **ti >= t_range.0 && **ti <= t_range.1 && ei.is_finite())
             .map(|(ti, ei)| (*ti, ei.min(y_max)));
-        chart
-            .draw_series(LineSeries::new(pts, color.stroke_width(2)))
-            .map_err(|e| err(e.to_string()))?
-            .label(*label)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
-            });
+        labelled_line(&mut chart, label, pts, path)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(e.to_string()))?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight, path)?;
     root.present().map_err(|e| err(e.to_string()))
 }
 
@@ -294,25 +308,13 @@ pub fn plot_lines(
         ))
         .map_err(|e| err(e.to_string()))?;
     for (label, c) in curves {
-        let color = rgb(label);
-        chart
-            .draw_series(LineSeries::new(
-                c.iter().filter(finite).map(|p| (p.0 * x_scale, p.1 * 1e3)),
-                color.stroke_width(2),
-            ))
-            .map_err(|e| err(e.to_string()))?
-            .label(*label)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2))
-            });
+        labelled_line(
+            &mut chart,
+            label,
+            c.iter().filter(finite).map(|p| (p.0 * x_scale, p.1 * 1e3)),
+            path,
+        )?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(e.to_string()))?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, path)?;
     root.present().map_err(|e| err(e.to_string()))
 }
