@@ -1,12 +1,14 @@
 #!/usr/bin/env python3
 """Reads a fulcrum recording back with rerun's own tools, of the version our rerun crate uses.
 
-    check_rrd.py RRD CSV
+    check_rrd.py [--streamed] RRD CSV
 
 1. `rerun rrd verify RRD` must accept the file.
 2. The EKF's fulcrum-error series, read with rerun's Python API, must equal the error computed
    from the CSV of the same run (columns ekf_x/y/z and true_f_x/y/z), step for step.
 3. With a virtual wall (column penetration_true), /wall/penetration/true must equal it too.
+With --streamed (a recording received over gRPC by `rerun --save`, stopped with a signal, so
+without the footer a finished file has), step 1 is skipped.
 Run by .ci/run in a virtual environment with rerun-sdk pinned to Cargo.lock's rerun.
 """
 
@@ -40,8 +42,11 @@ def read_series(rrd: str, entity: str):
 
 
 def main() -> int:
-    rrd, csv_path = sys.argv[1], sys.argv[2]
-    subprocess.run([rerun_cli(), "rrd", "verify", rrd], check=True)
+    args = sys.argv[1:]
+    streamed = args[:1] == ["--streamed"]
+    rrd, csv_path = args[-2], args[-1]
+    if not streamed:
+        subprocess.run([rerun_cli(), "rrd", "verify", rrd], check=True)
     series = read_series(rrd, "/errors/fulcrum/ekf")
     with open(csv_path, newline="") as f:
         rows = list(csv.DictReader(f))
@@ -61,7 +66,8 @@ def main() -> int:
     if worst > 1e-12:
         print(f"{rrd}: EKF error differs from the CSV by {worst} m", file=sys.stderr)
         return 1
-    print(f"{rrd}: verified; {len(rows)} steps of /errors/fulcrum/ekf equal the CSV (max diff {worst:.1e} m)")
+    status = "received" if streamed else "verified"
+    print(f"{rrd}: {status}; {len(rows)} steps of /errors/fulcrum/ekf equal the CSV (max diff {worst:.1e} m)")
     if rows and "penetration_true" in rows[0]:
         wall = read_series(rrd, "/wall/penetration/true")
         diff = max(abs(float(row["penetration_true"]) - wall[step]) for step, row in zip(sorted(wall), rows))
