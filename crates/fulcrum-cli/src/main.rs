@@ -66,7 +66,7 @@ struct SweepArgs {
     #[arg(required_unless_present = "config")]
     scene: Option<PathBuf>,
     /// A `[sweep]` TOML file: scene, seeds, duration, and a `[sweep.set]` table of
-    /// "dotted.path" = [values].
+    /// `"dotted.path" = [values]`.
     #[arg(long, conflicts_with = "scene")]
     config: Option<PathBuf>,
     /// A swept parameter: a dotted path into the scene and its values,
