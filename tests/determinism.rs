@@ -46,3 +46,36 @@ fn sweeps_repeat_exactly_and_do_not_depend_on_thread_count() {
     .expect("runs");
     assert_ne!(bits(&a), bits(&c));
 }
+
+#[test]
+fn the_haptic_experiment_repeats_exactly_whatever_the_thread_count() {
+    use fulcrum_experiments::{HapticParams, run_haptic_wall};
+    let params = HapticParams {
+        scene: std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenes/haptic-wall.toml"),
+        tips: vec!["raw".into(), "filtered".into()],
+        subjects: 2,
+        repetitions: 1,
+        ..HapticParams::default()
+    };
+    let a = run_haptic_wall(&params, None, || ()).expect("runs");
+    let single = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool")
+        .install(|| run_haptic_wall(&params, None, || ()).expect("runs"));
+    // Trials and profiles compared whole, f64 fields by value. The raw and filtered tips stop as
+    // unsafe, so no field is NaN (a NaN would never compare equal).
+    assert_eq!(a.trials, single.trials);
+    assert_eq!(a.profiles, single.profiles);
+    let other = run_haptic_wall(
+        &HapticParams {
+            seed: params.seed + 1,
+            ..params.clone()
+        },
+        None,
+        || (),
+    )
+    .expect("runs");
+    assert_ne!(a.trials, other.trials);
+}
