@@ -177,6 +177,14 @@ impl SeriesBatch {
     }
 }
 
+/// The time panel of every recording: simulated time, following the newest data (a finished
+/// file opens at its end; a live stream stays at the present).
+fn time_panel() -> rerun::blueprint::TimePanel {
+    rerun::blueprint::TimePanel::new()
+        .with_timeline("sim_time")
+        .with_play_state(rerun::blueprint::components::PlayState::Following)
+}
+
 /// Opens a recording stream named `name` to `target`; returns it and a description of the
 /// target for error messages.
 fn open(target: &RrdTarget, name: &str) -> Result<(RecordingStream, String), RecordError> {
@@ -278,6 +286,7 @@ impl RrdRecorder {
                 Spatial3DView::new("3D").with_origin("/world").into(),
                 Vertical::new(plots).into(),
             ]))
+            .with_time_panel(time_panel())
             .send(&rec, BlueprintActivation::default())?;
         }
         // The virtual wall: a 50 cm square, 1 mm thick, on its plane.

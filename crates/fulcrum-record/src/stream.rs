@@ -3,6 +3,7 @@
 
 use crate::{
     RecordError, RecordOptions, RrdTarget, SeriesBatch, entity_name, open, p32, rerun_err,
+    time_panel,
 };
 use fulcrum_estimation::{FulcrumOutput, Sample, alt_azimuth};
 use fulcrum_sim::palette::color_for;
@@ -51,6 +52,7 @@ impl StreamRecorder {
                         .with_origin("/errors/fulcrum")
                         .into(),
                 ]))
+                .with_time_panel(time_panel())
                 .send(rec, BlueprintActivation::default())?;
             }
             for l in labels {
