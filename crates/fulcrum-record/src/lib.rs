@@ -338,18 +338,42 @@ impl RrdRecorder {
                     let [r, p, yw] = c.origin.rpy.0;
                     let q = nalgebra::UnitQuaternion::from_euler_angles(r, p, yw);
                     let shape_path = format!("{path}/shape_{k}");
-                    rec.log_static(
-                        shape_path.as_str(),
-                        &rerun::Transform3D::from_translation_rotation(
-                            [x as f32, y as f32, z as f32],
-                            rerun::Quaternion::from_xyzw([
-                                q.i as f32, q.j as f32, q.k as f32, q.w as f32,
-                            ]),
-                        ),
-                    )?;
-                    let grey = rerun::Color::from_rgb(170, 170, 180);
                     use fulcrum_sim::robot::urdf_rs::Geometry;
+                    let mut pose = rerun::Transform3D::from_translation_rotation(
+                        [x as f32, y as f32, z as f32],
+                        rerun::Quaternion::from_xyzw([
+                            q.i as f32, q.j as f32, q.k as f32, q.w as f32,
+                        ]),
+                    );
+                    if let Geometry::Mesh { scale: Some(s), .. } = &c.geometry {
+                        pose = pose.with_scale([s.0[0] as f32, s.0[1] as f32, s.0[2] as f32]);
+                    }
+                    rec.log_static(shape_path.as_str(), &pose)?;
+                    let grey = rerun::Color::from_rgb(170, 170, 180);
                     match &c.geometry {
+                        Geometry::Mesh { filename, .. } => {
+                            // A mesh file rerun reads (glTF/GLB, OBJ, STL); a missing or
+                            // unreadable one is a warning in the recording, not a failed run.
+                            let found = mesh_path(&chain.source, filename);
+                            match found.as_deref().map(rerun::Asset3D::from_file_path) {
+                                Some(Ok(asset)) => rec.log_static(shape_path.as_str(), &asset)?,
+                                other => {
+                                    let why = match other {
+                                        Some(Err(e)) => e.to_string(),
+                                        _ => "not found".to_string(),
+                                    };
+                                    rec.log_static(
+                                        "warnings",
+                                        &rerun::TextLog::new(format!(
+                                            "{}: link `{}`: mesh {filename}: {why}",
+                                            chain.source.display(),
+                                            link.name
+                                        ))
+                                        .with_level(rerun::TextLogLevel::WARN),
+                                    )?
+                                }
+                            }
+                        }
                         Geometry::Box { size } => rec.log_static(
                             shape_path.as_str(),
                             &rerun::Boxes3D::from_half_sizes([glam::Vec3::new(
@@ -633,6 +657,23 @@ impl Drop for RrdRecorder {
     }
 }
 
+/// Where a URDF mesh `filename` is on disk: absolute or `file://` paths as they are; relative ones
+/// and `package://<package>/rest` against the URDF's folder (and its parent, the usual layout of
+/// a robot description package). `None` when no candidate exists.
+fn mesh_path(urdf: &Path, filename: &str) -> Option<PathBuf> {
+    let dir = urdf.parent().unwrap_or_else(|| Path::new("."));
+    let rest = filename.strip_prefix("file://").unwrap_or(filename);
+    let candidates: Vec<PathBuf> = match rest.strip_prefix("package://") {
+        Some(p) => {
+            let inside = p.split_once('/').map_or(p, |(_, r)| r);
+            vec![dir.join(inside), dir.join("..").join(inside)]
+        }
+        None if Path::new(rest).is_absolute() => vec![PathBuf::from(rest)],
+        None => vec![dir.join(rest)],
+    };
+    candidates.into_iter().find(|c| c.is_file())
+}
+
 /// The series entity of a fulcrum or tip error (for readers).
 pub fn error_entity(kind: &str, label: &str) -> String {
     format!("/errors/{kind}/{}", entity_name(label))
@@ -641,4 +682,38 @@ pub fn error_entity(kind: &str, label: &str) -> String {
 /// The recording file of a scene in `dir`.
 pub fn rrd_path(dir: &Path, scene_name: &str) -> PathBuf {
     dir.join(format!("{scene_name}.rrd"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mesh_paths_resolve_relative_package_and_file_urls() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let urdf = dir.path().join("urdf/robot.urdf");
+        std::fs::create_dir_all(dir.path().join("urdf/meshes")).expect("mkdir");
+        std::fs::create_dir_all(dir.path().join("meshes")).expect("mkdir");
+        let near = dir.path().join("urdf/meshes/a.stl");
+        let up = dir.path().join("meshes/b.stl");
+        std::fs::write(&near, "solid a\nendsolid a\n").expect("write");
+        std::fs::write(&up, "solid b\nendsolid b\n").expect("write");
+        assert_eq!(
+            mesh_path(&urdf, "meshes/a.stl").as_deref(),
+            Some(near.as_path())
+        );
+        assert_eq!(
+            mesh_path(&urdf, "package://robot_description/meshes/a.stl").as_deref(),
+            Some(near.as_path())
+        );
+        let via_parent = mesh_path(&urdf, "package://robot_description/meshes/b.stl")
+            .expect("found in the parent");
+        assert_eq!(
+            via_parent.canonicalize().expect("exists"),
+            up.canonicalize().expect("exists")
+        );
+        let abs = format!("file://{}", up.display());
+        assert_eq!(mesh_path(&urdf, &abs).as_deref(), Some(up.as_path()));
+        assert_eq!(mesh_path(&urdf, "meshes/missing.stl"), None);
+    }
 }
