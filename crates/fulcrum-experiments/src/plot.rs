@@ -2,6 +2,7 @@
 
 use crate::ExperimentError;
 use fulcrum_sim::palette::color_for;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -26,6 +27,27 @@ fn plot_err(path: &Path) -> impl Fn(String) -> ExperimentError + '_ {
         path: path.to_owned(),
         message,
     }
+}
+
+/// The 960 × 640 white canvas of every figure.
+fn canvas(path: &Path) -> Result<DrawingArea<BitMapBackend<'_>, Shift>, ExperimentError> {
+    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
+    root.fill(&WHITE)
+        .map_err(|e| plot_err(path)(e.to_string()))?;
+    Ok(root)
+}
+
+/// The caption, margins and label areas of every figure.
+fn chart_builder<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    caption: &str,
+) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
+    let mut b = ChartBuilder::on(root);
+    b.caption(caption, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(80);
+    b
 }
 
 /// A line in the colour of `label`, with its legend entry.
@@ -104,13 +126,8 @@ pub fn plot_sweep(
         x1 = x0 + 1.0;
     }
     let pad = 0.03 * (x1 - x0);
-    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(caption, ("sans-serif", 24))
-        .margin(16)
-        .x_label_area_size(48)
-        .y_label_area_size(80)
+    let root = canvas(path)?;
+    let mut chart = chart_builder(&root, caption)
         .build_cartesian_2d((x0 - pad)..(x1 + pad), (LOG_FLOOR..y1 * 2.0).log_scale())
         .map_err(|e| err(e.to_string()))?;
     chart
@@ -163,13 +180,8 @@ pub fn plot_series(
 ) -> Result<(), ExperimentError> {
     register_font();
     let err = plot_err(path);
-    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(caption, ("sans-serif", 24))
-        .margin(16)
-        .x_label_area_size(48)
-        .y_label_area_size(80)
+    let root = canvas(path)?;
+    let mut chart = chart_builder(&root, caption)
         .build_cartesian_2d(t_range.0..t_range.1, 0.0..y_max)
         .map_err(|e| err(e.to_string()))?;
     chart
@@ -210,13 +222,8 @@ pub fn plot_boxes(
         .fold(0.0f64, f64::max)
         * 1e3
         * 1.1;
-    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(caption, ("sans-serif", 24))
-        .margin(16)
-        .x_label_area_size(48)
-        .y_label_area_size(80)
+    let root = canvas(path)?;
+    let mut chart = chart_builder(&root, caption)
         .build_cartesian_2d(labels[..].into_segmented(), 0f32..(y_max.max(1.0) as f32))
         .map_err(|e| err(e.to_string()))?;
     chart
@@ -282,13 +289,8 @@ pub fn plot_lines(
         (lo.min(p.1 * 1e3), hi.max(p.1 * 1e3))
     });
     let pad = ((y_max - y_min) * 0.1).max(0.5);
-    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(caption, ("sans-serif", 24))
-        .margin(16)
-        .x_label_area_size(48)
-        .y_label_area_size(80)
+    let root = canvas(path)?;
+    let mut chart = chart_builder(&root, caption)
         .build_cartesian_2d(
             x_min..x_max.max(x_min + 1e-9) * 1.02,
             (y_min - pad)..(y_max + pad),
