@@ -51,8 +51,10 @@ fn fig3e_and_fig3f() {
     // Fig. 3f. Dong's fulcrum estimate is not on the measured axis; the tip through it is off by
     // the fulcrum's offset × (L − d)/d, which grows as the instrument goes in: the true tip
     // drifts into the wall, systematically — in every paired trial (same subject, same noise),
-    // by more than 0.4 mm on average (its offset from the refined tip is 0.5–1.4 mm in the
-    // trials run here) — and more in the last third of the slide than in the first.
+    // by more than 0.4 mm on average (the paired offset is 0.58–1.29 mm in these three trials and
+    // 0.46–1.29 mm over the 5 × 2 of `fulcrum experiment haptic-wall --out out`, column
+    // penetration_mean_m of haptic_trials.csv) — and more in the last third of the slide than in
+    // the first.
     let pen = |t: &str| -> Vec<f64> {
         r.trials
             .iter()

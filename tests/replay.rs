@@ -36,7 +36,7 @@ fn replay_of_a_trace_with_dropouts_reproduces_every_estimate_exactly() {
     };
     let trace_path = dir.path().join("trace.csv");
     let bank = estimators.build().expect("builds");
-    let labels: Vec<String> = bank.outputs().iter().map(|o| o.label.clone()).collect();
+    let labels: Vec<String> = bank.fulcrum_labels().map(str::to_owned).collect();
     let mut trace =
         TraceWriter::create(&trace_path, labels.iter().map(String::as_str)).expect("creates");
     let outcome = run_kinematic(&setup, 42, &[], 0, Some(&mut trace)).expect("runs");

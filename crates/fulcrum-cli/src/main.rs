@@ -5,8 +5,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use fulcrum_experiments::replay::EstimateConfigFile;
 use fulcrum_experiments::stats::Spread;
 use fulcrum_experiments::{
-    HapticParams, MovingFulcrumParams, OutputOptions, RunOptions, RunOutputs, Shard, SweepKind,
-    SweepParams, SweepRun, SweepSpec, SweptParameter, Traces, merge_shards, plan_sweep,
+    HapticParams, MovingFulcrumParams, OutputOptions, RunOptions, RunOutputs, Shard, SummaryWindow,
+    SweepKind, SweepParams, SweepRun, SweepSpec, SweptParameter, Traces, merge_shards, plan_sweep,
     plot_sweep_cells, read_toml, replay_csv, run_haptic_wall, run_moving_fulcrum, run_scene,
     run_scene_sweep, run_sweep, summarise_sweep,
 };
@@ -613,10 +613,9 @@ fn run(args: RunArgs) -> Result<()> {
     }
     println!(
         "{} (after convergence), mm or N:",
-        if summary.window == "second half" {
-            "second half of the run"
-        } else {
-            "during the hand's task"
+        match summary.window {
+            SummaryWindow::SecondHalf => "second half of the run",
+            SummaryWindow::HandTask => "during the hand's task",
         }
     );
     println!(

@@ -186,11 +186,16 @@ impl EstimatorBank {
         self.outputs.iter().find(|o| o.label == label)
     }
 
+    /// Labels of the fulcrum outputs, in [`EstimatorBank::outputs`] order.
+    pub fn fulcrum_labels(&self) -> impl Iterator<Item = &str> {
+        self.outputs.iter().map(|o| o.label.as_str())
+    }
+
     /// Labels of every tip estimate: `raw`, `filtered`, then one per fulcrum output.
     pub fn tip_labels(&self) -> impl Iterator<Item = &str> {
         [RAW_TIP, FILTERED_TIP]
             .into_iter()
-            .chain(self.outputs.iter().map(|o| o.label.as_str()))
+            .chain(self.fulcrum_labels())
     }
 
     /// Resolves a tip label to a [`TipSelector`] for the fast path [`EstimatorBank::tip`].

@@ -10,6 +10,7 @@ use fulcrum_estimation::{
     Measurement,
 };
 use fulcrum_record::{RecordOptions, RrdTarget};
+use fulcrum_sim::WristCircle;
 use fulcrum_sim::scene::Scene;
 use fulcrum_sim::world::World;
 use nalgebra::Point3;
@@ -90,11 +91,11 @@ impl Default for BenchOptions {
 
 /// The paper's circle at 1 kHz, pre-computed so that the estimators are timed, not the circle.
 fn stream(n: usize) -> Vec<Measurement> {
+    let circle = WristCircle::default();
     (0..n)
         .filter_map(|k| {
             let t = k as f64 * 1e-3;
-            let phase = std::f64::consts::PI * t;
-            let p = Point3::new(0.075 * phase.cos(), 0.075 * phase.sin(), 0.25);
+            let p = circle.position_world(t);
             Measurement::new(t, p, Point3::origin() - p).ok()
         })
         .collect()

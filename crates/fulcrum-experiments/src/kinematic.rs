@@ -96,7 +96,7 @@ pub fn run_kinematic(
         return Err(ExperimentError::param("duration", setup.duration, "> 0 s"));
     }
     let mut bank = setup.estimators.build()?;
-    let labels: Vec<String> = bank.outputs().iter().map(|o| o.label.clone()).collect();
+    let labels: Vec<String> = bank.fulcrum_labels().map(str::to_owned).collect();
     let n_out = labels.len();
     let mut acc = vec![vec![Accumulator::default(); n_out]; windows.len()];
     let mut series = ErrorSeries {

@@ -30,7 +30,9 @@ pub use kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic, run_seed}
 pub use moving::{MovingFulcrumParams, MovingResult, run_moving_fulcrum};
 pub use output::{OutputOptions, Traces};
 pub use replay::{EstimateConfigFile, ReplaySummary, read_toml, replay_csv, write_toml};
-pub use scene_run::{HandOutcome, RunOptions, RunOutputs, RunSummary, run_scene, run_scene_value};
+pub use scene_run::{
+    HandOutcome, RunOptions, RunOutputs, RunSummary, SummaryWindow, run_scene, run_scene_value,
+};
 pub use scene_sweep::{
     Shard, SweepPlan, SweepRun, SweepSpec, SweptParameter, merge_shards, plan_sweep,
     plot_sweep_cells, run_scene_sweep, summarise_sweep,

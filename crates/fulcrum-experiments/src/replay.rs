@@ -90,7 +90,7 @@ pub fn replay_csv(
             ),
         });
     }
-    let labels: Vec<String> = bank.outputs().iter().map(|o| o.label.clone()).collect();
+    let labels: Vec<String> = bank.fulcrum_labels().map(str::to_owned).collect();
     let tip_labels: Vec<String> = bank.tip_labels().map(str::to_owned).collect();
     let mut out_header = vec!["t".to_string()];
     labels.iter().for_each(|l| out_header.extend(xyz(l)));

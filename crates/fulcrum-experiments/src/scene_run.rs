@@ -70,6 +70,15 @@ pub struct HandOutcome {
     pub live: Option<LiveStats>,
 }
 
+/// The steps a run's summary rows cover.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SummaryWindow {
+    /// The second half of the run (after convergence).
+    SecondHalf,
+    /// The hand's task: its slide, or every step of a replayed or live hand.
+    HandTask,
+}
+
 /// What a scene run did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSummary {
@@ -83,8 +92,8 @@ pub struct RunSummary {
     pub wall_clock: f64,
     /// Samples lost (dropouts) and skipped by the estimators.
     pub invalid_samples: u64,
-    /// What the summary rows cover: `second half` or `hand task`.
-    pub window: &'static str,
+    /// What the summary rows cover.
+    pub window: SummaryWindow,
     /// The summary rows (second half of the run, after convergence; with a hand, the steps
     /// of its task: sliding, or every step of a replayed or live hand).
     pub rows: Vec<SummaryRow>,
@@ -207,9 +216,8 @@ pub fn run_scene_value(
     let mut world = World::new(&scene, scene_path).map_err(ExperimentError::Scene)?;
     let fulcrum_labels: Vec<String> = world
         .estimators()
-        .outputs()
-        .iter()
-        .map(|o| o.label.clone())
+        .fulcrum_labels()
+        .map(str::to_owned)
         .collect();
     let tip_labels: Vec<String> = world.estimators().tip_labels().map(str::to_owned).collect();
     let (mut writer, mut hand_writer) = match outputs {
@@ -361,9 +369,9 @@ pub fn run_scene_value(
         wall_clock,
         invalid_samples: world.estimators().stats().invalid,
         window: if world.has_hand() {
-            "hand task"
+            SummaryWindow::HandTask
         } else {
-            "second half"
+            SummaryWindow::SecondHalf
         },
         rows,
         hand: outcome,

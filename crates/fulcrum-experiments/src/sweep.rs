@@ -346,9 +346,8 @@ pub fn run_sweep(
     let labels: Vec<String> = params
         .estimators_for(params.levels_deg[0])
         .build()?
-        .outputs()
-        .iter()
-        .map(|o| o.label.clone())
+        .fulcrum_labels()
+        .map(str::to_owned)
         .collect();
     let mut stats = Vec::new();
     for &level in &params.levels_deg {

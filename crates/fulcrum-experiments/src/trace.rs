@@ -139,7 +139,7 @@ impl TraceWriter {
         let toml_path = dir.join(format!("{name}.toml"));
         write_toml(&toml_path, sidecar)?;
         let bank = setup.estimators.build()?;
-        let labels: Vec<String> = bank.outputs().iter().map(|o| o.label.clone()).collect();
+        let labels: Vec<String> = bank.fulcrum_labels().map(str::to_owned).collect();
         let mut trace = Self::create(
             &dir.join(format!("{name}.csv")),
             labels.iter().map(String::as_str),

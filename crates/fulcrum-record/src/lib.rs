@@ -185,6 +185,57 @@ fn time_panel() -> rerun::blueprint::TimePanel {
         .with_play_state(rerun::blueprint::components::PlayState::Following)
 }
 
+/// One 3D point per estimate label, at entity paths and in colours computed once (the 3D frames
+/// run at 50 Hz; formatting paths each frame was wasted work).
+struct EstimateMarks {
+    paths: Vec<String>,
+    labels: Vec<String>,
+    colors: Vec<rerun::Color>,
+    radius: f32,
+}
+
+impl EstimateMarks {
+    /// Marks under `world/estimates/<kind>/<label>`.
+    fn new<'a>(kind: &str, labels: impl IntoIterator<Item = &'a str>, radius: f32) -> Self {
+        let labels: Vec<String> = labels.into_iter().map(str::to_owned).collect();
+        Self {
+            paths: labels
+                .iter()
+                .map(|l| format!("world/estimates/{kind}/{}", entity_name(l)))
+                .collect(),
+            colors: labels
+                .iter()
+                .map(|l| {
+                    let [r, g, b] = color_for(l);
+                    rerun::Color::from_rgb(r, g, b)
+                })
+                .collect(),
+            labels,
+            radius,
+        }
+    }
+
+    /// Logs each point that exists, in label order.
+    fn log(
+        &self,
+        rec: &RecordingStream,
+        points: impl IntoIterator<Item = Option<Point3<f64>>>,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        for (k, p) in points.into_iter().enumerate() {
+            if let (Some(p), Some(path)) = (p, self.paths.get(k)) {
+                rec.log(
+                    path.as_str(),
+                    &rerun::Points3D::new([p32(&p)])
+                        .with_radii([self.radius])
+                        .with_colors([self.colors[k]])
+                        .with_labels([self.labels[k].as_str()]),
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Opens a recording stream named `name` to `target`; returns it and a description of the
 /// target for error messages.
 fn open(target: &RrdTarget, name: &str) -> Result<(RecordingStream, String), RecordError> {
@@ -213,6 +264,8 @@ pub struct RrdRecorder {
     batch: SeriesBatch,
     fulcrum_labels: Vec<String>,
     tip_labels: Vec<String>,
+    fulcrum_marks: EstimateMarks,
+    tip_marks: EstimateMarks,
     link_paths: Vec<String>,
     link_poses: Vec<Isometry3<f64>>,
     trail: VecDeque<Point3<f64>>,
@@ -314,9 +367,8 @@ impl RrdRecorder {
         }
         let fulcrum_labels: Vec<String> = world
             .estimators()
-            .outputs()
-            .iter()
-            .map(|o| o.label.clone())
+            .fulcrum_labels()
+            .map(str::to_owned)
             .collect();
         let tip_labels: Vec<String> = world.estimators().tip_labels().map(str::to_owned).collect();
 
@@ -440,6 +492,12 @@ impl RrdRecorder {
             options,
             every_3d,
             batch,
+            fulcrum_marks: EstimateMarks::new(
+                "fulcrum",
+                fulcrum_labels.iter().map(String::as_str),
+                0.003,
+            ),
+            tip_marks: EstimateMarks::new("tip", tip_labels.iter().map(String::as_str), 0.002),
             fulcrum_labels,
             tip_labels,
             link_paths,
@@ -571,31 +629,9 @@ impl RrdRecorder {
             &rerun::LineStrips3D::new([trail]).with_colors([rerun::Color::from_rgb(60, 60, 60)]),
         )?;
         let bank = world.estimators();
-        for o in bank.outputs() {
-            let [cr, cg, cb] = color_for(&o.label);
-            let color = rerun::Color::from_rgb(cr, cg, cb);
-            if let Some(f) = o.fulcrum_world {
-                rec.log(
-                    format!("world/estimates/fulcrum/{}", entity_name(&o.label)).as_str(),
-                    &rerun::Points3D::new([p32(&f)])
-                        .with_radii([0.003])
-                        .with_colors([color])
-                        .with_labels([o.label.as_str()]),
-                )?;
-            }
-        }
-        for (label, tip) in bank.tips() {
-            let [cr, cg, cb] = color_for(label);
-            if let Some(t) = tip {
-                rec.log(
-                    format!("world/estimates/tip/{}", entity_name(label)).as_str(),
-                    &rerun::Points3D::new([p32(&t)])
-                        .with_radii([0.002])
-                        .with_colors([rerun::Color::from_rgb(cr, cg, cb)])
-                        .with_labels([label]),
-                )?;
-            }
-        }
+        self.fulcrum_marks
+            .log(rec, bank.outputs().iter().map(|o| o.fulcrum_world))?;
+        self.tip_marks.log(rec, bank.tips().map(|(_, t)| t))?;
         // The body-wall force, drawn at the incision, 5 cm per newton.
         let f = r.body_wall_force_world * 0.05;
         rec.log(

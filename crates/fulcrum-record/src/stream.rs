@@ -2,11 +2,10 @@
 //! the measured instrument axis, the true fulcrum and every estimate.
 
 use crate::{
-    RecordError, RecordOptions, RrdTarget, SeriesBatch, entity_name, open, p32, rerun_err,
-    time_panel,
+    EstimateMarks, RecordError, RecordOptions, RrdTarget, SeriesBatch, entity_name, open, p32,
+    rerun_err, time_panel,
 };
 use fulcrum_estimation::{FulcrumOutput, Sample, alt_azimuth};
-use fulcrum_sim::palette::color_for;
 use nalgebra::{Point3, Vector3};
 use rerun::RecordingStream;
 
@@ -18,6 +17,7 @@ pub struct StreamRecorder {
     every_3d: u64,
     instrument_length: f64,
     step: u64,
+    marks: EstimateMarks,
 }
 
 impl StreamRecorder {
@@ -71,6 +71,7 @@ impl StreamRecorder {
             every_3d,
             instrument_length,
             step: 0,
+            marks: EstimateMarks::new("fulcrum", labels.iter().map(String::as_str), 0.003),
         })
     }
 
@@ -142,19 +143,7 @@ impl StreamRecorder {
                     .with_colors([rerun::Color::from_rgb(127, 127, 127)]),
             )?;
         }
-        for o in outputs {
-            if let Some(f) = o.fulcrum_world {
-                let [r, g, b] = color_for(&o.label);
-                rec.log(
-                    format!("world/estimates/fulcrum/{}", entity_name(&o.label)).as_str(),
-                    &rerun::Points3D::new([p32(&f)])
-                        .with_radii([0.003])
-                        .with_colors([rerun::Color::from_rgb(r, g, b)])
-                        .with_labels([o.label.as_str()]),
-                )?;
-            }
-        }
-        Ok(())
+        self.marks.log(rec, outputs.iter().map(|o| o.fulcrum_world))
     }
 
     /// Flushes everything and waits until the sink has written it.

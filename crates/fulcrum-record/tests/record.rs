@@ -57,7 +57,7 @@ fn a_kinematic_stream_and_a_haptic_scene_record_too() {
     let path = dir.path().join("stream.rrd");
     let config = fulcrum_sim::EstimatorsConfig::default();
     let mut bank = config.build().expect("bank");
-    let labels: Vec<String> = bank.outputs().iter().map(|o| o.label.clone()).collect();
+    let labels: Vec<String> = bank.fulcrum_labels().map(str::to_owned).collect();
     let mut rec = StreamRecorder::new(
         &RrdTarget::File(path.clone()),
         "stream",

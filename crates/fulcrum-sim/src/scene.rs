@@ -627,17 +627,17 @@ impl Scene {
             positive("virtual_wall.min_lever_arm", w.min_lever_arm)?;
         }
         match &self.agent {
-            Some(AgentSection::Scripted { subject, .. }) => {
-                if self.virtual_wall.is_none() {
-                    return Err(SceneError::Invalid {
-                        path: path.to_owned(),
-                        field: "agent.kind".into(),
-                        value: "\"scripted\"".into(),
-                        requirement: "used with a [virtual_wall] (the gesture slides over it)",
-                    });
-                }
-                non_negative("agent.subject.stiffness", subject.stiffness)?;
+            // The subject's own values are checked where the hand is built (ScriptedHand::new,
+            // with the field names), not twice.
+            Some(AgentSection::Scripted { .. }) if self.virtual_wall.is_none() => {
+                return Err(SceneError::Invalid {
+                    path: path.to_owned(),
+                    field: "agent.kind".into(),
+                    value: "\"scripted\"".into(),
+                    requirement: "used with a [virtual_wall] (the gesture slides over it)",
+                });
             }
+            Some(AgentSection::Scripted { .. }) => {}
             Some(AgentSection::Replay {
                 stiffness, damping, ..
             }) => {

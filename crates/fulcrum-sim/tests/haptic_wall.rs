@@ -112,6 +112,16 @@ fn scene_errors_name_the_wall_fields() {
         .expect("no wall")
         .to_string();
     assert!(e.contains("agent.kind"), "{e}");
+    // The subject's values are checked once, where the hand is built, with the field's name.
+    let mut scene = Scene::load(&path).expect("loads");
+    if let Some(AgentSection::Scripted { subject, .. }) = scene.agent.as_mut() {
+        subject.stiffness = 0.0;
+    }
+    let e = World::new(&scene, &path)
+        .err()
+        .expect("no stiffness")
+        .to_string();
+    assert!(e.contains("agent.subject.stiffness = 0"), "{e}");
 }
 
 fn perception(t: f64) -> Perception {
@@ -204,6 +214,11 @@ fn live_hand_on_loopback_keeps_the_good_messages_and_counts_the_rest() {
         std::thread::sleep(Duration::from_millis(5));
     }
     assert_eq!(stop, Some(StopReason::Released));
+    // Once: a later message cannot restart the hand, and no stop is reported again.
+    sender.send(b"7 force 1 1 1").expect("send");
+    std::thread::sleep(Duration::from_millis(20));
+    let after = hand.act(&perception(0.0));
+    assert_eq!((after.stop, after.force_world), (None, Vector3::zeros()));
 }
 
 #[test]

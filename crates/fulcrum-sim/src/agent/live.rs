@@ -21,7 +21,7 @@
 //! echo "1 force 0 0 -1.5" | nc -u -w0 127.0.0.1 7070
 //! ```
 
-use super::{HandAction, HandAgent, HandPhase, Impedance, Perception, StopReason};
+use super::{HandAction, HandAgent, HandPhase, Impedance, Perception, StopLatch, StopReason};
 use nalgebra::{Point3, Vector3};
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
@@ -108,7 +108,7 @@ pub struct LiveHand {
     last_seq: Option<u64>,
     command: Command,
     stats: LiveStats,
-    done: bool,
+    stopped: StopLatch,
 }
 
 impl LiveHand {
@@ -131,7 +131,7 @@ impl LiveHand {
             last_seq: None,
             command: Command::Idle,
             stats: LiveStats::default(),
-            done: false,
+            stopped: StopLatch::default(),
         })
     }
 
@@ -168,10 +168,12 @@ impl LiveHand {
                     }
                 }
                 Err(e) if e.kind() == ErrorKind::WouldBlock => break,
-                // Anything else (e.g. ICMP port unreachable on some systems) drops the datagram.
+                // Anything else (e.g. an ICMP error reported on the socket): count it and stop
+                // reading for this step, so a persistent error cannot spin the loop.
                 Err(_) => {
                     self.stats.received += 1;
                     self.stats.malformed += 1;
+                    break;
                 }
             }
         }
@@ -180,8 +182,8 @@ impl LiveHand {
 
 impl HandAgent for LiveHand {
     fn act(&mut self, p: &Perception) -> HandAction {
-        if self.done {
-            return HandAction::release(StopReason::Released);
+        if self.stopped.reason().is_some() {
+            return HandAction::idle();
         }
         let now = Instant::now();
         let started = *self.started.get_or_insert(now);
@@ -191,8 +193,7 @@ impl HandAgent for LiveHand {
             None => now.duration_since(started) > self.wait_first,
         };
         if stale {
-            self.done = true;
-            return HandAction::release(StopReason::Stale);
+            return self.stopped.stop(StopReason::Stale);
         }
         let force = match self.command {
             Command::Idle => Vector3::zeros(),
@@ -204,8 +205,7 @@ impl HandAgent for LiveHand {
                 &p.handle_velocity_world,
             ),
             Command::Release => {
-                self.done = true;
-                return HandAction::release(StopReason::Released);
+                return self.stopped.stop(StopReason::Released);
             }
         };
         HandAction {

@@ -122,6 +122,38 @@ impl HandAction {
             stop: Some(reason),
         }
     }
+
+    /// After letting go: no force, no new stop.
+    pub fn idle() -> Self {
+        Self {
+            force_world: Vector3::zeros(),
+            phase: HandPhase::Done,
+            stop: None,
+        }
+    }
+}
+
+/// Whether and why a hand has let go: the stop is reported on the step it happens, and every
+/// later step is idle (the reason stays readable).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct StopLatch(Option<StopReason>);
+
+impl StopLatch {
+    /// Lets go for `reason` (the first reason is kept).
+    pub(crate) fn stop(&mut self, reason: StopReason) -> HandAction {
+        match self.0 {
+            Some(_) => HandAction::idle(),
+            None => {
+                self.0 = Some(reason);
+                HandAction::release(reason)
+            }
+        }
+    }
+
+    /// Why the hand let go, if it has.
+    pub(crate) fn reason(&self) -> Option<StopReason> {
+        self.0
+    }
 }
 
 /// A comanipulating hand.

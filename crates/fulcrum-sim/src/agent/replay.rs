@@ -2,7 +2,7 @@
 //! by an impedance), held from each row's time to the next. The hand files `fulcrum run` writes
 //! (`<scene>-hand.csv`) are such recordings: replaying one reproduces the run.
 
-use super::{HandAction, HandAgent, HandPhase, Impedance, Perception, StopReason};
+use super::{HandAction, HandAgent, HandPhase, Impedance, Perception, StopLatch, StopReason};
 use nalgebra::{Point3, Vector3};
 use std::path::{Path, PathBuf};
 
@@ -64,7 +64,7 @@ pub struct ReplayHand {
     phases: Vec<HandPhase>,
     mode: Mode,
     next: usize,
-    done: bool,
+    stopped: StopLatch,
 }
 
 /// Tolerance on row times: a row written for the step starting at `k·dt` applies to it even if
@@ -155,7 +155,7 @@ impl ReplayHand {
             phases,
             mode,
             next: 0,
-            done: false,
+            stopped: StopLatch::default(),
         })
     }
 
@@ -173,9 +173,8 @@ impl ReplayHand {
 impl HandAgent for ReplayHand {
     fn act(&mut self, p: &Perception) -> HandAction {
         let last = self.times.len() - 1;
-        if self.done || p.t > self.times[last] + TIME_EPS {
-            self.done = true;
-            return HandAction::release(StopReason::EndOfRecording);
+        if self.stopped.reason().is_some() || p.t > self.times[last] + TIME_EPS {
+            return self.stopped.stop(StopReason::EndOfRecording);
         }
         while self.next < last && self.times[self.next + 1] <= p.t + TIME_EPS {
             self.next += 1;
@@ -236,6 +235,10 @@ mod tests {
         let a = h.act(&at(0.002));
         assert_eq!((a.force_world.x, a.phase), (2.0, HandPhase::Slide));
         assert_eq!(h.act(&at(0.003)).stop, Some(StopReason::EndOfRecording));
+        // Reported once; afterwards the hand is idle.
+        let after = h.act(&at(0.004));
+        assert_eq!((after.stop, after.phase), (None, HandPhase::Done));
+        assert_eq!(after.force_world, Vector3::zeros());
     }
 
     #[test]

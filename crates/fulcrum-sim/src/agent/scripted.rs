@@ -3,7 +3,8 @@
 //! deeper to follow the wall), stop when fully inserted or when the contact becomes unsafe.
 
 use super::{
-    HandAction, HandAgent, HandPhase, Impedance, Perception, StopReason, VibrationMonitor,
+    HandAction, HandAgent, HandPhase, Impedance, Perception, StopLatch, StopReason,
+    VibrationMonitor,
 };
 use crate::haptics::VirtualWall;
 use fulcrum_estimation::ParamError;
@@ -152,7 +153,7 @@ pub struct ScriptedHand {
     monitor: VibrationMonitor,
     t_start: Option<f64>,
     last_target: Option<Point3<f64>>,
-    done: bool,
+    stopped: StopLatch,
 }
 
 impl ScriptedHand {
@@ -272,7 +273,7 @@ impl ScriptedHand {
             monitor,
             t_start: None,
             last_target: None,
-            done: false,
+            stopped: StopLatch::default(),
         })
     }
 
@@ -347,8 +348,8 @@ impl ScriptedHand {
 
 impl HandAgent for ScriptedHand {
     fn act(&mut self, p: &Perception) -> HandAction {
-        if self.done {
-            return HandAction::release(StopReason::FullyInserted);
+        if self.stopped.reason().is_some() {
+            return HandAction::idle();
         }
         let t0 = *self.t_start.get_or_insert(p.t);
         let tau = p.t - t0;
@@ -362,15 +363,13 @@ impl HandAgent for ScriptedHand {
         if phase == HandPhase::Slide {
             let tip = self.slide_tip(tau, &p.incision_world);
             if (p.incision_world - tip).norm() >= self.length - self.gesture.min_outside {
-                self.done = true;
-                return HandAction::release(StopReason::FullyInserted);
+                return self.stopped.stop(StopReason::FullyInserted);
             }
             if let Some(v) = vibration
                 && tau - self.slide_start() >= self.stop.grace
                 && v > self.stop.threshold
             {
-                self.done = true;
-                return HandAction::release(StopReason::Unsafe {
+                return self.stopped.stop(StopReason::Unsafe {
                     value: v,
                     threshold: self.stop.threshold,
                 });
@@ -455,6 +454,34 @@ mod tests {
             }
         }
         None
+    }
+
+    #[test]
+    fn the_stop_is_reported_once_with_its_own_reason_then_the_hand_is_idle() {
+        // Regression: a stopped hand used to report `FullyInserted` on every later step,
+        // whatever had stopped it.
+        let mut h = hand(StopCriterion::default());
+        let mut first = None;
+        let mut k = 0;
+        while first.is_none() {
+            let t = k as f64 * 1e-3;
+            let osc = if t >= 6.0 {
+                2.0 * (TAU * 20.0 * t).sin()
+            } else {
+                0.0
+            };
+            first = h.act(&perception(t, Vector3::new(0.0, osc, 3.0))).stop;
+            k += 1;
+        }
+        assert!(
+            matches!(first, Some(StopReason::Unsafe { .. })),
+            "{first:?}"
+        );
+        for j in 0..10 {
+            let a = h.act(&perception((k + j) as f64 * 1e-3, Vector3::zeros()));
+            assert_eq!((a.stop, a.phase), (None, HandPhase::Done));
+            assert_eq!(a.force_world, Vector3::zeros());
+        }
     }
 
     #[test]
