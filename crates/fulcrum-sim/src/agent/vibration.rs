@@ -44,7 +44,8 @@ impl VibrationMonitor {
             high_pass: Butterworth2::high_pass(low_hz, sample_rate_hz)?,
             low_pass: Butterworth2::low_pass(high_hz, sample_rate_hz)?,
             window: window as usize,
-            squares: VecDeque::with_capacity(window as usize),
+            // One more than the window: a sample is pushed before the oldest is popped.
+            squares: VecDeque::with_capacity(window as usize + 1),
             sum: 0.0,
         })
     }
