@@ -472,6 +472,8 @@ fn experiment_one(name: ExperimentName, args: &ExperimentArgs, dir: PathBuf) -> 
             }
             if let Some(c) = &args.config {
                 p.estimators = estimators_from(c)?;
+                // The configuration's σα is the user's choice: honour it.
+                p.ekf_matched_noise = false;
             }
             p.validate()?;
             let bar = progress_bar(p.seeds);

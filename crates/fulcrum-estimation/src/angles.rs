@@ -75,10 +75,14 @@ pub enum AngleFrame {
     },
 }
 
+/// Default largest deviation of the recentring frame, degrees: keeps `cos α ≥ 0.5` and β far
+/// from ±π.
+pub const DEFAULT_MAX_DEVIATION_DEG: f64 = 60.0;
+
 impl Default for AngleFrame {
     fn default() -> Self {
         Self::Recentring {
-            max_deviation: 60f64.to_radians(),
+            max_deviation: DEFAULT_MAX_DEVIATION_DEG.to_radians(),
         }
     }
 }

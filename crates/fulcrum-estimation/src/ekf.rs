@@ -66,14 +66,22 @@ pub struct EkfParams {
     pub nis_gate: Option<f64>,
 }
 
+/// Default altitude noise σα, degrees: the potentiometer noise the paper measured (Sec. V-D).
+pub const DEFAULT_ANGLE_STD_DEG: f64 = 0.2;
+
+/// Default initial fulcrum depth along the first measured axis, m.
+pub const DEFAULT_INITIAL_FULCRUM_DEPTH: f64 = 0.15;
+
 impl Default for EkfParams {
     fn default() -> Self {
         Self {
             wrist_process_std: 0.05,
             fulcrum_process_std: 1e-4,
             wrist_measurement_std: 1e-5,
-            angle_measurement_std: 0.2f64.to_radians(),
-            initial_fulcrum: InitialFulcrum::AlongFirstAxis { depth: 0.15 },
+            angle_measurement_std: DEFAULT_ANGLE_STD_DEG.to_radians(),
+            initial_fulcrum: InitialFulcrum::AlongFirstAxis {
+                depth: DEFAULT_INITIAL_FULCRUM_DEPTH,
+            },
             initial_fulcrum_std: 0.1,
             initial_wrist_std: 1e-3,
             frame: AngleFrame::default(),

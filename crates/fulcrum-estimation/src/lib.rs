@@ -59,8 +59,8 @@ mod refine;
 mod tip;
 
 pub use angles::{
-    AngleFrame, alt_azimuth, alt_azimuth_jacobian, direction_from_alt_azimuth, frame_centred_on,
-    wrap_angle,
+    AngleFrame, DEFAULT_MAX_DEVIATION_DEG, alt_azimuth, alt_azimuth_jacobian,
+    direction_from_alt_azimuth, frame_centred_on, wrap_angle,
 };
 pub use axis::{Axis, MotionGate};
 pub use bank::{
@@ -68,7 +68,10 @@ pub use bank::{
     TipSelector,
 };
 pub use dong::{DongLeastSquares, DongParams};
-pub use ekf::{CovarianceUpdate, EkfParams, FulcrumEkf, InitialFulcrum, angle_residuals};
+pub use ekf::{
+    CovarianceUpdate, DEFAULT_ANGLE_STD_DEG, DEFAULT_INITIAL_FULCRUM_DEPTH, EkfParams, FulcrumEkf,
+    InitialFulcrum, angle_residuals,
+};
 pub use error::ParamError;
 pub use estimator::{FulcrumEstimator, Rejection, UpdateOutcome};
 pub use filter::{Butterworth2, FilteredDirection};

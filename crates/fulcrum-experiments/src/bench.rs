@@ -11,6 +11,7 @@ use fulcrum_estimation::{
 };
 use fulcrum_record::{RecordOptions, RrdTarget};
 use fulcrum_sim::WristCircle;
+use fulcrum_sim::run::{Observer, Runner};
 use fulcrum_sim::scene::Scene;
 use fulcrum_sim::world::World;
 use nalgebra::Point3;
@@ -194,12 +195,16 @@ pub fn run_bench(
     stage("physics step of the default scene");
     let scene = Scene::load(&o.scene).map_err(|e| ExperimentError::Scene(e.into()))?;
     let mut world = World::new(&scene, &o.scene).map_err(ExperimentError::Scene)?;
-    for _ in 0..2000 {
-        world.step();
-    }
-    let v = per_call(o.rounds, 5000, || {
-        black_box(world.step());
-    });
+    // Through the one driver, without observers: 2 s to converge, then rounds of 20 000 steps
+    // (long enough that the median over rounds is stable to about 1 %).
+    let steps = |world: &mut World, n: u64| -> Result<f64, ExperimentError> {
+        let none: &mut [&mut dyn Observer<ExperimentError>] = &mut [];
+        Ok(Runner::for_steps(n).run(world, none)?.wall_clock / n as f64)
+    };
+    steps(&mut world, 2000)?;
+    let v = (0..o.rounds)
+        .map(|_| steps(&mut world, 20_000))
+        .collect::<Result<Vec<f64>, _>>()?;
     out.push(
         Timing::of(
             &format!(
@@ -210,7 +215,7 @@ pub fn run_bench(
             "µs",
             v.iter().map(|s| s * 1e6).collect(),
         )
-        .at_most(20.0),
+        .at_most(8.0),
     );
 
     let rtf = |outputs: Option<&RunOutputs>| -> Result<Vec<f64>, ExperimentError> {
@@ -231,7 +236,7 @@ pub fn run_bench(
             .collect()
     };
     stage("real-time factor, headless");
-    out.push(Timing::of("real-time factor, headless", "×", rtf(None)?).at_least(50.0));
+    out.push(Timing::of("real-time factor, headless", "×", rtf(None)?).at_least(125.0));
     stage("real-time factor, recording");
     let rec = RunOutputs {
         dir: o.scratch.clone(),

@@ -4,59 +4,23 @@
 
 use crate::ExperimentError;
 use crate::kinematic::run_seed;
+use crate::observers::SlideTracker;
 use crate::output::OutputOptions;
+use crate::output::write_rows;
 use crate::plot::{plot_boxes, plot_lines};
 use crate::replay::write_toml;
-use crate::sweep::write_rows;
 use fulcrum_estimation::{FILTERED_TIP, RAW_TIP, REFINED_SUFFIX};
 use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
-use fulcrum_sim::agent::{HandPhase, StopCriterion, StopReason, Subject};
+use fulcrum_sim::agent::{StopCriterion, StopReason, Subject};
+use fulcrum_sim::run::{Flow, Observer, Runner};
 use fulcrum_sim::scene::{AgentSection, Scene};
-use fulcrum_sim::world::World;
-use nalgebra::{Point3, Unit, Vector3};
+use fulcrum_sim::world::{StepReport, World};
 use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-
-/// Distance the true tip travelled over the wall since the slide started, in the wall's plane.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SlideTracker {
-    normal: Unit<Vector3<f64>>,
-    start: Option<Point3<f64>>,
-    distance: Option<f64>,
-}
-
-impl SlideTracker {
-    /// A tracker for a wall of normal `normal`.
-    pub fn new(normal: Unit<Vector3<f64>>) -> Self {
-        Self {
-            normal,
-            start: None,
-            distance: None,
-        }
-    }
-
-    /// Feeds one step; returns the distance while sliding.
-    pub fn update(&mut self, phase: HandPhase, tip_world: &Point3<f64>) -> Option<f64> {
-        if phase != HandPhase::Slide {
-            return None;
-        }
-        let start = *self.start.get_or_insert(*tip_world);
-        let d = tip_world - start;
-        let in_plane = d - self.normal.into_inner() * d.dot(&self.normal);
-        let distance = in_plane.norm();
-        self.distance = Some(distance);
-        Some(distance)
-    }
-
-    /// The last distance (`None` if the slide never started).
-    pub fn distance(&self) -> Option<f64> {
-        self.distance
-    }
-}
 
 /// The experiment's design.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -359,6 +323,39 @@ fn trial_scene(base: &Scene, trial: &Trial, draw: &SubjectDraw) -> Scene {
     scene
 }
 
+/// Penetration of the true tip while sliding, binned by the distance slid.
+struct TrialObserver {
+    tracker: SlideTracker,
+    bin: f64,
+    sum: f64,
+    max: f64,
+    n: u64,
+    slide_steps: u64,
+    bins: Vec<(f64, u64)>,
+}
+
+impl Observer<ExperimentError> for TrialObserver {
+    fn step(&mut self, r: &StepReport, _world: &World) -> Result<Flow, ExperimentError> {
+        let (Some(h), Some(w)) = (r.hand, r.wall) else {
+            return Ok(Flow::Continue);
+        };
+        if let Some(d) = self.tracker.update(h.phase, &r.truth.tip_world) {
+            self.slide_steps += 1;
+            let p = w.true_penetration;
+            self.sum += p;
+            self.max = self.max.max(p);
+            self.n += 1;
+            let k = (d / self.bin).floor() as usize;
+            if self.bins.len() <= k {
+                self.bins.resize(k + 1, (0.0, 0));
+            }
+            self.bins[k].0 += p;
+            self.bins[k].1 += 1;
+        }
+        Ok(Flow::Continue)
+    }
+}
+
 fn run_trial(
     scene: &Scene,
     scene_path: &Path,
@@ -377,7 +374,7 @@ fn run_trial(
                 &RrdTarget::File(path),
                 &trial_name(trial),
                 &text,
-                &mut world,
+                &world,
                 RecordOptions::default(),
             )?)
         }
@@ -387,40 +384,30 @@ fn run_trial(
         .virtual_wall()
         .map(|w| w.normal_world)
         .ok_or_else(|| ExperimentError::param("virtual_wall", "none", "a [virtual_wall]"))?;
-    let mut tracker = SlideTracker::new(normal);
-    let steps = (scene.duration / scene.dt).round() as u64;
-    let (mut sum, mut max, mut n, mut slide_steps) = (0.0, f64::NEG_INFINITY, 0u64, 0u64);
-    let mut bins: Vec<(f64, u64)> = Vec::new();
-    let mut stop: Option<StopReason> = None;
-    for _ in 0..steps {
-        let r = world.step();
-        if let Some(rec) = recorder.as_mut() {
-            rec.record(&r, &mut world)?;
-        }
-        let (Some(h), Some(w)) = (r.hand, r.wall) else {
-            continue;
-        };
-        if let Some(d) = tracker.update(h.phase, &r.truth.tip_world) {
-            slide_steps += 1;
-            let p = w.true_penetration;
-            sum += p;
-            max = max.max(p);
-            n += 1;
-            let k = (d / bin).floor() as usize;
-            if bins.len() <= k {
-                bins.resize(k + 1, (0.0, 0));
-            }
-            bins[k].0 += p;
-            bins[k].1 += 1;
-        }
-        if h.stop.is_some() {
-            stop = h.stop;
-            break;
-        }
+    let mut trial_obs = TrialObserver {
+        tracker: SlideTracker::new(normal),
+        bin,
+        sum: 0.0,
+        max: f64::NEG_INFINITY,
+        n: 0,
+        slide_steps: 0,
+        bins: Vec::new(),
+    };
+    let mut observers: Vec<&mut dyn Observer<ExperimentError>> = vec![&mut trial_obs];
+    if let Some(rec) = recorder.as_mut() {
+        observers.push(rec);
     }
-    if let Some(rec) = recorder {
-        rec.finish()?;
-    }
+    let outcome = Runner::for_duration(&world, scene.duration).run(&mut world, &mut observers)?;
+    let stop = outcome.hand_stop().map(|(r, _)| r);
+    let TrialObserver {
+        tracker,
+        sum,
+        max,
+        n,
+        slide_steps,
+        bins,
+        ..
+    } = trial_obs;
     let profile = bins
         .iter()
         .enumerate()
@@ -631,22 +618,5 @@ mod tests {
         assert_eq!(subjects, draw_subjects(&base, &stop, 50, 0.25, 7));
         let same = draw_subjects(&base, &stop, 3, 0.0, 7);
         assert!(same.iter().all(|s| s.subject == base));
-    }
-
-    #[test]
-    fn the_slide_distance_is_measured_in_the_wall_plane_from_the_slide_start() {
-        let mut t = SlideTracker::new(Vector3::z_axis());
-        assert_eq!(
-            t.update(HandPhase::Settle, &Point3::new(0.0, 0.0, -0.07)),
-            None
-        );
-        assert_eq!(
-            t.update(HandPhase::Slide, &Point3::new(0.0, 0.01, -0.075)),
-            Some(0.0)
-        );
-        // 3-4-5 in the plane; the height change does not count.
-        let d = t.update(HandPhase::Slide, &Point3::new(0.03, 0.05, -0.08));
-        assert!((d.expect("sliding") - 0.05).abs() < 1e-12);
-        assert_eq!(t.distance(), d);
     }
 }

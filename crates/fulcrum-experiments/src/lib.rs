@@ -15,6 +15,7 @@ mod error;
 pub mod haptic;
 pub mod kinematic;
 pub mod moving;
+pub mod observers;
 pub mod output;
 pub mod plot;
 pub mod replay;

@@ -3,9 +3,10 @@
 use crate::ExperimentError;
 use crate::kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic, run_seed};
 use crate::output::OutputOptions;
+use crate::output::write_rows;
 use crate::plot::plot_series;
 use crate::replay::{EstimateConfigFile, write_toml};
-use crate::sweep::{paper_fulcrum_estimators, write_rows};
+use crate::sweep::{EKF_SIGMA_FLOOR_DEG, paper_fulcrum_estimators};
 use crate::trace::TraceWriter;
 use fulcrum_sim::{DirectionSensor, EstimatorsConfig, IncisionMotion, WristCircle};
 use rayon::prelude::*;
@@ -35,10 +36,24 @@ pub struct MovingFulcrumParams {
     pub wrist: WristCircle,
     /// Fulcrum before it moves, world frame, m.
     pub fulcrum: [f64; 3],
-    /// Estimators (the EKF's σα is set to `noise_std_deg`).
+    /// Set the EKF's σα to the injected noise, floored at `ekf_noise_floor_deg` (default:
+    /// true); otherwise keep the σα of `estimators` (what `--config` gives).
+    #[serde(default = "matched_default")]
+    pub ekf_matched_noise: bool,
+    /// Smallest σα given to the EKF when matched, degrees (default: the sweeps' floor, 0.05).
+    #[serde(default = "floor_default")]
+    pub ekf_noise_floor_deg: f64,
+    /// Estimators (the EKF's σα is set to `noise_std_deg` when `ekf_matched_noise`).
     pub estimators: EstimatorsConfig,
     /// An estimate counts as recovered once its error drops below this, m.
     pub recovered_below: f64,
+}
+
+fn matched_default() -> bool {
+    true
+}
+fn floor_default() -> f64 {
+    EKF_SIGMA_FLOOR_DEG
 }
 
 impl Default for MovingFulcrumParams {
@@ -54,6 +69,8 @@ impl Default for MovingFulcrumParams {
             displacement: [0.05, 0.0, 0.0],
             wrist: WristCircle::default(),
             fulcrum: [0.0; 3],
+            ekf_matched_noise: true,
+            ekf_noise_floor_deg: EKF_SIGMA_FLOOR_DEG,
             estimators: paper_fulcrum_estimators(),
             recovered_below: 0.01,
         }
@@ -85,6 +102,13 @@ impl MovingFulcrumParams {
                 "0 ≤ hold start ≤ move start < move end ≤ hold end < duration",
             ));
         }
+        if !(self.ekf_noise_floor_deg > 0.0 && self.ekf_noise_floor_deg.is_finite()) {
+            return Err(ExperimentError::param(
+                "ekf_noise_floor_deg",
+                self.ekf_noise_floor_deg,
+                "finite and > 0",
+            ));
+        }
         self.setup().estimators.build()?;
         Ok(())
     }
@@ -92,8 +116,10 @@ impl MovingFulcrumParams {
     /// The run's setup.
     pub fn setup(&self) -> KinematicSetup {
         let mut estimators = self.estimators.clone();
-        if let Some(ekf) = &mut estimators.ekf {
-            ekf.angle_measurement_std_deg = self.noise_std_deg.max(0.05);
+        if let Some(ekf) = &mut estimators.ekf
+            && self.ekf_matched_noise
+        {
+            ekf.angle_measurement_std_deg = self.noise_std_deg.max(self.ekf_noise_floor_deg);
         }
         KinematicSetup {
             wrist: WristCircle {

@@ -70,3 +70,15 @@ impl OutputOptions {
         self.dir.join("runs")
     }
 }
+
+/// Writes serde rows as a CSV with a header.
+pub fn write_rows<T: serde::Serialize>(
+    path: &std::path::Path,
+    rows: &[T],
+) -> Result<(), ExperimentError> {
+    let mut w = csv::Writer::from_path(path).map_err(ExperimentError::csv(path))?;
+    for r in rows {
+        w.serialize(r).map_err(ExperimentError::csv(path))?;
+    }
+    w.flush().map_err(ExperimentError::io(path))
+}

@@ -1,17 +1,15 @@
 //! `fulcrum run`: a scene, headless, with a per-step CSV and a summary.
 
 use crate::ExperimentError;
-use crate::haptic::SlideTracker;
-use crate::stats::ErrorAccumulator;
-use crate::sweep::write_rows;
-use crate::trace::{MEASUREMENT_COLUMNS, RowWriter, xyz};
+use crate::observers::{HandCsv, StepCsv, SummaryObserver};
+use crate::output::write_rows;
 use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
-use fulcrum_sim::agent::{HandPhase, LiveStats, StopReason};
+use fulcrum_sim::agent::{LiveStats, StopReason};
+use fulcrum_sim::run::{Observer, OnStep, Runner};
 use fulcrum_sim::scene::Scene;
-use fulcrum_sim::world::{StepReport, World};
+use fulcrum_sim::world::World;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
 
 /// Where a scene run writes.
 #[derive(Debug, Clone, PartialEq)]
@@ -115,71 +113,6 @@ impl RunSummary {
     }
 }
 
-fn row(acc: &ErrorAccumulator, scene: &str, quantity: &str, estimator: &str) -> SummaryRow {
-    let s = acc.stats();
-    SummaryRow {
-        scene: scene.into(),
-        quantity: quantity.into(),
-        estimator: estimator.into(),
-        mean: s.mean,
-        rms: s.rms,
-        max: s.max,
-        samples: s.samples,
-    }
-}
-
-/// The per-step CSV of a run: measurement, truth, controller, hand, wall, every estimate.
-fn step_header(world: &World, fulcrum_labels: &[String], tip_labels: &[String]) -> Vec<String> {
-    let mut header: Vec<String> = MEASUREMENT_COLUMNS.iter().map(|s| s.to_string()).collect();
-    for c in ["true_p", "true_tip", "true_f", "target", "wall_force"] {
-        header.extend(xyz(c));
-    }
-    header.push("wall_deflection".into());
-    header.extend(["tau_0", "tau_1", "tau_2"].map(String::from));
-    if world.has_hand() {
-        header.extend(xyz("hand_force"));
-        header.push("hand_phase".into());
-    }
-    if world.virtual_wall().is_some() {
-        header.extend(["penetration_true", "penetration_estimated"].map(String::from));
-        header.extend(xyz("haptic_force"));
-    }
-    fulcrum_labels.iter().for_each(|l| header.extend(xyz(l)));
-    tip_labels
-        .iter()
-        .for_each(|l| header.extend(xyz(&format!("tip_{l}"))));
-    header
-}
-
-fn write_step(w: &mut RowWriter, r: &StepReport, world: &World) -> Result<(), ExperimentError> {
-    w.number(r.t);
-    r.sample.p_world.iter().for_each(|v| w.number(*v));
-    r.sample.dir_world.iter().for_each(|v| w.number(*v));
-    w.point(Some(&r.truth.wrist_world));
-    w.point(Some(&r.truth.tip_world));
-    w.point(Some(&r.truth.incision_world));
-    w.point(r.target_world.as_ref());
-    r.body_wall_force_world.iter().for_each(|v| w.number(*v));
-    w.number(r.body_wall_deflection);
-    r.torques.iter().for_each(|v| w.number(*v));
-    if let Some(h) = &r.hand {
-        h.force_world.iter().for_each(|v| w.number(*v));
-        w.text(h.phase.name());
-    }
-    if let Some(wall) = &r.wall {
-        w.number(wall.true_penetration);
-        w.number(wall.estimated_penetration.unwrap_or(f64::NAN));
-        wall.haptic_force_world.iter().for_each(|v| w.number(*v));
-    }
-    for o in world.estimators().outputs() {
-        w.point(o.fulcrum_world.as_ref());
-    }
-    for (_, tip) in world.estimators().tips() {
-        w.point(tip.as_ref());
-    }
-    w.end_row()
-}
-
 /// Runs the scene at `scene_path` for its duration (or `options.duration`), or until its hand
 /// lets go. `on_step` is called every step (a progress bar, an interrupt check: return `false`
 /// to stop early; the CSVs and the recording keep every finished step).
@@ -204,7 +137,7 @@ pub fn run_scene_value(
     scene_path: &Path,
     options: &RunOptions,
     outputs: Option<&RunOutputs>,
-    mut on_step: impl FnMut(u64, u64) -> bool,
+    on_step: impl FnMut(u64, u64) -> bool,
 ) -> Result<RunSummary, ExperimentError> {
     if let Some(d) = options.duration {
         if !(d > 0.0 && d.is_finite()) {
@@ -214,168 +147,41 @@ pub fn run_scene_value(
     }
     let name = scene.name_or(scene_path);
     let mut world = World::new(&scene, scene_path).map_err(ExperimentError::Scene)?;
-    let fulcrum_labels: Vec<String> = world
-        .estimators()
-        .fulcrum_labels()
-        .map(str::to_owned)
-        .collect();
-    let tip_labels: Vec<String> = world.estimators().tip_labels().map(str::to_owned).collect();
-    let (mut writer, mut hand_writer) = match outputs {
-        Some(o) => {
-            std::fs::create_dir_all(&o.dir).map_err(ExperimentError::io(&o.dir))?;
-            let steps = if o.csv {
-                let header = step_header(&world, &fulcrum_labels, &tip_labels);
-                Some(RowWriter::create(
-                    &o.dir.join(format!("{name}.csv")),
-                    &header,
-                )?)
-            } else {
-                None
-            };
-            let hand = if world.has_hand() {
-                Some(RowWriter::create(
-                    &o.dir.join(format!("{name}-hand.csv")),
-                    &["t", "force_x", "force_y", "force_z", "phase"],
-                )?)
-            } else {
-                None
-            };
-            (steps, hand)
+    let mut csv = None;
+    let mut hand_csv = None;
+    if let Some(o) = outputs {
+        std::fs::create_dir_all(&o.dir).map_err(ExperimentError::io(&o.dir))?;
+        if o.csv {
+            csv = Some(StepCsv::create(&o.dir.join(format!("{name}.csv")), &world)?);
         }
-        None => (None, None),
-    };
+        if world.has_hand() {
+            hand_csv = Some(HandCsv::create(&o.dir.join(format!("{name}-hand.csv")))?);
+        }
+    }
     let mut recorder = match outputs.and_then(|o| o.rrd.as_ref().map(|t| (o, t))) {
         Some((o, target)) => {
             let text =
                 std::fs::read_to_string(scene_path).map_err(ExperimentError::io(scene_path))?;
-            Some(RrdRecorder::new(
-                target, &name, &text, &mut world, o.record,
-            )?)
+            Some(RrdRecorder::new(target, &name, &text, &world, o.record)?)
         }
         None => None,
     };
-    let steps = (scene.duration / scene.dt).round() as u64;
-    let summarise_from = steps / 2;
-    let mut fulcrum_acc = vec![ErrorAccumulator::default(); fulcrum_labels.len()];
-    let mut tip_acc = vec![ErrorAccumulator::default(); tip_labels.len()];
-    let mut world_acc = vec![ErrorAccumulator::default(); 6];
-    let mut slide = world
-        .virtual_wall()
-        .map(|w| SlideTracker::new(w.normal_world));
-    let mut outcome = world.has_hand().then_some(HandOutcome {
-        stop: None,
-        stop_time: None,
-        slide_distance: None,
-        live: None,
-    });
-    let started = Instant::now();
-    let mut done = 0;
-    for k in 0..steps {
-        let r = world.step();
-        done = k + 1;
-        let summarise = match &r.hand {
-            Some(h) => matches!(h.phase, HandPhase::Slide | HandPhase::External),
-            None => k >= summarise_from,
-        };
-        if summarise {
-            for (a, o) in fulcrum_acc.iter_mut().zip(world.estimators().outputs()) {
-                if let Some(f) = o.fulcrum_world {
-                    a.push(Some((f - r.truth.incision_world).norm()));
-                }
-            }
-            for (a, (_, tip)) in tip_acc.iter_mut().zip(world.estimators().tips()) {
-                if let Some(t) = tip {
-                    a.push(Some((t - r.truth.tip_world).norm()));
-                }
-            }
-            world_acc[0].push(Some(r.body_wall_force_world.norm()));
-            world_acc[1].push(Some(r.body_wall_deflection));
-            world_acc[2].push(r.target_world.map(|t| (t - r.truth.wrist_world).norm()));
-            world_acc[3].push(r.wall.map(|w| w.true_penetration));
-            world_acc[4].push(r.wall.and_then(|w| w.estimated_penetration));
-            world_acc[5].push(r.hand.map(|h| h.force_world.norm()));
-        }
-        if let (Some(t), Some(h)) = (slide.as_mut(), &r.hand) {
-            t.update(h.phase, &r.truth.tip_world);
-        }
-        if let Some(w) = writer.as_mut() {
-            write_step(w, &r, &world)?;
-        }
-        if let (Some(w), Some(h)) = (hand_writer.as_mut(), &r.hand)
-            && h.stop.is_none()
-        {
-            // The time the force starts to act: exactly the world's `step · dt`.
-            w.number((r.step - 1) as f64 * scene.dt);
-            h.force_world.iter().for_each(|v| w.number(*v));
-            w.text(h.phase.name());
-            w.end_row()?;
-        }
-        if let Some(rec) = recorder.as_mut() {
-            rec.record(&r, &mut world)?;
-        }
-        if options.realtime {
-            let due = Duration::from_secs_f64((k + 1) as f64 * scene.dt);
-            if let Some(wait) = due.checked_sub(started.elapsed()) {
-                std::thread::sleep(wait);
-            }
-        }
-        let stop = r.hand.and_then(|h| h.stop);
-        if let (Some(o), Some(s)) = (outcome.as_mut(), stop) {
-            o.stop = Some(s);
-            o.stop_time = Some(r.t);
-        }
-        if !on_step(k + 1, steps) || stop.is_some() {
-            break;
-        }
+    let runner = Runner::for_duration(&world, scene.duration).realtime(options.realtime);
+    let mut summary = SummaryObserver::new(&world, runner.steps() / 2);
+    let mut progress = OnStep::new(on_step);
+    let mut observers: Vec<&mut dyn Observer<ExperimentError>> = vec![&mut summary];
+    if let Some(o) = csv.as_mut() {
+        observers.push(o);
     }
-    let wall_clock = started.elapsed().as_secs_f64();
-    for w in [writer.as_mut(), hand_writer.as_mut()]
-        .into_iter()
-        .flatten()
-    {
-        w.flush()?;
+    if let Some(o) = hand_csv.as_mut() {
+        observers.push(o);
     }
-    if let Some(rec) = recorder {
-        rec.finish()?;
+    if let Some(o) = recorder.as_mut() {
+        observers.push(o);
     }
-    if let Some(o) = outcome.as_mut() {
-        o.slide_distance = slide.as_ref().and_then(SlideTracker::distance);
-        o.live = world.live_stats();
-    }
-    let mut rows = Vec::new();
-    for (l, a) in fulcrum_labels.iter().zip(&fulcrum_acc) {
-        rows.push(row(a, &name, "fulcrum_error_m", l));
-    }
-    for (l, a) in tip_labels.iter().zip(&tip_acc) {
-        rows.push(row(a, &name, "tip_error_m", l));
-    }
-    let quantities = [
-        "body_wall_force_n",
-        "body_wall_deflection_m",
-        "wrist_tracking_error_m",
-        "wall_penetration_true_m",
-        "wall_penetration_estimated_m",
-        "hand_force_n",
-    ];
-    for (q, a) in quantities.iter().zip(&world_acc) {
-        if a.stats().samples > 0 {
-            rows.push(row(a, &name, q, "-"));
-        }
-    }
-    let summary = RunSummary {
-        scene: name.clone(),
-        steps: done,
-        simulated: done as f64 * scene.dt,
-        wall_clock,
-        invalid_samples: world.estimators().stats().invalid,
-        window: if world.has_hand() {
-            SummaryWindow::HandTask
-        } else {
-            SummaryWindow::SecondHalf
-        },
-        rows,
-        hand: outcome,
-    };
+    observers.push(&mut progress);
+    let outcome = runner.run(&mut world, &mut observers)?;
+    let summary = summary.summary(&name, &outcome, &world);
     if let Some(o) = outputs {
         write_rows(&o.dir.join(format!("{name}-summary.csv")), &summary.rows)?;
     }

@@ -67,6 +67,10 @@ pub struct SweepParams {
     pub estimators: EstimatorsConfig,
 }
 
+/// Smallest σα the experiments give an EKF matched to the injected noise, degrees: a filter told
+/// the measurements are exact never moves its estimate again.
+pub const EKF_SIGMA_FLOOR_DEG: f64 = 0.05;
+
 /// The estimators of Fig. 3a/3b: the EKF, Dong with n = 10, 20, 100 and Ortmaier, unrefined.
 pub fn paper_fulcrum_estimators() -> EstimatorsConfig {
     EstimatorsConfig {
@@ -104,7 +108,7 @@ impl SweepParams {
             wrist: WristCircle::default(),
             fulcrum: [0.0; 3],
             ekf_matched_noise: true,
-            ekf_noise_floor_deg: 0.05,
+            ekf_noise_floor_deg: EKF_SIGMA_FLOOR_DEG,
             random_phase: true,
             estimators: paper_fulcrum_estimators(),
         }
@@ -418,11 +422,4 @@ fn run_table(params: &SweepParams, level: f64, seed_index: usize, seed: u64) -> 
     t
 }
 
-/// Writes serde rows as a CSV with a header.
-pub fn write_rows<T: Serialize>(path: &std::path::Path, rows: &[T]) -> Result<(), ExperimentError> {
-    let mut w = csv::Writer::from_path(path).map_err(ExperimentError::csv(path))?;
-    for r in rows {
-        w.serialize(r).map_err(ExperimentError::csv(path))?;
-    }
-    w.flush().map_err(ExperimentError::io(path))
-}
+pub use crate::output::write_rows;

@@ -152,7 +152,7 @@ impl TraceWriter {
                 name,
                 &text,
                 &labels,
-                setup.estimators.instrument_length,
+                setup.estimators.instrument_length(),
                 setup.dt,
                 RecordOptions::default(),
             )?);

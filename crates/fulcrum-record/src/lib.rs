@@ -23,8 +23,9 @@ pub use stream::StreamRecorder;
 use fulcrum_estimation::alt_azimuth;
 use fulcrum_sim::palette::color_for;
 use fulcrum_sim::robot::read_urdf;
+use fulcrum_sim::run::{Flow, Observer, RunOutcome};
 use fulcrum_sim::world::{StepReport, World};
-use nalgebra::{Isometry3, Point3};
+use nalgebra::Point3;
 use rerun::{RecordingStream, TimeColumn};
 use std::collections::VecDeque;
 use std::f64::consts::PI;
@@ -267,7 +268,6 @@ pub struct RrdRecorder {
     fulcrum_marks: EstimateMarks,
     tip_marks: EstimateMarks,
     link_paths: Vec<String>,
-    link_poses: Vec<Isometry3<f64>>,
     trail: VecDeque<Point3<f64>>,
     trail_len: usize,
     has_wall: bool,
@@ -292,7 +292,7 @@ impl RrdRecorder {
         target: &RrdTarget,
         scene_name: &str,
         scene_text: &str,
-        world: &mut World,
+        world: &World,
         options: RecordOptions,
     ) -> Result<Self, RecordError> {
         let (rec, target_name) = open(target, scene_name)?;
@@ -304,7 +304,7 @@ impl RrdRecorder {
         rec: RecordingStream,
         target: String,
         scene_text: &str,
-        world: &mut World,
+        world: &World,
         options: RecordOptions,
     ) -> Result<Self, rerun::RecordingStreamError> {
         rec.log_static(
@@ -501,7 +501,6 @@ impl RrdRecorder {
             fulcrum_labels,
             tip_labels,
             link_paths,
-            link_poses: Vec::new(),
             trail: VecDeque::with_capacity(trail_len),
             trail_len,
             has_wall,
@@ -510,7 +509,7 @@ impl RrdRecorder {
     }
 
     /// Records one step (call after [`World::step`]).
-    pub fn record(&mut self, r: &StepReport, world: &mut World) -> Result<(), RecordError> {
+    pub fn record(&mut self, r: &StepReport, world: &World) -> Result<(), RecordError> {
         if r.step.is_multiple_of(self.options.series_every.max(1)) {
             self.push_series(r, world);
             if self.batch.full() {
@@ -578,16 +577,11 @@ impl RrdRecorder {
         }
     }
 
-    fn log_3d(
-        &mut self,
-        r: &StepReport,
-        world: &mut World,
-    ) -> Result<(), rerun::RecordingStreamError> {
+    fn log_3d(&mut self, r: &StepReport, world: &World) -> Result<(), rerun::RecordingStreamError> {
         let rec = &self.rec;
         rec.set_time_sequence("step", r.step as i64);
         rec.set_duration_secs("sim_time", r.t);
-        world.link_poses_world(&mut self.link_poses);
-        for (path, pose) in self.link_paths.iter().zip(&self.link_poses) {
+        for (path, pose) in self.link_paths.iter().zip(world.link_poses_world()) {
             let t = pose.translation.vector;
             let q = pose.rotation;
             rec.log(
@@ -666,6 +660,10 @@ impl RrdRecorder {
 
     /// Flushes every buffered series and waits until the sink has written them.
     pub fn finish(mut self) -> Result<(), RecordError> {
+        self.flush()
+    }
+
+    fn flush(&mut self) -> Result<(), RecordError> {
         self.batch
             .flush(&self.rec)
             .map_err(|e| rerun_err(&self.target)(e))?;
@@ -682,6 +680,19 @@ impl RrdRecorder {
     /// Where the recording goes.
     pub fn target(&self) -> &str {
         &self.target
+    }
+}
+
+/// A recording observes a run: every step recorded, everything flushed when the run ends,
+/// however it ends.
+impl<E: From<RecordError>> Observer<E> for RrdRecorder {
+    fn step(&mut self, report: &StepReport, world: &World) -> Result<Flow, E> {
+        self.record(report, world)?;
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self, _outcome: &RunOutcome, _world: &World) -> Result<(), E> {
+        Ok(self.flush()?)
     }
 }
 

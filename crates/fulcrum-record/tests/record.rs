@@ -25,7 +25,7 @@ fn a_short_run_and_a_dropped_recorder_both_leave_a_file() {
             &RrdTarget::File(path.clone()),
             name,
             "duration = 1.0",
-            &mut world,
+            &world,
             RecordOptions {
                 batch_rows: 100,
                 ..RecordOptions::default()
@@ -34,7 +34,7 @@ fn a_short_run_and_a_dropped_recorder_both_leave_a_file() {
         .expect("opens");
         for _ in 0..250 {
             let r = world.step();
-            rec.record(&r, &mut world).expect("records");
+            rec.record(&r, &world).expect("records");
         }
         if finish {
             rec.finish().expect("finishes");
@@ -92,14 +92,14 @@ fn a_kinematic_stream_and_a_haptic_scene_record_too() {
         &RrdTarget::File(path.clone()),
         "haptic",
         "",
-        &mut world,
+        &world,
         RecordOptions::default(),
     )
     .expect("opens");
     for _ in 0..1200 {
         let r = world.step();
         assert!(r.wall.is_some() && r.hand.is_some());
-        rec.record(&r, &mut world).expect("records");
+        rec.record(&r, &world).expect("records");
     }
     rec.finish().expect("finishes");
     assert!(std::fs::metadata(&path).expect("haptic file").len() > stream_len);

@@ -24,11 +24,53 @@ pub struct Arm {
     pub instrument_length: f64,
 }
 
-/// Scratch buffers for forward kinematics without allocation in the loop.
-#[derive(Debug, Clone, Default)]
-pub struct FkScratch {
-    pub(crate) links: Vec<Isometry3<f64>>,
-    pub(crate) frames: Vec<Isometry3<f64>>,
+/// The arm's forward kinematics at one configuration: every link pose and joint frame, the wrist
+/// point and the instrument direction. Computed once by [`Arm::pose`] and passed to whatever
+/// needs it (Jacobian, joint axes, gravity torques), so no result depends on which kinematics
+/// call ran last. Reused across steps without allocating.
+#[derive(Debug, Clone)]
+pub struct ArmPose {
+    /// World pose of every link (`chain.links` order).
+    links: Vec<Isometry3<f64>>,
+    /// World pose of every joint frame (`chain.joints` order).
+    frames: Vec<Isometry3<f64>>,
+    /// The wrist point, m.
+    wrist_world: Point3<f64>,
+    /// The instrument direction, wrist towards tip.
+    dir_world: Unit<Vector3<f64>>,
+}
+
+impl Default for ArmPose {
+    fn default() -> Self {
+        Self {
+            links: Vec::new(),
+            frames: Vec::new(),
+            wrist_world: Point3::origin(),
+            dir_world: Vector3::x_axis(),
+        }
+    }
+}
+
+impl ArmPose {
+    /// The wrist point, m.
+    pub fn wrist_world(&self) -> Point3<f64> {
+        self.wrist_world
+    }
+
+    /// The instrument direction (wrist towards tip).
+    pub fn dir_world(&self) -> Unit<Vector3<f64>> {
+        self.dir_world
+    }
+
+    /// World poses of every link (`chain.links` order).
+    pub fn links_world(&self) -> &[Isometry3<f64>] {
+        &self.links
+    }
+
+    /// World poses of every joint frame (`chain.joints` order).
+    pub fn frames_world(&self) -> &[Isometry3<f64>] {
+        &self.frames
+    }
 }
 
 impl Arm {
@@ -91,17 +133,12 @@ impl Arm {
         };
         // Every wrist axis must pass through the wrist point (checked at q = 0).
         let q = vec![0.0; arm.chain.dof()];
-        let mut scratch = FkScratch::default();
-        arm.chain.poses(
-            &arm.world_from_root,
-            &q,
-            &mut scratch.links,
-            &mut scratch.frames,
-        );
-        let w = scratch.frames[wrist_joint].translation.vector;
+        let mut pose = ArmPose::default();
+        arm.pose(&q, &mut pose);
+        let w = pose.frames[wrist_joint].translation.vector;
         for &d in &arm.wrist {
             let k = arm.chain.movable[d];
-            let f = scratch.frames[k];
+            let f = pose.frames[k];
             let a = f.rotation * arm.chain.joints[k].axis.into_inner();
             let r = w - f.translation.vector;
             let miss = (r - a * r.dot(&a)).norm();
@@ -115,45 +152,52 @@ impl Arm {
         Ok(arm)
     }
 
-    /// Wrist point and instrument direction (world) at configuration `q`.
+    /// Forward kinematics at configuration `q`, into `pose`.
+    pub fn pose(&self, q: &[f64], pose: &mut ArmPose) {
+        self.chain
+            .poses(&self.world_from_root, q, &mut pose.links, &mut pose.frames);
+        pose.wrist_world = Point3::from(pose.frames[self.wrist_joint].translation.vector);
+        let last = pose.links[pose.links.len() - 1];
+        pose.dir_world =
+            Unit::new_normalize(last.rotation * self.instrument_axis_link.into_inner());
+    }
+
+    /// Wrist point and instrument direction (world) at configuration `q` (forward kinematics
+    /// into `pose`).
     pub fn wrist_and_direction(
         &self,
         q: &[f64],
-        scratch: &mut FkScratch,
+        pose: &mut ArmPose,
     ) -> (Point3<f64>, Unit<Vector3<f64>>) {
-        self.chain.poses(
-            &self.world_from_root,
-            q,
-            &mut scratch.links,
-            &mut scratch.frames,
-        );
-        let w = Point3::from(scratch.frames[self.wrist_joint].translation.vector);
-        let last = scratch.links[scratch.links.len() - 1];
-        (
-            w,
-            Unit::new_normalize(last.rotation * self.instrument_axis_link.into_inner()),
-        )
+        self.pose(q, pose);
+        (pose.wrist_world, pose.dir_world)
     }
 
-    /// World rotation axes of every movable joint at the last [`Arm::wrist_and_direction`] call
-    /// (`q` order), and the wrist point's Jacobian columns for the actuated joints:
+    /// The wrist point's Jacobian columns for the actuated joints at `pose`:
     /// `J = [a_i × (w − o_i)]`, 3 × (number of actuated joints).
-    pub fn actuated_jacobian(&self, scratch: &FkScratch) -> Matrix3<f64> {
-        let w = scratch.frames[self.wrist_joint].translation.vector;
+    pub fn actuated_jacobian(&self, pose: &ArmPose) -> Matrix3<f64> {
+        let w = pose.wrist_world.coords;
         let mut j = Matrix3::zeros();
         for (c, &d) in self.actuated.iter().take(3).enumerate() {
             let k = self.chain.movable[d];
-            let f = scratch.frames[k];
+            let f = pose.frames[k];
             let a = f.rotation * self.chain.joints[k].axis.into_inner();
             j.set_column(c, &a.cross(&(w - f.translation.vector)));
         }
         j
     }
 
-    /// World axis of movable joint `dof` at the last forward kinematics.
-    pub fn joint_axis_world(&self, dof: usize, scratch: &FkScratch) -> Vector3<f64> {
+    /// World axis of movable joint `dof` at `pose`.
+    pub fn joint_axis_world(&self, dof: usize, pose: &ArmPose) -> Vector3<f64> {
         let k = self.chain.movable[dof];
-        scratch.frames[k].rotation * self.chain.joints[k].axis.into_inner()
+        pose.frames[k].rotation * self.chain.joints[k].axis.into_inner()
+    }
+
+    /// Generalized gravity torques on every movable joint (`q` order) at `pose`, N·m (see
+    /// [`KinematicChain::gravity_torques`]).
+    pub fn gravity_torques(&self, pose: &ArmPose, gravity_world: &Vector3<f64>, out: &mut [f64]) {
+        self.chain
+            .gravity_torques_at(&pose.links, &pose.frames, gravity_world, out);
     }
 
     /// A configuration with the wrist at `wrist_world` and the instrument along `dir_world`,
@@ -167,8 +211,8 @@ impl Arm {
     ) -> Result<Vec<f64>, RobotError> {
         let n = self.chain.dof();
         let mut q = q_init.to_vec();
-        let mut scratch = FkScratch::default();
-        let error = |q: &[f64], scratch: &mut FkScratch| -> DVector<f64> {
+        let mut scratch = ArmPose::default();
+        let error = |q: &[f64], scratch: &mut ArmPose| -> DVector<f64> {
             let (w, d) = self.wrist_and_direction(q, scratch);
             let e_p = wrist_world - w;
             let e_d = d.cross(dir_world);

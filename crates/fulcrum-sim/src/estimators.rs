@@ -5,9 +5,10 @@
 //! is SI. Every field has a default, so an empty table is a valid configuration.
 
 use fulcrum_estimation::{
-    AngleFrame, BankError, CovarianceUpdate, DongLeastSquares, DongParams, EkfParams,
-    EstimatorBank, FilteredDirection, FulcrumEkf, FulcrumRefinement, InitialFulcrum, MotionGate,
-    OrtmaierPairwise, OrtmaierParams, ParamError,
+    AngleFrame, BankError, CovarianceUpdate, DEFAULT_ANGLE_STD_DEG, DEFAULT_INITIAL_FULCRUM_DEPTH,
+    DEFAULT_MAX_DEVIATION_DEG, DongLeastSquares, DongParams, EkfParams, EstimatorBank,
+    FilteredDirection, FulcrumEkf, FulcrumRefinement, InitialFulcrum, MotionGate, OrtmaierPairwise,
+    OrtmaierParams, ParamError,
 };
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
@@ -16,8 +17,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorsConfig {
-    /// Instrument length l used for the tip estimates, m (default: 0.4).
-    pub instrument_length: f64,
+    /// Instrument length l used for the tip estimates, m (default: 0.4). In a scene the
+    /// robot's `robot.instrument_length` is the one the tips use: leave this out there (a
+    /// different value is an error naming both fields).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub instrument_length: Option<f64>,
     /// Sample rate of the stream, Hz, used by the direction filter (default: 1000).
     pub sample_rate_hz: f64,
     /// Cut-off of the filtered-direction tip, Hz (default: 10).
@@ -35,7 +39,7 @@ pub struct EstimatorsConfig {
 impl Default for EstimatorsConfig {
     fn default() -> Self {
         Self {
-            instrument_length: 0.4,
+            instrument_length: None,
             sample_rate_hz: 1000.0,
             filter_cutoff_hz: FilteredDirection::PAPER_CUTOFF_HZ,
             refine_gain: FulcrumRefinement::DEFAULT_GAIN,
@@ -110,13 +114,13 @@ impl Default for EkfConfig {
             wrist_process_std: p.wrist_process_std,
             fulcrum_process_std: p.fulcrum_process_std,
             wrist_measurement_std: p.wrist_measurement_std,
-            angle_measurement_std_deg: 0.2,
-            initial_fulcrum_depth: 0.15,
+            angle_measurement_std_deg: DEFAULT_ANGLE_STD_DEG,
+            initial_fulcrum_depth: DEFAULT_INITIAL_FULCRUM_DEPTH,
             initial_fulcrum: None,
             initial_fulcrum_std: p.initial_fulcrum_std,
             initial_wrist_std: p.initial_wrist_std,
             frame: FrameChoice::Recentring,
-            frame_max_deviation_deg: 60.0,
+            frame_max_deviation_deg: DEFAULT_MAX_DEVIATION_DEG,
             covariance_update: CovarianceChoice::Joseph,
             nis_gate: None,
         }
@@ -295,16 +299,32 @@ pub struct EstimatorConfigError {
     pub source: BankError,
 }
 
+/// Instrument length of a configuration that gives none, m: the paper's 40 cm instrument.
+pub const DEFAULT_INSTRUMENT_LENGTH: f64 = 0.4;
+
 impl EstimatorsConfig {
+    /// The instrument length the tips use, m.
+    pub fn instrument_length(&self) -> f64 {
+        self.instrument_length.unwrap_or(DEFAULT_INSTRUMENT_LENGTH)
+    }
+
     /// Builds the bank: the EKF first, then the Dong and Ortmaier estimators in file order.
     pub fn build(&self) -> Result<EstimatorBank, EstimatorConfigError> {
+        self.build_for_length(self.instrument_length())
+    }
+
+    /// [`EstimatorsConfig::build`] for an instrument of `instrument_length` m (a scene's robot).
+    pub fn build_for_length(
+        &self,
+        instrument_length: f64,
+    ) -> Result<EstimatorBank, EstimatorConfigError> {
         let top = |source: BankError| EstimatorConfigError {
             section: "estimators".into(),
             source,
         };
         let filter = FilteredDirection::new(self.filter_cutoff_hz, self.sample_rate_hz)
             .map_err(|e| top(e.into()))?;
-        let mut bank = EstimatorBank::new(self.instrument_length, filter).map_err(top)?;
+        let mut bank = EstimatorBank::new(instrument_length, filter).map_err(top)?;
         let gain = |refine: bool| refine.then_some(self.refine_gain);
         let wrap = |section: String| {
             move |e: ParamError| EstimatorConfigError {

@@ -13,7 +13,10 @@
 //! is the same). The wall stiffness felt at the wrist, `k (l/d)²` laterally, grows as the
 //! instrument goes deeper: the fulcrum effect that makes the wall hard to render.
 
+use crate::scene::{SceneError, VirtualWallSection};
+use fulcrum_estimation::{EstimatorBank, TipSelector};
 use nalgebra::{Matrix3, Point3, Unit, Vector3};
+use std::path::Path;
 
 /// A plane the tip must not cross, pushed back with a spring (and an optional damper).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,6 +90,133 @@ pub fn joint_torques(
         clamped |= out[c] != want;
     }
     (out, clamped)
+}
+
+/// The virtual wall in one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WallReport {
+    /// Penetration of the true tip after the step, m (positive inside the wall).
+    pub true_penetration: f64,
+    /// Penetration of the tip estimate the wall was rendered at, m (`None` before it exists).
+    pub estimated_penetration: Option<f64>,
+    /// Force rendered on the (estimated) tip, N.
+    pub tip_force_world: Vector3<f64>,
+    /// The same through the lever: the force the actuated joints exert at the wrist, N.
+    pub haptic_force_world: Vector3<f64>,
+}
+
+/// Renders the virtual wall (step 3 of [`crate::world::World::step`]): the wall force at the
+/// selected tip estimate, passed to the wrist through the lever about the selected fulcrum
+/// estimate.
+#[derive(Debug, Clone)]
+pub struct WallRenderer {
+    wall: VirtualWall,
+    tip: TipSelector,
+    lever: usize,
+    min_lever_arm: f64,
+    prev_depth: Option<f64>,
+    last_haptic_force_world: Vector3<f64>,
+}
+
+impl VirtualWallSection {
+    /// The wall plane, below the incision's start position `incision0_world`.
+    pub fn wall(&self, incision0_world: &Point3<f64>) -> VirtualWall {
+        let normal = Unit::new_normalize(Vector3::from(self.normal));
+        VirtualWall {
+            point_world: incision0_world - normal.into_inner() * self.depth_below_incision,
+            normal_world: normal,
+            stiffness: self.stiffness,
+            damping: self.damping,
+        }
+    }
+
+    /// The renderer of this wall, at the tip and about the fulcrum of `bank` the section names
+    /// (an unknown label is an error naming `scene_path` and the field).
+    pub fn build(
+        &self,
+        incision0_world: &Point3<f64>,
+        bank: &EstimatorBank,
+        scene_path: &Path,
+    ) -> Result<WallRenderer, SceneError> {
+        let unknown = |field: &str, value: &str| SceneError::Invalid {
+            path: scene_path.to_owned(),
+            field: format!("virtual_wall.{field}"),
+            value: format!("{value:?}"),
+            requirement: "a tip label of the estimator bank (raw, filtered, or an estimator's label, e.g. ekf+refined)",
+        };
+        let tip = bank
+            .tip_selector(&self.tip)
+            .ok_or_else(|| unknown("tip", &self.tip))?;
+        let lever = bank
+            .outputs()
+            .iter()
+            .position(|o| o.label == self.lever_fulcrum)
+            .ok_or_else(|| unknown("lever_fulcrum", &self.lever_fulcrum))?;
+        Ok(WallRenderer {
+            wall: self.wall(incision0_world),
+            tip,
+            lever,
+            min_lever_arm: self.min_lever_arm,
+            prev_depth: None,
+            last_haptic_force_world: Vector3::zeros(),
+        })
+    }
+}
+
+impl WallRenderer {
+    /// The wall.
+    pub fn wall(&self) -> &VirtualWall {
+        &self.wall
+    }
+
+    /// The wrist force rendered on the last step (what a hand holding the handle feels), N.
+    pub fn last_haptic_force_world(&self) -> Vector3<f64> {
+        self.last_haptic_force_world
+    }
+
+    /// The wall force at the bank's selected tip estimate, through the lever about its selected
+    /// fulcrum estimate, for the measured wrist `wrist_meas_world` of an instrument of `length`
+    /// m; `dt` (s) for the penetration rate. `true_penetration` is left NaN: it is known after
+    /// the physics step ([`WallRenderer::finish`]).
+    pub fn render(
+        &mut self,
+        bank: &EstimatorBank,
+        wrist_meas_world: &Point3<f64>,
+        length: f64,
+        dt: f64,
+    ) -> WallReport {
+        let depth = bank.tip(self.tip).map(|t| self.wall.penetration(&t));
+        let rate = match (depth, self.prev_depth) {
+            (Some(d), Some(p)) => (d - p) / dt,
+            _ => 0.0,
+        };
+        self.prev_depth = depth;
+        let tip_force = depth.map_or_else(Vector3::zeros, |d| self.wall.tip_force(d, rate));
+        let haptic = bank.outputs()[self.lever]
+            .fulcrum_world
+            .and_then(|f| {
+                wrist_force_through_lever(
+                    &tip_force,
+                    wrist_meas_world,
+                    &f,
+                    length,
+                    self.min_lever_arm,
+                )
+            })
+            .unwrap_or_else(Vector3::zeros);
+        self.last_haptic_force_world = haptic;
+        WallReport {
+            true_penetration: f64::NAN,
+            estimated_penetration: depth,
+            tip_force_world: tip_force,
+            haptic_force_world: haptic,
+        }
+    }
+
+    /// Fills in the true tip's penetration after the step.
+    pub fn finish(&self, report: &mut WallReport, true_tip_world: &Point3<f64>) {
+        report.true_penetration = self.wall.penetration(true_tip_world);
+    }
 }
 
 #[cfg(test)]

@@ -10,12 +10,14 @@
 pub mod agent;
 pub mod arm;
 pub mod body_wall;
+pub mod controller;
 pub mod estimators;
 pub mod haptics;
 pub mod motion;
 pub mod palette;
 pub mod physics;
 pub mod robot;
+pub mod run;
 pub mod scene;
 pub mod sensors;
 pub mod world;

@@ -362,6 +362,18 @@ impl KinematicChain {
         out: &mut [f64],
     ) {
         self.poses(world_from_root, q, links, frames);
+        self.gravity_torques_at(links, frames, gravity_world, out);
+    }
+
+    /// [`KinematicChain::gravity_torques`] from link poses and joint frames already computed by
+    /// [`KinematicChain::poses`].
+    pub fn gravity_torques_at(
+        &self,
+        links: &[Isometry3<f64>],
+        frames: &[Isometry3<f64>],
+        gravity_world: &Vector3<f64>,
+        out: &mut [f64],
+    ) {
         for (slot, &k) in out.iter_mut().zip(&self.movable) {
             let o = frames[k].translation.vector;
             let axis = frames[k].rotation * self.joints[k].axis.into_inner();

@@ -4,13 +4,10 @@
 //! before anything runs, and an error names the file, the field and the value.
 
 use crate::agent::{Gesture, StopCriterion, Subject};
-use crate::body_wall::{
-    AxialFriction, BodyWall, CompositeBodyWall, ExponentialStiffening, InclinationMoment,
-    LinearSpringDamper, StandardLinearSolid,
-};
+pub use crate::body_wall::{BodyWallSection, InclinationSection, LateralModel};
 use crate::estimators::EstimatorsConfig;
 use crate::motion::{IncisionMotion, WristCircle};
-use nalgebra::{Unit, Vector3};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -138,85 +135,6 @@ pub struct StartSection {
 pub struct IncisionSection {
     /// How the incision moves.
     pub motion: IncisionMotion,
-}
-
-/// A lateral body-wall model.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum LateralModel {
-    /// `F = −k δ − c v` (Kelvin–Voigt).
-    Linear {
-        /// N/m.
-        stiffness: f64,
-        /// N·s/m.
-        #[serde(default)]
-        damping: f64,
-    },
-    /// The same as `linear`: Kelvin–Voigt is a spring and a damper in parallel.
-    KelvinVoigt {
-        /// N/m.
-        stiffness: f64,
-        /// N·s/m.
-        damping: f64,
-    },
-    /// `|F| = k δ₀ (e^{|δ|/δ₀} − 1)` plus damping.
-    Exponential {
-        /// Stiffness at zero deflection, N/m.
-        stiffness: f64,
-        /// Stiffening length δ₀, m.
-        length: f64,
-        /// N·s/m.
-        #[serde(default)]
-        damping: f64,
-    },
-    /// Standard linear solid.
-    StandardLinearSolid {
-        /// Equilibrium stiffness, N/m.
-        stiffness_equilibrium: f64,
-        /// Maxwell arm stiffness, N/m.
-        stiffness_maxwell: f64,
-        /// Relaxation time, s.
-        relaxation_time: f64,
-    },
-}
-
-/// `[body_wall]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BodyWallSection {
-    /// Lateral model.
-    pub lateral: LateralModel,
-    /// Optional moment resisting inclination away from the start direction.
-    #[serde(default)]
-    pub inclination: Option<InclinationSection>,
-    /// Optional seal friction along the shaft.
-    #[serde(default)]
-    pub axial_friction: Option<AxialFrictionSection>,
-}
-
-/// `[body_wall.inclination]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InclinationSection {
-    /// N·m/rad.
-    pub stiffness: f64,
-    /// N·m·s/rad.
-    #[serde(default)]
-    pub damping: f64,
-}
-
-/// `[body_wall.axial_friction]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AxialFrictionSection {
-    /// Coulomb friction, N.
-    pub coulomb: f64,
-    /// Viscous friction, N·s/m.
-    #[serde(default)]
-    pub viscous: f64,
-    /// Smooth stick–slip velocity scale, m/s (0: sign).
-    #[serde(default)]
-    pub stick_velocity: f64,
 }
 
 /// `[sensors]`.
@@ -543,43 +461,14 @@ impl Scene {
                 value: e.to_string(),
                 requirement: "a valid motion",
             })?;
-        match &self.body_wall.lateral {
-            LateralModel::Linear { stiffness, damping }
-            | LateralModel::KelvinVoigt { stiffness, damping } => {
-                non_negative("body_wall.lateral.stiffness", *stiffness)?;
-                non_negative("body_wall.lateral.damping", *damping)?;
-            }
-            LateralModel::Exponential {
-                stiffness,
-                length,
-                damping,
-            } => {
-                non_negative("body_wall.lateral.stiffness", *stiffness)?;
-                positive("body_wall.lateral.length", *length)?;
-                non_negative("body_wall.lateral.damping", *damping)?;
-            }
-            LateralModel::StandardLinearSolid {
-                stiffness_equilibrium,
-                stiffness_maxwell,
-                relaxation_time,
-            } => {
-                non_negative(
-                    "body_wall.lateral.stiffness_equilibrium",
-                    *stiffness_equilibrium,
-                )?;
-                non_negative("body_wall.lateral.stiffness_maxwell", *stiffness_maxwell)?;
-                positive("body_wall.lateral.relaxation_time", *relaxation_time)?;
-            }
-        }
-        if let Some(i) = &self.body_wall.inclination {
-            non_negative("body_wall.inclination.stiffness", i.stiffness)?;
-            non_negative("body_wall.inclination.damping", i.damping)?;
-        }
-        if let Some(a) = &self.body_wall.axial_friction {
-            non_negative("body_wall.axial_friction.coulomb", a.coulomb)?;
-            non_negative("body_wall.axial_friction.viscous", a.viscous)?;
-            non_negative("body_wall.axial_friction.stick_velocity", a.stick_velocity)?;
-        }
+        self.body_wall
+            .validate()
+            .map_err(|(field, e)| SceneError::Invalid {
+                path: path.to_owned(),
+                field,
+                value: e.value.to_string(),
+                requirement: e.requirement,
+            })?;
         let s = &self.sensors;
         non_negative("sensors.encoder_resolution_deg", s.encoder_resolution_deg)?;
         non_negative("sensors.encoder_noise_std_deg", s.encoder_noise_std_deg)?;
@@ -666,57 +555,35 @@ impl Scene {
             }
             None => {}
         }
-        self.estimators.build().map_err(|e| SceneError::Invalid {
-            path: path.to_owned(),
-            field: format!("estimators.{}", e.section),
-            value: e.source.to_string(),
-            requirement: "valid estimator parameters",
-        })?;
+        self.build_estimators(path)?;
         Ok(())
     }
-}
 
-impl BodyWallSection {
-    /// The model, with the inclination moment's rest direction `rest_dir_world`.
-    pub fn build(&self, rest_dir_world: Unit<Vector3<f64>>) -> Box<dyn BodyWall> {
-        let mut parts: Vec<Box<dyn BodyWall>> = vec![match self.lateral {
-            LateralModel::Linear { stiffness, damping }
-            | LateralModel::KelvinVoigt { stiffness, damping } => {
-                Box::new(LinearSpringDamper { stiffness, damping })
-            }
-            LateralModel::Exponential {
-                stiffness,
-                length,
-                damping,
-            } => Box::new(ExponentialStiffening {
-                stiffness,
-                length,
-                damping,
-            }),
-            LateralModel::StandardLinearSolid {
-                stiffness_equilibrium,
-                stiffness_maxwell,
-                relaxation_time,
-            } => Box::new(StandardLinearSolid::new(
-                stiffness_equilibrium,
-                stiffness_maxwell,
-                relaxation_time,
-            )),
-        }];
-        if let Some(i) = &self.inclination {
-            parts.push(Box::new(InclinationMoment {
-                stiffness: i.stiffness,
-                damping: i.damping,
-                rest_dir_world,
-            }));
+    /// The estimator bank of `[estimators]`, its tips at the robot's instrument length. An
+    /// `estimators.instrument_length` that differs from `robot.instrument_length` is an error
+    /// naming both (the tips would be computed for another instrument than the one simulated).
+    pub fn build_estimators(
+        &self,
+        path: &Path,
+    ) -> Result<fulcrum_estimation::EstimatorBank, SceneError> {
+        let length = self.robot.instrument_length;
+        if let Some(l) = self.estimators.instrument_length
+            && l != length
+        {
+            return Err(SceneError::Invalid {
+                path: path.to_owned(),
+                field: "estimators.instrument_length".into(),
+                value: format!("{l} (robot.instrument_length = {length})"),
+                requirement: "left out in a scene, or equal to robot.instrument_length: the tips use the robot's instrument",
+            });
         }
-        if let Some(a) = &self.axial_friction {
-            parts.push(Box::new(AxialFriction {
-                coulomb: a.coulomb,
-                viscous: a.viscous,
-                stick_velocity: a.stick_velocity,
-            }));
-        }
-        Box::new(CompositeBodyWall::new(parts))
+        self.estimators
+            .build_for_length(length)
+            .map_err(|e| SceneError::Invalid {
+                path: path.to_owned(),
+                field: format!("estimators.{}", e.section),
+                value: e.source.to_string(),
+                requirement: "valid estimator parameters",
+            })
     }
 }

@@ -157,6 +157,19 @@ pub struct JointSensors {
     pub dropout_probability: f64,
 }
 
+impl crate::scene::SensorsSection {
+    /// The sensor model (degrees of the scene converted to radians).
+    pub fn build(&self) -> JointSensors {
+        JointSensors {
+            encoder_resolution: self.encoder_resolution_deg.to_radians(),
+            encoder_noise_std: self.encoder_noise_std_deg.to_radians(),
+            wrist_noise_std: self.wrist_noise_std_deg.to_radians(),
+            wrist_quantization: self.wrist_quantization_deg.to_radians(),
+            dropout_probability: self.dropout_probability,
+        }
+    }
+}
+
 impl JointSensors {
     /// Reads the true angles `q_true` into `q_measured`; `false` when the sample is lost.
     pub fn read<R: Rng + ?Sized>(

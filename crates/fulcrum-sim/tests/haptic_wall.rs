@@ -1,7 +1,7 @@
 //! The virtual wall in the loop, against a hand computation; the live hand on loopback.
 
 use fulcrum_sim::agent::{HandAgent as _, Impedance, LiveHand, Perception, StopReason};
-use fulcrum_sim::arm::FkScratch;
+use fulcrum_sim::arm::ArmPose;
 use fulcrum_sim::scene::{AgentSection, Scene};
 use fulcrum_sim::world::World;
 use nalgebra::{Matrix3, Point3, Vector3};
@@ -56,7 +56,7 @@ fn wall_force_lever_and_joint_torques_match_a_hand_computation() {
 
     // Lever about the fulcrum estimate, from the measured wrist: axial part kept, lateral part
     // reversed and scaled by (L − d)/d.
-    let mut fk = FkScratch::default();
+    let mut fk = ArmPose::default();
     let (p, _) = arm.wrist_and_direction(&q, &mut fk);
     let d = (fulcrum - p).norm();
     let u = (fulcrum - p) / d;

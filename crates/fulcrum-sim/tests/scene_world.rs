@@ -1,5 +1,6 @@
 //! The physics world of a scene, end to end: pivoting, energy, long runs, estimators in the loop.
 
+use fulcrum_sim::body_wall::LinearSpringDamper;
 use fulcrum_sim::motion::{IncisionMotion, WristCircle};
 use fulcrum_sim::scene::{LateralModel, Scene};
 use fulcrum_sim::world::World;
@@ -44,10 +45,10 @@ fn static_pivot_the_wall_balances_the_instruments_weight_about_the_passive_wrist
     s.robot.wrist_friction = Some(vec![0.0; 3]);
     s.sensors.wrist_noise_std_deg = 0.0;
     let k = 2000.0;
-    s.body_wall.lateral = LateralModel::Linear {
+    s.body_wall.lateral = LateralModel::Linear(LinearSpringDamper {
         stiffness: k,
         damping: 5.0,
-    };
+    });
     let mut world = World::new(&s, &p).expect("builds");
     let mut r = world.step();
     for _ in 0..2000 {
@@ -84,10 +85,10 @@ fn energy_only_decays(stiffness: f64, substeps: usize, max_step_rise: f64) {
     s.controller.gravity_compensation = false;
     s.physics_substeps = substeps;
     s.body_wall.axial_friction = None;
-    s.body_wall.lateral = LateralModel::Linear {
+    s.body_wall.lateral = LateralModel::Linear(LinearSpringDamper {
         stiffness,
         damping: 2.0,
-    };
+    });
     s.incision.motion = IncisionMotion::Step {
         at: [0.0; 3],
         displacement: [0.0, 0.003, 0.0],

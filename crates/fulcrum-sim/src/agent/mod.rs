@@ -1,4 +1,4 @@
-//! The comanipulating hand (step 2 of the loop in DESIGN.md): what a person perceives in, a
+//! The comanipulating hand (step 2 of the loop, ARCHITECTURE.md): what a person perceives in, a
 //! force on the handle out. The handle is at the wrist point, so the hand's force moves the arm
 //! without turning the passive wrist; the instrument follows through the incision.
 //!
@@ -18,7 +18,114 @@ pub use replay::{ReplayError, ReplayHand};
 pub use scripted::{Gesture, ScriptedHand, StopCriterion, StopSignal, Subject};
 pub use vibration::VibrationMonitor;
 
+use crate::haptics::VirtualWall;
+use crate::scene::{AgentSection, SceneError};
+use crate::world::WorldError;
 use nalgebra::{Point3, Vector3};
+use std::path::Path;
+
+/// What a hand is built against: the scene's wall, incision, instrument and timing.
+#[derive(Debug, Clone, Copy)]
+pub struct HandContext<'a> {
+    /// The scene file (relative recordings resolve against its folder; errors name it).
+    pub scene_path: &'a Path,
+    /// The virtual wall, if the scene has one.
+    pub wall: Option<&'a VirtualWall>,
+    /// The incision at t = 0, m.
+    pub incision0_world: Point3<f64>,
+    /// Instrument length, m.
+    pub instrument_length: f64,
+    /// Control period, s.
+    pub dt: f64,
+    /// The scene's seed.
+    pub seed: u64,
+}
+
+impl AgentSection {
+    /// The hand this section describes.
+    pub fn build(&self, ctx: &HandContext<'_>) -> Result<Box<dyn HandAgent>, WorldError> {
+        let scene_path = ctx.scene_path;
+        Ok(match self {
+            AgentSection::Scripted {
+                subject,
+                gesture,
+                stop,
+            } => {
+                let Some(wall) = ctx.wall else {
+                    unreachable!("validate() requires a [virtual_wall] with a scripted hand")
+                };
+                let hand = ScriptedHand::new(
+                    *subject,
+                    *gesture,
+                    *stop,
+                    wall,
+                    &ctx.incision0_world,
+                    ctx.instrument_length,
+                    ctx.dt,
+                    ctx.seed,
+                )
+                .map_err(|e| SceneError::Invalid {
+                    path: scene_path.to_owned(),
+                    field: e.field().to_string(),
+                    value: e.value_text(),
+                    requirement: e.requirement(),
+                })?;
+                Box::new(hand)
+            }
+            AgentSection::Replay {
+                file,
+                stiffness,
+                damping,
+            } => {
+                let path = scene_path
+                    .parent()
+                    .unwrap_or_else(|| Path::new("."))
+                    .join(file);
+                let imp = Impedance {
+                    stiffness: *stiffness,
+                    damping: *damping,
+                };
+                Box::new(ReplayHand::from_csv(&path, Some(imp))?)
+            }
+            AgentSection::Live {
+                address,
+                stiffness,
+                damping,
+                stale_after,
+                wait_first,
+            } => {
+                let live_err = |message: String| WorldError::Live {
+                    scene: scene_path.to_owned(),
+                    address: address.clone(),
+                    message,
+                };
+                let addr = address
+                    .parse()
+                    .map_err(|e: std::net::AddrParseError| live_err(e.to_string()))?;
+                let hand = LiveHand::bind(
+                    addr,
+                    Impedance {
+                        stiffness: *stiffness,
+                        damping: *damping,
+                    },
+                    std::time::Duration::from_secs_f64(*stale_after),
+                    std::time::Duration::from_secs_f64(*wait_first),
+                )
+                .map_err(|e| live_err(e.to_string()))?;
+                Box::new(hand)
+            }
+        })
+    }
+
+    /// How far above the wall the gesture's warm-up keeps the tip, m (the start pose of a hand
+    /// scene without a target).
+    pub fn warmup_clearance(&self) -> f64 {
+        match self {
+            AgentSection::Scripted { gesture, .. } => gesture.warmup_clearance,
+            _ => Gesture::default().warmup_clearance,
+        }
+    }
+}
 
 /// What the hand perceives at the start of a step.
 #[derive(Debug, Clone, Copy, PartialEq)]

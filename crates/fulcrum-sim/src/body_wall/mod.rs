@@ -3,15 +3,154 @@
 //! A model sees where the shaft is relative to the incision ([`ShaftState`]) and returns a
 //! [`BodyWallWrench`]: a force applied at the point where the shaft crosses the wall, plus a
 //! moment. Models compose ([`CompositeBodyWall`]): a lateral model, an optional inclination
-//! moment, an optional axial friction. A new model is one struct implementing [`BodyWall`] plus
-//! one variant in the scene schema.
+//! moment, an optional axial friction. Each model is one file here: its struct is what the
+//! scene's TOML deserializes into, and it validates its own parameters. A new lateral model is
+//! one file (a struct with `Serialize`/`Deserialize`, `validate()` and [`BodyWall`]) plus one
+//! line in [`lateral_models!`] below that names it. A model that needs no scene syntax runs in a
+//! full world through [`crate::world::WorldBuilder::body_wall`].
 //!
 //! Ranges from the literature, for choosing parameters: lateral trocar/abdominal-wall stiffness
 //! from about 100 N/m (insufflated abdomen, soft port) up to about 10 kN/m (stiff port in a thick
 //! wall); trocar seal friction along the shaft about 0.25–3 N; the wall also resists inclination
 //! with moments of the order of 0.1–1 N·m (Javaux et al., IROS 2017, body-wall force sensor).
 
+mod axial_friction;
+mod exponential;
+mod inclination;
+mod linear;
+mod standard_linear_solid;
+
+pub use axial_friction::AxialFriction;
+pub use exponential::ExponentialStiffening;
+pub use inclination::{InclinationMoment, InclinationSection};
+pub use linear::LinearSpringDamper;
+pub use standard_linear_solid::StandardLinearSolid;
+
 use nalgebra::{Point3, Unit, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// A model parameter out of range: the field (relative to the model's table), its value and
+/// what it must be.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Invalid {
+    /// The field, as written in the model's table.
+    pub field: &'static str,
+    /// Its value.
+    pub value: f64,
+    /// What it must be.
+    pub requirement: &'static str,
+}
+
+impl Invalid {
+    /// `Ok` when `value` is finite and ≥ 0.
+    pub fn non_negative(field: &'static str, value: f64) -> Result<(), Invalid> {
+        if value.is_finite() && value >= 0.0 {
+            Ok(())
+        } else {
+            Err(Invalid {
+                field,
+                value,
+                requirement: "finite and ≥ 0",
+            })
+        }
+    }
+
+    /// `Ok` when `value` is finite and > 0.
+    pub fn positive(field: &'static str, value: f64) -> Result<(), Invalid> {
+        if value.is_finite() && value > 0.0 {
+            Ok(())
+        } else {
+            Err(Invalid {
+                field,
+                value,
+                requirement: "finite and > 0",
+            })
+        }
+    }
+}
+
+/// The lateral models a scene can name (`[body_wall] lateral = { kind = "…", … }`): one line
+/// per model, `Variant(Type)`; the kind is the variant's name in kebab case.
+macro_rules! lateral_models {
+    ($($(#[$doc:meta])* $variant:ident($model:ty),)*) => {
+        /// A lateral body-wall model, as a scene names it.
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(tag = "kind", rename_all = "kebab-case")]
+        pub enum LateralModel {
+            $($(#[$doc])* $variant($model),)*
+        }
+
+        impl LateralModel {
+            /// A fresh (relaxed) model.
+            pub fn build(&self) -> Box<dyn BodyWall> {
+                match self {
+                    $(Self::$variant(m) => Box::new(m.clone()),)*
+                }
+            }
+
+            /// Checks the model's parameters.
+            pub fn validate(&self) -> Result<(), Invalid> {
+                match self {
+                    $(Self::$variant(m) => m.validate(),)*
+                }
+            }
+        }
+    };
+}
+
+lateral_models! {
+    /// `F = −k δ − c v` (Kelvin–Voigt).
+    Linear(LinearSpringDamper),
+    /// The same as `linear`: Kelvin–Voigt is a spring and a damper in parallel.
+    KelvinVoigt(LinearSpringDamper),
+    /// `|F| = k δ₀ (e^{|δ|/δ₀} − 1)` plus damping.
+    Exponential(ExponentialStiffening),
+    /// Standard linear solid.
+    StandardLinearSolid(StandardLinearSolid),
+}
+
+/// `[body_wall]`: a lateral model, an optional inclination moment, an optional seal friction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodyWallSection {
+    /// Lateral model.
+    pub lateral: LateralModel,
+    /// Optional moment resisting inclination away from the start direction.
+    #[serde(default)]
+    pub inclination: Option<InclinationSection>,
+    /// Optional seal friction along the shaft.
+    #[serde(default)]
+    pub axial_friction: Option<AxialFriction>,
+}
+
+impl BodyWallSection {
+    /// Checks every part; the error's field is dotted from `body_wall`
+    /// (`body_wall.lateral.stiffness`).
+    pub fn validate(&self) -> Result<(), (String, Invalid)> {
+        let at =
+            |table: &'static str| move |e: Invalid| (format!("body_wall.{table}.{}", e.field), e);
+        self.lateral.validate().map_err(at("lateral"))?;
+        if let Some(i) = &self.inclination {
+            i.validate().map_err(at("inclination"))?;
+        }
+        if let Some(a) = &self.axial_friction {
+            a.validate().map_err(at("axial_friction"))?;
+        }
+        Ok(())
+    }
+
+    /// The model, with the inclination moment's rest direction `rest_dir_world`.
+    pub fn build(&self, rest_dir_world: Unit<Vector3<f64>>) -> Box<dyn BodyWall> {
+        let mut parts: Vec<Box<dyn BodyWall>> = vec![self.lateral.build()];
+        if let Some(i) = &self.inclination {
+            parts.push(Box::new(i.build(rest_dir_world)));
+        }
+        if let Some(a) = &self.axial_friction {
+            parts.push(Box::new(*a));
+        }
+        Box::new(CompositeBodyWall::new(parts))
+    }
+}
 
 /// The shaft relative to the incision, all in the world frame, SI.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -122,213 +261,6 @@ pub trait BodyWall: Send {
     /// wall pumps energy into the arm.
     fn implicit_lateral(&self, _dt: f64) -> ImplicitLateral {
         ImplicitLateral::default()
-    }
-}
-
-/// Linear lateral spring-damper (Kelvin–Voigt): `F = −k δ − c v⊥` (default model).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LinearSpringDamper {
-    /// Lateral stiffness k, N/m.
-    pub stiffness: f64,
-    /// Lateral damping c, N·s/m.
-    pub damping: f64,
-}
-
-impl BodyWall for LinearSpringDamper {
-    fn implicit_lateral(&self, _dt: f64) -> ImplicitLateral {
-        ImplicitLateral {
-            stiffness: self.stiffness,
-            damping: self.damping,
-        }
-    }
-    fn wrench(&self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
-        BodyWallWrench {
-            force_world: -s.lateral_offset() * self.stiffness - s.lateral_velocity() * self.damping,
-            torque_world: Vector3::zeros(),
-        }
-    }
-    fn stored_energy(&self, s: &ShaftState) -> f64 {
-        0.5 * self.stiffness * s.lateral_offset().norm_squared()
-    }
-}
-
-/// Exponentially stiffening lateral spring with linear damping:
-/// `|F| = k δ₀ (e^{|δ|/δ₀} − 1)` against the deflection (≈ `k |δ|` for `|δ| ≪ δ₀`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ExponentialStiffening {
-    /// Stiffness at zero deflection k, N/m.
-    pub stiffness: f64,
-    /// Deflection over which the stiffness grows by e, m.
-    pub length: f64,
-    /// Lateral damping, N·s/m.
-    pub damping: f64,
-}
-
-impl BodyWall for ExponentialStiffening {
-    /// The small-deflection stiffness and the damping are implicit; the stiffening is explicit.
-    fn implicit_lateral(&self, _dt: f64) -> ImplicitLateral {
-        ImplicitLateral {
-            stiffness: self.stiffness,
-            damping: self.damping,
-        }
-    }
-    fn wrench(&self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
-        let d = s.lateral_offset();
-        let x = d.norm();
-        let elastic = if x > 0.0 {
-            -d / x * (self.stiffness * self.length * (x / self.length).exp_m1())
-        } else {
-            Vector3::zeros()
-        };
-        BodyWallWrench {
-            force_world: elastic - s.lateral_velocity() * self.damping,
-            torque_world: Vector3::zeros(),
-        }
-    }
-    fn stored_energy(&self, s: &ShaftState) -> f64 {
-        let x = s.lateral_offset().norm();
-        self.stiffness * self.length * (self.length * (x / self.length).exp_m1() - x)
-    }
-}
-
-/// Standard linear solid (Zener): a spring `k∞` in parallel with a Maxwell arm (spring `k₁` in
-/// series with a damper, relaxation time τ). Its force relaxes from `(k∞ + k₁) δ` to `k∞ δ`
-/// after a step. The Maxwell arm's force is integrated exactly for a velocity constant over `dt`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StandardLinearSolid {
-    /// Equilibrium stiffness k∞, N/m.
-    pub stiffness_equilibrium: f64,
-    /// Maxwell arm stiffness k₁, N/m.
-    pub stiffness_maxwell: f64,
-    /// Relaxation time τ = c₁/k₁, s.
-    pub relaxation_time: f64,
-    maxwell_force: Vector3<f64>,
-}
-
-impl StandardLinearSolid {
-    /// A relaxed solid.
-    pub fn new(stiffness_equilibrium: f64, stiffness_maxwell: f64, relaxation_time: f64) -> Self {
-        Self {
-            stiffness_equilibrium,
-            stiffness_maxwell,
-            relaxation_time,
-            maxwell_force: Vector3::zeros(),
-        }
-    }
-}
-
-impl BodyWall for StandardLinearSolid {
-    /// The equilibrium spring is implicit, and so is the Maxwell arm's response to this step's
-    /// velocity: over a step `F₁ ← e^{−dt/τ} F₁ + k₁ τ (1 − e^{−dt/τ}) v` is a damper of
-    /// `c = k₁ τ (1 − e^{−dt/τ})` on top of the decaying memory `e^{−dt/τ} F₁` (explicit).
-    fn implicit_lateral(&self, dt: f64) -> ImplicitLateral {
-        ImplicitLateral {
-            stiffness: self.stiffness_equilibrium,
-            damping: self.maxwell_gain(dt),
-        }
-    }
-    fn wrench(&self, s: &ShaftState, dt: f64) -> BodyWallWrench {
-        // The Maxwell force at the end of the step, predicted with the velocity at its start.
-        let decay = (-dt / self.relaxation_time).exp();
-        let f1 = self.maxwell_force * decay + s.lateral_velocity() * self.maxwell_gain(dt);
-        BodyWallWrench {
-            force_world: -s.lateral_offset() * self.stiffness_equilibrium - f1,
-            torque_world: Vector3::zeros(),
-        }
-    }
-    fn advance(&mut self, s: &ShaftState, dt: f64) {
-        // dF₁/dt = k₁ v − F₁/τ  ⇒  F₁(t+dt) = e^{−dt/τ} F₁ + k₁ τ (1 − e^{−dt/τ}) v, with the
-        // velocity the step produced.
-        let decay = (-dt / self.relaxation_time).exp();
-        self.maxwell_force =
-            self.maxwell_force * decay + s.lateral_velocity() * self.maxwell_gain(dt);
-    }
-    fn stored_energy(&self, s: &ShaftState) -> f64 {
-        let arm = if self.stiffness_maxwell > 0.0 {
-            0.5 * self.maxwell_force.norm_squared() / self.stiffness_maxwell
-        } else {
-            0.0
-        };
-        0.5 * self.stiffness_equilibrium * s.lateral_offset().norm_squared() + arm
-    }
-    fn reset(&mut self) {
-        self.maxwell_force = Vector3::zeros();
-    }
-}
-
-impl StandardLinearSolid {
-    /// `k₁ τ (1 − e^{−dt/τ})`: the Maxwell arm's force per unit velocity over a step.
-    fn maxwell_gain(&self, dt: f64) -> f64 {
-        -self.stiffness_maxwell * self.relaxation_time * (-dt / self.relaxation_time).exp_m1()
-    }
-}
-
-/// A moment resisting inclination away from the wall's rest direction:
-/// `M = k θ (i × r)/‖i × r‖` with θ the angle between the axis `i` and the rest direction `r`,
-/// plus rotational damping on the angular velocity ⟂ to the axis.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct InclinationMoment {
-    /// Rotational stiffness, N·m/rad.
-    pub stiffness: f64,
-    /// Rotational damping, N·m·s/rad.
-    pub damping: f64,
-    /// Direction the instrument has when the wall is unloaded (world, unit).
-    pub rest_dir_world: Unit<Vector3<f64>>,
-}
-
-impl BodyWall for InclinationMoment {
-    fn wrench(&self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
-        let i = s.dir_world.into_inner();
-        let axis = i.cross(&self.rest_dir_world);
-        let sin = axis.norm();
-        let angle = sin.atan2(i.dot(&self.rest_dir_world));
-        let elastic = if sin > 1e-12 {
-            axis * (self.stiffness * angle / sin)
-        } else {
-            Vector3::zeros()
-        };
-        let w = s.angular_velocity_world;
-        let w_perp = w - i * w.dot(&i);
-        BodyWallWrench {
-            force_world: Vector3::zeros(),
-            torque_world: elastic - w_perp * self.damping,
-        }
-    }
-    fn stored_energy(&self, s: &ShaftState) -> f64 {
-        0.5 * self.stiffness * s.dir_world.angle(&self.rest_dir_world).powi(2)
-    }
-}
-
-/// Friction of the trocar seal along the shaft: Coulomb `F_c` plus viscous `b`, with a smooth
-/// stick–slip transition `F_c·tanh(v/v_s)` when `stick_velocity` `v_s > 0` (a sign function
-/// otherwise).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AxialFriction {
-    /// Coulomb friction, N (literature: 0.25–3 N).
-    pub coulomb: f64,
-    /// Viscous friction, N·s/m.
-    pub viscous: f64,
-    /// Velocity scale of the smooth transition, m/s (0: discontinuous sign).
-    pub stick_velocity: f64,
-}
-
-impl BodyWall for AxialFriction {
-    fn wrench(&self, s: &ShaftState, _dt: f64) -> BodyWallWrench {
-        let v = s.axial_velocity();
-        let coulomb = if self.stick_velocity > 0.0 {
-            self.coulomb * (v / self.stick_velocity).tanh()
-        } else if v != 0.0 {
-            self.coulomb * v.signum()
-        } else {
-            0.0
-        };
-        BodyWallWrench {
-            force_world: -s.dir_world.into_inner() * (coulomb + self.viscous * v),
-            torque_world: Vector3::zeros(),
-        }
-    }
-    fn stored_energy(&self, _s: &ShaftState) -> f64 {
-        0.0
     }
 }
 

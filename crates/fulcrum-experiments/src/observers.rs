@@ -1,0 +1,312 @@
+//! Observers of a scene run ([`fulcrum_sim::run::Observer`]): the per-step CSV, the hand's
+//! recording, the summary statistics with the slide tracker. The rerun recording is
+//! `fulcrum_record::RrdRecorder`'s own observer.
+
+use crate::ExperimentError;
+use crate::scene_run::{HandOutcome, RunSummary, SummaryRow, SummaryWindow};
+use crate::stats::ErrorAccumulator;
+use crate::trace::{MEASUREMENT_COLUMNS, RowWriter, xyz};
+use fulcrum_sim::agent::HandPhase;
+use fulcrum_sim::run::{Flow, Observer, RunOutcome};
+use fulcrum_sim::world::{StepReport, World};
+use nalgebra::{Point3, Unit, Vector3};
+use std::path::Path;
+
+/// Distance the true tip travelled over the wall since the slide started, in the wall's plane.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlideTracker {
+    normal: Unit<Vector3<f64>>,
+    start: Option<Point3<f64>>,
+    distance: Option<f64>,
+}
+
+impl SlideTracker {
+    /// A tracker for a wall of normal `normal`.
+    pub fn new(normal: Unit<Vector3<f64>>) -> Self {
+        Self {
+            normal,
+            start: None,
+            distance: None,
+        }
+    }
+
+    /// Feeds one step; returns the distance while sliding.
+    pub fn update(&mut self, phase: HandPhase, tip_world: &Point3<f64>) -> Option<f64> {
+        if phase != HandPhase::Slide {
+            return None;
+        }
+        let start = *self.start.get_or_insert(*tip_world);
+        let d = tip_world - start;
+        let in_plane = d - self.normal.into_inner() * d.dot(&self.normal);
+        let distance = in_plane.norm();
+        self.distance = Some(distance);
+        Some(distance)
+    }
+
+    /// The last distance (`None` if the slide never started).
+    pub fn distance(&self) -> Option<f64> {
+        self.distance
+    }
+}
+
+/// The per-step CSV of a run: measurement, truth, controller, hand, wall, every estimate.
+fn step_header(world: &World, fulcrum_labels: &[String], tip_labels: &[String]) -> Vec<String> {
+    let mut header: Vec<String> = MEASUREMENT_COLUMNS.iter().map(|s| s.to_string()).collect();
+    for c in ["true_p", "true_tip", "true_f", "target", "wall_force"] {
+        header.extend(xyz(c));
+    }
+    header.push("wall_deflection".into());
+    header.extend(["tau_0", "tau_1", "tau_2"].map(String::from));
+    if world.has_hand() {
+        header.extend(xyz("hand_force"));
+        header.push("hand_phase".into());
+    }
+    if world.virtual_wall().is_some() {
+        header.extend(["penetration_true", "penetration_estimated"].map(String::from));
+        header.extend(xyz("haptic_force"));
+    }
+    fulcrum_labels.iter().for_each(|l| header.extend(xyz(l)));
+    tip_labels
+        .iter()
+        .for_each(|l| header.extend(xyz(&format!("tip_{l}"))));
+    header
+}
+
+fn write_step(w: &mut RowWriter, r: &StepReport, world: &World) -> Result<(), ExperimentError> {
+    w.number(r.t);
+    r.sample.p_world.iter().for_each(|v| w.number(*v));
+    r.sample.dir_world.iter().for_each(|v| w.number(*v));
+    w.point(Some(&r.truth.wrist_world));
+    w.point(Some(&r.truth.tip_world));
+    w.point(Some(&r.truth.incision_world));
+    w.point(r.target_world.as_ref());
+    r.body_wall_force_world.iter().for_each(|v| w.number(*v));
+    w.number(r.body_wall_deflection);
+    r.torques.iter().for_each(|v| w.number(*v));
+    if let Some(h) = &r.hand {
+        h.force_world.iter().for_each(|v| w.number(*v));
+        w.text(h.phase.name());
+    }
+    if let Some(wall) = &r.wall {
+        w.number(wall.true_penetration);
+        w.number(wall.estimated_penetration.unwrap_or(f64::NAN));
+        wall.haptic_force_world.iter().for_each(|v| w.number(*v));
+    }
+    for o in world.estimators().outputs() {
+        w.point(o.fulcrum_world.as_ref());
+    }
+    for (_, tip) in world.estimators().tips() {
+        w.point(tip.as_ref());
+    }
+    w.end_row()
+}
+
+/// The per-step CSV of a run (`<scene>.csv`): measurement, truth, controller, hand, wall, every
+/// estimate; flushed at the end of the run, however it ends.
+pub struct StepCsv {
+    writer: RowWriter,
+}
+
+impl StepCsv {
+    /// Creates `path` with the header for `world`.
+    pub fn create(path: &Path, world: &World) -> Result<Self, ExperimentError> {
+        let fulcrum_labels: Vec<String> = world
+            .estimators()
+            .fulcrum_labels()
+            .map(str::to_owned)
+            .collect();
+        let tip_labels: Vec<String> = world.estimators().tip_labels().map(str::to_owned).collect();
+        let header = step_header(world, &fulcrum_labels, &tip_labels);
+        Ok(Self {
+            writer: RowWriter::create(path, &header)?,
+        })
+    }
+}
+
+impl Observer<ExperimentError> for StepCsv {
+    fn step(&mut self, report: &StepReport, world: &World) -> Result<Flow, ExperimentError> {
+        write_step(&mut self.writer, report, world)?;
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self, _outcome: &RunOutcome, _world: &World) -> Result<(), ExperimentError> {
+        self.writer.flush()
+    }
+}
+
+/// The hand's force per step (`<scene>-hand.csv`), which a replayed hand reproduces exactly.
+pub struct HandCsv {
+    writer: RowWriter,
+}
+
+impl HandCsv {
+    /// Creates `path`.
+    pub fn create(path: &Path) -> Result<Self, ExperimentError> {
+        Ok(Self {
+            writer: RowWriter::create(path, &["t", "force_x", "force_y", "force_z", "phase"])?,
+        })
+    }
+}
+
+impl Observer<ExperimentError> for HandCsv {
+    fn step(&mut self, r: &StepReport, world: &World) -> Result<Flow, ExperimentError> {
+        if let Some(h) = &r.hand
+            && h.stop.is_none()
+        {
+            let w = &mut self.writer;
+            // The time the force starts to act: exactly the world's `step · dt`.
+            w.number((r.step - 1) as f64 * world.dt());
+            h.force_world.iter().for_each(|v| w.number(*v));
+            w.text(h.phase.name());
+            w.end_row()?;
+        }
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self, _outcome: &RunOutcome, _world: &World) -> Result<(), ExperimentError> {
+        self.writer.flush()
+    }
+}
+
+/// The world's own summary quantities, in [`SummaryObserver`]'s order.
+const WORLD_QUANTITIES: [&str; 6] = [
+    "body_wall_force_n",
+    "body_wall_deflection_m",
+    "wrist_tracking_error_m",
+    "wall_penetration_true_m",
+    "wall_penetration_estimated_m",
+    "hand_force_n",
+];
+
+/// The summary statistics of a run: fulcrum and tip errors per estimator and the world's own
+/// quantities, over the second half of the run (after convergence) or, with a hand, the steps
+/// of its task; the distance slid over the wall.
+pub struct SummaryObserver {
+    summarise_from: u64,
+    fulcrum: Vec<ErrorAccumulator>,
+    tips: Vec<ErrorAccumulator>,
+    world: [ErrorAccumulator; 6],
+    slide: Option<SlideTracker>,
+}
+
+impl SummaryObserver {
+    /// Statistics of `world`'s run after step `summarise_from` (without a hand).
+    pub fn new(world: &World, summarise_from: u64) -> Self {
+        let bank = world.estimators();
+        Self {
+            summarise_from,
+            fulcrum: vec![ErrorAccumulator::default(); bank.fulcrum_labels().count()],
+            tips: vec![ErrorAccumulator::default(); bank.tip_labels().count()],
+            world: Default::default(),
+            slide: world
+                .virtual_wall()
+                .map(|w| SlideTracker::new(w.normal_world)),
+        }
+    }
+
+    /// The run's summary, after it ended with `outcome`.
+    pub fn summary(&self, scene: &str, outcome: &RunOutcome, world: &World) -> RunSummary {
+        let row = |acc: &ErrorAccumulator, quantity: &str, estimator: &str| {
+            let s = acc.stats();
+            SummaryRow {
+                scene: scene.into(),
+                quantity: quantity.into(),
+                estimator: estimator.into(),
+                mean: s.mean,
+                rms: s.rms,
+                max: s.max,
+                samples: s.samples,
+            }
+        };
+        let bank = world.estimators();
+        let mut rows = Vec::new();
+        for (l, a) in bank.fulcrum_labels().zip(&self.fulcrum) {
+            rows.push(row(a, "fulcrum_error_m", l));
+        }
+        for (l, a) in bank.tip_labels().zip(&self.tips) {
+            rows.push(row(a, "tip_error_m", l));
+        }
+        for (q, a) in WORLD_QUANTITIES.iter().zip(&self.world) {
+            if a.stats().samples > 0 {
+                rows.push(row(a, q, "-"));
+            }
+        }
+        let hand = world.has_hand().then(|| {
+            let stop = outcome.hand_stop();
+            HandOutcome {
+                stop: stop.map(|(r, _)| r),
+                stop_time: stop.map(|(_, t)| t),
+                slide_distance: self.slide.as_ref().and_then(SlideTracker::distance),
+                live: world.live_stats(),
+            }
+        });
+        RunSummary {
+            scene: scene.into(),
+            steps: outcome.steps,
+            simulated: outcome.simulated,
+            wall_clock: outcome.wall_clock,
+            invalid_samples: bank.stats().invalid,
+            window: if world.has_hand() {
+                SummaryWindow::HandTask
+            } else {
+                SummaryWindow::SecondHalf
+            },
+            rows,
+            hand,
+        }
+    }
+}
+
+impl<E> Observer<E> for SummaryObserver {
+    fn step(&mut self, r: &StepReport, world: &World) -> Result<Flow, E> {
+        let summarise = match &r.hand {
+            Some(h) => matches!(h.phase, HandPhase::Slide | HandPhase::External),
+            None => r.step > self.summarise_from,
+        };
+        if summarise {
+            for (a, o) in self.fulcrum.iter_mut().zip(world.estimators().outputs()) {
+                if let Some(f) = o.fulcrum_world {
+                    a.push(Some((f - r.truth.incision_world).norm()));
+                }
+            }
+            for (a, (_, tip)) in self.tips.iter_mut().zip(world.estimators().tips()) {
+                if let Some(t) = tip {
+                    a.push(Some((t - r.truth.tip_world).norm()));
+                }
+            }
+            let w = &mut self.world;
+            w[0].push(Some(r.body_wall_force_world.norm()));
+            w[1].push(Some(r.body_wall_deflection));
+            w[2].push(r.target_world.map(|t| (t - r.truth.wrist_world).norm()));
+            w[3].push(r.wall.map(|w| w.true_penetration));
+            w[4].push(r.wall.and_then(|w| w.estimated_penetration));
+            w[5].push(r.hand.map(|h| h.force_world.norm()));
+        }
+        if let (Some(t), Some(h)) = (self.slide.as_mut(), &r.hand) {
+            t.update(h.phase, &r.truth.tip_world);
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_slide_distance_is_measured_in_the_wall_plane_from_the_slide_start() {
+        let mut t = SlideTracker::new(Vector3::z_axis());
+        assert_eq!(
+            t.update(HandPhase::Settle, &Point3::new(0.0, 0.0, -0.07)),
+            None
+        );
+        assert_eq!(
+            t.update(HandPhase::Slide, &Point3::new(0.0, 0.01, -0.075)),
+            Some(0.0)
+        );
+        // 3-4-5 in the plane; the height change does not count.
+        let d = t.update(HandPhase::Slide, &Point3::new(0.03, 0.05, -0.08));
+        assert!((d.expect("sliding") - 0.05).abs() < 1e-12);
+        assert_eq!(t.distance(), d);
+    }
+}

@@ -1,0 +1,234 @@
+//! The one driver: [`Runner::run`] is the only loop over [`World::step`]. It owns when a run
+//! stops (its duration, the hand letting go, an interrupt, an observer asking) and the end of
+//! the run, where every observer is finished (files flushed, recordings closed) whatever ended
+//! it — an error included.
+//!
+//! Everything that watches a run is an [`Observer`] of the step reports: the per-step CSV, the
+//! rerun recording, the summary statistics, the haptic slide tracker, a progress bar. This is
+//! rapier's shape (`PhysicsPipeline::step` takes hooks and event handlers instead of growing a
+//! loop per user).
+
+use crate::agent::StopReason;
+use crate::world::{StepReport, World};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// What an observer wants after a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    /// Go on.
+    Continue,
+    /// End the run after this step (e.g. a user's callback said so).
+    Stop,
+}
+
+/// Why a run ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StopCause {
+    /// It ran its duration.
+    Completed,
+    /// The hand let go (on the last step).
+    Hand(StopReason),
+    /// The interrupt flag was raised.
+    Interrupted,
+    /// An observer returned [`Flow::Stop`].
+    Observer,
+    /// An observer failed (its error is what [`Runner::run`] returns).
+    Failed,
+}
+
+/// How a run went.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunOutcome {
+    /// Steps run.
+    pub steps: u64,
+    /// Steps planned (the duration).
+    pub planned_steps: u64,
+    /// Simulated time, s.
+    pub simulated: f64,
+    /// Wall-clock time of the loop, s.
+    pub wall_clock: f64,
+    /// Why it ended.
+    pub stop: StopCause,
+}
+
+impl RunOutcome {
+    /// Simulated seconds per wall-clock second.
+    pub fn real_time_factor(&self) -> f64 {
+        self.simulated / self.wall_clock
+    }
+
+    /// The hand's stop reason and the time it let go, s, if the hand ended the run.
+    pub fn hand_stop(&self) -> Option<(StopReason, f64)> {
+        match self.stop {
+            StopCause::Hand(r) => Some((r, self.simulated)),
+            _ => None,
+        }
+    }
+}
+
+/// Watches a run. `E` is the error type of the caller (each crate's observers convert theirs).
+pub trait Observer<E> {
+    /// Before the first step, with the number of steps planned.
+    fn start(&mut self, _world: &World, _planned_steps: u64) -> Result<(), E> {
+        Ok(())
+    }
+
+    /// After each step, with its report and the world after it.
+    fn step(&mut self, report: &StepReport, world: &World) -> Result<Flow, E>;
+
+    /// After the last step, however the run ended: flush, close, summarise.
+    fn finish(&mut self, _outcome: &RunOutcome, _world: &World) -> Result<(), E> {
+        Ok(())
+    }
+}
+
+/// A closure as an observer: called with (steps done, steps planned); `false` stops the run
+/// (a progress bar, a callback).
+pub struct OnStep<F> {
+    f: F,
+    planned: u64,
+}
+
+impl<F: FnMut(u64, u64) -> bool> OnStep<F> {
+    /// Wraps `f`.
+    pub fn new(f: F) -> Self {
+        Self { f, planned: 0 }
+    }
+}
+
+impl<E, F: FnMut(u64, u64) -> bool> Observer<E> for OnStep<F> {
+    fn start(&mut self, _world: &World, planned_steps: u64) -> Result<(), E> {
+        self.planned = planned_steps;
+        Ok(())
+    }
+
+    fn step(&mut self, report: &StepReport, _world: &World) -> Result<Flow, E> {
+        Ok(if (self.f)(report.step, self.planned) {
+            Flow::Continue
+        } else {
+            Flow::Stop
+        })
+    }
+}
+
+/// Runs a world for a number of steps, through observers.
+#[derive(Debug, Clone, Copy)]
+pub struct Runner<'a> {
+    steps: u64,
+    realtime: bool,
+    interrupt: Option<&'a AtomicBool>,
+}
+
+impl<'a> Runner<'a> {
+    /// A run of `duration` s of `world`'s control period (`round(duration / dt)` steps).
+    pub fn for_duration(world: &World, duration: f64) -> Self {
+        Self::for_steps((duration / world.dt()).round() as u64)
+    }
+
+    /// A run of `steps` steps.
+    pub fn for_steps(steps: u64) -> Self {
+        Self {
+            steps,
+            realtime: false,
+            interrupt: None,
+        }
+    }
+
+    /// Paces the loop to the wall clock (one control period per `dt` of real time), for live
+    /// hands.
+    pub fn realtime(mut self, on: bool) -> Self {
+        self.realtime = on;
+        self
+    }
+
+    /// Ends the run cleanly, after the step in progress, once `flag` is raised (Ctrl-C).
+    pub fn interrupt(mut self, flag: &'a AtomicBool) -> Self {
+        self.interrupt = Some(flag);
+        self
+    }
+
+    /// Steps planned.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Runs `world`, calling every observer after each step, and finishes every observer at
+    /// the end, however the run ended. The first observer error ends the run and is returned
+    /// (after the others were finished, so what ran before is kept).
+    pub fn run<E>(
+        &self,
+        world: &mut World,
+        observers: &mut [&mut dyn Observer<E>],
+    ) -> Result<RunOutcome, E> {
+        let dt = world.dt();
+        let started = Instant::now();
+        let mut first_error = None;
+        for o in observers.iter_mut() {
+            if let Err(e) = o.start(world, self.steps) {
+                first_error = Some(e);
+                break;
+            }
+        }
+        let mut done = 0;
+        let mut stop = StopCause::Completed;
+        if first_error.is_some() {
+            stop = StopCause::Failed;
+        }
+        while first_error.is_none() && done < self.steps {
+            if self.interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                stop = StopCause::Interrupted;
+                break;
+            }
+            let report = world.step();
+            done += 1;
+            let mut flow = Flow::Continue;
+            for o in observers.iter_mut() {
+                match o.step(&report, world) {
+                    Ok(Flow::Continue) => {}
+                    Ok(Flow::Stop) => flow = Flow::Stop,
+                    Err(e) => {
+                        first_error = Some(e);
+                        break;
+                    }
+                }
+            }
+            if first_error.is_some() {
+                stop = StopCause::Failed;
+                break;
+            }
+            if self.realtime {
+                let due = Duration::from_secs_f64(done as f64 * dt);
+                if let Some(wait) = due.checked_sub(started.elapsed()) {
+                    std::thread::sleep(wait);
+                }
+            }
+            if let Some(reason) = report.hand.and_then(|h| h.stop) {
+                stop = StopCause::Hand(reason);
+                break;
+            }
+            if flow == Flow::Stop {
+                stop = StopCause::Observer;
+                break;
+            }
+        }
+        let outcome = RunOutcome {
+            steps: done,
+            planned_steps: self.steps,
+            simulated: done as f64 * dt,
+            wall_clock: started.elapsed().as_secs_f64(),
+            stop,
+        };
+        for o in observers.iter_mut() {
+            if let Err(e) = o.finish(&outcome, world)
+                && first_error.is_none()
+            {
+                first_error = Some(e);
+            }
+        }
+        match first_error {
+            Some(e) => Err(e),
+            None => Ok(outcome),
+        }
+    }
+}
