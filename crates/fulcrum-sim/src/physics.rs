@@ -1,7 +1,7 @@
 //! The robot in rapier3d: a reduced-coordinate multibody loaded from the URDF with rapier3d-urdf.
 //!
 //! rapier runs in f32 (rapier3d-urdf exists only for that build); everything crossing this module's
-//! boundary is f64 nalgebra. Facts about rapier 0.36 this relies on (see DESIGN.md): the loader
+//! boundary is f64 nalgebra. Facts about rapier 0.36 this relies on (ARCHITECTURE.md): the loader
 //! starts at q = 0 and ignores `<dynamics>`, so the start pose, damping and friction are set
 //! here; a joint torque is an equal and opposite torque pair on the child and parent bodies; user
 //! forces persist across steps and are reset every step.
@@ -112,7 +112,7 @@ impl PhysicsRobot {
         let mut world = PhysicsWorld::new();
         world.gravity = v32(&options.gravity_world);
         world.integration_parameters.dt = options.dt as f32;
-        // One solver iteration: an explicit body-wall spring is stable there (DESIGN.md), and
+        // One solver iteration: an explicit body-wall spring is stable there (ARCHITECTURE.md), and
         // the step costs a third of the default's.
         world.integration_parameters.num_solver_iterations = 1;
         let handles = robot.insert_using_multibody_joints(

@@ -1,0 +1,8 @@
+//! One module per command.
+
+pub mod bench;
+pub mod check_scene;
+pub mod estimate;
+pub mod experiment;
+pub mod run;
+pub mod sweep;

@@ -1,0 +1,179 @@
+//! `fulcrum run`: a scene headless.
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use fulcrum_experiments::{
+    RunOptions, RunOutputs, SummaryWindow,
+    run_scene,
+};
+use fulcrum_record::{RecordOptions, RrdTarget, rrd_path};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+#[derive(Args)]
+pub struct RunArgs {
+    /// The scene file (TOML).
+    scene: PathBuf,
+    /// Output folder (created if missing): `<scene>.csv` per step, `<scene>-summary.csv`, and
+    /// the recording `<scene>.rrd`.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Simulated seconds (default: the scene's duration; a hand may end the run sooner).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Pace the loop to the wall clock (1 kHz for dt = 1 ms), e.g. for a live hand.
+    #[arg(long)]
+    realtime: bool,
+    /// Do not write the per-step CSV (the summary is still written).
+    #[arg(long)]
+    no_csv: bool,
+    /// Do not record to rerun.
+    #[arg(long, conflicts_with_all = ["rrd", "spawn", "connect"])]
+    no_rrd: bool,
+    /// Write the recording here instead of `<out>/<scene>.rrd`.
+    #[arg(long, conflicts_with_all = ["spawn", "connect"])]
+    rrd: Option<PathBuf>,
+    /// Stream to a rerun viewer spawned for the run (needs `rerun` on the PATH).
+    #[arg(long, conflicts_with = "connect")]
+    spawn: bool,
+    /// Stream to a running rerun viewer (optionally at this gRPC URL).
+    #[arg(long, num_args = 0..=1, default_missing_value = "")]
+    connect: Option<String>,
+    /// Rate of the recorded 3D scene, Hz.
+    #[arg(long, default_value_t = 50.0)]
+    rrd_3d_hz: f64,
+}
+
+pub fn run(args: RunArgs) -> Result<()> {
+    if !(args.rrd_3d_hz > 0.0 && args.rrd_3d_hz.is_finite()) {
+        bail!(
+            "--rrd-3d-hz = {} is invalid: it must be > 0",
+            args.rrd_3d_hz
+        );
+    }
+    let scene_name = fulcrum_sim::scene::Scene::load(&args.scene)?.name_or(&args.scene);
+    let rrd = if args.no_rrd {
+        None
+    } else if args.spawn {
+        Some(RrdTarget::Spawn)
+    } else if let Some(url) = &args.connect {
+        Some(RrdTarget::Connect((!url.is_empty()).then(|| url.clone())))
+    } else {
+        Some(RrdTarget::File(
+            args.rrd
+                .clone()
+                .unwrap_or_else(|| rrd_path(&args.out, &scene_name)),
+        ))
+    };
+    let outputs = RunOutputs {
+        dir: args.out.clone(),
+        csv: !args.no_csv,
+        rrd: rrd.clone(),
+        record: RecordOptions {
+            rate_3d_hz: args.rrd_3d_hz,
+            ..RecordOptions::default()
+        },
+    };
+    // Ctrl-C ends the run after the current step: the CSV and the recording keep every
+    // finished step and stay valid.
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+            .context("installing the Ctrl-C handler")?;
+    }
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {percent}% simulated, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let options = RunOptions {
+        duration: args.duration,
+        realtime: args.realtime,
+    };
+    let summary = run_scene(&args.scene, &options, Some(&outputs), |done, total| {
+        if done % 100 == 0 {
+            bar.set_length(total);
+            bar.set_position(done);
+        }
+        !interrupted.load(Ordering::SeqCst)
+    })?;
+    bar.finish_and_clear();
+    println!(
+        "{}: {:.1} s simulated in {:.2} s ({:.0}× real time, {:.1} µs per step), {} samples lost",
+        summary.scene,
+        summary.simulated,
+        summary.wall_clock,
+        summary.real_time_factor(),
+        summary.wall_clock / summary.steps.max(1) as f64 * 1e6,
+        summary.invalid_samples
+    );
+    if let Some(h) = &summary.hand {
+        match (&h.stop, h.stop_time) {
+            (Some(s), Some(t)) => println!("hand let go at {t:.3} s: {}", describe_stop(s)),
+            _ => println!("the hand was still at work when the run ended"),
+        }
+        if let Some(d) = h.slide_distance {
+            println!("tip travelled {:.1} mm over the wall", d * 1e3);
+        }
+        if let Some(l) = &h.live {
+            println!(
+                "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order)",
+                l.received,
+                l.accepted,
+                l.dropped(),
+                l.malformed,
+                l.non_finite,
+                l.out_of_order
+            );
+        }
+    }
+    println!(
+        "{} (after convergence), mm or N:",
+        match summary.window {
+            SummaryWindow::SecondHalf => "second half of the run",
+            SummaryWindow::HandTask => "during the hand's task",
+        }
+    );
+    println!(
+        "{:>26} {:>16} {:>10} {:>10} {:>10}",
+        "quantity", "estimator", "mean", "rms", "max"
+    );
+    for r in &summary.rows {
+        let scale = if r.quantity.ends_with("_m") { 1e3 } else { 1.0 };
+        println!(
+            "{:>26} {:>16} {:>10.3} {:>10.3} {:>10.3}",
+            r.quantity.trim_end_matches("_m").trim_end_matches("_n"),
+            r.estimator,
+            r.mean * scale,
+            r.rms * scale,
+            r.max * scale
+        );
+    }
+    if interrupted.load(Ordering::SeqCst) {
+        println!(
+            "interrupted after {} steps: the files hold every finished step",
+            summary.steps
+        );
+    }
+    match &rrd {
+        Some(RrdTarget::File(p)) => {
+            println!("-> {} (recording {})", args.out.display(), p.display())
+        }
+        _ => println!("-> {}", args.out.display()),
+    }
+    Ok(())
+}
+
+pub fn describe_stop(s: &fulcrum_sim::agent::StopReason) -> String {
+    match s {
+        fulcrum_sim::agent::StopReason::Unsafe { value, threshold } => {
+            format!("unsafe contact (vibration {value:.3} above {threshold:.3})")
+        }
+        other => other.name().to_string(),
+    }
+}
