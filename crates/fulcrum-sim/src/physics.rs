@@ -115,6 +115,8 @@ impl PhysicsRobot {
         // One solver iteration: an explicit body-wall spring is stable there (ARCHITECTURE.md), and
         // the step costs a third of the default's.
         world.integration_parameters.num_solver_iterations = 1;
+        // Nothing here has CCD enabled: skip the CCD pass (its per-step activity checks).
+        world.integration_parameters.max_ccd_substeps = 0;
         let handles = robot.insert_using_multibody_joints(
             &mut world.bodies,
             &mut world.colliders,

@@ -2,12 +2,9 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
-use fulcrum_experiments::{
-    RunOptions, RunOutputs, SummaryWindow,
-    run_scene,
-};
+use fulcrum_experiments::{RunOptions, RunOutputs, SummaryWindow, run_scene};
 use fulcrum_record::{RecordOptions, RrdTarget, rrd_path};
+use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};

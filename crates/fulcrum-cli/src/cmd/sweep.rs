@@ -4,8 +4,8 @@ use crate::util::progress_bar;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use fulcrum_experiments::{
-    Shard, SweepRun, SweepSpec,
-    SweptParameter, merge_shards, plan_sweep, plot_sweep_cells, run_scene_sweep, summarise_sweep,
+    Shard, SweepRun, SweepSpec, SweptParameter, merge_shards, plan_sweep, plot_sweep_cells,
+    run_scene_sweep, summarise_sweep,
 };
 use std::path::PathBuf;
 use std::sync::Arc;
