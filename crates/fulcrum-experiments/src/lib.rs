@@ -24,6 +24,7 @@ pub mod scene_sweep;
 pub mod stats;
 pub mod sweep;
 pub mod trace;
+pub mod writers;
 
 pub use error::ExperimentError;
 pub use haptic::{HapticParams, HapticResult, run_haptic_wall};

@@ -220,7 +220,13 @@ pub fn run_moving_fulcrum(
                         estimators: setup.estimators.clone(),
                         run: Some(run),
                     };
-                    Some(TraceWriter::for_run(o, &name, &sidecar, &setup)?)
+                    Some(TraceWriter::for_run(
+                        o,
+                        &name,
+                        &sidecar,
+                        &setup.estimators,
+                        setup.dt,
+                    )?)
                 }
                 None => None,
             };

@@ -71,14 +71,4 @@ impl OutputOptions {
     }
 }
 
-/// Writes serde rows as a CSV with a header.
-pub fn write_rows<T: serde::Serialize>(
-    path: &std::path::Path,
-    rows: &[T],
-) -> Result<(), ExperimentError> {
-    let mut w = csv::Writer::from_path(path).map_err(ExperimentError::csv(path))?;
-    for r in rows {
-        w.serialize(r).map_err(ExperimentError::csv(path))?;
-    }
-    w.flush().map_err(ExperimentError::io(path))
-}
+pub use crate::writers::write_rows;

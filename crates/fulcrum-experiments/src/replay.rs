@@ -1,43 +1,14 @@
 //! `fulcrum estimate`: the estimators over a measurement stream recorded elsewhere.
 
 use crate::ExperimentError;
-use crate::trace::{MEASUREMENT_COLUMNS, RowWriter, xyz};
+use crate::writers::{MEASUREMENT_COLUMNS, RowWriter, xyz};
 use fulcrum_estimation::Sample;
 use fulcrum_sim::EstimatorsConfig;
 use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
+
 use std::path::Path;
 
-/// The file `fulcrum estimate --config` reads: an `[estimators]` table and, in the sidecar files
-/// the experiments write, a `[run]` table saying where the stream came from (ignored here).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EstimateConfigFile {
-    /// What runs.
-    #[serde(default)]
-    pub estimators: EstimatorsConfig,
-    /// Provenance, free-form.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub run: Option<toml::Table>,
-}
-
-/// Reads a TOML file, naming the file in any error.
-pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ExperimentError> {
-    let text = std::fs::read_to_string(path).map_err(ExperimentError::io(path))?;
-    toml::from_str(&text).map_err(|e| ExperimentError::Toml {
-        path: path.to_owned(),
-        message: e.to_string(),
-    })
-}
-
-/// Writes a TOML file.
-pub fn write_toml<T: Serialize>(path: &Path, value: &T) -> Result<(), ExperimentError> {
-    let text = toml::to_string(value).map_err(|e| ExperimentError::Toml {
-        path: path.to_owned(),
-        message: e.to_string(),
-    })?;
-    std::fs::write(path, text).map_err(ExperimentError::io(path))
-}
+pub use crate::writers::{EstimateConfigFile, read_toml, write_toml};
 
 /// What a replay did.
 #[derive(Debug, Clone, PartialEq)]

@@ -312,7 +312,13 @@ pub fn run_sweep(
                         estimators: setup.estimators.clone(),
                         run: Some(run_table(params, level, si, seed)),
                     };
-                    Some(TraceWriter::for_run(o, &name, &sidecar, &setup)?)
+                    Some(TraceWriter::for_run(
+                        o,
+                        &name,
+                        &sidecar,
+                        &setup.estimators,
+                        setup.dt,
+                    )?)
                 }
                 None => None,
             };

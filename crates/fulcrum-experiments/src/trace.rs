@@ -2,105 +2,15 @@
 //! are the ones `fulcrum estimate` reads, so a trace can be replayed through the estimators.
 
 use crate::ExperimentError;
-use crate::kinematic::KinematicSetup;
 use crate::output::OutputOptions;
-use crate::replay::{EstimateConfigFile, write_toml};
+use crate::writers::{EstimateConfigFile, write_toml};
 use fulcrum_estimation::{FulcrumOutput, Sample};
 use fulcrum_record::{RecordOptions, RrdTarget, StreamRecorder};
+use fulcrum_sim::EstimatorsConfig;
 use nalgebra::Point3;
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-/// Measurement columns of a stream, in order: time, wrist position, instrument direction.
-pub const MEASUREMENT_COLUMNS: [&str; 7] = ["t", "p_x", "p_y", "p_z", "i_x", "i_y", "i_z"];
-
-/// Writes CSV rows of f64 fields with the shortest representation that round-trips exactly;
-/// a missing value is an empty field.
-pub struct RowWriter {
-    writer: csv::Writer<BufWriter<File>>,
-    record: csv::ByteRecord,
-    buf: ryu::Buffer,
-    path: PathBuf,
-}
-
-impl RowWriter {
-    /// Creates `path` and writes the header.
-    pub fn create<S: AsRef<str>>(path: &Path, header: &[S]) -> Result<Self, ExperimentError> {
-        let file = File::create(path).map_err(ExperimentError::io(path))?;
-        let mut writer = csv::Writer::from_writer(BufWriter::new(file));
-        writer
-            .write_record(header.iter().map(|h| h.as_ref()))
-            .map_err(ExperimentError::csv(path))?;
-        Ok(Self {
-            writer,
-            record: csv::ByteRecord::new(),
-            buf: ryu::Buffer::new(),
-            path: path.to_owned(),
-        })
-    }
-
-    /// Appends one number to the current row (NaN as an empty field).
-    pub fn number(&mut self, v: f64) {
-        if v.is_finite() {
-            self.record.push_field(self.buf.format_finite(v).as_bytes());
-        } else if v.is_nan() {
-            self.record.push_field(b"");
-        } else if v > 0.0 {
-            self.record.push_field(b"inf");
-        } else {
-            self.record.push_field(b"-inf");
-        }
-    }
-
-    /// Appends a point, or three empty fields.
-    pub fn point(&mut self, p: Option<&Point3<f64>>) {
-        match p {
-            Some(p) => p.coords.iter().for_each(|v| self.number(*v)),
-            None => (0..3).for_each(|_| self.record.push_field(b"")),
-        }
-    }
-
-    /// Appends a text field.
-    pub fn text(&mut self, s: &str) {
-        self.record.push_field(s.as_bytes());
-    }
-
-    /// Ends the row.
-    pub fn end_row(&mut self) -> Result<(), ExperimentError> {
-        self.writer
-            .write_byte_record(&self.record)
-            .map_err(ExperimentError::csv(&self.path))?;
-        self.record.clear();
-        Ok(())
-    }
-
-    /// Flushes to disk.
-    pub fn flush(&mut self) -> Result<(), ExperimentError> {
-        self.writer.flush().map_err(ExperimentError::io(&self.path))
-    }
-
-    /// The file written.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-}
-
-impl Drop for RowWriter {
-    fn drop(&mut self) {
-        // Keep what was computed even when a run ends with an error.
-        let _ = self.writer.flush();
-    }
-}
-
-/// `name_x, name_y, name_z`.
-pub fn xyz(name: &str) -> [String; 3] {
-    [
-        format!("{name}_x"),
-        format!("{name}_y"),
-        format!("{name}_z"),
-    ]
-}
+pub use crate::writers::{MEASUREMENT_COLUMNS, RowWriter, xyz};
 
 /// The per-step trace of a kinematic run: a CSV, and a rerun recording with `--rrd`.
 pub struct TraceWriter {
@@ -133,12 +43,13 @@ impl TraceWriter {
         out: &OutputOptions,
         name: &str,
         sidecar: &EstimateConfigFile,
-        setup: &KinematicSetup,
+        estimators: &EstimatorsConfig,
+        dt: f64,
     ) -> Result<Self, ExperimentError> {
         let dir = out.runs_dir();
         let toml_path = dir.join(format!("{name}.toml"));
         write_toml(&toml_path, sidecar)?;
-        let bank = setup.estimators.build()?;
+        let bank = estimators.build()?;
         let labels: Vec<String> = bank.fulcrum_labels().map(str::to_owned).collect();
         let mut trace = Self::create(
             &dir.join(format!("{name}.csv")),
@@ -152,8 +63,8 @@ impl TraceWriter {
                 name,
                 &text,
                 &labels,
-                setup.estimators.instrument_length(),
-                setup.dt,
+                estimators.instrument_length(),
+                dt,
                 RecordOptions::default(),
             )?);
         }

@@ -1,0 +1,143 @@
+//! The shared writers and readers of every experiment: per-step CSV rows, TOML files, serde rows.
+//! (A module of its own so that traces, replays and runs depend on it and not on each other.)
+
+use crate::ExperimentError;
+use fulcrum_sim::EstimatorsConfig;
+use nalgebra::Point3;
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// Measurement columns of a stream, in order: time, wrist position, instrument direction.
+pub const MEASUREMENT_COLUMNS: [&str; 7] = ["t", "p_x", "p_y", "p_z", "i_x", "i_y", "i_z"];
+
+/// Writes CSV rows of f64 fields with the shortest representation that round-trips exactly;
+/// a missing value is an empty field.
+pub struct RowWriter {
+    writer: csv::Writer<BufWriter<File>>,
+    record: csv::ByteRecord,
+    buf: ryu::Buffer,
+    path: PathBuf,
+}
+
+impl RowWriter {
+    /// Creates `path` and writes the header.
+    pub fn create<S: AsRef<str>>(path: &Path, header: &[S]) -> Result<Self, ExperimentError> {
+        let file = File::create(path).map_err(ExperimentError::io(path))?;
+        let mut writer = csv::Writer::from_writer(BufWriter::new(file));
+        writer
+            .write_record(header.iter().map(|h| h.as_ref()))
+            .map_err(ExperimentError::csv(path))?;
+        Ok(Self {
+            writer,
+            record: csv::ByteRecord::new(),
+            buf: ryu::Buffer::new(),
+            path: path.to_owned(),
+        })
+    }
+
+    /// Appends one number to the current row (NaN as an empty field).
+    pub fn number(&mut self, v: f64) {
+        if v.is_finite() {
+            self.record.push_field(self.buf.format_finite(v).as_bytes());
+        } else if v.is_nan() {
+            self.record.push_field(b"");
+        } else if v > 0.0 {
+            self.record.push_field(b"inf");
+        } else {
+            self.record.push_field(b"-inf");
+        }
+    }
+
+    /// Appends a point, or three empty fields.
+    pub fn point(&mut self, p: Option<&Point3<f64>>) {
+        match p {
+            Some(p) => p.coords.iter().for_each(|v| self.number(*v)),
+            None => (0..3).for_each(|_| self.record.push_field(b"")),
+        }
+    }
+
+    /// Appends a text field.
+    pub fn text(&mut self, s: &str) {
+        self.record.push_field(s.as_bytes());
+    }
+
+    /// Ends the row.
+    pub fn end_row(&mut self) -> Result<(), ExperimentError> {
+        self.writer
+            .write_byte_record(&self.record)
+            .map_err(ExperimentError::csv(&self.path))?;
+        self.record.clear();
+        Ok(())
+    }
+
+    /// Flushes to disk.
+    pub fn flush(&mut self) -> Result<(), ExperimentError> {
+        self.writer.flush().map_err(ExperimentError::io(&self.path))
+    }
+
+    /// The file written.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for RowWriter {
+    fn drop(&mut self) {
+        // Keep what was computed even when a run ends with an error.
+        let _ = self.writer.flush();
+    }
+}
+
+/// `name_x, name_y, name_z`.
+pub fn xyz(name: &str) -> [String; 3] {
+    [
+        format!("{name}_x"),
+        format!("{name}_y"),
+        format!("{name}_z"),
+    ]
+}
+
+/// The file `fulcrum estimate --config` reads: an `[estimators]` table and, in the sidecar files
+/// the experiments write, a `[run]` table saying where the stream came from (ignored here).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimateConfigFile {
+    /// What runs.
+    #[serde(default)]
+    pub estimators: EstimatorsConfig,
+    /// Provenance, free-form.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<toml::Table>,
+}
+
+/// Reads a TOML file, naming the file in any error.
+pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ExperimentError> {
+    let text = std::fs::read_to_string(path).map_err(ExperimentError::io(path))?;
+    toml::from_str(&text).map_err(|e| ExperimentError::Toml {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })
+}
+
+/// Writes a TOML file.
+pub fn write_toml<T: Serialize>(path: &Path, value: &T) -> Result<(), ExperimentError> {
+    let text = toml::to_string(value).map_err(|e| ExperimentError::Toml {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })?;
+    std::fs::write(path, text).map_err(ExperimentError::io(path))
+}
+
+/// Writes serde rows as a CSV with a header.
+pub fn write_rows<T: serde::Serialize>(
+    path: &std::path::Path,
+    rows: &[T],
+) -> Result<(), ExperimentError> {
+    let mut w = csv::Writer::from_path(path).map_err(ExperimentError::csv(path))?;
+    for r in rows {
+        w.serialize(r).map_err(ExperimentError::csv(path))?;
+    }
+    w.flush().map_err(ExperimentError::io(path))
+}
