@@ -1,10 +1,9 @@
 //! Recordings of kinematic runs (the paper's Sec. V-A experiments): no robot, only the wrist,
 //! the measured instrument axis, the true fulcrum and every estimate.
 
-use crate::{
-    EstimateMarks, RecordError, RecordOptions, RrdTarget, SeriesBatch, entity_name, open, p32,
-    rerun_err, time_panel,
-};
+use crate::blueprint::time_panel;
+use crate::series::{EstimateMarks, SeriesBatch};
+use crate::{RecordError, RecordOptions, RrdTarget, entity_name, open, p32, rerun_err};
 use fulcrum_estimation::{FulcrumOutput, Sample, alt_azimuth};
 use nalgebra::{Point3, Vector3};
 use rerun::RecordingStream;
