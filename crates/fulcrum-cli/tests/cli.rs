@@ -289,3 +289,48 @@ fn a_short_sweep_writes_its_csv_and_summary() {
             .exists()
     );
 }
+
+#[test]
+fn a_flag_of_another_experiment_is_refused_by_the_parser() {
+    // Each experiment is its own subcommand: clap refuses what does not apply (exit 2).
+    let out = fulcrum(&["experiment", "haptic-wall", "--levels-deg", "1"]);
+    fails_with(&out, &["--levels-deg"]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = fulcrum(&["experiment", "noise", "--noise-std-deg", "0.3"]);
+    fails_with(&out, &["--noise-std-deg"]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+/// Regression: the moving-fulcrum experiment overwrote the EKF's σα given with `--config` with
+/// the injected noise, silently.
+#[test]
+fn moving_fulcrum_honours_the_ekf_sigma_given_with_config() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cfg = dir.path().join("estimators.toml");
+    std::fs::write(&cfg, "[estimators.ekf]\nangle_measurement_std_deg = 1.5\n").expect("writes");
+    let out_dir = dir.path().join("out");
+    let out = fulcrum(&[
+        "experiment",
+        "moving-fulcrum",
+        "--config",
+        cfg.to_str().expect("utf-8"),
+        "--seeds",
+        "1",
+        "--duration",
+        "14",
+        "--no-plots",
+        "--out",
+        out_dir.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let sidecar = std::fs::read_to_string(out_dir.join("runs/moving-fulcrum_S00.toml"))
+        .expect("the run's sidecar");
+    assert!(
+        sidecar.contains("angle_measurement_std_deg = 1.5"),
+        "the EKF did not run with the configured σα:\n{sidecar}"
+    );
+}
