@@ -6,7 +6,7 @@
 //! moment, an optional axial friction. Each model is one file here: its struct is what the
 //! scene's TOML deserializes into, and it validates its own parameters. A new lateral model is
 //! one file (a struct with `Serialize`/`Deserialize`, `validate()` and [`BodyWall`]) plus one
-//! line in [`lateral_models!`] below that names it. A model that needs no scene syntax runs in a
+//! line in the `lateral_models!` list below that names it. A model that needs no scene syntax runs in a
 //! full world through [`crate::world::WorldBuilder::body_wall`].
 //!
 //! Ranges from the literature, for choosing parameters: lateral trocar/abdominal-wall stiffness
