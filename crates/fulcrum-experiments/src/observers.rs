@@ -50,7 +50,7 @@ impl SlideTracker {
 }
 
 /// The per-step CSV of a run: measurement, truth, controller, hand, wall, every estimate.
-fn step_header(world: &World, fulcrum_labels: &[String], tip_labels: &[String]) -> Vec<String> {
+fn step_header(world: &World) -> Vec<String> {
     let mut header: Vec<String> = MEASUREMENT_COLUMNS.iter().map(|s| s.to_string()).collect();
     for c in ["true_p", "true_tip", "true_f", "target", "wall_force"] {
         header.extend(xyz(c));
@@ -65,9 +65,9 @@ fn step_header(world: &World, fulcrum_labels: &[String], tip_labels: &[String]) 
         header.extend(["penetration_true", "penetration_estimated"].map(String::from));
         header.extend(xyz("haptic_force"));
     }
-    fulcrum_labels.iter().for_each(|l| header.extend(xyz(l)));
-    tip_labels
-        .iter()
+    let bank = world.estimators();
+    bank.fulcrum_labels().for_each(|l| header.extend(xyz(l)));
+    bank.tip_labels()
         .for_each(|l| header.extend(xyz(&format!("tip_{l}"))));
     header
 }
@@ -110,15 +110,8 @@ pub struct StepCsv {
 impl StepCsv {
     /// Creates `path` with the header for `world`.
     pub fn create(path: &Path, world: &World) -> Result<Self, ExperimentError> {
-        let fulcrum_labels: Vec<String> = world
-            .estimators()
-            .fulcrum_labels()
-            .map(str::to_owned)
-            .collect();
-        let tip_labels: Vec<String> = world.estimators().tip_labels().map(str::to_owned).collect();
-        let header = step_header(world, &fulcrum_labels, &tip_labels);
         Ok(Self {
-            writer: RowWriter::create(path, &header)?,
+            writer: RowWriter::create(path, &step_header(world))?,
         })
     }
 }

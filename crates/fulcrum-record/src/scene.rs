@@ -3,7 +3,7 @@
 
 use crate::blueprint::send_blueprint;
 use crate::geometry::{log_robot_shapes, log_virtual_wall};
-use crate::series::{EstimateMarks, SeriesBatch};
+use crate::series::{EstimateMarks, SeriesBatch, log_truth_point};
 use crate::{RecordError, RecordOptions, RrdTarget, entity_name, open, p32, rerun_err};
 use fulcrum_estimation::alt_azimuth;
 use fulcrum_sim::run::{Flow, Observer, RunOutcome};
@@ -208,12 +208,13 @@ impl RrdRecorder {
             )?;
         }
         let truth = &r.truth;
-        rec.log(
+        log_truth_point(
+            rec,
             "world/truth/incision",
-            &rerun::Points3D::new([p32(&truth.incision_world)])
-                .with_radii([0.004])
-                .with_colors([rerun::Color::from_rgb(0, 0, 0)])
-                .with_labels(["incision"]),
+            &truth.incision_world,
+            0.004,
+            [0, 0, 0],
+            Some("incision"),
         )?;
         rec.log(
             "world/truth/instrument",
@@ -226,12 +227,13 @@ impl RrdRecorder {
         }
         self.trail.push_back(truth.tip_world);
         let trail: Vec<[f32; 3]> = self.trail.iter().map(p32).collect();
-        rec.log(
+        log_truth_point(
+            rec,
             "world/truth/tip",
-            &rerun::Points3D::new([p32(&truth.tip_world)])
-                .with_radii([0.003])
-                .with_colors([rerun::Color::from_rgb(0, 0, 0)])
-                .with_labels(["true tip"]),
+            &truth.tip_world,
+            0.003,
+            [0, 0, 0],
+            Some("true tip"),
         )?;
         rec.log(
             "world/truth/tip_trail",

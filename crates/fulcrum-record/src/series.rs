@@ -144,3 +144,22 @@ impl EstimateMarks {
         Ok(())
     }
 }
+
+/// Logs one marked point of the truth (incision, fulcrum, tip, wrist): `radius` m, grey level
+/// `rgb`, with an optional label.
+pub(crate) fn log_truth_point(
+    rec: &RecordingStream,
+    path: &str,
+    p: &Point3<f64>,
+    radius: f32,
+    rgb: [u8; 3],
+    label: Option<&str>,
+) -> Result<(), rerun::RecordingStreamError> {
+    let points = rerun::Points3D::new([p32(p)])
+        .with_radii([radius])
+        .with_colors([rerun::Color::from_rgb(rgb[0], rgb[1], rgb[2])]);
+    match label {
+        Some(l) => rec.log(path, &points.with_labels([l])),
+        None => rec.log(path, &points),
+    }
+}

@@ -2,7 +2,7 @@
 //! the measured instrument axis, the true fulcrum and every estimate.
 
 use crate::blueprint::time_panel;
-use crate::series::{EstimateMarks, SeriesBatch};
+use crate::series::{EstimateMarks, SeriesBatch, log_truth_point};
 use crate::{RecordError, RecordOptions, RrdTarget, entity_name, open, p32, rerun_err};
 use fulcrum_estimation::{FulcrumOutput, Sample, alt_azimuth};
 use nalgebra::{Point3, Vector3};
@@ -119,19 +119,15 @@ impl StreamRecorder {
         let rec = &self.rec;
         rec.set_time_sequence("step", step as i64);
         rec.set_duration_secs("sim_time", sample.t);
-        rec.log(
+        log_truth_point(
+            rec,
             "world/truth/fulcrum",
-            &rerun::Points3D::new([p32(f_true)])
-                .with_radii([0.004])
-                .with_colors([rerun::Color::from_rgb(0, 0, 0)])
-                .with_labels(["fulcrum"]),
+            f_true,
+            0.004,
+            [0, 0, 0],
+            Some("fulcrum"),
         )?;
-        rec.log(
-            "world/truth/wrist",
-            &rerun::Points3D::new([p32(p_true)])
-                .with_radii([0.004])
-                .with_colors([rerun::Color::from_rgb(90, 90, 100)]),
-        )?;
+        log_truth_point(rec, "world/truth/wrist", p_true, 0.004, [90, 90, 100], None)?;
         let d = Vector3::from(sample.dir_world);
         if d.iter().all(|v| v.is_finite()) {
             let p = Point3::from(sample.p_world);
