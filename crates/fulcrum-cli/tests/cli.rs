@@ -334,3 +334,96 @@ fn moving_fulcrum_honours_the_ekf_sigma_given_with_config() {
         "the EKF did not run with the configured σα:\n{sidecar}"
     );
 }
+
+const CIRCLE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/circle.toml");
+
+/// Regression (issue 11's examples): sizes and rates far beyond any use are refused up front
+/// with the flag or field, in readable notation, instead of a panic, an abort or a hang.
+#[test]
+fn absurd_sizes_and_rates_are_refused_before_anything_runs() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().to_str().expect("utf-8");
+    let o = fulcrum(&["run", CIRCLE, "--rrd-3d-hz", "1e300", "--out", out]);
+    fails_with(&o, &["--rrd-3d-hz", "1e300", "(0, 10000]"]);
+    let o = fulcrum(&["sweep", CIRCLE, "--seeds", "100000000", "--out", out]);
+    fails_with(&o, &["--seeds", "100000000"]);
+    let o = fulcrum(&["run", CIRCLE, "--duration", "1e300", "--out", out]);
+    fails_with(&o, &["--duration", "1e300"]);
+    for (from, to, field) in [
+        ("seed = 1", "seed = 1\ndt = 1e-300", "dt"),
+        (
+            "seed = 1",
+            "seed = 1\nphysics_substeps = 4611686018427387904",
+            "physics_substeps",
+        ),
+        ("seed = 1", "seed = 1\ngravity = [0.0, 0.0, nan]", "gravity"),
+        (
+            "stiffness = 2000.0",
+            "stiffness = 1e300",
+            "body_wall.lateral.stiffness",
+        ),
+    ] {
+        let text = std::fs::read_to_string(CIRCLE).expect("reads");
+        assert!(text.contains(from), "circle.toml has no {from:?}");
+        let scene = dir.path().join("mutated.toml");
+        std::fs::write(
+            &scene,
+            text.replacen(from, to, 1).replace(
+                "../urdf/",
+                &format!("{}/../../urdf/", env!("CARGO_MANIFEST_DIR")),
+            ),
+        )
+        .expect("writes");
+        let o = fulcrum(&["check-scene", scene.to_str().expect("utf-8")]);
+        fails_with(&o, &["mutated.toml", field]);
+        // No 300-digit numbers in a message.
+        assert!(String::from_utf8_lossy(&o.stderr).len() < 400, "{o:?}");
+    }
+}
+
+/// SIGTERM and SIGHUP (what CI runners and batch schedulers send) end a run as cleanly as
+/// Ctrl-C: exit 0, every CSV row whole, the summary written.
+#[test]
+fn sigterm_and_sighup_end_a_run_cleanly() {
+    for signal in ["-TERM", "-HUP", "-INT"] {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let out = dir.path().to_str().expect("utf-8");
+        let child = Command::new(env!("CARGO_BIN_EXE_fulcrum"))
+            .args(["run", CIRCLE, "--duration", "600", "--no-rrd", "--out", out])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("starts");
+        // Let it write some steps.
+        let csv = dir.path().join("circle.csv");
+        let started = std::time::Instant::now();
+        while std::fs::metadata(&csv).map_or(0, |m| m.len()) < 200_000 {
+            assert!(started.elapsed().as_secs() < 60, "no rows after 60 s");
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        let killed = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .expect("kill");
+        assert!(killed.success());
+        let o = child.wait_with_output().expect("ends");
+        assert!(
+            o.status.success(),
+            "{signal}: exit {:?}\n{}",
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(String::from_utf8_lossy(&o.stdout).contains("interrupted after"));
+        let text = std::fs::read_to_string(&csv).expect("csv");
+        assert!(text.ends_with('\n'), "{signal}: the last row was cut");
+        let width = text.lines().next().map_or(0, |h| h.split(',').count());
+        assert!(
+            text.lines().all(|l| l.split(',').count() == width),
+            "{signal}: a row of another width"
+        );
+        assert!(
+            dir.path().join("circle-summary.csv").exists(),
+            "{signal}: no summary"
+        );
+    }
+}

@@ -96,14 +96,22 @@ pub(crate) fn in_open_unit_interval(field: &'static str, value: f64) -> Result<(
     }
 }
 
+/// The largest buffer or window an estimator allocates, slots: a million axes is 1000 s of
+/// motion at 1 kHz and tens of MB; 2^62 slots would abort the process allocating.
+pub const MAX_BUFFER_LEN: usize = 1_000_000;
+
 pub(crate) fn at_least(field: &'static str, value: usize, min: usize) -> Result<(), ParamError> {
-    if value >= min {
+    if (min..=MAX_BUFFER_LEN).contains(&value) {
         Ok(())
     } else {
         Err(ParamError::CountOutOfRange {
             field,
             value,
-            requirement: if min == 2 { "≥ 2" } else { "≥ 1" },
+            requirement: if min == 2 {
+                "in [2, 1000000]"
+            } else {
+                "in [1, 1000000]"
+            },
         })
     }
 }

@@ -199,7 +199,9 @@ pub fn run_bench(
     // (long enough that the median over rounds is stable to about 1 %).
     let steps = |world: &mut World, n: u64| -> Result<f64, ExperimentError> {
         let none: &mut [&mut dyn Observer<ExperimentError>] = &mut [];
-        Ok(Runner::for_steps(n).run(world, none)?.wall_clock / n as f64)
+        let outcome = Runner::for_steps(n).run(world, none)?;
+        crate::error::check_diverged("the benchmark scene", &outcome, world.dt())?;
+        Ok(outcome.wall_clock / n as f64)
     };
     steps(&mut world, 2000)?;
     let v = (0..o.rounds)

@@ -73,6 +73,22 @@ pub enum ExperimentError {
     /// A scene or its robot is invalid.
     #[error(transparent)]
     Scene(#[from] fulcrum_sim::world::WorldError),
+    /// The simulation diverged: the run stopped there, every step before it is in the outputs.
+    #[error(
+        "{scene}: the simulation diverged at step {step} (t = {t} s): {quantity} went non-finite or out of bounds; every step before it was kept. Likely cause: a stiffness, damping or gain too high for dt = {dt} s (try more physics_substeps or a smaller dt), or an absurd input (a force, a position)"
+    )]
+    Diverged {
+        /// The scene.
+        scene: String,
+        /// The step that diverged.
+        step: u64,
+        /// Its time, s.
+        t: f64,
+        /// What diverged.
+        quantity: &'static str,
+        /// The scene's control period, s.
+        dt: f64,
+    },
     /// Recording to rerun failed.
     #[error(transparent)]
     Record(#[from] fulcrum_record::RecordError),
@@ -103,5 +119,25 @@ impl ExperimentError {
             value: value.to_string(),
             requirement: requirement.into(),
         }
+    }
+}
+
+/// `Err(Diverged)` when the run of `scene` (control period `dt`) ended by diverging.
+pub fn check_diverged(
+    scene: &str,
+    outcome: &fulcrum_sim::run::RunOutcome,
+    dt: f64,
+) -> Result<(), ExperimentError> {
+    match outcome.stop {
+        fulcrum_sim::run::StopCause::Diverged { step, t, quantity } => {
+            Err(ExperimentError::Diverged {
+                scene: scene.to_owned(),
+                step,
+                t,
+                quantity,
+                dt,
+            })
+        }
+        _ => Ok(()),
     }
 }

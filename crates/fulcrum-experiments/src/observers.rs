@@ -213,11 +213,17 @@ impl SummaryObserver {
         };
         let bank = world.estimators();
         let mut rows = Vec::new();
+        // A quantity with no sample (an estimator that never produced an estimate in the
+        // window) has no row: a summary never reports NaN as a result.
         for (l, a) in bank.fulcrum_labels().zip(&self.fulcrum) {
-            rows.push(row(a, "fulcrum_error_m", l));
+            if a.stats().samples > 0 {
+                rows.push(row(a, "fulcrum_error_m", l));
+            }
         }
         for (l, a) in bank.tip_labels().zip(&self.tips) {
-            rows.push(row(a, "tip_error_m", l));
+            if a.stats().samples > 0 {
+                rows.push(row(a, "tip_error_m", l));
+            }
         }
         for (q, a) in WORLD_QUANTITIES.iter().zip(&self.world) {
             if a.stats().samples > 0 {

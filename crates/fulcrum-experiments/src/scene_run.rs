@@ -140,8 +140,12 @@ pub fn run_scene_value(
     on_step: impl FnMut(u64, u64) -> bool,
 ) -> Result<RunSummary, ExperimentError> {
     if let Some(d) = options.duration {
-        if !(d > 0.0 && d.is_finite()) {
-            return Err(ExperimentError::param("--duration", d, "> 0 s"));
+        if !(d > 0.0 && d <= fulcrum_sim::scene::MAX_DURATION) {
+            return Err(ExperimentError::param(
+                "--duration",
+                fulcrum_sim::scene::number_text(d),
+                "in (0, 1e7] s",
+            ));
         }
         scene.duration = d;
     }
@@ -181,6 +185,7 @@ pub fn run_scene_value(
     }
     observers.push(&mut progress);
     let outcome = runner.run(&mut world, &mut observers)?;
+    crate::error::check_diverged(&name, &outcome, scene.dt)?;
     let summary = summary.summary(&name, &outcome, &world);
     if let Some(o) = outputs {
         write_rows(&o.dir.join(format!("{name}-summary.csv")), &summary.rows)?;

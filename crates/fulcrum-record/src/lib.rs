@@ -53,6 +53,44 @@ pub struct RecordOptions {
     pub trail_seconds: f64,
 }
 
+impl RecordOptions {
+    /// Checks the rates and sizes (a 1e300 Hz 3D rate asked for a trail of 2^64 points).
+    pub fn validate(&self) -> Result<(), RecordError> {
+        let bad = |field: &'static str, value: String, requirement: &'static str| {
+            Err(RecordError::Invalid {
+                field,
+                value,
+                requirement,
+            })
+        };
+        if !(self.rate_3d_hz > 0.0 && self.rate_3d_hz <= 10_000.0) {
+            return bad(
+                "rate_3d_hz",
+                format!("{:e}", self.rate_3d_hz),
+                "in (0, 10000] Hz",
+            );
+        }
+        if !(1..=1_000_000).contains(&self.series_every) {
+            return bad(
+                "series_every",
+                self.series_every.to_string(),
+                "in [1, 1000000]",
+            );
+        }
+        if !(1..=1_000_000).contains(&self.batch_rows) {
+            return bad("batch_rows", self.batch_rows.to_string(), "in [1, 1000000]");
+        }
+        if !(self.trail_seconds >= 0.0 && self.trail_seconds <= 60.0) {
+            return bad(
+                "trail_seconds",
+                format!("{:e}", self.trail_seconds),
+                "in [0, 60] s",
+            );
+        }
+        Ok(())
+    }
+}
+
 impl Default for RecordOptions {
     fn default() -> Self {
         Self {
@@ -68,6 +106,16 @@ impl Default for RecordOptions {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum RecordError {
+    /// A recording option out of range.
+    #[error("recording option {field} = {value} is invalid: it must be {requirement}")]
+    Invalid {
+        /// The option.
+        field: &'static str,
+        /// Its value.
+        value: String,
+        /// What it must be.
+        requirement: &'static str,
+    },
     /// The rerun SDK refused (file not writable, no viewer to spawn or connect to, …).
     #[error("{target}: {message}")]
     Rerun {

@@ -40,6 +40,7 @@ impl RrdRecorder {
         world: &World,
         options: RecordOptions,
     ) -> Result<Self, RecordError> {
+        options.validate()?;
         let (rec, target_name) = open(target, scene_name)?;
         Self::with_stream(rec, target_name.clone(), scene_text, world, options)
             .map_err(|e| rerun_err(&target_name)(e.to_string()))

@@ -31,6 +31,7 @@ impl StreamRecorder {
         dt: f64,
         options: RecordOptions,
     ) -> Result<Self, RecordError> {
+        options.validate()?;
         let (rec, target_name) = open(target, name)?;
         let mut batch = SeriesBatch::new(options.batch_rows);
         let setup = |rec: &RecordingStream,

@@ -3,6 +3,10 @@
 //! the run, where every observer is finished (files flushed, recordings closed) whatever ended
 //! it — an error included.
 //!
+//! A step whose report shows the simulation diverged (NaN, infinite, or a wrist beyond any reach)
+//! ends the run with [`StopCause::Diverged`] before the observers see it: what ran before is
+//! kept, nothing NaN is recorded.
+//!
 //! Everything that watches a run is an [`Observer`] of the step reports: the per-step CSV, the
 //! rerun recording, the summary statistics, the haptic slide tracker, a progress bar. This is
 //! rapier's shape (`PhysicsPipeline::step` takes hooks and event handlers instead of growing a
@@ -35,6 +39,16 @@ pub enum StopCause {
     Observer,
     /// An observer failed (its error is what [`Runner::run`] returns).
     Failed,
+    /// The simulation diverged on step `step` (at `t` s): `quantity` was not finite or beyond
+    /// physical bounds ([`StepReport::divergence`]). That step is not passed to the observers.
+    Diverged {
+        /// The step.
+        step: u64,
+        /// Its time, s.
+        t: f64,
+        /// What diverged.
+        quantity: &'static str,
+    },
 }
 
 /// How a run went.
@@ -181,6 +195,14 @@ impl<'a> Runner<'a> {
                 break;
             }
             let report = world.step();
+            if let Some(quantity) = report.divergence() {
+                stop = StopCause::Diverged {
+                    step: report.step,
+                    t: report.t,
+                    quantity,
+                };
+                break;
+            }
             done += 1;
             let mut flow = Flow::Continue;
             for o in observers.iter_mut() {

@@ -401,7 +401,7 @@ impl Scene {
         let bad = |field: &str, value: f64, requirement: &'static str| SceneError::Invalid {
             path: path.to_owned(),
             field: field.into(),
-            value: value.to_string(),
+            value: number_text(value),
             requirement,
         };
         let positive = |field: &str, v: f64| {
@@ -418,11 +418,50 @@ impl Scene {
                 Err(bad(field, v, "finite and ≥ 0"))
             }
         };
-        positive("duration", self.duration)?;
-        positive("dt", self.dt)?;
-        if self.physics_substeps == 0 {
-            return Err(bad("physics_substeps", 0.0, "≥ 1"));
+        // Every number of the scene, wherever it is: finite and of a magnitude no physical
+        // quantity here reaches (1e300 m, 2^62 slots), with the field as written.
+        // (The seed may be any u64, which TOML's i64 cannot hold: it is not checked here.)
+        let unseeded = Scene {
+            seed: 0,
+            ..self.clone()
+        };
+        let tree = toml::Value::try_from(&unseeded).map_err(|e| SceneError::Parse {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        check_numbers(&tree, "", path)?;
+        let within = |field: &str, v: f64, lo: f64, hi: f64, requirement: &'static str| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(bad(field, v, requirement))
+            }
+        };
+        within("dt", self.dt, 1e-6, 0.1, "in [1e-6, 0.1] s")?;
+        within(
+            "duration",
+            self.duration,
+            1e-9,
+            MAX_DURATION,
+            "in (0, 1e7] s",
+        )?;
+        if self.duration / self.dt > MAX_STEPS {
+            return Err(SceneError::Invalid {
+                path: path.to_owned(),
+                field: "duration / dt".into(),
+                value: format!("{} steps", number_text(self.duration / self.dt)),
+                requirement: "at most 1e10 steps",
+            });
         }
+        if !(1..=MAX_SUBSTEPS).contains(&self.physics_substeps) {
+            return Err(bad(
+                "physics_substeps",
+                self.physics_substeps as f64,
+                "in [1, 1000]",
+            ));
+        }
+        let g = Vector3::from(self.gravity).norm();
+        within("gravity", g, 0.0, 100.0, "a vector of at most 100 m/s²")?;
         positive("robot.instrument_length", self.robot.instrument_length)?;
         if Vector3::from(self.robot.instrument_axis).norm() == 0.0 {
             return Err(bad("robot.instrument_axis", 0.0, "a non-zero vector"));
@@ -585,5 +624,57 @@ impl Scene {
                 value: e.source.to_string(),
                 requirement: "valid estimator parameters",
             })
+    }
+}
+
+/// The longest scene, s (about four months simulated).
+pub const MAX_DURATION: f64 = 1e7;
+/// The most steps a scene may ask for.
+pub const MAX_STEPS: f64 = 1e10;
+/// The most physics substeps per control step.
+pub const MAX_SUBSTEPS: usize = 1000;
+/// The largest magnitude of any number in a scene: no quantity here (m, s, N, N/m, Hz, counts)
+/// comes near it, so a larger one is a typo or an attack, not a setting.
+pub const MAX_MAGNITUDE: f64 = 1e9;
+
+/// A number as an error message shows it: plain when short, in scientific notation when it
+/// would print hundreds of digits.
+pub fn number_text(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e7).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
+/// Every number under `value` (at dotted path `at`): finite and at most [`MAX_MAGNITUDE`]; the
+/// seed may be any 64-bit value.
+fn check_numbers(value: &toml::Value, at: &str, path: &Path) -> Result<(), SceneError> {
+    let bad = |v: String| SceneError::Invalid {
+        path: path.to_owned(),
+        field: at.to_owned(),
+        value: v,
+        requirement: "finite and at most 1e9 in magnitude",
+    };
+    match value {
+        toml::Value::Float(f) if !(f.is_finite() && f.abs() <= MAX_MAGNITUDE) => {
+            Err(bad(number_text(*f)))
+        }
+        toml::Value::Integer(i) if at != "seed" && (*i as f64).abs() > MAX_MAGNITUDE => {
+            Err(bad(i.to_string()))
+        }
+        toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| {
+            let child = if at.is_empty() {
+                k.clone()
+            } else {
+                format!("{at}.{k}")
+            };
+            check_numbers(v, &child, path)
+        }),
+        toml::Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .try_for_each(|(k, v)| check_numbers(v, &format!("{at}[{k}]"), path)),
+        _ => Ok(()),
     }
 }

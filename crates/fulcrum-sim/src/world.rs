@@ -99,6 +99,43 @@ pub struct StepReport {
     pub wall: Option<WallReport>,
 }
 
+/// Farther than this from the incision (m), the instrument has left any arm's reach: the physics
+/// has blown up even if every number is still finite.
+pub const DIVERGED_DISTANCE: f64 = 100.0;
+
+impl StepReport {
+    /// The first quantity of the report that shows the simulation diverged: a non-finite truth,
+    /// force or torque, or a wrist beyond [`DIVERGED_DISTANCE`] from the incision. (A NaN
+    /// *measurement* is a lost sample, not a divergence.)
+    pub fn divergence(&self) -> Option<&'static str> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        let t = &self.truth;
+        let checks: [(&'static str, bool); 6] = [
+            // The forces first: a force that went NaN is the cause, the positions its effect.
+            (
+                "the hand force",
+                self.hand.is_none_or(|h| finite(h.force_world.as_slice())),
+            ),
+            (
+                "the body-wall force",
+                finite(self.body_wall_force_world.as_slice())
+                    && self.body_wall_deflection.is_finite(),
+            ),
+            ("the joint torques", finite(&self.torques)),
+            (
+                "the wrist position",
+                finite(t.wrist_world.coords.as_slice()),
+            ),
+            ("the tip position", finite(t.tip_world.coords.as_slice())),
+            (
+                "the wrist's distance to the incision (beyond 100 m)",
+                (t.wrist_world - t.incision_world).norm() <= DIVERGED_DISTANCE,
+            ),
+        ];
+        checks.iter().find(|(_, ok)| !ok).map(|(what, _)| *what)
+    }
+}
+
 /// The hand in one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HandReport {

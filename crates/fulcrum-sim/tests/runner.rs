@@ -101,3 +101,59 @@ fn an_observer_error_ends_the_run_and_the_others_are_still_finished() {
     assert_eq!(other.finished, Some((3, StopCause::Failed)));
     assert_eq!(failing.finished, Some((3, StopCause::Failed)));
 }
+
+/// A body wall that turns to NaN on its 100th call: the simulation diverges.
+struct Poisoned {
+    calls: std::sync::atomic::AtomicU32,
+}
+
+impl fulcrum_sim::body_wall::BodyWall for Poisoned {
+    fn wrench(
+        &self,
+        _s: &fulcrum_sim::body_wall::ShaftState,
+        _dt: f64,
+    ) -> fulcrum_sim::body_wall::BodyWallWrench {
+        let calls = 1 + self
+            .calls
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let v = if calls >= 100 { f64::NAN } else { 0.0 };
+        fulcrum_sim::body_wall::BodyWallWrench {
+            force_world: nalgebra::Vector3::new(v, 0.0, 0.0),
+            torque_world: nalgebra::Vector3::zeros(),
+        }
+    }
+    fn stored_energy(&self, _s: &fulcrum_sim::body_wall::ShaftState) -> f64 {
+        0.0
+    }
+}
+
+#[test]
+fn a_diverging_world_ends_the_run_naming_the_step_and_the_observers_never_see_nan() {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenes/circle.toml");
+    let scene = fulcrum_sim::scene::Scene::load(&p).expect("loads");
+    let mut world = World::builder(&scene, &p)
+        .body_wall(Box::new(Poisoned {
+            calls: std::sync::atomic::AtomicU32::new(0),
+        }))
+        .build()
+        .expect("builds");
+    let mut probe = Probe::default();
+    let o = Runner::for_steps(1000)
+        .run(&mut world, &mut [&mut probe])
+        .expect("an observer error it is not");
+    match o.stop {
+        StopCause::Diverged { step, t, quantity } => {
+            assert_eq!(step, 100);
+            assert!((t - 0.1).abs() < 1e-12);
+            assert_eq!(quantity, "the body-wall force");
+        }
+        other => panic!("expected a divergence, got {other:?}"),
+    }
+    // Every step before it was observed, the diverged one was not, and the end was reported.
+    assert_eq!(probe.steps, (1..=99).collect::<Vec<_>>());
+    assert_eq!(o.steps, 99);
+    assert!(matches!(
+        probe.finished,
+        Some((99, StopCause::Diverged { .. }))
+    ));
+}

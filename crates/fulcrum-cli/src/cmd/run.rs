@@ -1,13 +1,12 @@
 //! `fulcrum run`: a scene headless.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use fulcrum_experiments::{RunOptions, RunOutputs, SummaryWindow, run_scene};
 use fulcrum_record::{RecordOptions, RrdTarget, rrd_path};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 
 #[derive(Args)]
 pub struct RunArgs {
@@ -44,9 +43,9 @@ pub struct RunArgs {
 }
 
 pub fn run(args: RunArgs) -> Result<()> {
-    if !(args.rrd_3d_hz > 0.0 && args.rrd_3d_hz.is_finite()) {
+    if !(args.rrd_3d_hz > 0.0 && args.rrd_3d_hz <= 10_000.0) {
         bail!(
-            "--rrd-3d-hz = {} is invalid: it must be > 0",
+            "--rrd-3d-hz = {:e} is invalid: it must be in (0, 10000] Hz",
             args.rrd_3d_hz
         );
     }
@@ -75,12 +74,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     };
     // Ctrl-C ends the run after the current step: the CSV and the recording keep every
     // finished step and stay valid.
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
-            .context("installing the Ctrl-C handler")?;
-    }
+    let interrupted = crate::util::interrupt_flag()?;
     let bar = ProgressBar::new(0);
     bar.set_style(
         ProgressStyle::with_template(

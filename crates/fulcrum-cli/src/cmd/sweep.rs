@@ -8,8 +8,7 @@ use fulcrum_experiments::{
     run_scene_sweep, summarise_sweep,
 };
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 #[derive(Args)]
@@ -103,12 +102,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         )),
         planned.elapsed().as_secs_f64()
     );
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
-            .context("installing the Ctrl-C handler")?;
-    }
+    let interrupted = crate::util::interrupt_flag()?;
     let bar = progress_bar(owned);
     let started = Instant::now();
     let outcome = run_scene_sweep(

@@ -128,6 +128,7 @@ pub(crate) fn run_trial(
         observers.push(rec);
     }
     let outcome = Runner::for_duration(&world, scene.duration).run(&mut world, &mut observers)?;
+    crate::error::check_diverged(&trial_name(trial), &outcome, scene.dt)?;
     let stop = outcome.hand_stop().map(|(r, _)| r);
     let TrialObserver {
         tracker,

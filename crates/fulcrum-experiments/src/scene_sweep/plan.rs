@@ -100,16 +100,29 @@ pub(crate) fn set_path(
     Ok(())
 }
 
+/// The most seeds of a sweep.
+pub const MAX_SEEDS: usize = 1_000_000;
+/// The most runs (points × seeds) of a sweep.
+pub const MAX_RUNS: usize = 10_000_000;
+
 /// Checks `spec` and builds every point of its grid (path, type, range, the world and its
 /// URDF), before anything runs.
 pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
-    if spec.seeds == 0 {
-        return Err(ExperimentError::param("--seeds", 0, "≥ 1"));
+    if !(1..=MAX_SEEDS).contains(&spec.seeds) {
+        return Err(ExperimentError::param(
+            "--seeds",
+            spec.seeds,
+            "in [1, 1000000]",
+        ));
     }
     if let Some(d) = spec.duration
-        && !(d > 0.0 && d.is_finite())
+        && !(d > 0.0 && d <= fulcrum_sim::scene::MAX_DURATION)
     {
-        return Err(ExperimentError::param("--duration", d, "> 0 s"));
+        return Err(ExperimentError::param(
+            "--duration",
+            fulcrum_sim::scene::number_text(d),
+            "in (0, 1e7] s",
+        ));
     }
     let mut names = BTreeSet::new();
     for p in &spec.set {
@@ -128,6 +141,14 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
     })?;
     let sizes: Vec<usize> = spec.set.iter().map(|p| p.values.len()).collect();
     let count: usize = sizes.iter().product();
+    // Every point is built (URDF included) before anything runs: bound the grid first.
+    if count.saturating_mul(spec.seeds) > MAX_RUNS {
+        return Err(ExperimentError::param(
+            "--set × --seeds",
+            format!("{count} points × {} seeds", spec.seeds),
+            "at most 10000000 runs",
+        ));
+    }
     let mut points = Vec::with_capacity(count);
     for index in 0..count {
         // Mixed-radix digits, the last parameter fastest.

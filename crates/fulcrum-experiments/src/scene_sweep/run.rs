@@ -169,7 +169,8 @@ pub struct SweepOutcome {
 }
 
 /// Runs `plan` (or this machine's shard of it) in parallel, calling `progress` after each run;
-/// `stop` is polled between runs (an interrupt: finished runs stay in the partial file).
+/// `stop` is polled before each run and at every step of one (an interrupt: finished runs stay
+/// in the partial file, the runs it cut short are dropped).
 pub fn run_scene_sweep(
     plan: &SweepPlan,
     how: &SweepRun,
@@ -250,7 +251,13 @@ pub fn run_scene_sweep(
             }
             let mut scene = plan.points[run / seeds].scene.clone();
             scene.seed = plan.seeds[run % seeds];
-            let summary = run_scene_value(scene, &plan.spec.scene, &options, None, |_, _| true)?;
+            // The interrupt is honoured within a run, step by step; a run it cut short (or
+            // that ended after it) is not a finished run: it is not written, and reruns on
+            // `--resume`.
+            let summary = run_scene_value(scene, &plan.spec.scene, &options, None, |_, _| !stop())?;
+            if stop() {
+                return Ok(None);
+            }
             let lines = run_lines(plan, run, &summary);
             {
                 let mut f = sink.lock().unwrap_or_else(|p| p.into_inner());
