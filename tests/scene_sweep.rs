@@ -19,23 +19,33 @@ fn spec() -> SweepSpec {
     }
 }
 
-fn run(out: &Path, shard: Option<Shard>, resume: bool, stop_after: Option<usize>) -> PathBuf {
+fn try_run(
+    out: &Path,
+    shard: Option<Shard>,
+    resume: bool,
+    overwrite: bool,
+    stop_after: Option<usize>,
+) -> Result<PathBuf, fulcrum_experiments::ExperimentError> {
     let plan = plan_sweep(&spec()).expect("plans");
     let done = AtomicUsize::new(0);
-    run_scene_sweep(
+    Ok(run_scene_sweep(
         &plan,
         &SweepRun {
             out: out.to_owned(),
             shard,
             resume,
+            overwrite,
         },
         || {
             done.fetch_add(1, Ordering::SeqCst);
         },
         || stop_after.is_some_and(|n| done.load(Ordering::SeqCst) >= n),
-    )
-    .expect("runs")
-    .csv
+    )?
+    .csv)
+}
+
+fn run(out: &Path, shard: Option<Shard>, resume: bool, stop_after: Option<usize>) -> PathBuf {
+    try_run(out, shard, resume, false, stop_after).expect("runs")
 }
 
 #[test]
@@ -89,6 +99,16 @@ fn an_interrupted_sweep_keeps_its_runs_and_resumes_to_the_same_file() {
     assert!(kept_lines > 1, "some runs finished");
     text.push_str("7,500,0.1,1,123,fulcrum_err");
     std::fs::write(&partial, text).expect("write");
+    // Regression: a sweep without --resume into this folder overwrote the finished runs. It is
+    // refused now, naming both ways out, and the partial file is untouched.
+    let before = std::fs::read(&partial).expect("partial");
+    let err =
+        fulcrum_sim::error_chain(&try_run(&dir, None, false, false, None).expect_err("refused"));
+    assert!(
+        err.contains("--resume") && err.contains("--overwrite"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&partial).expect("partial"), before);
     let resumed = run(&dir, None, true, None);
     assert!(resumed.ends_with("circle.csv"));
     assert!(

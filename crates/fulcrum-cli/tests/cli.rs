@@ -427,3 +427,37 @@ fn sigterm_and_sighup_end_a_run_cleanly() {
         );
     }
 }
+
+/// Regression (issue 11): outputs that would be lost or land elsewhere are refused up front.
+#[test]
+fn outputs_that_would_be_lost_are_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // `estimate --output` equal to `--input` used to truncate the input.
+    let input = dir.path().join("samples.csv");
+    let text = "t,p_x,p_y,p_z,i_x,i_y,i_z\n0,0,0,0.25,0,0,-1\n";
+    std::fs::write(&input, text).expect("writes");
+    let i = input.to_str().expect("utf-8");
+    let o = fulcrum(&["estimate", "--input", i, "--output", i]);
+    fails_with(&o, &["--output", "--input"]);
+    assert_eq!(std::fs::read_to_string(&input).expect("input"), text);
+    // `--out` at a file.
+    let o = fulcrum(&["run", CIRCLE, "--out", i]);
+    fails_with(&o, &["--out", "a folder"]);
+    // A scene name that is a path.
+    let scene = dir.path().join("named.toml");
+    let circle = std::fs::read_to_string(CIRCLE).expect("reads");
+    for name in ["/abs/x", "../x", "a/b", ".."] {
+        std::fs::write(
+            &scene,
+            circle
+                .replacen("seed = 1", &format!("seed = 1\nname = {name:?}"), 1)
+                .replace(
+                    "../urdf/",
+                    &format!("{}/../../urdf/", env!("CARGO_MANIFEST_DIR")),
+                ),
+        )
+        .expect("writes");
+        let o = fulcrum(&["check-scene", scene.to_str().expect("utf-8")]);
+        fails_with(&o, &["name", "a file name"]);
+    }
+}

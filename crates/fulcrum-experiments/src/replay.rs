@@ -31,6 +31,18 @@ pub fn replay_csv(
     config: &EstimatorsConfig,
     output: &Path,
 ) -> Result<ReplaySummary, ExperimentError> {
+    // Writing the output would truncate the input before it is read.
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    };
+    if same(input, output) {
+        return Err(ExperimentError::param(
+            "--output",
+            output.display(),
+            "a file other than --input (it would be overwritten before it is read)",
+        ));
+    }
     let mut bank = config.build()?;
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)

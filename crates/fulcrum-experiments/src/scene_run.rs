@@ -154,7 +154,7 @@ pub fn run_scene_value(
     let mut csv = None;
     let mut hand_csv = None;
     if let Some(o) = outputs {
-        std::fs::create_dir_all(&o.dir).map_err(ExperimentError::io(&o.dir))?;
+        prepare_out_dir(&o.dir)?;
         if o.csv {
             csv = Some(StepCsv::create(&o.dir.join(format!("{name}.csv")), &world)?);
         }
@@ -191,4 +191,21 @@ pub fn run_scene_value(
         write_rows(&o.dir.join(format!("{name}-summary.csv")), &summary.rows)?;
     }
     Ok(summary)
+}
+
+/// Creates `dir` (with its parents) and checks that files can be written in it, before any
+/// work: an unwritable `--out` is an error up front, not after the run.
+pub fn prepare_out_dir(dir: &Path) -> Result<(), ExperimentError> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(ExperimentError::param(
+            "--out",
+            dir.display(),
+            "a folder (this is a file)",
+        ));
+    }
+    std::fs::create_dir_all(dir).map_err(ExperimentError::io(dir))?;
+    let probe = dir.join(".fulcrum-write-probe");
+    std::fs::write(&probe, b"").map_err(ExperimentError::io(dir))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }

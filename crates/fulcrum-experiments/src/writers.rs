@@ -127,7 +127,26 @@ pub fn write_toml<T: Serialize>(path: &Path, value: &T) -> Result<(), Experiment
         path: path.to_owned(),
         message: e.to_string(),
     })?;
-    std::fs::write(path, text).map_err(ExperimentError::io(path))
+    write_atomically(path, text.as_bytes())
+}
+
+/// Writes `bytes` to a temporary file beside `path` and renames it over `path`: a reader (or a
+/// `--resume`) sees the old file or the whole new one, never a cut one (a full disk fails the
+/// write and leaves the old file).
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ExperimentError> {
+    let name = path
+        .file_name()
+        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let written = std::fs::write(&tmp, bytes).and_then(|_| std::fs::rename(&tmp, path));
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(ExperimentError::Io {
+            path: path.to_owned(),
+            source: e,
+        });
+    }
+    Ok(())
 }
 
 /// Writes serde rows as a CSV with a header.
@@ -135,9 +154,12 @@ pub fn write_rows<T: serde::Serialize>(
     path: &std::path::Path,
     rows: &[T],
 ) -> Result<(), ExperimentError> {
-    let mut w = csv::Writer::from_path(path).map_err(ExperimentError::csv(path))?;
+    let mut w = csv::Writer::from_writer(Vec::new());
     for r in rows {
         w.serialize(r).map_err(ExperimentError::csv(path))?;
     }
-    w.flush().map_err(ExperimentError::io(path))
+    let bytes = w
+        .into_inner()
+        .map_err(|e| ExperimentError::io(path)(e.into_error()))?;
+    write_atomically(path, &bytes)
 }

@@ -430,6 +430,22 @@ impl Scene {
             message: e.to_string(),
         })?;
         check_numbers(&tree, "", path)?;
+        if let Some(name) = &self.name {
+            // Output files are named after it, inside --out: a path would write elsewhere.
+            let plain = !name.is_empty()
+                && name != "."
+                && name != ".."
+                && !name.contains(['/', '\\', '\0'])
+                && name.len() <= 200;
+            if !plain {
+                return Err(SceneError::Invalid {
+                    path: path.to_owned(),
+                    field: "name".into(),
+                    value: format!("{name:?}"),
+                    requirement: "a file name (no `/`, `\\`, `..`; at most 200 bytes), not a path",
+                });
+            }
+        }
         let within = |field: &str, v: f64, lo: f64, hi: f64, requirement: &'static str| {
             if v.is_finite() && v >= lo && v <= hi {
                 Ok(())

@@ -39,6 +39,10 @@ pub struct SweepArgs {
     /// Keep the finished runs of an interrupted sweep into the same folder; run the rest.
     #[arg(long)]
     resume: bool,
+    /// Start afresh in a folder that holds an interrupted sweep's partial file (its finished
+    /// runs are dropped).
+    #[arg(long, conflicts_with = "resume")]
+    overwrite: bool,
     /// Do not draw the PNG plots.
     #[arg(long)]
     no_plots: bool,
@@ -111,6 +115,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
             out: args.out.clone(),
             shard,
             resume: args.resume,
+            overwrite: args.overwrite,
         },
         || bar.inc(1),
         || interrupted.load(Ordering::SeqCst),

@@ -153,6 +153,9 @@ pub struct SweepRun {
     pub shard: Option<Shard>,
     /// Keep the finished runs of an earlier, interrupted sweep into the same folder.
     pub resume: bool,
+    /// Start afresh over the finished runs of an earlier sweep's partial file (without it and
+    /// without `resume`, a partial file is an error: its runs would be lost).
+    pub overwrite: bool,
 }
 
 /// What a sweep did.
@@ -177,7 +180,7 @@ pub fn run_scene_sweep(
     progress: impl Fn() + Sync,
     stop: impl Fn() -> bool + Sync,
 ) -> Result<SweepOutcome, ExperimentError> {
-    std::fs::create_dir_all(&how.out).map_err(ExperimentError::io(&how.out))?;
+    crate::scene_run::prepare_out_dir(&how.out)?;
     let name = match how.shard {
         Some(s) => format!("{}-shard-{}-of-{}", plan.name, s.index, s.count),
         None => plan.name.clone(),
@@ -186,6 +189,13 @@ pub fn run_scene_sweep(
     let partial_path = how.out.join(format!("{name}.partial.csv"));
     let header = header(plan);
     let mut kept: Vec<(usize, csv::StringRecord)> = Vec::new();
+    if !how.resume && !how.overwrite && partial_path.exists() {
+        return Err(ExperimentError::param(
+            "--out",
+            partial_path.display(),
+            "a folder without an interrupted sweep's partial file: give --resume to keep its finished runs, or --overwrite to start afresh",
+        ));
+    }
     if how.resume {
         for p in [&final_path, &partial_path] {
             if !p.exists() {
