@@ -120,10 +120,192 @@ pub fn read_urdf(path: &Path) -> Result<rapier3d_urdf::urdf_rs::Robot, RobotErro
         path: path.to_owned(),
         message: e.to_string(),
     })?;
-    rapier3d_urdf::urdf_rs::read_from_string(&text).map_err(|e| RobotError::Parse {
+    let depth = xml_depth(&text);
+    if depth > MAX_XML_DEPTH {
+        // The XML reader recurses per element: 50 000 nested elements overflowed the stack.
+        return Err(RobotError::Parse {
+            path: path.to_owned(),
+            message: format!(
+                "elements nested {depth} deep: a URDF nests at most {MAX_XML_DEPTH} (robot, link, inertial, …)"
+            ),
+        });
+    }
+    let robot = rapier3d_urdf::urdf_rs::read_from_string(&text).map_err(|e| RobotError::Parse {
         path: path.to_owned(),
         message: e.to_string(),
-    })
+    })?;
+    check_urdf(&robot, path)?;
+    Ok(robot)
+}
+
+/// Deepest element nesting a URDF may have (a URDF needs about 5).
+pub const MAX_XML_DEPTH: usize = 64;
+
+/// Element nesting depth of an XML text, counted without recursion (comments, declarations and
+/// self-closing elements handled; quoted `>` inside attributes is rare in URDF and only makes the
+/// count larger).
+fn xml_depth(text: &str) -> usize {
+    let bytes = text.as_bytes();
+    let (mut depth, mut deepest, mut i) = (0usize, 0usize, 0usize);
+    while let Some(off) = bytes[i..].iter().position(|&b| b == b'<') {
+        let start = i + off;
+        let end = bytes[start..]
+            .iter()
+            .position(|&b| b == b'>')
+            .map_or(bytes.len(), |e| start + e);
+        let tag = &bytes[start + 1..end.min(bytes.len())];
+        match tag.first() {
+            Some(b'/') => depth = depth.saturating_sub(1),
+            Some(b'?') | Some(b'!') => {}
+            Some(_) if tag.last() == Some(&b'/') => deepest = deepest.max(depth + 1),
+            Some(_) => {
+                depth += 1;
+                deepest = deepest.max(depth);
+            }
+            None => {}
+        }
+        i = (end + 1).min(bytes.len());
+    }
+    deepest
+}
+
+/// The URDF's sanity before anything is built: unique names, a tree, finite origins and axes,
+/// masses that are finite and ≥ 0, and for a massive link a symmetric positive-definite inertia
+/// that obeys the triangle inequality. Names the link or joint, the field and the value.
+fn check_urdf(robot: &urdf_rs::Robot, path: &Path) -> Result<(), RobotError> {
+    let invalid = |element: &'static str,
+                   name: &str,
+                   field: &'static str,
+                   value: f64,
+                   requirement: &'static str| RobotError::Invalid {
+        path: path.to_owned(),
+        element,
+        name: name.to_owned(),
+        field,
+        value,
+        requirement,
+    };
+    let structure = |message: String| RobotError::Structure {
+        path: path.to_owned(),
+        message,
+    };
+    let mut links = std::collections::BTreeSet::new();
+    for l in &robot.links {
+        if !links.insert(l.name.as_str()) {
+            return Err(structure(format!("two links are named `{}`", l.name)));
+        }
+        let m = l.inertial.mass.value;
+        if !(m.is_finite() && (0.0..=1e6).contains(&m)) {
+            return Err(invalid(
+                "link",
+                &l.name,
+                "inertial.mass",
+                m,
+                "finite, in [0, 1e6] kg",
+            ));
+        }
+        for v in l
+            .inertial
+            .origin
+            .xyz
+            .0
+            .iter()
+            .chain(&l.inertial.origin.rpy.0)
+        {
+            if !(v.is_finite() && v.abs() <= 1e3) {
+                return Err(invalid(
+                    "link",
+                    &l.name,
+                    "inertial.origin",
+                    *v,
+                    "finite, within 1 km",
+                ));
+            }
+        }
+        let i = &l.inertial.inertia;
+        for v in [i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz] {
+            if !(v.is_finite() && v.abs() <= 1e6) {
+                return Err(invalid(
+                    "link",
+                    &l.name,
+                    "inertial.inertia",
+                    v,
+                    "finite, within 1e6 kg·m²",
+                ));
+            }
+        }
+        if m > 0.0 {
+            let e = inertia_matrix(i).symmetric_eigenvalues();
+            let (lo, sum) = (e.min(), e.sum());
+            if !(lo > 0.0) {
+                return Err(invalid(
+                    "link",
+                    &l.name,
+                    "inertial.inertia (smallest principal moment)",
+                    lo,
+                    "> 0: a massive link's inertia is positive definite",
+                ));
+            }
+            // Each principal moment is at most the sum of the other two (a real body).
+            if let Some(&big) = e.iter().find(|&&p| p > (sum - p) * (1.0 + 1e-9)) {
+                return Err(invalid(
+                    "link",
+                    &l.name,
+                    "inertial.inertia (a principal moment)",
+                    big,
+                    "at most the sum of the other two (the triangle inequality of a real body)",
+                ));
+            }
+        }
+    }
+    let mut joints = std::collections::BTreeSet::new();
+    let mut children = std::collections::BTreeSet::new();
+    for j in &robot.joints {
+        if !joints.insert(j.name.as_str()) {
+            return Err(structure(format!("two joints are named `{}`", j.name)));
+        }
+        for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
+            if !links.contains(link.as_str()) {
+                return Err(structure(format!(
+                    "joint `{}`: its {role} link `{link}` is not in the URDF",
+                    j.name
+                )));
+            }
+        }
+        if !children.insert(j.child.link.as_str()) {
+            return Err(structure(format!(
+                "link `{}` is the child of two joints: the links do not form a tree",
+                j.child.link
+            )));
+        }
+        for v in j.origin.xyz.0.iter().chain(&j.origin.rpy.0) {
+            if !(v.is_finite() && v.abs() <= 1e3) {
+                return Err(invalid(
+                    "joint",
+                    &j.name,
+                    "origin",
+                    *v,
+                    "finite, within 1 km",
+                ));
+            }
+        }
+        for v in &j.axis.xyz.0 {
+            if !v.is_finite() {
+                return Err(invalid("joint", &j.name, "axis", *v, "finite"));
+            }
+        }
+    }
+    let roots = robot
+        .links
+        .iter()
+        .filter(|l| !children.contains(l.name.as_str()))
+        .count();
+    if roots != 1 && !robot.links.is_empty() {
+        return Err(structure(format!(
+            "{roots} links have no parent joint: a URDF tree has exactly one root"
+        )));
+    }
+    Ok(())
 }
 
 fn iso(pose: &rapier3d_urdf::urdf_rs::Pose) -> Isometry3<f64> {
