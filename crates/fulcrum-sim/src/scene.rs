@@ -301,6 +301,9 @@ pub enum AgentSection {
         /// Wait this long for the first message, s (default: 10).
         #[serde(default = "default_wait_first")]
         wait_first: f64,
+        /// Largest force applied, N; larger ones are clamped and counted (default: 200).
+        #[serde(default = "default_max_force")]
+        max_force: f64,
     },
 }
 
@@ -315,6 +318,9 @@ fn default_live_address() -> String {
 }
 fn default_stale_after() -> f64 {
     0.25
+}
+fn default_max_force() -> f64 {
+    crate::agent::live::DEFAULT_MAX_FORCE
 }
 fn default_wait_first() -> f64 {
     10.0
@@ -594,6 +600,7 @@ impl Scene {
                 damping,
                 stale_after,
                 wait_first,
+                max_force,
             }) => {
                 if address.parse::<std::net::SocketAddr>().is_err() {
                     return Err(SceneError::Invalid {
@@ -605,8 +612,27 @@ impl Scene {
                 }
                 non_negative("agent.stiffness", *stiffness)?;
                 non_negative("agent.damping", *damping)?;
-                positive("agent.stale_after", *stale_after)?;
-                positive("agent.wait_first", *wait_first)?;
+                within(
+                    "agent.stale_after",
+                    *stale_after,
+                    1e-3,
+                    3600.0,
+                    "in [0.001, 3600] s",
+                )?;
+                within(
+                    "agent.wait_first",
+                    *wait_first,
+                    1e-3,
+                    3600.0,
+                    "in [0.001, 3600] s",
+                )?;
+                within(
+                    "agent.max_force",
+                    *max_force,
+                    1e-3,
+                    1e4,
+                    "in [0.001, 10000] N",
+                )?;
             }
             None => {}
         }

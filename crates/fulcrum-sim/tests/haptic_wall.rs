@@ -244,6 +244,7 @@ fn a_live_scene_runs_until_the_stream_goes_quiet() {
         damping: 20.0,
         stale_after: 0.2,
         wait_first: 5.0,
+        max_force: 200.0,
     });
     let mut world = World::new(&scene, &path).expect("world");
     let sender = std::thread::spawn(move || {
@@ -274,4 +275,38 @@ fn a_live_scene_runs_until_the_stream_goes_quiet() {
     assert_eq!(stop, StopReason::Stale);
     let s = world.live_stats().expect("live");
     assert_eq!((s.accepted, s.malformed), (90, 10), "{s:?}");
+}
+
+/// Regression (issue 11): an over-long datagram was truncated and its prefix parsed as a valid
+/// message; one `seq = 18446744073709551615` locked out every later message; gaps in `seq` were
+/// not counted; `1 force 1e308 1e308 1e308` made the physics NaN.
+#[test]
+fn live_hand_refuses_long_datagrams_survives_a_corrupt_seq_counts_gaps_and_clamps() {
+    let (mut hand, sender) = live(Duration::from_secs(5));
+    let mut long = b"1 force 1 0 0 ".to_vec();
+    long.extend(std::iter::repeat_n(b' ', 5000));
+    long.extend(b"junk");
+    send_all(&mut hand, &sender, &[&long]);
+    assert_eq!((hand.stats().malformed, hand.stats().accepted), (1, 0));
+    let f = send_all(&mut hand, &sender, &[b"1 force 1 0 0"]);
+    assert_eq!(f, Vector3::new(1.0, 0.0, 0.0));
+    // A corrupt huge seq is not believed; the stream goes on.
+    let f = send_all(
+        &mut hand,
+        &sender,
+        &[b"18446744073709551615 force 9 9 9", b"2 force 2 0 0"],
+    );
+    assert_eq!(f, Vector3::new(2.0, 0.0, 0.0));
+    // 3 and 4 never arrive: two lost.
+    let f = send_all(&mut hand, &sender, &[b"5 force 3 0 0"]);
+    assert_eq!(f, Vector3::new(3.0, 0.0, 0.0));
+    // A sender that restarts at 0 is followed.
+    let f = send_all(&mut hand, &sender, &[b"0 force 4 0 0", b"1 force 5 0 0"]);
+    assert_eq!(f, Vector3::new(5.0, 0.0, 0.0));
+    // An absurd (finite) force is clamped to the 200 N default, along its direction.
+    let f = send_all(&mut hand, &sender, &[b"2 force 1e308 0 0"]);
+    assert!((f - Vector3::new(200.0, 0.0, 0.0)).norm() < 1e-9, "{f}");
+    let s = hand.stats();
+    assert_eq!((s.out_of_order, s.lost), (1, 2), "{s:?}");
+    assert!(s.clamped >= 1, "{s:?}");
 }

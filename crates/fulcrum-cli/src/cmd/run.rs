@@ -113,13 +113,15 @@ pub fn run(args: RunArgs) -> Result<()> {
         }
         if let Some(l) = &h.live {
             println!(
-                "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order)",
+                "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order), {} lost in transit, {} forces clamped",
                 l.received,
                 l.accepted,
                 l.dropped(),
                 l.malformed,
                 l.non_finite,
-                l.out_of_order
+                l.out_of_order,
+                l.lost,
+                l.clamped
             );
         }
     }

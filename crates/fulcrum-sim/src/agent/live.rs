@@ -12,8 +12,13 @@
 //! ```
 //!
 //! `seq` is an unsigned integer that must grow from message to message. A message that does not
-//! parse, carries a non-finite number, or whose `seq` is not above the last accepted one is
-//! dropped and counted ([`LiveStats`]). The newest accepted command holds until the next. If no
+//! parse, is longer than [`MAX_MESSAGE_BYTES`], carries a non-finite number, or whose `seq` is
+//! not above the last accepted one is dropped and counted ([`LiveStats`]). Sequence rules: `0`
+//! restarts the sequence (a sender that restarted); a `seq` more than [`MAX_SEQ_JUMP`] above the
+//! last accepted one is dropped as out of order (one corrupt `18446744073709551615` would
+//! otherwise lock out every later message); the seqs skipped between two accepted messages are
+//! counted as lost (datagrams the network or the kernel dropped). A force (or the impedance's
+//! pull towards a target) larger than `max_force` is clamped to it and counted. The newest accepted command holds until the next. If no
 //! message is accepted for `stale_after` (wall-clock time; `wait_first` for the first one), the
 //! hand lets go and the run ends cleanly.
 //!
@@ -38,9 +43,24 @@ pub struct LiveStats {
     pub malformed: u64,
     /// Dropped: a NaN or infinite number.
     pub non_finite: u64,
-    /// Dropped: `seq` not above the last accepted one.
+    /// Dropped: `seq` not above the last accepted one, or implausibly far above it.
     pub out_of_order: u64,
+    /// Messages never received: the gaps in `seq` between accepted messages.
+    pub lost: u64,
+    /// Steps whose force was clamped to `max_force`.
+    pub clamped: u64,
 }
+
+/// The longest valid message, bytes (`18446744073709551615 target` and three numbers in full
+/// precision fit in about 100): a longer datagram is malformed, never a truncated prefix.
+pub const MAX_MESSAGE_BYTES: usize = 256;
+
+/// The largest step up in `seq` that is believed (a million messages lost in a row is no stream).
+pub const MAX_SEQ_JUMP: u64 = 1_000_000;
+
+/// Default largest force a live hand applies, N (a firm push on a laparoscopic handle is
+/// tens of newtons).
+pub const DEFAULT_MAX_FORCE: f64 = 200.0;
 
 impl LiveStats {
     /// Every dropped message.
@@ -109,6 +129,7 @@ pub struct LiveHand {
     command: Command,
     stats: LiveStats,
     stopped: StopLatch,
+    max_force: f64,
 }
 
 impl LiveHand {
@@ -132,7 +153,14 @@ impl LiveHand {
             command: Command::Idle,
             stats: LiveStats::default(),
             stopped: StopLatch::default(),
+            max_force: DEFAULT_MAX_FORCE,
         })
+    }
+
+    /// Clamps every force to `max_force` N (default: [`DEFAULT_MAX_FORCE`]).
+    pub fn with_max_force(mut self, max_force: f64) -> Self {
+        self.max_force = max_force;
+        self
     }
 
     /// The address listened on (useful after binding port 0).
@@ -146,21 +174,37 @@ impl LiveHand {
     }
 
     fn drain(&mut self) {
-        let mut buf = [0u8; 512];
+        // Larger than any valid message, so an over-long datagram is seen as such (the kernel
+        // truncates it to the buffer) instead of its prefix being parsed.
+        let mut buf = [0u8; 4 * MAX_MESSAGE_BYTES];
         loop {
             match self.socket.recv_from(&mut buf) {
                 Ok((n, _)) => {
                     self.stats.received += 1;
-                    let parsed = std::str::from_utf8(&buf[..n]).map_or(Parsed::Malformed, parse);
+                    let parsed = if n > MAX_MESSAGE_BYTES {
+                        Parsed::Malformed
+                    } else {
+                        std::str::from_utf8(&buf[..n]).map_or(Parsed::Malformed, parse)
+                    };
                     match parsed {
                         Parsed::Ok(seq, c) => {
-                            if self.last_seq.is_some_and(|last| seq <= last) {
-                                self.stats.out_of_order += 1;
-                            } else {
+                            let fresh = match self.last_seq {
+                                None => true,
+                                Some(_) if seq == 0 => true,
+                                Some(last) => seq > last && seq - last <= MAX_SEQ_JUMP,
+                            };
+                            if fresh {
+                                if let Some(last) = self.last_seq
+                                    && seq > last
+                                {
+                                    self.stats.lost += seq - last - 1;
+                                }
                                 self.last_seq = Some(seq);
                                 self.command = c;
                                 self.stats.accepted += 1;
                                 self.last_accepted = Some(Instant::now());
+                            } else {
+                                self.stats.out_of_order += 1;
                             }
                         }
                         Parsed::Malformed => self.stats.malformed += 1,
@@ -207,6 +251,15 @@ impl HandAgent for LiveHand {
             Command::Release => {
                 return self.stopped.stop(StopReason::Released);
             }
+        };
+        // Scaled by the largest component first: |(1e308, 0, 0)| squared would overflow.
+        let scale = force.amax();
+        let force = if scale > 0.0 && scale * (force / scale).norm() > self.max_force {
+            self.stats.clamped += 1;
+            let unit = force / scale;
+            unit * (self.max_force / unit.norm())
+        } else {
+            force
         };
         HandAction {
             force_world: force,

@@ -93,6 +93,7 @@ impl AgentSection {
                 damping,
                 stale_after,
                 wait_first,
+                max_force,
             } => {
                 let live_err = |message: String| WorldError::Live {
                     scene: scene_path.to_owned(),
@@ -111,7 +112,8 @@ impl AgentSection {
                     std::time::Duration::from_secs_f64(*stale_after),
                     std::time::Duration::from_secs_f64(*wait_first),
                 )
-                .map_err(|e| live_err(e.to_string()))?;
+                .map_err(|e| live_err(e.to_string()))?
+                .with_max_force(*max_force);
                 Box::new(hand)
             }
         })
