@@ -120,7 +120,13 @@ pub fn read_urdf(path: &Path) -> Result<rapier3d_urdf::urdf_rs::Robot, RobotErro
         path: path.to_owned(),
         message: e.to_string(),
     })?;
-    let depth = xml_depth(&text);
+    parse_urdf(&text, path)
+}
+
+/// Parses and checks URDF `text` (`path` names it in errors): what [`read_urdf`] does after
+/// reading the file.
+pub fn parse_urdf(text: &str, path: &Path) -> Result<rapier3d_urdf::urdf_rs::Robot, RobotError> {
+    let depth = xml_depth(text);
     if depth > MAX_XML_DEPTH {
         // The XML reader recurses per element: 50 000 nested elements overflowed the stack.
         return Err(RobotError::Parse {
@@ -130,7 +136,7 @@ pub fn read_urdf(path: &Path) -> Result<rapier3d_urdf::urdf_rs::Robot, RobotErro
             ),
         });
     }
-    let robot = rapier3d_urdf::urdf_rs::read_from_string(&text).map_err(|e| RobotError::Parse {
+    let robot = rapier3d_urdf::urdf_rs::read_from_string(text).map_err(|e| RobotError::Parse {
         path: path.to_owned(),
         message: e.to_string(),
     })?;

@@ -83,6 +83,18 @@ enum Parsed {
     NonFinite,
 }
 
+/// Parses one datagram the way the live hand does (for tests and the fuzzer): `Some(seq)` for a
+/// valid message, `None` for a malformed, over-long or non-finite one. Never panics.
+pub fn parse_datagram(bytes: &[u8]) -> Option<u64> {
+    if bytes.len() > MAX_MESSAGE_BYTES {
+        return None;
+    }
+    match std::str::from_utf8(bytes).map_or(Parsed::Malformed, parse) {
+        Parsed::Ok(seq, _) => Some(seq),
+        _ => None,
+    }
+}
+
 fn parse(text: &str) -> Parsed {
     let mut it = text.split_whitespace();
     let Some(Ok(seq)) = it.next().map(str::parse::<u64>) else {

@@ -1,0 +1,33 @@
+//! Scene TOML → validated scene → world (URDF included): an error or a world, never a panic,
+//! a hang or an abort.
+#![no_main]
+
+use fulcrum_sim::scene::Scene;
+use fulcrum_sim::world::World;
+use libfuzzer_sys::fuzz_target;
+use std::path::PathBuf;
+
+fuzz_target!(|data: &[u8]| {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    let Ok(scene) = toml::from_str::<Scene>(text) else {
+        return;
+    };
+    // Paths resolve against the repository's scenes/ (the bundled URDF); a live hand would
+    // bind a socket, so it stops at validation.
+    let path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/fuzz.toml"));
+    if scene.validate(&path).is_err() {
+        return;
+    }
+    if matches!(scene.agent, Some(fulcrum_sim::scene::AgentSection::Live { .. })) {
+        return;
+    }
+    if let Ok(mut world) = World::new(&scene, &path) {
+        // A few steps: the divergence guard's report check, the controller, the wall.
+        for _ in 0..3 {
+            let r = world.step();
+            let _ = r.divergence();
+        }
+    }
+});
