@@ -53,6 +53,9 @@ pub struct RecordOptions {
     pub trail_seconds: f64,
 }
 
+/// The highest 3D rate a recording takes, Hz (the control loop runs at 1 kHz).
+pub const MAX_RATE_3D_HZ: f64 = 10_000.0;
+
 impl RecordOptions {
     /// Checks the rates and sizes (a 1e300 Hz 3D rate asked for a trail of 2^64 points).
     pub fn validate(&self) -> Result<(), RecordError> {
@@ -63,7 +66,7 @@ impl RecordOptions {
                 requirement,
             })
         };
-        if !(self.rate_3d_hz > 0.0 && self.rate_3d_hz <= 10_000.0) {
+        if !(self.rate_3d_hz > 0.0 && self.rate_3d_hz <= MAX_RATE_3D_HZ) {
             return bad(
                 "rate_3d_hz",
                 format!("{:e}", self.rate_3d_hz),

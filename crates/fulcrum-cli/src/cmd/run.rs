@@ -43,7 +43,8 @@ pub struct RunArgs {
 }
 
 pub fn run(args: RunArgs) -> Result<()> {
-    if !(args.rrd_3d_hz > 0.0 && args.rrd_3d_hz <= 10_000.0) {
+    // The flag's name in the message; the bound is the recorder's own.
+    if !(args.rrd_3d_hz > 0.0 && args.rrd_3d_hz <= fulcrum_record::MAX_RATE_3D_HZ) {
         bail!(
             "--rrd-3d-hz = {:e} is invalid: it must be in (0, 10000] Hz",
             args.rrd_3d_hz
