@@ -461,3 +461,33 @@ fn outputs_that_would_be_lost_are_refused() {
         fails_with(&o, &["name", "a file name"]);
     }
 }
+
+/// Regression (issue 11): `--connect` to an address where nothing listens waited forever after
+/// the last step. The end of the recording is bounded now: the run ends with an error naming
+/// the address, and the CSV holds every step.
+#[test]
+fn connect_to_nothing_ends_in_bounded_time_with_the_address() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let started = std::time::Instant::now();
+    let o = fulcrum(&[
+        "run",
+        CIRCLE,
+        "--duration",
+        "0.2",
+        "--connect",
+        &url,
+        "--out",
+        dir.path().to_str().expect("utf-8"),
+    ]);
+    let took = started.elapsed();
+    // The flush waits at most 10 s (fulcrum_record::FLUSH_TIMEOUT); the rest is the run.
+    assert!(took.as_secs() < 60, "took {took:?}");
+    fails_with(&o, &[&format!("127.0.0.1:{port}"), "unable to connect"]);
+    let csv = std::fs::read_to_string(dir.path().join("circle.csv")).expect("csv");
+    assert_eq!(csv.lines().count(), 201, "header + 200 steps");
+}

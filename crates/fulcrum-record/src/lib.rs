@@ -165,6 +165,20 @@ pub(crate) fn open(
     Ok((rec, target_name))
 }
 
+/// How long the end of a recording waits for its sink (a file, a viewer): a `--connect` to an
+/// address where nothing listens used to wait forever after the last step.
+pub const FLUSH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Flushes `rec` within [`FLUSH_TIMEOUT`]; a timeout is an error naming `target`.
+pub(crate) fn flush_bounded(rec: &RecordingStream, target: &str) -> Result<(), RecordError> {
+    rec.flush_with_timeout(FLUSH_TIMEOUT).map_err(|e| {
+        rerun_err(target)(format!(
+            "{e} (waited at most {} s: for a viewer, is it running and listening there?)",
+            FLUSH_TIMEOUT.as_secs()
+        ))
+    })
+}
+
 /// The series entity of a fulcrum or tip error (for readers).
 pub fn error_entity(kind: &str, label: &str) -> String {
     format!("/errors/{kind}/{}", entity_name(label))

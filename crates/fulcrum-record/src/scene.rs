@@ -4,7 +4,9 @@
 use crate::blueprint::send_blueprint;
 use crate::geometry::{log_robot_shapes, log_virtual_wall};
 use crate::series::{EstimateMarks, SeriesBatch, log_truth_point};
-use crate::{RecordError, RecordOptions, RrdTarget, entity_name, open, p32, rerun_err};
+use crate::{
+    RecordError, RecordOptions, RrdTarget, entity_name, flush_bounded, open, p32, rerun_err,
+};
 use fulcrum_estimation::alt_azimuth;
 use fulcrum_sim::run::{Flow, Observer, RunOutcome};
 use fulcrum_sim::world::{StepReport, World};
@@ -285,9 +287,7 @@ impl RrdRecorder {
         self.batch
             .flush(&self.rec)
             .map_err(|e| rerun_err(&self.target)(e))?;
-        self.rec
-            .flush_blocking()
-            .map_err(|e| rerun_err(&self.target)(e.to_string()))
+        flush_bounded(&self.rec, &self.target)
     }
 
     /// Labels recorded, fulcrum outputs then tips (for readers of the file).
@@ -318,6 +318,6 @@ impl Drop for RrdRecorder {
     fn drop(&mut self) {
         // Keep what was recorded when a run is interrupted or fails.
         let _ = self.batch.flush(&self.rec);
-        let _ = self.rec.flush_blocking();
+        let _ = self.rec.flush_with_timeout(crate::FLUSH_TIMEOUT);
     }
 }

@@ -3,7 +3,9 @@
 
 use crate::blueprint::time_panel;
 use crate::series::{EstimateMarks, SeriesBatch, log_truth_point};
-use crate::{RecordError, RecordOptions, RrdTarget, entity_name, open, p32, rerun_err};
+use crate::{
+    RecordError, RecordOptions, RrdTarget, entity_name, flush_bounded, open, p32, rerun_err,
+};
 use fulcrum_estimation::{FulcrumOutput, Sample, alt_azimuth};
 use nalgebra::{Point3, Vector3};
 use rerun::RecordingStream;
@@ -147,9 +149,7 @@ impl StreamRecorder {
         self.batch
             .flush(&self.rec)
             .map_err(|e| rerun_err(&self.target)(e))?;
-        self.rec
-            .flush_blocking()
-            .map_err(|e| rerun_err(&self.target)(e.to_string()))
+        flush_bounded(&self.rec, &self.target)
     }
 }
 
@@ -157,6 +157,6 @@ impl Drop for StreamRecorder {
     fn drop(&mut self) {
         // Keep what was recorded when a run is interrupted or fails.
         let _ = self.batch.flush(&self.rec);
-        let _ = self.rec.flush_blocking();
+        let _ = self.rec.flush_with_timeout(crate::FLUSH_TIMEOUT);
     }
 }
