@@ -165,8 +165,9 @@ pub(crate) fn open(
     Ok((rec, target_name))
 }
 
-/// How long the end of a recording waits for its sink (a file, a viewer): a `--connect` to an
-/// address where nothing listens used to wait forever after the last step.
+/// How long the end of a recording waits for its sink (a file, a viewer), at the final flush and
+/// again when the recorder is dropped: a `--connect` to an address where nothing listens used
+/// to wait forever after the last step.
 pub const FLUSH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
 
 /// Flushes `rec` within [`FLUSH_TIMEOUT`]; a timeout is an error naming `target`.

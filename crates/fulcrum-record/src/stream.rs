@@ -157,6 +157,11 @@ impl Drop for StreamRecorder {
     fn drop(&mut self) {
         // Keep what was recorded when a run is interrupted or fails.
         let _ = self.batch.flush(&self.rec);
-        let _ = self.rec.flush_with_timeout(crate::FLUSH_TIMEOUT);
+        if self.rec.flush_with_timeout(crate::FLUSH_TIMEOUT).is_err() {
+            // The sink is stuck (a viewer that never answered): dropping the stream would join
+            // its sink thread, which waits on the network forever. Leak it instead; the
+            // process is ending.
+            std::mem::forget(self.rec.clone());
+        }
     }
 }
