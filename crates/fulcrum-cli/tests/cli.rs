@@ -485,8 +485,8 @@ fn connect_to_nothing_ends_in_bounded_time_with_the_address() {
         dir.path().to_str().expect("utf-8"),
     ]);
     let took = started.elapsed();
-    // The end of the run waits at most 10 s twice (fulcrum_record::FLUSH_TIMEOUT: the final
-    // flush, then the recorder's drop, which then leaks the stuck stream instead of joining it).
+    // The end of the run waits once, at most 10 s (fulcrum_record::FLUSH_TIMEOUT); the stuck
+    // stream is then leaked at drop instead of joined.
     assert!(took.as_secs() < 60, "took {took:?}");
     fails_with(&o, &[&format!("127.0.0.1:{port}"), "waited at most 10 s"]);
     let csv = std::fs::read_to_string(dir.path().join("circle.csv")).expect("csv");

@@ -165,19 +165,53 @@ pub(crate) fn open(
     Ok((rec, target_name))
 }
 
-/// How long the end of a recording waits for its sink (a file, a viewer), at the final flush and
-/// again when the recorder is dropped: a `--connect` to an address where nothing listens used
-/// to wait forever after the last step.
+/// How long the end of a recording waits for its sink (a file, a viewer), once: a `--connect` to
+/// an address where nothing listens used to wait forever after the last step.
 pub const FLUSH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
 
-/// Flushes `rec` within [`FLUSH_TIMEOUT`]; a timeout is an error naming `target`.
-pub(crate) fn flush_bounded(rec: &RecordingStream, target: &str) -> Result<(), RecordError> {
-    rec.flush_with_timeout(FLUSH_TIMEOUT).map_err(|e| {
-        rerun_err(target)(format!(
-            "{e} (waited at most {} s: for a viewer, is it running and listening there?)",
+/// A recording stream and where it goes, flushed within [`FLUSH_TIMEOUT`]. Once a flush has
+/// failed the sink counts as stuck: no later flush waits again, and dropping it leaks the
+/// stream instead of joining its sink thread (rerun's gRPC sender waits on the network forever
+/// when no viewer answers); the process is ending then.
+pub(crate) struct Sink {
+    pub(crate) rec: RecordingStream,
+    pub(crate) target: String,
+    stuck: bool,
+}
+
+impl Sink {
+    pub(crate) fn new(rec: RecordingStream, target: String) -> Self {
+        Self {
+            rec,
+            target,
+            stuck: false,
+        }
+    }
+
+    /// Flushes within [`FLUSH_TIMEOUT`]; a timeout is an error naming the target.
+    pub(crate) fn flush(&mut self) -> Result<(), RecordError> {
+        let why = if self.stuck {
+            "an earlier flush failed".to_string()
+        } else {
+            match self.rec.flush_with_timeout(FLUSH_TIMEOUT) {
+                Ok(()) => return Ok(()),
+                Err(e) => e.to_string(),
+            }
+        };
+        self.stuck = true;
+        Err(rerun_err(&self.target)(format!(
+            "{why} (waited at most {} s: for a viewer, is it running and listening there?)",
             FLUSH_TIMEOUT.as_secs()
-        ))
-    })
+        )))
+    }
+}
+
+impl Drop for Sink {
+    fn drop(&mut self) {
+        if self.stuck {
+            std::mem::forget(self.rec.clone());
+        }
+    }
 }
 
 /// The series entity of a fulcrum or tip error (for readers).

@@ -4,9 +4,7 @@
 use crate::blueprint::send_blueprint;
 use crate::geometry::{log_robot_shapes, log_virtual_wall};
 use crate::series::{EstimateMarks, SeriesBatch, log_truth_point};
-use crate::{
-    RecordError, RecordOptions, RrdTarget, entity_name, flush_bounded, open, p32, rerun_err,
-};
+use crate::{RecordError, RecordOptions, RrdTarget, Sink, entity_name, open, p32, rerun_err};
 use fulcrum_estimation::alt_azimuth;
 use fulcrum_sim::run::{Flow, Observer, RunOutcome};
 use fulcrum_sim::world::{StepReport, World};
@@ -16,8 +14,7 @@ use std::collections::VecDeque;
 
 /// Records a [`World`] run into rerun.
 pub struct RrdRecorder {
-    rec: RecordingStream,
-    target: String,
+    sink: Sink,
     options: RecordOptions,
     every_3d: u64,
     batch: SeriesBatch,
@@ -105,8 +102,7 @@ impl RrdRecorder {
         let every_3d = ((1.0 / options.rate_3d_hz) / dt).round().max(1.0) as u64;
         let trail_len = ((options.trail_seconds * options.rate_3d_hz).round() as usize).max(2);
         Ok(Self {
-            rec,
-            target,
+            sink: Sink::new(rec, target),
             options,
             every_3d,
             batch,
@@ -132,13 +128,13 @@ impl RrdRecorder {
             self.push_series(r, world);
             if self.batch.full() {
                 self.batch
-                    .flush(&self.rec)
-                    .map_err(|e| rerun_err(&self.target)(e))?;
+                    .flush(&self.sink.rec)
+                    .map_err(|e| rerun_err(&self.sink.target)(e))?;
             }
         }
         if r.step.is_multiple_of(self.every_3d) {
             self.log_3d(r, world)
-                .map_err(|e| rerun_err(&self.target)(e.to_string()))?;
+                .map_err(|e| rerun_err(&self.sink.target)(e.to_string()))?;
         }
         Ok(())
     }
@@ -196,7 +192,7 @@ impl RrdRecorder {
     }
 
     fn log_3d(&mut self, r: &StepReport, world: &World) -> Result<(), rerun::RecordingStreamError> {
-        let rec = &self.rec;
+        let rec = &self.sink.rec;
         rec.set_time_sequence("step", r.step as i64);
         rec.set_duration_secs("sim_time", r.t);
         for (path, pose) in self.link_paths.iter().zip(world.link_poses_world()) {
@@ -285,9 +281,9 @@ impl RrdRecorder {
 
     fn flush(&mut self) -> Result<(), RecordError> {
         self.batch
-            .flush(&self.rec)
-            .map_err(|e| rerun_err(&self.target)(e))?;
-        flush_bounded(&self.rec, &self.target)
+            .flush(&self.sink.rec)
+            .map_err(|e| rerun_err(&self.sink.target)(e))?;
+        self.sink.flush()
     }
 
     /// Labels recorded, fulcrum outputs then tips (for readers of the file).
@@ -297,7 +293,7 @@ impl RrdRecorder {
 
     /// Where the recording goes.
     pub fn target(&self) -> &str {
-        &self.target
+        &self.sink.target
     }
 }
 
@@ -317,12 +313,7 @@ impl<E: From<RecordError>> Observer<E> for RrdRecorder {
 impl Drop for RrdRecorder {
     fn drop(&mut self) {
         // Keep what was recorded when a run is interrupted or fails.
-        let _ = self.batch.flush(&self.rec);
-        if self.rec.flush_with_timeout(crate::FLUSH_TIMEOUT).is_err() {
-            // The sink is stuck (a viewer that never answered): dropping the stream would join
-            // its sink thread, which waits on the network forever. Leak it instead; the
-            // process is ending.
-            std::mem::forget(self.rec.clone());
-        }
+        let _ = self.batch.flush(&self.sink.rec);
+        let _ = self.sink.flush();
     }
 }

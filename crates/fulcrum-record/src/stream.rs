@@ -3,17 +3,14 @@
 
 use crate::blueprint::time_panel;
 use crate::series::{EstimateMarks, SeriesBatch, log_truth_point};
-use crate::{
-    RecordError, RecordOptions, RrdTarget, entity_name, flush_bounded, open, p32, rerun_err,
-};
+use crate::{RecordError, RecordOptions, RrdTarget, Sink, entity_name, open, p32, rerun_err};
 use fulcrum_estimation::{FulcrumOutput, Sample, alt_azimuth};
 use nalgebra::{Point3, Vector3};
 use rerun::RecordingStream;
 
 /// Records a measurement stream and the estimates after each sample.
 pub struct StreamRecorder {
-    rec: RecordingStream,
-    target: String,
+    sink: Sink,
     batch: SeriesBatch,
     every_3d: u64,
     instrument_length: f64,
@@ -67,8 +64,7 @@ impl StreamRecorder {
         setup(&rec, &mut batch).map_err(|e| rerun_err(&target_name)(e.to_string()))?;
         let every_3d = ((1.0 / options.rate_3d_hz) / dt).round().max(1.0) as u64;
         Ok(Self {
-            rec,
-            target: target_name,
+            sink: Sink::new(rec, target_name),
             batch,
             every_3d,
             instrument_length,
@@ -101,12 +97,12 @@ impl StreamRecorder {
         self.batch.series[k + 1].values.push(beta);
         if self.batch.full() {
             self.batch
-                .flush(&self.rec)
-                .map_err(|e| rerun_err(&self.target)(e))?;
+                .flush(&self.sink.rec)
+                .map_err(|e| rerun_err(&self.sink.target)(e))?;
         }
         if step.is_multiple_of(self.every_3d) {
             self.log_3d(step, sample, p_true, f_true, outputs)
-                .map_err(|e| rerun_err(&self.target)(e.to_string()))?;
+                .map_err(|e| rerun_err(&self.sink.target)(e.to_string()))?;
         }
         Ok(())
     }
@@ -119,7 +115,7 @@ impl StreamRecorder {
         f_true: &Point3<f64>,
         outputs: &[FulcrumOutput],
     ) -> Result<(), rerun::RecordingStreamError> {
-        let rec = &self.rec;
+        let rec = &self.sink.rec;
         rec.set_time_sequence("step", step as i64);
         rec.set_duration_secs("sim_time", sample.t);
         log_truth_point(
@@ -147,21 +143,16 @@ impl StreamRecorder {
     /// Flushes everything and waits until the sink has written it.
     pub fn flush(&mut self) -> Result<(), RecordError> {
         self.batch
-            .flush(&self.rec)
-            .map_err(|e| rerun_err(&self.target)(e))?;
-        flush_bounded(&self.rec, &self.target)
+            .flush(&self.sink.rec)
+            .map_err(|e| rerun_err(&self.sink.target)(e))?;
+        self.sink.flush()
     }
 }
 
 impl Drop for StreamRecorder {
     fn drop(&mut self) {
         // Keep what was recorded when a run is interrupted or fails.
-        let _ = self.batch.flush(&self.rec);
-        if self.rec.flush_with_timeout(crate::FLUSH_TIMEOUT).is_err() {
-            // The sink is stuck (a viewer that never answered): dropping the stream would join
-            // its sink thread, which waits on the network forever. Leak it instead; the
-            // process is ending.
-            std::mem::forget(self.rec.clone());
-        }
+        let _ = self.batch.flush(&self.sink.rec);
+        let _ = self.sink.flush();
     }
 }
