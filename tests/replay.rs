@@ -61,7 +61,8 @@ fn replay_of_a_trace_with_dropouts_reproduces_every_estimate_exactly() {
     let out_path = dir.path().join("estimates.csv");
     let summary = replay_csv(&trace_path, &config.estimators, &out_path).expect("replays");
     assert_eq!(summary.rows, 4001);
-    assert_eq!(summary.invalid, outcome.invalid_samples);
+    assert_eq!(summary.skipped_rows(), outcome.invalid_samples);
+    assert_eq!(summary.used + summary.skipped_rows(), summary.rows);
 
     let trace = TextCsv::read(&trace_path);
     let replay = TextCsv::read(&out_path);

@@ -43,8 +43,30 @@ struct Slot {
 pub struct BankStats {
     /// Valid measurements fed to every estimator.
     pub accepted: u64,
-    /// Samples skipped because they were missing, NaN, infinite or degenerate.
+    /// Samples skipped for any reason (the sum of the counts below).
     pub invalid: u64,
+    /// Of those: a field missing, NaN or infinite.
+    pub non_finite: u64,
+    /// Finite but out of range (time beyond ±1e12 s, a position beyond ±1000 m).
+    pub out_of_range: u64,
+    /// A direction of (almost) zero length.
+    pub zero_direction: u64,
+    /// Earlier than the last accepted sample.
+    pub time_backwards: u64,
+}
+
+impl BankStats {
+    fn count(&mut self, e: &InvalidSample) {
+        self.invalid += 1;
+        match e {
+            InvalidSample::NonFiniteTime { .. }
+            | InvalidSample::NonFinitePosition { .. }
+            | InvalidSample::NonFiniteDirection { .. } => self.non_finite += 1,
+            InvalidSample::ZeroDirection { .. } => self.zero_direction += 1,
+            InvalidSample::TimeBackwards { .. } => self.time_backwards += 1,
+            _ => self.out_of_range += 1,
+        }
+    }
 }
 
 /// Fulcrum estimators (each optionally refined) plus the raw and filtered direction tips, fed one
@@ -58,6 +80,7 @@ pub struct EstimatorBank {
     raw_tip: Option<Point3<f64>>,
     filtered_tip: Option<Point3<f64>>,
     stats: BankStats,
+    last_t: Option<f64>,
 }
 
 /// Errors building a bank.
@@ -91,6 +114,7 @@ impl EstimatorBank {
             raw_tip: None,
             filtered_tip: None,
             stats: BankStats::default(),
+            last_t: None,
         })
     }
 
@@ -132,12 +156,20 @@ impl EstimatorBank {
     }
 
     /// Feeds one sample to everything in the bank. Returns the validated measurement, or why the
-    /// sample was skipped.
+    /// sample was skipped (counted in [`EstimatorBank::stats`] by reason; every estimate then
+    /// holds its previous value). A sample earlier than the last accepted one is skipped too:
+    /// the estimators, the direction filter and the tips all assume time goes forward.
     pub fn update(&mut self, sample: &Sample) -> Result<Measurement, InvalidSample> {
-        let m = match Measurement::try_from_sample(sample) {
+        let checked = Measurement::try_from_sample(sample).and_then(|m| match self.last_t {
+            Some(previous) if m.t() < previous => {
+                Err(InvalidSample::TimeBackwards { t: m.t(), previous })
+            }
+            _ => Ok(m),
+        });
+        let m = match checked {
             Ok(m) => m,
             Err(e) => {
-                self.stats.invalid += 1;
+                self.stats.count(&e);
                 return Err(e);
             }
         };
@@ -148,6 +180,7 @@ impl EstimatorBank {
     /// Feeds one already validated measurement.
     pub fn update_measurement(&mut self, m: &Measurement) {
         self.stats.accepted += 1;
+        self.last_t = Some(self.last_t.map_or(m.t(), |t| t.max(m.t())));
         let l = self.instrument_length;
         for slot in &mut self.slots {
             let outcome = slot.estimator.update(m);
@@ -255,6 +288,7 @@ impl EstimatorBank {
         self.raw_tip = None;
         self.filtered_tip = None;
         self.stats = BankStats::default();
+        self.last_t = None;
     }
 }
 
@@ -352,6 +386,66 @@ mod tests {
         );
         for (label, tip) in bank.tips() {
             assert!(tip.expect(label).coords.iter().all(|v| v.is_finite()));
+        }
+    }
+
+    #[test]
+    fn extreme_and_disordered_samples_are_counted_by_reason_and_poison_nothing() {
+        let mut bank = bank();
+        let f = Point3::new(0.0, 0.0, 0.0);
+        let mut expected = BankStats::default();
+        for k in 0..3000 {
+            let t = k as f64 * 1e-3;
+            let phase = std::f64::consts::PI * t;
+            let p = Point3::new(0.075 * phase.cos(), 0.075 * phase.sin(), 0.25);
+            let mut s = Sample {
+                t,
+                p_world: p.coords,
+                dir_world: f - p,
+            };
+            match k % 11 {
+                0 if k > 0 => {
+                    s.t -= 0.5;
+                    expected.time_backwards += 1;
+                }
+                1 => {
+                    s.p_world.y = 1e300;
+                    expected.out_of_range += 1;
+                }
+                2 => {
+                    s.t = 1e300;
+                    expected.out_of_range += 1;
+                }
+                3 => {
+                    s.dir_world = Vector3::new(1e-320, 0.0, 0.0);
+                    expected.zero_direction += 1;
+                }
+                // Finite components whose squares overflow: a valid direction.
+                4 => s.dir_world *= 1e307,
+                5 => {
+                    s.dir_world.z = f64::NEG_INFINITY;
+                    expected.non_finite += 1;
+                }
+                _ => {}
+            }
+            let _ = bank.update(&s);
+        }
+        let stats = bank.stats();
+        expected.invalid = expected.non_finite
+            + expected.out_of_range
+            + expected.zero_direction
+            + expected.time_backwards;
+        expected.accepted = 3000 - expected.invalid;
+        assert_eq!(stats, expected);
+        for o in bank.outputs() {
+            let est = o.fulcrum_world.expect("estimate");
+            assert!(
+                (est - f).norm() < 1e-3,
+                "{} off by {}",
+                o.label,
+                (est - f).norm()
+            );
+            assert_eq!(o.rejected, 0, "{}", o.label);
         }
     }
 

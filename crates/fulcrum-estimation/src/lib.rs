@@ -13,7 +13,9 @@
 //!   [`EstimatorBank`], which runs several of them side by side with the six tips of Sec. V-D.
 //!
 //! This crate is meant to be embedded in a 1 kHz robot controller: it depends on nalgebra and
-//! thiserror only, does no I/O, draws no random numbers, and allocates only at construction.
+//! thiserror only, does no I/O, draws no random numbers, and allocates only at construction. (The
+//! optional `csv-log` feature adds `MeasurementLog`, a reader of measurement CSVs, and the csv
+//! crate.)
 //! Every input goes through [`Measurement`], so NaN or infinite samples are refused before they
 //! reach a state.
 //!
@@ -53,6 +55,8 @@ mod error;
 mod estimator;
 mod filter;
 mod linalg;
+#[cfg(feature = "csv-log")]
+mod log;
 mod measurement;
 mod ortmaier;
 mod refine;
@@ -75,6 +79,8 @@ pub use ekf::{
 pub use error::ParamError;
 pub use estimator::{FulcrumEstimator, Rejection, UpdateOutcome};
 pub use filter::{Butterworth2, FilteredDirection};
+#[cfg(feature = "csv-log")]
+pub use log::{LogError, LogRow, MEASUREMENT_COLUMNS, MeasurementLog};
 pub use measurement::{InvalidSample, Measurement, Sample};
 pub use ortmaier::{OrtmaierPairwise, OrtmaierParams};
 pub use refine::{FulcrumRefinement, Refined};

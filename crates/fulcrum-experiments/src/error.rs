@@ -46,6 +46,14 @@ pub enum ExperimentError {
         /// The offending text.
         value: String,
     },
+    /// A measurement log could not be read (the message names the line and column).
+    #[error("{path}: {error}")]
+    Log {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, where.
+        error: fulcrum_estimation::LogError,
+    },
     /// A TOML file could not be parsed.
     #[error("{path}: {message}")]
     Toml {

@@ -28,12 +28,27 @@ pub fn estimate(args: EstimateArgs) -> Result<()> {
     let started = Instant::now();
     let s = replay_csv(&args.input, &config, &args.output)?;
     println!(
-        "{} rows ({} skipped as missing or invalid) through {} in {:.3} s -> {}",
+        "{} rows ({} used, {} skipped) through {} in {:.3} s -> {}",
         s.rows,
-        s.invalid,
+        s.used,
+        s.skipped_rows(),
         s.labels.join(", "),
         started.elapsed().as_secs_f64(),
         args.output.display()
     );
+    // Every row is used or accounted for: a skipped row holds the estimates (it is still
+    // written), a refused measurement leaves that estimator's estimate as it was.
+    for k in &s.skipped {
+        println!(
+            "  skipped {} rows: {} (first at line {})",
+            k.rows, k.reason, k.first_line
+        );
+    }
+    for r in &s.refused {
+        println!(
+            "  {} refused {} of the used rows (out of order, degenerate geometry or gated); its estimate held",
+            r.label, r.rows
+        );
+    }
     Ok(())
 }
