@@ -152,7 +152,7 @@ fn malformed_csv_names_file_line_and_column_and_keeps_earlier_rows() {
     );
     fails_with(
         &fulcrum(&["estimate", "--input", &input, "--output", output_s]),
-        &["in.csv:4", "`i_x`", "\"zero\""],
+        &["in.csv: line 4", "`i_x`", "\"zero\""],
     );
     // The two good rows before the bad one were written.
     assert_eq!(TextCsv::read(&output).rows.len(), 2);
@@ -179,8 +179,100 @@ fn empty_and_nan_fields_are_missing_samples_not_errors() {
         String::from_utf8_lossy(&out.stderr)
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("4 rows (2 skipped"), "{stdout}");
+    assert!(stdout.contains("4 rows (2 used, 2 skipped)"), "{stdout}");
+    assert!(
+        stdout.contains("skipped 1 rows: wrist position missing or not finite (first at line 3)"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("skipped 1 rows: direction missing or not finite (first at line 4)"),
+        "{stdout}"
+    );
     assert_eq!(TextCsv::read(&output).rows.len(), 4);
+}
+
+#[test]
+fn extreme_and_disordered_rows_are_counted_by_reason_not_silently_used() {
+    // A stream on the paper's circle with every kind of finite nonsense mixed in: each such row
+    // is written with the estimates held and counted with its first line; the estimates stay
+    // on the fulcrum.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let stream = |nonsense: bool| {
+        let mut text = String::from("t,p_x,p_y,p_z,i_x,i_y,i_z\n");
+        for k in 0..4000 {
+            let t = k as f64 * 1e-3;
+            let phase = std::f64::consts::PI * t;
+            let (x, y, z) = (0.075 * phase.cos(), 0.075 * phase.sin(), 0.25);
+            let row = match k {
+                1000 if nonsense => format!("{},{x},{y},{z},{},{},{}", t - 0.5, -x, -y, -z),
+                1500 if nonsense => format!("{t},{x},1e300,{z},{},{},{}", -x, -y, -z),
+                2000 if nonsense => format!("1e300,{x},{y},{z},{},{},{}", -x, -y, -z),
+                2500 if nonsense => format!("{t},{x},{y},{z},1e-320,0,0"),
+                2501 => format!(
+                    "{t},{x},{y},{z},{},{},{}",
+                    -x * 1e307,
+                    -y * 1e307,
+                    -z * 1e307
+                ),
+                _ => format!("{t},{x},{y},{z},{},{},{}", -x, -y, -z),
+            };
+            text.push_str(&row);
+            text.push('\n');
+        }
+        text
+    };
+    let estimate = |name: &str, text: &str| {
+        let input = dir.path().join(name);
+        std::fs::write(&input, text).expect("writes");
+        let output = dir.path().join(format!("est-{name}"));
+        let out = fulcrum(&[
+            "estimate",
+            "--input",
+            input.to_str().expect("utf8"),
+            "--output",
+            output.to_str().expect("utf8"),
+        ]);
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(
+            out.status.success(),
+            "{stdout}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        (stdout, output)
+    };
+    let (stdout, output) = estimate("nonsense.csv", &stream(true));
+    // Line = row index + 2 (the header is line 1).
+    for needle in [
+        "4000 rows (3996 used, 4 skipped)",
+        "skipped 1 rows: time earlier than the previous sample's (first at line 1002)",
+        "skipped 1 rows: wrist position beyond ±1000 m (first at line 1502)",
+        "skipped 1 rows: time beyond ±1e12 s (first at line 2002)",
+        "skipped 1 rows: zero-length direction (first at line 2502)",
+    ] {
+        assert!(stdout.contains(needle), "{needle:?} not in:\n{stdout}");
+    }
+    // What an estimator refuses (Dong's first, ill-conditioned buffers) is the same as on the
+    // clean stream: the nonsense rows were skipped before any estimator saw them.
+    let (clean, _) = estimate("clean.csv", &stream(false));
+    assert!(
+        clean.contains("4000 rows (4000 used, 0 skipped)"),
+        "{clean}"
+    );
+    let refusals = |s: &str| {
+        s.lines()
+            .filter(|l| l.contains("refused"))
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(refusals(&stdout), refusals(&clean));
+    let csv = TextCsv::read(&output);
+    assert_eq!(csv.rows.len(), 4000);
+    for col in ["ekf_x", "ekf_y", "ekf_z", "dong20_z"] {
+        let v = csv.column(col);
+        let last: f64 = v[v.len() - 1].parse().expect("a number");
+        // Within 1 mm of the fulcrum at the origin: the paper's noise-free accuracy is far below.
+        assert!(last.is_finite() && last.abs() < 1e-3, "{col} = {last}");
+    }
 }
 
 #[test]

@@ -31,7 +31,9 @@ pub use haptic::{HapticParams, HapticResult, run_haptic_wall};
 pub use kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic, run_seed};
 pub use moving::{MovingFulcrumParams, MovingResult, run_moving_fulcrum};
 pub use output::{OutputOptions, Traces};
-pub use replay::{EstimateConfigFile, ReplaySummary, read_toml, replay_csv, write_toml};
+pub use replay::{
+    EstimateConfigFile, Refused, Replay, ReplaySummary, Skipped, read_toml, replay_csv, write_toml,
+};
 pub use scene_run::{
     HandOutcome, RunOptions, RunOutputs, RunSummary, SummaryWindow, run_scene, run_scene_value,
 };

@@ -6,6 +6,7 @@ use crate::ExperimentError;
 use crate::scene_run::{HandOutcome, RunSummary, SummaryRow, SummaryWindow};
 use crate::stats::ErrorAccumulator;
 use crate::trace::{MEASUREMENT_COLUMNS, RowWriter, xyz};
+use crate::writers::{Column, Columns, RowSink};
 use fulcrum_sim::agent::HandPhase;
 use fulcrum_sim::run::{Flow, Observer, RunOutcome};
 use fulcrum_sim::world::{StepReport, World};
@@ -49,8 +50,9 @@ impl SlideTracker {
     }
 }
 
-/// The per-step CSV of a run: measurement, truth, controller, hand, wall, every estimate.
-fn step_header(world: &World) -> Vec<String> {
+/// The per-step columns of a run: measurement, truth, controller, hand, wall, every estimate
+/// (the header of `<scene>.csv`).
+pub fn step_header(world: &World) -> Vec<String> {
     let mut header: Vec<String> = MEASUREMENT_COLUMNS.iter().map(|s| s.to_string()).collect();
     for c in ["true_p", "true_tip", "true_f", "target", "wall_force"] {
         header.extend(xyz(c));
@@ -72,7 +74,8 @@ fn step_header(world: &World) -> Vec<String> {
     header
 }
 
-fn write_step(w: &mut RowWriter, r: &StepReport, world: &World) -> Result<(), ExperimentError> {
+/// One step's fields in [`step_header`] order.
+pub fn write_step(w: &mut impl RowSink, r: &StepReport, world: &World) {
     w.number(r.t);
     r.sample.p_world.iter().for_each(|v| w.number(*v));
     r.sample.dir_world.iter().for_each(|v| w.number(*v));
@@ -98,7 +101,6 @@ fn write_step(w: &mut RowWriter, r: &StepReport, world: &World) -> Result<(), Ex
     for (_, tip) in world.estimators().tips() {
         w.point(tip.as_ref());
     }
-    w.end_row()
 }
 
 /// The per-step CSV of a run (`<scene>.csv`): measurement, truth, controller, hand, wall, every
@@ -118,12 +120,54 @@ impl StepCsv {
 
 impl Observer<ExperimentError> for StepCsv {
     fn step(&mut self, report: &StepReport, world: &World) -> Result<Flow, ExperimentError> {
-        write_step(&mut self.writer, report, world)?;
+        write_step(&mut self.writer, report, world);
+        self.writer.end_row()?;
         Ok(Flow::Continue)
     }
 
     fn finish(&mut self, _outcome: &RunOutcome, _world: &World) -> Result<(), ExperimentError> {
         self.writer.flush()
+    }
+}
+
+/// The per-step columns of a run in memory, the same values as [`StepCsv`] writes (the CSV's
+/// numbers are shortest round-trip text, so they parse back to these bits exactly).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepColumns {
+    columns: Columns,
+}
+
+impl StepColumns {
+    /// Empty columns with the header for `world`.
+    pub fn new(world: &World) -> Self {
+        Self {
+            columns: Columns::new(step_header(world)),
+        }
+    }
+
+    /// The column names and the columns, in [`step_header`] order.
+    pub fn into_columns(self) -> Vec<(String, Column)> {
+        self.columns.into_columns()
+    }
+
+    /// Appends one step.
+    pub fn push(&mut self, report: &StepReport, world: &World) {
+        self.columns.begin_row();
+        write_step(&mut self.columns, report, world);
+        self.columns.end_row();
+    }
+}
+
+impl<E> Observer<E> for StepColumns {
+    fn start(&mut self, _world: &World, planned_steps: u64) -> Result<(), E> {
+        // At most a million rows reserved ahead (a long run grows as it goes).
+        self.columns.reserve(planned_steps.min(1_000_000) as usize);
+        Ok(())
+    }
+
+    fn step(&mut self, report: &StepReport, world: &World) -> Result<Flow, E> {
+        self.push(report, world);
+        Ok(Flow::Continue)
     }
 }
 

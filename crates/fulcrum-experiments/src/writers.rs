@@ -9,8 +9,126 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-/// Measurement columns of a stream, in order: time, wrist position, instrument direction.
-pub const MEASUREMENT_COLUMNS: [&str; 7] = ["t", "p_x", "p_y", "p_z", "i_x", "i_y", "i_z"];
+pub use fulcrum_estimation::MEASUREMENT_COLUMNS;
+
+/// Where the fields of a row go: a CSV file ([`RowWriter`]) or columns in memory
+/// ([`crate::observers::StepColumns`]); one function writes a step to either, so both hold the
+/// same values.
+pub trait RowSink {
+    /// Appends one number (NaN = missing).
+    fn number(&mut self, v: f64);
+    /// Appends a text field.
+    fn text(&mut self, s: &str);
+    /// Appends a point's three coordinates, or three missing values.
+    fn point(&mut self, p: Option<&Point3<f64>>) {
+        match p {
+            Some(p) => p.coords.iter().for_each(|v| self.number(*v)),
+            None => (0..3).for_each(|_| self.number(f64::NAN)),
+        }
+    }
+}
+
+impl RowSink for RowWriter {
+    fn number(&mut self, v: f64) {
+        RowWriter::number(self, v)
+    }
+    fn text(&mut self, s: &str) {
+        RowWriter::text(self, s)
+    }
+    fn point(&mut self, p: Option<&Point3<f64>>) {
+        RowWriter::point(self, p)
+    }
+}
+
+/// One column of [`Columns`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum Column {
+    /// Numbers (NaN where a CSV has an empty field).
+    Numbers(Vec<f64>),
+    /// Text (the hand's phase).
+    Text(Vec<String>),
+}
+
+/// Rows kept in memory as named columns: a [`RowSink`] that fills column by column. A
+/// column's kind (numbers or text) is set by the first row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Columns {
+    names: Vec<String>,
+    columns: Vec<Column>,
+    cursor: usize,
+    rows: usize,
+}
+
+impl Columns {
+    /// Empty columns with these names.
+    pub fn new(names: Vec<String>) -> Self {
+        Self {
+            columns: Vec::with_capacity(names.len()),
+            names,
+            cursor: 0,
+            rows: 0,
+        }
+    }
+
+    /// Reserves room for `rows` more rows (once the first row has set the kinds).
+    pub fn reserve(&mut self, rows: usize) {
+        for c in &mut self.columns {
+            match c {
+                Column::Numbers(v) => v.reserve(rows),
+                Column::Text(v) => v.reserve(rows),
+            }
+        }
+    }
+
+    /// Starts a row.
+    pub fn begin_row(&mut self) {
+        self.cursor = 0;
+    }
+
+    /// Ends a row: every column got exactly one field.
+    pub fn end_row(&mut self) {
+        assert_eq!(self.cursor, self.names.len(), "one field per column");
+        self.rows += 1;
+    }
+
+    /// Rows so far.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// The names and the columns, in order.
+    pub fn into_columns(self) -> Vec<(String, Column)> {
+        self.names.into_iter().zip(self.columns).collect()
+    }
+
+    fn slot(&mut self, text: bool) -> &mut Column {
+        if self.rows == 0 {
+            self.columns.push(if text {
+                Column::Text(Vec::new())
+            } else {
+                Column::Numbers(Vec::new())
+            });
+        }
+        let c = self.cursor;
+        self.cursor += 1;
+        &mut self.columns[c]
+    }
+}
+
+impl RowSink for Columns {
+    fn number(&mut self, v: f64) {
+        match self.slot(false) {
+            Column::Numbers(c) => c.push(v),
+            Column::Text(c) => c.push(String::new()),
+        }
+    }
+    fn text(&mut self, s: &str) {
+        match self.slot(true) {
+            Column::Text(c) => c.push(s.to_owned()),
+            Column::Numbers(c) => c.push(f64::NAN),
+        }
+    }
+}
 
 /// Writes CSV rows of f64 fields with the shortest representation that round-trips exactly;
 /// a missing value is an empty field.
