@@ -14,6 +14,7 @@ pub mod controller;
 pub mod estimators;
 pub mod haptics;
 pub mod motion;
+pub mod overrides;
 pub mod palette;
 pub mod physics;
 pub mod robot;

@@ -369,6 +369,14 @@ pub enum SceneError {
         /// What it must be.
         requirement: &'static str,
     },
+    /// A value set by path (`fulcrum sweep --set`, Python's `Scene.set`) does not fit the scene.
+    #[error("{path}: {error}")]
+    Override {
+        /// The scene file.
+        path: PathBuf,
+        /// The path, the value and what it must be.
+        error: crate::overrides::OverrideError,
+    },
 }
 
 impl Scene {
@@ -660,11 +668,24 @@ impl Scene {
         }
         self.estimators
             .build_for_length(length)
-            .map_err(|e| SceneError::Invalid {
-                path: path.to_owned(),
-                field: format!("estimators.{}", e.section),
-                value: e.source.to_string(),
-                requirement: "valid estimator parameters",
+            .map_err(|e| match &e.source {
+                // A parameter out of range: named as a field of its table.
+                fulcrum_estimation::BankError::Param(p) => SceneError::Invalid {
+                    path: path.to_owned(),
+                    field: if e.section.is_empty() || e.section == "estimators" {
+                        format!("estimators.{}", p.field())
+                    } else {
+                        format!("estimators.{}.{}", e.section, p.field())
+                    },
+                    value: p.value_text(),
+                    requirement: p.requirement(),
+                },
+                _ => SceneError::Invalid {
+                    path: path.to_owned(),
+                    field: format!("estimators.{}", e.section),
+                    value: e.source.to_string(),
+                    requirement: "valid estimator parameters",
+                },
             })
     }
 }

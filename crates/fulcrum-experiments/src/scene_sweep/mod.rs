@@ -28,42 +28,6 @@ pub use spec::*;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::Path;
-
-    #[test]
-    fn set_arguments_parse_to_typed_values() {
-        let p = SweptParameter::parse("a.b=1, 2.5,true,ekf+refined,\"x y\"").expect("parses");
-        assert_eq!(p.path, "a.b");
-        assert_eq!(
-            p.values,
-            vec![
-                toml::Value::Integer(1),
-                toml::Value::Float(2.5),
-                toml::Value::Boolean(true),
-                toml::Value::String("ekf+refined".into()),
-                toml::Value::String("x y".into()),
-            ]
-        );
-        assert!(SweptParameter::parse("no-equals").is_err());
-        assert!(SweptParameter::parse("a=").is_err());
-    }
-
-    #[test]
-    fn paths_reach_tables_and_arrays_and_integers_widen_to_floats() {
-        let mut v: toml::Value =
-            toml::from_str("x = 1.5\n[t]\nlist = [{ n = 3 }]\nname = \"a\"").expect("toml");
-        let scene = Path::new("s.toml");
-        set_path(&mut v, "x", &toml::Value::Integer(2), scene).expect("int to float");
-        assert_eq!(v["x"], toml::Value::Float(2.0));
-        set_path(&mut v, "t.list.0.n", &toml::Value::Integer(7), scene).expect("array");
-        assert_eq!(v["t"]["list"][0]["n"], toml::Value::Integer(7));
-        let e = set_path(&mut v, "t.list.1.n", &toml::Value::Integer(7), scene).expect_err("index");
-        assert!(e.to_string().contains("t.list.1"), "{e}");
-        let e = set_path(&mut v, "t.list.0.n", &toml::Value::Float(7.5), scene).expect_err("type");
-        assert!(e.to_string().contains("an integer"), "{e}");
-        let e = set_path(&mut v, "t", &toml::Value::Integer(1), scene).expect_err("table");
-        assert!(e.to_string().contains("tables and arrays"), "{e}");
-    }
 
     #[test]
     fn shards_partition_the_runs() {

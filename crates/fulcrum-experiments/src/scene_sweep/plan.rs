@@ -6,7 +6,6 @@ use crate::kinematic::run_seed;
 use fulcrum_sim::scene::Scene;
 use fulcrum_sim::world::World;
 use std::collections::BTreeSet;
-use std::path::Path;
 
 /// One point of the grid, ready to run.
 #[derive(Debug, Clone)]
@@ -46,60 +45,6 @@ impl SweepPlan {
     }
 }
 
-pub(crate) fn set_path(
-    root: &mut toml::Value,
-    path: &str,
-    value: &toml::Value,
-    scene: &Path,
-) -> Result<(), ExperimentError> {
-    let not_found = |prefix: &str| {
-        ExperimentError::param(
-            &format!("{}: --set {path}", scene.display()),
-            prefix,
-            "a path that exists in the scene (optional sections must be written in the scene to be swept)",
-        )
-    };
-    let mut node = root;
-    let mut walked = String::new();
-    for part in path.split('.') {
-        if !walked.is_empty() {
-            walked.push('.');
-        }
-        walked.push_str(part);
-        node = match node {
-            toml::Value::Table(t) => t.get_mut(part).ok_or_else(|| not_found(&walked))?,
-            toml::Value::Array(a) => part
-                .parse::<usize>()
-                .ok()
-                .and_then(|i| a.get_mut(i))
-                .ok_or_else(|| not_found(&walked))?,
-            _ => return Err(not_found(&walked)),
-        };
-    }
-    let typed = match (&*node, value) {
-        (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(*i as f64),
-        (toml::Value::Integer(_), toml::Value::Integer(_))
-        | (toml::Value::Float(_), toml::Value::Float(_))
-        | (toml::Value::Boolean(_), toml::Value::Boolean(_))
-        | (toml::Value::String(_), toml::Value::String(_)) => value.clone(),
-        (old, new) => {
-            return Err(ExperimentError::param(
-                &format!("{}: --set {path}", scene.display()),
-                value_text(new),
-                match old {
-                    toml::Value::Integer(_) => "an integer, like the scene's value",
-                    toml::Value::Float(_) => "a number, like the scene's value",
-                    toml::Value::Boolean(_) => "true or false, like the scene's value",
-                    toml::Value::String(_) => "text, like the scene's value",
-                    _ => "a single value (tables and arrays cannot be swept whole)",
-                },
-            ));
-        }
-    };
-    *node = typed;
-    Ok(())
-}
-
 /// The most seeds of a sweep.
 pub const MAX_SEEDS: usize = 1_000_000;
 /// The most runs (points × seeds) of a sweep.
@@ -135,10 +80,6 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
     }
     let base = Scene::load(&spec.scene).map_err(|e| ExperimentError::Scene(e.into()))?;
     let name = base.name_or(&spec.scene);
-    let base_value = toml::Value::try_from(&base).map_err(|e| ExperimentError::Toml {
-        path: spec.scene.clone(),
-        message: e.to_string(),
-    })?;
     let sizes: Vec<usize> = spec.set.iter().map(|p| p.values.len()).collect();
     let count: usize = sizes.iter().product();
     // Every point is built (URDF included) before anything runs: bound the grid first.
@@ -158,21 +99,14 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
             *d = rest % n;
             rest /= n;
         }
-        let mut value = base_value.clone();
         let mut texts = Vec::with_capacity(sizes.len());
+        let mut values = Vec::with_capacity(sizes.len());
         for (p, &d) in spec.set.iter().zip(&digits) {
-            set_path(&mut value, &p.path, &p.values[d], &spec.scene)?;
+            values.push((p.path.as_str(), &p.values[d]));
             texts.push(value_text(&p.values[d]));
         }
-        let scene: Scene =
-            value
-                .try_into()
-                .map_err(|e: toml::de::Error| ExperimentError::Toml {
-                    path: spec.scene.clone(),
-                    message: format!("at {}: {e}", describe(&spec.set, &texts)),
-                })?;
-        scene
-            .validate(&spec.scene)
+        let scene = base
+            .with_values(&values, &spec.scene)
             .map_err(|e| ExperimentError::Scene(e.into()))?;
         // The URDF-dependent checks too (joint names, estimator labels, the hand).
         World::new(&scene, &spec.scene).map_err(ExperimentError::Scene)?;
@@ -189,12 +123,4 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
         points,
         seeds,
     })
-}
-
-pub(crate) fn describe(set: &[SweptParameter], texts: &[String]) -> String {
-    set.iter()
-        .zip(texts)
-        .map(|(p, v)| format!("{} = {v}", p.path))
-        .collect::<Vec<_>>()
-        .join(", ")
 }

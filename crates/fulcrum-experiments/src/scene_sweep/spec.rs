@@ -17,56 +17,13 @@ pub struct SweptParameter {
 impl SweptParameter {
     /// Parses `path=v1,v2,…` (each value a TOML number, boolean, or a bare or quoted string).
     pub fn parse(arg: &str) -> Result<Self, ExperimentError> {
-        let Some((path, values)) = arg.split_once('=') else {
-            return Err(ExperimentError::param(
-                "--set",
-                arg,
-                "PATH=VALUE[,VALUE…], e.g. body_wall.lateral.stiffness=500,1000",
-            ));
-        };
-        let path = path.trim();
-        if path.is_empty() || values.trim().is_empty() {
-            return Err(ExperimentError::param(
-                "--set",
-                arg,
-                "a path and at least one value",
-            ));
-        }
-        let values = values.split(',').map(|v| parse_value(v.trim())).collect();
-        Ok(Self {
-            path: path.to_owned(),
-            values,
-        })
+        let (path, values) = fulcrum_sim::overrides::parse_assignment(arg)
+            .map_err(|e| ExperimentError::param(&e.field, e.value, &e.requirement))?;
+        Ok(Self { path, values })
     }
 }
 
-pub(crate) fn parse_value(text: &str) -> toml::Value {
-    if let Ok(i) = text.parse::<i64>() {
-        return toml::Value::Integer(i);
-    }
-    if let Ok(f) = text.parse::<f64>() {
-        return toml::Value::Float(f);
-    }
-    match text {
-        "true" => return toml::Value::Boolean(true),
-        "false" => return toml::Value::Boolean(false),
-        _ => {}
-    }
-    let unquoted = text
-        .strip_prefix('"')
-        .and_then(|t| t.strip_suffix('"'))
-        .unwrap_or(text);
-    toml::Value::String(unquoted.to_owned())
-}
-
-/// Text of a value as written in the CSV (numbers in their shortest exact form).
-pub(crate) fn value_text(v: &toml::Value) -> String {
-    match v {
-        toml::Value::String(s) => s.clone(),
-        toml::Value::Float(f) => ryu::Buffer::new().format(*f).to_owned(),
-        other => other.to_string(),
-    }
-}
+pub(crate) use fulcrum_sim::overrides::value_text;
 
 /// A sweep: the scene, the grid, the seeds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
