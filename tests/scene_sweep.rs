@@ -82,6 +82,164 @@ fn three_shards_merge_to_the_one_machine_file_byte_for_byte_and_reruns_are_ident
     assert!(e.to_string().contains("one shard only"), "{e}");
 }
 
+/// The lines of a CSV file (header first), and writing them back.
+fn lines(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .expect("reads")
+        .lines()
+        .map(String::from)
+        .collect()
+}
+
+fn write_lines(path: &Path, lines: &[String]) {
+    std::fs::write(path, lines.join("\n") + "\n").expect("writes");
+}
+
+fn run_of(line: &str) -> usize {
+    line.split(',')
+        .next()
+        .and_then(|r| r.parse().ok())
+        .expect("run")
+}
+
+#[test]
+fn merge_refuses_a_shard_missing_its_last_run_or_cut_inside_a_run_naming_the_run() {
+    // Regression: a shard missing its last run, or cut in the middle of one, merged with exit 0
+    // ("5 runs").
+    let tmp = tempfile::tempdir().expect("tmp");
+    let shards: Vec<PathBuf> = (1..=2)
+        .map(|k| {
+            run(
+                &tmp.path().join(format!("shard{k}")),
+                Some(Shard { index: k, count: 2 }),
+                false,
+                None,
+            )
+        })
+        .collect();
+    let whole = lines(&shards[1]);
+    let last_run = run_of(whole.last().expect("rows"));
+    assert_eq!(last_run, 11, "shard 2/2 of 12 runs ends with run 11");
+    let edited = tmp.path().join("edited.csv");
+    let merged = tmp.path().join("merged.csv");
+    let refused = |lines: Vec<String>, needles: &[&str]| {
+        write_lines(&edited, &lines);
+        let e = merge_shards(&[shards[0].clone(), edited.clone()], &merged).expect_err("refused");
+        let e = fulcrum_sim::error_chain(&e);
+        for n in needles {
+            assert!(e.contains(n), "{n:?} not in {e}");
+        }
+        assert!(!merged.exists(), "nothing written on a refused merge");
+    };
+    // The whole last run missing: the sweep's size says it should be there.
+    refused(
+        whole
+            .iter()
+            .filter(|l| run_of_or(l) != Some(11))
+            .cloned()
+            .collect(),
+        &["1 of 12 runs missing", "run 11"],
+    );
+    // The last run cut after some of its rows (a complete last line, no end row).
+    let mut cut = whole.clone();
+    cut.pop();
+    refused(cut, &["run 11", "cut short", "--resume"]);
+    // A run cut in the middle of the file, the next one after it.
+    let end_of_run_5 = whole
+        .iter()
+        .position(|l| run_of_or(l) == Some(5) && l.contains(",simulated_s,"))
+        .expect("run 5 ends");
+    let mut middle = whole.clone();
+    middle.remove(end_of_run_5);
+    refused(middle, &["run 5", "run 7 follows"]);
+    // A run given twice in one shard.
+    let mut twice = whole.clone();
+    let run_3: Vec<String> = whole
+        .iter()
+        .filter(|l| run_of_or(l) == Some(3))
+        .cloned()
+        .collect();
+    twice.extend(run_3);
+    refused(twice, &["run 3", "each run once"]);
+    // A shard of another sweep (another size).
+    let other: Vec<String> = whole
+        .iter()
+        .enumerate()
+        .map(|(i, l)| match (i, l.rsplit_once(',')) {
+            (0, _) | (_, None) => l.clone(),
+            (_, Some((head, _))) => format!("{head},14"),
+        })
+        .collect();
+    refused(other, &["planned_runs = 14", "planned_runs = 12"]);
+    // Untouched, the two merge.
+    assert_eq!(merge_shards(&shards, &merged).expect("merges"), 12);
+}
+
+fn run_of_or(line: &str) -> Option<usize> {
+    line.split(',').next().and_then(|r| r.parse().ok())
+}
+
+#[test]
+fn resume_drops_a_cut_last_run_and_refuses_a_hole_or_a_foreign_run() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let whole = std::fs::read(run(&tmp.path().join("whole"), None, false, None)).expect("whole");
+    let dir = tmp.path().join("cut");
+    let partial = run(&dir, None, false, Some(5));
+    let original = lines(&partial);
+    let runs: Vec<usize> = {
+        let mut r: Vec<usize> = original[1..].iter().map(|l| run_of(l)).collect();
+        r.dedup();
+        r
+    };
+    assert!(runs.len() >= 3, "runs finished: {runs:?}");
+
+    // A run in the middle without its end row (the file was edited or concatenated): refused,
+    // naming the run; the partial file is left as it was.
+    let mut hole = original.clone();
+    let end = hole
+        .iter()
+        .position(|l| run_of_or(l) == Some(runs[0]) && l.contains(",simulated_s,"))
+        .expect("end row");
+    hole.remove(end);
+    write_lines(&partial, &hole);
+    let e = fulcrum_sim::error_chain(&try_run(&dir, None, true, false, None).expect_err("hole"));
+    assert!(
+        e.contains(&format!("run {}", runs[0])) && e.contains("simulated_s"),
+        "{e}"
+    );
+    assert_eq!(lines(&partial), hole);
+
+    // A run of another sweep with the same header (other values): refused, naming the run.
+    let foreign: Vec<String> = original
+        .iter()
+        .map(|l| {
+            if run_of_or(l) != Some(runs[1]) {
+                return l.clone();
+            }
+            let mut fields: Vec<&str> = l.split(',').collect();
+            fields[1] = "777";
+            fields.join(",")
+        })
+        .collect();
+    write_lines(&partial, &foreign);
+    let e = fulcrum_sim::error_chain(&try_run(&dir, None, true, false, None).expect_err("foreign"));
+    assert!(
+        e.contains(&format!("run {}", runs[1])) && e.contains("777"),
+        "{e}"
+    );
+
+    // The last run cut after whole lines (no end row): dropped and run again, and the sweep
+    // completes to the same file as one uninterrupted run.
+    let mut cut = original.clone();
+    cut.pop();
+    write_lines(&partial, &cut);
+    let resumed = run(&dir, None, true, None);
+    assert!(
+        std::fs::read(&resumed).expect("resumed") == whole,
+        "resumed sweep differs"
+    );
+}
+
 #[test]
 fn an_interrupted_sweep_keeps_its_runs_and_resumes_to_the_same_file() {
     let tmp = tempfile::tempdir().expect("tmp");

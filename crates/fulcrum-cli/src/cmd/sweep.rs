@@ -122,7 +122,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     )?;
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
-    let ran = owned - outcome.resumed;
+    let ran = outcome.ran;
     println!(
         "{} runs in {:.2} s ({:.2} runs/s, {:.0}× real time over all cores){}",
         ran,
@@ -170,8 +170,11 @@ pub fn report_sweep(csv: &std::path::Path, name: &str, plots: bool) -> Result<()
         }
     }
     for q in quantities {
-        let unit = if q.ends_with("_m") { "mm" } else { "N" };
-        let scale = if q.ends_with("_m") { 1e3 } else { 1.0 };
+        let (unit, scale) = match q.rsplit('_').next() {
+            Some("m") => ("mm", 1e3),
+            Some("s") => ("s", 1.0),
+            _ => ("N", 1.0),
+        };
         let mut labels: Vec<&str> = Vec::new();
         let mut points: Vec<&Vec<String>> = Vec::new();
         for c in cells.iter().filter(|c| c.quantity == q) {

@@ -9,7 +9,13 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-/// The CSV header of a sweep.
+/// The quantity of the row that ends every run in a sweep CSV: the simulated seconds (mean, rms
+/// and max) and the steps (samples) of the run. A run without it was cut short.
+pub const RUN_END: &str = "simulated_s";
+
+/// The CSV header of a sweep: `run`, the swept parameters, `seed_index`, `seed`, `quantity`,
+/// `estimator`, `mean`, `rms`, `max`, `samples`, and `planned_runs` (the sweep's size: what
+/// `sweep-merge` and `--resume` check completeness against).
 pub fn header(plan: &SweepPlan) -> Vec<String> {
     let mut h = vec!["run".to_string()];
     h.extend(plan.spec.set.iter().map(|p| p.path.clone()));
@@ -23,6 +29,7 @@ pub fn header(plan: &SweepPlan) -> Vec<String> {
             "rms",
             "max",
             "samples",
+            "planned_runs",
         ]
         .map(String::from),
     );
@@ -37,6 +44,7 @@ pub(crate) fn run_lines(
 ) -> Vec<csv::StringRecord> {
     let seeds = plan.seeds.len();
     let (point, k) = (&plan.points[run / seeds], run % seeds);
+    let planned = plan.runs().to_string();
     let mut b = ryu::Buffer::new();
     let mut num = |v: f64| -> String {
         if v.is_finite() {
@@ -65,18 +73,124 @@ pub(crate) fn run_lines(
             rec.push_field(&f);
         }
         rec.push_field(&r.samples.to_string());
+        rec.push_field(&planned);
         lines.push(rec);
     }
     if let Some(d) = summary.hand.as_ref().and_then(|h| h.slide_distance) {
         let mut rec = csv::StringRecord::new();
         prefix(&mut rec);
         let d = num(d);
-        for f in ["stop_distance_m", "-", &d, &d, &d, "1"] {
+        for f in ["stop_distance_m", "-", &d, &d, &d, "1", &planned] {
             rec.push_field(f);
         }
         lines.push(rec);
     }
+    // The end of the run: written last, so a run without it is known to be incomplete.
+    let mut rec = csv::StringRecord::new();
+    prefix(&mut rec);
+    let sim = num(summary.simulated);
+    let steps = summary.steps.to_string();
+    for f in [RUN_END, "-", &sim, &sim, &sim, &steps, &planned] {
+        rec.push_field(f);
+    }
+    lines.push(rec);
     lines
+}
+
+/// One run's rows in a sweep CSV.
+#[derive(Debug, Clone)]
+pub(crate) struct RunBlock {
+    pub run: usize,
+    pub rows: Vec<csv::StringRecord>,
+    /// Ends with the [`RUN_END`] row.
+    pub complete: bool,
+}
+
+impl RunBlock {
+    fn first_line(&self) -> u64 {
+        self.rows
+            .first()
+            .and_then(|r| r.position())
+            .map_or(0, |p| p.line())
+    }
+}
+
+/// Groups a sweep CSV's rows into runs and checks their shape: a run's rows are contiguous (runs
+/// are appended whole), no run appears twice, only the last run may lack its [`RUN_END`] row
+/// (a write cut by an interrupt), and every row names the same `planned_runs`. Returns the
+/// runs in file order and the planned size.
+pub(crate) fn run_blocks(
+    path: &Path,
+    header: &[String],
+    rows: Vec<csv::StringRecord>,
+) -> Result<(Vec<RunBlock>, Option<usize>), ExperimentError> {
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| ExperimentError::MissingColumn {
+                path: path.to_owned(),
+                column: name.into(),
+                header: header.join(","),
+            })
+    };
+    let (q_col, planned_col) = (col("quantity")?, col("planned_runs")?);
+    let mut planned: Option<usize> = None;
+    let mut blocks: Vec<RunBlock> = Vec::new();
+    let mut seen = BTreeSet::new();
+    for r in rows {
+        let run = run_of(&r, path)?;
+        let line = r.position().map_or(0, |p| p.line());
+        let text = r.get(planned_col).unwrap_or("");
+        let n: usize = text.parse().map_err(|_| ExperimentError::NotANumber {
+            path: path.to_owned(),
+            line,
+            column: "planned_runs".into(),
+            value: text.into(),
+        })?;
+        match planned {
+            None => planned = Some(n),
+            Some(p) if p != n => {
+                return Err(ExperimentError::param(
+                    &format!("{}:{line}", path.display()),
+                    format!("planned_runs = {n}"),
+                    &format!("planned_runs = {p} like the rows before it (rows of one sweep)"),
+                ));
+            }
+            Some(_) => {}
+        }
+        let ends = r.get(q_col) == Some(RUN_END);
+        match blocks.last_mut() {
+            Some(b) if b.run == run && !b.complete => {
+                b.rows.push(r);
+                b.complete = ends;
+                continue;
+            }
+            Some(b) if !b.complete => {
+                return Err(ExperimentError::param(
+                    &path.display().to_string(),
+                    format!("run {} (from line {})", b.run, b.first_line()),
+                    &format!(
+                        "a whole run: its rows stop without the `{RUN_END}` row that ends every run, and run {run} follows at line {line}"
+                    ),
+                ));
+            }
+            _ => {}
+        }
+        if !seen.insert(run) {
+            return Err(ExperimentError::param(
+                &format!("{}:{line}", path.display()),
+                format!("run {run}"),
+                "each run once (it appears earlier in the file)",
+            ));
+        }
+        blocks.push(RunBlock {
+            run,
+            rows: vec![r],
+            complete: ends,
+        });
+    }
+    Ok((blocks, planned))
 }
 
 pub(crate) fn csv_bytes(records: &[csv::StringRecord]) -> Vec<u8> {
@@ -123,19 +237,18 @@ pub(crate) fn run_of(rec: &csv::StringRecord, path: &Path) -> Result<usize, Expe
         })
 }
 
-/// Sorts rows by run (stable: a run's rows keep their order) and writes them with `header`.
+/// Sorts rows by run (stable: a run's rows keep their order) and writes them with `header`,
+/// through a temporary file renamed into place (a failed write leaves no half file).
 pub(crate) fn write_sorted(
     path: &Path,
     header: &[String],
     mut rows: Vec<(usize, csv::StringRecord)>,
 ) -> Result<(), ExperimentError> {
     rows.sort_by_key(|(run, _)| *run);
-    let mut w = csv::Writer::from_path(path).map_err(ExperimentError::csv(path))?;
-    w.write_record(header).map_err(ExperimentError::csv(path))?;
-    for (_, r) in &rows {
-        w.write_record(r).map_err(ExperimentError::csv(path))?;
-    }
-    w.flush().map_err(ExperimentError::io(path))
+    let mut all = Vec::with_capacity(rows.len() + 1);
+    all.push(csv::StringRecord::from(header.to_vec()));
+    all.extend(rows.into_iter().map(|(_, r)| r));
+    crate::writers::write_atomically(path, &csv_bytes(&all))
 }
 
 /// A finished run: its index, its CSV lines, the simulated seconds.
@@ -167,6 +280,8 @@ pub struct SweepOutcome {
     pub runs: usize,
     /// Of those, finished in an earlier, resumed sweep.
     pub resumed: usize,
+    /// Of those, finished now (fewer than `runs − resumed` when interrupted).
+    pub ran: usize,
     /// Simulated seconds run now.
     pub simulated: f64,
 }
@@ -197,6 +312,8 @@ pub fn run_scene_sweep(
         ));
     }
     if how.resume {
+        let owned: BTreeSet<usize> = plan.runs_of(how.shard).into_iter().collect();
+        let mut taken = BTreeSet::new();
         for p in [&final_path, &partial_path] {
             if !p.exists() {
                 continue;
@@ -209,21 +326,26 @@ pub fn run_scene_sweep(
                     "the header of this sweep (same scene and --set paths)",
                 ));
             }
-            // A run already kept from the finished file is not taken twice from the partial one.
-            let before: BTreeSet<usize> = kept.iter().map(|(r, _)| *r).collect();
-            for r in rows {
-                let run = run_of(&r, p)?;
-                if !before.contains(&run) {
-                    kept.push((run, r));
+            let (blocks, planned) = run_blocks(p, &h, rows)?;
+            if let Some(n) = planned.filter(|&n| n != plan.runs()) {
+                return Err(ExperimentError::param(
+                    &format!("--resume: {}", p.display()),
+                    format!("planned_runs = {n}"),
+                    &format!("{} runs, the size of this sweep", plan.runs()),
+                ));
+            }
+            for b in blocks {
+                check_run_matches_plan(plan, &b, &owned, p)?;
+                // Only the partial file's last run can be cut (the one being appended when the
+                // sweep was stopped): it is dropped and runs again.
+                if !b.complete {
+                    continue;
+                }
+                // A run already kept from the finished file is not taken twice.
+                if taken.insert(b.run) {
+                    kept.extend(b.rows.into_iter().map(|r| (b.run, r)));
                 }
             }
-        }
-        // Runs are appended whole, so only the partial file's last run can have been cut off
-        // mid-write: drop it whole, it reruns (one run, whatever the sweep's size).
-        if partial_path.exists()
-            && let Some(&(last, _)) = kept.last()
-        {
-            kept.retain(|(r, _)| *r != last);
         }
     }
     let done: BTreeSet<usize> = kept.iter().map(|(r, _)| *r).collect();
@@ -281,20 +403,21 @@ pub fn run_scene_sweep(
         .collect();
     let mut simulated = 0.0;
     let mut rows = kept;
-    let mut finished = done.len();
+    let mut ran = 0;
     for r in results {
         if let Some((run, lines, sim)) = r? {
             simulated += sim;
-            finished += 1;
+            ran += 1;
             rows.extend(lines.into_iter().map(|l| (run, l)));
         }
     }
-    if finished < owned.len() {
+    if done.len() + ran < owned.len() {
         // Interrupted: the partial file holds every finished run; `--resume` continues.
         return Ok(SweepOutcome {
             csv: partial_path,
             runs: owned.len(),
             resumed: done.len(),
+            ran,
             simulated,
         });
     }
@@ -304,6 +427,55 @@ pub fn run_scene_sweep(
         csv: final_path,
         runs: owned.len(),
         resumed: done.len(),
+        ran,
         simulated,
     })
+}
+
+/// A kept run must be one this machine owns in this plan, with this plan's parameter values
+/// and seed (a partial file from another sweep with the same header is refused, naming the run).
+fn check_run_matches_plan(
+    plan: &SweepPlan,
+    block: &RunBlock,
+    owned: &BTreeSet<usize>,
+    path: &Path,
+) -> Result<(), ExperimentError> {
+    let where_ = || format!("--resume: {}:{}", path.display(), block.first_line());
+    if !owned.contains(&block.run) {
+        return Err(ExperimentError::param(
+            &where_(),
+            format!("run {}", block.run),
+            &format!(
+                "a run of this sweep{} (runs 0 to {})",
+                if plan.runs_of(None).len() == owned.len() {
+                    ""
+                } else {
+                    " and shard"
+                },
+                plan.runs().saturating_sub(1)
+            ),
+        ));
+    }
+    let seeds = plan.seeds.len();
+    let (point, k) = (&plan.points[block.run / seeds], block.run % seeds);
+    let mut expected: Vec<String> = point.values.clone();
+    expected.push(k.to_string());
+    expected.push(plan.seeds[k].to_string());
+    for r in &block.rows {
+        let got: Vec<&str> = (1..=expected.len())
+            .map(|c| r.get(c).unwrap_or(""))
+            .collect();
+        if got != expected {
+            return Err(ExperimentError::param(
+                &where_(),
+                format!("run {} with {}", block.run, got.join(",")),
+                &format!(
+                    "this sweep's run {}: {} (the same --set values and seeds)",
+                    block.run,
+                    expected.join(",")
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
