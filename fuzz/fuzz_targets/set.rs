@@ -1,0 +1,48 @@
+//! The `fulcrum sweep --set` parser: each line `PATH=V1,V2,…` parsed and its values set on the
+//! circle scene by path, the scene validated whole and built; an error naming the path, or a
+//! world that steps. Never a panic, a hang or an abort.
+#![no_main]
+
+use fulcrum_sim::overrides::parse_assignment;
+use fulcrum_sim::scene::Scene;
+use fulcrum_sim::world::World;
+use libfuzzer_sys::fuzz_target;
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+fn base() -> &'static (Scene, PathBuf) {
+    static BASE: OnceLock<(Scene, PathBuf)> = OnceLock::new();
+    BASE.get_or_init(|| {
+        let path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/circle.toml"));
+        let scene = Scene::load(&path).unwrap_or_else(|e| panic!("circle.toml loads: {e}"));
+        (scene, path)
+    })
+}
+
+fuzz_target!(|data: &[u8]| {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    let mut parsed = Vec::new();
+    for line in text.lines().take(8) {
+        match parse_assignment(line) {
+            Ok(a) => parsed.push(a),
+            Err(_) => return,
+        }
+    }
+    let (scene, path) = base();
+    // Every value of every assignment, one at a time (a sweep's grid, one axis at a time).
+    for (p, values) in &parsed {
+        for v in values.iter().take(4) {
+            let Ok(changed) = scene.with_values(&[(p.as_str(), v)], path) else {
+                continue;
+            };
+            if let Ok(mut world) = World::new(&changed, path) {
+                for _ in 0..3 {
+                    let r = world.step();
+                    let _ = r.divergence();
+                }
+            }
+        }
+    }
+});
