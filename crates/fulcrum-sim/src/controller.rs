@@ -60,19 +60,29 @@ impl ControllerSection {
 
 impl WristController {
     /// The impedance force on the measured wrist `wrist_meas_world` at time `t` (control period
-    /// `dt`), and the target it pulls towards (`None` without a scripted target). Updates the
-    /// wrist velocity estimate: encoder differences low-passed at ≈ 80 Hz (α = 0.4 at 1 kHz).
+    /// `dt`), and the target it pulls towards (`None` without a scripted target). With
+    /// `target_override`, that point is the target (held still: zero target velocity) instead
+    /// of the scripted one. Updates the wrist velocity estimate: encoder differences low-passed
+    /// at ≈ 80 Hz (α = 0.4 at 1 kHz).
     pub fn impedance_force(
         &mut self,
         t: f64,
         dt: f64,
         wrist_meas_world: &Point3<f64>,
+        target_override: Option<Point3<f64>>,
     ) -> (Vector3<f64>, Option<Point3<f64>>) {
         if let Some(prev) = self.wrist_prev_world {
             let raw = (wrist_meas_world - prev) / dt;
             self.wrist_velocity_world += (raw - self.wrist_velocity_world) * 0.4;
         }
         self.wrist_prev_world = Some(*wrist_meas_world);
+        if let Some(target) = target_override {
+            return (
+                (target - wrist_meas_world) * self.stiffness
+                    - self.wrist_velocity_world * self.damping,
+                Some(target),
+            );
+        }
         match &self.target {
             Some(circle) => {
                 let target = circle.position_world(t);

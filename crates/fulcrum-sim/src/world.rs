@@ -59,6 +59,18 @@ pub enum WorldError {
     },
 }
 
+/// Inputs from outside the scene for one step ([`World::step_with`]); `None` leaves that part
+/// to the scene.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepInput {
+    /// The hand's force on the handle (at the wrist point), N, world frame. Replaces the scene
+    /// hand's for this step (that hand does not act); reported with phase `External`.
+    pub hand_force_world: Option<Vector3<f64>>,
+    /// The wrist target of the impedance controller, m, world frame, held still (zero target
+    /// velocity). Replaces the scene's target for this step.
+    pub wrist_target_world: Option<Point3<f64>>,
+}
+
 /// The truth at one step, for evaluation only (never seen by the estimators).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Truth {
@@ -192,6 +204,7 @@ pub struct WorldBuilder<'a> {
     scene: &'a Scene,
     scene_path: &'a Path,
     body_wall: Option<Box<dyn BodyWall>>,
+    hand: Option<Box<dyn HandAgent>>,
 }
 
 impl<'a> WorldBuilder<'a> {
@@ -204,9 +217,17 @@ impl<'a> WorldBuilder<'a> {
         self
     }
 
+    /// Uses `agent` as the hand instead of the scene's `[agent]` (a hand written outside the
+    /// scene schema, e.g. in Python). The start pose still follows the scene (`[start]`, or
+    /// the scene's hand's gesture when it has one).
+    pub fn hand(mut self, agent: Box<dyn HandAgent>) -> Self {
+        self.hand = Some(agent);
+        self
+    }
+
     /// Builds the world.
     pub fn build(self) -> Result<World, WorldError> {
-        World::build(self.scene, self.scene_path, self.body_wall)
+        World::build(self.scene, self.scene_path, self.body_wall, self.hand)
     }
 }
 
@@ -361,7 +382,7 @@ impl World {
 
     /// Builds the world of `scene` (paths resolved against `scene_path`'s folder).
     pub fn new(scene: &Scene, scene_path: &Path) -> Result<Self, WorldError> {
-        Self::build(scene, scene_path, None)
+        Self::build(scene, scene_path, None, None)
     }
 
     /// A builder for the world of `scene`, to replace parts of it (e.g. the body wall).
@@ -370,6 +391,7 @@ impl World {
             scene,
             scene_path,
             body_wall: None,
+            hand: None,
         }
     }
 
@@ -377,6 +399,7 @@ impl World {
         scene: &Scene,
         scene_path: &Path,
         body_wall: Option<Box<dyn BodyWall>>,
+        hand: Option<Box<dyn HandAgent>>,
     ) -> Result<Self, WorldError> {
         scene.validate(scene_path)?;
         let (arm, urdf) = scene_arm(scene, scene_path)?;
@@ -418,8 +441,9 @@ impl World {
             Some(section) => Some(section.build(&incision0, &bank, scene_path)?),
             None => None,
         };
-        let hand = match &scene.agent {
-            Some(agent) => Some(agent.build(&HandContext {
+        let hand = match (hand, &scene.agent) {
+            (Some(given), _) => Some(given),
+            (None, Some(agent)) => Some(agent.build(&HandContext {
                 scene_path,
                 wall: wall.as_ref().map(WallRenderer::wall),
                 incision0_world: incision0,
@@ -427,7 +451,7 @@ impl World {
                 dt: scene.dt,
                 seed: scene.seed,
             })?),
-            None => None,
+            (None, None) => None,
         };
         let controller =
             scene
@@ -541,12 +565,26 @@ impl World {
 
     /// One control period: the stages of ARCHITECTURE.md in order.
     pub fn step(&mut self) -> StepReport {
+        self.step_with(&StepInput::default())
+    }
+
+    /// One control period with inputs from outside the scene (a policy's action): the hand's
+    /// force or the wrist target, for this step only.
+    pub fn step_with(&mut self, input: &StepInput) -> StepReport {
         let t0 = self.step as f64 * self.dt;
         let t1 = (self.step + 1) as f64 * self.dt;
         // 1–2. The hand, on what it perceives of the state at t0 (the incision moves with t).
-        let hand = self.hand_acts(t0);
+        let hand = match input.hand_force_world {
+            Some(force_world) => Some(HandReport {
+                force_world,
+                phase: HandPhase::External,
+                stop: None,
+                target_world: None,
+            }),
+            None => self.hand_acts(t0),
+        };
         // 3. The controller on the measured joints; the virtual wall at the selected tip.
-        let (command, target, mut wall) = self.control(t0);
+        let (command, target, mut wall) = self.control(t0, input.wrist_target_world);
         // 4–5. The body wall and the physics.
         let hand_force = hand.map_or_else(Vector3::zeros, |h| h.force_world);
         self.integrate(t0, &command, &hand_force);
@@ -607,9 +645,15 @@ impl World {
 
     /// Stage 3: impedance towards the target (or damping alone when a hand moves the robot),
     /// the virtual wall at the selected tip estimate, gravity; all on the measured joints.
-    fn control(&mut self, t0: f64) -> (Command, Option<Point3<f64>>, Option<WallReport>) {
+    fn control(
+        &mut self,
+        t0: f64,
+        target_override: Option<Point3<f64>>,
+    ) -> (Command, Option<Point3<f64>>, Option<WallReport>) {
         let wrist_meas = self.pose_meas.wrist_world();
-        let (mut force, target) = self.controller.impedance_force(t0, self.dt, &wrist_meas);
+        let (mut force, target) =
+            self.controller
+                .impedance_force(t0, self.dt, &wrist_meas, target_override);
         let wall = self.wall.as_mut().map(|renderer| {
             renderer.render(&self.bank, &wrist_meas, self.arm.instrument_length, self.dt)
         });

@@ -98,3 +98,63 @@ fn free_play_drives_a_whole_run_through_the_world_builder() {
     let tight = run(0.0);
     assert!(tight[1000..].iter().all(|&(d, f)| d > 0.0 && f > 0.0));
 }
+
+/// The golden run of the README's FreePlay wall (0.1 mm of play, 2000 N/m: the shaft, which the weight deflects by up to 0.16 mm, is inside it part of the time) in the circle
+/// scene: every 10th step of 2 s, the true tip, the deflection and the wall's force. The Python
+/// package's test runs the same wall written in Python against this file (`FULCRUM_BLESS=1`
+/// rewrites it). Exact here: same code, same machine, same numbers.
+#[test]
+fn free_play_run_matches_its_golden_file() {
+    use fulcrum_sim::run::{Flow, Observer, Runner};
+    use fulcrum_sim::scene::Scene;
+    use fulcrum_sim::world::{StepReport, World};
+    use std::fmt::Write;
+    use std::path::PathBuf;
+
+    struct Rows(String);
+    impl Observer<()> for Rows {
+        fn step(&mut self, r: &StepReport, _w: &World) -> Result<Flow, ()> {
+            if r.step % 10 == 0 {
+                let tip = r.truth.tip_world;
+                let f = r.body_wall_force_world;
+                let _ = writeln!(
+                    self.0,
+                    "{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?}",
+                    r.t, tip.x, tip.y, tip.z, r.body_wall_deflection, f.x, f.y, f.z
+                );
+            }
+            Ok(Flow::Continue)
+        }
+    }
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let path = root.join("../../scenes/circle.toml");
+    let scene = Scene::load(&path).expect("loads");
+    let mut world = World::builder(&scene, &path)
+        .body_wall(Box::new(FreePlay {
+            stiffness: 2000.0,
+            gap: 0.0001,
+        }))
+        .build()
+        .expect("builds");
+    let mut rows = Rows("t,tip_x,tip_y,tip_z,deflection,force_x,force_y,force_z\n".into());
+    Runner::for_duration(&world, 2.0)
+        .run(&mut world, &mut [&mut rows])
+        .expect("runs");
+    let golden = root.join("tests/golden/free-play-circle.csv");
+    if std::env::var_os("FULCRUM_BLESS").is_some() {
+        std::fs::write(&golden, &rows.0).expect("writes the golden file");
+    }
+    let expected = std::fs::read_to_string(&golden)
+        .unwrap_or_else(|e| panic!("{}: {e} (FULCRUM_BLESS=1 writes it)", golden.display()));
+    assert!(
+        rows.0 == expected,
+        "the FreePlay run differs from {}",
+        golden.display()
+    );
+    // The wall did push (the run exercises the model, not only the free play).
+    assert!(rows.0.lines().skip(1).any(|l| {
+        l.split(',')
+            .nth(5)
+            .is_some_and(|f| f != "0.0" && f != "-0.0")
+    }));
+}
