@@ -584,3 +584,29 @@ fn connect_to_nothing_ends_in_bounded_time_with_the_address() {
     let csv = std::fs::read_to_string(dir.path().join("circle.csv")).expect("csv");
     assert_eq!(csv.lines().count(), 201, "header + 200 steps");
 }
+
+#[test]
+fn check_scene_on_a_live_scene_does_not_bind_its_port() {
+    // Regression: check-scene opened the live hand's UDP socket, so checking the scene of a
+    // running simulation failed with "address in use" (and took the port while it ran).
+    let busy = std::net::UdpSocket::bind("127.0.0.1:0").expect("binds");
+    let port = busy.local_addr().expect("addr").port();
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let text = std::fs::read_to_string(repo.join("scenes/circle.toml")).expect("reads");
+    let live = format!("{text}\n[agent]\nkind = \"live\"\naddress = \"127.0.0.1:{port}\"\n")
+        .replace(
+            "urdf = \"../urdf/",
+            &format!("urdf = \"{}/urdf/", repo.display()),
+        );
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = dir.path().join("live.toml");
+    std::fs::write(&scene, live).expect("writes");
+    let out = fulcrum(&["check-scene", scene.to_str().expect("utf8")]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("not opened by check-scene"));
+    drop(busy);
+}

@@ -2,6 +2,10 @@
 
 use anyhow::Result;
 use clap::Args;
+use fulcrum_sim::agent::{HandAction, HandAgent, HandPhase, Perception};
+use fulcrum_sim::scene::{AgentSection, Scene};
+use fulcrum_sim::world::World;
+use nalgebra::Vector3;
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -10,11 +14,32 @@ pub struct CheckSceneArgs {
     scene: PathBuf,
 }
 
+/// Stands in for a live hand: checking a scene must not open its socket (the port may be the
+/// running simulation's).
+struct NotListening;
+
+impl HandAgent for NotListening {
+    fn act(&mut self, _p: &Perception) -> HandAction {
+        HandAction {
+            force_world: Vector3::zeros(),
+            phase: HandPhase::External,
+            stop: None,
+        }
+    }
+}
+
 pub fn check_scene(args: CheckSceneArgs) -> Result<()> {
-    let world = fulcrum_sim::world::World::from_file(&args.scene)?;
+    let scene = Scene::load(&args.scene)?;
+    let live = matches!(scene.agent, Some(AgentSection::Live { .. }));
+    let mut builder = World::builder(&scene, &args.scene);
+    if live {
+        // The live section itself (address, timeouts, max force) is checked by `Scene::load`.
+        builder = builder.hand(Box::new(NotListening));
+    }
+    let world = builder.build()?;
     let arm = world.arm();
     println!(
-        "{}: ok ({} from {}, {} movable joints, instrument {} m, estimators: {})",
+        "{}: ok ({} from {}, {} movable joints, instrument {} m, estimators: {}){}",
         args.scene.display(),
         arm.chain.robot_name,
         arm.chain.source.display(),
@@ -24,7 +49,12 @@ pub fn check_scene(args: CheckSceneArgs) -> Result<()> {
             .estimators()
             .tip_labels()
             .collect::<Vec<_>>()
-            .join(", ")
+            .join(", "),
+        if live {
+            " (the live hand's socket is not opened by check-scene)"
+        } else {
+            ""
+        }
     );
     Ok(())
 }
