@@ -1,11 +1,11 @@
 //! The `fulcrum sweep --set` parser: each line `PATH=V1,V2,…` parsed and its values set on the
-//! circle scene by path, the scene validated whole and built; an error naming the path, or a
-//! world that steps. Never a panic, a hang or an abort.
+//! circle scene by path, the scene validated whole; an error naming the path, or a valid scene.
+//! Never a panic, a hang or an abort. (Building worlds from valid scenes is the `scene`
+//! target's job: here it would cut the rate from ~10⁴ to ~200 inputs per second.)
 #![no_main]
 
 use fulcrum_sim::overrides::parse_assignment;
 use fulcrum_sim::scene::Scene;
-use fulcrum_sim::world::World;
 use libfuzzer_sys::fuzz_target;
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -34,14 +34,11 @@ fuzz_target!(|data: &[u8]| {
     // Every value of every assignment, one at a time (a sweep's grid, one axis at a time).
     for (p, values) in &parsed {
         for v in values.iter().take(4) {
-            let Ok(changed) = scene.with_values(&[(p.as_str(), v)], path) else {
-                continue;
-            };
-            if let Ok(mut world) = World::new(&changed, path) {
-                for _ in 0..3 {
-                    let r = world.step();
-                    let _ = r.divergence();
-                }
+            if let Ok(changed) = scene.with_values(&[(p.as_str(), v)], path) {
+                // A valid scene serialises and reads back to the same scene.
+                let text = toml::to_string(&changed).unwrap_or_else(|e| panic!("serialises: {e}"));
+                let back: Scene = toml::from_str(&text).unwrap_or_else(|e| panic!("reads back: {e}"));
+                assert!(back.validate(path).is_ok(), "a valid scene stays valid");
             }
         }
     }

@@ -114,7 +114,7 @@ fn free_play_run_matches_its_golden_file() {
     struct Rows(String);
     impl Observer<()> for Rows {
         fn step(&mut self, r: &StepReport, _w: &World) -> Result<Flow, ()> {
-            if r.step % 10 == 0 {
+            if r.step.is_multiple_of(10) {
                 let tip = r.truth.tip_world;
                 let f = r.body_wall_force_world;
                 let _ = writeln!(
