@@ -1,0 +1,137 @@
+"""Side-by-side speed of the Python package, the CLI and (when installed) MuJoCo. Medians.
+
+    python crates/fulcrum-py/benches/bench.py --fulcrum-bin target/release/fulcrum
+
+1. ``World.run(10)`` against ``fulcrum run --no-csv --no-rrd`` on the same scene (the CLI's own
+   per-step figure from its timing line).
+2. ``World.step()`` from a Python loop against the Rust step (``World.run``'s per-step time).
+3. The ``fulcrum/HapticWall-v0`` env step (sensors, six tip estimates, reward in Rust) from a
+   Python loop, through ``gymnasium.make`` (its checker and order wrappers included) and bare.
+4. The vector env: 16 worlds on every core, steps per second against one world.
+5. MuJoCo (``pip install mujoco``), the peer a user would otherwise pick: ``urdf/achilles.urdf``
+   with a Python joint controller and a Python wall force, stepped from Python.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import statistics
+import subprocess
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import fulcrum
+
+REPO = Path(__file__).resolve().parents[3]
+SCENE = REPO / "scenes" / "circle.toml"
+
+
+def median_of(fn, rounds: int) -> float:
+    return statistics.median(fn() for _ in range(rounds))
+
+
+def world_run(seconds: float) -> float:
+    w = fulcrum.World(fulcrum.Scene.load(SCENE))
+    t0 = time.perf_counter()
+    w.run(seconds)
+    return (time.perf_counter() - t0) / (seconds / w.dt) * 1e6
+
+
+def cli_run(binary: str, seconds: float) -> float:
+    out = subprocess.run(
+        [binary, "run", str(SCENE), "--no-csv", "--no-rrd", "--duration", str(seconds), "--out", "/tmp/fulcrum-bench"],
+        capture_output=True, text=True, check=True,
+    ).stdout
+    m = re.search(r"([0-9.]+) µs per step", out)
+    if not m:
+        raise RuntimeError(f"no timing in the CLI's output:\n{out}")
+    return float(m.group(1))
+
+
+def python_steps(n: int) -> float:
+    w = fulcrum.World(fulcrum.Scene.load(SCENE))
+    w.run(0.5)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        w.step()
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def env_steps(n: int, wrapped: bool) -> float:
+    env = gym.make("fulcrum/HapticWall-v0") if wrapped else fulcrum.envs.HapticWall()
+    env.reset(seed=0)
+    a = np.array([0.5, 0.0, -1.0])
+    t0 = time.perf_counter()
+    for _ in range(n):
+        _, _, te, tr, _ = env.step(a)
+        if te or tr:
+            env.reset()
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def vector_rate(num_envs: int, n: int) -> float:
+    env = fulcrum.envs.HapticWallVector(num_envs=num_envs)
+    env.reset(seed=0)
+    a = np.tile(np.array([0.5, 0.0, -1.0]), (num_envs, 1))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        env.step(a)
+    return num_envs * n / (time.perf_counter() - t0)
+
+
+def mujoco_steps(n: int) -> float | None:
+    try:
+        import mujoco
+    except ImportError:
+        return None
+    model = mujoco.MjModel.from_xml_path(str(REPO / "urdf" / "achilles.urdf"))
+    model.opt.timestep = 1e-3
+    data = mujoco.MjData(model)
+    target = np.zeros(model.nq)
+    wall_z, k = -0.075, 2000.0
+    t0 = time.perf_counter()
+    for _ in range(n):
+        # A Python PD controller on every joint and a Python virtual-wall force on the last body.
+        data.ctrl[:] = 0.0
+        data.qfrc_applied[:] = 50.0 * (target - data.qpos) - 2.0 * data.qvel
+        z = data.xpos[-1][2]
+        data.xfrc_applied[-1, 2] = k * (wall_z - z) if z < wall_z else 0.0
+        mujoco.mj_step(model, data)
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--fulcrum-bin", default=str(REPO / "target" / "release" / "fulcrum"))
+    ap.add_argument("--rounds", type=int, default=5)
+    args = ap.parse_args()
+    r = args.rounds
+    rows = []
+    py_run = median_of(lambda: world_run(10.0), r)
+    cli = median_of(lambda: cli_run(args.fulcrum_bin, 10.0), r)
+    rows.append(("World.run(10), µs per step", py_run))
+    rows.append(("fulcrum run --no-csv --no-rrd, µs per step", cli))
+    rows.append(("  World.run / CLI", py_run / cli))
+    step = median_of(lambda: python_steps(20000), r)
+    rows.append(("World.step() from Python, µs", step))
+    rows.append(("  above the Rust step (World.run), µs", step - py_run))
+    rows.append(("HapticWall-v0 env step via gym.make, µs", median_of(lambda: env_steps(20000, True), r)))
+    rows.append(("HapticWall env step, bare, µs", median_of(lambda: env_steps(20000, False), r)))
+    one = median_of(lambda: vector_rate(1, 5000), r)
+    sixteen = median_of(lambda: vector_rate(16, 1000), r)
+    rows.append(("vector env, 1 world, steps/s", one))
+    rows.append(("vector env, 16 worlds, steps/s", sixteen))
+    rows.append(("  16 worlds / 1 world", sixteen / one))
+    mj = median_of(lambda: mujoco_steps(20000), r) if mujoco_steps(10) is not None else None
+    rows.append(("MuJoCo achilles.urdf + Python control and wall, µs", mj if mj is not None else float("nan")))
+    width = max(len(n) for n, _ in rows)
+    for name, v in rows:
+        print(f"{name:<{width}}  {v:10.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,672 @@
+//! The Gymnasium environments' engine side: one task world per environment (observation,
+//! reward, termination computed in Rust, one call per step), and N of them stepped in parallel
+//! inside Rust for the vector environment. The Python classes in `fulcrum.envs` wrap these.
+//!
+//! Observation (both tasks), world frame, SI: the measured wrist `p~` (3), the measured
+//! direction `i~` (3), every fulcrum estimate (3 each, the scene's `[estimators]` order), every
+//! tip estimate (3 each: raw, filtered, then one per fulcrum estimate), then a validity mask: 1
+//! for the sample and each estimate when present, 0 when missing (its values are then 0).
+
+use crate::errors::{bad_argument, world_error};
+use crate::scene::PyScene;
+use fulcrum_sim::agent::VibrationMonitor;
+use fulcrum_sim::scene::Scene;
+use fulcrum_sim::world::{StepInput, StepReport, World};
+use nalgebra::{Point3, Vector3};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Which task an environment poses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum TaskKind {
+    /// `fulcrum/HapticWall-v0`: the action is the hand's force on the handle.
+    HapticWall,
+    /// `fulcrum/FulcrumCircle-v0`: the action is the wrist target (offset from the start wrist).
+    Circle,
+}
+
+/// Reward weights and limits of a task (documented in `fulcrum.envs`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct TaskParams {
+    pub kind: TaskKind,
+    /// Bound of each action component: N (haptic wall) or m (circle).
+    pub action_bound: f64,
+    /// Haptic wall: reward per mm of progress of the true tip over the wall.
+    pub progress_per_mm: f64,
+    /// Haptic wall: penalty per mm of true penetration, per step.
+    pub penetration_per_mm: f64,
+    /// Penalty when the episode ends unsafely (vibration, divergence, breakthrough).
+    pub unsafe_penalty: f64,
+    /// Circle: the estimate whose error is the reward (index into the fulcrum outputs).
+    pub estimator: usize,
+}
+
+/// The state of one task episode.
+struct Episode {
+    start_tip: Point3<f64>,
+    progress: f64,
+    monitor: Option<VibrationMonitor>,
+    contact_since: Option<f64>,
+    start_wrist: Point3<f64>,
+}
+
+/// Why an episode ended.
+fn stop_name(s: Stop) -> &'static str {
+    match s {
+        Stop::FullyInserted => "fully-inserted",
+        Stop::Unsafe => "unsafe",
+        Stop::Breakthrough => "breakthrough",
+        Stop::Diverged => "diverged",
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stop {
+    FullyInserted,
+    Unsafe,
+    Breakthrough,
+    Diverged,
+}
+
+/// True penetration beyond which the wall counts as broken through, m.
+const BREAKTHROUGH: f64 = 0.01;
+/// The vibration criterion of the paper's subjects: RMS of the handle force band-passed to
+/// 5–100 Hz over 0.2 s above 1 N, after 0.5 s of contact.
+const VIBRATION_BAND_HZ: [f64; 2] = [5.0, 100.0];
+const VIBRATION_WINDOW: f64 = 0.2;
+const VIBRATION_THRESHOLD: f64 = 1.0;
+const VIBRATION_GRACE: f64 = 0.5;
+/// Length of instrument that must stay outside: closer than that is full insertion, m.
+const MIN_OUTSIDE: f64 = 0.03;
+
+/// One environment: a world of the task's scene and its episode.
+pub(crate) struct EnvCore {
+    scene: Scene,
+    path: PathBuf,
+    params: TaskParams,
+    world: World,
+    episode: Episode,
+    max_steps: u64,
+    /// Observation length.
+    pub dim: usize,
+    last: Option<StepReport>,
+    stop: Option<Stop>,
+    penetration: f64,
+}
+
+fn episode(world: &World, params: &TaskParams) -> Result<Episode, String> {
+    let monitor = match params.kind {
+        TaskKind::HapticWall => Some(
+            VibrationMonitor::new(
+                VIBRATION_BAND_HZ[0],
+                VIBRATION_BAND_HZ[1],
+                VIBRATION_WINDOW,
+                1.0 / world.dt(),
+            )
+            .map_err(|e| e.to_string())?,
+        ),
+        TaskKind::Circle => None,
+    };
+    Ok(Episode {
+        start_tip: world.truth().tip_world,
+        progress: 0.0,
+        monitor,
+        contact_since: None,
+        start_wrist: world.truth().wrist_world,
+    })
+}
+
+impl EnvCore {
+    pub(crate) fn new(
+        scene: &Scene,
+        path: &Path,
+        params: TaskParams,
+        seed: u64,
+    ) -> Result<Self, fulcrum_sim::world::WorldError> {
+        let mut scene = scene.clone();
+        scene.seed = seed;
+        let world = World::new(&scene, path)?;
+        let max_steps = (scene.duration / scene.dt).round() as u64;
+        let bank = world.estimators();
+        let (f, t) = (bank.outputs().len(), bank.tip_labels().count());
+        let dim = 6 + 3 * f + 3 * t + 1 + f + t;
+        let episode = episode(&world, &params).map_err(|message| {
+            fulcrum_sim::world::WorldError::Scene(fulcrum_sim::scene::SceneError::Parse {
+                path: path.to_owned(),
+                message,
+            })
+        })?;
+        Ok(Self {
+            scene,
+            path: path.to_owned(),
+            params,
+            world,
+            episode,
+            max_steps,
+            dim,
+            last: None,
+            stop: None,
+            penetration: 0.0,
+        })
+    }
+
+    pub(crate) fn reset(&mut self, seed: u64) -> Result<(), fulcrum_sim::world::WorldError> {
+        *self = Self::new(&self.scene, &self.path, self.params, seed)?;
+        Ok(())
+    }
+
+    /// Writes the observation into `out` (length [`EnvCore::dim`]).
+    pub(crate) fn observe(&self, out: &mut [f64]) {
+        let bank = self.world.estimators();
+        let mut k = 0;
+        let mut mask = Vec::with_capacity(1 + bank.outputs().len() + 2 + bank.outputs().len());
+        let sample = self.last.as_ref().map(|r| r.sample);
+        let valid = sample.is_some_and(|s| {
+            s.p_world
+                .iter()
+                .chain(s.dir_world.iter())
+                .all(|v| v.is_finite())
+        });
+        let (p, i) = match (valid, sample) {
+            (true, Some(s)) => (s.p_world, s.dir_world),
+            // Before the first step or on a dropped sample: the last measured pose is what the
+            // controller sees; report zeros and a 0 in the mask.
+            _ => (Vector3::zeros(), Vector3::zeros()),
+        };
+        mask.push(valid);
+        for v in p.iter().chain(i.iter()) {
+            out[k] = *v;
+            k += 1;
+        }
+        let mut put = |q: Option<Point3<f64>>, out: &mut [f64], mask: &mut Vec<bool>| {
+            let v = q.map_or([0.0; 3], |q| [q.x, q.y, q.z]);
+            out[k..k + 3].copy_from_slice(&v);
+            k += 3;
+            mask.push(q.is_some());
+        };
+        for o in bank.outputs() {
+            put(o.fulcrum_world, out, &mut mask);
+        }
+        for (_, t) in bank.tips() {
+            put(t, out, &mut mask);
+        }
+        let start = self.dim - mask.len();
+        for (slot, m) in out[start..].iter_mut().zip(&mask) {
+            *slot = if *m { 1.0 } else { 0.0 };
+        }
+    }
+
+    /// One step with `action`; returns (reward, terminated, truncated).
+    pub(crate) fn step(&mut self, action: &[f64; 3]) -> (f64, bool, bool) {
+        let b = self.params.action_bound;
+        let a = Vector3::from(action.map(|v| v.clamp(-b, b)));
+        let input = match self.params.kind {
+            TaskKind::HapticWall => StepInput {
+                hand_force_world: Some(a),
+                wrist_target_world: None,
+            },
+            TaskKind::Circle => StepInput {
+                hand_force_world: None,
+                wrist_target_world: Some(self.episode.start_wrist + a),
+            },
+        };
+        let report = self.world.step_with(&input);
+        if report.divergence().is_some() {
+            self.stop = Some(Stop::Diverged);
+            self.last = None;
+            return (-self.params.unsafe_penalty, true, false);
+        }
+        let t = report.t;
+        let truncated = report.step >= self.max_steps;
+        let (reward, stop) = match self.params.kind {
+            TaskKind::HapticWall => self.haptic_reward(&report, t),
+            TaskKind::Circle => (self.circle_reward(&report), None),
+        };
+        self.last = Some(report);
+        self.stop = stop;
+        (reward, stop.is_some(), truncated && stop.is_none())
+    }
+
+    fn haptic_reward(&mut self, r: &StepReport, t: f64) -> (f64, Option<Stop>) {
+        let ep = &mut self.episode;
+        let (pen, haptic) = r.wall.as_ref().map_or((0.0, Vector3::zeros()), |w| {
+            (w.true_penetration, w.haptic_force_world)
+        });
+        self.penetration = pen;
+        // Progress: the true tip's distance from its start, in the wall's plane.
+        let d = r.truth.tip_world - ep.start_tip;
+        let normal = self
+            .world
+            .virtual_wall()
+            .map_or_else(Vector3::z, |w| w.normal_world.into_inner());
+        let progress = (d - normal * d.dot(&normal)).norm();
+        let mut reward = self.params.progress_per_mm * (progress - ep.progress) * 1e3
+            - self.params.penetration_per_mm * pen.max(0.0) * 1e3;
+        ep.progress = progress;
+        if pen > -0.001 && ep.contact_since.is_none() {
+            ep.contact_since = Some(t);
+        }
+        let vibration = ep.monitor.as_mut().and_then(|m| m.push(&haptic));
+        let fully = (r.truth.incision_world - r.truth.tip_world).norm()
+            >= self.world.arm().instrument_length - MIN_OUTSIDE;
+        let stop = if pen > BREAKTHROUGH {
+            Some(Stop::Breakthrough)
+        } else if let (Some(v), Some(since)) = (vibration, ep.contact_since)
+            && t - since >= VIBRATION_GRACE
+            && v > VIBRATION_THRESHOLD
+        {
+            Some(Stop::Unsafe)
+        } else if fully {
+            Some(Stop::FullyInserted)
+        } else {
+            None
+        };
+        if matches!(stop, Some(Stop::Breakthrough | Stop::Unsafe)) {
+            reward -= self.params.unsafe_penalty;
+        }
+        (reward, stop)
+    }
+
+    fn circle_reward(&self, r: &StepReport) -> f64 {
+        let bank = self.world.estimators();
+        let err = bank
+            .outputs()
+            .get(self.params.estimator)
+            .and_then(|o| o.fulcrum_world)
+            .map_or(0.1, |f| (f - r.truth.incision_world).norm().min(0.1));
+        -err * 1e3
+    }
+
+    /// The truth and the episode's state, for `info`.
+    pub(crate) fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let truth = self.world.truth();
+        d.set_item("t", self.world.steps() as f64 * self.world.dt())?;
+        d.set_item(
+            "true_tip",
+            PyArray1::from_slice(py, truth.tip_world.coords.as_slice()),
+        )?;
+        d.set_item(
+            "true_fulcrum",
+            PyArray1::from_slice(py, truth.incision_world.coords.as_slice()),
+        )?;
+        d.set_item(
+            "true_wrist",
+            PyArray1::from_slice(py, truth.wrist_world.coords.as_slice()),
+        )?;
+        if self.params.kind == TaskKind::HapticWall {
+            d.set_item("penetration", self.penetration)?;
+            d.set_item("progress", self.episode.progress)?;
+        }
+        d.set_item("stop", self.stop.map(stop_name))?;
+        Ok(d)
+    }
+}
+
+fn params_from(
+    kind: &str,
+    action_bound: f64,
+    estimator: Option<&str>,
+    world_labels: &[String],
+) -> PyResult<TaskParams> {
+    let kind = match kind {
+        "haptic-wall" => TaskKind::HapticWall,
+        "circle" => TaskKind::Circle,
+        other => return Err(bad_argument("task", other, "haptic-wall or circle")),
+    };
+    let limit = match kind {
+        TaskKind::HapticWall => 1e3,
+        TaskKind::Circle => 1.0,
+    };
+    if !(action_bound > 0.0 && action_bound <= limit) {
+        return Err(bad_argument(
+            "action_bound",
+            action_bound,
+            if kind == TaskKind::HapticWall {
+                "in (0, 1000] N"
+            } else {
+                "in (0, 1] m"
+            },
+        ));
+    }
+    let estimator = match estimator {
+        None => 0,
+        Some(l) => world_labels.iter().position(|w| w == l).ok_or_else(|| {
+            bad_argument(
+                "estimator",
+                l,
+                &format!("one of {}", world_labels.join(", ")),
+            )
+        })?,
+    };
+    Ok(TaskParams {
+        kind,
+        action_bound,
+        progress_per_mm: 1.0,
+        penetration_per_mm: 0.1,
+        unsafe_penalty: 100.0,
+        estimator,
+    })
+}
+
+/// The actions as rows of three (any strides), checked: shape (n, 3), finite.
+fn action_rows(a: &PyReadonlyArray2<'_, f64>, n: usize) -> PyResult<Vec<[f64; 3]>> {
+    if a.shape() != [n, 3] {
+        return Err(PyValueError::new_err(format!(
+            "actions must have shape ({n}, 3); got {:?}",
+            a.shape()
+        )));
+    }
+    let v = a.as_array();
+    let rows: Vec<[f64; 3]> = (0..n).map(|k| [v[[k, 0]], v[[k, 1]], v[[k, 2]]]).collect();
+    if let Some(x) = rows.iter().flatten().find(|x| !x.is_finite()) {
+        return Err(bad_argument("action", x, "finite"));
+    }
+    Ok(rows)
+}
+
+/// A seed for episode `episode` of environment `index` from a base seed (splitmix64).
+fn derive_seed(base: u64, index: usize, episode: u64) -> u64 {
+    fulcrum_experiments::kinematic::run_seed(base, index, episode as usize)
+}
+
+/// N environments of one task stepped in parallel inside Rust (Gymnasium 1.x vector semantics:
+/// next-step autoreset).
+#[pyclass(name = "_VectorCore", module = "fulcrum")]
+pub struct PyVectorCore {
+    // A Mutex only to make the class Sync: `&mut self` methods reach it with `get_mut`.
+    envs: Mutex<Vec<EnvCore>>,
+    needs_reset: Vec<bool>,
+    episodes: Vec<u64>,
+    base_seed: u64,
+    labels: Vec<String>,
+    path: PathBuf,
+}
+
+#[pymethods]
+impl PyVectorCore {
+    #[new]
+    #[pyo3(signature = (scene, task, num_envs, action_bound, estimator = None, seed = None))]
+    fn new(
+        py: Python<'_>,
+        scene: &PyScene,
+        task: &str,
+        num_envs: usize,
+        action_bound: f64,
+        estimator: Option<&str>,
+        seed: Option<u64>,
+    ) -> PyResult<Self> {
+        if !(1..=4096).contains(&num_envs) {
+            return Err(bad_argument("num_envs", num_envs, "in [1, 4096]"));
+        }
+        let base_seed = seed.unwrap_or(scene.scene.seed);
+        let probe =
+            World::new(&scene.scene, &scene.path).map_err(|e| world_error(py, &e, &scene.path))?;
+        let labels: Vec<String> = probe
+            .estimators()
+            .fulcrum_labels()
+            .map(String::from)
+            .collect();
+        let params = params_from(task, action_bound, estimator, &labels)?;
+        let (sc, path) = (&scene.scene, &scene.path);
+        let envs = py
+            .detach(|| {
+                (0..num_envs)
+                    .into_par_iter()
+                    .map(|i| EnvCore::new(sc, path, params, derive_seed(base_seed, i, 0)))
+                    .collect::<Result<Vec<_>, _>>()
+            })
+            .map_err(|e| world_error(py, &e, &scene.path))?;
+        Ok(Self {
+            needs_reset: vec![false; num_envs],
+            episodes: vec![0; num_envs],
+            envs: Mutex::new(envs),
+            base_seed,
+            labels,
+            path: scene.path.clone(),
+        })
+    }
+
+    /// Observation length.
+    #[getter]
+    fn dim(&mut self) -> usize {
+        self.envs_mut().first().map_or(0, |e| e.dim)
+    }
+
+    /// Labels of the fulcrum estimates in the observation.
+    #[getter]
+    fn estimator_labels(&self) -> Vec<String> {
+        self.labels.clone()
+    }
+
+    /// Steps of an episode before truncation.
+    #[getter]
+    fn max_steps(&mut self) -> u64 {
+        self.envs_mut().first().map_or(0, |e| e.max_steps)
+    }
+
+    /// Resets every environment (seeds derived from `seed`, or the next episode's); returns
+    /// the observations (num_envs, dim).
+    #[pyo3(signature = (seed = None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: Option<u64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        if let Some(s) = seed {
+            self.base_seed = s;
+            self.episodes.iter_mut().for_each(|e| *e = 0);
+        } else {
+            self.episodes.iter_mut().for_each(|e| *e += 1);
+        }
+        let (base, episodes) = (self.base_seed, self.episodes.clone());
+        let envs = self.envs_mut();
+        let result: Result<(), fulcrum_sim::world::WorldError> = py.detach(|| {
+            envs.par_iter_mut()
+                .enumerate()
+                .try_for_each(|(i, e)| e.reset(derive_seed(base, i, episodes[i])))
+        });
+        if let Err(e) = result {
+            let path = self.envs_mut()[0].path.clone();
+            return Err(world_error(py, &e, &path));
+        }
+        self.needs_reset.iter_mut().for_each(|r| *r = false);
+        self.observations(py)
+    }
+
+    /// Steps every environment with its row of `actions` (num_envs, 3), in parallel; an
+    /// environment whose episode ended on the previous step is reset instead (reward 0, not
+    /// terminated). Returns (observations, rewards, terminated, truncated).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+    )> {
+        let n = self.envs_mut().len();
+        let a = action_rows(&actions, n)?;
+        let base = self.base_seed;
+        for (i, r) in self.needs_reset.iter().enumerate() {
+            if *r {
+                self.episodes[i] += 1;
+            }
+        }
+        let episodes = self.episodes.clone();
+        let needs = self.needs_reset.clone();
+        let envs = self.envs.get_mut().unwrap_or_else(|p| p.into_inner());
+        let results: Vec<Result<(f64, bool, bool), fulcrum_sim::world::WorldError>> =
+            py.detach(|| {
+                envs.par_iter_mut()
+                    .enumerate()
+                    .map(|(i, e)| {
+                        if needs[i] {
+                            e.reset(derive_seed(base, i, episodes[i]))?;
+                            Ok((0.0, false, false))
+                        } else {
+                            Ok(e.step(&a[i]))
+                        }
+                    })
+                    .collect()
+            });
+        let mut rewards = Vec::with_capacity(n);
+        let mut terminated = Vec::with_capacity(n);
+        let mut truncated = Vec::with_capacity(n);
+        for (i, r) in results.into_iter().enumerate() {
+            let (rw, te, tr) = r.map_err(|e| world_error(py, &e, &self.path))?;
+            rewards.push(rw);
+            terminated.push(te);
+            truncated.push(tr);
+            self.needs_reset[i] = te || tr;
+        }
+        Ok((
+            self.observations(py)?,
+            PyArray1::from_vec(py, rewards),
+            PyArray1::from_vec(py, terminated),
+            PyArray1::from_vec(py, truncated),
+        ))
+    }
+
+    /// The info of environment `index` (the truth, the episode's state).
+    fn info<'py>(&mut self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        self.envs_mut()
+            .get(index)
+            .ok_or_else(|| bad_argument("index", index, "below num_envs"))?
+            .info(py)
+    }
+}
+
+impl PyVectorCore {
+    fn envs_mut(&mut self) -> &mut Vec<EnvCore> {
+        self.envs.get_mut().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn observations<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let envs = self.envs_mut();
+        let dim = envs.first().map_or(0, |e| e.dim);
+        let mut flat = vec![0.0; envs.len() * dim];
+        for (e, row) in envs.iter().zip(flat.chunks_mut(dim.max(1))) {
+            e.observe(row);
+        }
+        let n = envs.len();
+        numpy::ndarray::Array2::from_shape_vec((n, dim), flat)
+            .map(|a| numpy::IntoPyArray::into_pyarray(a, py))
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+}
+
+/// One environment: the engine side of `fulcrum.envs.HapticWall` and `FulcrumCircle`.
+#[pyclass(name = "_EnvCore", module = "fulcrum")]
+pub struct PyEnvCore {
+    // A Mutex only to make the class Sync: `&mut self` methods reach it with `get_mut`.
+    env: Mutex<EnvCore>,
+    labels: Vec<String>,
+}
+
+#[pymethods]
+impl PyEnvCore {
+    #[new]
+    #[pyo3(signature = (scene, task, action_bound, estimator = None, seed = None))]
+    fn new(
+        py: Python<'_>,
+        scene: &PyScene,
+        task: &str,
+        action_bound: f64,
+        estimator: Option<&str>,
+        seed: Option<u64>,
+    ) -> PyResult<Self> {
+        let seed = seed.unwrap_or(scene.scene.seed);
+        let probe =
+            World::new(&scene.scene, &scene.path).map_err(|e| world_error(py, &e, &scene.path))?;
+        let labels: Vec<String> = probe
+            .estimators()
+            .fulcrum_labels()
+            .map(String::from)
+            .collect();
+        let params = params_from(task, action_bound, estimator, &labels)?;
+        let env = EnvCore::new(&scene.scene, &scene.path, params, seed)
+            .map_err(|e| world_error(py, &e, &scene.path))?;
+        Ok(Self {
+            env: Mutex::new(env),
+            labels,
+        })
+    }
+
+    /// Observation length.
+    #[getter]
+    fn dim(&mut self) -> usize {
+        self.env_mut().dim
+    }
+
+    /// Labels of the fulcrum estimates in the observation.
+    #[getter]
+    fn estimator_labels(&self) -> Vec<String> {
+        self.labels.clone()
+    }
+
+    /// Steps of an episode before truncation.
+    #[getter]
+    fn max_steps(&mut self) -> u64 {
+        self.env_mut().max_steps
+    }
+
+    /// Builds the world again with `seed`; returns the first observation.
+    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let env = self.env_mut();
+        let r = py.detach(|| env.reset(seed));
+        if let Err(e) = r {
+            let path = self.env_mut().path.clone();
+            return Err(world_error(py, &e, &path));
+        }
+        Ok(self.observation(py))
+    }
+
+    /// One step: (observation, reward, terminated, truncated).
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: numpy::PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, bool)> {
+        let v = action.as_array();
+        if v.len() != 3 {
+            return Err(PyValueError::new_err(format!(
+                "action must have 3 components, got {}",
+                v.len()
+            )));
+        }
+        let a = [v[0], v[1], v[2]];
+        if let Some(v) = a.iter().find(|v| !v.is_finite()) {
+            return Err(bad_argument("action", v, "finite"));
+        }
+        let env = self.env_mut();
+        let (reward, terminated, truncated) = py.detach(|| env.step(&a));
+        Ok((self.observation(py), reward, terminated, truncated))
+    }
+
+    /// The truth and the episode's state.
+    fn info<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.env_mut().info(py)
+    }
+}
+
+impl PyEnvCore {
+    fn env_mut(&mut self) -> &mut EnvCore {
+        self.env.get_mut().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn observation<'py>(&mut self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let env = self.env_mut();
+        let mut v = vec![0.0; env.dim];
+        env.observe(&mut v);
+        PyArray1::from_vec(py, v)
+    }
+}

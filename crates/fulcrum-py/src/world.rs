@@ -1,0 +1,540 @@
+//! `fulcrum.World`: one simulated world, stepped from Python or run through the one driver.
+
+use crate::errors::{bad_argument, diverged, runtime, world_error};
+use crate::models::{ErrorSlot, PyBodyWall, PyHand, extract_vec3};
+use crate::scene::PyScene;
+use fulcrum_experiments::ExperimentError;
+use fulcrum_experiments::observers::StepColumns;
+use fulcrum_experiments::writers::Column;
+use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
+use fulcrum_sim::run::{Flow, Observer, RunOutcome, Runner, StopCause};
+use fulcrum_sim::scene::Scene;
+use fulcrum_sim::world::{StepInput, StepReport, World};
+use nalgebra::Point3;
+use numpy::PyArray1;
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// The most |force| accepted from Python for one step, N (a hand pushes tens of newtons).
+pub(crate) const MAX_INPUT_FORCE: f64 = 1e4;
+/// The most |coordinate| of a wrist target accepted from Python, m.
+pub(crate) const MAX_INPUT_POSITION: f64 = 1e3;
+
+/// A world and what it was built from (to build it again on `reset`).
+pub(crate) struct WorldState {
+    pub world: World,
+    pub scene: Scene,
+    pub path: PathBuf,
+    pub seed: u64,
+    body_wall: Option<Py<PyAny>>,
+    hand: Option<Py<PyAny>>,
+    pub errors: ErrorSlot,
+    /// Labels of the fulcrum outputs and of the tips, in the bank's order.
+    pub fulcrum_labels: Arc<[String]>,
+    pub tip_labels: Arc<[String]>,
+}
+
+impl WorldState {
+    pub(crate) fn build(
+        py: Python<'_>,
+        scene: &Scene,
+        path: &Path,
+        seed: u64,
+        body_wall: Option<Py<PyAny>>,
+        hand: Option<Py<PyAny>>,
+    ) -> PyResult<Self> {
+        let mut scene = scene.clone();
+        scene.seed = seed;
+        let errors = ErrorSlot::default();
+        let mut builder = World::builder(&scene, path);
+        if let Some(b) = &body_wall {
+            builder = builder.body_wall(Box::new(PyBodyWall::new(b.clone_ref(py), errors.clone())));
+        }
+        if let Some(h) = &hand {
+            builder = builder.hand(Box::new(PyHand::new(h.clone_ref(py), errors.clone())));
+        }
+        let world = builder.build().map_err(|e| world_error(py, &e, path))?;
+        if let Some(e) = errors.take(py, 0, 0.0) {
+            return Err(e);
+        }
+        let bank = world.estimators();
+        let fulcrum_labels = bank.fulcrum_labels().map(String::from).collect();
+        let tip_labels = bank.tip_labels().map(String::from).collect();
+        Ok(Self {
+            world,
+            scene,
+            path: path.to_owned(),
+            seed,
+            body_wall,
+            hand,
+            errors,
+            fulcrum_labels,
+            tip_labels,
+        })
+    }
+
+    fn rebuild(&mut self, py: Python<'_>, seed: u64) -> PyResult<()> {
+        let body_wall = self.body_wall.as_ref().map(|b| b.clone_ref(py));
+        let hand = self.hand.as_ref().map(|h| h.clone_ref(py));
+        if let Some(b) = &body_wall {
+            let obj = b.bind(py);
+            if obj.hasattr("reset")? {
+                obj.call_method0("reset")?;
+            }
+        }
+        *self = Self::build(py, &self.scene, &self.path, seed, body_wall, hand)?;
+        Ok(())
+    }
+
+    /// One step with `input`; a divergence or a Python model's exception is raised.
+    pub(crate) fn step(&mut self, py: Python<'_>, input: &StepInput) -> PyResult<StepReport> {
+        let world = &mut self.world;
+        let report = py.detach(|| world.step_with(input));
+        if let Some(e) = self.errors.take(py, report.step, report.t) {
+            return Err(e);
+        }
+        if let Some(quantity) = report.divergence() {
+            return Err(diverged(
+                py,
+                &self.scene.name_or(&self.path),
+                report.step,
+                report.t,
+                quantity,
+            ));
+        }
+        Ok(report)
+    }
+}
+
+/// Checks a per-step input from Python.
+pub(crate) fn step_input(
+    hand_force: Option<&Bound<'_, PyAny>>,
+    wrist_target: Option<&Bound<'_, PyAny>>,
+) -> PyResult<StepInput> {
+    let hand_force_world = hand_force
+        .map(|f| extract_vec3(f, "hand_force"))
+        .transpose()?;
+    if let Some(f) = hand_force_world
+        && !(f.norm() <= MAX_INPUT_FORCE)
+    {
+        return Err(bad_argument("|hand_force|", f.norm(), "at most 1e4 N"));
+    }
+    let wrist_target_world = wrist_target
+        .map(|p| extract_vec3(p, "wrist_target").map(Point3::from))
+        .transpose()?;
+    if let Some(p) = wrist_target_world
+        && !(p.coords.amax() <= MAX_INPUT_POSITION)
+    {
+        return Err(bad_argument(
+            "wrist_target",
+            format!("{p:?}"),
+            "within ±1000 m",
+        ));
+    }
+    Ok(StepInput {
+        hand_force_world,
+        wrist_target_world,
+    })
+}
+
+fn array3<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, v)
+}
+
+fn opt_point<'py>(py: Python<'py>, p: &Option<Point3<f64>>) -> Option<Bound<'py, PyArray1<f64>>> {
+    p.as_ref().map(|p| array3(py, p.coords.as_slice()))
+}
+
+/// What one step did: the truth, what the robot measured, every estimate, the forces. Arrays
+/// are world frame, SI (m, N, N·m); a missing value is `None` (an estimate not yet available)
+/// or NaN (a sample the sensors dropped).
+#[pyclass(name = "StepReport", module = "fulcrum", frozen)]
+pub struct PyStepReport {
+    report: StepReport,
+    fulcrum: Vec<Option<Point3<f64>>>,
+    tips: Vec<Option<Point3<f64>>>,
+    fulcrum_labels: Arc<[String]>,
+    tip_labels: Arc<[String]>,
+}
+
+impl PyStepReport {
+    pub(crate) fn new(report: StepReport, state: &WorldState) -> Self {
+        let bank = state.world.estimators();
+        Self {
+            report,
+            fulcrum: bank.outputs().iter().map(|o| o.fulcrum_world).collect(),
+            tips: bank.tips().map(|(_, t)| t).collect(),
+            fulcrum_labels: state.fulcrum_labels.clone(),
+            tip_labels: state.tip_labels.clone(),
+        }
+    }
+}
+
+#[pymethods]
+impl PyStepReport {
+    /// Steps done after this one (1 after the first step).
+    #[getter]
+    fn step(&self) -> u64 {
+        self.report.step
+    }
+    /// Time at the end of the step, s.
+    #[getter]
+    fn t(&self) -> f64 {
+        self.report.t
+    }
+    /// Measured wrist position `p~`, m (NaN if the sample was dropped).
+    #[getter]
+    fn wrist<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array3(py, self.report.sample.p_world.as_slice())
+    }
+    /// Measured instrument direction `i~` (NaN if the sample was dropped).
+    #[getter]
+    fn direction<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array3(py, self.report.sample.dir_world.as_slice())
+    }
+    /// True wrist, m.
+    #[getter]
+    fn true_wrist<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array3(py, self.report.truth.wrist_world.coords.as_slice())
+    }
+    /// True tip, m.
+    #[getter]
+    fn true_tip<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array3(py, self.report.truth.tip_world.coords.as_slice())
+    }
+    /// True fulcrum (the incision), m.
+    #[getter]
+    fn true_fulcrum<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array3(py, self.report.truth.incision_world.coords.as_slice())
+    }
+    /// The body wall's force on the instrument, N.
+    #[getter]
+    fn body_wall_force<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array3(py, self.report.body_wall_force_world.as_slice())
+    }
+    /// The body wall's lateral deflection, m.
+    #[getter]
+    fn body_wall_deflection(&self) -> f64 {
+        self.report.body_wall_deflection
+    }
+    /// Joint torques commanded, N·m.
+    #[getter]
+    fn torques<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array3(py, &self.report.torques)
+    }
+    /// The controller's wrist target, m (None without one).
+    #[getter]
+    fn target<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        opt_point(py, &self.report.target_world)
+    }
+    /// The hand's force on the handle, N (None without a hand).
+    #[getter]
+    fn hand_force<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.report
+            .hand
+            .as_ref()
+            .map(|h| array3(py, h.force_world.as_slice()))
+    }
+    /// The hand's task phase (`warmup`, `approach`, `settle`, `slide`, `external`, `done`).
+    #[getter]
+    fn hand_phase(&self) -> Option<&'static str> {
+        self.report.hand.as_ref().map(|h| h.phase.name())
+    }
+    /// Why the hand let go on this step (`fully-inserted`, `unsafe`, …), else None.
+    #[getter]
+    fn hand_stop(&self) -> Option<&'static str> {
+        self.report
+            .hand
+            .as_ref()
+            .and_then(|h| h.stop.as_ref())
+            .map(|s| s.name())
+    }
+    /// The true tip's depth below the virtual wall, m (negative above it; None without one).
+    #[getter]
+    fn wall_penetration_true(&self) -> Option<f64> {
+        self.report.wall.as_ref().map(|w| w.true_penetration)
+    }
+    /// The rendered tip estimate's depth below the wall, m.
+    #[getter]
+    fn wall_penetration_estimated(&self) -> Option<f64> {
+        self.report
+            .wall
+            .as_ref()
+            .and_then(|w| w.estimated_penetration)
+    }
+    /// The virtual wall's force rendered at the handle, N.
+    #[getter]
+    fn haptic_force<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.report
+            .wall
+            .as_ref()
+            .map(|w| array3(py, w.haptic_force_world.as_slice()))
+    }
+    /// Every fulcrum estimate by label (`ekf`, `dong20+refined`, …), m; None before the first.
+    #[getter]
+    fn fulcrum<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (l, p) in self.fulcrum_labels.iter().zip(&self.fulcrum) {
+            d.set_item(l, opt_point(py, p))?;
+        }
+        Ok(d)
+    }
+    /// Every tip estimate by label (`raw`, `filtered`, then one per fulcrum output), m.
+    #[getter]
+    fn tips<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (l, p) in self.tip_labels.iter().zip(&self.tips) {
+            d.set_item(l, opt_point(py, p))?;
+        }
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("StepReport(step={}, t={})", self.report.step, self.report.t)
+    }
+}
+
+/// Watches a run from Python: stops it when a Python model raised, and checks for signals
+/// (Ctrl-C) every 20 ms of wall time.
+struct PythonGuard {
+    errors: ErrorSlot,
+    interrupted: Arc<AtomicBool>,
+    signal: Option<PyErr>,
+    last_check: Instant,
+}
+
+impl Observer<ExperimentError> for PythonGuard {
+    fn step(&mut self, _r: &StepReport, _w: &World) -> Result<Flow, ExperimentError> {
+        if self.errors.is_set() {
+            return Ok(Flow::Stop);
+        }
+        if self.last_check.elapsed() >= Duration::from_millis(20) {
+            self.last_check = Instant::now();
+            if let Err(e) = Python::attach(|py| py.check_signals()) {
+                self.signal = Some(e);
+                self.interrupted.store(true, Ordering::SeqCst);
+                return Ok(Flow::Stop);
+            }
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+/// A simulated world of a scene: the arm in rapier with its body wall and trocar, the sensors,
+/// the controller, the virtual wall and the hand, and the estimators in the loop.
+#[pyclass(name = "World", module = "fulcrum")]
+pub struct PyWorld {
+    state: Mutex<WorldState>,
+}
+
+impl PyWorld {
+    fn lock(&self) -> PyResult<MutexGuard<'_, WorldState>> {
+        self.state.try_lock().map_err(|_| {
+            PyRuntimeError::new_err(
+                "this World is busy: a body-wall model or a hand cannot call back into the world that is stepping it",
+            )
+        })
+    }
+}
+
+fn columns_dict<'py>(py: Python<'py>, columns: StepColumns) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, column) in columns.into_columns() {
+        match column {
+            Column::Numbers(v) => d.set_item(name, PyArray1::from_vec(py, v))?,
+            Column::Text(v) => d.set_item(name, v)?,
+        }
+    }
+    Ok(d)
+}
+
+#[pymethods]
+impl PyWorld {
+    /// Builds the world of `scene` with `seed` (the scene's own without one). `body_wall`: a
+    /// Python body-wall model instead of the scene's `[body_wall]`; `hand`: a Python hand
+    /// instead of the scene's `[agent]` (see the package's documentation for their methods).
+    #[new]
+    #[pyo3(signature = (scene, seed = None, body_wall = None, hand = None))]
+    fn new(
+        py: Python<'_>,
+        scene: &PyScene,
+        seed: Option<u64>,
+        body_wall: Option<Py<PyAny>>,
+        hand: Option<Py<PyAny>>,
+    ) -> PyResult<Self> {
+        for (obj, method, what) in [(&body_wall, "wrench", "body_wall"), (&hand, "act", "hand")] {
+            if let Some(o) = obj
+                && !o.bind(py).hasattr(method)?
+            {
+                return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                    "{what} must have a `{method}` method"
+                )));
+            }
+        }
+        let seed = seed.unwrap_or(scene.scene.seed);
+        let state = WorldState::build(py, &scene.scene, &scene.path, seed, body_wall, hand)?;
+        Ok(Self {
+            state: Mutex::new(state),
+        })
+    }
+
+    /// One control period. `hand_force` (N, three numbers): the hand's force on the handle
+    /// for this step, instead of the scene's hand; `wrist_target` (m): the controller's wrist
+    /// target for this step, instead of the scene's. Raises `SimulationError` if the step
+    /// diverged, or a Python model's exception.
+    #[pyo3(signature = (hand_force = None, wrist_target = None))]
+    fn step(
+        &self,
+        py: Python<'_>,
+        hand_force: Option<&Bound<'_, PyAny>>,
+        wrist_target: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<PyStepReport> {
+        let input = step_input(hand_force, wrist_target)?;
+        let mut state = self.lock()?;
+        let report = state.step(py, &input)?;
+        Ok(PyStepReport::new(report, &state))
+    }
+
+    /// Runs `seconds` of simulated time (the scene's duration without it) through the
+    /// engine's driver, without Python in the loop (unless a Python model or hand is), the GIL
+    /// released. Returns the per-step columns, exactly the CLI's `<scene>.csv` columns (a
+    /// missing value is NaN), as numpy arrays (text columns as lists). `record`: also write a
+    /// rerun recording there, as `fulcrum run` does. Ctrl-C stops the run cleanly (the
+    /// recording is closed) and raises `KeyboardInterrupt`.
+    #[pyo3(signature = (seconds = None, record = None))]
+    fn run<'py>(
+        &self,
+        py: Python<'py>,
+        seconds: Option<f64>,
+        record: Option<PathBuf>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let mut state = self.lock()?;
+        let seconds = seconds.unwrap_or(state.scene.duration);
+        if !(seconds > 0.0 && seconds <= fulcrum_sim::scene::MAX_DURATION) {
+            return Err(bad_argument(
+                "seconds",
+                fulcrum_sim::scene::number_text(seconds),
+                "in (0, 1e7] s",
+            ));
+        }
+        let name = state.scene.name_or(&state.path);
+        let mut recorder = match &record {
+            Some(path) => {
+                let text = toml::to_string(&state.scene).map_err(|e| runtime(&e))?;
+                Some(
+                    RrdRecorder::new(
+                        &RrdTarget::File(path.clone()),
+                        &name,
+                        &text,
+                        &state.world,
+                        RecordOptions::default(),
+                    )
+                    .map_err(|e| runtime(&e))?,
+                )
+            }
+            None => None,
+        };
+        let interrupted = Arc::new(AtomicBool::new(false));
+        let mut columns = StepColumns::new(&state.world);
+        let mut guard = PythonGuard {
+            errors: state.errors.clone(),
+            interrupted: interrupted.clone(),
+            signal: None,
+            last_check: Instant::now(),
+        };
+        let state_ref = &mut *state;
+        let result: Result<RunOutcome, ExperimentError> = py.detach(|| {
+            let runner = Runner::for_duration(&state_ref.world, seconds);
+            let mut observers: Vec<&mut dyn Observer<ExperimentError>> =
+                vec![&mut columns, &mut guard];
+            if let Some(r) = recorder.as_mut() {
+                observers.push(r);
+            }
+            runner.run(&mut state_ref.world, &mut observers)
+        });
+        let outcome = result.map_err(|e| runtime(&e))?;
+        if let Some(e) = state.errors.take(
+            py,
+            outcome.steps,
+            state.world.steps() as f64 * state.world.dt(),
+        ) {
+            return Err(e);
+        }
+        if let Some(e) = guard.signal.take() {
+            return Err(e);
+        }
+        if let StopCause::Diverged { step, t, quantity } = outcome.stop {
+            return Err(diverged(py, &name, step, t, quantity));
+        }
+        columns_dict(py, columns)
+    }
+
+    /// Builds the world again from its scene, with `seed` (the same seed as before without
+    /// one): the same seed gives the same numbers, bit for bit.
+    #[pyo3(signature = (seed = None))]
+    fn reset(&self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
+        let mut state = self.lock()?;
+        let seed = seed.unwrap_or(state.seed);
+        state.rebuild(py, seed)
+    }
+
+    /// Simulated time, s.
+    #[getter]
+    fn t(&self) -> PyResult<f64> {
+        let s = self.lock()?;
+        Ok(s.world.steps() as f64 * s.world.dt())
+    }
+
+    /// Steps done.
+    #[getter]
+    fn steps(&self) -> PyResult<u64> {
+        Ok(self.lock()?.world.steps())
+    }
+
+    /// Control period, s.
+    #[getter]
+    fn dt(&self) -> PyResult<f64> {
+        Ok(self.lock()?.world.dt())
+    }
+
+    /// The seed the world was built with.
+    #[getter]
+    fn seed(&self) -> PyResult<u64> {
+        Ok(self.lock()?.seed)
+    }
+
+    /// Labels of the fulcrum estimates, in the columns' order.
+    #[getter]
+    fn estimator_labels(&self) -> PyResult<Vec<String>> {
+        Ok(self.lock()?.fulcrum_labels.to_vec())
+    }
+
+    /// Labels of the tip estimates (`raw`, `filtered`, then one per fulcrum estimate).
+    #[getter]
+    fn tip_labels(&self) -> PyResult<Vec<String>> {
+        Ok(self.lock()?.tip_labels.to_vec())
+    }
+
+    /// The column names of `run()`'s result (the CLI's CSV header).
+    #[getter]
+    fn columns(&self) -> PyResult<Vec<String>> {
+        Ok(fulcrum_experiments::observers::step_header(
+            &self.lock()?.world,
+        ))
+    }
+
+    fn __repr__(&self) -> PyResult<String> {
+        let s = self.lock()?;
+        Ok(format!(
+            "World({:?}, seed={}, t={})",
+            s.scene.name_or(&s.path),
+            s.seed,
+            s.world.steps() as f64 * s.world.dt()
+        ))
+    }
+}

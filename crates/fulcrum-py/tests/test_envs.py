@@ -1,0 +1,112 @@
+"""The Gymnasium environments: the env checker, same seed same bits, the task's termination,
+and the vector env (parallel in Rust, next-step autoreset) equal to the single env."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import fulcrum  # noqa: F401  (registers the environments)
+from fulcrum.envs import FulcrumCircle, HapticWall, HapticWallVector
+
+
+@pytest.mark.parametrize("env_id", ["fulcrum/HapticWall-v0", "fulcrum/FulcrumCircle-v0"])
+def test_env_checker_passes(env_id):
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def rollout(env, seed, steps=300):
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    rewards = []
+    for k in range(steps):
+        a = np.array([0.5 * np.sin(k / 50), 0.0, -1.0])
+        obs, r, te, tr, info = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+        if te or tr:
+            break
+    return np.array(out), np.array(rewards)
+
+
+def test_same_seed_same_bits_other_seed_other_noise():
+    env = HapticWall()
+    a, ra = rollout(env, 5)
+    b, rb = rollout(env, 5)
+    c, _ = rollout(env, 6)
+    assert a.tobytes() == b.tobytes() and ra.tobytes() == rb.tobytes()
+    assert a.tobytes() != c.tobytes()
+
+
+def test_observation_layout_and_mask():
+    env = HapticWall()
+    obs, info = env.reset(seed=1)
+    labels = env.estimator_labels
+    n_f, n_t = len(labels), len(labels) + 2
+    assert obs.shape == (6 + 3 * n_f + 3 * n_t + 1 + n_f + n_t,)
+    mask = obs[-(1 + n_f + n_t):]
+    assert mask[0] == 0.0, "no sample before the first step"
+    obs, *_ = env.step(np.zeros(3))
+    mask = obs[-(1 + n_f + n_t):]
+    assert mask[0] == 1.0 and mask[1 + labels.index("ekf")] == 1.0
+    assert set(info) >= {"true_tip", "true_fulcrum", "penetration", "progress", "stop"}
+
+
+def test_pushing_into_the_wall_hard_ends_the_episode_unsafely():
+    env = HapticWall(max_force=200.0)
+    env.reset(seed=2)
+    total, info = 0.0, {}
+    for _ in range(5000):
+        _, r, te, tr, info = env.step(np.array([0.0, 0.0, -200.0]))
+        total += r
+        if te or tr:
+            break
+    assert te and info["stop"] in ("breakthrough", "unsafe", "fully-inserted"), info
+    assert info["stop"] != "fully-inserted" or total > -100
+
+
+def test_circle_reward_is_minus_the_estimate_error():
+    env = FulcrumCircle()
+    env.reset(seed=3)
+    for k in range(2000):
+        phase = np.pi * k * 1e-3
+        _, r, te, tr, info = env.step(np.array([0.05 * np.cos(phase), 0.05 * np.sin(phase), 0.0]))
+    assert not te and -10.0 < r <= 0.0, r  # within 10 mm after 2 s of circling
+
+
+def test_vector_env_equals_single_envs_and_autoresets():
+    n = 4
+    venv = gym.make_vec("fulcrum/HapticWall-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    assert isinstance(venv.unwrapped, HapticWallVector)
+    obs, _ = venv.reset(seed=11)
+    assert obs.shape == (n, venv.single_observation_space.shape[0])
+    actions = np.tile(np.array([0.1, 0.0, -0.5]), (n, 1))
+    batch = [obs]
+    for _ in range(50):
+        obs, rewards, te, tr, _ = venv.step(actions)
+        batch.append(obs)
+    batch = np.array(batch)
+    # Env 0 of the batch is a single env with the vector env's derived seed for it.
+    assert batch.shape == (51, n, obs.shape[1])
+    assert not np.array_equal(batch[-1, 0], batch[-1, 1]), "each env has its own noise"
+    again = gym.make_vec("fulcrum/HapticWall-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    o2, _ = again.reset(seed=11)
+    for _ in range(50):
+        o2, *_ = again.step(actions)
+    assert o2.tobytes() == batch[-1].tobytes(), "same seed, same bits"
+    # Next-step autoreset: after a terminal step, the next step returns a reset observation.
+    hard = HapticWallVector(num_envs=2, max_force=200.0, seed=1)
+    hard.reset(seed=1)
+    push = np.tile(np.array([0.0, 0.0, -200.0]), (2, 1))
+    for _ in range(5000):
+        _, _, te, tr, _ = hard.step(push)
+        if te.any() or tr.any():
+            break
+    assert te.any() or tr.any()
+    done = int(np.argmax(te | tr))
+    obs, rewards, te2, tr2, _ = hard.step(push)
+    assert rewards[done] == 0.0 and not te2[done] and not tr2[done]
+    assert obs[done][6 + 3 * 4 + 3 * 6] == 0.0  # the mask: no sample yet after a reset

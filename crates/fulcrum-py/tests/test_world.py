@@ -1,0 +1,164 @@
+"""fulcrum.World: run() gives the CLI's CSV columns bit for bit, step() the same numbers as
+run(), reset and seeds are deterministic, inputs are checked, divergence is an exception."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fulcrum
+from conftest import SCENES, read_csv, run_cli, same_bits
+
+
+@pytest.mark.parametrize("scene_name", ["circle", "haptic-wall"])
+def test_run_equals_the_cli_csv_bit_for_bit(tmp_path, fulcrum_bin, scene_name):
+    path = SCENES / f"{scene_name}.toml"
+    seconds = "1.5"
+    cli = run_cli(fulcrum_bin, "run", str(path), "--duration", seconds, "--no-rrd", "--out", str(tmp_path))
+    assert cli.returncode == 0, cli.stderr
+    csv = read_csv(tmp_path / f"{scene_name}.csv")
+    world = fulcrum.World(fulcrum.Scene.load(path))
+    cols = world.run(float(seconds))
+    assert list(cols) == list(csv) == world.columns
+    for name, values in cols.items():
+        if isinstance(values, list):
+            assert values == csv[name], name
+        else:
+            assert same_bits(values, csv[name]), name
+
+
+def test_step_by_step_equals_run_and_seeds_are_deterministic():
+    scene = fulcrum.Scene.load(SCENES / "circle.toml")
+    ran = fulcrum.World(scene, seed=7).run(0.2)
+    w = fulcrum.World(scene, seed=7)
+    reports = [w.step() for _ in range(200)]
+    assert same_bits(np.array([r.t for r in reports]), ran["t"])
+    assert same_bits(np.array([r.wrist for r in reports])[:, 0], ran["p_x"])
+    assert same_bits(np.array([r.tips["raw"] for r in reports])[:, 2], ran["tip_raw_z"])
+    ekf = np.array([r.fulcrum["ekf"] for r in reports])
+    assert same_bits(ekf[:, 1], ran["ekf_y"])
+    # reset() gives the same bits again; another seed other noise.
+    w.reset()
+    assert same_bits(w.run(0.2)["ekf_y"], ran["ekf_y"])
+    w.reset(seed=8)
+    assert not same_bits(w.run(0.2)["p_x"], ran["p_x"])
+
+
+def test_step_inputs_act_and_are_checked():
+    scene = fulcrum.Scene.load(SCENES / "haptic-wall.toml")
+    w = fulcrum.World(scene)
+    r = w.step(hand_force=[0.0, 0.0, -5.0])
+    assert r.hand_phase == "external" and list(r.hand_force) == [0.0, 0.0, -5.0]
+    for bad in ([np.nan, 0, 0], [1e9, 0, 0]):
+        with pytest.raises(ValueError):
+            w.step(hand_force=bad)
+    with pytest.raises((TypeError, ValueError)):
+        w.step(hand_force=[1.0, 2.0])
+    c = fulcrum.World(fulcrum.Scene.load(SCENES / "circle.toml"))
+    start = c.step().true_wrist
+    target = start + np.array([0.02, 0.0, 0.0])
+    for _ in range(500):
+        r = c.step(wrist_target=target)
+    assert np.allclose(r.target, target)
+    # The impedance controller pulls the wrist to the held target (within the body wall's pull).
+    assert np.linalg.norm(r.true_wrist - target) < 5e-3, r.true_wrist - target
+    with pytest.raises(ValueError):
+        c.step(wrist_target=[1e6, 0, 0])
+
+
+def test_run_arguments_are_checked():
+    w = fulcrum.World(fulcrum.Scene.load(SCENES / "circle.toml"))
+    for bad in (0.0, -1.0, float("nan"), 1e300):
+        with pytest.raises(ValueError, match="seconds"):
+            w.run(bad)
+
+
+class Exploding:
+    """A body wall that returns an absurd force: the world must stop, not go on in NaN."""
+
+    def wrench(self, s, dt):
+        return [1e300, 0.0, 0.0]
+
+
+def test_divergence_is_a_simulation_error_naming_step_and_quantity():
+    w = fulcrum.World(fulcrum.Scene.load(SCENES / "circle.toml"), body_wall=Exploding())
+    with pytest.raises(fulcrum.SimulationError) as e:
+        w.run(1.0)
+    assert e.value.step >= 1 and e.value.quantity, str(e.value)
+    assert "diverged" in str(e.value)
+
+
+def test_recording_to_rrd(tmp_path):
+    w = fulcrum.World(fulcrum.Scene.load(SCENES / "circle.toml"))
+    out = tmp_path / "py.rrd"
+    w.run(0.5, record=out)
+    assert out.stat().st_size > 10_000
+
+
+def test_ctrl_c_interrupts_a_run_cleanly(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    rrd = tmp_path / "cut.rrd"
+    script = f"""
+import sys, time, fulcrum
+w = fulcrum.World(fulcrum.Scene.load({str(SCENES / 'circle.toml')!r}))
+print("ready", flush=True)
+t0 = time.perf_counter()
+try:
+    w.run(3600.0, record={str(rrd)!r})
+except KeyboardInterrupt:
+    print("interrupted", w.steps, flush=True)
+    sys.exit(0)
+print("not interrupted", flush=True)
+sys.exit(3)
+"""
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(1.0)
+    sent = time.perf_counter()
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=30)
+    assert p.returncode == 0, out
+    assert out.startswith("interrupted") and int(out.split()[1]) > 1000, out
+    # Within the driver's check interval plus closing the recording.
+    assert time.perf_counter() - sent < 5.0
+    assert rrd.stat().st_size > 10_000
+
+
+def test_the_gil_is_released_while_rust_runs():
+    import sys
+    import threading
+    import time
+
+    w = fulcrum.World(fulcrum.Scene.load(SCENES / "circle.toml"))
+    ticks = 0
+    go, done = threading.Event(), threading.Event()
+
+    def count():
+        nonlocal ticks
+        go.wait()
+        while not done.is_set():
+            ticks += 1
+            time.sleep(0)  # gives the GIL back each tick, so this thread never blocks the other
+
+    # A 100 s switch interval: this thread keeps the GIL unless it gives it up, and nothing here
+    # does between `before` and the end of run() except the engine inside run().
+    old = sys.getswitchinterval()
+    t = threading.Thread(target=count)
+    t.start()
+    sys.setswitchinterval(100.0)
+    try:
+        go.set()
+        before = ticks
+        w.run(10.0)
+        during = ticks - before
+    finally:
+        sys.setswitchinterval(old)
+        done.set()
+        t.join()
+    # Held, the counter could not tick at all during the run (0); released, it ticks every few
+    # microseconds of the run's ~0.2 s.
+    assert during > 100, during
