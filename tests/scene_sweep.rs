@@ -241,6 +241,39 @@ fn resume_drops_a_cut_last_run_and_refuses_a_hole_or_a_foreign_run() {
 }
 
 #[test]
+fn an_interrupted_sweep_reports_the_runs_it_finished_not_the_planned_ones() {
+    // Regression: an interrupted sweep printed "600 runs" when 42 had run.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let plan = plan_sweep(&spec()).expect("plans");
+    let done = AtomicUsize::new(0);
+    let outcome = run_scene_sweep(
+        &plan,
+        &SweepRun {
+            out: tmp.path().to_owned(),
+            shard: None,
+            resume: false,
+            overwrite: false,
+        },
+        || {
+            done.fetch_add(1, Ordering::SeqCst);
+        },
+        || done.load(Ordering::SeqCst) >= 3,
+    )
+    .expect("runs");
+    let in_file = {
+        let mut runs: Vec<usize> = lines(&outcome.csv)[1..].iter().map(|l| run_of(l)).collect();
+        runs.dedup();
+        runs.len()
+    };
+    assert_eq!(outcome.runs, 12);
+    assert!(outcome.ran < 12, "{}", outcome.ran);
+    assert_eq!(
+        outcome.ran, in_file,
+        "the runs reported are the runs written"
+    );
+}
+
+#[test]
 fn an_interrupted_sweep_keeps_its_runs_and_resumes_to_the_same_file() {
     let tmp = tempfile::tempdir().expect("tmp");
     let whole = std::fs::read(run(&tmp.path().join("whole"), None, false, None)).expect("whole");

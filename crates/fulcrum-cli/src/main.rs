@@ -1,6 +1,23 @@
 //! `fulcrum`: the paper's experiments, physics scenes, sweeps and the estimators over recorded
 //! streams, headless. One module per command (`cmd/`).
 
+/// `println!` that never panics: with stdout closed or full (`fulcrum run … | head -1`, a full
+/// disk), the text is lost, not the run — its files are written all the same.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `print!` that never panics (see `outln!`).
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 mod cmd;
 mod util;
 

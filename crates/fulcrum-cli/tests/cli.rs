@@ -610,3 +610,39 @@ fn check_scene_on_a_live_scene_does_not_bind_its_port() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("not opened by check-scene"));
     drop(busy);
 }
+
+#[test]
+fn a_closed_or_full_stdout_loses_the_text_not_the_run() {
+    // Regression: `fulcrum run … | head -1` panicked ("failed printing to stdout: Broken
+    // pipe", exit 101) after the run. With stdout on a full device the printing fails the same
+    // way; the run must finish, write its files and exit 0.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .expect("/dev/full");
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let out = Command::new(env!("CARGO_BIN_EXE_fulcrum"))
+        .args([
+            "run",
+            repo.join("scenes/circle.toml").to_str().expect("utf8"),
+            "--duration",
+            "0.2",
+            "--no-rrd",
+            "--out",
+            dir.path().to_str().expect("utf8"),
+        ])
+        .stdout(full)
+        .output()
+        .expect("runs");
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        TextCsv::read(&dir.path().join("circle.csv")).rows.len(),
+        200
+    );
+}

@@ -7,7 +7,8 @@
 2. ``World.step()`` from a Python loop against the Rust step (``World.run``'s per-step time).
 3. The ``fulcrum/HapticWall-v0`` env step (sensors, six tip estimates, reward in Rust) from a
    Python loop, through ``gymnasium.make`` (its checker and order wrappers included) and bare.
-4. The vector env: 16 worlds on every core, steps per second against one world.
+4. The vector env: 16 worlds on every core, steps per second against one world; and, for
+   scale, two independent processes against one (what this machine's cores give at best).
 5. MuJoCo (``pip install mujoco``), the peer a user would otherwise pick: ``urdf/achilles.urdf``
    with a Python joint controller and a Python wall force, stepped from Python.
 """
@@ -83,6 +84,25 @@ def vector_rate(num_envs: int, n: int) -> float:
     return num_envs * n / (time.perf_counter() - t0)
 
 
+def two_process_scaling(seconds: float) -> float:
+    """The machine's own ceiling: steps per second of two processes running World.run side by
+    side, against one (two independent processes share nothing but the hardware)."""
+    import sys
+
+    code = (
+        "import fulcrum, time; w = fulcrum.World(fulcrum.Scene.load(%r)); t0 = time.perf_counter(); "
+        "w.run(%r); print(time.perf_counter() - t0)" % (str(SCENE), seconds)
+    )
+
+    def launch():
+        return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+
+    one = float(launch().communicate()[0])
+    pair = [launch(), launch()]
+    both = [float(p.communicate()[0]) for p in pair]
+    return (2 / max(both)) / (1 / one)
+
+
 def mujoco_steps(n: int) -> float | None:
     try:
         import mujoco
@@ -126,6 +146,7 @@ def main() -> None:
     rows.append(("vector env, 1 world, steps/s", one))
     rows.append(("vector env, 16 worlds, steps/s", sixteen))
     rows.append(("  16 worlds / 1 world", sixteen / one))
+    rows.append(("two processes / one (the machine's ceiling)", median_of(lambda: two_process_scaling(10.0), r)))
     mj = median_of(lambda: mujoco_steps(20000), r) if mujoco_steps(10) is not None else None
     rows.append(("MuJoCo achilles.urdf + Python control and wall, µs", mj if mj is not None else float("nan")))
     width = max(len(n) for n, _ in rows)

@@ -74,6 +74,19 @@ fn measurement(
     .ok())
 }
 
+/// Feeds one sample to `est`: its outcome, or `skipped` for a sample no estimator can use.
+fn feed(
+    est: &mut dyn FulcrumEstimator,
+    t: f64,
+    p: &Bound<'_, PyAny>,
+    i: &Bound<'_, PyAny>,
+) -> PyResult<&'static str> {
+    Ok(match measurement(t, p, i)? {
+        Some(m) => outcome_name(&est.update(&m)),
+        None => "skipped",
+    })
+}
+
 fn point<'py>(py: Python<'py>, p: Option<Point3<f64>>) -> Option<Bound<'py, PyArray1<f64>>> {
     p.map(|p| PyArray1::from_slice(py, p.coords.as_slice()))
 }
@@ -113,10 +126,7 @@ impl PyEkf {
         p: &Bound<'_, PyAny>,
         i: &Bound<'_, PyAny>,
     ) -> PyResult<&'static str> {
-        Ok(match measurement(t, p, i)? {
-            Some(m) => outcome_name(&self.ekf.update(&m)),
-            None => "skipped",
-        })
+        feed(&mut self.ekf, t, p, i)
     }
 
     /// The fulcrum estimate, m (None before the first sample).
@@ -167,10 +177,7 @@ impl PyDong {
         p: &Bound<'_, PyAny>,
         i: &Bound<'_, PyAny>,
     ) -> PyResult<&'static str> {
-        Ok(match measurement(t, p, i)? {
-            Some(m) => outcome_name(&self.dong.update(&m)),
-            None => "skipped",
-        })
+        feed(&mut self.dong, t, p, i)
     }
 
     /// The fulcrum estimate, m (None until the buffer determines a point).

@@ -18,6 +18,7 @@ mod errors;
 mod estimators;
 mod models;
 mod scene;
+mod spin;
 mod vector;
 mod world;
 

@@ -9,6 +9,7 @@
 
 use crate::errors::{bad_argument, world_error};
 use crate::scene::PyScene;
+use crate::spin::SpinWorker;
 use fulcrum_sim::agent::VibrationMonitor;
 use fulcrum_sim::scene::Scene;
 use fulcrum_sim::world::{StepInput, StepReport, World};
@@ -355,6 +356,25 @@ fn params_from(
 }
 
 /// The actions as rows of three (any strides), checked: shape (n, 3), finite.
+/// The task's parameters and the scene's fulcrum estimate labels (from a probe world: the
+/// scene, its URDF and its estimators checked before any environment is built).
+fn task_of(
+    py: Python<'_>,
+    scene: &PyScene,
+    task: &str,
+    action_bound: f64,
+    estimator: Option<&str>,
+) -> PyResult<(TaskParams, Vec<String>)> {
+    let probe =
+        World::new(&scene.scene, &scene.path).map_err(|e| world_error(py, &e, &scene.path))?;
+    let labels: Vec<String> = probe
+        .estimators()
+        .fulcrum_labels()
+        .map(String::from)
+        .collect();
+    Ok((params_from(task, action_bound, estimator, &labels)?, labels))
+}
+
 fn action_rows(a: &PyReadonlyArray2<'_, f64>, n: usize) -> PyResult<Vec<[f64; 3]>> {
     if a.shape() != [n, 3] {
         return Err(PyValueError::new_err(format!(
@@ -386,7 +406,29 @@ pub struct PyVectorCore {
     base_seed: u64,
     labels: Vec<String>,
     path: PathBuf,
+    /// Steps the second half of the worlds while the calling thread steps the first (None
+    /// with one world or one core).
+    worker: Option<SpinWorker>,
 }
+
+/// One world's part of a vector step: the next-step autoreset, or a step with its action.
+fn advance(
+    e: &mut EnvCore,
+    index: usize,
+    needs_reset: bool,
+    episode: u64,
+    base: u64,
+    action: &[f64; 3],
+) -> Result<(f64, bool, bool), fulcrum_sim::world::WorldError> {
+    if needs_reset {
+        e.reset(derive_seed(base, index, episode))?;
+        Ok((0.0, false, false))
+    } else {
+        Ok(e.step(action))
+    }
+}
+
+type StepResults = Vec<Result<(f64, bool, bool), fulcrum_sim::world::WorldError>>;
 
 #[pymethods]
 impl PyVectorCore {
@@ -405,14 +447,7 @@ impl PyVectorCore {
             return Err(bad_argument("num_envs", num_envs, "in [1, 4096]"));
         }
         let base_seed = seed.unwrap_or(scene.scene.seed);
-        let probe =
-            World::new(&scene.scene, &scene.path).map_err(|e| world_error(py, &e, &scene.path))?;
-        let labels: Vec<String> = probe
-            .estimators()
-            .fulcrum_labels()
-            .map(String::from)
-            .collect();
-        let params = params_from(task, action_bound, estimator, &labels)?;
+        let (params, labels) = task_of(py, scene, task, action_bound, estimator)?;
         let (sc, path) = (&scene.scene, &scene.path);
         let envs = py
             .detach(|| {
@@ -429,6 +464,13 @@ impl PyVectorCore {
             base_seed,
             labels,
             path: scene.path.clone(),
+            worker: if num_envs > 1
+                && std::thread::available_parallelism().is_ok_and(|n| n.get() > 1)
+            {
+                Some(SpinWorker::new().map_err(|e| crate::errors::runtime(&e))?)
+            } else {
+                None
+            },
         })
     }
 
@@ -504,20 +546,51 @@ impl PyVectorCore {
         let episodes = self.episodes.clone();
         let needs = self.needs_reset.clone();
         let envs = self.envs.get_mut().unwrap_or_else(|p| p.into_inner());
-        let results: Vec<Result<(f64, bool, bool), fulcrum_sim::world::WorldError>> =
-            py.detach(|| {
-                envs.par_iter_mut()
+        let worker = self.worker.as_ref();
+        let results: StepResults = py.detach(|| {
+            let mine = |envs: &mut [EnvCore], from: usize| -> StepResults {
+                envs.iter_mut()
                     .enumerate()
-                    .map(|(i, e)| {
-                        if needs[i] {
-                            e.reset(derive_seed(base, i, episodes[i]))?;
-                            Ok((0.0, false, false))
-                        } else {
-                            Ok(e.step(&a[i]))
-                        }
+                    .map(|(k, e)| {
+                        let i = from + k;
+                        advance(e, i, needs[i], episodes[i], base, &a[i])
                     })
                     .collect()
-            });
+            };
+            let Some(worker) = worker else {
+                return mine(envs, 0);
+            };
+            // The second half moves to the helper and back (a Vec move, no copy of the worlds).
+            let half = n.div_ceil(2);
+            let mut theirs = envs.split_off(half);
+            let (needs_t, episodes_t, a_t) = (
+                needs[half..].to_vec(),
+                episodes[half..].to_vec(),
+                a[half..].to_vec(),
+            );
+            let (there, mut here) = worker.join(
+                move || {
+                    let r: StepResults = theirs
+                        .iter_mut()
+                        .enumerate()
+                        .map(|(k, e)| {
+                            advance(e, half + k, needs_t[k], episodes_t[k], base, &a_t[k])
+                        })
+                        .collect();
+                    (theirs, r)
+                },
+                || mine(envs, 0),
+            );
+            match there {
+                Some((mut back, r)) => {
+                    envs.append(&mut back);
+                    here.extend(r);
+                    here
+                }
+                // The helper panicked: a broken invariant; its worlds are lost with it.
+                None => panic!("the vector step's helper thread failed"),
+            }
+        });
         let mut rewards = Vec::with_capacity(n);
         let mut terminated = Vec::with_capacity(n);
         let mut truncated = Vec::with_capacity(n);
@@ -585,14 +658,7 @@ impl PyEnvCore {
         seed: Option<u64>,
     ) -> PyResult<Self> {
         let seed = seed.unwrap_or(scene.scene.seed);
-        let probe =
-            World::new(&scene.scene, &scene.path).map_err(|e| world_error(py, &e, &scene.path))?;
-        let labels: Vec<String> = probe
-            .estimators()
-            .fulcrum_labels()
-            .map(String::from)
-            .collect();
-        let params = params_from(task, action_bound, estimator, &labels)?;
+        let (params, labels) = task_of(py, scene, task, action_bound, estimator)?;
         let env = EnvCore::new(&scene.scene, &scene.path, params, seed)
             .map_err(|e| world_error(py, &e, &scene.path))?;
         Ok(Self {

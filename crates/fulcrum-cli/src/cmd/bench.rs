@@ -26,7 +26,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         ..BenchOptions::default()
     };
     let timings = run_bench(&options, |s| eprintln!("timing: {s}"))?;
-    print!(
+    out!(
         "{}",
         format_report(&timings, rayon::current_num_threads(), &args.scene)
     );

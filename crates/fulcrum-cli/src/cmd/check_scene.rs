@@ -38,7 +38,7 @@ pub fn check_scene(args: CheckSceneArgs) -> Result<()> {
     }
     let world = builder.build()?;
     let arm = world.arm();
-    println!(
+    outln!(
         "{}: ok ({} from {}, {} movable joints, instrument {} m, estimators: {}){}",
         args.scene.display(),
         arm.chain.robot_name,

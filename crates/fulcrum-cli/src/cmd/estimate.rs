@@ -27,7 +27,7 @@ pub fn estimate(args: EstimateArgs) -> Result<()> {
     };
     let started = Instant::now();
     let s = replay_csv(&args.input, &config, &args.output)?;
-    println!(
+    outln!(
         "{} rows ({} used, {} skipped) through {} in {:.3} s -> {}",
         s.rows,
         s.used,
@@ -39,15 +39,18 @@ pub fn estimate(args: EstimateArgs) -> Result<()> {
     // Every row is used or accounted for: a skipped row holds the estimates (it is still
     // written), a refused measurement leaves that estimator's estimate as it was.
     for k in &s.skipped {
-        println!(
+        outln!(
             "  skipped {} rows: {} (first at line {})",
-            k.rows, k.reason, k.first_line
+            k.rows,
+            k.reason,
+            k.first_line
         );
     }
     for r in &s.refused {
-        println!(
+        outln!(
             "  {} refused {} of the used rows (out of order, degenerate geometry or gated); its estimate held",
-            r.label, r.rows
+            r.label,
+            r.rows
         );
     }
     Ok(())

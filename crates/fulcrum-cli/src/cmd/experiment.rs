@@ -256,7 +256,7 @@ fn sweep(kind: SweepKind, args: &SweepArgs, dir: &Path) -> Result<()> {
     let bar = progress_bar(p.levels_deg.len() * p.seeds);
     let result = run_sweep(&p, Some(&out), &|| bar.inc(1))?;
     bar.finish_and_clear();
-    println!(
+    outln!(
         "{}: {} runs of {} s in {:.2} s -> {}",
         kind.name(),
         p.levels_deg.len() * p.seeds,
@@ -264,23 +264,23 @@ fn sweep(kind: SweepKind, args: &SweepArgs, dir: &Path) -> Result<()> {
         started.elapsed().as_secs_f64(),
         out.dir.display()
     );
-    print!("{:>8}", "level°");
+    out!("{:>8}", "level°");
     for l in &result.labels {
-        print!(" {l:>20}");
+        out!(" {l:>20}");
     }
-    println!("   (mean ± std of the fulcrum error over seeds, mm)");
+    outln!("   (mean ± std of the fulcrum error over seeds, mm)");
     for &level in &p.levels_deg {
-        print!("{level:>8.3}");
+        out!("{level:>8.3}");
         for l in &result.labels {
             match result.stat(l, level) {
-                Some(s) => print!(
+                Some(s) => out!(
                     " {:>20}",
                     format!("{:.3} ± {:.3}", s.mean_error_m * 1e3, s.std_error_m * 1e3)
                 ),
-                None => print!(" {:>20}", "-"),
+                None => out!(" {:>20}", "-"),
             }
         }
-        println!();
+        outln!();
     }
     Ok(())
 }
@@ -309,7 +309,7 @@ fn haptic(args: &HapticArgs, dir: &Path) -> Result<()> {
     let bar = progress_bar(trials);
     let result = run_haptic_wall(&p, Some(&out), || bar.inc(1))?;
     bar.finish_and_clear();
-    println!(
+    outln!(
         "haptic-wall: {trials} trials ({} subjects × {} repetitions × {} tips) in {:.2} s -> {}",
         p.subjects,
         p.repetitions,
@@ -317,16 +317,21 @@ fn haptic(args: &HapticArgs, dir: &Path) -> Result<()> {
         started.elapsed().as_secs_f64(),
         out.dir.display()
     );
-    println!(
+    outln!(
         "{:>16} {:>12} {:>12} {:>12} {:>10} {:>14}",
-        "tip", "median mm", "min mm", "max mm", "unsafe", "penetr. mm"
+        "tip",
+        "median mm",
+        "min mm",
+        "max mm",
+        "unsafe",
+        "penetr. mm"
     );
     for t in &p.tips {
         let d = Spread::of(result.distances(t));
         let rows: Vec<_> = result.trials.iter().filter(|r| &r.tip == t).collect();
         let unsafe_stops = rows.iter().filter(|r| r.stop == "unsafe").count();
         let pen = Spread::of(rows.iter().map(|r| r.penetration_mean_m));
-        println!(
+        outln!(
             "{:>16} {:>12.1} {:>12.1} {:>12.1} {:>10} {:>14.3}",
             t,
             result.median_distance(t) * 1e3,
@@ -367,22 +372,27 @@ fn moving(args: &MovingArgs, dir: &Path) -> Result<()> {
     let bar = progress_bar(p.seeds);
     let result = run_moving_fulcrum(&p, Some(&out), &|| bar.inc(1))?;
     bar.finish_and_clear();
-    println!(
+    outln!(
         "moving-fulcrum: {} runs of {} s in {:.2} s -> {}",
         p.seeds,
         p.duration,
         started.elapsed().as_secs_f64(),
         out.dir.display()
     );
-    println!(
+    outln!(
         "{:>16} {:>14} {:>14} {:>16} {:>14} {:>14}",
-        "estimator", "before mm", "hold max mm", "late hold mm", "end mm", "recovery s"
+        "estimator",
+        "before mm",
+        "hold max mm",
+        "late hold mm",
+        "end mm",
+        "recovery s"
     );
     for l in &result.first_run.labels {
         let col = |f: fn(&fulcrum_experiments::moving::MovingRow) -> f64| {
             Spread::of(result.rows_of(l).map(f)).mean
         };
-        println!(
+        outln!(
             "{:>16} {:>14.3} {:>14.3} {:>16.3} {:>14.3} {:>14.3}",
             l,
             col(|r| r.before_mean_error_m) * 1e3,

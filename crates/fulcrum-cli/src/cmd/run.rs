@@ -95,7 +95,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         !interrupted.load(Ordering::SeqCst)
     })?;
     bar.finish_and_clear();
-    println!(
+    outln!(
         "{}: {:.1} s simulated in {:.2} s ({:.0}× real time, {:.1} µs per step), {} samples lost",
         summary.scene,
         summary.simulated,
@@ -106,14 +106,14 @@ pub fn run(args: RunArgs) -> Result<()> {
     );
     if let Some(h) = &summary.hand {
         match (&h.stop, h.stop_time) {
-            (Some(s), Some(t)) => println!("hand let go at {t:.3} s: {}", describe_stop(s)),
-            _ => println!("the hand was still at work when the run ended"),
+            (Some(s), Some(t)) => outln!("hand let go at {t:.3} s: {}", describe_stop(s)),
+            _ => outln!("the hand was still at work when the run ended"),
         }
         if let Some(d) = h.slide_distance {
-            println!("tip travelled {:.1} mm over the wall", d * 1e3);
+            outln!("tip travelled {:.1} mm over the wall", d * 1e3);
         }
         if let Some(l) = &h.live {
-            println!(
+            outln!(
                 "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order), {} lost in transit, {} forces clamped",
                 l.received,
                 l.accepted,
@@ -126,20 +126,24 @@ pub fn run(args: RunArgs) -> Result<()> {
             );
         }
     }
-    println!(
+    outln!(
         "{} (after convergence), mm or N:",
         match summary.window {
             SummaryWindow::SecondHalf => "second half of the run",
             SummaryWindow::HandTask => "during the hand's task",
         }
     );
-    println!(
+    outln!(
         "{:>26} {:>16} {:>10} {:>10} {:>10}",
-        "quantity", "estimator", "mean", "rms", "max"
+        "quantity",
+        "estimator",
+        "mean",
+        "rms",
+        "max"
     );
     for r in &summary.rows {
         let scale = if r.quantity.ends_with("_m") { 1e3 } else { 1.0 };
-        println!(
+        outln!(
             "{:>26} {:>16} {:>10.3} {:>10.3} {:>10.3}",
             r.quantity.trim_end_matches("_m").trim_end_matches("_n"),
             r.estimator,
@@ -149,16 +153,16 @@ pub fn run(args: RunArgs) -> Result<()> {
         );
     }
     if interrupted.load(Ordering::SeqCst) {
-        println!(
+        outln!(
             "interrupted after {} steps: the files hold every finished step",
             summary.steps
         );
     }
     match &rrd {
         Some(RrdTarget::File(p)) => {
-            println!("-> {} (recording {})", args.out.display(), p.display())
+            outln!("-> {} (recording {})", args.out.display(), p.display())
         }
-        _ => println!("-> {}", args.out.display()),
+        _ => outln!("-> {}", args.out.display()),
     }
     Ok(())
 }

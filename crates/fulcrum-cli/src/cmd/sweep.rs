@@ -94,7 +94,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     let planned = Instant::now();
     let plan = plan_sweep(&spec)?;
     let owned = plan.runs_of(shard).len();
-    println!(
+    outln!(
         "{}: {} points × {} seeds = {} runs{} (checked in {:.2} s)",
         plan.name,
         plan.points.len(),
@@ -123,7 +123,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     let ran = outcome.ran;
-    println!(
+    outln!(
         "{} runs in {:.2} s ({:.2} runs/s, {:.0}× real time over all cores){}",
         ran,
         wall,
@@ -136,7 +136,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         }
     );
     if interrupted.load(Ordering::SeqCst) {
-        println!(
+        outln!(
             "interrupted: finished runs are in {}; run again with --resume",
             outcome.csv.display()
         );
@@ -147,7 +147,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
 
 pub fn sweep_merge(args: SweepMergeArgs) -> Result<()> {
     let runs = merge_shards(&args.inputs, &args.output)?;
-    println!(
+    outln!(
         "{} shards, {runs} runs -> {}",
         args.inputs.len(),
         args.output.display()
@@ -185,34 +185,34 @@ pub fn report_sweep(csv: &std::path::Path, name: &str, plots: bool) -> Result<()
                 points.push(&c.values);
             }
         }
-        println!("\n{q} ({unit}, mean ± std over seeds)");
-        print!("{:>28}", params.join(" "));
+        outln!("\n{q} ({unit}, mean ± std over seeds)");
+        out!("{:>28}", params.join(" "));
         for l in &labels {
-            print!(" {l:>20}");
+            out!(" {l:>20}");
         }
-        println!();
+        outln!();
         for v in points {
-            print!("{:>28}", v.join(" "));
+            out!("{:>28}", v.join(" "));
             for l in &labels {
                 match cells
                     .iter()
                     .find(|c| c.quantity == q && &c.estimator == l && &c.values == v)
                 {
-                    Some(c) => print!(
+                    Some(c) => out!(
                         " {:>20}",
                         format!("{:.3} ± {:.3}", c.spread.mean * scale, c.spread.std * scale)
                     ),
-                    None => print!(" {:>20}", "-"),
+                    None => out!(" {:>20}", "-"),
                 }
             }
-            println!();
+            outln!();
         }
     }
     if plots {
         let dir = csv.parent().unwrap_or_else(|| std::path::Path::new("."));
         let files = plot_sweep_cells(dir, name, &params, &cells)?;
-        println!("\n{} plots -> {}", files.len(), dir.display());
+        outln!("\n{} plots -> {}", files.len(), dir.display());
     }
-    println!("-> {}", csv.display());
+    outln!("-> {}", csv.display());
     Ok(())
 }

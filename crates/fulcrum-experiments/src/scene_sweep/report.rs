@@ -24,16 +24,7 @@ pub struct SweepCell {
 /// mean and spread over seeds. Returns the parameter names too.
 pub fn summarise_sweep(path: &Path) -> Result<(Vec<String>, Vec<SweepCell>), ExperimentError> {
     let (header, rows) = read_rows(path)?;
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| ExperimentError::MissingColumn {
-                path: path.to_owned(),
-                column: name.into(),
-                header: header.join(","),
-            })
-    };
+    let col = |name: &str| column(path, &header, name);
     let (seed_col, q_col, e_col, m_col) = (
         col("seed_index")?,
         col("quantity")?,

@@ -97,6 +97,18 @@ pub(crate) fn run_lines(
     lines
 }
 
+/// The index of column `name` in a sweep CSV's header, or an error naming the file.
+pub(crate) fn column(path: &Path, header: &[String], name: &str) -> Result<usize, ExperimentError> {
+    header
+        .iter()
+        .position(|h| h == name)
+        .ok_or_else(|| ExperimentError::MissingColumn {
+            path: path.to_owned(),
+            column: name.into(),
+            header: header.join(","),
+        })
+}
+
 /// One run's rows in a sweep CSV.
 #[derive(Debug, Clone)]
 pub(crate) struct RunBlock {
@@ -124,16 +136,7 @@ pub(crate) fn run_blocks(
     header: &[String],
     rows: Vec<csv::StringRecord>,
 ) -> Result<(Vec<RunBlock>, Option<usize>), ExperimentError> {
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| ExperimentError::MissingColumn {
-                path: path.to_owned(),
-                column: name.into(),
-                header: header.join(","),
-            })
-    };
+    let col = |name: &str| column(path, header, name);
     let (q_col, planned_col) = (col("quantity")?, col("planned_runs")?);
     let mut planned: Option<usize> = None;
     let mut blocks: Vec<RunBlock> = Vec::new();

@@ -64,6 +64,14 @@ def _scene(scene: Any, default: str) -> Any:
     return _fulcrum.Scene.load(scene)
 
 
+def _spaces(dim: int, bound: float) -> tuple[spaces.Box, spaces.Box]:
+    """The observation space (dim values, unbounded) and the action space (3, ±bound)."""
+    return (
+        spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float64),
+        spaces.Box(-bound, bound, shape=(3,), dtype=np.float64),
+    )
+
+
 class _TaskEnv(gym.Env):
     metadata = {"render_modes": []}
     _task = ""
@@ -72,9 +80,7 @@ class _TaskEnv(gym.Env):
     def __init__(self, scene: Any, bound: float, estimator: str | None) -> None:
         self.scene = _scene(scene, self._default_scene)
         self._core = _fulcrum._EnvCore(self.scene, self._task, bound, estimator)
-        dim = self._core.dim
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float64)
-        self.action_space = spaces.Box(-bound, bound, shape=(3,), dtype=np.float64)
+        self.observation_space, self.action_space = _spaces(self._core.dim, bound)
         self.estimator_labels = self._core.estimator_labels
         self.max_steps = self._core.max_steps
 
@@ -138,11 +144,7 @@ class _TaskVectorEnv(VectorEnv):
             self.scene, self._task, num_envs, bound, estimator, seed
         )
         self.num_envs = num_envs
-        dim = self._core.dim
-        self.single_observation_space = spaces.Box(
-            -np.inf, np.inf, shape=(dim,), dtype=np.float64
-        )
-        self.single_action_space = spaces.Box(-bound, bound, shape=(3,), dtype=np.float64)
+        self.single_observation_space, self.single_action_space = _spaces(self._core.dim, bound)
         self.observation_space = gym.vector.utils.batch_space(
             self.single_observation_space, num_envs
         )
