@@ -433,7 +433,8 @@ type StepResults = Vec<Result<(f64, bool, bool), fulcrum_sim::world::WorldError>
 #[pymethods]
 impl PyVectorCore {
     #[new]
-    #[pyo3(signature = (scene, task, num_envs, action_bound, estimator = None, seed = None))]
+    #[pyo3(signature = (scene, task, num_envs, action_bound, estimator = None, seed = None, parallel = true))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         scene: &PyScene,
@@ -442,6 +443,7 @@ impl PyVectorCore {
         action_bound: f64,
         estimator: Option<&str>,
         seed: Option<u64>,
+        parallel: bool,
     ) -> PyResult<Self> {
         if !(1..=4096).contains(&num_envs) {
             return Err(bad_argument("num_envs", num_envs, "in [1, 4096]"));
@@ -464,7 +466,8 @@ impl PyVectorCore {
             base_seed,
             labels,
             path: scene.path.clone(),
-            worker: if num_envs > 1
+            worker: if parallel
+                && num_envs > 1
                 && std::thread::available_parallelism().is_ok_and(|n| n.get() > 1)
             {
                 Some(SpinWorker::new().map_err(|e| crate::errors::runtime(&e))?)
@@ -560,36 +563,45 @@ impl PyVectorCore {
             let Some(worker) = worker else {
                 return mine(envs, 0);
             };
-            // The second half moves to the helper and back (a Vec move, no copy of the worlds).
+            // The second half goes to the helper in jobs of two worlds (their Vecs move there and
+            // back: no copy of a world); the caller takes over the jobs it has not started.
             let half = n.div_ceil(2);
-            let mut theirs = envs.split_off(half);
-            let (needs_t, episodes_t, a_t) = (
-                needs[half..].to_vec(),
-                episodes[half..].to_vec(),
-                a[half..].to_vec(),
-            );
-            let (there, mut here) = worker.join(
-                move || {
-                    let r: StepResults = theirs
+            let mut rest = envs.split_off(half);
+            let mut jobs: Vec<Box<dyn FnOnce() -> (Vec<EnvCore>, StepResults) + Send>> = Vec::new();
+            let mut from = half;
+            while !rest.is_empty() {
+                let tail = rest.split_off(rest.len().min(2));
+                let mut chunk = std::mem::replace(&mut rest, tail);
+                let (needs_c, episodes_c, a_c) = (
+                    needs[from..from + chunk.len()].to_vec(),
+                    episodes[from..from + chunk.len()].to_vec(),
+                    a[from..from + chunk.len()].to_vec(),
+                );
+                let first = from;
+                from += chunk.len();
+                jobs.push(Box::new(move || {
+                    let r: StepResults = chunk
                         .iter_mut()
                         .enumerate()
                         .map(|(k, e)| {
-                            advance(e, half + k, needs_t[k], episodes_t[k], base, &a_t[k])
+                            advance(e, first + k, needs_c[k], episodes_c[k], base, &a_c[k])
                         })
                         .collect();
-                    (theirs, r)
-                },
-                || mine(envs, 0),
-            );
-            match there {
-                Some((mut back, r)) => {
-                    envs.append(&mut back);
-                    here.extend(r);
-                    here
-                }
-                // The helper panicked: a broken invariant; its worlds are lost with it.
-                None => panic!("the vector step's helper thread failed"),
+                    (chunk, r)
+                }));
             }
+            let (there, mut here) = worker.run_all(jobs, || mine(envs, 0));
+            for done in there {
+                match done {
+                    Some((mut back, r)) => {
+                        envs.append(&mut back);
+                        here.extend(r);
+                    }
+                    // A world's step panicked: a broken invariant; its worlds are lost with it.
+                    None => panic!("a vector step job failed"),
+                }
+            }
+            here
         });
         let mut rewards = Vec::with_capacity(n);
         let mut terminated = Vec::with_capacity(n);

@@ -97,6 +97,15 @@ def test_vector_env_equals_single_envs_and_autoresets():
     for _ in range(50):
         o2, *_ = again.step(actions)
     assert o2.tobytes() == batch[-1].tobytes(), "same seed, same bits"
+    # One thread or two, an odd number of worlds: the same bits.
+    seq = HapticWallVector(num_envs=3, parallel=False)
+    par = HapticWallVector(num_envs=3)
+    a3 = np.tile(np.array([0.1, 0.0, -0.5]), (3, 1))
+    s_obs, p_obs = seq.reset(seed=4)[0], par.reset(seed=4)[0]
+    for _ in range(30):
+        s_obs, *_ = seq.step(a3)
+        p_obs, *_ = par.step(a3)
+    assert s_obs.tobytes() == p_obs.tobytes()
     # Next-step autoreset: after a terminal step, the next step returns a reset observation.
     hard = HapticWallVector(num_envs=2, max_force=200.0, seed=1)
     hard.reset(seed=1)

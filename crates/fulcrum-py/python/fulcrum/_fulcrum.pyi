@@ -193,7 +193,7 @@ class _EnvCore:
 class _VectorCore:
     def __init__(
         self, scene: Scene, task: str, num_envs: int, action_bound: float,
-        estimator: str | None = None, seed: int | None = None,
+        estimator: str | None = None, seed: int | None = None, parallel: bool = True,
     ) -> None: ...
     dim: int
     estimator_labels: list[str]

@@ -137,11 +137,17 @@ class _TaskVectorEnv(VectorEnv):
     _default_scene = ""
 
     def __init__(
-        self, num_envs: int, scene: Any, bound: float, estimator: str | None, seed: int | None
+        self,
+        num_envs: int,
+        scene: Any,
+        bound: float,
+        estimator: str | None,
+        seed: int | None,
+        parallel: bool,
     ) -> None:
         self.scene = _scene(scene, self._default_scene)
         self._core = _fulcrum._VectorCore(
-            self.scene, self._task, num_envs, bound, estimator, seed
+            self.scene, self._task, num_envs, bound, estimator, seed, parallel
         )
         self.num_envs = num_envs
         self.single_observation_space, self.single_action_space = _spaces(self._core.dim, bound)
@@ -172,19 +178,30 @@ class _TaskVectorEnv(VectorEnv):
 
 
 class HapticWallVector(_TaskVectorEnv):
-    """``num_envs`` :class:`HapticWall` worlds stepped in parallel inside Rust."""
+    """``num_envs`` :class:`HapticWall` worlds stepped in parallel inside Rust.
+
+    ``parallel``: half the worlds on a helper thread that spins between calls (1.5x one world's
+    steps per second on two idle cores); pass ``False`` when the cores are busy with other work
+    (a policy's own threads), where the spinning helper costs more than it gives.
+    """
 
     _task = "haptic-wall"
     _default_scene = "haptic-wall"
 
     def __init__(
-        self, num_envs: int = 1, scene: Any = None, max_force: float = 20.0, seed: int | None = None
+        self,
+        num_envs: int = 1,
+        scene: Any = None,
+        max_force: float = 20.0,
+        seed: int | None = None,
+        parallel: bool = True,
     ) -> None:
-        super().__init__(num_envs, scene, max_force, None, seed)
+        super().__init__(num_envs, scene, max_force, None, seed, parallel)
 
 
 class FulcrumCircleVector(_TaskVectorEnv):
-    """``num_envs`` :class:`FulcrumCircle` worlds stepped in parallel inside Rust."""
+    """``num_envs`` :class:`FulcrumCircle` worlds stepped in parallel inside Rust (``parallel``:
+    as for :class:`HapticWallVector`)."""
 
     _task = "circle"
     _default_scene = "circle"
@@ -196,8 +213,9 @@ class FulcrumCircleVector(_TaskVectorEnv):
         max_offset: float = 0.1,
         estimator: str | None = None,
         seed: int | None = None,
+        parallel: bool = True,
     ) -> None:
-        super().__init__(num_envs, scene, max_offset, estimator, seed)
+        super().__init__(num_envs, scene, max_offset, estimator, seed, parallel)
 
 
 def register() -> None:
