@@ -57,6 +57,8 @@ pub struct Columns {
     columns: Vec<Column>,
     cursor: usize,
     rows: usize,
+    /// Rows to reserve once the first row has created the columns.
+    reserve_hint: usize,
 }
 
 impl Columns {
@@ -67,11 +69,17 @@ impl Columns {
             names,
             cursor: 0,
             rows: 0,
+            reserve_hint: 0,
         }
     }
 
-    /// Reserves room for `rows` more rows (once the first row has set the kinds).
+    /// Reserves room for `rows` more rows (before the first row, when that row has created the
+    /// columns and set their kinds).
     pub fn reserve(&mut self, rows: usize) {
+        if self.rows == 0 {
+            self.reserve_hint = rows;
+            return;
+        }
         for c in &mut self.columns {
             match c {
                 Column::Numbers(v) => v.reserve(rows),
@@ -89,6 +97,10 @@ impl Columns {
     pub fn end_row(&mut self) {
         assert_eq!(self.cursor, self.names.len(), "one field per column");
         self.rows += 1;
+        if self.rows == 1 && self.reserve_hint > 0 {
+            let hint = std::mem::take(&mut self.reserve_hint);
+            self.reserve(hint);
+        }
     }
 
     /// Rows so far.

@@ -257,10 +257,7 @@ pub fn tip_through_fulcrum<'py>(
     ))
 }
 
-fn estimators_config(
-    py: Python<'_>,
-    config: Option<&Bound<'_, PyAny>>,
-) -> PyResult<EstimatorsConfig> {
+fn estimators_config(config: Option<&Bound<'_, PyAny>>) -> PyResult<EstimatorsConfig> {
     let Some(c) = config else {
         return Ok(EstimatorsConfig::default());
     };
@@ -272,7 +269,6 @@ fn estimators_config(
             "config must be a dict (the [estimators] table) or the path of a TOML file with an [estimators] table",
         )
     })?;
-    let _ = py;
     let file: fulcrum_experiments::EstimateConfigFile = fulcrum_experiments::read_toml(&path)
         .map_err(|e| PyValueError::new_err(fulcrum_sim::error_chain(&e)))?;
     Ok(file.estimators)
@@ -301,7 +297,7 @@ pub fn estimate<'py>(
     i: PyReadonlyArray2<'py, f64>,
     config: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let config = estimators_config(py, config)?;
+    let config = estimators_config(config)?;
     // Views with any strides (a DataFrame's `to_numpy()` is often column-major).
     let t = t.as_array();
     let n = t.len();

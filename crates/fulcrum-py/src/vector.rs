@@ -10,7 +10,8 @@
 use crate::errors::{bad_argument, world_error};
 use crate::scene::PyScene;
 use crate::spin::SpinWorker;
-use fulcrum_sim::agent::VibrationMonitor;
+use fulcrum_sim::agent::{Gesture, StopCriterion, VibrationMonitor};
+use fulcrum_sim::run::Runner;
 use fulcrum_sim::scene::Scene;
 use fulcrum_sim::world::{StepInput, StepReport, World};
 use nalgebra::{Point3, Vector3};
@@ -54,6 +55,8 @@ struct Episode {
     monitor: Option<VibrationMonitor>,
     contact_since: Option<f64>,
     start_wrist: Point3<f64>,
+    /// The unsafe-vibration criterion (the scripted subject's default).
+    criterion: StopCriterion,
 }
 
 /// Why an episode ended.
@@ -76,14 +79,8 @@ enum Stop {
 
 /// True penetration beyond which the wall counts as broken through, m.
 const BREAKTHROUGH: f64 = 0.01;
-/// The vibration criterion of the paper's subjects: RMS of the handle force band-passed to
-/// 5–100 Hz over 0.2 s above 1 N, after 0.5 s of contact.
-const VIBRATION_BAND_HZ: [f64; 2] = [5.0, 100.0];
-const VIBRATION_WINDOW: f64 = 0.2;
-const VIBRATION_THRESHOLD: f64 = 1.0;
-const VIBRATION_GRACE: f64 = 0.5;
-/// Length of instrument that must stay outside: closer than that is full insertion, m.
-const MIN_OUTSIDE: f64 = 0.03;
+// The unsafe-vibration stop and full insertion are the scripted subject's own defaults
+// (`StopCriterion::default()`, `Gesture::default().min_outside`): one definition for both.
 
 /// One environment: a world of the task's scene and its episode.
 pub(crate) struct EnvCore {
@@ -101,12 +98,13 @@ pub(crate) struct EnvCore {
 }
 
 fn episode(world: &World, params: &TaskParams) -> Result<Episode, String> {
+    let criterion = StopCriterion::default();
     let monitor = match params.kind {
         TaskKind::HapticWall => Some(
             VibrationMonitor::new(
-                VIBRATION_BAND_HZ[0],
-                VIBRATION_BAND_HZ[1],
-                VIBRATION_WINDOW,
+                criterion.band_hz[0],
+                criterion.band_hz[1],
+                criterion.window,
                 1.0 / world.dt(),
             )
             .map_err(|e| e.to_string())?,
@@ -119,6 +117,7 @@ fn episode(world: &World, params: &TaskParams) -> Result<Episode, String> {
         monitor,
         contact_since: None,
         start_wrist: world.truth().wrist_world,
+        criterion,
     })
 }
 
@@ -132,7 +131,7 @@ impl EnvCore {
         let mut scene = scene.clone();
         scene.seed = seed;
         let world = World::new(&scene, path)?;
-        let max_steps = (scene.duration / scene.dt).round() as u64;
+        let max_steps = Runner::for_duration(&world, scene.duration).steps();
         let bank = world.estimators();
         let (f, t) = (bank.outputs().len(), bank.tip_labels().count());
         let dim = 6 + 3 * f + 3 * t + 1 + f + t;
@@ -164,8 +163,6 @@ impl EnvCore {
     /// Writes the observation into `out` (length [`EnvCore::dim`]).
     pub(crate) fn observe(&self, out: &mut [f64]) {
         let bank = self.world.estimators();
-        let mut k = 0;
-        let mut mask = Vec::with_capacity(1 + bank.outputs().len() + 2 + bank.outputs().len());
         let sample = self.last.as_ref().map(|r| r.sample);
         let valid = sample.is_some_and(|s| {
             s.p_world
@@ -179,26 +176,23 @@ impl EnvCore {
             // controller sees; report zeros and a 0 in the mask.
             _ => (Vector3::zeros(), Vector3::zeros()),
         };
-        mask.push(valid);
-        for v in p.iter().chain(i.iter()) {
-            out[k] = *v;
-            k += 1;
-        }
-        let mut put = |q: Option<Point3<f64>>, out: &mut [f64], mask: &mut Vec<bool>| {
+        // Values from the front, the mask (one flag per value group) from `mask_at` on.
+        let groups = 1 + bank.outputs().len() + bank.tip_labels().count();
+        let mut mask_at = self.dim - groups;
+        let flag = |present: bool| if present { 1.0 } else { 0.0 };
+        out[..3].copy_from_slice(p.as_slice());
+        out[3..6].copy_from_slice(i.as_slice());
+        out[mask_at] = flag(valid);
+        mask_at += 1;
+        let points = bank
+            .outputs()
+            .iter()
+            .map(|o| o.fulcrum_world)
+            .chain(bank.tips().map(|(_, t)| t));
+        for (g, q) in points.enumerate() {
             let v = q.map_or([0.0; 3], |q| [q.x, q.y, q.z]);
-            out[k..k + 3].copy_from_slice(&v);
-            k += 3;
-            mask.push(q.is_some());
-        };
-        for o in bank.outputs() {
-            put(o.fulcrum_world, out, &mut mask);
-        }
-        for (_, t) in bank.tips() {
-            put(t, out, &mut mask);
-        }
-        let start = self.dim - mask.len();
-        for (slot, m) in out[start..].iter_mut().zip(&mask) {
-            *slot = if *m { 1.0 } else { 0.0 };
+            out[6 + 3 * g..9 + 3 * g].copy_from_slice(&v);
+            out[mask_at + g] = flag(q.is_some());
         }
     }
 
@@ -254,12 +248,13 @@ impl EnvCore {
         }
         let vibration = ep.monitor.as_mut().and_then(|m| m.push(&haptic));
         let fully = (r.truth.incision_world - r.truth.tip_world).norm()
-            >= self.world.arm().instrument_length - MIN_OUTSIDE;
+            >= self.world.arm().instrument_length - Gesture::default().min_outside;
+        let criterion = ep.criterion;
         let stop = if pen > BREAKTHROUGH {
             Some(Stop::Breakthrough)
         } else if let (Some(v), Some(since)) = (vibration, ep.contact_since)
-            && t - since >= VIBRATION_GRACE
-            && v > VIBRATION_THRESHOLD
+            && t - since >= criterion.grace
+            && v > criterion.threshold
         {
             Some(Stop::Unsafe)
         } else if fully {

@@ -16,7 +16,7 @@ SCENES = REPO / "scenes"
 
 @pytest.fixture(scope="session")
 def fulcrum_bin() -> Path:
-    """The CLI of the same build: $FULCRUM_BIN (set by tests/run), else the release binary in
+    """The CLI of the same build: $FULCRUM_BIN (set by tests/python), else the release binary in
     the cargo target dir. A missing binary fails the test (no silent skip)."""
     candidates = []
     if os.environ.get("FULCRUM_BIN"):
@@ -29,7 +29,7 @@ def fulcrum_bin() -> Path:
     for c in candidates:
         if c.is_file():
             return c
-    pytest.fail(f"no fulcrum CLI found (tried {candidates}); run tests/run or set FULCRUM_BIN")
+    pytest.fail(f"no fulcrum CLI found (tried {candidates}); run bash tests/python or set FULCRUM_BIN")
 
 
 def run_cli(binary: Path, *args: str) -> subprocess.CompletedProcess:

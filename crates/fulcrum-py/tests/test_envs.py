@@ -64,8 +64,11 @@ def test_pushing_into_the_wall_hard_ends_the_episode_unsafely():
         total += r
         if te or tr:
             break
-    assert te and info["stop"] in ("breakthrough", "unsafe", "fully-inserted"), info
-    assert info["stop"] != "fully-inserted" or total > -100
+    # 200 N straight down breaks through the 2 kN/m wall within ~12 steps: terminated, not
+    # truncated, with more than 1 cm of true penetration and the -100 penalty on that step.
+    assert te and not tr and info["stop"] == "breakthrough", info
+    assert info["penetration"] > 0.01
+    assert r <= -100.0 + 10.0, r
 
 
 def test_circle_reward_is_minus_the_estimate_error():
