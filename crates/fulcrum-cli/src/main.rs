@@ -48,11 +48,19 @@ enum Command {
     Sweep(cmd::sweep::SweepArgs),
     /// Join the CSVs of a sweep's shards into the file one machine would have written.
     SweepMerge(cmd::sweep::SweepMergeArgs),
+    /// Run every scene with [[expect]] tables under PATHS in parallel and check them: a
+    /// verdict table, JUnit XML and Markdown reports, baselines (exit 3 when one fails).
+    Test(cmd::test::TestArgs),
     /// The performance report: estimator steps, a physics step, real-time factors, sweep
     /// throughput (median and spread of repeated rounds; run it with --release).
     Bench(cmd::bench::BenchArgs),
 }
 
+/// Exit codes: 0 success (every expectation passed); 1 an error (a bad input, a file that
+/// cannot be read or written, a diverged simulation); 2 a usage error (unknown flag, missing
+/// argument); 3 an expectation failed or regressed against its baseline
+/// ([`util::EXIT_EXPECTATION_FAILED`]); 4 interrupted before the expectations could be checked
+/// ([`util::EXIT_INTERRUPTED`]). A Rust panic would exit 101: that is a bug.
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -63,13 +71,21 @@ fn main() -> std::process::ExitCode {
         Command::Sweep(a) => cmd::sweep::sweep(a),
         Command::SweepMerge(a) => cmd::sweep::sweep_merge(a),
         Command::Bench(a) => cmd::bench::bench(a),
+        Command::Test(a) => cmd::test::test(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            // The whole chain on one line: file, then field, then what is wrong.
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
+        Err(e) => match e.downcast_ref::<util::Verdict>() {
+            // The run worked; its numbers did not pass (or could not be checked).
+            Some(v) => {
+                eprintln!("{v}");
+                std::process::ExitCode::from(v.code)
+            }
+            None => {
+                // The whole chain on one line: file, then field, then what is wrong.
+                eprintln!("error: {e:#}");
+                std::process::ExitCode::FAILURE
+            }
+        },
     }
 }

@@ -40,3 +40,55 @@ pub fn estimators_from(path: &std::path::Path) -> Result<fulcrum_sim::Estimators
         .with_context(|| format!("{}: invalid estimator configuration", path.display()))?;
     Ok(file.estimators)
 }
+
+/// Exit code: an expectation failed (or regressed against the baseline).
+pub const EXIT_EXPECTATION_FAILED: u8 = 3;
+/// Exit code: interrupted before the expectations could be checked.
+pub const EXIT_INTERRUPTED: u8 = 4;
+
+/// Not an error of the program but its verdict: the run worked and its numbers did not pass
+/// (or could not be checked). `main` exits with `code` and prints `message`.
+#[derive(Debug)]
+pub struct Verdict {
+    pub code: u8,
+    pub message: String,
+}
+
+impl std::fmt::Display for Verdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for Verdict {}
+
+/// The table of a scene's checked expectations.
+pub fn print_checks(checks: &[fulcrum_experiments::expect::Check]) {
+    let width = checks
+        .iter()
+        .map(|c| c.id.chars().count())
+        .max()
+        .unwrap_or(0)
+        .clamp(11, 60);
+    outln!(
+        "{:<8} {:<width$} {:>12} {:>14} {:>12}",
+        "result",
+        "expectation",
+        "value",
+        "bound",
+        "margin"
+    );
+    for c in checks {
+        outln!(
+            "{:<8} {:<width$} {:>12} {:>14} {:>12}",
+            c.status.name(),
+            c.id,
+            c.value.map_or("-".into(), |v| c.show(v)),
+            c.bound_shown(),
+            c.margin.map_or("-".into(), |m| c.show(m)),
+        );
+        if let Some(n) = &c.note {
+            outln!("         ({n})");
+        }
+    }
+}

@@ -12,6 +12,7 @@
 
 pub mod bench;
 mod error;
+pub mod expect;
 pub mod haptic;
 pub mod kinematic;
 pub mod moving;
@@ -21,6 +22,7 @@ pub mod plot;
 pub mod replay;
 pub mod scene_run;
 pub mod scene_sweep;
+pub mod scene_test;
 pub mod stats;
 pub mod sweep;
 pub mod trace;

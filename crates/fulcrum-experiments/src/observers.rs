@@ -8,7 +8,8 @@ use crate::stats::ErrorAccumulator;
 use crate::trace::{MEASUREMENT_COLUMNS, RowWriter, xyz};
 use crate::writers::{Column, Columns, RowSink};
 use fulcrum_sim::agent::HandPhase;
-use fulcrum_sim::run::{Flow, Observer, RunOutcome};
+use fulcrum_sim::expect::Quantity;
+use fulcrum_sim::run::{Flow, Observer, RunOutcome, StopCause};
 use fulcrum_sim::world::{StepReport, World};
 use nalgebra::{Point3, Unit, Vector3};
 use std::path::Path;
@@ -206,14 +207,37 @@ impl Observer<ExperimentError> for HandCsv {
 }
 
 /// The world's own summary quantities, in [`SummaryObserver`]'s order.
-const WORLD_QUANTITIES: [&str; 6] = [
-    "body_wall_force_n",
-    "body_wall_deflection_m",
-    "wrist_tracking_error_m",
-    "wall_penetration_true_m",
-    "wall_penetration_estimated_m",
-    "hand_force_n",
+const WORLD_QUANTITIES: [Quantity; 6] = [
+    Quantity::BodyWallForce,
+    Quantity::BodyWallDeflection,
+    Quantity::WristTrackingError,
+    Quantity::WallPenetrationTrue,
+    Quantity::WallPenetrationEstimated,
+    Quantity::HandForce,
 ];
+
+/// One step's value of a world quantity (`None`: the scene has no such part, or the quantity is
+/// not the world's).
+pub fn world_value(q: Quantity, r: &StepReport) -> Option<f64> {
+    match q {
+        Quantity::BodyWallForce => Some(r.body_wall_force_world.norm()),
+        Quantity::BodyWallDeflection => Some(r.body_wall_deflection),
+        Quantity::WristTrackingError => r.target_world.map(|t| (t - r.truth.wrist_world).norm()),
+        Quantity::WallPenetrationTrue => r.wall.map(|w| w.true_penetration),
+        Quantity::WallPenetrationEstimated => r.wall.and_then(|w| w.estimated_penetration),
+        Quantity::HandForce => r.hand.map(|h| h.force_world.norm()),
+        _ => None,
+    }
+}
+
+/// Is this step in the summary's window: with a hand, the steps of its task (sliding, or every
+/// step of a replayed or live hand); without, the steps after `summarise_from`.
+pub fn in_summary_window(r: &StepReport, summarise_from: u64) -> bool {
+    match &r.hand {
+        Some(h) => matches!(h.phase, HandPhase::Slide | HandPhase::External),
+        None => r.step > summarise_from,
+    }
+}
 
 /// The summary statistics of a run: fulcrum and tip errors per estimator and the world's own
 /// quantities, over the second half of the run (after convergence) or, with a hand, the steps
@@ -271,7 +295,7 @@ impl SummaryObserver {
         }
         for (q, a) in WORLD_QUANTITIES.iter().zip(&self.world) {
             if a.stats().samples > 0 {
-                rows.push(row(a, q, "-"));
+                rows.push(row(a, q.name(), "-"));
             }
         }
         let hand = world.has_hand().then(|| {
@@ -296,17 +320,16 @@ impl SummaryObserver {
             },
             rows,
             hand,
+            cut_short: matches!(outcome.stop, StopCause::Interrupted | StopCause::Observer),
+            checks: Vec::new(),
+            unchecked: None,
         }
     }
 }
 
 impl<E> Observer<E> for SummaryObserver {
     fn step(&mut self, r: &StepReport, world: &World) -> Result<Flow, E> {
-        let summarise = match &r.hand {
-            Some(h) => matches!(h.phase, HandPhase::Slide | HandPhase::External),
-            None => r.step > self.summarise_from,
-        };
-        if summarise {
+        if in_summary_window(r, self.summarise_from) {
             for (a, o) in self.fulcrum.iter_mut().zip(world.estimators().outputs()) {
                 if let Some(f) = o.fulcrum_world {
                     a.push(Some((f - r.truth.incision_world).norm()));
@@ -317,13 +340,9 @@ impl<E> Observer<E> for SummaryObserver {
                     a.push(Some((t - r.truth.tip_world).norm()));
                 }
             }
-            let w = &mut self.world;
-            w[0].push(Some(r.body_wall_force_world.norm()));
-            w[1].push(Some(r.body_wall_deflection));
-            w[2].push(r.target_world.map(|t| (t - r.truth.wrist_world).norm()));
-            w[3].push(r.wall.map(|w| w.true_penetration));
-            w[4].push(r.wall.and_then(|w| w.estimated_penetration));
-            w[5].push(r.hand.map(|h| h.force_world.norm()));
+            for (a, q) in self.world.iter_mut().zip(WORLD_QUANTITIES) {
+                a.push(world_value(q, r));
+            }
         }
         if let (Some(t), Some(h)) = (self.slide.as_mut(), &r.hand) {
             t.update(h.phase, &r.truth.tip_world);

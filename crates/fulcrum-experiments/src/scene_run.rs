@@ -1,6 +1,7 @@
 //! `fulcrum run`: a scene, headless, with a per-step CSV and a summary.
 
 use crate::ExperimentError;
+use crate::expect::{Check, ExpectObserver};
 use crate::observers::{HandCsv, StepCsv, SummaryObserver};
 use crate::output::write_rows;
 use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
@@ -97,12 +98,26 @@ pub struct RunSummary {
     pub rows: Vec<SummaryRow>,
     /// The hand's outcome, for scenes with one.
     pub hand: Option<HandOutcome>,
+    /// The run ended before its end (an interrupt, an observer asking): its expectations are
+    /// not checked.
+    pub cut_short: bool,
+    /// The scene's expectations, checked (empty without `[[expect]]`, or when they were not
+    /// checked: see `unchecked`).
+    pub checks: Vec<Check>,
+    /// Why the scene's expectations were not checked: the run was cut short, or `--duration`
+    /// made it another run than the one they were written for.
+    pub unchecked: Option<&'static str>,
 }
 
 impl RunSummary {
     /// Simulated seconds per wall-clock second.
     pub fn real_time_factor(&self) -> f64 {
         self.simulated / self.wall_clock
+    }
+
+    /// The expectations that did not pass.
+    pub fn failed_checks(&self) -> impl Iterator<Item = &Check> {
+        self.checks.iter().filter(|c| !c.passed())
     }
 
     /// The row of `quantity` for `estimator`.
@@ -139,6 +154,7 @@ pub fn run_scene_value(
     outputs: Option<&RunOutputs>,
     on_step: impl FnMut(u64, u64) -> bool,
 ) -> Result<RunSummary, ExperimentError> {
+    let written_duration = scene.duration;
     if let Some(d) = options.duration {
         if !(d > 0.0 && d <= fulcrum_sim::scene::MAX_DURATION) {
             return Err(ExperimentError::param(
@@ -149,6 +165,8 @@ pub fn run_scene_value(
         }
         scene.duration = d;
     }
+    // Expectations hold for the scene as written (its duration, hence its windows).
+    let duration_changed = options.duration.is_some_and(|d| d != written_duration);
     let name = scene.name_or(scene_path);
     let mut world = World::new(&scene, scene_path).map_err(ExperimentError::Scene)?;
     let mut csv = None;
@@ -172,8 +190,12 @@ pub fn run_scene_value(
     };
     let runner = Runner::for_duration(&world, scene.duration).realtime(options.realtime);
     let mut summary = SummaryObserver::new(&world, runner.steps() / 2);
+    let mut expect = ExpectObserver::new(&scene.expect, &world, runner.steps() / 2);
     let mut progress = OnStep::new(on_step);
     let mut observers: Vec<&mut dyn Observer<ExperimentError>> = vec![&mut summary];
+    if !scene.expect.is_empty() {
+        observers.push(&mut expect);
+    }
     if let Some(o) = csv.as_mut() {
         observers.push(o);
     }
@@ -186,7 +208,17 @@ pub fn run_scene_value(
     observers.push(&mut progress);
     let outcome = runner.run(&mut world, &mut observers)?;
     crate::error::check_diverged(&name, &outcome, scene.dt)?;
-    let summary = summary.summary(&name, &outcome, &world);
+    let mut summary = summary.summary(&name, &outcome, &world);
+    if !scene.expect.is_empty() {
+        if duration_changed {
+            summary.unchecked =
+                Some("--duration made it another run than the one they were written for");
+        } else if summary.cut_short {
+            summary.unchecked = Some("the run was cut short");
+        } else {
+            summary.checks = expect.checks(&summary);
+        }
+    }
     if let Some(o) = outputs {
         write_rows(&o.dir.join(format!("{name}-summary.csv")), &summary.rows)?;
     }

@@ -82,6 +82,17 @@ fn scene_fields(e: &RustSceneError) -> (std::path::PathBuf, Option<String>, Opti
             Some(error.field.clone()),
             Some(error.value.clone()),
         ),
+        RustSceneError::Expectation {
+            path,
+            index,
+            field,
+            value,
+            ..
+        } => (
+            path.clone(),
+            Some(format!("expect[{index}].{field}")),
+            Some(value.clone()),
+        ),
         RustSceneError::Read { path, .. } | RustSceneError::Parse { path, .. } => {
             (path.clone(), None, None)
         }

@@ -12,6 +12,7 @@ pub mod arm;
 pub mod body_wall;
 pub mod controller;
 pub mod estimators;
+pub mod expect;
 pub mod haptics;
 pub mod motion;
 pub mod overrides;

@@ -6,6 +6,7 @@
 use crate::agent::{Gesture, StopCriterion, Subject};
 pub use crate::body_wall::{BodyWallSection, InclinationSection, LateralModel};
 use crate::estimators::EstimatorsConfig;
+pub use crate::expect::Expectation;
 use crate::motion::{IncisionMotion, WristCircle};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -60,6 +61,9 @@ pub struct Scene {
     /// The estimators in the loop.
     #[serde(default)]
     pub estimators: EstimatorsConfig,
+    /// What the run must show (`[[expect]]`, checked by `fulcrum run` and `fulcrum test`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub expect: Vec<Expectation>,
 }
 
 fn default_dt() -> f64 {
@@ -369,6 +373,20 @@ pub enum SceneError {
         /// What it must be.
         requirement: &'static str,
     },
+    /// An `[[expect]]` table that cannot be checked.
+    #[error("{path}: expect[{index}].{field} = {value} is invalid: it must be {requirement}")]
+    Expectation {
+        /// The scene file.
+        path: PathBuf,
+        /// Which table (0-based, in file order).
+        index: usize,
+        /// The field within it.
+        field: &'static str,
+        /// The value.
+        value: String,
+        /// What it must be.
+        requirement: String,
+    },
     /// A value set by path (`fulcrum sweep --set`, Python's `Scene.set`) does not fit the scene.
     #[error("{path}: {error}")]
     Override {
@@ -644,7 +662,56 @@ impl Scene {
             }
             None => {}
         }
-        self.build_estimators(path)?;
+        let bank = self.build_estimators(path)?;
+        self.validate_expectations(path, &bank)?;
+        Ok(())
+    }
+
+    /// Checks `[[expect]]` against the scene's estimators and parts; names are unique.
+    fn validate_expectations(
+        &self,
+        path: &Path,
+        bank: &fulcrum_estimation::EstimatorBank,
+    ) -> Result<(), SceneError> {
+        let invalid = |index: usize, field: &'static str, value: String, requirement: String| {
+            SceneError::Expectation {
+                path: path.to_owned(),
+                index,
+                field,
+                value,
+                requirement,
+            }
+        };
+        if self.expect.len() > crate::expect::MAX_EXPECTATIONS {
+            return Err(invalid(
+                crate::expect::MAX_EXPECTATIONS,
+                "quantity",
+                format!("{} tables", self.expect.len()),
+                format!("at most {} tables", crate::expect::MAX_EXPECTATIONS),
+            ));
+        }
+        let offer = crate::expect::Offer {
+            fulcrum_labels: bank.fulcrum_labels().map(String::from).collect(),
+            tip_labels: bank.tip_labels().map(String::from).collect(),
+            virtual_wall: self.virtual_wall.is_some(),
+            hand: self.agent.is_some(),
+            target: self.controller.target.is_some(),
+        };
+        let mut ids = std::collections::BTreeMap::new();
+        for (k, e) in self.expect.iter().enumerate() {
+            e.validate(&offer)
+                .map_err(|x| invalid(k, x.field, x.value, x.requirement))?;
+            if let Some(first) = ids.insert(e.id(), k) {
+                return Err(invalid(
+                    k,
+                    "name",
+                    format!("{:?}", e.id()),
+                    format!(
+                        "unique in the scene (expect[{first}] has the same name): give one a `name`"
+                    ),
+                ));
+            }
+        }
         Ok(())
     }
 

@@ -6,3 +6,4 @@ pub mod estimate;
 pub mod experiment;
 pub mod run;
 pub mod sweep;
+pub mod test;

@@ -164,6 +164,44 @@ pub fn run(args: RunArgs) -> Result<()> {
         }
         _ => outln!("-> {}", args.out.display()),
     }
+    verdict(&summary)
+}
+
+/// The expectations' table and verdict: `Ok` when every one passed (or there are none).
+fn verdict(summary: &fulcrum_experiments::RunSummary) -> Result<()> {
+    use crate::util::{EXIT_EXPECTATION_FAILED, EXIT_INTERRUPTED, Verdict};
+    if let Some(why) = summary.unchecked {
+        outln!("expectations not checked: {why}");
+        if summary.cut_short {
+            return Err(Verdict {
+                code: EXIT_INTERRUPTED,
+                message: format!(
+                    "{}: interrupted before its expectations could be checked",
+                    summary.scene
+                ),
+            }
+            .into());
+        }
+        return Ok(());
+    }
+    if summary.checks.is_empty() {
+        return Ok(());
+    }
+    outln!("expectations:");
+    crate::util::print_checks(&summary.checks);
+    let failed = summary.failed_checks().count();
+    if failed > 0 {
+        return Err(Verdict {
+            code: EXIT_EXPECTATION_FAILED,
+            message: format!(
+                "{}: {failed} of {} expectations failed",
+                summary.scene,
+                summary.checks.len()
+            ),
+        }
+        .into());
+    }
+    outln!("all {} expectations passed", summary.checks.len());
     Ok(())
 }
 

@@ -1,0 +1,217 @@
+//! `fulcrum test`: the scenes' expectations as a CI verdict.
+
+use crate::util::{EXIT_EXPECTATION_FAILED, EXIT_INTERRUPTED, Verdict};
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use fulcrum_experiments::Shard;
+use fulcrum_experiments::scene_test::{
+    Baseline, SceneOutcome, Tally, TestOptions, Tolerance, Verdict as CaseVerdict, find_scenes,
+    junit_xml, report_cases, run_scene_tests, summary_markdown,
+};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+
+#[derive(Args)]
+pub struct TestArgs {
+    /// Scene files, or folders searched (recursively) for scenes with [[expect]] tables.
+    #[arg(default_value = "scenes")]
+    paths: Vec<PathBuf>,
+    /// Write a JUnit XML report here (a test suite per scene, a test case per expectation).
+    #[arg(long)]
+    junit: Option<PathBuf>,
+    /// Write a Markdown table here (e.g. "$GITHUB_STEP_SUMMARY").
+    #[arg(long)]
+    summary_md: Option<PathBuf>,
+    /// Store every checked value here (CSV), for later runs' --baseline.
+    #[arg(long)]
+    save_baseline: Option<PathBuf>,
+    /// Fail values that regressed against this baseline by more than --tolerance.
+    #[arg(long)]
+    baseline: Option<PathBuf>,
+    /// Allowed change from the baseline: a percentage of the baseline value (`10%`) or an
+    /// amount in the quantity's SI unit (`0.0001`).
+    #[arg(long, default_value = "10%", requires = "baseline")]
+    tolerance: String,
+    /// Run only the scenes k with k mod N = K − 1 (sorted by path), as `K/N`.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Keep each scene's files (per-step CSV, summary, recording) in OUT/<scene>/.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn test(args: TestArgs) -> Result<()> {
+    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    if args.threads == Some(0) || args.threads.is_some_and(|t| t > 1024) {
+        bail!(
+            "--threads = {} is invalid: it must be in [1, 1024]",
+            args.threads.unwrap_or(0)
+        );
+    }
+    let tolerance = Tolerance::parse(&args.tolerance)?;
+    // Read before anything runs: a bad baseline is an error up front, not after the runs.
+    let baseline = args.baseline.as_deref().map(Baseline::load).transpose()?;
+    let scenes = find_scenes(&args.paths)?;
+    if scenes.is_empty() {
+        bail!(
+            "no scene with [[expect]] tables under {}",
+            args.paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    // The reports' folders exist and are writable before the runs.
+    for p in [&args.junit, &args.summary_md, &args.save_baseline]
+        .into_iter()
+        .flatten()
+    {
+        let dir = p.parent().filter(|d| !d.as_os_str().is_empty());
+        if let Some(d) = dir {
+            std::fs::create_dir_all(d).with_context(|| format!("{}", d.display()))?;
+        }
+        if p.is_dir() {
+            bail!(
+                "{}: a folder, not a file to write the report to",
+                p.display()
+            );
+        }
+    }
+    let interrupted = crate::util::interrupt_flag()?;
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {percent}% of the scenes' steps, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let options = TestOptions {
+        threads: args.threads,
+        shard,
+    };
+    let started = std::time::Instant::now();
+    let results = run_scene_tests(
+        &scenes,
+        &options,
+        args.out.as_deref(),
+        &interrupted,
+        |steps| bar.set_length(steps),
+        |done| bar.inc(done),
+    )?;
+    bar.finish_and_clear();
+    let elapsed = started.elapsed().as_secs_f64();
+    let cases = report_cases(&results, baseline.as_ref().map(|b| (b, tolerance)));
+    for r in &results {
+        match &r.outcome {
+            SceneOutcome::Ran(s) => {
+                let failed = s.failed_checks().count();
+                outln!(
+                    "\n{} ({}): {} of {} expectations passed, {:.1} s simulated in {:.2} s",
+                    r.name,
+                    r.path.display(),
+                    s.checks.len() - failed,
+                    s.checks.len(),
+                    s.simulated,
+                    r.wall_clock
+                );
+                crate::util::print_checks(&s.checks);
+            }
+            SceneOutcome::Error(e) => outln!("\n{} ({}): ERROR {e}", r.name, r.path.display()),
+            SceneOutcome::Interrupted => {
+                outln!("\n{} ({}): not run (interrupted)", r.name, r.path.display())
+            }
+        }
+    }
+    if baseline.is_some() {
+        let notes: Vec<_> = cases
+            .iter()
+            .filter(|c| c.comparison.is_some())
+            .filter(|c| {
+                !matches!(
+                    c.comparison,
+                    Some(fulcrum_experiments::scene_test::Comparison::Within { .. })
+                )
+            })
+            .collect();
+        outln!(
+            "\nagainst the baseline {} (tolerance {tolerance}):{}",
+            args.baseline
+                .as_deref()
+                .unwrap_or(std::path::Path::new(""))
+                .display(),
+            if notes.is_empty() {
+                " every value within it"
+            } else {
+                ""
+            }
+        );
+        for c in notes {
+            let mark = if c.verdict() == CaseVerdict::Fail {
+                "FAIL"
+            } else {
+                "note"
+            };
+            outln!("{mark:<8} {}: {}", c.scene.name, c.message());
+        }
+    }
+    if let Some(p) = &args.junit {
+        fulcrum_experiments::writers::write_atomically(p, &junit_xml(&cases, &results))?;
+        outln!("-> {} (JUnit XML)", p.display());
+    }
+    if let Some(p) = &args.summary_md {
+        fulcrum_experiments::writers::write_atomically(
+            p,
+            summary_markdown(&cases, &results).as_bytes(),
+        )?;
+        outln!("-> {} (Markdown summary)", p.display());
+    }
+    if let Some(p) = &args.save_baseline {
+        // A shard adds its scenes to the file and keeps the other shards' rows.
+        let keep = match (&shard, p.exists()) {
+            (Some(_), true) => Some(Baseline::load(p)?),
+            _ => None,
+        };
+        let n = Baseline::save(p, &results, keep.as_ref())?;
+        outln!("-> {} (baseline, {n} values)", p.display());
+    }
+    let t = Tally::of(&cases);
+    outln!(
+        "\n{} scenes, {} expectations: {} passed, {} failed, {} errors, {} skipped ({elapsed:.1} s)",
+        results.len(),
+        t.total(),
+        t.passed,
+        t.failed,
+        t.errors,
+        t.skipped
+    );
+    if t.errors > 0 {
+        bail!(
+            "{} of {} scenes could not run (see above)",
+            results
+                .iter()
+                .filter(|r| matches!(r.outcome, SceneOutcome::Error(_)))
+                .count(),
+            results.len()
+        );
+    }
+    if t.skipped > 0 || interrupted.load(Ordering::SeqCst) {
+        return Err(Verdict {
+            code: EXIT_INTERRUPTED,
+            message: format!("interrupted: {} scenes not checked", t.skipped),
+        }
+        .into());
+    }
+    if t.failed > 0 {
+        return Err(Verdict {
+            code: EXIT_EXPECTATION_FAILED,
+            message: format!("{} of {} expectations failed", t.failed, t.total()),
+        }
+        .into());
+    }
+    Ok(())
+}
