@@ -106,7 +106,27 @@ pub struct RunSummary {
     pub checks: Vec<Check>,
     /// Why the scene's expectations were not checked: the run was cut short, or `--duration`
     /// made it another run than the one they were written for.
-    pub unchecked: Option<&'static str>,
+    pub unchecked: Option<Unchecked>,
+}
+
+/// Why a scene's expectations were not checked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unchecked {
+    /// The run was cut short (an interrupt, an observer asking).
+    CutShort,
+    /// `--duration` made it another run than the one they were written for.
+    DurationChanged,
+}
+
+impl std::fmt::Display for Unchecked {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::CutShort => "the run was cut short",
+            Self::DurationChanged => {
+                "--duration made it another run than the one they were written for"
+            }
+        })
+    }
 }
 
 impl RunSummary {
@@ -167,6 +187,11 @@ pub fn run_scene_value(
     }
     // Expectations hold for the scene as written (its duration, hence its windows).
     let duration_changed = options.duration.is_some_and(|d| d != written_duration);
+    if !duration_changed {
+        scene
+            .validate_expectations(scene_path)
+            .map_err(|e| ExperimentError::Scene(e.into()))?;
+    }
     let name = scene.name_or(scene_path);
     let mut world = World::new(&scene, scene_path).map_err(ExperimentError::Scene)?;
     let mut csv = None;
@@ -211,10 +236,9 @@ pub fn run_scene_value(
     let mut summary = summary.summary(&name, &outcome, &world);
     if !scene.expect.is_empty() {
         if duration_changed {
-            summary.unchecked =
-                Some("--duration made it another run than the one they were written for");
+            summary.unchecked = Some(Unchecked::DurationChanged);
         } else if summary.cut_short {
-            summary.unchecked = Some("the run was cut short");
+            summary.unchecked = Some(Unchecked::CutShort);
         } else {
             summary.checks = expect.checks(&summary);
         }

@@ -662,17 +662,17 @@ impl Scene {
             }
             None => {}
         }
-        let bank = self.build_estimators(path)?;
-        self.validate_expectations(path, &bank)?;
+        self.build_estimators(path)?;
         Ok(())
     }
 
-    /// Checks `[[expect]]` against the scene's estimators and parts; names are unique.
-    fn validate_expectations(
-        &self,
-        path: &Path,
-        bank: &fulcrum_estimation::EstimatorBank,
-    ) -> Result<(), SceneError> {
+    /// Checks `[[expect]]` against the scene's estimators and parts (names unique). Not part of
+    /// [`Scene::validate`]: expectations are about the scene's own run, and a scene changed for
+    /// another run (a sweep's point relabelling an estimator, a test removing the hand) is still
+    /// a valid world. Whatever checks them (`fulcrum run`, `fulcrum test`, `check-scene`) calls
+    /// this before it runs.
+    pub fn validate_expectations(&self, path: &Path) -> Result<(), SceneError> {
+        let bank = self.build_estimators(path)?;
         let invalid = |index: usize, field: &'static str, value: String, requirement: String| {
             SceneError::Expectation {
                 path: path.to_owned(),

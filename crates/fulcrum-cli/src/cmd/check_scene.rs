@@ -30,6 +30,7 @@ impl HandAgent for NotListening {
 
 pub fn check_scene(args: CheckSceneArgs) -> Result<()> {
     let scene = Scene::load(&args.scene)?;
+    scene.validate_expectations(&args.scene)?;
     let live = matches!(scene.agent, Some(AgentSection::Live { .. }));
     let mut builder = World::builder(&scene, &args.scene);
     if live {
@@ -39,7 +40,7 @@ pub fn check_scene(args: CheckSceneArgs) -> Result<()> {
     let world = builder.build()?;
     let arm = world.arm();
     outln!(
-        "{}: ok ({} from {}, {} movable joints, instrument {} m, estimators: {}){}",
+        "{}: ok ({} from {}, {} movable joints, instrument {} m, estimators: {}, {} expectations){}",
         args.scene.display(),
         arm.chain.robot_name,
         arm.chain.source.display(),
@@ -50,6 +51,7 @@ pub fn check_scene(args: CheckSceneArgs) -> Result<()> {
             .tip_labels()
             .collect::<Vec<_>>()
             .join(", "),
+        scene.expect.len(),
         if live {
             " (the live hand's socket is not opened by check-scene)"
         } else {

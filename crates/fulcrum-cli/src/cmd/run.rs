@@ -172,7 +172,7 @@ fn verdict(summary: &fulcrum_experiments::RunSummary) -> Result<()> {
     use crate::util::{EXIT_EXPECTATION_FAILED, EXIT_INTERRUPTED, Verdict};
     if let Some(why) = summary.unchecked {
         outln!("expectations not checked: {why}");
-        if summary.cut_short {
+        if why == fulcrum_experiments::scene_run::Unchecked::CutShort {
             return Err(Verdict {
                 code: EXIT_INTERRUPTED,
                 message: format!(

@@ -105,9 +105,12 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
             values.push((p.path.as_str(), &p.values[d]));
             texts.push(value_text(&p.values[d]));
         }
-        let scene = base
+        let mut scene = base
             .with_values(&values, &spec.scene)
             .map_err(|e| ExperimentError::Scene(e.into()))?;
+        // A sweep reports every point's numbers; the scene's [[expect]] tables were written for
+        // its own run (and may name an estimator a point relabels, `dong20` → `dong50`).
+        scene.expect.clear();
         // The URDF-dependent checks too (joint names, estimator labels, the hand).
         World::new(&scene, &spec.scene).map_err(ExperimentError::Scene)?;
         points.push(GridPoint {
