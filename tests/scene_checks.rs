@@ -6,8 +6,8 @@
 
 use fulcrum_experiments::expect::{Check, Status};
 use fulcrum_experiments::scene_test::{
-    Baseline, Comparison, SceneOutcome, TestOptions, Tolerance, compare, find_scenes,
-    report_cases, run_scene_tests,
+    Baseline, Comparison, SceneOutcome, TestOptions, Tolerance, compare, find_scenes, report_cases,
+    run_scene_tests,
 };
 use fulcrum_experiments::{RunOptions, RunOutputs, RunSummary, run_scene_value};
 use fulcrum_sim::expect::{Expectation, Statistic};
@@ -128,7 +128,12 @@ fn checked_values_are_the_summary_rows_and_the_per_step_csv_values() {
     );
     assert_eq!(summary.checks.len(), 10);
     // No bounds: every check passes (tracked for baselines), every one has a value.
-    assert!(summary.checks.iter().all(|c| c.passed() && c.value.is_some()));
+    assert!(
+        summary
+            .checks
+            .iter()
+            .all(|c| c.passed() && c.value.is_some())
+    );
     // The summary's window: the same accumulator as the summary rows, so the same bits.
     let row = summary.row("fulcrum_error_m", "ekf").expect("row");
     let v = |id: &str| check(&summary, id).value.expect("value");
@@ -165,8 +170,14 @@ fn checked_values_are_the_summary_rows_and_the_per_step_csv_values() {
     let mean = window.iter().sum::<f64>() / window.len() as f64;
     let max = window.iter().copied().fold(f64::MIN, f64::max);
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-15 * b.abs();
-    assert!(close(v("mean fulcrum_error_m of ekf after 0.5 s before 1.25 s"), mean));
-    assert_eq!(v("max fulcrum_error_m of ekf after 0.5 s before 1.25 s"), max);
+    assert!(close(
+        v("mean fulcrum_error_m of ekf after 0.5 s before 1.25 s"),
+        mean
+    ));
+    assert_eq!(
+        v("max fulcrum_error_m of ekf after 0.5 s before 1.25 s"),
+        max
+    );
     let last = d.last().copied().flatten().expect("an estimate at the end");
     assert_eq!(v("final fulcrum_error_m of ekf"), last);
 }
@@ -180,19 +191,24 @@ fn the_run_quantities_of_a_hand_scene_are_its_outcome() {
         expectation("stop_distance", None),
         expectation("invalid_samples", None),
     ];
-    let s = run_scene_value(scene, &path, &RunOptions::default(), None, |_, _| true)
-        .expect("runs");
+    let s = run_scene_value(scene, &path, &RunOptions::default(), None, |_, _| true).expect("runs");
     let hand = s.hand.as_ref().expect("a hand");
     let v = |id: &str| check(&s, id).value;
     assert_eq!(v("stop_time_s"), hand.stop_time);
-    assert!(hand.stop_time.is_some(), "the subject lets go in this scene");
+    assert!(
+        hand.stop_time.is_some(),
+        "the subject lets go in this scene"
+    );
     assert_eq!(v("stop_distance_m"), hand.slide_distance);
     assert_eq!(v("invalid_samples"), Some(s.invalid_samples as f64));
 }
 
 #[test]
 fn bounds_pass_and_fail_with_their_margin_and_an_empty_window_fails() {
-    let probe = run(circle_with(vec![expectation("fulcrum_error", Some("ekf"))]), None);
+    let probe = run(
+        circle_with(vec![expectation("fulcrum_error", Some("ekf"))]),
+        None,
+    );
     let value = probe.checks[0].value.expect("value");
     let bounded = |below: Option<f64>, above: Option<f64>, name: &str| Expectation {
         name: Some(name.into()),
@@ -315,7 +331,10 @@ fn a_baseline_holds_exact_values_and_catches_an_injected_regression() {
         regressed.contains(&("circle1", "mean fulcrum_error_m of ekf".into())),
         "{regressed:?}"
     );
-    assert!(regressed.iter().all(|(s, _)| *s == "circle1"), "{regressed:?}");
+    assert!(
+        regressed.iter().all(|(s, _)| *s == "circle1"),
+        "{regressed:?}"
+    );
     let case = cases
         .iter()
         .find(|c| c.scene.name == "circle1" && c.name() == "mean fulcrum_error_m of ekf")
@@ -348,9 +367,17 @@ fn a_baseline_holds_exact_values_and_catches_an_injected_regression() {
 #[test]
 fn tolerances_parse_as_percentages_or_amounts_and_refuse_nonsense() {
     assert_eq!(Tolerance::parse("10%").ok(), Some(Tolerance::Relative(0.1)));
-    assert_eq!(Tolerance::parse(" 2.5 % ").ok(), Some(Tolerance::Relative(0.025)));
-    assert_eq!(Tolerance::parse("1e-4").ok(), Some(Tolerance::Absolute(1e-4)));
-    for bad in ["", "%", "ten", "-1%", "-0.1", "NaN", "inf", "1e300", "2000%"] {
+    assert_eq!(
+        Tolerance::parse(" 2.5 % ").ok(),
+        Some(Tolerance::Relative(0.025))
+    );
+    assert_eq!(
+        Tolerance::parse("1e-4").ok(),
+        Some(Tolerance::Absolute(1e-4))
+    );
+    for bad in [
+        "", "%", "ten", "-1%", "-0.1", "NaN", "inf", "1e300", "2000%",
+    ] {
         let e = Tolerance::parse(bad).expect_err(bad).to_string();
         assert!(e.contains("--tolerance"), "{bad}: {e}");
     }
@@ -375,7 +402,10 @@ fn bad_baseline_files_are_errors_naming_the_file_and_line() {
         let p = tmp.path().join("baseline.csv");
         std::fs::write(&p, text).expect("writes");
         let e = fulcrum_sim::error_chain(&Baseline::load(&p).expect_err(text));
-        assert!(e.contains("baseline.csv") && e.contains(wanted), "{text:?}: {e}");
+        assert!(
+            e.contains("baseline.csv") && e.contains(wanted),
+            "{text:?}: {e}"
+        );
     }
 }
 
@@ -389,14 +419,24 @@ fn scenes_are_found_in_folders_by_their_expectations() {
     std::fs::write(tmp.path().join("broken.toml"), "duration = [\n").expect("writes");
     std::fs::write(tmp.path().join("notes.txt"), "expect").expect("writes");
     let found = find_scenes(&[tmp.path().to_owned()]).expect("finds");
-    let mut wanted = vec![tmp.path().join("broken.toml"), with[0].clone(), with[1].clone()];
+    let mut wanted = vec![
+        tmp.path().join("broken.toml"),
+        with[0].clone(),
+        with[1].clone(),
+    ];
     wanted.sort();
     assert_eq!(found, wanted, "scenes with [[expect]] and the broken file");
     // A broken file is an error case in the report, not a silent skip; the others run.
     let never = AtomicBool::new(false);
-    let results =
-        run_scene_tests(&found, &TestOptions::default(), None, &never, |_| {}, |_| {})
-            .expect("runs");
+    let results = run_scene_tests(
+        &found,
+        &TestOptions::default(),
+        None,
+        &never,
+        |_| {},
+        |_| {},
+    )
+    .expect("runs");
     let errors: Vec<_> = results
         .iter()
         .filter(|r| matches!(r.outcome, SceneOutcome::Error(_)))
@@ -432,8 +472,15 @@ fn two_scenes_of_one_name_are_refused_before_anything_runs() {
         std::fs::write(p, format!("name = \"same\"\n{text}")).expect("writes");
     }
     let never = AtomicBool::new(false);
-    let e = run_scene_tests(&paths, &TestOptions::default(), None, &never, |_| {}, |_| {})
-        .expect_err("same names");
+    let e = run_scene_tests(
+        &paths,
+        &TestOptions::default(),
+        None,
+        &never,
+        |_| {},
+        |_| {},
+    )
+    .expect_err("same names");
     assert!(e.to_string().contains("\"same\""), "{e}");
 }
 
