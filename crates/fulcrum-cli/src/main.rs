@@ -48,7 +48,7 @@ enum Command {
     Sweep(cmd::sweep::SweepArgs),
     /// Join the CSVs of a sweep's shards into the file one machine would have written.
     SweepMerge(cmd::sweep::SweepMergeArgs),
-    /// Run every scene with [[expect]] tables under PATHS in parallel and check them: a
+    /// Run every scene with `[[expect]]` tables under PATHS in parallel and check them: a
     /// verdict table, JUnit XML and Markdown reports, baselines (exit 3 when one fails).
     Test(cmd::test::TestArgs),
     /// The performance report: estimator steps, a physics step, real-time factors, sweep

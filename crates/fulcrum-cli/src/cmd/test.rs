@@ -14,7 +14,7 @@ use std::sync::atomic::Ordering;
 
 #[derive(Args)]
 pub struct TestArgs {
-    /// Scene files, or folders searched (recursively) for scenes with [[expect]] tables.
+    /// Scene files, or folders searched (recursively) for scenes with `[[expect]]` tables.
     #[arg(default_value = "scenes")]
     paths: Vec<PathBuf>,
     /// Write a JUnit XML report here (a test suite per scene, a test case per expectation).
@@ -39,7 +39,7 @@ pub struct TestArgs {
     /// Worker threads (default: one per core).
     #[arg(long)]
     threads: Option<usize>,
-    /// Keep each scene's files (per-step CSV, summary, recording) in OUT/<scene>/.
+    /// Keep each scene's files (per-step CSV, summary, recording) in OUT/SCENE/.
     #[arg(long)]
     out: Option<PathBuf>,
 }
