@@ -227,9 +227,16 @@ fn bounds_pass_and_fail_with_their_margin_and_an_empty_window_fails() {
             bounded(Some(value), None, "below its own value, fails"),
             Expectation {
                 name: Some("an empty window".into()),
-                after: Some(100.0),
+                after: Some(1.5),
+                before: Some(1.5005),
                 below: Some(1.0),
                 ..expectation("fulcrum_error", Some("ekf"))
+            },
+            Expectation {
+                name: Some("no estimate yet".into()),
+                before: Some(0.001),
+                below: Some(1.0),
+                ..expectation("fulcrum_error", Some("dong20"))
             },
         ]),
         None,
@@ -242,6 +249,18 @@ fn bounds_pass_and_fail_with_their_margin_and_an_empty_window_fails() {
     assert_eq!(status("between, passes"), Status::Pass);
     assert_eq!(status("below its own value, fails"), Status::Fail);
     assert_eq!(status("an empty window"), Status::NoValue);
+    assert_eq!(status("no estimate yet"), Status::NoValue);
+    let note = |id: &str| check(&s, id).note.clone().unwrap_or_default();
+    assert!(
+        note("an empty window").contains("holds no step"),
+        "{}",
+        note("an empty window")
+    );
+    assert!(
+        note("no estimate yet").contains("dong20 gave no value"),
+        "{}",
+        note("no estimate yet")
+    );
     // The same run, the same value (same scene, same seed).
     assert_eq!(check(&s, "below, fails").value, Some(value));
     let margin = check(&s, "below, fails").margin.expect("margin");
@@ -251,7 +270,7 @@ fn bounds_pass_and_fail_with_their_margin_and_an_empty_window_fails() {
     let m = check(&s, "below, fails").message();
     assert!(m.contains("below, fails = ") && m.contains("must be < ") && m.contains("margin -"));
     assert!(check(&s, "an empty window").message().contains("no value"));
-    assert_eq!(s.failed_checks().count(), 4);
+    assert_eq!(s.failed_checks().count(), 5);
 }
 
 #[test]

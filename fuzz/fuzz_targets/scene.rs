@@ -1,4 +1,4 @@
-//! Scene TOML → validated scene → world (URDF included): an error or a world, never a panic,
+//! Scene TOML → validated scene (and its expectations) → world (URDF included): an error or a world, never a panic,
 //! a hang or an abort.
 #![no_main]
 
@@ -20,6 +20,8 @@ fuzz_target!(|data: &[u8]| {
     if scene.validate(&path).is_err() {
         return;
     }
+    // The [[expect]] tables against the scene's estimators and parts.
+    let _ = scene.validate_expectations(&path);
     if matches!(scene.agent, Some(fulcrum_sim::scene::AgentSection::Live { .. })) {
         return;
     }

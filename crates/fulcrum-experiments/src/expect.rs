@@ -248,6 +248,13 @@ fn check(t: &Tracked, summary: &RunSummary) -> Check {
     let (value, note) = match t.probe {
         Probe::Run(q) => run_value(q, summary),
         _ => match t.values.statistic(e.statistic) {
+            None if t.values.acc.stats().missing == 0 => (
+                None,
+                Some(format!(
+                    "the window holds no step of the run (0 to {} s)",
+                    summary.simulated
+                )),
+            ),
             None => (
                 None,
                 Some(format!(

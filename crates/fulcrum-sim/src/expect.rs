@@ -258,6 +258,8 @@ pub struct Offer {
     pub hand: bool,
     /// Has a `controller.target`.
     pub target: bool,
+    /// The run's duration, s (a window must start before it ends).
+    pub duration: f64,
 }
 
 /// The longest expectation name, bytes.
@@ -427,6 +429,18 @@ impl Expectation {
                 return Err(err(field, v.to_string(), "finite and ≥ 0 s".into()));
             }
         }
+        if let Some(a) = self.after
+            && !(a < offer.duration)
+        {
+            return Err(err(
+                "after",
+                a.to_string(),
+                format!(
+                    "before the end of the run (duration = {} s): the window would hold no step",
+                    offer.duration
+                ),
+            ));
+        }
         if let (Some(a), Some(b)) = (self.after, self.before)
             && !(a < b)
         {
@@ -501,6 +515,7 @@ mod tests {
             virtual_wall: false,
             hand: false,
             target: true,
+            duration: 10.0,
         }
     }
 

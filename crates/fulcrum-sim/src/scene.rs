@@ -696,6 +696,7 @@ impl Scene {
             virtual_wall: self.virtual_wall.is_some(),
             hand: self.agent.is_some(),
             target: self.controller.target.is_some(),
+            duration: self.duration,
         };
         let mut ids = std::collections::BTreeMap::new();
         for (k, e) in self.expect.iter().enumerate() {

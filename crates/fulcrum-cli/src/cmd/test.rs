@@ -71,16 +71,20 @@ pub fn test(args: TestArgs) -> Result<()> {
         .into_iter()
         .flatten()
     {
-        let dir = p.parent().filter(|d| !d.as_os_str().is_empty());
-        if let Some(d) = dir {
-            std::fs::create_dir_all(d).with_context(|| format!("{}", d.display()))?;
-        }
         if p.is_dir() {
             bail!(
                 "{}: a folder, not a file to write the report to",
                 p.display()
             );
         }
+        let dir = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(std::path::Path::new("."));
+        std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
+        let probe = dir.join(".fulcrum-write-probe");
+        std::fs::write(&probe, b"").with_context(|| format!("{}", dir.display()))?;
+        let _ = std::fs::remove_file(&probe);
     }
     let interrupted = crate::util::interrupt_flag()?;
     let bar = ProgressBar::new(0);
