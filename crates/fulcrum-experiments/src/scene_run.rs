@@ -218,7 +218,7 @@ pub fn run_scene_value(
     let mut expect = ExpectObserver::new(&scene.expect, &world, runner.steps() / 2);
     let mut progress = OnStep::new(on_step);
     let mut observers: Vec<&mut dyn Observer<ExperimentError>> = vec![&mut summary];
-    if !scene.expect.is_empty() {
+    if !scene.expect.is_empty() && !duration_changed {
         observers.push(&mut expect);
     }
     if let Some(o) = csv.as_mut() {
