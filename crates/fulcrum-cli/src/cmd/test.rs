@@ -20,7 +20,7 @@ pub struct TestArgs {
     /// Write a JUnit XML report here (a test suite per scene, a test case per expectation).
     #[arg(long)]
     junit: Option<PathBuf>,
-    /// Write a Markdown table here (e.g. "$GITHUB_STEP_SUMMARY").
+    /// Write a Markdown table here (for a CI job summary).
     #[arg(long)]
     summary_md: Option<PathBuf>,
     /// Store every checked value here (CSV), for later runs' --baseline.
