@@ -504,6 +504,24 @@ fn two_scenes_of_one_name_are_refused_before_anything_runs() {
 }
 
 #[test]
+fn more_expectations_than_a_scene_may_hold_are_refused_as_a_count() {
+    let many = (0..1001)
+        .map(|k| Expectation {
+            name: Some(format!("n{k}")),
+            ..expectation("body_wall_force", None)
+        })
+        .collect();
+    let e = circle_with(many)
+        .validate_expectations(&scene_path("circle.toml"))
+        .expect_err("too many");
+    assert!(
+        e.to_string()
+            .contains("expect = 1001 tables is invalid: it must be at most 1000"),
+        "{e}"
+    );
+}
+
+#[test]
 fn a_sweep_runs_a_scene_whose_expectations_name_an_estimator_it_relabels() {
     // circle.toml expects `dong20`; at buffer_len = 50 the estimator is `dong50`.
     let spec = fulcrum_experiments::SweepSpec {

@@ -2,14 +2,27 @@
 scenes pass case by case, and a failing, an erroring and a passing scene come out as a failure
 (with the value in its message), an error and a pass."""
 
+import os
 import pathlib
 import subprocess
 import sys
 import tomllib
 
+import pytest
 from check_junit import expected_cases, read
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+# Here, not in a conftest.py: pytest runs this folder with crates/fulcrum-py/tests, whose test
+# modules import from their own `conftest`, and two modules of that name would collide.
+@pytest.fixture(scope="session")
+def fulcrum_bin():
+    """The CLI of the same build (tests/python sets FULCRUM_BIN)."""
+    path = os.environ.get("FULCRUM_BIN")
+    if not path or not pathlib.Path(path).exists():
+        pytest.skip("FULCRUM_BIN is not set to the fulcrum binary (run through tests/python)")
+    return path
 
 
 def fulcrum_test(fulcrum_bin, *args):

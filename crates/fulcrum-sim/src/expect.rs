@@ -324,9 +324,16 @@ impl Expectation {
         if let Some(n) = &self.name
             && (n.trim().is_empty() || n.len() > MAX_NAME_LEN || n.contains(['\n', '\r', '\0']))
         {
+            // A long name is shown cut: the message stays readable.
+            let shown = if n.len() > 60 {
+                let cut: String = n.chars().take(40).collect();
+                format!("{cut:?}… ({} bytes)", n.len())
+            } else {
+                format!("{n:?}")
+            };
             return Err(err(
                 "name",
-                format!("{n:?}"),
+                shown,
                 format!("a non-empty line of at most {MAX_NAME_LEN} bytes"),
             ));
         }
@@ -628,6 +635,18 @@ mod tests {
             assert_eq!((got.field, got.value.as_str()), (field, value), "{text}");
             assert!(!got.requirement.is_empty());
         }
+    }
+
+    #[test]
+    fn a_long_name_is_refused_and_shown_cut() {
+        let e = Expectation {
+            name: Some("a".repeat(300)),
+            ..parse("quantity = 'body_wall_force'")
+        };
+        let got = e.validate(&offer()).expect_err("too long");
+        assert_eq!(got.field, "name");
+        assert!(got.value.ends_with("… (300 bytes)"), "{}", got.value);
+        assert!(got.value.len() < 60, "{}", got.value);
     }
 
     #[test]

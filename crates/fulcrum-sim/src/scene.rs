@@ -683,12 +683,12 @@ impl Scene {
             }
         };
         if self.expect.len() > crate::expect::MAX_EXPECTATIONS {
-            return Err(invalid(
-                crate::expect::MAX_EXPECTATIONS,
-                "quantity",
-                format!("{} tables", self.expect.len()),
-                format!("at most {} tables", crate::expect::MAX_EXPECTATIONS),
-            ));
+            return Err(SceneError::Invalid {
+                path: path.to_owned(),
+                field: "expect".into(),
+                value: format!("{} tables", self.expect.len()),
+                requirement: "at most 1000 tables",
+            });
         }
         let offer = crate::expect::Offer {
             fulcrum_labels: bank.fulcrum_labels().map(String::from).collect(),
