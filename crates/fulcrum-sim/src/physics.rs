@@ -6,6 +6,7 @@
 //! here; a joint torque is an equal and opposite torque pair on the child and parent bodies; user
 //! forces persist across steps and are reset every step.
 
+use crate::body_wall::ImplicitLateral;
 use crate::robot::{KinematicChain, RobotError};
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
@@ -68,6 +69,17 @@ pub struct PhysicsRobot {
     link_bodies: Vec<RigidBodyHandle>,
     /// Multibody handle used to reach the multibody.
     any_joint: MultibodyJointHandle,
+}
+
+/// The trocar joint's lateral spring and damper on one lateral axis. A force-based motor with
+/// zero stiffness *and* zero damping has zero compliance in rapier — a rigid velocity lock that
+/// would drag the shaft along with the incision — so a spring of nothing delivers no force (max
+/// force 0) instead.
+fn set_spring(joint: &mut GenericJoint, axis: JointAxis, stiffness: f64, damping: f64) {
+    let (k, c) = (stiffness as f32, damping as f32);
+    let max_force = if k > 0.0 || c > 0.0 { f32::MAX } else { 0.0 };
+    joint.set_motor_position(axis, 0.0, k, c);
+    joint.set_motor_max_force(axis, max_force);
 }
 
 impl PhysicsRobot {
@@ -357,11 +369,10 @@ impl PhysicsRobot {
                 .can_sleep(false)
                 .translation(v32(&incision_world.coords)),
         );
-        let (k, c) = (stiffness as f32, damping as f32);
         let mut joint = GenericJointBuilder::new(JointAxesMask::empty()).build();
         for axis in [JointAxis::LinY, JointAxis::LinZ] {
             joint.set_motor_model(axis, MotorModel::ForceBased);
-            joint.set_motor_position(axis, 0.0, k, c);
+            set_spring(&mut joint, axis, stiffness, damping);
         }
         let handle = self
             .world
@@ -376,7 +387,8 @@ impl PhysicsRobot {
 
     /// Re-anchors the trocar joint for the coming step: its x axis along the shaft `dir_world`,
     /// anchored at the incision on the trocar and at the crossing point on the instrument, so that
-    /// the joint's lateral offset is the wall's deflection. The trocar moves to
+    /// the joint's lateral offset is the wall's deflection; its lateral spring is `spring` (with
+    /// an anisotropic one, the joint's y axis along the stiff direction). The trocar moves to
     /// `incision_next_world` over the step.
     pub fn update_trocar(
         &mut self,
@@ -384,12 +396,29 @@ impl PhysicsRobot {
         incision_next_world: &Point3<f64>,
         crossing_world: &Point3<f64>,
         dir_world: &nalgebra::Unit<Vector3<f64>>,
+        spring: &ImplicitLateral,
     ) {
         let Some(t) = self.trocar else { return };
-        let rot = nalgebra::UnitQuaternion::rotation_between(&Vector3::x(), dir_world)
-            .unwrap_or_else(|| {
-                nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
-            });
+        let stiff = spring
+            .stiff_axis
+            .and_then(|a| a.in_plane(dir_world).map(|y| (y, a.ratio)));
+        let rot = match stiff {
+            Some((y, _)) => {
+                let x = dir_world.into_inner();
+                let y = y.into_inner();
+                nalgebra::UnitQuaternion::from_rotation_matrix(
+                    &nalgebra::Rotation3::from_basis_unchecked(&[x, y, x.cross(&y)]),
+                )
+            }
+            None => nalgebra::UnitQuaternion::rotation_between(&Vector3::x(), dir_world)
+                .unwrap_or_else(|| {
+                    nalgebra::UnitQuaternion::from_axis_angle(
+                        &Vector3::z_axis(),
+                        std::f64::consts::PI,
+                    )
+                }),
+        };
+        let ratio = stiff.map_or(1.0, |(_, r)| r);
         let instrument = self.link_pose(t.link);
         let frame1 = Isometry3::from_parts(nalgebra::Translation3::identity(), rot);
         let world_frame2 =
@@ -402,6 +431,9 @@ impl PhysicsRobot {
         if let Some(j) = self.world.impulse_joints.get_mut(t.joint, true) {
             j.data.set_local_frame1(frame1.cast::<f32>().into());
             j.data.set_local_frame2(frame2.cast::<f32>().into());
+            let (k, c) = (spring.stiffness, spring.damping);
+            set_spring(&mut j.data, JointAxis::LinY, k * ratio, c * ratio);
+            set_spring(&mut j.data, JointAxis::LinZ, k, c);
         }
     }
 

@@ -678,14 +678,16 @@ impl World {
             let shaft = self.shaft_state(t);
             let wrench = self.body_wall.wrench(&shaft, sub_dt);
             // The linear lateral part is integrated implicitly by the trocar joint; only the
-            // rest of the model's force is applied explicitly.
-            let explicit =
-                wrench.force_world - self.body_wall.implicit_lateral(sub_dt).force(&shaft);
+            // rest of the model's force is applied explicitly. The joint takes the part the model
+            // declares now (a nonlinear model declares its tangent at the last deflection).
+            let implicit = self.body_wall.implicit_lateral(sub_dt);
+            let explicit = wrench.force_world - implicit.force(&shaft);
             self.physics.update_trocar(
                 &shaft.incision_world,
                 &self.incision.position_world(t + sub_dt),
                 &shaft.crossing_world(),
                 &shaft.dir_world,
+                &implicit,
             );
             self.physics.clear_forces();
             for (c, axis) in axes.iter().enumerate() {

@@ -86,13 +86,21 @@ fn free_play_drives_a_whole_run_through_the_world_builder() {
         assert!(obs.0.iter().all(|(d, f)| d.is_finite() && f.is_finite()));
         obs.0
     };
-    // 2 mm of play: the shaft moves about inside it (its weight deflects it by ~0.1 mm about
-    // the passive wrist) and the wall never pushes: the force is exactly zero on every step.
+    // 2 mm of play: nothing holds the shaft inside it, so the weight and the circle carry it
+    // across the play (2.6 mm at most) until the spring beyond pushes back (1.3 N at most). The
+    // force is exactly zero whenever the shaft is inside the play. (Before the trocar joint's
+    // zero spring was made a zero force, rapier's force-based motor with zero stiffness and
+    // damping was a rigid velocity lock: a model without an implicit part held the shaft still,
+    // and this run never left the play.)
     let loose = run(0.002);
-    assert!(loose.iter().all(|&(d, f)| d < 0.002 && f == 0.0));
+    assert!(loose.iter().all(|&(d, f)| d >= 0.002 || f == 0.0));
     assert!(
-        loose.iter().any(|&(d, _)| d > 1e-5),
-        "the shaft never moved"
+        loose.iter().any(|&(d, f)| d > 0.002 && f > 0.0),
+        "never beyond the play"
+    );
+    assert!(
+        loose.iter().all(|&(d, _)| d < 0.005),
+        "the spring did not hold it"
     );
     // No play: the same spring pushes back on every step once the shaft has moved.
     let tight = run(0.0);

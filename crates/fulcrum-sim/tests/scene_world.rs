@@ -1,6 +1,8 @@
 //! The physics world of a scene, end to end: pivoting, energy, long runs, estimators in the loop.
 
-use fulcrum_sim::body_wall::LinearSpringDamper;
+use fulcrum_sim::body_wall::{
+    AnisotropySection, ElasticResponse, HuntCrossley, LinearSpringDamper, QuasiLinearViscoelastic,
+};
 use fulcrum_sim::motion::{IncisionMotion, WristCircle};
 use fulcrum_sim::scene::{LateralModel, Scene};
 use fulcrum_sim::world::World;
@@ -77,6 +79,27 @@ fn static_pivot_the_wall_balances_the_instruments_weight_about_the_passive_wrist
 /// pre-loaded by an incision that jumped 3 mm sideways. Its energy (kinetic + stored in the wall)
 /// may only decrease.
 fn energy_only_decays(stiffness: f64, substeps: usize, max_step_rise: f64) {
+    let lateral = LateralModel::Linear(LinearSpringDamper {
+        stiffness,
+        damping: 2.0,
+    });
+    energy_only_decays_with(
+        lateral,
+        None,
+        substeps,
+        max_step_rise,
+        &format!("k = {stiffness}"),
+    );
+}
+
+/// [`energy_only_decays`] for any lateral model (and anisotropy), named `label` in messages.
+fn energy_only_decays_with(
+    lateral: LateralModel,
+    anisotropy: Option<AnisotropySection>,
+    substeps: usize,
+    max_step_rise: f64,
+    label: &str,
+) {
     let (mut s, p) = circle();
     s = held(s);
     s.gravity = [0.0; 3];
@@ -85,10 +108,8 @@ fn energy_only_decays(stiffness: f64, substeps: usize, max_step_rise: f64) {
     s.controller.gravity_compensation = false;
     s.physics_substeps = substeps;
     s.body_wall.axial_friction = None;
-    s.body_wall.lateral = LateralModel::Linear(LinearSpringDamper {
-        stiffness,
-        damping: 2.0,
-    });
+    s.body_wall.lateral = lateral;
+    s.body_wall.anisotropy = anisotropy;
     s.incision.motion = IncisionMotion::Step {
         at: [0.0; 3],
         displacement: [0.0, 0.003, 0.0],
@@ -112,18 +133,18 @@ fn energy_only_decays(stiffness: f64, substeps: usize, max_step_rise: f64) {
     // (10 kN/m: 3.5 E0 at one substep, 1.5 E0 at two); the implicit trocar joint does not.
     assert!(
         peak <= e0 * (1.0 + 1e-6),
-        "k = {stiffness}: energy peaked at {peak} J > E0 = {e0} J"
+        "{label}: energy peaked at {peak} J > E0 = {e0} J"
     );
     // Step to step: strictly non-increasing from four substeps on (f32 slack 1e-6 of E0); at one
     // and two substeps a step may give back part of what the last took (measured ≤ 7 % and
     // ≤ 1.1 % of E0 during the first oscillation), never above E0 (asserted above).
     assert!(
         max_rise <= max_step_rise * e0,
-        "k = {stiffness}, {substeps} substeps: energy rose by {max_rise} J in a step (E0 = {e0})"
+        "{label}, {substeps} substeps: energy rose by {max_rise} J in a step (E0 = {e0})"
     );
     assert!(
         prev < 0.5 * e0,
-        "k = {stiffness}: energy {prev} did not decay from {e0}"
+        "{label}: energy {prev} did not decay from {e0}"
     );
 }
 
@@ -139,6 +160,62 @@ fn energy_only_decays_with_a_stiff_wall() {
     energy_only_decays(10_000.0, 1, 0.1);
     energy_only_decays(10_000.0, 2, 0.02);
     energy_only_decays(10_000.0, 4, 1e-6);
+}
+
+/// The new lateral models at one substep: a passive system never above its start energy.
+#[test]
+fn energy_only_decays_with_the_nonlinear_and_viscoelastic_walls() {
+    // Hunt–Crossley at the Hertzian exponent: 8 N and a 4 kN/m tangent at the 3 mm step.
+    let hc = LateralModel::HuntCrossley(HuntCrossley::new(5e4, 1.5, 1000.0));
+    energy_only_decays_with(hc.clone(), None, 1, 0.1, "hunt-crossley");
+    // QLV, linear response (a generalised Maxwell solid: exact stored energy), 3 kN/m relaxing
+    // to 1.2 kN/m over 50 ms and 1 s.
+    let qlv = |elastic, length| {
+        LateralModel::QuasiLinearViscoelastic(QuasiLinearViscoelastic::new(
+            elastic,
+            3000.0,
+            length,
+            0.4,
+            vec![[0.4, 0.05], [0.2, 1.0]],
+        ))
+    };
+    energy_only_decays_with(qlv(ElasticResponse::Linear, None), None, 1, 0.1, "qlv");
+    // Exponential response (its arms' energy is the small-deflection estimate).
+    energy_only_decays_with(
+        qlv(ElasticResponse::Exponential, Some(0.01)),
+        None,
+        1,
+        0.1,
+        "qlv exponential",
+    );
+    // Twice as stiff along the step's direction (y), on the default wall and on Hunt–Crossley.
+    let along_y = Some(AnisotropySection {
+        axis: [0.0, 1.0, 0.0],
+        ratio: 2.0,
+    });
+    let linear = LateralModel::Linear(LinearSpringDamper {
+        stiffness: 2000.0,
+        damping: 2.0,
+    });
+    energy_only_decays_with(linear.clone(), along_y, 1, 0.1, "anisotropic linear");
+    // The step across the stiff axis, and a softer axis along the step.
+    let along_x = Some(AnisotropySection {
+        axis: [1.0, 0.0, 0.0],
+        ratio: 2.0,
+    });
+    energy_only_decays_with(
+        linear.clone(),
+        along_x,
+        1,
+        0.1,
+        "anisotropic linear, across",
+    );
+    let soft_along_y = Some(AnisotropySection {
+        axis: [0.0, 1.0, 0.0],
+        ratio: 0.5,
+    });
+    energy_only_decays_with(linear, soft_along_y, 1, 0.1, "anisotropic linear, softer");
+    energy_only_decays_with(hc, along_y, 1, 0.1, "anisotropic hunt-crossley");
 }
 
 #[test]

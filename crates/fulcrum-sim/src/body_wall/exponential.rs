@@ -35,6 +35,7 @@ impl BodyWall for ExponentialStiffening {
         ImplicitLateral {
             stiffness: self.stiffness,
             damping: self.damping,
+            stiff_axis: None,
         }
     }
     fn wrench(&self, s: &ShaftState, _dt: f64) -> BodyWallWrench {

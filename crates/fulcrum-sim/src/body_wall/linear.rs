@@ -31,6 +31,7 @@ impl BodyWall for LinearSpringDamper {
         ImplicitLateral {
             stiffness: self.stiffness,
             damping: self.damping,
+            stiff_axis: None,
         }
     }
     fn wrench(&self, s: &ShaftState, _dt: f64) -> BodyWallWrench {

@@ -14,16 +14,22 @@
 //! wall); trocar seal friction along the shaft about 0.25–3 N; the wall also resists inclination
 //! with moments of the order of 0.1–1 N·m (Javaux et al., IROS 2017, body-wall force sensor).
 
+mod anisotropy;
 mod axial_friction;
 mod exponential;
+mod hunt_crossley;
 mod inclination;
 mod linear;
+mod quasi_linear_viscoelastic;
 mod standard_linear_solid;
 
+pub use anisotropy::{Anisotropic, AnisotropySection};
 pub use axial_friction::AxialFriction;
 pub use exponential::ExponentialStiffening;
+pub use hunt_crossley::HuntCrossley;
 pub use inclination::{InclinationMoment, InclinationSection};
 pub use linear::LinearSpringDamper;
+pub use quasi_linear_viscoelastic::{ElasticResponse, QuasiLinearViscoelastic};
 pub use standard_linear_solid::StandardLinearSolid;
 
 use nalgebra::{Point3, Unit, Vector3};
@@ -107,6 +113,10 @@ lateral_models! {
     Exponential(ExponentialStiffening),
     /// Standard linear solid.
     StandardLinearSolid(StandardLinearSolid),
+    /// `F = k δⁿ + λ δⁿ δ̇` (Hunt–Crossley).
+    HuntCrossley(HuntCrossley),
+    /// Fung's QLV: an elastic response convolved with a Prony-series relaxation function.
+    QuasiLinearViscoelastic(QuasiLinearViscoelastic),
 }
 
 /// `[body_wall]`: a lateral model, an optional inclination moment, an optional seal friction.
@@ -121,6 +131,9 @@ pub struct BodyWallSection {
     /// Optional seal friction along the shaft.
     #[serde(default)]
     pub axial_friction: Option<AxialFriction>,
+    /// Optional anisotropy of the lateral model: stiffer (or softer) by `ratio` along `axis`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub anisotropy: Option<AnisotropySection>,
 }
 
 impl BodyWallSection {
@@ -130,6 +143,9 @@ impl BodyWallSection {
         let at =
             |table: &'static str| move |e: Invalid| (format!("body_wall.{table}.{}", e.field), e);
         self.lateral.validate().map_err(at("lateral"))?;
+        if let Some(a) = &self.anisotropy {
+            a.validate().map_err(at("anisotropy"))?;
+        }
         if let Some(i) = &self.inclination {
             i.validate().map_err(at("inclination"))?;
         }
@@ -141,7 +157,11 @@ impl BodyWallSection {
 
     /// The model, with the inclination moment's rest direction `rest_dir_world`.
     pub fn build(&self, rest_dir_world: Unit<Vector3<f64>>) -> Box<dyn BodyWall> {
-        let mut parts: Vec<Box<dyn BodyWall>> = vec![self.lateral.build()];
+        let lateral = match &self.anisotropy {
+            Some(a) => Box::new(a.build(self.lateral.build())),
+            None => self.lateral.build(),
+        };
+        let mut parts: Vec<Box<dyn BodyWall>> = vec![lateral];
         if let Some(i) = &self.inclination {
             parts.push(Box::new(i.build(rest_dir_world)));
         }
@@ -229,12 +249,41 @@ pub struct ImplicitLateral {
     pub stiffness: f64,
     /// N·s/m.
     pub damping: f64,
+    /// A direction in the wall plane along which the spring and damper are `ratio` times
+    /// stronger (anisotropy; the joint's lateral axes are aligned with it).
+    pub stiff_axis: Option<StiffAxis>,
+}
+
+/// The stiffer in-plane direction of an anisotropic [`ImplicitLateral`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StiffAxis {
+    /// The direction, world frame (projected ⟂ to the shaft where it is used).
+    pub axis_world: Unit<Vector3<f64>>,
+    /// Stiffness and damping along it over those across it.
+    pub ratio: f64,
+}
+
+impl StiffAxis {
+    /// The axis projected ⟂ to the shaft direction `dir`, if it has an in-plane part.
+    pub fn in_plane(&self, dir: &Unit<Vector3<f64>>) -> Option<Unit<Vector3<f64>>> {
+        let a = self.axis_world.into_inner();
+        Unit::try_new(a - dir.into_inner() * a.dot(dir), 1e-9)
+    }
 }
 
 impl ImplicitLateral {
-    /// The force this part exerts at the given state: `−k δ − c v⊥`.
+    /// The force this part exerts at the given state: `−K δ − C v⊥`, with `K = k (I + (r − 1)
+    /// â âᵀ)` (and `C` alike) for an anisotropic part, `k I` otherwise.
     pub fn force(&self, s: &ShaftState) -> Vector3<f64> {
-        -s.lateral_offset() * self.stiffness - s.lateral_velocity() * self.damping
+        let (d, v) = (s.lateral_offset(), s.lateral_velocity());
+        let mut f = -d * self.stiffness - v * self.damping;
+        if let Some(axis) = &self.stiff_axis
+            && let Some(a) = axis.in_plane(&s.dir_world)
+        {
+            let extra = axis.ratio - 1.0;
+            f -= a.into_inner() * (extra * (self.stiffness * d.dot(&a) + self.damping * v.dot(&a)));
+        }
+        f
     }
 }
 
@@ -299,6 +348,8 @@ impl BodyWall for CompositeBodyWall {
                 ImplicitLateral {
                     stiffness: acc.stiffness + i.stiffness,
                     damping: acc.damping + i.damping,
+                    // One lateral model per wall: the first anisotropic part's axis.
+                    stiff_axis: acc.stiff_axis.or(i.stiff_axis),
                 }
             })
     }
@@ -465,5 +516,186 @@ mod tests {
         let s = shaft(Vector3::new(0.001, 0.0, 0.0), Vector3::new(0.0, 0.0, 0.1));
         let f = c.wrench(&s, 1e-3).force_world;
         assert!((f - Vector3::new(-1.0, 0.0, -0.5)).norm() < 1e-12);
+    }
+    #[test]
+    fn hunt_crossley_closed_form_clamp_and_energy() {
+        let m = HuntCrossley::new(5e4, 1.5, 1000.0);
+        let x: f64 = 0.002;
+        // Loading at 0.05 m/s: k δⁿ + λ δⁿ δ̇.
+        let s = shaft(Vector3::new(x, 0.0, 0.0), Vector3::new(0.05, 0.0, 0.0));
+        let f = m.wrench(&s, 1e-3).force_world;
+        let expected = 5e4 * x.powf(1.5) + 1000.0 * x.powf(1.5) * 0.05;
+        assert!((f.x + expected).abs() < 1e-12 * expected, "{f:?}");
+        assert!(f.y.abs() < 1e-15 && f.z.abs() < 1e-15);
+        // Sideways motion does not change the deflection: no damping.
+        let side = shaft(Vector3::new(x, 0.0, 0.0), Vector3::new(0.0, 0.3, 0.0));
+        assert!((m.wrench(&side, 1e-3).force_world.x + 5e4 * x.powf(1.5)).abs() < 1e-12);
+        // Unloading faster than k/λ = 50 m/s: clamped at 0, never pulling.
+        let fast = shaft(Vector3::new(x, 0.0, 0.0), Vector3::new(-80.0, 0.0, 0.0));
+        assert_eq!(m.wrench(&fast, 1e-3).force_world, Vector3::zeros());
+        // dE/dδ = k δⁿ.
+        let e = |x: f64| m.stored_energy(&shaft(Vector3::new(x, 0.0, 0.0), Vector3::zeros()));
+        let h = 1e-8;
+        let de = (e(x + h) - e(x - h)) / (2.0 * h);
+        assert!((de - 5e4 * x.powf(1.5)).abs() < 1e-6, "{de}");
+        // Continuous at contact: no force at zero deflection, whatever the velocity.
+        let zero = shaft(Vector3::zeros(), Vector3::new(1.0, 0.0, 0.0));
+        assert_eq!(m.wrench(&zero, 1e-3).force_world, Vector3::zeros());
+        // The tangent at the last deflection goes to the solver.
+        let mut m = m;
+        m.advance(&s, 1e-3);
+        let i = m.implicit_lateral(1e-3);
+        assert!((i.stiffness - 1.5 * 5e4 * x.sqrt()).abs() < 1e-9);
+        assert!((i.damping - 1000.0 * x.powf(1.5)).abs() < 1e-12);
+    }
+
+    /// A ramp to δ = R T then held: the QLV closed form of a linear response,
+    /// `F = k R [g∞ t + Σ gᵢ τᵢ (1 − e^{−t/τᵢ})]` on the ramp and
+    /// `F = k R [g∞ T + Σ gᵢ τᵢ (1 − e^{−T/τᵢ}) e^{−(t−T)/τᵢ}]` held.
+    #[test]
+    fn quasi_linear_viscoelastic_ramp_and_hold_closed_form() {
+        let (k, g_inf) = (3000.0, 0.4);
+        let prony = vec![[0.4, 0.05], [0.2, 1.0]];
+        let mut m =
+            QuasiLinearViscoelastic::new(ElasticResponse::Linear, k, None, g_inf, prony.clone());
+        assert_eq!(m.validate(), Ok(()));
+        let (rate, ramp_end, dt) = (0.01, 0.2, 1e-3);
+        let closed = |t: f64| {
+            let on_ramp = t <= ramp_end + 1e-12;
+            let tr = t.min(ramp_end);
+            let terms: f64 = prony
+                .iter()
+                .map(|[g, tau]| {
+                    let built = g * tau * (1.0 - (-tr / tau).exp());
+                    if on_ramp {
+                        built
+                    } else {
+                        built * (-(t - ramp_end) / tau).exp()
+                    }
+                })
+                .sum();
+            k * rate * (g_inf * tr + terms)
+        };
+        let mut worst: f64 = 0.0;
+        for step in 1..=2000 {
+            let t = step as f64 * dt;
+            let x = rate * t.min(ramp_end);
+            let v = if t <= ramp_end + 1e-12 { rate } else { 0.0 };
+            let s = shaft(Vector3::new(x, 0.0, 0.0), Vector3::new(v, 0.0, 0.0));
+            m.advance(&s, dt);
+            // The force now (no step ahead).
+            let f = -m.wrench(&s, 0.0).force_world.x;
+            worst = worst.max((f - closed(t)).abs() / closed(t));
+        }
+        // The recursion is exact for a response linear in time over each step: rounding only.
+        assert!(worst < 1e-9, "relative error {worst}");
+        // Held long: relaxed to g∞ k δ (within e^{-1.8/1.0} of the slow term).
+        let held = -m
+            .wrench(
+                &shaft(Vector3::new(rate * ramp_end, 0.0, 0.0), Vector3::zeros()),
+                0.0,
+            )
+            .force_world
+            .x;
+        assert!(held > g_inf * k * rate * ramp_end && held < 0.5 * k * rate * ramp_end);
+        // Linear response: the stored energy is the generalised Maxwell model's.
+        let e = m.stored_energy(&shaft(
+            Vector3::new(rate * ramp_end, 0.0, 0.0),
+            Vector3::zeros(),
+        ));
+        assert!(e > 0.5 * g_inf * k * (rate * ramp_end).powi(2));
+    }
+
+    #[test]
+    fn quasi_linear_viscoelastic_parameters_are_checked() {
+        let ok = QuasiLinearViscoelastic::new(
+            ElasticResponse::Exponential,
+            1500.0,
+            Some(0.01),
+            0.4,
+            vec![[0.6, 0.1]],
+        );
+        assert_eq!(ok.validate(), Ok(()));
+        let field = |m: QuasiLinearViscoelastic| m.validate().map_err(|e| e.field);
+        let mut m = ok.clone();
+        m.g_infinity = 0.5;
+        assert_eq!(field(m), Err("g_infinity"));
+        let mut m = ok.clone();
+        m.length = None;
+        assert_eq!(field(m), Err("length"));
+        let mut m = ok.clone();
+        m.elastic = ElasticResponse::Linear;
+        assert_eq!(field(m), Err("length"));
+        let mut m = ok.clone();
+        m.prony = vec![[0.6, 0.0]];
+        assert_eq!(field(m), Err("prony"));
+        let mut m = ok.clone();
+        m.prony = vec![[0.6 / 9.0, 0.1]; 9];
+        assert_eq!(field(m), Err("prony"));
+        // The exponential response at small deflection is the linear one, up to the series'
+        // next term k δ²/(2 δ₀).
+        let f = ok.elastic_magnitude(1e-6);
+        assert!((f - 1500.0 * 1e-6).abs() < 1.01 * 1500.0 * 1e-12 / 0.02);
+    }
+
+    #[test]
+    fn anisotropy_scales_the_stiffness_along_its_axis_only() {
+        let linear = LinearSpringDamper {
+            stiffness: 2000.0,
+            damping: 0.0,
+        };
+        let a = AnisotropySection {
+            axis: [0.0, 2.0, 0.0],
+            ratio: 3.0,
+        };
+        assert_eq!(a.validate(), Ok(()));
+        let m = a.build(Box::new(linear));
+        let d = Vector3::new(0.001, 0.002, 0.0);
+        let s = shaft(d, Vector3::zeros());
+        let f = m.wrench(&s, 1e-3).force_world;
+        // k (I + (r − 1) â âᵀ) δ: r k along y, k along x.
+        assert!((f - Vector3::new(-2.0, -12.0, 0.0)).norm() < 1e-12, "{f:?}");
+        let e = m.stored_energy(&s);
+        assert!((e - 0.5 * 2000.0 * (0.001f64.powi(2) + 3.0 * 0.002f64.powi(2))).abs() < 1e-15);
+        // The implicit spring is the inner one with the same anisotropy: all of it implicit.
+        let i = m.implicit_lateral(1e-3);
+        assert_eq!(
+            (i.stiffness, i.stiff_axis.map(|a| a.ratio)),
+            (2000.0, Some(3.0))
+        );
+        assert!((i.force(&s) - f).norm() < 1e-12);
+        // An axis along the shaft has no in-plane part: isotropic.
+        let along = AnisotropySection {
+            axis: [0.0, 0.0, 1.0],
+            ratio: 3.0,
+        }
+        .build(Box::new(linear));
+        assert!((along.wrench(&s, 1e-3).force_world + d * 2000.0).norm() < 1e-12);
+        assert_eq!(
+            AnisotropySection {
+                axis: [0.0; 3],
+                ratio: 2.0
+            }
+            .validate()
+            .map_err(|e| e.field),
+            Err("axis")
+        );
+        assert_eq!(
+            AnisotropySection {
+                axis: [1.0, 0.0, 0.0],
+                ratio: 1e3
+            }
+            .validate()
+            .map_err(|e| e.field),
+            Err("ratio")
+        );
+        assert_eq!(
+            AnisotropySection {
+                axis: [1.0, 0.0, 0.0],
+                ratio: 0.5
+            }
+            .validate(),
+            Ok(())
+        );
     }
 }

@@ -50,6 +50,7 @@ impl BodyWall for StandardLinearSolid {
         ImplicitLateral {
             stiffness: self.stiffness_equilibrium,
             damping: self.maxwell_gain(dt),
+            stiff_axis: None,
         }
     }
     fn wrench(&self, s: &ShaftState, dt: f64) -> BodyWallWrench {
