@@ -63,7 +63,7 @@ impl PyScene {
     /// resolve against its folder).
     #[staticmethod]
     fn from_toml(py: Python<'_>, text: &str, path: PathBuf) -> PyResult<Self> {
-        let scene: Scene = toml::from_str(text).map_err(|e| {
+        let mut scene: Scene = toml::from_str(text).map_err(|e| {
             scene_only_error(
                 py,
                 &SceneError::Parse {
@@ -72,6 +72,9 @@ impl PyScene {
                 },
             )
         })?;
+        scene
+            .resolve_files(&path)
+            .map_err(|e| scene_only_error(py, &e))?;
         scene
             .validate(&path)
             .map_err(|e| scene_only_error(py, &e))?;

@@ -172,7 +172,7 @@ impl Scene {
                 error: e,
             })?;
         }
-        let scene: Scene = tree.try_into().map_err(|e: toml::de::Error| {
+        let mut scene: Scene = tree.try_into().map_err(|e: toml::de::Error| {
             let at = values
                 .iter()
                 .map(|(p, v)| format!("{p} = {}", value_text(v)))
@@ -183,6 +183,7 @@ impl Scene {
                 message: format!("at {at}: {e}"),
             }
         })?;
+        scene.resolve_files(file)?;
         scene.validate(file)?;
         Ok(scene)
     }

@@ -404,12 +404,30 @@ impl Scene {
             path: path.to_owned(),
             message: e.to_string(),
         })?;
-        let scene: Scene = toml::from_str(&text).map_err(|e| SceneError::Parse {
+        let mut scene: Scene = toml::from_str(&text).map_err(|e| SceneError::Parse {
             path: path.to_owned(),
             message: e.to_string(),
         })?;
+        scene.resolve_files(path)?;
         scene.validate(path)?;
         Ok(scene)
+    }
+
+    /// Reads the files the scene refers to besides its URDF (a table wall's curve), relative to
+    /// the scene file at `path`; [`Scene::load`] does it, a scene built from text must too.
+    pub fn resolve_files(&mut self, path: &Path) -> Result<(), SceneError> {
+        let dir = path.parent().unwrap_or_else(|| Path::new("."));
+        self.body_wall
+            .resolve(dir)
+            .map_err(|e| SceneError::Invalid {
+                path: path.to_owned(),
+                field: match &self.body_wall.lateral {
+                    LateralModel::Table(t) if t.file.is_some() => "body_wall.lateral.file".into(),
+                    _ => "body_wall.lateral.points".into(),
+                },
+                value: e.to_string(),
+                requirement: "a monotone force–deflection table: deflection (m) increasing from ≥ 0, force (N) not decreasing, finite",
+            })
     }
 
     /// The name of the scene: `name`, or the file stem.

@@ -1,7 +1,8 @@
 //! The physics world of a scene, end to end: pivoting, energy, long runs, estimators in the loop.
 
 use fulcrum_sim::body_wall::{
-    AnisotropySection, ElasticResponse, HuntCrossley, LinearSpringDamper, QuasiLinearViscoelastic,
+    AnisotropySection, ElasticResponse, ForceTable, HuntCrossley, LinearSpringDamper,
+    QuasiLinearViscoelastic,
 };
 use fulcrum_sim::motion::{IncisionMotion, WristCircle};
 use fulcrum_sim::scene::{LateralModel, Scene};
@@ -215,6 +216,19 @@ fn energy_only_decays_with_the_nonlinear_and_viscoelastic_walls() {
         ratio: 0.5,
     });
     energy_only_decays_with(linear, soft_along_y, 1, 0.1, "anisotropic linear, softer");
+    // A measured-looking stiffening table: 1 kN/m at first, 6 kN/m at 4 mm.
+    let table = ForceTable::from_points(
+        vec![
+            [0.0, 0.0],
+            [0.001, 1.0],
+            [0.002, 2.6],
+            [0.003, 5.2],
+            [0.004, 10.0],
+        ],
+        2.0,
+    )
+    .expect("a monotone table");
+    energy_only_decays_with(LateralModel::Table(table), None, 1, 0.1, "table");
     energy_only_decays_with(hc, along_y, 1, 0.1, "anisotropic hunt-crossley");
 }
 

@@ -22,6 +22,7 @@ mod inclination;
 mod linear;
 mod quasi_linear_viscoelastic;
 mod standard_linear_solid;
+mod table;
 
 pub use anisotropy::{Anisotropic, AnisotropySection};
 pub use axial_friction::AxialFriction;
@@ -31,6 +32,7 @@ pub use inclination::{InclinationMoment, InclinationSection};
 pub use linear::LinearSpringDamper;
 pub use quasi_linear_viscoelastic::{ElasticResponse, QuasiLinearViscoelastic};
 pub use standard_linear_solid::StandardLinearSolid;
+pub use table::{Curve, ForceTable, MAX_TABLE_ROWS, TableError};
 
 use nalgebra::{Point3, Unit, Vector3};
 use serde::{Deserialize, Serialize};
@@ -117,6 +119,8 @@ lateral_models! {
     HuntCrossley(HuntCrossley),
     /// Fung's QLV: an elastic response convolved with a Prony-series relaxation function.
     QuasiLinearViscoelastic(QuasiLinearViscoelastic),
+    /// A measured force–deflection curve (monotone cubic), odd in δ, plus damping.
+    Table(ForceTable),
 }
 
 /// `[body_wall]`: a lateral model, an optional inclination moment, an optional seal friction.
@@ -153,6 +157,15 @@ impl BodyWallSection {
             a.validate().map_err(at("axial_friction"))?;
         }
         Ok(())
+    }
+
+    /// Reads what the section refers to (a table's file, relative to `scene_dir`) and builds
+    /// its curves; the scene loader calls it before [`BodyWallSection::validate`].
+    pub fn resolve(&mut self, scene_dir: &std::path::Path) -> Result<(), TableError> {
+        match &mut self.lateral {
+            LateralModel::Table(t) => t.resolve(scene_dir),
+            _ => Ok(()),
+        }
     }
 
     /// The model, with the inclination moment's rest direction `rest_dir_world`.
