@@ -51,6 +51,9 @@ enum Command {
     /// Run every scene with `[[expect]]` tables under PATHS in parallel and check them: a
     /// verdict table, JUnit XML and Markdown reports, baselines (exit 3 when one fails).
     Test(cmd::test::TestArgs),
+    /// Drive the instrument through a prescribed lateral deflection (ramp-hold, sine, steps)
+    /// against the scene's body wall and record the force: a virtual bench test (CSV, plot).
+    ProbeWall(cmd::probe_wall::ProbeWallArgs),
     /// The performance report: estimator steps, a physics step, real-time factors, sweep
     /// throughput (median and spread of repeated rounds; run it with --release).
     Bench(cmd::bench::BenchArgs),
@@ -72,6 +75,7 @@ fn main() -> std::process::ExitCode {
         Command::SweepMerge(a) => cmd::sweep::sweep_merge(a),
         Command::Bench(a) => cmd::bench::bench(a),
         Command::Test(a) => cmd::test::test(a),
+        Command::ProbeWall(a) => cmd::probe_wall::probe(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

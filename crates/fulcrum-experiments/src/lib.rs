@@ -19,6 +19,7 @@ pub mod moving;
 pub mod observers;
 pub mod output;
 pub mod plot;
+pub mod probe;
 pub mod replay;
 pub mod scene_run;
 pub mod scene_sweep;

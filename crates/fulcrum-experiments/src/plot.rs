@@ -279,6 +279,18 @@ pub fn plot_lines(
     x_scale: f64,
     curves: &[(&str, Vec<(f64, f64)>)],
 ) -> Result<(), ExperimentError> {
+    plot_xy(path, caption, (x_desc, x_scale), (y_desc, 1e3), curves)
+}
+
+/// One line per label through `(x, y)` points, each axis drawn times its scale (1e3: m as mm),
+/// with a zero line.
+pub fn plot_xy(
+    path: &Path,
+    caption: &str,
+    (x_desc, x_scale): (&str, f64),
+    (y_desc, y_scale): (&str, f64),
+    curves: &[(&str, Vec<(f64, f64)>)],
+) -> Result<(), ExperimentError> {
     register_font();
     let err = plot_err(path);
     let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
@@ -286,7 +298,7 @@ pub fn plot_lines(
     let x_min = pts().map(|p| p.0).fold(0.0f64, f64::min) * x_scale;
     let x_max = pts().map(|p| p.0).fold(0.0f64, f64::max) * x_scale;
     let (y_min, y_max) = pts().fold((0.0f64, 0.0f64), |(lo, hi), p| {
-        (lo.min(p.1 * 1e3), hi.max(p.1 * 1e3))
+        (lo.min(p.1 * y_scale), hi.max(p.1 * y_scale))
     });
     let pad = ((y_max - y_min) * 0.1).max(0.5);
     let root = canvas(path)?;
@@ -313,7 +325,9 @@ pub fn plot_lines(
         labelled_line(
             &mut chart,
             label,
-            c.iter().filter(finite).map(|p| (p.0 * x_scale, p.1 * 1e3)),
+            c.iter()
+                .filter(finite)
+                .map(|p| (p.0 * x_scale, p.1 * y_scale)),
             path,
         )?;
     }

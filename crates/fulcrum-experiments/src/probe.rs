@@ -1,0 +1,224 @@
+//! `fulcrum probe-wall`: a virtual bench test of a scene's body wall. The instrument is driven
+//! through a prescribed lateral deflection at the incision — ramp and hold, a sine, steps: the
+//! protocols of a tissue tester — and the wall's force is recorded, so that simulated and
+//! measured force–deflection curves compare directly (and `fulcrum fit-wall` can read either).
+//!
+//! The probe is position-controlled, as a bench stage is: the shaft, along the scene's instrument
+//! axis at its start, is displaced sideways at the incision by δ(t) along `direction`, and the
+//! scene's whole `[body_wall]` (the same `BodyWall` code, control period and substeps as the
+//! world's) is evaluated and advanced on that motion. The arm plays no part: a bench test
+//! measures the wall, not the robot holding the probe.
+
+use crate::ExperimentError;
+use fulcrum_sim::body_wall::{BodyWallSection, ShaftState};
+use nalgebra::{Point3, Unit, Vector3};
+use serde::Serialize;
+
+/// A prescribed deflection against time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Protocol {
+    /// A ramp to `amplitude` over `ramp` s, held for `hold` s (relaxation).
+    RampHold {
+        /// m.
+        amplitude: f64,
+        /// s.
+        ramp: f64,
+        /// s.
+        hold: f64,
+    },
+    /// `amplitude · sin(2π f t)` for `cycles` periods.
+    Sine {
+        /// m.
+        amplitude: f64,
+        /// Hz.
+        frequency: f64,
+        /// Periods.
+        cycles: f64,
+    },
+    /// `count` equal steps up to `amplitude`, each reached over `ramp` s and held `hold` s.
+    Steps {
+        /// m.
+        amplitude: f64,
+        /// Number of steps.
+        count: u32,
+        /// s.
+        ramp: f64,
+        /// s.
+        hold: f64,
+    },
+}
+
+impl Protocol {
+    /// Its length, s.
+    pub fn duration(&self) -> f64 {
+        match *self {
+            Self::RampHold { ramp, hold, .. } => ramp + hold,
+            Self::Sine {
+                frequency, cycles, ..
+            } => cycles / frequency,
+            Self::Steps {
+                count, ramp, hold, ..
+            } => f64::from(count) * (ramp + hold),
+        }
+    }
+
+    /// The deflection and its rate at `t`, m and m/s.
+    pub fn at(&self, t: f64) -> (f64, f64) {
+        match *self {
+            Self::RampHold {
+                amplitude, ramp, ..
+            } => {
+                // The rate at the end of a step is the step's: inclusive at the corner.
+                if t <= ramp {
+                    (amplitude * t / ramp, amplitude / ramp)
+                } else {
+                    (amplitude, 0.0)
+                }
+            }
+            Self::Sine {
+                amplitude,
+                frequency,
+                ..
+            } => {
+                let w = 2.0 * std::f64::consts::PI * frequency;
+                (amplitude * (w * t).sin(), amplitude * w * (w * t).cos())
+            }
+            Self::Steps {
+                amplitude,
+                count,
+                ramp,
+                hold,
+            } => {
+                let step = amplitude / f64::from(count);
+                let period = ramp + hold;
+                let k = (t / period).floor().min(f64::from(count) - 1.0).max(0.0);
+                let within = t - k * period;
+                if within <= ramp {
+                    (step * (k + within / ramp), step / ramp)
+                } else {
+                    (step * (k + 1.0), 0.0)
+                }
+            }
+        }
+    }
+
+    /// Checks the parameters; the error names the flag.
+    pub fn validate(&self) -> Result<(), ExperimentError> {
+        let check = |flag: &str, v: f64, lo: f64, hi: f64, what: &str| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(ExperimentError::param(flag, v, what))
+            }
+        };
+        let amplitude = match *self {
+            Self::RampHold {
+                amplitude,
+                ramp,
+                hold,
+            } => {
+                check("--ramp", ramp, 1e-4, 1e4, "in [1e-4, 1e4] s")?;
+                check("--hold", hold, 0.0, 1e4, "in [0, 1e4] s")?;
+                amplitude
+            }
+            Self::Sine {
+                amplitude,
+                frequency,
+                cycles,
+            } => {
+                check("--frequency", frequency, 1e-3, 1e3, "in [0.001, 1000] Hz")?;
+                check("--cycles", cycles, 0.1, 1e4, "in [0.1, 10000]")?;
+                amplitude
+            }
+            Self::Steps {
+                amplitude,
+                count,
+                ramp,
+                hold,
+            } => {
+                check("--steps", f64::from(count), 1.0, 1000.0, "in [1, 1000]")?;
+                check("--ramp", ramp, 1e-4, 1e4, "in [1e-4, 1e4] s")?;
+                check("--hold", hold, 0.0, 1e4, "in [0, 1e4] s")?;
+                amplitude
+            }
+        };
+        check("--amplitude", amplitude, 1e-6, 0.05, "in [1e-6, 0.05] m")?;
+        check(
+            "duration",
+            self.duration(),
+            1e-3,
+            1e5,
+            "at most 1e5 s in all",
+        )
+    }
+}
+
+/// One sample of a probe run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ProbeSample {
+    /// s.
+    pub t: f64,
+    /// Lateral deflection along the probe direction, m.
+    pub deflection: f64,
+    /// Its rate, m/s.
+    pub velocity: f64,
+    /// The wall's force against the deflection (positive: pushing back), N.
+    pub force: f64,
+}
+
+/// Runs `protocol` on the wall of `section` with the control period `dt` and `substeps`, the
+/// shaft along `axis_world` (wrist towards tip), displaced along `direction_world` (made ⟂ to
+/// the axis). One sample per control period, at its end.
+pub fn probe_wall(
+    section: &BodyWallSection,
+    protocol: &Protocol,
+    dt: f64,
+    substeps: usize,
+    axis_world: Unit<Vector3<f64>>,
+    direction_world: Vector3<f64>,
+) -> Result<Vec<ProbeSample>, ExperimentError> {
+    protocol.validate()?;
+    let lateral = direction_world - axis_world.into_inner() * direction_world.dot(&axis_world);
+    let lateral = Unit::try_new(lateral, 1e-9).ok_or_else(|| {
+        ExperimentError::param(
+            "--direction",
+            format!("{direction_world:?}"),
+            "a direction with a part across the instrument axis",
+        )
+    })?;
+    let mut wall = section.build(axis_world);
+    let steps = (protocol.duration() / dt).round().max(1.0) as u64;
+    let sub_dt = dt / substeps as f64;
+    // The wrist 0.25 m above the incision along the axis, moved sideways with the probe.
+    let shaft = |t: f64| {
+        let (d, v) = protocol.at(t);
+        ShaftState {
+            incision_world: Point3::origin(),
+            incision_velocity_world: Vector3::zeros(),
+            wrist_world: Point3::from(-axis_world.into_inner() * 0.25 + lateral.into_inner() * d),
+            dir_world: axis_world,
+            crossing_velocity_world: lateral.into_inner() * v,
+            angular_velocity_world: Vector3::zeros(),
+        }
+    };
+    let mut out = Vec::with_capacity(steps as usize);
+    let mut t = 0.0;
+    for k in 0..steps {
+        for s in 0..substeps {
+            let t_end = k as f64 * dt + (s + 1) as f64 * sub_dt;
+            wall.advance(&shaft(t_end), sub_dt);
+            t = t_end;
+        }
+        let state = shaft(t);
+        // The force now, after the step (no step ahead).
+        let force = wall.wrench(&state, 0.0).force_world;
+        let (d, v) = protocol.at(t);
+        out.push(ProbeSample {
+            t,
+            deflection: d,
+            velocity: v,
+            force: -force.dot(&lateral),
+        });
+    }
+    Ok(out)
+}
