@@ -335,3 +335,89 @@ fn a_bad_parameter_path_or_type_is_refused_before_anything_runs() {
         Shard { index: 2, count: 3 }
     );
 }
+
+/// `--set-file body_wall=…`: a sweep over whole wall sections read from files, each run labelled
+/// by its file's stem; a table wall's CSV is found relative to its wall file.
+#[test]
+fn a_sweep_over_three_wall_files_labels_each_run_by_its_file() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let tmp = tempfile::tempdir().expect("tmp");
+    std::fs::create_dir_all(tmp.path().join("walls/data")).expect("mkdir");
+    // A measured-looking table, its CSV beside the wall file (relative to it, not the scene).
+    std::fs::write(
+        tmp.path().join("walls/data/curve.csv"),
+        "deflection,force\n0,0\n0.001,1.5\n0.002,3.5\n0.004,9\n",
+    )
+    .expect("writes");
+    std::fs::write(
+        tmp.path().join("walls/measured.toml"),
+        "lateral = { kind = \"table\", file = \"data/curve.csv\", damping = 5.0 }\n",
+    )
+    .expect("writes");
+    let files = format!(
+        "body_wall={},{},{}",
+        root.join("scenes/walls/soft.toml").display(),
+        root.join("scenes/walls/stiff.toml").display(),
+        tmp.path().join("walls/measured.toml").display()
+    );
+    let spec = SweepSpec {
+        scene: root.join("scenes/circle.toml"),
+        seeds: 1,
+        duration: Some(1.0),
+        set: vec![SweptParameter::parse_files(&files).expect("reads the wall files")],
+    };
+    let plan = plan_sweep(&spec).expect("plans");
+    let csv = run_scene_sweep(
+        &plan,
+        &SweepRun {
+            out: tmp.path().join("out"),
+            shard: None,
+            resume: false,
+            overwrite: false,
+        },
+        || {},
+        || false,
+    )
+    .expect("runs")
+    .csv;
+    let t = fulcrum_tests::TextCsv::read(&csv);
+    let walls = t.column("body_wall");
+    let quantity = t.column("quantity");
+    let mean = t.column("mean");
+    let deflection = |wall: &str| -> f64 {
+        (0..t.rows.len())
+            .find(|&k| walls[k] == wall && quantity[k] == "body_wall_deflection_m")
+            .map(|k| mean[k].parse().expect("a number"))
+            .unwrap_or_else(|| panic!("no deflection row for {wall}"))
+    };
+    // 200 N/m, 10 kN/m and the table's ~1.5 kN/m: the soft wall gives most, the stiff least.
+    let (soft, stiff, measured) = (
+        deflection("soft"),
+        deflection("stiff"),
+        deflection("measured"),
+    );
+    assert!(
+        soft > measured && measured > stiff,
+        "{soft} {measured} {stiff}"
+    );
+    // A bad wall file is an error naming it.
+    std::fs::write(
+        tmp.path().join("walls/bad.toml"),
+        "lateral = { kind = \"linear\" }\n",
+    )
+    .expect("writes");
+    let spec = SweepSpec {
+        set: vec![
+            SweptParameter::parse_files(&format!(
+                "body_wall={}",
+                tmp.path().join("walls/bad.toml").display()
+            ))
+            .expect("reads"),
+        ],
+        ..spec
+    };
+    let e = plan_sweep(&spec).expect_err("no stiffness").to_string();
+    assert!(e.contains("stiffness"), "{e}");
+    let e = SweptParameter::parse_files("body_wall=/nonexistent/wall.toml").expect_err("missing");
+    assert!(e.to_string().contains("/nonexistent/wall.toml"), "{e}");
+}

@@ -133,7 +133,10 @@ pub fn set_path(
         (toml::Value::Integer(_), toml::Value::Integer(_))
         | (toml::Value::Float(_), toml::Value::Float(_))
         | (toml::Value::Boolean(_), toml::Value::Boolean(_))
-        | (toml::Value::String(_), toml::Value::String(_)) => value.clone(),
+        | (toml::Value::String(_), toml::Value::String(_))
+        // A whole table for a table (`--set-file body_wall=walls/soft.toml`): the scene's
+        // validation then checks what is in it.
+        | (toml::Value::Table(_), toml::Value::Table(_)) => value.clone(),
         (old, new) => {
             return Err(OverrideError {
                 field: path.to_owned(),
@@ -143,7 +146,8 @@ pub fn set_path(
                     toml::Value::Float(_) => "a number, like the scene's value",
                     toml::Value::Boolean(_) => "true or false, like the scene's value",
                     toml::Value::String(_) => "text, like the scene's value",
-                    _ => "a single value (tables and arrays cannot be set whole)",
+                    toml::Value::Table(_) => "a table (from --set-file), like the scene's value",
+                    _ => "a single value (arrays cannot be set whole)",
                 }
                 .into(),
             });

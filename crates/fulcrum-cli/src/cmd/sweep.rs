@@ -24,6 +24,11 @@ pub struct SweepArgs {
     /// e.g. `--set body_wall.lateral.stiffness=200,500,1000` (repeat for a grid).
     #[arg(long = "set", value_name = "PATH=V1,V2,...")]
     set: Vec<String>,
+    /// A swept table, each value read from a TOML file: e.g. `--set-file
+    /// body_wall=scenes/walls/soft.toml,scenes/walls/stiff.toml` (the CSV names each by its
+    /// file stem).
+    #[arg(long = "set-file", value_name = "PATH=FILE1,FILE2,...")]
+    set_file: Vec<String>,
     /// Seeds per point of the grid.
     #[arg(long)]
     seeds: Option<usize>,
@@ -83,6 +88,9 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     };
     for s in &args.set {
         spec.set.push(SweptParameter::parse(s)?);
+    }
+    for s in &args.set_file {
+        spec.set.push(SweptParameter::parse_files(s)?);
     }
     if let Some(n) = args.seeds {
         spec.seeds = n;

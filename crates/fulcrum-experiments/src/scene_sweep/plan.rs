@@ -103,7 +103,7 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
         let mut values = Vec::with_capacity(sizes.len());
         for (p, &d) in spec.set.iter().zip(&digits) {
             values.push((p.path.as_str(), &p.values[d]));
-            texts.push(value_text(&p.values[d]));
+            texts.push(p.label(d));
         }
         let mut scene = base
             .with_values(&values, &spec.scene)

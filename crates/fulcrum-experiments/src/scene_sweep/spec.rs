@@ -12,14 +12,87 @@ pub struct SweptParameter {
     pub path: String,
     /// Values, in order.
     pub values: Vec<toml::Value>,
+    /// How each value is written in the CSV's column (default: the value as TOML text; the file
+    /// stem for `--set-file`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub labels: Option<Vec<String>>,
 }
 
+/// The most files one `--set-file` takes.
+pub const MAX_SET_FILES: usize = 1000;
+
 impl SweptParameter {
+    /// Parses `path=file1.toml,file2.toml,…`: each value is a whole table read from a file (e.g.
+    /// `body_wall=walls/soft.toml,walls/stiff.toml`), labelled by its file stem in the CSV. A
+    /// table wall's relative `lateral.file` is taken relative to the wall file.
+    pub fn parse_files(arg: &str) -> Result<Self, ExperimentError> {
+        let bad = |what: &str| ExperimentError::param("--set-file", arg, what);
+        let (path, files) = arg
+            .split_once('=')
+            .ok_or_else(|| bad("PATH=FILE1.toml,FILE2.toml,…"))?;
+        let path = path.trim();
+        if path.is_empty() {
+            return Err(bad("a dotted path before `=`"));
+        }
+        let files: Vec<&str> = files.split(',').map(str::trim).collect();
+        if files.iter().any(|f| f.is_empty()) || files.len() > MAX_SET_FILES {
+            return Err(bad("1 to 1000 comma-separated file names"));
+        }
+        let mut values = Vec::with_capacity(files.len());
+        let mut labels = Vec::with_capacity(files.len());
+        for f in &files {
+            let file = Path::new(f);
+            let text = std::fs::read_to_string(file).map_err(ExperimentError::io(file))?;
+            let mut table: toml::Table =
+                text.parse()
+                    .map_err(|e: toml::de::Error| ExperimentError::Toml {
+                        path: file.to_owned(),
+                        message: e.to_string(),
+                    })?;
+            if let Some(toml::Value::Table(lateral)) = table.get_mut("lateral")
+                && let Some(toml::Value::String(csv)) = lateral.get_mut("file")
+                && Path::new(csv.as_str()).is_relative()
+            {
+                let dir = file.parent().unwrap_or_else(|| Path::new("."));
+                let absolute =
+                    std::path::absolute(dir.join(&*csv)).map_err(ExperimentError::io(file))?;
+                *csv = absolute.display().to_string();
+            }
+            values.push(toml::Value::Table(table));
+            let stem = file
+                .file_stem()
+                .map_or_else(|| f.to_string(), |s| s.to_string_lossy().into_owned());
+            labels.push(stem);
+        }
+        // Labels name the runs' values: two files of one stem are named by their paths.
+        let unique: std::collections::BTreeSet<&String> = labels.iter().collect();
+        if unique.len() != labels.len() {
+            labels = files.iter().map(|f| f.to_string()).collect();
+        }
+        Ok(Self {
+            path: path.to_string(),
+            values,
+            labels: Some(labels),
+        })
+    }
+
+    /// The CSV text of value `k`.
+    pub fn label(&self, k: usize) -> String {
+        match &self.labels {
+            Some(l) => l.get(k).cloned().unwrap_or_default(),
+            None => value_text(&self.values[k]),
+        }
+    }
+
     /// Parses `path=v1,v2,…` (each value a TOML number, boolean, or a bare or quoted string).
     pub fn parse(arg: &str) -> Result<Self, ExperimentError> {
         let (path, values) = fulcrum_sim::overrides::parse_assignment(arg)
             .map_err(|e| ExperimentError::param(&e.field, e.value, &e.requirement))?;
-        Ok(Self { path, values })
+        Ok(Self {
+            path,
+            values,
+            labels: None,
+        })
     }
 }
 
@@ -85,7 +158,11 @@ impl SweepSpec {
             set: t
                 .set
                 .into_iter()
-                .map(|(path, values)| SweptParameter { path, values })
+                .map(|(path, values)| SweptParameter {
+                    path,
+                    values,
+                    labels: None,
+                })
                 .collect(),
         })
     }
