@@ -54,6 +54,9 @@ enum Command {
     /// Drive the instrument through a prescribed lateral deflection (ramp-hold, sine, steps)
     /// against the scene's body wall and record the force: a virtual bench test (CSV, plot).
     ProbeWall(cmd::probe_wall::ProbeWallArgs),
+    /// Fit body-wall models (linear, exponential, standard linear solid, Hunt–Crossley, QLV) to
+    /// a force–deflection record: parameters with standard errors, RMS, AIC/BIC, TOML, plot.
+    FitWall(cmd::fit_wall::FitWallArgs),
     /// The performance report: estimator steps, a physics step, real-time factors, sweep
     /// throughput (median and spread of repeated rounds; run it with --release).
     Bench(cmd::bench::BenchArgs),
@@ -76,6 +79,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(a) => cmd::bench::bench(a),
         Command::Test(a) => cmd::test::test(a),
         Command::ProbeWall(a) => cmd::probe_wall::probe(a),
+        Command::FitWall(a) => cmd::fit_wall::fit_wall(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

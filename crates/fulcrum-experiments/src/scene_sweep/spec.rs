@@ -49,6 +49,14 @@ impl SweptParameter {
                         path: file.to_owned(),
                         message: e.to_string(),
                     })?;
+            // A file written as a scene section (`[body_wall]` and its lines, as fit-wall.toml
+            // gives them) is that section.
+            let last = path.rsplit('.').next().unwrap_or(path);
+            if table.len() == 1
+                && let Some(toml::Value::Table(inner)) = table.get(last)
+            {
+                table = inner.clone();
+            }
             if let Some(toml::Value::Table(lateral)) = table.get_mut("lateral")
                 && let Some(toml::Value::String(csv)) = lateral.get_mut("file")
                 && Path::new(csv.as_str()).is_relative()

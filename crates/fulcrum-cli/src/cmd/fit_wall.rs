@@ -1,0 +1,175 @@
+//! `fulcrum fit-wall`: which body-wall model explains a force–deflection record.
+
+use anyhow::Result;
+use clap::Args;
+use fulcrum_experiments::fit::{Candidate, Fit, fit, predict, read_record};
+use rayon::prelude::*;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct FitWallArgs {
+    /// The record (CSV): columns t (s), deflection (m), force (N), optionally velocity (m/s) —
+    /// what `fulcrum probe-wall` writes, or a bench measurement.
+    data: PathBuf,
+    /// The candidate models, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "linear,exponential,standard-linear-solid,hunt-crossley,quasi-linear-viscoelastic"
+    )]
+    models: Vec<String>,
+    /// Output folder: fit-wall.csv (the ranking), fit-wall.toml (a [body_wall] per model),
+    /// fit-wall.png (the data against every fit).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Do not draw the plot.
+    #[arg(long)]
+    no_plot: bool,
+}
+
+pub fn fit_wall(args: FitWallArgs) -> Result<()> {
+    let mut candidates = Vec::new();
+    for m in &args.models {
+        let c = Candidate::parse(m)?;
+        if !candidates.contains(&c) {
+            candidates.push(c);
+        }
+    }
+    let samples = read_record(&args.data)?;
+    fulcrum_experiments::scene_run::prepare_out_dir(&args.out)?;
+    let started = std::time::Instant::now();
+    let mut fits: Vec<Fit> = candidates.par_iter().map(|&c| fit(c, &samples)).collect();
+    let elapsed = started.elapsed().as_secs_f64();
+    fits.sort_by(|a, b| a.aic.total_cmp(&b.aic));
+    let best_aic = fits.first().map_or(0.0, |f| f.aic);
+    outln!(
+        "{}: {} samples, {} models fitted in {:.3} s (Levenberg–Marquardt), ranked by AIC:",
+        args.data.display(),
+        samples.len(),
+        fits.len(),
+        elapsed
+    );
+    outln!(
+        "{:>4}  {:<26} {:>12} {:>12} {:>12} {:>8}  parameters (± standard error)",
+        "rank",
+        "model",
+        "RMS [N]",
+        "AIC",
+        "BIC",
+        "ΔAIC"
+    );
+    let mut csv = String::from("rank,model,parameter,value,std_error,rms_n,aic,bic,converged\n");
+    let mut toml = format!(
+        "# [body_wall] sections fitted to {} ({} samples), best first by AIC.\n# Paste one into a scene's [body_wall] (or a scenes/walls/ file for --set-file).\n",
+        args.data.display(),
+        samples.len()
+    );
+    for (rank, f) in fits.iter().enumerate() {
+        let params: Vec<String> = f
+            .candidate
+            .parameters()
+            .iter()
+            .zip(f.params.iter().zip(&f.std_errors))
+            .map(|((name, unit), (p, se))| format!("{name} = {p:.5e} ± {se:.2e} {unit}"))
+            .collect();
+        outln!(
+            "{:>4}  {:<26} {:>12.5e} {:>12.1} {:>12.1} {:>8.1}  {}{}",
+            rank + 1,
+            f.candidate.name(),
+            f.rms,
+            f.aic,
+            f.bic,
+            f.aic - best_aic,
+            params.join(", "),
+            if f.converged {
+                ""
+            } else {
+                " (did not converge)"
+            }
+        );
+        for ((name, _), (p, se)) in f
+            .candidate
+            .parameters()
+            .iter()
+            .zip(f.params.iter().zip(&f.std_errors))
+        {
+            let _ = writeln!(
+                csv,
+                "{},{},{name},{p:?},{se:?},{:?},{:?},{:?},{}",
+                rank + 1,
+                f.candidate.name(),
+                f.rms,
+                f.aic,
+                f.bic,
+                f.converged
+            );
+        }
+        // A parameter that ran off to infinity (a nested model's limit: δ₀ → ∞ is no stiffening)
+        // would not pass a scene's checks: said, and the line commented out.
+        let runaway = f
+            .params
+            .iter()
+            .any(|p| !(p.abs() <= fulcrum_sim::scene::MAX_MAGNITUDE));
+        let line = if runaway {
+            format!(
+                "# a parameter ran off to infinity: the data do not show what this model adds (its\n# limit is a simpler model above); not usable as is:\n# {}",
+                f.toml()
+            )
+        } else {
+            f.toml()
+        };
+        let _ = writeln!(
+            toml,
+            "\n# {}. {} (RMS {:.4e} N, AIC {:.1})\n[body_wall]\n{line}",
+            rank + 1,
+            f.candidate.name(),
+            f.rms,
+            f.aic,
+        );
+    }
+    let csv_path = args.out.join("fit-wall.csv");
+    fulcrum_experiments::writers::write_atomically(&csv_path, csv.as_bytes())?;
+    let toml_path = args.out.join("fit-wall.toml");
+    fulcrum_experiments::writers::write_atomically(&toml_path, toml.as_bytes())?;
+    outln!("-> {} (ranking)", csv_path.display());
+    outln!("-> {} (a [body_wall] per model)", toml_path.display());
+    if !args.no_plot {
+        let png = args.out.join("fit-wall.png");
+        // At most 2000 points per curve: a plot, not the data.
+        let stride = samples.len().div_ceil(2000).max(1);
+        let mut curves: Vec<(String, Vec<(f64, f64)>)> = vec![(
+            "data".into(),
+            samples
+                .iter()
+                .step_by(stride)
+                .map(|s| (s.deflection, s.force))
+                .collect(),
+        )];
+        for f in &fits {
+            let pred = predict(&f.candidate.model(&f.params), &samples);
+            curves.push((
+                f.candidate.name().into(),
+                samples
+                    .iter()
+                    .zip(&pred)
+                    .step_by(stride)
+                    .map(|(s, p)| (s.deflection, *p))
+                    .collect(),
+            ));
+        }
+        let refs: Vec<(&str, Vec<(f64, f64)>)> = curves
+            .iter()
+            .map(|(l, c)| (l.as_str(), c.clone()))
+            .collect();
+        fulcrum_experiments::plot::plot_xy(
+            &png,
+            "body wall: data and fits",
+            ("deflection [mm]", 1e3),
+            ("force [N]", 1.0),
+            &refs,
+        )?;
+        outln!("-> {}", png.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,479 @@
+//! `fulcrum fit-wall`: which body-wall model explains a measured (or probed) force–deflection
+//! record, with which parameters. Nonlinear least squares by MINPACK's Levenberg–Marquardt (the
+//! `levenberg-marquardt` crate) on the very model code the world runs: each candidate is a
+//! [`LateralModel`] driven through the record's deflections, as `fulcrum probe-wall` drives it, so
+//! a probe of a model fits back to its own parameters.
+
+use crate::ExperimentError;
+use fulcrum_sim::body_wall::{
+    BodyWallSection, ElasticResponse, ExponentialStiffening, HuntCrossley, LinearSpringDamper,
+    QuasiLinearViscoelastic, ShaftState, StandardLinearSolid,
+};
+use fulcrum_sim::scene::LateralModel;
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::{Point3, Unit, Vector3};
+use nalgebra_lm::{DMatrix, DVector, Dyn, Owned};
+use std::path::Path;
+
+/// One sample of a record: time, deflection, its rate, force.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// s.
+    pub t: f64,
+    /// m.
+    pub deflection: f64,
+    /// m/s.
+    pub velocity: f64,
+    /// N (positive: pushing back against the deflection).
+    pub force: f64,
+}
+
+/// The fewest samples a fit takes, and the most.
+pub const MIN_SAMPLES: usize = 10;
+/// The most samples read.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// Reads `t, deflection, force` (and `velocity`, else derived by central differences); an error
+/// names the file and line. Refuses too few points, no motion, time not increasing.
+pub fn read_record(path: &Path) -> Result<Vec<Sample>, ExperimentError> {
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_path(path)
+        .map_err(ExperimentError::csv(path))?;
+    let header: Vec<String> = reader
+        .headers()
+        .map_err(ExperimentError::csv(path))?
+        .iter()
+        .map(String::from)
+        .collect();
+    let col = |c: &str| crate::scene_sweep::column(path, &header, c);
+    let (ct, cd, cf) = (col("t")?, col("deflection")?, col("force")?);
+    let cv = header.iter().position(|h| h == "velocity");
+    let mut rows: Vec<(f64, f64, Option<f64>, f64)> = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(ExperimentError::csv(path))?;
+        let line = record.position().map_or(0, |p| p.line());
+        let num = |c: usize, name: &str| -> Result<f64, ExperimentError> {
+            let text = record.get(c).unwrap_or("");
+            match text.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(ExperimentError::NotANumber {
+                    path: path.to_owned(),
+                    line,
+                    column: name.into(),
+                    value: text.into(),
+                }),
+            }
+        };
+        let t = num(ct, "t")?;
+        if let Some(&(prev, ..)) = rows.last()
+            && !(t > prev)
+        {
+            return Err(ExperimentError::param(
+                &format!("{}:{line}", path.display()),
+                format!("t = {t} after {prev}"),
+                "increasing times",
+            ));
+        }
+        let v = cv.map(|c| num(c, "velocity")).transpose()?;
+        rows.push((t, num(cd, "deflection")?, v, num(cf, "force")?));
+        if rows.len() > MAX_SAMPLES {
+            return Err(ExperimentError::param(
+                &path.display().to_string(),
+                format!("more than {MAX_SAMPLES} rows"),
+                "a record of at most 10 million rows",
+            ));
+        }
+    }
+    let samples = with_velocity(&rows);
+    check_record(path, &samples)?;
+    Ok(samples)
+}
+
+/// Samples with their velocity: as given, or by central differences (one-sided at the ends).
+fn with_velocity(rows: &[(f64, f64, Option<f64>, f64)]) -> Vec<Sample> {
+    let n = rows.len();
+    (0..n)
+        .map(|k| {
+            let (t, d, v, f) = rows[k];
+            let derived = || {
+                let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+                if a == b {
+                    0.0
+                } else {
+                    (rows[b].1 - rows[a].1) / (rows[b].0 - rows[a].0)
+                }
+            };
+            Sample {
+                t,
+                deflection: d,
+                velocity: v.unwrap_or_else(derived),
+                force: f,
+            }
+        })
+        .collect()
+}
+
+fn check_record(path: &Path, s: &[Sample]) -> Result<(), ExperimentError> {
+    let name = path.display().to_string();
+    if s.len() < MIN_SAMPLES {
+        return Err(ExperimentError::param(
+            &name,
+            format!("{} rows", s.len()),
+            "at least 10 rows of t, deflection, force",
+        ));
+    }
+    let (lo, hi) = s.iter().fold((f64::MAX, f64::MIN), |(lo, hi), x| {
+        (lo.min(x.deflection), hi.max(x.deflection))
+    });
+    if !(hi - lo > 1e-9) {
+        return Err(ExperimentError::param(
+            &name,
+            format!("deflection from {lo} to {hi} m"),
+            "a record with motion (the deflection must vary)",
+        ));
+    }
+    if s.iter().all(|x| x.force == 0.0) {
+        return Err(ExperimentError::param(
+            &name,
+            "force 0 throughout",
+            "a record with force",
+        ));
+    }
+    Ok(())
+}
+
+/// The candidate models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Candidate {
+    /// `k δ + c v`.
+    Linear,
+    /// `k δ₀ (e^{δ/δ₀} − 1) + c v`.
+    Exponential,
+    /// Standard linear solid.
+    StandardLinearSolid,
+    /// `k δⁿ + λ δⁿ δ̇`.
+    HuntCrossley,
+    /// QLV, exponential response, one Prony term.
+    QuasiLinearViscoelastic,
+}
+
+impl Candidate {
+    /// Every candidate.
+    pub const ALL: [Candidate; 5] = [
+        Self::Linear,
+        Self::Exponential,
+        Self::StandardLinearSolid,
+        Self::HuntCrossley,
+        Self::QuasiLinearViscoelastic,
+    ];
+
+    /// As on the command line (the scene's `kind`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Linear => "linear",
+            Self::Exponential => "exponential",
+            Self::StandardLinearSolid => "standard-linear-solid",
+            Self::HuntCrossley => "hunt-crossley",
+            Self::QuasiLinearViscoelastic => "quasi-linear-viscoelastic",
+        }
+    }
+
+    /// Parses a name.
+    pub fn parse(name: &str) -> Result<Self, ExperimentError> {
+        Self::ALL
+            .into_iter()
+            .find(|c| c.name() == name.trim())
+            .ok_or_else(|| {
+                ExperimentError::param(
+                    "--models",
+                    name,
+                    "linear, exponential, standard-linear-solid, hunt-crossley or quasi-linear-viscoelastic",
+                )
+            })
+    }
+
+    /// The parameters' names as in the scene's table, with their units.
+    pub fn parameters(self) -> &'static [(&'static str, &'static str)] {
+        match self {
+            Self::Linear => &[("stiffness", "N/m"), ("damping", "N·s/m")],
+            Self::Exponential => &[("stiffness", "N/m"), ("length", "m"), ("damping", "N·s/m")],
+            Self::StandardLinearSolid => &[
+                ("stiffness_equilibrium", "N/m"),
+                ("stiffness_maxwell", "N/m"),
+                ("relaxation_time", "s"),
+            ],
+            Self::HuntCrossley => &[
+                ("stiffness", "N/m^n"),
+                ("exponent", ""),
+                ("damping", "N·s/m^(n+1)"),
+            ],
+            Self::QuasiLinearViscoelastic => &[
+                ("stiffness", "N/m"),
+                ("length", "m"),
+                ("g_infinity", ""),
+                ("relaxation_time", "s"),
+            ],
+        }
+    }
+
+    /// Natural parameters from the unconstrained ones the optimiser moves (logs of scales,
+    /// logistic maps of bounded ones), and the derivative of each.
+    fn natural(self, u: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let sigmoid = |x: f64| 1.0 / (1.0 + (-x).exp());
+        let mut p = Vec::with_capacity(u.len());
+        let mut dp = Vec::with_capacity(u.len());
+        for (k, &x) in u.iter().enumerate() {
+            let (v, d) = match (self, k) {
+                (Self::Linear, _) | (Self::Exponential, 2) | (Self::HuntCrossley, 2) => (x, 1.0),
+                (Self::HuntCrossley, 1) => {
+                    let s = sigmoid(x);
+                    (1.0 + 3.0 * s, 3.0 * s * (1.0 - s))
+                }
+                (Self::QuasiLinearViscoelastic, 2) => {
+                    let s = sigmoid(x);
+                    (s, s * (1.0 - s))
+                }
+                _ => (x.exp(), x.exp()),
+            };
+            p.push(v);
+            dp.push(d);
+        }
+        (p, dp)
+    }
+
+    /// The model with natural parameters `p`.
+    pub fn model(self, p: &[f64]) -> LateralModel {
+        match self {
+            Self::Linear => LateralModel::Linear(LinearSpringDamper {
+                stiffness: p[0],
+                damping: p[1],
+            }),
+            Self::Exponential => LateralModel::Exponential(ExponentialStiffening {
+                stiffness: p[0],
+                length: p[1],
+                damping: p[2],
+            }),
+            Self::StandardLinearSolid => {
+                LateralModel::StandardLinearSolid(StandardLinearSolid::new(p[0], p[1], p[2]))
+            }
+            Self::HuntCrossley => LateralModel::HuntCrossley(HuntCrossley::new(p[0], p[1], p[2])),
+            Self::QuasiLinearViscoelastic => {
+                LateralModel::QuasiLinearViscoelastic(QuasiLinearViscoelastic::new(
+                    ElasticResponse::Exponential,
+                    p[0],
+                    Some(p[1]),
+                    p[2],
+                    vec![[1.0 - p[2], p[3]]],
+                ))
+            }
+        }
+    }
+
+    /// A starting point from the data (unconstrained).
+    fn start(self, s: &[Sample]) -> Vec<f64> {
+        let (num, den) = s.iter().fold((0.0, 0.0), |(n, d), x| {
+            (n + x.force * x.deflection, d + x.deflection * x.deflection)
+        });
+        let k = (num / den).abs().max(1.0);
+        let dmax = s.iter().map(|x| x.deflection.abs()).fold(0.0, f64::max);
+        let span = (s[s.len() - 1].t - s[0].t).max(1e-3);
+        match self {
+            Self::Linear => vec![k, 0.0],
+            Self::Exponential => vec![k.ln(), dmax.ln(), 0.0],
+            Self::StandardLinearSolid => vec![(0.5 * k).ln(), (0.5 * k).ln(), (span / 10.0).ln()],
+            // n = 1.5 (logit of 1/6), k from the secant at the largest deflection.
+            Self::HuntCrossley => vec![(k / dmax.sqrt()).ln(), -(5.0f64).ln(), 0.0],
+            Self::QuasiLinearViscoelastic => vec![k.ln(), dmax.ln(), 0.0, (span / 10.0).ln()],
+        }
+    }
+}
+
+/// The force `model` gives on the record's motion (as `probe-wall` drives it).
+pub fn predict(model: &LateralModel, samples: &[Sample]) -> Vec<f64> {
+    let section = BodyWallSection {
+        lateral: model.clone(),
+        inclination: None,
+        axial_friction: None,
+        anisotropy: None,
+    };
+    let axis = -Vector3::z_axis();
+    let mut wall = section.build(axis);
+    let mut prev_t = samples.first().map_or(0.0, |s| s.t) - 1e-3;
+    samples
+        .iter()
+        .map(|s| {
+            let state = ShaftState {
+                incision_world: Point3::origin(),
+                incision_velocity_world: Vector3::zeros(),
+                wrist_world: Point3::new(s.deflection, 0.0, 0.25),
+                dir_world: Unit::new_unchecked(axis.into_inner()),
+                crossing_velocity_world: Vector3::new(s.velocity, 0.0, 0.0),
+                angular_velocity_world: Vector3::zeros(),
+            };
+            wall.advance(&state, (s.t - prev_t).max(1e-12));
+            prev_t = s.t;
+            -wall.wrench(&state, 0.0).force_world.x
+        })
+        .collect()
+}
+
+struct Problem<'a> {
+    candidate: Candidate,
+    samples: &'a [Sample],
+    scale: f64,
+    u: DVector<f64>,
+}
+
+impl Problem<'_> {
+    fn residuals_at(&self, u: &[f64]) -> Option<DVector<f64>> {
+        let (p, _) = self.candidate.natural(u);
+        if !p.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let f = predict(&self.candidate.model(&p), self.samples);
+        let r = DVector::from_iterator(
+            f.len(),
+            f.iter()
+                .zip(self.samples)
+                .map(|(f, s)| (f - s.force) / self.scale),
+        );
+        r.iter().all(|v| v.is_finite()).then_some(r)
+    }
+}
+
+impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, u: &DVector<f64>) {
+        self.u.copy_from(u);
+    }
+    fn params(&self) -> DVector<f64> {
+        self.u.clone()
+    }
+    fn residuals(&self) -> Option<DVector<f64>> {
+        self.residuals_at(self.u.as_slice())
+    }
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        // Forward differences: the models are evaluated by their own code, not differentiated.
+        let r0 = self.residuals_at(self.u.as_slice())?;
+        let mut j = DMatrix::zeros(r0.len(), self.u.len());
+        for k in 0..self.u.len() {
+            let mut u = self.u.as_slice().to_vec();
+            let h = 1e-7 * u[k].abs().max(1.0);
+            u[k] += h;
+            let r = self.residuals_at(&u)?;
+            j.set_column(k, &((r - &r0) / h));
+        }
+        Some(j)
+    }
+}
+
+/// One model's fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fit {
+    /// The model.
+    pub candidate: Candidate,
+    /// Natural parameters, in [`Candidate::parameters`] order.
+    pub params: Vec<f64>,
+    /// Their standard errors (from the Jacobian at the optimum; NaN where it is singular).
+    pub std_errors: Vec<f64>,
+    /// RMS residual, N.
+    pub rms: f64,
+    /// Akaike's information criterion, `n ln(RSS/n) + 2p`.
+    pub aic: f64,
+    /// Bayesian information criterion, `n ln(RSS/n) + p ln n`.
+    pub bic: f64,
+    /// Did the optimiser report convergence?
+    pub converged: bool,
+}
+
+impl Fit {
+    /// The `[body_wall]` line for a scene.
+    pub fn toml(&self) -> String {
+        let p = &self.params;
+        match self.candidate {
+            Candidate::Linear => format!(
+                "lateral = {{ kind = \"linear\", stiffness = {:?}, damping = {:?} }}",
+                p[0],
+                p[1].max(0.0)
+            ),
+            Candidate::Exponential => format!(
+                "lateral = {{ kind = \"exponential\", stiffness = {:?}, length = {:?}, damping = {:?} }}",
+                p[0],
+                p[1],
+                p[2].max(0.0)
+            ),
+            Candidate::StandardLinearSolid => format!(
+                "lateral = {{ kind = \"standard-linear-solid\", stiffness_equilibrium = {:?}, stiffness_maxwell = {:?}, relaxation_time = {:?} }}",
+                p[0], p[1], p[2]
+            ),
+            Candidate::HuntCrossley => format!(
+                "lateral = {{ kind = \"hunt-crossley\", stiffness = {:?}, exponent = {:?}, damping = {:?} }}",
+                p[0],
+                p[1],
+                p[2].max(0.0)
+            ),
+            Candidate::QuasiLinearViscoelastic => format!(
+                "lateral = {{ kind = \"quasi-linear-viscoelastic\", elastic = \"exponential\", stiffness = {:?}, length = {:?}, g_infinity = {:?}, prony = [[{:?}, {:?}]] }}",
+                p[0],
+                p[1],
+                p[2],
+                1.0 - p[2],
+                p[3]
+            ),
+        }
+    }
+}
+
+/// Fits `candidate` to `samples`.
+pub fn fit(candidate: Candidate, samples: &[Sample]) -> Fit {
+    let scale = samples
+        .iter()
+        .map(|s| s.force.abs())
+        .fold(0.0, f64::max)
+        .max(1e-12);
+    let u0 = candidate.start(samples);
+    let problem = Problem {
+        candidate,
+        samples,
+        scale,
+        u: DVector::from_vec(u0),
+    };
+    let (problem, report) = LevenbergMarquardt::new()
+        .with_patience(400)
+        .minimize(problem);
+    let n = samples.len() as f64;
+    let np = problem.u.len();
+    let (params, dp) = candidate.natural(problem.u.as_slice());
+    let r = problem.residuals();
+    let rss = r
+        .as_ref()
+        .map_or(f64::NAN, |r| r.norm_squared() * scale * scale);
+    let std_errors = match (problem.jacobian(), n > np as f64) {
+        (Some(j), true) => {
+            let s2 = rss / (scale * scale) / (n - np as f64);
+            match (j.transpose() * &j).try_inverse() {
+                Some(c) => (0..np)
+                    .map(|k| (c[(k, k)] * s2).max(0.0).sqrt() * dp[k].abs())
+                    .collect(),
+                None => vec![f64::NAN; np],
+            }
+        }
+        _ => vec![f64::NAN; np],
+    };
+    // A perfect fit has RSS 0: the criteria then take the floor of f64 (they rank, not measure).
+    let ln_sigma2 = (rss / n).max(1e-300).ln();
+    Fit {
+        candidate,
+        params,
+        std_errors,
+        rms: (rss / n).sqrt(),
+        aic: n * ln_sigma2 + 2.0 * np as f64,
+        bic: n * ln_sigma2 + np as f64 * n.ln(),
+        converged: report.termination.was_successful(),
+    }
+}

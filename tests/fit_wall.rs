@@ -1,0 +1,157 @@
+//! `fulcrum fit-wall`: the round trip — probe a model with known parameters, fit it, get the
+//! parameters back — for every candidate, without noise and with 1 % force noise.
+
+use fulcrum_experiments::fit::{Candidate, Sample, fit, predict};
+use fulcrum_experiments::probe::{Protocol, probe_wall};
+use fulcrum_sim::body_wall::BodyWallSection;
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+fn probe(candidate: Candidate, truth: &[f64], protocol: Protocol) -> Vec<Sample> {
+    let section = BodyWallSection {
+        lateral: candidate.model(truth),
+        inclination: None,
+        axial_friction: None,
+        anisotropy: None,
+    };
+    probe_wall(
+        &section,
+        &protocol,
+        1e-3,
+        1,
+        -Vector3::z_axis(),
+        Vector3::x(),
+    )
+    .expect("probes")
+    .into_iter()
+    .map(|s| Sample {
+        t: s.t,
+        deflection: s.deflection,
+        velocity: s.velocity,
+        force: s.force,
+    })
+    .collect()
+}
+
+/// Each candidate, its true parameters and a protocol that excites all of them: a sine for the
+/// memoryless models (stiffness and damping, the amplitude reaching into the nonlinearity), a
+/// ramp and hold for the viscoelastic ones (instantaneous and relaxed stiffness, the time
+/// constant).
+fn cases() -> Vec<(Candidate, Vec<f64>, Protocol)> {
+    let sine = Protocol::Sine {
+        amplitude: 0.005,
+        frequency: 1.0,
+        cycles: 3.0,
+    };
+    let ramp = Protocol::RampHold {
+        amplitude: 0.005,
+        ramp: 0.1,
+        hold: 2.0,
+    };
+    vec![
+        (Candidate::Linear, vec![2000.0, 5.0], sine),
+        (Candidate::Exponential, vec![1500.0, 0.004, 8.0], sine),
+        (
+            Candidate::StandardLinearSolid,
+            vec![1000.0, 2000.0, 0.2],
+            ramp,
+        ),
+        // Faster, so that the deflection-rate damping is 6 % of the force, not 0.1 % (at 1 Hz a
+        // 1 % noise leaves λ undetermined: ± 50 %).
+        (
+            Candidate::HuntCrossley,
+            vec![5e4, 1.5, 2e4],
+            Protocol::Sine {
+                amplitude: 0.005,
+                frequency: 5.0,
+                cycles: 3.0,
+            },
+        ),
+        (
+            Candidate::QuasiLinearViscoelastic,
+            vec![1500.0, 0.004, 0.4, 0.3],
+            ramp,
+        ),
+    ]
+}
+
+#[test]
+fn every_model_fits_back_to_its_own_parameters_without_noise() {
+    for (c, truth, protocol) in cases() {
+        let samples = probe(c, &truth, protocol);
+        let f = fit(c, &samples);
+        // Noise-free data of the model itself: the optimum is the truth; LM stops within its
+        // tolerances (1e-8 relative on the objective), far inside 1e-4 on each parameter.
+        for (k, (p, t)) in f.params.iter().zip(&truth).enumerate() {
+            assert!(
+                (p - t).abs() <= 1e-4 * t.abs(),
+                "{}: parameter {k} = {p}, truth {t} ({f:?})",
+                c.name()
+            );
+        }
+        let peak = samples.iter().map(|s| s.force.abs()).fold(0.0, f64::max);
+        assert!(f.rms < 1e-6 * peak, "{}: rms {}", c.name(), f.rms);
+    }
+}
+
+#[test]
+fn every_model_fits_back_within_its_standard_errors_with_noise() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for (c, truth, protocol) in cases() {
+        let mut samples = probe(c, &truth, protocol);
+        let peak = samples.iter().map(|s| s.force.abs()).fold(0.0, f64::max);
+        // 1 % of the peak force, white.
+        let noise = Normal::new(0.0, 0.01 * peak).expect("a normal");
+        for s in &mut samples {
+            s.force += noise.sample(&mut rng);
+        }
+        let f = fit(c, &samples);
+        // Unbiased least squares: each estimate within 5 of its standard errors of the truth
+        // (a 5σ miss has odds of 6e-7 per parameter), and the errors themselves small: within
+        // 5 % of each parameter (thousands of samples at 1 % noise).
+        for (k, ((p, se), t)) in f.params.iter().zip(&f.std_errors).zip(&truth).enumerate() {
+            assert!(
+                (p - t).abs() <= 5.0 * se + 1e-12,
+                "{}: parameter {k} = {p} ± {se}, truth {t}",
+                c.name()
+            );
+            assert!(
+                *se < 0.05 * t.abs(),
+                "{}: parameter {k} ± {se} of {t}",
+                c.name()
+            );
+        }
+        // The residual is the noise.
+        assert!(
+            (f.rms / (0.01 * peak) - 1.0).abs() < 0.1,
+            "{}: rms {}",
+            c.name(),
+            f.rms
+        );
+    }
+}
+
+#[test]
+fn the_true_model_ranks_first_on_its_own_data() {
+    for (c, truth, protocol) in cases() {
+        let samples = probe(c, &truth, protocol);
+        let fits: Vec<_> = Candidate::ALL.iter().map(|&m| fit(m, &samples)).collect();
+        let own = fits.iter().find(|f| f.candidate == c).expect("own fit");
+        // Nested models (linear ⊂ exponential as δ₀ → ∞, SLS ⊂ QLV as δ₀ → ∞) may tie: no other
+        // model explains the data better by more than the rounding of a perfect fit.
+        for f in &fits {
+            assert!(
+                f.rms >= own.rms - 1e-9 * samples.iter().map(|s| s.force.abs()).fold(0.0, f64::max),
+                "{} data: {} fits better ({} vs {})",
+                c.name(),
+                f.candidate.name(),
+                f.rms,
+                own.rms
+            );
+        }
+        // And the fitted model predicts the data.
+        let pred = predict(&c.model(&own.params), &samples);
+        assert_eq!(pred.len(), samples.len());
+    }
+}
