@@ -174,3 +174,25 @@ fn protocols_are_checked_and_shaped() {
             .contains("--frequency")
     );
 }
+
+#[test]
+fn an_anisotropic_wall_probes_stiffer_along_its_axis() {
+    use fulcrum_sim::body_wall::AnisotropySection;
+    let linear = LateralModel::Linear(LinearSpringDamper {
+        stiffness: 2000.0,
+        damping: 0.0,
+    });
+    let wall = BodyWallSection {
+        anisotropy: Some(AnisotropySection {
+            axis: [1.0, 0.0, 0.0],
+            ratio: 3.0,
+        }),
+        ..section(linear)
+    };
+    let along = |direction: Vector3<f64>| {
+        probe_wall(&wall, &SINE, 1e-3, 1, -Vector3::z_axis(), direction).expect("probes")
+    };
+    // k (I + (r − 1) â âᵀ): r k along the axis, k across it.
+    assert!(worst(&along(Vector3::x()), |s| 6000.0 * s.deflection) < 1e-12);
+    assert!(worst(&along(Vector3::y()), |s| 2000.0 * s.deflection) < 1e-12);
+}

@@ -241,7 +241,13 @@ mod tests {
         let e = set_path(&mut v, "t.list.0.n", &toml::Value::Float(7.5)).expect_err("type");
         assert!(e.to_string().contains("an integer"), "{e}");
         let e = set_path(&mut v, "t", &toml::Value::Integer(1)).expect_err("table");
-        assert!(e.to_string().contains("tables and arrays"), "{e}");
+        assert!(e.to_string().contains("a table (from --set-file)"), "{e}");
+        let e = set_path(&mut v, "t.list", &toml::Value::Integer(1)).expect_err("array");
+        assert!(e.to_string().contains("arrays cannot be set whole"), "{e}");
+        // A whole table for a table (--set-file).
+        let table: toml::Value = toml::from_str("name = \"b\"").expect("toml");
+        set_path(&mut v, "t", &table).expect("a table for a table");
+        assert_eq!(v["t"]["name"], toml::Value::String("b".into()));
         let deep = vec!["a"; 100].join(".");
         let e = set_path(&mut v, &deep, &toml::Value::Integer(1)).expect_err("deep");
         assert!(e.to_string().contains("at most 16 parts"), "{e}");

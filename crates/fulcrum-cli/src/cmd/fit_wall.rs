@@ -19,7 +19,7 @@ pub struct FitWallArgs {
         default_value = "linear,exponential,standard-linear-solid,hunt-crossley,quasi-linear-viscoelastic"
     )]
     models: Vec<String>,
-    /// Output folder: fit-wall.csv (the ranking), fit-wall.toml (a [body_wall] per model),
+    /// Output folder: fit-wall.csv (the ranking), fit-wall.toml (a `[body_wall]` per model),
     /// fit-wall.png (the data against every fit).
     #[arg(long, default_value = "out")]
     out: PathBuf,
@@ -133,7 +133,7 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
     let toml_path = args.out.join("fit-wall.toml");
     fulcrum_experiments::writers::write_atomically(&toml_path, toml.as_bytes())?;
     outln!("-> {} (ranking)", csv_path.display());
-    outln!("-> {} (a [body_wall] per model)", toml_path.display());
+    outln!("-> {} (a `[body_wall]` per model)", toml_path.display());
     if !args.no_plot {
         let png = args.out.join("fit-wall.png");
         // At most 2000 points per curve: a plot, not the data.

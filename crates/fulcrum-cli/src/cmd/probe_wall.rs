@@ -19,7 +19,7 @@ enum ProtocolKind {
 
 #[derive(Args)]
 pub struct ProbeWallArgs {
-    /// The scene file (TOML): its [body_wall], dt and physics_substeps are used.
+    /// The scene file (TOML): its `[body_wall]`, dt and physics_substeps are used.
     scene: PathBuf,
     /// The prescribed deflection.
     #[arg(long, value_enum, default_value = "ramp-hold")]
@@ -58,7 +58,7 @@ pub struct ProbeWallArgs {
         default_value = "1,0,0"
     )]
     direction: Vec<f64>,
-    /// Output folder: <scene>-probe-<protocol>.csv (t, deflection, velocity, force) and .png.
+    /// Output folder: SCENE-probe-PROTOCOL.csv (t, deflection, velocity, force) and .png.
     #[arg(long, default_value = "out")]
     out: PathBuf,
     /// Do not draw the force–deflection plot.
