@@ -41,12 +41,7 @@ pub fn read_record(path: &Path) -> Result<Vec<Sample>, ExperimentError> {
         .comment(Some(b'#'))
         .from_path(path)
         .map_err(ExperimentError::csv(path))?;
-    let header: Vec<String> = reader
-        .headers()
-        .map_err(ExperimentError::csv(path))?
-        .iter()
-        .map(String::from)
-        .collect();
+    let header = crate::writers::csv_header(&mut reader, path)?;
     let col = |c: &str| crate::scene_sweep::column(path, &header, c);
     let (ct, cd, cf) = (col("t")?, col("deflection")?, col("force")?);
     let cv = header.iter().position(|h| h == "velocity");

@@ -407,12 +407,7 @@ impl Baseline {
             ));
         }
         let mut reader = csv::Reader::from_path(path).map_err(ExperimentError::csv(path))?;
-        let header: Vec<String> = reader
-            .headers()
-            .map_err(ExperimentError::csv(path))?
-            .iter()
-            .map(String::from)
-            .collect();
+        let header = crate::writers::csv_header(&mut reader, path)?;
         for c in ["scene", "expectation", "value"] {
             crate::scene_sweep::column(path, &header, c)?;
         }

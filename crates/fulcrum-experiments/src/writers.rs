@@ -293,3 +293,16 @@ pub fn write_rows<T: serde::Serialize>(
         .map_err(|e| ExperimentError::io(path)(e.into_error()))?;
     write_atomically(path, &bytes)
 }
+
+/// The header of a CSV being read, as owned names; an error names the file.
+pub fn csv_header<R: std::io::Read>(
+    reader: &mut csv::Reader<R>,
+    path: &Path,
+) -> Result<Vec<String>, ExperimentError> {
+    Ok(reader
+        .headers()
+        .map_err(ExperimentError::csv(path))?
+        .iter()
+        .map(String::from)
+        .collect())
+}

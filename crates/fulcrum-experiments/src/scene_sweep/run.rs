@@ -216,12 +216,7 @@ pub(crate) fn read_rows(
         text.truncate(keep);
     }
     let mut r = csv::ReaderBuilder::new().from_reader(text.as_bytes());
-    let header = r
-        .headers()
-        .map_err(ExperimentError::csv(path))?
-        .iter()
-        .map(String::from)
-        .collect();
+    let header = crate::writers::csv_header(&mut r, path)?;
     let rows = r
         .records()
         .collect::<Result<Vec<_>, _>>()
