@@ -159,12 +159,7 @@ impl QuasiLinearViscoelastic {
 
     /// Per term: its decay over `dt` and its gain on this step's change of `Fₑ`.
     fn factors(&self, dt: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
-        self.prony.iter().map(move |[g, tau]| {
-            let r = dt / tau;
-            // (1 − e^{−r})/r, → 1 for r → 0.
-            let gain = if r > 1e-12 { -(-r).exp_m1() / r } else { 1.0 };
-            ((-r).exp(), g * gain)
-        })
+        term_factors(&self.prony, dt)
     }
 
     fn memory(&self, k: usize) -> Vector3<f64> {
@@ -174,6 +169,16 @@ impl QuasiLinearViscoelastic {
             .copied()
             .unwrap_or_else(Vector3::zeros)
     }
+}
+
+/// Per Prony term `[g, τ]`: its decay over `dt` and its gain on a step's change of `Fₑ`.
+fn term_factors(prony: &[[f64; 2]], dt: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+    prony.iter().map(move |[g, tau]| {
+        let r = dt / tau;
+        // (1 − e^{−r})/r, → 1 for r → 0.
+        let gain = if r > 1e-12 { -(-r).exp_m1() / r } else { 1.0 };
+        ((-r).exp(), g * gain)
+    })
 }
 
 impl BodyWall for QuasiLinearViscoelastic {
@@ -200,16 +205,14 @@ impl BodyWall for QuasiLinearViscoelastic {
     fn advance(&mut self, s: &ShaftState, dt: f64) {
         let (fe, x) = self.elastic_world(s);
         let change = fe - self.state.elastic_world;
-        let memory: Vec<Vector3<f64>> = self
-            .factors(dt)
-            .enumerate()
-            .map(|(k, (decay, gain))| self.memory(k) * decay + change * gain)
-            .collect();
-        self.state = QlvState {
-            elastic_world: fe,
-            memory_world: memory,
-            deflection: x,
-        };
+        // In place: no allocation in the 1 kHz loop (the first step sizes the memory).
+        let memory = &mut self.state.memory_world;
+        memory.resize(self.prony.len(), Vector3::zeros());
+        for (m, (decay, gain)) in memory.iter_mut().zip(term_factors(&self.prony, dt)) {
+            *m = *m * decay + change * gain;
+        }
+        self.state.elastic_world = fe;
+        self.state.deflection = x;
     }
     fn stored_energy(&self, s: &ShaftState) -> f64 {
         let x = s.lateral_offset().norm();
