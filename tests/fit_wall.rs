@@ -80,7 +80,7 @@ fn cases() -> Vec<(Candidate, Vec<f64>, Protocol)> {
 fn every_model_fits_back_to_its_own_parameters_without_noise() {
     for (c, truth, protocol) in cases() {
         let samples = probe(c, &truth, protocol);
-        let f = fit(c, &samples);
+        let f = fit(c, &samples).expect("fits");
         // Noise-free data of the model itself: the optimum is the truth; LM stops within its
         // tolerances (1e-8 relative on the objective), far inside 1e-4 on each parameter.
         for (k, (p, t)) in f.params.iter().zip(&truth).enumerate() {
@@ -106,11 +106,12 @@ fn every_model_fits_back_within_its_standard_errors_with_noise() {
         for s in &mut samples {
             s.force += noise.sample(&mut rng);
         }
-        let f = fit(c, &samples);
+        let f = fit(c, &samples).expect("fits");
         // Unbiased least squares: each estimate within 5 of its standard errors of the truth
         // (a 5σ miss has odds of 6e-7 per parameter), and the errors themselves small: within
         // 5 % of each parameter (thousands of samples at 1 % noise).
         for (k, ((p, se), t)) in f.params.iter().zip(&f.std_errors).zip(&truth).enumerate() {
+            let se = &se.unwrap_or_else(|| panic!("{}: parameter {k} undetermined", c.name()));
             assert!(
                 (p - t).abs() <= 5.0 * se + 1e-12,
                 "{}: parameter {k} = {p} ± {se}, truth {t}",
@@ -136,7 +137,10 @@ fn every_model_fits_back_within_its_standard_errors_with_noise() {
 fn the_true_model_ranks_first_on_its_own_data() {
     for (c, truth, protocol) in cases() {
         let samples = probe(c, &truth, protocol);
-        let fits: Vec<_> = Candidate::ALL.iter().map(|&m| fit(m, &samples)).collect();
+        let fits: Vec<_> = Candidate::ALL
+            .iter()
+            .map(|&m| fit(m, &samples).expect("fits"))
+            .collect();
         let own = fits.iter().find(|f| f.candidate == c).expect("own fit");
         // Nested models (linear ⊂ exponential as δ₀ → ∞, SLS ⊂ QLV as δ₀ → ∞) may tie: no other
         // model explains the data better by more than the rounding of a perfect fit.
@@ -150,8 +154,37 @@ fn the_true_model_ranks_first_on_its_own_data() {
                 own.rms
             );
         }
-        // And the fitted model predicts the data.
+        // The fitted model's own prediction gives back the RMS the fit reports.
         let pred = predict(&c.model(&own.params), &samples);
-        assert_eq!(pred.len(), samples.len());
+        let rss: f64 = pred
+            .iter()
+            .zip(&samples)
+            .map(|(p, s)| (p - s.force).powi(2))
+            .sum();
+        let rms = (rss / samples.len() as f64).sqrt();
+        assert!(
+            (rms - own.rms).abs() <= 1e-9 * rms.max(1e-12),
+            "{rms} vs {}",
+            own.rms
+        );
+    }
+}
+
+/// What fit-wall.toml holds for each model reads back through the scene schema as exactly the
+/// fitted model, and passes the scene's checks: ready to paste.
+#[test]
+fn each_fitted_section_reads_back_as_its_model() {
+    for (c, truth, protocol) in cases() {
+        let samples = probe(c, &truth, protocol);
+        let f = fit(c, &samples).expect("fits");
+        let text = f.toml();
+        let table: toml::Table = text.parse().unwrap_or_else(|e| panic!("{text}: {e}"));
+        assert_eq!(table.len(), 1, "{text}");
+        let section: BodyWallSection = table["body_wall"]
+            .clone()
+            .try_into()
+            .unwrap_or_else(|e| panic!("{text}: {e}"));
+        assert_eq!(section.validate(), Ok(()), "{text}");
+        assert_eq!(section.lateral, c.model(&f.params), "{text}");
     }
 }

@@ -173,6 +173,20 @@ fn protocols_are_checked_and_shaped() {
             .to_string()
             .contains("--frequency")
     );
+    // A long hold at the finest dt is refused before anything is reserved (1e10 samples).
+    let long = Protocol::RampHold {
+        amplitude: 0.001,
+        ramp: 0.1,
+        hold: 1e4,
+    };
+    let wall = section(LateralModel::Linear(LinearSpringDamper {
+        stiffness: 2000.0,
+        damping: 0.0,
+    }));
+    let e = probe_wall(&wall, &long, 1e-6, 1, -Vector3::z_axis(), Vector3::x())
+        .expect_err("1e10 samples")
+        .to_string();
+    assert!(e.contains("samples"), "{e}");
 }
 
 #[test]

@@ -326,6 +326,16 @@ fn a_baseline_holds_exact_values_and_catches_an_injected_regression() {
     assert_eq!(n, 14, "7 expectations of circle.toml × 2 scenes");
     let baseline = Baseline::load(&file).expect("loads");
     assert_eq!(baseline, Baseline::of(&first), "read back to the same bits");
+    // A shard saving only its scene keeps the other scene's rows whole (quantity, estimator,
+    // statistic and value), so the file reads back as the full baseline.
+    let sharded = tmp.path().join("sharded.csv");
+    Baseline::save(&sharded, &first[..1], Some(&baseline)).expect("saves");
+    assert_eq!(Baseline::load(&sharded).expect("loads"), baseline);
+    assert_eq!(
+        std::fs::read(&sharded).expect("reads"),
+        std::fs::read(&file).expect("reads"),
+        "the same file byte for byte"
+    );
     // Same scenes, same seeds: every value within any tolerance, even 0.
     let again = run_scene_tests(&scenes, &opts, None, &never, |_| {}, |_| {}).expect("runs");
     for c in report_cases(&again, Some((&baseline, Tolerance::Absolute(0.0)))) {

@@ -30,8 +30,8 @@ pub struct Sample {
 
 /// The fewest samples a fit takes, and the most.
 pub const MIN_SAMPLES: usize = 10;
-/// The most samples read.
-pub const MAX_SAMPLES: usize = 10_000_000;
+/// The most samples read (1000 s at 1 kHz): each model's Jacobian holds samples × parameters.
+pub const MAX_SAMPLES: usize = 1_000_000;
 
 /// Reads `t, deflection, force` (and `velocity`, else derived by central differences); an error
 /// names the file and line. Refuses too few points, no motion, time not increasing.
@@ -77,7 +77,7 @@ pub fn read_record(path: &Path) -> Result<Vec<Sample>, ExperimentError> {
             return Err(ExperimentError::param(
                 &path.display().to_string(),
                 format!("more than {MAX_SAMPLES} rows"),
-                "a record of at most 10 million rows",
+                "a record of at most 1 million rows",
             ));
         }
     }
@@ -273,7 +273,10 @@ impl Candidate {
         });
         let k = (num / den).abs().max(1.0);
         let dmax = s.iter().map(|x| x.deflection.abs()).fold(0.0, f64::max);
-        let span = (s[s.len() - 1].t - s[0].t).max(1e-3);
+        let span = match (s.first(), s.last()) {
+            (Some(a), Some(b)) => (b.t - a.t).max(1e-3),
+            _ => 1.0,
+        };
         match self {
             Self::Linear => vec![k, 0.0],
             Self::Exponential => vec![k.ln(), dmax.ln(), 0.0],
@@ -374,8 +377,9 @@ pub struct Fit {
     pub candidate: Candidate,
     /// Natural parameters, in [`Candidate::parameters`] order.
     pub params: Vec<f64>,
-    /// Their standard errors (from the Jacobian at the optimum; NaN where it is singular).
-    pub std_errors: Vec<f64>,
+    /// Their standard errors (from the Jacobian at the optimum; `None` where it is singular, a
+    /// parameter the data do not determine).
+    pub std_errors: Vec<Option<f64>>,
     /// RMS residual, N.
     pub rms: f64,
     /// Akaike's information criterion, `n ln(RSS/n) + 2p`.
@@ -387,45 +391,39 @@ pub struct Fit {
 }
 
 impl Fit {
-    /// The `[body_wall]` line for a scene.
+    /// The fitted `[body_wall]` section as TOML, written by the scene schema itself (so it reads
+    /// back as exactly this model; a damping the noise drove below 0 is written as 0).
     pub fn toml(&self) -> String {
-        let p = &self.params;
-        match self.candidate {
-            Candidate::Linear => format!(
-                "lateral = {{ kind = \"linear\", stiffness = {:?}, damping = {:?} }}",
-                p[0],
-                p[1].max(0.0)
-            ),
-            Candidate::Exponential => format!(
-                "lateral = {{ kind = \"exponential\", stiffness = {:?}, length = {:?}, damping = {:?} }}",
-                p[0],
-                p[1],
-                p[2].max(0.0)
-            ),
-            Candidate::StandardLinearSolid => format!(
-                "lateral = {{ kind = \"standard-linear-solid\", stiffness_equilibrium = {:?}, stiffness_maxwell = {:?}, relaxation_time = {:?} }}",
-                p[0], p[1], p[2]
-            ),
-            Candidate::HuntCrossley => format!(
-                "lateral = {{ kind = \"hunt-crossley\", stiffness = {:?}, exponent = {:?}, damping = {:?} }}",
-                p[0],
-                p[1],
-                p[2].max(0.0)
-            ),
-            Candidate::QuasiLinearViscoelastic => format!(
-                "lateral = {{ kind = \"quasi-linear-viscoelastic\", elastic = \"exponential\", stiffness = {:?}, length = {:?}, g_infinity = {:?}, prony = [[{:?}, {:?}]] }}",
-                p[0],
-                p[1],
-                p[2],
-                1.0 - p[2],
-                p[3]
-            ),
+        #[derive(serde::Serialize)]
+        struct Scene<'a> {
+            body_wall: &'a BodyWallSection,
+        }
+        let params: Vec<f64> = self
+            .candidate
+            .parameters()
+            .iter()
+            .zip(&self.params)
+            .map(|((name, _), p)| if *name == "damping" { p.max(0.0) } else { *p })
+            .collect();
+        let section = BodyWallSection {
+            lateral: self.candidate.model(&params),
+            inclination: None,
+            axial_friction: None,
+            anisotropy: None,
+        };
+        match toml::to_string(&Scene {
+            body_wall: &section,
+        }) {
+            Ok(text) => text,
+            // The schema serialises every model; failing here would be a broken invariant.
+            Err(e) => format!("# (not written: {e})\n"),
         }
     }
 }
 
-/// Fits `candidate` to `samples`.
-pub fn fit(candidate: Candidate, samples: &[Sample]) -> Fit {
+/// Fits `candidate` to `samples` (from [`read_record`]); an error says why the model could not be
+/// evaluated (no finite prediction anywhere the optimiser went).
+pub fn fit(candidate: Candidate, samples: &[Sample]) -> Result<Fit, String> {
     let scale = samples
         .iter()
         .map(|s| s.force.abs())
@@ -444,25 +442,32 @@ pub fn fit(candidate: Candidate, samples: &[Sample]) -> Fit {
     let n = samples.len() as f64;
     let np = problem.u.len();
     let (params, dp) = candidate.natural(problem.u.as_slice());
-    let r = problem.residuals();
-    let rss = r
-        .as_ref()
-        .map_or(f64::NAN, |r| r.norm_squared() * scale * scale);
+    let Some(r) = problem.residuals() else {
+        return Err(format!(
+            "{}: no finite prediction at the parameters reached ({:?})",
+            candidate.name(),
+            report.termination
+        ));
+    };
+    let rss = r.norm_squared() * scale * scale;
     let std_errors = match (problem.jacobian(), n > np as f64) {
         (Some(j), true) => {
             let s2 = rss / (scale * scale) / (n - np as f64);
             match (j.transpose() * &j).try_inverse() {
                 Some(c) => (0..np)
-                    .map(|k| (c[(k, k)] * s2).max(0.0).sqrt() * dp[k].abs())
+                    .map(|k| {
+                        let se = (c[(k, k)] * s2).sqrt() * dp[k].abs();
+                        se.is_finite().then_some(se)
+                    })
                     .collect(),
-                None => vec![f64::NAN; np],
+                None => vec![None; np],
             }
         }
-        _ => vec![f64::NAN; np],
+        _ => vec![None; np],
     };
     // A perfect fit has RSS 0: the criteria then take the floor of f64 (they rank, not measure).
     let ln_sigma2 = (rss / n).max(1e-300).ln();
-    Fit {
+    Ok(Fit {
         candidate,
         params,
         std_errors,
@@ -470,5 +475,5 @@ pub fn fit(candidate: Candidate, samples: &[Sample]) -> Fit {
         aic: n * ln_sigma2 + 2.0 * np as f64,
         bic: n * ln_sigma2 + np as f64 * n.ln(),
         converged: report.termination.was_successful(),
-    }
+    })
 }

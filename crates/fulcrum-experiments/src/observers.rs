@@ -285,12 +285,12 @@ impl SummaryObserver {
         // window) has no row: a summary never reports NaN as a result.
         for (l, a) in bank.fulcrum_labels().zip(&self.fulcrum) {
             if a.stats().samples > 0 {
-                rows.push(row(a, "fulcrum_error_m", l));
+                rows.push(row(a, Quantity::FulcrumError.name(), l));
             }
         }
         for (l, a) in bank.tip_labels().zip(&self.tips) {
             if a.stats().samples > 0 {
-                rows.push(row(a, "tip_error_m", l));
+                rows.push(row(a, Quantity::TipError.name(), l));
             }
         }
         for (q, a) in WORLD_QUANTITIES.iter().zip(&self.world) {

@@ -14,6 +14,9 @@ use fulcrum_sim::body_wall::{BodyWallSection, ShaftState};
 use nalgebra::{Point3, Unit, Vector3};
 use serde::Serialize;
 
+/// The most samples a probe records.
+pub const MAX_PROBE_SAMPLES: usize = 10_000_000;
+
 /// A prescribed deflection against time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Protocol {
@@ -186,8 +189,16 @@ pub fn probe_wall(
             "a direction with a part across the instrument axis",
         )
     })?;
+    let steps = (protocol.duration() / dt).round().max(1.0);
+    if steps > MAX_PROBE_SAMPLES as f64 {
+        return Err(ExperimentError::param(
+            "duration / dt",
+            format!("{steps:e} samples"),
+            "at most 1e7 samples (shorten --hold, --cycles or --steps)",
+        ));
+    }
+    let steps = steps as u64;
     let mut wall = section.build(axis_world);
-    let steps = (protocol.duration() / dt).round().max(1.0) as u64;
     let sub_dt = dt / substeps as f64;
     // The wrist 0.25 m above the incision along the axis, moved sideways with the probe.
     let shaft = |t: f64| {

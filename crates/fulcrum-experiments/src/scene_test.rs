@@ -295,7 +295,15 @@ impl std::fmt::Display for Tolerance {
 /// The checked values of a previous run, by scene name and expectation name.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Baseline {
-    values: BTreeMap<(String, String), f64>,
+    /// By (scene, expectation): the value and what it is (quantity, estimator, statistic), so
+    /// a row kept from an earlier file is written back whole.
+    values: BTreeMap<(String, String), Entry>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Entry {
+    about: [String; 3],
+    value: f64,
 }
 
 /// The header of a baseline CSV.
@@ -312,6 +320,12 @@ pub const BASELINE_COLUMNS: [&str; 6] = [
 struct BaselineRow {
     scene: String,
     expectation: String,
+    #[serde(default)]
+    quantity: String,
+    #[serde(default)]
+    estimator: String,
+    #[serde(default)]
+    statistic: String,
     value: f64,
 }
 
@@ -321,8 +335,14 @@ impl Baseline {
         let mut values = BTreeMap::new();
         for r in results {
             for c in r.checks() {
-                if let Some(v) = c.value {
-                    values.insert((r.name.clone(), c.id.clone()), v);
+                if let Some(value) = c.value {
+                    let e = &c.expectation;
+                    let about = [
+                        c.quantity.name().to_string(),
+                        e.estimator.clone().unwrap_or_else(|| "-".into()),
+                        e.statistic.name().to_string(),
+                    ];
+                    values.insert((r.name.clone(), c.id.clone()), Entry { about, value });
                 }
             }
         }
@@ -331,7 +351,9 @@ impl Baseline {
 
     /// The baseline value of expectation `id` of scene `scene`.
     pub fn get(&self, scene: &str, id: &str) -> Option<f64> {
-        self.values.get(&(scene.to_owned(), id.to_owned())).copied()
+        self.values
+            .get(&(scene.to_owned(), id.to_owned()))
+            .map(|e| e.value)
     }
 
     /// How many values it holds.
@@ -354,39 +376,20 @@ impl Baseline {
     ) -> Result<usize, ExperimentError> {
         let run: std::collections::BTreeSet<&str> =
             results.iter().map(|r| r.name.as_str()).collect();
-        let mut rows: BTreeMap<(String, String), [String; 4]> = BTreeMap::new();
+        let mut rows = Baseline::of(results).values;
         if let Some(k) = keep {
-            for ((scene, id), v) in &k.values {
-                if !run.contains(scene.as_str()) {
-                    rows.insert(
-                        (scene.clone(), id.clone()),
-                        [String::new(), String::new(), String::new(), v.to_string()],
-                    );
-                }
-            }
-        }
-        for r in results {
-            for c in r.checks() {
-                if let Some(v) = c.value {
-                    let e = &c.expectation;
-                    rows.insert(
-                        (r.name.clone(), c.id.clone()),
-                        [
-                            c.quantity.name().to_string(),
-                            e.estimator.clone().unwrap_or_else(|| "-".into()),
-                            e.statistic.name().to_string(),
-                            v.to_string(),
-                        ],
-                    );
+            for (key, entry) in &k.values {
+                if !run.contains(key.0.as_str()) {
+                    rows.insert(key.clone(), entry.clone());
                 }
             }
         }
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(BASELINE_COLUMNS)
             .map_err(ExperimentError::csv(path))?;
-        for ((scene, id), fields) in &rows {
-            let [q, est, stat, v] = fields;
-            w.write_record([scene, id, q, est, stat, v])
+        for ((scene, id), Entry { about, value }) in &rows {
+            let [q, est, stat] = about;
+            w.write_record([scene, id, q, est, stat, &value.to_string()])
                 .map_err(ExperimentError::csv(path))?;
         }
         let bytes = w
@@ -423,8 +426,12 @@ impl Baseline {
                     value: row.value.to_string(),
                 });
             }
+            let entry = Entry {
+                about: [row.quantity, row.estimator, row.statistic],
+                value: row.value,
+            };
             if values
-                .insert((row.scene.clone(), row.expectation.clone()), row.value)
+                .insert((row.scene.clone(), row.expectation.clone()), entry)
                 .is_some()
             {
                 return Err(ExperimentError::param(

@@ -304,16 +304,6 @@ impl Expectation {
         s
     }
 
-    /// The bounds as text: `< 0.0005`, `> 0.3`, `in (0, 1)`, `none` (tracked for baselines).
-    pub fn bound_text(&self) -> String {
-        match (self.above, self.below) {
-            (Some(a), Some(b)) => format!("in ({a}, {b})"),
-            (None, Some(b)) => format!("< {b}"),
-            (Some(a), None) => format!("> {a}"),
-            (None, None) => "none".into(),
-        }
-    }
-
     /// Checks the table against what the scene offers.
     pub fn validate(&self, offer: &Offer) -> Result<Quantity, ExpectationError> {
         let err = |field: &'static str, value: String, requirement: String| ExpectationError {
@@ -555,7 +545,6 @@ mod tests {
         );
         assert_eq!(e.validate(&offer()), Ok(Quantity::FulcrumError));
         assert_eq!(e.id(), "mean fulcrum_error_m of ekf / dong20 after 5 s");
-        assert_eq!(e.bound_text(), "< 0.5");
         assert_eq!(
             e.window(),
             Window::Times {

@@ -39,8 +39,19 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
     let samples = read_record(&args.data)?;
     fulcrum_experiments::scene_run::prepare_out_dir(&args.out)?;
     let started = std::time::Instant::now();
-    let mut fits: Vec<Fit> = candidates.par_iter().map(|&c| fit(c, &samples)).collect();
+    let results: Vec<Result<Fit, String>> =
+        candidates.par_iter().map(|&c| fit(c, &samples)).collect();
     let elapsed = started.elapsed().as_secs_f64();
+    let (mut fits, failed): (Vec<Fit>, Vec<String>) =
+        results
+            .into_iter()
+            .fold((Vec::new(), Vec::new()), |(mut ok, mut bad), r| {
+                match r {
+                    Ok(f) => ok.push(f),
+                    Err(e) => bad.push(e),
+                }
+                (ok, bad)
+            });
     fits.sort_by(|a, b| a.aic.total_cmp(&b.aic));
     let best_aic = fits.first().map_or(0.0, |f| f.aic);
     outln!(
@@ -61,18 +72,33 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
     );
     let mut csv = String::from("rank,model,parameter,value,std_error,rms_n,aic,bic,converged\n");
     let mut toml = format!(
-        "# [body_wall] sections fitted to {} ({} samples), best first by AIC.\n# Paste one into a scene's [body_wall] (or a scenes/walls/ file for --set-file).\n",
+        "# [body_wall] sections fitted to {} ({} samples), best first by AIC.\n# Paste one into a scene (it replaces the scene's [body_wall]) or keep it as a file for --set-file.\n",
         args.data.display(),
         samples.len()
     );
     for (rank, f) in fits.iter().enumerate() {
-        let params: Vec<String> = f
+        let mut shown = Vec::new();
+        for ((name, unit), (p, se)) in f
             .candidate
             .parameters()
             .iter()
             .zip(f.params.iter().zip(&f.std_errors))
-            .map(|((name, unit), (p, se))| format!("{name} = {p:.5e} ± {se:.2e} {unit}"))
-            .collect();
+        {
+            // A standard error the data do not determine is "undetermined", never NaN.
+            let se_text = se.map_or("undetermined".into(), |se| format!("{se:.2e}"));
+            shown.push(format!("{name} = {p:.5e} ± {se_text} {unit}"));
+            let _ = writeln!(
+                csv,
+                "{},{},{name},{p:?},{},{:?},{:?},{:?},{}",
+                rank + 1,
+                f.candidate.name(),
+                se.map_or(String::new(), |se| format!("{se:?}")),
+                f.rms,
+                f.aic,
+                f.bic,
+                f.converged
+            );
+        }
         outln!(
             "{:>4}  {:<26} {:>12.5e} {:>12.1} {:>12.1} {:>8.1}  {}{}",
             rank + 1,
@@ -81,52 +107,41 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
             f.aic,
             f.bic,
             f.aic - best_aic,
-            params.join(", "),
+            shown.join(", "),
             if f.converged {
                 ""
             } else {
                 " (did not converge)"
             }
         );
-        for ((name, _), (p, se)) in f
-            .candidate
-            .parameters()
-            .iter()
-            .zip(f.params.iter().zip(&f.std_errors))
-        {
-            let _ = writeln!(
-                csv,
-                "{},{},{name},{p:?},{se:?},{:?},{:?},{:?},{}",
-                rank + 1,
-                f.candidate.name(),
-                f.rms,
-                f.aic,
-                f.bic,
-                f.converged
-            );
-        }
         // A parameter that ran off to infinity (a nested model's limit: δ₀ → ∞ is no stiffening)
-        // would not pass a scene's checks: said, and the line commented out.
+        // would not pass a scene's checks: said, and the section commented out.
         let runaway = f
             .params
             .iter()
             .any(|p| !(p.abs() <= fulcrum_sim::scene::MAX_MAGNITUDE));
-        let line = if runaway {
+        let section = if runaway {
+            let commented: String = f.toml().lines().map(|l| format!("# {l}\n")).collect();
             format!(
-                "# a parameter ran off to infinity: the data do not show what this model adds (its\n# limit is a simpler model above); not usable as is:\n# {}",
-                f.toml()
+                "# a parameter ran off to infinity: the data do not show what this model adds (its\n# limit is a simpler model above); not usable as is:\n{commented}"
             )
         } else {
             f.toml()
         };
         let _ = writeln!(
             toml,
-            "\n# {}. {} (RMS {:.4e} N, AIC {:.1})\n[body_wall]\n{line}",
+            "\n# {}. {} (RMS {:.4e} N, AIC {:.1})\n{section}",
             rank + 1,
             f.candidate.name(),
             f.rms,
             f.aic,
         );
+    }
+    for e in &failed {
+        outln!("  not fitted: {e}");
+    }
+    if fits.is_empty() {
+        anyhow::bail!("{}: no model could be fitted", args.data.display());
     }
     let csv_path = args.out.join("fit-wall.csv");
     fulcrum_experiments::writers::write_atomically(&csv_path, csv.as_bytes())?;

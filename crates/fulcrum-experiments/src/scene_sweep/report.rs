@@ -4,6 +4,7 @@ use super::*;
 use crate::ExperimentError;
 use crate::plot::plot_lines;
 use crate::stats::Spread;
+use fulcrum_sim::expect::Quantity;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -84,11 +85,13 @@ pub fn plot_sweep_cells(
             continue;
         }
         for quantity in [
-            "fulcrum_error_m",
-            "tip_error_m",
-            "wall_penetration_true_m",
-            "stop_distance_m",
-        ] {
+            Quantity::FulcrumError,
+            Quantity::TipError,
+            Quantity::WallPenetrationTrue,
+            Quantity::StopDistance,
+        ]
+        .map(Quantity::name)
+        {
             let mut by_label: BTreeMap<&str, BTreeMap<u64, (f64, f64, usize)>> = BTreeMap::new();
             for c in cells.iter().filter(|c| c.quantity == quantity) {
                 let x: f64 = c.values[k].parse().unwrap_or(f64::NAN);

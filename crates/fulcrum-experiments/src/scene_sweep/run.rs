@@ -80,7 +80,8 @@ pub(crate) fn run_lines(
         let mut rec = csv::StringRecord::new();
         prefix(&mut rec);
         let d = num(d);
-        for f in ["stop_distance_m", "-", &d, &d, &d, "1", &planned] {
+        let quantity = fulcrum_sim::expect::Quantity::StopDistance.name();
+        for f in [quantity, "-", &d, &d, &d, "1", &planned] {
             rec.push_field(f);
         }
         lines.push(rec);
