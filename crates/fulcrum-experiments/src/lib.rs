@@ -25,6 +25,7 @@ pub mod replay;
 pub mod scene_run;
 pub mod scene_sweep;
 pub mod scene_test;
+pub mod spin_pool;
 pub mod stats;
 pub mod sweep;
 pub mod trace;

@@ -74,14 +74,42 @@ def env_steps(n: int, wrapped: bool) -> float:
     return (time.perf_counter() - t0) / n * 1e6
 
 
-def vector_rate(num_envs: int, n: int) -> float:
-    env = fulcrum.envs.HapticWallVector(num_envs=num_envs)
+def vector_env(num_envs: int, parallel: bool = True):
+    env = fulcrum.envs.HapticWallVector(num_envs=num_envs, parallel=parallel)
     env.reset(seed=0)
     a = np.tile(np.array([0.5, 0.0, -1.0]), (num_envs, 1))
-    t0 = time.perf_counter()
-    for _ in range(n):
+    for _ in range(20):
         env.step(a)
-    return num_envs * n / (time.perf_counter() - t0)
+    return env, a
+
+
+def vector_burst(env, a, seconds: float = 0.15) -> float:
+    """Steps per second (worlds x steps) of the vector env over about ``seconds``."""
+    n, t0 = 0, time.perf_counter()
+    while True:
+        for _ in range(10):
+            env.step(a)
+        n += 10
+        elapsed = time.perf_counter() - t0
+        if elapsed > seconds:
+            return env.num_envs * n / elapsed
+
+
+def vector_scaling(rounds: int) -> tuple[float, float, float]:
+    """16 worlds against 1, in short interleaved bursts (1 world, 16 worlds, 1 world): this VM's
+    speed drifts by tens of % over seconds, so each 16-world burst is compared with the 1-world
+    bursts around it. Returns the medians of (1 world's steps/s, 16 worlds' steps/s, their
+    ratio)."""
+    one, sixteen = vector_env(1), vector_env(16)
+    ones, sixteens, ratios = [], [], []
+    for _ in range(rounds):
+        before = vector_burst(*one)
+        s = vector_burst(*sixteen)
+        after = vector_burst(*one)
+        ones.append((before + after) / 2)
+        sixteens.append(s)
+        ratios.append(s / ones[-1])
+    return statistics.median(ones), statistics.median(sixteens), statistics.median(ratios)
 
 
 def two_process_scaling(seconds: float) -> float:
@@ -141,11 +169,10 @@ def main() -> None:
     rows.append(("  above the Rust step (World.run), µs", step - py_run))
     rows.append(("HapticWall-v0 env step via gym.make, µs", median_of(lambda: env_steps(20000, True), r)))
     rows.append(("HapticWall env step, bare, µs", median_of(lambda: env_steps(20000, False), r)))
-    one = median_of(lambda: vector_rate(1, 5000), r)
-    sixteen = median_of(lambda: vector_rate(16, 1000), r)
+    one, sixteen, ratio = vector_scaling(8 * r)
     rows.append(("vector env, 1 world, steps/s", one))
     rows.append(("vector env, 16 worlds, steps/s", sixteen))
-    rows.append(("  16 worlds / 1 world", sixteen / one))
+    rows.append(("  16 worlds / 1 world (interleaved bursts)", ratio))
     rows.append(("two processes / one (the machine's ceiling)", median_of(lambda: two_process_scaling(10.0), r)))
     mj = median_of(lambda: mujoco_steps(20000), r) if mujoco_steps(10) is not None else None
     rows.append(("MuJoCo achilles.urdf + Python control and wall, µs", mj if mj is not None else float("nan")))

@@ -18,7 +18,6 @@ mod errors;
 mod estimators;
 mod models;
 mod scene;
-mod spin;
 mod vector;
 mod world;
 

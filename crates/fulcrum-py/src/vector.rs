@@ -9,7 +9,7 @@
 
 use crate::errors::{bad_argument, world_error};
 use crate::scene::PyScene;
-use crate::spin::SpinWorker;
+use fulcrum_experiments::spin_pool::SpinPool;
 use fulcrum_sim::agent::{Gesture, StopCriterion, VibrationMonitor};
 use fulcrum_sim::run::Runner;
 use fulcrum_sim::scene::Scene;
@@ -390,40 +390,50 @@ fn derive_seed(base: u64, index: usize, episode: u64) -> u64 {
     fulcrum_experiments::kinematic::run_seed(base, index, episode as usize)
 }
 
+/// What one world of the vector does in the next batch.
+#[derive(Debug, Clone, Copy)]
+enum Order {
+    /// A step with this action.
+    Step([f64; 3]),
+    /// The next-step autoreset (or `reset()`): the world built again with this seed.
+    Reset(u64),
+}
+
+type Outcome = Result<(f64, bool, bool), fulcrum_sim::world::WorldError>;
+
+/// One world of the vector with its part of a batch: the order in, the outcome and the
+/// observation out (written by whichever thread stepped it).
+struct Slot {
+    env: EnvCore,
+    order: Order,
+    /// (reward, terminated, truncated) of the last batch, or the error of its reset; `None`
+    /// until the batch has run this slot.
+    outcome: Option<Outcome>,
+    obs: Vec<f64>,
+}
+
+fn carry_out(s: &mut Slot) {
+    s.outcome = Some(match s.order {
+        Order::Step(a) => Ok(s.env.step(&a)),
+        Order::Reset(seed) => s.env.reset(seed).map(|()| (0.0, false, false)),
+    });
+    s.env.observe(&mut s.obs);
+}
+
 /// N environments of one task stepped in parallel inside Rust (Gymnasium 1.x vector semantics:
 /// next-step autoreset).
 #[pyclass(name = "_VectorCore", module = "fulcrum")]
 pub struct PyVectorCore {
-    // A Mutex only to make the class Sync: `&mut self` methods reach it with `get_mut`.
-    envs: Mutex<Vec<EnvCore>>,
+    /// The worlds; with `parallel`, a helper thread steps part of each batch (see `spin.rs`).
+    pool: SpinPool<Slot>,
     needs_reset: Vec<bool>,
     episodes: Vec<u64>,
     base_seed: u64,
     labels: Vec<String>,
     path: PathBuf,
-    /// Steps the second half of the worlds while the calling thread steps the first (None
-    /// with one world or one core).
-    worker: Option<SpinWorker>,
+    dim: usize,
+    max_steps: u64,
 }
-
-/// One world's part of a vector step: the next-step autoreset, or a step with its action.
-fn advance(
-    e: &mut EnvCore,
-    index: usize,
-    needs_reset: bool,
-    episode: u64,
-    base: u64,
-    action: &[f64; 3],
-) -> Result<(f64, bool, bool), fulcrum_sim::world::WorldError> {
-    if needs_reset {
-        e.reset(derive_seed(base, index, episode))?;
-        Ok((0.0, false, false))
-    } else {
-        Ok(e.step(action))
-    }
-}
-
-type StepResults = Vec<Result<(f64, bool, bool), fulcrum_sim::world::WorldError>>;
 
 #[pymethods]
 impl PyVectorCore {
@@ -454,28 +464,38 @@ impl PyVectorCore {
                     .collect::<Result<Vec<_>, _>>()
             })
             .map_err(|e| world_error(py, &e, &scene.path))?;
+        let (dim, max_steps) = (envs[0].dim, envs[0].max_steps);
+        let slots = envs
+            .into_iter()
+            .map(|env| {
+                let mut obs = vec![0.0; dim];
+                env.observe(&mut obs);
+                Slot {
+                    env,
+                    order: Order::Step([0.0; 3]),
+                    outcome: None,
+                    obs,
+                }
+            })
+            .collect();
+        let helper = parallel && std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
         Ok(Self {
+            pool: SpinPool::new(slots, carry_out, helper)
+                .map_err(|e| crate::errors::runtime(&e))?,
             needs_reset: vec![false; num_envs],
             episodes: vec![0; num_envs],
-            envs: Mutex::new(envs),
             base_seed,
             labels,
             path: scene.path.clone(),
-            worker: if parallel
-                && num_envs > 1
-                && std::thread::available_parallelism().is_ok_and(|n| n.get() > 1)
-            {
-                Some(SpinWorker::new().map_err(|e| crate::errors::runtime(&e))?)
-            } else {
-                None
-            },
+            dim,
+            max_steps,
         })
     }
 
     /// Observation length.
     #[getter]
-    fn dim(&mut self) -> usize {
-        self.envs_mut().first().map_or(0, |e| e.dim)
+    fn dim(&self) -> usize {
+        self.dim
     }
 
     /// Labels of the fulcrum estimates in the observation.
@@ -486,8 +506,8 @@ impl PyVectorCore {
 
     /// Steps of an episode before truncation.
     #[getter]
-    fn max_steps(&mut self) -> u64 {
-        self.envs_mut().first().map_or(0, |e| e.max_steps)
+    fn max_steps(&self) -> u64 {
+        self.max_steps
     }
 
     /// Resets every environment (seeds derived from `seed`, or the next episode's); returns
@@ -504,16 +524,12 @@ impl PyVectorCore {
         } else {
             self.episodes.iter_mut().for_each(|e| *e += 1);
         }
-        let (base, episodes) = (self.base_seed, self.episodes.clone());
-        let envs = self.envs_mut();
-        let result: Result<(), fulcrum_sim::world::WorldError> = py.detach(|| {
-            envs.par_iter_mut()
-                .enumerate()
-                .try_for_each(|(i, e)| e.reset(derive_seed(base, i, episodes[i])))
-        });
-        if let Err(e) = result {
-            let path = self.envs_mut()[0].path.clone();
-            return Err(world_error(py, &e, &path));
+        for (i, &episode) in self.episodes.iter().enumerate() {
+            self.order(i, Order::Reset(derive_seed(self.base_seed, i, episode)));
+        }
+        self.run(py)?;
+        for i in 0..self.pool.len() {
+            self.outcome(py, i)?;
         }
         self.needs_reset.iter_mut().for_each(|r| *r = false);
         self.observations(py)
@@ -533,76 +549,23 @@ impl PyVectorCore {
         Bound<'py, PyArray1<bool>>,
         Bound<'py, PyArray1<bool>>,
     )> {
-        let n = self.envs_mut().len();
+        let n = self.pool.len();
         let a = action_rows(&actions, n)?;
-        let base = self.base_seed;
-        for (i, r) in self.needs_reset.iter().enumerate() {
-            if *r {
+        for (i, action) in a.into_iter().enumerate() {
+            let order = if self.needs_reset[i] {
                 self.episodes[i] += 1;
-            }
+                Order::Reset(derive_seed(self.base_seed, i, self.episodes[i]))
+            } else {
+                Order::Step(action)
+            };
+            self.order(i, order);
         }
-        let episodes = self.episodes.clone();
-        let needs = self.needs_reset.clone();
-        let envs = self.envs.get_mut().unwrap_or_else(|p| p.into_inner());
-        let worker = self.worker.as_ref();
-        let results: StepResults = py.detach(|| {
-            let mine = |envs: &mut [EnvCore], from: usize| -> StepResults {
-                envs.iter_mut()
-                    .enumerate()
-                    .map(|(k, e)| {
-                        let i = from + k;
-                        advance(e, i, needs[i], episodes[i], base, &a[i])
-                    })
-                    .collect()
-            };
-            let Some(worker) = worker else {
-                return mine(envs, 0);
-            };
-            // The second half goes to the helper in jobs of two worlds (their Vecs move there and
-            // back: no copy of a world); the caller takes over the jobs it has not started.
-            let half = n.div_ceil(2);
-            let mut rest = envs.split_off(half);
-            let mut jobs: Vec<Box<dyn FnOnce() -> (Vec<EnvCore>, StepResults) + Send>> = Vec::new();
-            let mut from = half;
-            while !rest.is_empty() {
-                let tail = rest.split_off(rest.len().min(2));
-                let mut chunk = std::mem::replace(&mut rest, tail);
-                let (needs_c, episodes_c, a_c) = (
-                    needs[from..from + chunk.len()].to_vec(),
-                    episodes[from..from + chunk.len()].to_vec(),
-                    a[from..from + chunk.len()].to_vec(),
-                );
-                let first = from;
-                from += chunk.len();
-                jobs.push(Box::new(move || {
-                    let r: StepResults = chunk
-                        .iter_mut()
-                        .enumerate()
-                        .map(|(k, e)| {
-                            advance(e, first + k, needs_c[k], episodes_c[k], base, &a_c[k])
-                        })
-                        .collect();
-                    (chunk, r)
-                }));
-            }
-            let (there, mut here) = worker.run_all(jobs, || mine(envs, 0));
-            for done in there {
-                match done {
-                    Some((mut back, r)) => {
-                        envs.append(&mut back);
-                        here.extend(r);
-                    }
-                    // A world's step panicked: a broken invariant; its worlds are lost with it.
-                    None => panic!("a vector step job failed"),
-                }
-            }
-            here
-        });
+        self.run(py)?;
         let mut rewards = Vec::with_capacity(n);
         let mut terminated = Vec::with_capacity(n);
         let mut truncated = Vec::with_capacity(n);
-        for (i, r) in results.into_iter().enumerate() {
-            let (rw, te, tr) = r.map_err(|e| world_error(py, &e, &self.path))?;
+        for i in 0..n {
+            let (rw, te, tr) = self.outcome(py, i)?;
             rewards.push(rw);
             terminated.push(te);
             truncated.push(tr);
@@ -617,27 +580,56 @@ impl PyVectorCore {
     }
 
     /// The info of environment `index` (the truth, the episode's state).
-    fn info<'py>(&mut self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
-        self.envs_mut()
-            .get(index)
-            .ok_or_else(|| bad_argument("index", index, "below num_envs"))?
-            .info(py)
+    fn info<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        if index >= self.pool.len() {
+            return Err(bad_argument("index", index, "below num_envs"));
+        }
+        self.pool.item(index).env.info(py)
     }
 }
 
 impl PyVectorCore {
-    fn envs_mut(&mut self) -> &mut Vec<EnvCore> {
-        self.envs.get_mut().unwrap_or_else(|p| p.into_inner())
+    fn order(&self, i: usize, order: Order) {
+        let mut slot = self.pool.item(i);
+        slot.order = order;
+        slot.outcome = None;
     }
 
-    fn observations<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let envs = self.envs_mut();
-        let dim = envs.first().map_or(0, |e| e.dim);
-        let mut flat = vec![0.0; envs.len() * dim];
-        for (e, row) in envs.iter().zip(flat.chunks_mut(dim.max(1))) {
-            e.observe(row);
+    /// The batch, with the GIL released; a panic in a world's step (a broken invariant) comes
+    /// back as a `RuntimeError`, and the worlds it left unfinished are reset on the next step.
+    fn run(&mut self, py: Python<'_>) -> PyResult<()> {
+        let pool = &self.pool;
+        let r = py.detach(|| pool.run());
+        if let Err(message) = r {
+            for i in 0..self.pool.len() {
+                if self.pool.item(i).outcome.is_none() {
+                    self.needs_reset[i] = true;
+                }
+            }
+            return Err(pyo3::exceptions::PyRuntimeError::new_err(format!(
+                "a world's step failed on a broken invariant (a bug in fulcrum): {message}"
+            )));
         }
-        let n = envs.len();
+        Ok(())
+    }
+
+    /// The outcome of world `i` in the last batch (a reset's error as the Python exception).
+    fn outcome(&self, py: Python<'_>, i: usize) -> PyResult<(f64, bool, bool)> {
+        match self.pool.item(i).outcome.take() {
+            Some(Ok(o)) => Ok(o),
+            Some(Err(e)) => Err(world_error(py, &e, &self.path)),
+            None => Err(pyo3::exceptions::PyRuntimeError::new_err(
+                "a world of the vector was not stepped (a bug in fulcrum)",
+            )),
+        }
+    }
+
+    fn observations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (n, dim) = (self.pool.len(), self.dim);
+        let mut flat = Vec::with_capacity(n * dim);
+        for i in 0..n {
+            flat.extend_from_slice(&self.pool.item(i).obs);
+        }
         numpy::ndarray::Array2::from_shape_vec((n, dim), flat)
             .map(|a| numpy::IntoPyArray::into_pyarray(a, py))
             .map_err(|e| PyValueError::new_err(e.to_string()))

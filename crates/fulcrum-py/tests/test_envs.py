@@ -122,3 +122,29 @@ def test_vector_env_equals_single_envs_and_autoresets():
     obs, rewards, te2, tr2, _ = hard.step(push)
     assert rewards[done] == 0.0 and not te2[done] and not tr2[done]
     assert obs[done][6 + 3 * 4 + 3 * 6] == 0.0  # the mask: no sample yet after a reset
+
+
+def test_vector_threads_give_the_same_bits_through_staggered_autoresets():
+    """The helper thread and the caller share each batch (claimed from both ends, so which
+    thread steps a world changes from step to step): the outcome must not depend on it. Seven
+    worlds pushed into the wall with different forces end their episodes at different steps
+    and are autoreset while the others keep stepping."""
+    n = 7
+    seq = HapticWallVector(num_envs=n, max_force=200.0, parallel=False)
+    par = HapticWallVector(num_envs=n, max_force=200.0)
+    push = np.zeros((n, 3))
+    push[:, 0] = np.linspace(-2.0, 2.0, n)
+    push[:, 2] = -np.linspace(40.0, 200.0, n)
+    outs = [seq.reset(seed=21)[0]], [par.reset(seed=21)[0]]
+    ended = np.zeros(n, dtype=int)
+    first_end = np.full(n, -1)
+    for k in range(1500):
+        for env, out in zip((seq, par), outs):
+            obs, rewards, te, tr, _ = env.step(push)
+            out.append(np.concatenate([obs.ravel(), rewards, te, tr]))
+        done = te | tr
+        ended += done
+        first_end[(first_end < 0) & done] = k
+    assert b"".join(o.tobytes() for o in outs[0]) == b"".join(o.tobytes() for o in outs[1])
+    assert (ended >= 2).sum() >= 3, f"episodes ended per world: {ended}"
+    assert len(set(first_end[first_end >= 0])) >= 3, f"first ends: {first_end}"

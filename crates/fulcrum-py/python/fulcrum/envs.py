@@ -180,9 +180,9 @@ class _TaskVectorEnv(VectorEnv):
 class HapticWallVector(_TaskVectorEnv):
     """``num_envs`` :class:`HapticWall` worlds stepped in parallel inside Rust.
 
-    ``parallel``: half the worlds on a helper thread that spins between calls (1.5x one world's
-    steps per second on two idle cores); pass ``False`` when the cores are busy with other work
-    (a policy's own threads), where the spinning helper costs more than it gives.
+    ``parallel``: the worlds shared with a helper thread that spins between calls (about 1.7-1.8x
+    one world's steps per second on two idle cores); pass ``False`` when the cores are busy with
+    other work (a policy's own threads), where the spinning helper costs more than it gives.
     """
 
     _task = "haptic-wall"
