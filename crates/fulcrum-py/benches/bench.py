@@ -1,4 +1,5 @@
-"""Side-by-side speed of the Python package, the CLI and (when installed) MuJoCo. Medians.
+"""Side-by-side speed of the Python package, the CLI and (when installed) MuJoCo. Medians; the
+comparisons (1, 2, 4) are of figures measured alternately, round by round.
 
     python crates/fulcrum-py/benches/bench.py --fulcrum-bin target/release/fulcrum
 
@@ -33,6 +34,20 @@ SCENE = REPO / "scenes" / "circle.toml"
 
 def median_of(fn, rounds: int) -> float:
     return statistics.median(fn() for _ in range(rounds))
+
+
+def paired(fa, fb, rounds: int) -> tuple[float, float, float, float]:
+    """``fa`` and ``fb`` measured alternately, ``rounds`` times each (this VM's speed drifts by
+    tens of % over seconds: a comparison is fair only between figures taken side by side).
+    Returns the medians of a, b, a / b and a - b over the rounds."""
+    pairs = [(fa(), fb()) for _ in range(rounds)]
+    a, b = zip(*pairs)
+    return (
+        statistics.median(a),
+        statistics.median(b),
+        statistics.median(x / y for x, y in pairs),
+        statistics.median(x - y for x, y in pairs),
+    )
 
 
 def world_run(seconds: float) -> float:
@@ -159,14 +174,15 @@ def main() -> None:
     args = ap.parse_args()
     r = args.rounds
     rows = []
-    py_run = median_of(lambda: world_run(10.0), r)
-    cli = median_of(lambda: cli_run(args.fulcrum_bin, 10.0), r)
+    py_run, cli, run_ratio, _ = paired(
+        lambda: world_run(10.0), lambda: cli_run(args.fulcrum_bin, 10.0), r
+    )
     rows.append(("World.run(10), µs per step", py_run))
     rows.append(("fulcrum run --no-csv --no-rrd, µs per step", cli))
-    rows.append(("  World.run / CLI", py_run / cli))
-    step = median_of(lambda: python_steps(20000), r)
+    rows.append(("  World.run / CLI", run_ratio))
+    step, _, _, above = paired(lambda: python_steps(20000), lambda: world_run(10.0), r)
     rows.append(("World.step() from Python, µs", step))
-    rows.append(("  above the Rust step (World.run), µs", step - py_run))
+    rows.append(("  above the Rust step (World.run), µs", above))
     rows.append(("HapticWall-v0 env step via gym.make, µs", median_of(lambda: env_steps(20000, True), r)))
     rows.append(("HapticWall env step, bare, µs", median_of(lambda: env_steps(20000, False), r)))
     one, sixteen, ratio = vector_scaling(8 * r)
