@@ -320,15 +320,12 @@ fn params_from(
         TaskKind::Circle => 1.0,
     };
     if !(action_bound > 0.0 && action_bound <= limit) {
-        return Err(bad_argument(
-            "action_bound",
-            action_bound,
-            if kind == TaskKind::HapticWall {
-                "in (0, 1000] N"
-            } else {
-                "in (0, 1] m"
-            },
-        ));
+        // Named as the Python classes name it.
+        let (name, range) = match kind {
+            TaskKind::HapticWall => ("max_force", "in (0, 1000] N"),
+            TaskKind::Circle => ("max_offset", "in (0, 1] m"),
+        };
+        return Err(bad_argument(name, action_bound, range));
     }
     let estimator = match estimator {
         None => 0,

@@ -148,3 +148,25 @@ def test_vector_threads_give_the_same_bits_through_staggered_autoresets():
     assert b"".join(o.tobytes() for o in outs[0]) == b"".join(o.tobytes() for o in outs[1])
     assert (ended >= 2).sum() >= 3, f"episodes ended per world: {ended}"
     assert len(set(first_end[first_end >= 0])) >= 3, f"first ends: {first_end}"
+
+
+def test_bad_env_arguments_are_named_as_passed():
+    from fulcrum.envs import FulcrumCircleVector
+
+    for make, name in [
+        (lambda: HapticWall(max_force=-1.0), "max_force = -1"),
+        (lambda: HapticWallVector(num_envs=2, max_force=5000.0), "max_force = 5000"),
+        (lambda: FulcrumCircle(max_offset=2.0), "max_offset = 2"),
+        (lambda: FulcrumCircleVector(num_envs=2, max_offset=0.0), "max_offset = 0"),
+        (lambda: HapticWallVector(num_envs=0), "num_envs = 0"),
+    ]:
+        with pytest.raises(ValueError, match=name):
+            make()
+    v = HapticWallVector(num_envs=2)
+    v.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(2, 3\)"):
+        v.step(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="action = NaN"):
+        v.step(np.full((2, 3), np.nan))
+    with pytest.raises(ValueError, match="index = 2"):
+        v.info(2)
