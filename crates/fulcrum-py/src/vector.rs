@@ -18,7 +18,7 @@ use nalgebra::{Point3, Vector3};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -409,6 +409,29 @@ struct Slot {
     obs: Vec<f64>,
 }
 
+/// The threads of a vector env from its `parallel` argument: `True` (or none) one per core,
+/// `False` the calling thread alone, a number that many (the pool caps them at one per world).
+fn threads_of(parallel: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+    let Some(parallel) = parallel else {
+        return Ok(std::thread::available_parallelism().map_or(1, |n| n.get()));
+    };
+    if parallel.is_instance_of::<PyBool>() {
+        return Ok(if parallel.extract::<bool>()? {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        } else {
+            1
+        });
+    }
+    match parallel.extract::<i64>() {
+        Ok(n) if (1..=4096).contains(&n) => Ok(n as usize),
+        _ => Err(bad_argument(
+            "parallel",
+            parallel.repr()?,
+            "True (a thread per core), False (this thread alone) or a number of threads in [1, 4096]",
+        )),
+    }
+}
+
 fn carry_out(s: &mut Slot) {
     s.outcome = Some(match s.order {
         Order::Step(a) => Ok(s.env.step(&a)),
@@ -421,7 +444,7 @@ fn carry_out(s: &mut Slot) {
 /// next-step autoreset).
 #[pyclass(name = "_VectorCore", module = "fulcrum")]
 pub struct PyVectorCore {
-    /// The worlds; with `parallel`, a helper thread steps part of each batch (see `spin.rs`).
+    /// The worlds, stepped by the calling thread and the pool's helpers (`spin_pool.rs`).
     pool: SpinPool<Slot>,
     needs_reset: Vec<bool>,
     episodes: Vec<u64>,
@@ -435,7 +458,7 @@ pub struct PyVectorCore {
 #[pymethods]
 impl PyVectorCore {
     #[new]
-    #[pyo3(signature = (scene, task, num_envs, action_bound, estimator = None, seed = None, parallel = true))]
+    #[pyo3(signature = (scene, task, num_envs, action_bound, estimator = None, seed = None, parallel = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -445,7 +468,7 @@ impl PyVectorCore {
         action_bound: f64,
         estimator: Option<&str>,
         seed: Option<u64>,
-        parallel: bool,
+        parallel: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         if !(1..=4096).contains(&num_envs) {
             return Err(bad_argument("num_envs", num_envs, "in [1, 4096]"));
@@ -475,9 +498,9 @@ impl PyVectorCore {
                 }
             })
             .collect();
-        let helper = parallel && std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
+        let threads = threads_of(parallel)?;
         Ok(Self {
-            pool: SpinPool::new(slots, carry_out, helper)
+            pool: SpinPool::new(slots, carry_out, threads)
                 .map_err(|e| crate::errors::runtime(&e))?,
             needs_reset: vec![false; num_envs],
             episodes: vec![0; num_envs],
@@ -505,6 +528,12 @@ impl PyVectorCore {
     #[getter]
     fn max_steps(&self) -> u64 {
         self.max_steps
+    }
+
+    /// The threads that step the worlds, the calling thread included.
+    #[getter]
+    fn threads(&self) -> usize {
+        self.pool.threads()
     }
 
     /// Resets every environment (seeds derived from `seed`, or the next episode's); returns

@@ -3,6 +3,8 @@ and the vector env (parallel in Rust, next-step autoreset) equal to the single e
 
 from __future__ import annotations
 
+import os
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -125,27 +127,29 @@ def test_vector_env_equals_single_envs_and_autoresets():
 
 
 def test_vector_threads_give_the_same_bits_through_staggered_autoresets():
-    """The helper thread and the caller share each batch (claimed from both ends, so which
-    thread steps a world changes from step to step): the outcome must not depend on it. Seven
-    worlds pushed into the wall with different forces end their episodes at different steps
-    and are autoreset while the others keep stepping."""
+    """The caller and the helpers share each batch (a thread takes work from another's range
+    when its own is done, so which thread steps a world changes from step to step): the outcome
+    must not depend on it, on one thread, on one per core or on three (more than the cores
+    here: correct, if slow). Seven worlds pushed into the wall with different forces end their
+    episodes at different steps and are autoreset while the others keep stepping."""
     n = 7
-    seq = HapticWallVector(num_envs=n, max_force=200.0, parallel=False)
-    par = HapticWallVector(num_envs=n, max_force=200.0)
+    envs = [HapticWallVector(num_envs=n, max_force=200.0, parallel=p) for p in (False, True, 3)]
+    assert [e.threads for e in envs] == [1, min(os.cpu_count(), n), 3]
     push = np.zeros((n, 3))
     push[:, 0] = np.linspace(-2.0, 2.0, n)
     push[:, 2] = -np.linspace(40.0, 200.0, n)
-    outs = [seq.reset(seed=21)[0]], [par.reset(seed=21)[0]]
+    outs = [[e.reset(seed=21)[0]] for e in envs]
     ended = np.zeros(n, dtype=int)
     first_end = np.full(n, -1)
     for k in range(1500):
-        for env, out in zip((seq, par), outs):
+        for env, out in zip(envs, outs):
             obs, rewards, te, tr, _ = env.step(push)
             out.append(np.concatenate([obs.ravel(), rewards, te, tr]))
         done = te | tr
         ended += done
         first_end[(first_end < 0) & done] = k
-    assert b"".join(o.tobytes() for o in outs[0]) == b"".join(o.tobytes() for o in outs[1])
+    one = b"".join(o.tobytes() for o in outs[0])
+    assert all(b"".join(o.tobytes() for o in out) == one for out in outs[1:])
     assert (ended >= 2).sum() >= 3, f"episodes ended per world: {ended}"
     assert len(set(first_end[first_end >= 0])) >= 3, f"first ends: {first_end}"
 
@@ -159,6 +163,9 @@ def test_bad_env_arguments_are_named_as_passed():
         (lambda: FulcrumCircle(max_offset=2.0), "max_offset = 2"),
         (lambda: FulcrumCircleVector(num_envs=2, max_offset=0.0), "max_offset = 0"),
         (lambda: HapticWallVector(num_envs=0), "num_envs = 0"),
+        (lambda: HapticWallVector(num_envs=2, parallel=0), "parallel = 0"),
+        (lambda: HapticWallVector(num_envs=2, parallel="yes"), "parallel = 'yes'"),
+        (lambda: HapticWallVector(num_envs=2, parallel=1.5), "parallel = 1.5"),
     ]:
         with pytest.raises(ValueError, match=name):
             make()

@@ -193,11 +193,12 @@ class _EnvCore:
 class _VectorCore:
     def __init__(
         self, scene: Scene, task: str, num_envs: int, action_bound: float,
-        estimator: str | None = None, seed: int | None = None, parallel: bool = True,
+        estimator: str | None = None, seed: int | None = None, parallel: bool | int | None = None,
     ) -> None: ...
     dim: int
     estimator_labels: list[str]
     max_steps: int
+    threads: int
     def reset(self, seed: int | None = None) -> npt.NDArray[np.float64]: ...
     def step(
         self, actions: npt.NDArray[np.float64]

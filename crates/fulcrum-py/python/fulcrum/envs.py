@@ -143,7 +143,7 @@ class _TaskVectorEnv(VectorEnv):
         bound: float,
         estimator: str | None,
         seed: int | None,
-        parallel: bool,
+        parallel: bool | int,
     ) -> None:
         self.scene = _scene(scene, self._default_scene)
         self._core = _fulcrum._VectorCore(
@@ -157,6 +157,8 @@ class _TaskVectorEnv(VectorEnv):
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
         self.estimator_labels = self._core.estimator_labels
         self.max_steps = self._core.max_steps
+        #: The threads that step the worlds, the calling thread included.
+        self.threads = self._core.threads
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -180,9 +182,11 @@ class _TaskVectorEnv(VectorEnv):
 class HapticWallVector(_TaskVectorEnv):
     """``num_envs`` :class:`HapticWall` worlds stepped in parallel inside Rust.
 
-    ``parallel``: the worlds shared with a helper thread that spins between calls (about 1.7-1.8x
-    one world's steps per second on two idle cores); pass ``False`` when the cores are busy with
-    other work (a policy's own threads), where the spinning helper costs more than it gives.
+    ``parallel``: ``True`` (default) steps the worlds on a thread per core, the calling thread and
+    helpers that spin between calls (1.85-1.89x one world's steps per second on two idle cores);
+    a number, on that many threads; ``False``, on the calling thread alone: the choice when the
+    cores are busy with other work (a policy's own threads), where spinning helpers cost more
+    than they give. Which thread steps a world never changes its numbers.
     """
 
     _task = "haptic-wall"
@@ -194,7 +198,7 @@ class HapticWallVector(_TaskVectorEnv):
         scene: Any = None,
         max_force: float = 20.0,
         seed: int | None = None,
-        parallel: bool = True,
+        parallel: bool | int = True,
     ) -> None:
         super().__init__(num_envs, scene, max_force, None, seed, parallel)
 
@@ -213,7 +217,7 @@ class FulcrumCircleVector(_TaskVectorEnv):
         max_offset: float = 0.1,
         estimator: str | None = None,
         seed: int | None = None,
-        parallel: bool = True,
+        parallel: bool | int = True,
     ) -> None:
         super().__init__(num_envs, scene, max_offset, estimator, seed, parallel)
 
