@@ -102,8 +102,13 @@ def test_ctrl_c_interrupts_a_run_cleanly(tmp_path):
     import time
 
     rrd = tmp_path / "cut.rrd"
+    # Python turns SIGINT into KeyboardInterrupt only if SIGINT was not ignored when it started,
+    # and a background job of a non-interactive shell (a CI script's `cmd &`) starts with it
+    # ignored: the child sets the interactive default itself, so the test does not depend on how
+    # it was launched (a cold CI run launched so hung here for its 30 s).
     script = f"""
-import sys, time, fulcrum
+import signal, sys, time, fulcrum
+signal.signal(signal.SIGINT, signal.default_int_handler)
 w = fulcrum.World(fulcrum.Scene.load({str(SCENES / 'circle.toml')!r}))
 print("ready", flush=True)
 t0 = time.perf_counter()
