@@ -554,10 +554,7 @@ impl PyVectorCore {
             self.order(i, Order::Reset(derive_seed(self.base_seed, i, episode)));
         }
         self.run(py)?;
-        for i in 0..self.pool.len() {
-            self.outcome(py, i)?;
-        }
-        self.needs_reset.iter_mut().for_each(|r| *r = false);
+        self.settle(py)?;
         self.observations(py)
     }
 
@@ -587,16 +584,7 @@ impl PyVectorCore {
             self.order(i, order);
         }
         self.run(py)?;
-        let mut rewards = Vec::with_capacity(n);
-        let mut terminated = Vec::with_capacity(n);
-        let mut truncated = Vec::with_capacity(n);
-        for i in 0..n {
-            let (rw, te, tr) = self.outcome(py, i)?;
-            rewards.push(rw);
-            terminated.push(te);
-            truncated.push(tr);
-            self.needs_reset[i] = te || tr;
-        }
+        let (rewards, terminated, truncated) = self.settle(py)?;
         Ok((
             self.observations(py)?,
             PyArray1::from_vec(py, rewards),
@@ -622,16 +610,12 @@ impl PyVectorCore {
     }
 
     /// The batch, with the GIL released; a panic in a world's step (a broken invariant) comes
-    /// back as a `RuntimeError`, and the worlds it left unfinished are reset on the next step.
+    /// back as a `RuntimeError`, after the other worlds' outcomes are settled.
     fn run(&mut self, py: Python<'_>) -> PyResult<()> {
         let pool = &self.pool;
         let r = py.detach(|| pool.run());
         if let Err(message) = r {
-            for i in 0..self.pool.len() {
-                if self.pool.item(i).outcome.is_none() {
-                    self.needs_reset[i] = true;
-                }
-            }
+            let _ = self.settle(py);
             return Err(pyo3::exceptions::PyRuntimeError::new_err(format!(
                 "a world's step failed on a broken invariant (a bug in fulcrum): {message}"
             )));
@@ -639,14 +623,48 @@ impl PyVectorCore {
         Ok(())
     }
 
-    /// The outcome of world `i` in the last batch (a reset's error as the Python exception).
-    fn outcome(&self, py: Python<'_>, i: usize) -> PyResult<(f64, bool, bool)> {
-        match self.pool.item(i).outcome.take() {
-            Some(Ok(o)) => Ok(o),
-            Some(Err(e)) => Err(world_error(py, &e, &self.path)),
-            None => Err(pyo3::exceptions::PyRuntimeError::new_err(
-                "a world of the vector was not stepped (a bug in fulcrum)",
-            )),
+    /// Takes every world's outcome of the last batch and records which episodes ended, so the
+    /// next step resets them; a world whose reset failed, or that a panic left unstepped, is
+    /// built again on the next step. Returns (rewards, terminated, truncated), or the first
+    /// world's error once all are recorded (the Python exception of a failed reset).
+    #[allow(clippy::type_complexity)]
+    fn settle(&mut self, py: Python<'_>) -> PyResult<(Vec<f64>, Vec<bool>, Vec<bool>)> {
+        let n = self.pool.len();
+        let (mut rewards, mut terminated, mut truncated) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        let mut first_error = None;
+        for i in 0..n {
+            let outcome = self.pool.item(i).outcome.take();
+            let (rw, te, tr) = match outcome {
+                Some(Ok(o)) => {
+                    self.needs_reset[i] = o.1 || o.2;
+                    o
+                }
+                Some(Err(e)) => {
+                    first_error.get_or_insert_with(|| world_error(py, &e, &self.path));
+                    self.needs_reset[i] = true;
+                    (0.0, false, false)
+                }
+                None => {
+                    first_error.get_or_insert_with(|| {
+                        pyo3::exceptions::PyRuntimeError::new_err(
+                            "a world of the vector was not stepped (a bug in fulcrum)",
+                        )
+                    });
+                    self.needs_reset[i] = true;
+                    (0.0, false, false)
+                }
+            };
+            rewards.push(rw);
+            terminated.push(te);
+            truncated.push(tr);
+        }
+        match first_error {
+            Some(e) => Err(e),
+            None => Ok((rewards, terminated, truncated)),
         }
     }
 

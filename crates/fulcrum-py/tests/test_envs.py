@@ -13,6 +13,8 @@ from gymnasium.utils.env_checker import check_env
 import fulcrum  # noqa: F401  (registers the environments)
 from fulcrum.envs import FulcrumCircle, HapticWall, HapticWallVector
 
+from conftest import SCENES
+
 
 @pytest.mark.parametrize("env_id", ["fulcrum/HapticWall-v0", "fulcrum/FulcrumCircle-v0"])
 def test_env_checker_passes(env_id):
@@ -177,3 +179,33 @@ def test_bad_env_arguments_are_named_as_passed():
         v.step(np.full((2, 3), np.nan))
     with pytest.raises(ValueError, match="index = 2"):
         v.info(2)
+
+
+def test_a_failed_autoreset_is_an_error_naming_the_file_and_the_vector_recovers(tmp_path):
+    """Worlds are built again from the scene's files on reset: if the URDF vanishes mid-run the
+    reset fails. The step says which file, every other world's outcome is still recorded, and
+    once the file is back the failed world is built again on the next step."""
+    import shutil
+
+    (tmp_path / "scenes").mkdir()
+    (tmp_path / "urdf").mkdir()
+    shutil.copy(SCENES / "haptic-wall.toml", tmp_path / "scenes")
+    urdf = tmp_path / "urdf" / "achilles.urdf"
+    shutil.copy(SCENES.parent / "urdf" / "achilles.urdf", urdf)
+    v = HapticWallVector(num_envs=3, scene=str(tmp_path / "scenes" / "haptic-wall.toml"), max_force=200.0)
+    v.reset(seed=2)
+    push = np.zeros((3, 3))
+    push[0, 2] = -200.0  # only world 0 breaks through and ends its episode
+    for _ in range(200):
+        _, _, te, tr, _ = v.step(push)
+        if te[0] or tr[0]:
+            break
+    assert te[0] and not (te[1:] | tr[1:]).any()
+    urdf.rename(urdf.with_suffix(".gone"))
+    with pytest.raises(fulcrum.SceneError, match="achilles.urdf: cannot read the URDF") as e:
+        v.step(push)  # world 0's autoreset
+    assert str(e.value.file).endswith("haptic-wall.toml")
+    urdf.with_suffix(".gone").rename(urdf)
+    obs, rewards, te, tr, _ = v.step(push)  # world 0 built again, the others step on
+    assert rewards[0] == 0.0 and not te[0] and obs[0][6 + 3 * 4 + 3 * 6] == 0.0
+    assert v.info(1)["t"] > v.info(0)["t"]
