@@ -412,12 +412,13 @@ struct Slot {
 /// The threads of a vector env from its `parallel` argument: `True` (or none) one per core,
 /// `False` the calling thread alone, a number that many (the pool caps them at one per world).
 fn threads_of(parallel: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+    let cores = || std::thread::available_parallelism().map_or(1, |n| n.get());
     let Some(parallel) = parallel else {
-        return Ok(std::thread::available_parallelism().map_or(1, |n| n.get()));
+        return Ok(cores());
     };
     if parallel.is_instance_of::<PyBool>() {
         return Ok(if parallel.extract::<bool>()? {
-            std::thread::available_parallelism().map_or(1, |n| n.get())
+            cores()
         } else {
             1
         });
