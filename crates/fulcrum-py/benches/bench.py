@@ -110,12 +110,12 @@ def vector_burst(env, a, seconds: float = 0.15) -> float:
             return env.num_envs * n / elapsed
 
 
-def vector_scaling(rounds: int) -> tuple[float, float, float]:
+def vector_scaling(rounds: int, parallel: bool = True) -> tuple[float, float, float]:
     """16 worlds against 1, in short interleaved bursts (1 world, 16 worlds, 1 world): this VM's
     speed drifts by tens of % over seconds, so each 16-world burst is compared with the 1-world
     bursts around it. Returns the medians of (1 world's steps/s, 16 worlds' steps/s, their
     ratio)."""
-    one, sixteen = vector_env(1), vector_env(16)
+    one, sixteen = vector_env(1), vector_env(16, parallel)
     ones, sixteens, ratios = [], [], []
     for _ in range(rounds):
         before = vector_burst(*one)
@@ -171,8 +171,28 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--fulcrum-bin", default=str(REPO / "target" / "release" / "fulcrum"))
     ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument(
+        "--busy-core",
+        action="store_true",
+        help="only the vector env, with a busy loop in another process on one core: "
+        "parallel=True against parallel=False",
+    )
     args = ap.parse_args()
     r = args.rounds
+    if args.busy_core:
+        import sys
+
+        busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+        try:
+            rows = [
+                (f"16 worlds / 1 world, one core busy, parallel={p}", vector_scaling(8 * r, p)[2])
+                for p in (True, False)
+            ]
+        finally:
+            busy.kill()
+        for name, v in rows:
+            print(f"{name:<50}  {v:10.2f}")
+        return
     rows = []
     py_run, cli, run_ratio, _ = paired(
         lambda: world_run(10.0), lambda: cli_run(args.fulcrum_bin, 10.0), r

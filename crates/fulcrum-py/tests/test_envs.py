@@ -136,7 +136,9 @@ def test_vector_threads_give_the_same_bits_through_staggered_autoresets():
     episodes at different steps and are autoreset while the others keep stepping."""
     n = 7
     envs = [HapticWallVector(num_envs=n, max_force=200.0, parallel=p) for p in (False, True, 3)]
-    assert [e.threads for e in envs] == [1, min(os.cpu_count(), n), 3]
+    # One per core: what the OS lets this process use (a container's quota may allow fewer).
+    assert envs[0].threads == 1 and envs[2].threads == 3
+    assert 1 <= envs[1].threads <= min(len(os.sched_getaffinity(0)), n)
     push = np.zeros((n, 3))
     push[:, 0] = np.linspace(-2.0, 2.0, n)
     push[:, 2] = -np.linspace(40.0, 200.0, n)
