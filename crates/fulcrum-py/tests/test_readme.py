@@ -1,6 +1,6 @@
-"""The README's "From Python" examples, run as written (from a folder laid out as the
-repository: `scenes/`, `urdf/`, and `out/circle.csv` as the main job writes it), so that what a
-new user copies works."""
+"""The "From Python" examples (docs/python.md, linked from the README), run as written (from a
+folder laid out as the repository: `scenes/`, `urdf/`, and `out/circle.csv` as the main job writes
+it), so that what a new user copies works."""
 
 from __future__ import annotations
 
@@ -12,11 +12,12 @@ import numpy as np
 from conftest import REPO, run_cli
 
 
+DOC = REPO / "docs" / "python.md"
+
+
 def python_blocks() -> list[str]:
-    text = (REPO / "README.md").read_text()
-    start = text.index("\n## From Python")
-    end = text.index("\n## ", start + 1)
-    return re.findall(r"```python\n(.*?)```", text[start:end], flags=re.S)
+    """Every Python block of docs/python.md, in order (the whole file is the "From Python" section)."""
+    return re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
 
 
 def test_the_from_python_examples_run_as_written(tmp_path, fulcrum_bin, monkeypatch):
@@ -29,7 +30,7 @@ def test_the_from_python_examples_run_as_written(tmp_path, fulcrum_bin, monkeypa
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
     for code in blocks:
-        exec(compile(code, "README.md", "exec"), namespace)
+        exec(compile(code, str(DOC.relative_to(REPO)), "exec"), namespace)
     # What the examples leave behind is what they say.
     assert (tmp_path / "out" / "py.rrd").stat().st_size > 0
     # The hand lets go on the first step it perceives t > 2 s (a step of 1 ms): the run ends there
