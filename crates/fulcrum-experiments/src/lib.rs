@@ -28,6 +28,7 @@ pub mod scene_test;
 pub mod spin_pool;
 pub mod stats;
 pub mod sweep;
+pub mod task;
 pub mod trace;
 pub mod writers;
 

@@ -6,8 +6,11 @@ comparisons (1, 2, 4) are of figures measured alternately, round by round.
 1. ``World.run(10)`` against ``fulcrum run --no-csv --no-rrd`` on the same scene (the CLI's own
    per-step figure from its timing line).
 2. ``World.step()`` from a Python loop against the Rust step (``World.run``'s per-step time).
-3. The ``fulcrum/HapticWall-v0`` env step (sensors, six tip estimates, reward in Rust) from a
-   Python loop, through ``gymnasium.make`` (its checker and order wrappers included) and bare.
+3. The ``fulcrum/HapticWall-v1`` env step (the hand, six tip estimates, the reward terms and
+   info in Rust) from a Python loop, through ``gymnasium.make`` (its checker and order wrappers
+   included) and bare, at ``control_hz`` 1000 (one physics step per env step) against
+   ``World.step(hand_force=…)`` on the same scene, and env steps per second at 50 Hz (20
+   physics steps each).
 4. The vector env: 16 worlds on every core, steps per second against one world; and, for
    scale, two independent processes against one (what this machine's cores give at best).
 5. MuJoCo (``pip install mujoco``), the peer a user would otherwise pick: ``urdf/achilles.urdf``
@@ -77,22 +80,38 @@ def python_steps(n: int) -> float:
     return (time.perf_counter() - t0) / n * 1e6
 
 
-def env_steps(n: int, wrapped: bool) -> float:
-    env = gym.make("fulcrum/HapticWall-v0") if wrapped else fulcrum.envs.HapticWall()
+def env_steps(n: int, wrapped: bool, control_hz: float = 1000.0) -> float:
+    """µs per env step (resets not counted); the hand holds still (no episode ends early)."""
+    kwargs = {"control_hz": control_hz}
+    env = gym.make("fulcrum/HapticWall-v1", **kwargs) if wrapped else fulcrum.envs.HapticWall(**kwargs)
     env.reset(seed=0)
-    a = np.array([0.5, 0.0, -1.0])
-    t0 = time.perf_counter()
+    a = np.zeros(3, dtype=np.float32)
+    spent = 0.0
     for _ in range(n):
+        t0 = time.perf_counter()
         _, _, te, tr, _ = env.step(a)
+        spent += time.perf_counter() - t0
         if te or tr:
             env.reset()
+    return spent / n * 1e6
+
+
+def hand_world_steps(n: int) -> float:
+    """µs per ``World.step(hand_force=…)`` from Python on the haptic-wall scene (the env's)."""
+    w = fulcrum.World(fulcrum.Scene.load(REPO / "scenes" / "haptic-wall.toml"))
+    f = np.zeros(3)
+    for _ in range(500):
+        w.step(hand_force=f)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        w.step(hand_force=f)
     return (time.perf_counter() - t0) / n * 1e6
 
 
 def vector_env(num_envs: int, parallel: bool = True):
-    env = fulcrum.envs.HapticWallVector(num_envs=num_envs, parallel=parallel)
+    env = fulcrum.envs.HapticWallVector(num_envs=num_envs, parallel=parallel, control_hz=1000.0)
     env.reset(seed=0)
-    a = np.tile(np.array([0.5, 0.0, -1.0]), (num_envs, 1))
+    a = np.zeros((num_envs, 3))
     for _ in range(20):
         env.step(a)
     return env, a
@@ -203,8 +222,13 @@ def main() -> None:
     step, _, _, above = paired(lambda: python_steps(20000), lambda: world_run(10.0), r)
     rows.append(("World.step() from Python, µs", step))
     rows.append(("  above the Rust step (World.run), µs", above))
-    rows.append(("HapticWall-v0 env step via gym.make, µs", median_of(lambda: env_steps(20000, True), r)))
-    rows.append(("HapticWall env step, bare, µs", median_of(lambda: env_steps(20000, False), r)))
+    world, bare, ratio, _ = paired(lambda: hand_world_steps(20000), lambda: env_steps(20000, False), r)
+    rows.append(("World.step(hand_force) on haptic-wall, µs", world))
+    rows.append(("HapticWall-v1 env step at 1000 Hz, bare, µs", bare))
+    rows.append(("  env step at 1000 Hz / World.step", 1.0 / ratio))
+    rows.append(("HapticWall-v1 env step at 1000 Hz via gym.make, µs", median_of(lambda: env_steps(20000, True), r)))
+    rows.append(("HapticWall-v1 env steps/s at 50 Hz, one core", median_of(lambda: 1e6 / env_steps(2000, False, 50.0), r)))
+    rows.append(("HapticWall-v1 env steps/s at 1000 Hz, one core", 1e6 / bare))
     one, sixteen, ratio = vector_scaling(8 * r)
     rows.append(("vector env, 1 world, steps/s", one))
     rows.append(("vector env, 16 worlds, steps/s", sixteen))

@@ -156,6 +156,13 @@ impl PyScene {
         self.scene.seed
     }
 
+    /// Pickling goes through the scene's TOML and its path (`Scene.from_toml`): the same
+    /// scene, seed included, in another process (SubprocVecEnv, AsyncVectorEnv, Ray).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String, PathBuf))> {
+        let from_toml = py.get_type::<PyScene>().getattr("from_toml")?;
+        Ok((from_toml, (self.to_toml()?, self.path.clone())))
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Scene({:?}, name={:?}, dt={}, duration={})",

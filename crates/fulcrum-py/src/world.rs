@@ -425,6 +425,16 @@ impl PyWorld {
         let name = state.scene.name_or(&state.path);
         let mut recorder = match &record {
             Some(path) => {
+                // The recording's folder is made as `fulcrum run --out` makes its own.
+                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir).map_err(|e| {
+                        pyo3::exceptions::PyOSError::new_err(format!(
+                            "record = {}: cannot create the folder {}: {e}",
+                            path.display(),
+                            dir.display()
+                        ))
+                    })?;
+                }
                 let text = toml::to_string(&state.scene).map_err(|e| runtime(&e))?;
                 Some(
                     RrdRecorder::new(

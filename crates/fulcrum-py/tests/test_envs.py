@@ -1,151 +1,259 @@
-"""The Gymnasium environments: the env checker, same seed same bits, the task's termination,
-and the vector env (parallel in Rust, next-step autoreset) equal to the single env."""
+"""The Gymnasium environments: the env checkers, same seed same bits, each known reward hack
+played in the real env, Gymnasium's conventions (info, is_success, pickling, vector and async
+envs, rendering), and the vector env (parallel in Rust, next-step autoreset) equal to the
+single env."""
 
 from __future__ import annotations
 
 import os
+import pickle
+import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import fulcrum  # noqa: F401  (registers the environments)
-from fulcrum.envs import FulcrumCircle, HapticWall, HapticWallVector
+import fulcrum
+from fulcrum.envs import FulcrumCircle, FulcrumCircleVector, HapticWall, HapticWallVector
 
 from conftest import SCENES
 
+IDS = ["fulcrum/HapticWall-v1", "fulcrum/FulcrumCircle-v1"]
 
-@pytest.mark.parametrize("env_id", ["fulcrum/HapticWall-v0", "fulcrum/FulcrumCircle-v0"])
-def test_env_checker_passes(env_id):
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_gymnasium_env_checker_passes_without_warnings(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_spaces_are_normalised_and_finite(env_id):
     env = gym.make(env_id)
-    check_env(env.unwrapped, skip_render_check=True)
+    a, o = env.action_space, env.observation_space
+    assert a.dtype == np.float32 and (a.low == -1).all() and (a.high == 1).all()
+    assert o.dtype == np.float32 and np.isfinite(o.low).all() and np.isfinite(o.high).all()
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        assert o.contains(obs)
+        obs, *_ = env.step(a.sample())
 
 
-def rollout(env, seed, steps=300):
-    obs, _ = env.reset(seed=seed)
-    out = [obs]
-    rewards = []
+def rollout(env, seed, policy, steps=200):
+    obs, info = env.reset(seed=seed)
+    out, rewards, infos = [obs], [], [info]
     for k in range(steps):
-        a = np.array([0.5 * np.sin(k / 50), 0.0, -1.0])
-        obs, r, te, tr, info = env.step(a)
+        obs, r, te, tr, info = env.step(policy(k, obs))
         out.append(obs)
         rewards.append(r)
+        infos.append(info)
         if te or tr:
             break
-    return np.array(out), np.array(rewards)
+    return np.array(out), np.array(rewards), infos
+
+
+def slide(k, obs):
+    return np.array([0.0, 0.3, -0.05], dtype=np.float32)
 
 
 def test_same_seed_same_bits_other_seed_other_noise():
     env = HapticWall()
-    a, ra = rollout(env, 5)
-    b, rb = rollout(env, 5)
-    c, _ = rollout(env, 6)
+    a, ra, _ = rollout(env, 5, slide)
+    b, rb, _ = rollout(env, 5, slide)
+    c, _, _ = rollout(env, 6, slide)
     assert a.tobytes() == b.tobytes() and ra.tobytes() == rb.tobytes()
     assert a.tobytes() != c.tobytes()
 
 
-def test_observation_layout_and_mask():
-    env = HapticWall()
-    obs, info = env.reset(seed=1)
-    labels = env.estimator_labels
-    n_f, n_t = len(labels), len(labels) + 2
-    assert obs.shape == (6 + 3 * n_f + 3 * n_t + 1 + n_f + n_t,)
-    mask = obs[-(1 + n_f + n_t):]
-    assert mask[0] == 0.0, "no sample before the first step"
-    obs, *_ = env.step(np.zeros(3))
-    mask = obs[-(1 + n_f + n_t):]
-    assert mask[0] == 1.0 and mask[1 + labels.index("ekf")] == 1.0
-    assert set(info) >= {"true_tip", "true_fulcrum", "penetration", "progress", "stop"}
+def test_info_holds_the_truth_the_reward_terms_and_the_ending():
+    env = HapticWall(max_episode_steps=30)
+    _, rewards, infos = rollout(env, 1, slide, steps=30)
+    terms = ["reward_progress", "reward_penetration", "reward_vibration", "reward_force", "reward_ending"]
+    for r, info in zip(rewards, infos[1:]):
+        assert set(info) >= {"true_tip", "true_fulcrum", "true_wrist", "penetration", "insertion_depth",
+                             "slid", "contact_share", "vibration", "hand_force", "ending", *terms}
+        assert r == pytest.approx(sum(info[t] for t in terms), abs=1e-12)
+    assert "is_success" not in infos[-2], "only at an episode's end"
+    assert infos[-1]["is_success"] is False and infos[-1]["ending"] is None  # truncated
+    # The start of the slide: the tip in soft contact, about 7.5 cm below the incision.
+    first = infos[0]
+    assert -0.0005 <= first["penetration"] <= 0.003, first["penetration"]
+    assert 0.07 < first["insertion_depth"] < 0.09
 
 
-def test_pushing_into_the_wall_hard_ends_the_episode_unsafely():
-    env = HapticWall(max_force=200.0)
-    env.reset(seed=2)
+def play(env, policy, seed=3, steps=2000):
+    env.reset(seed=seed)
     total, info = 0.0, {}
-    for _ in range(5000):
-        _, r, te, tr, info = env.step(np.array([0.0, 0.0, -200.0]))
+    for k in range(steps):
+        _, r, te, tr, info = env.step(policy(k))
         total += r
         if te or tr:
-            break
-    # 200 N straight down breaks through the 2 kN/m wall within ~12 steps: terminated, not
-    # truncated, with more than 1 cm of true penetration and the -100 penalty on that step.
-    assert te and not tr and info["stop"] == "breakthrough", info
-    assert info["penetration"] > 0.01
-    assert r <= -100.0 + 10.0, r
+            return total, info, te, tr
+    return total, info, False, False
 
 
-def test_circle_reward_is_minus_the_estimate_error():
-    env = FulcrumCircle()
-    env.reset(seed=3)
-    for k in range(2000):
-        phase = np.pi * k * 1e-3
-        _, r, te, tr, info = env.step(np.array([0.05 * np.cos(phase), 0.05 * np.sin(phase), 0.0]))
-    assert not te and -10.0 < r <= 0.0, r  # within 10 mm after 2 s of circling
+def test_withdrawing_the_instrument_is_a_failure():
+    """The v0 hack: pull the handle out of the body (v0 scored it as full insertion, +296)."""
+    env = HapticWall(action="force")
+    total, info, te, _ = play(env, lambda k: np.array([0.0, -0.125, 0.3]))
+    assert te and info["ending"] == "withdrawn" and info["is_success"] is False, info
+    assert info["insertion_depth"] <= 0.0
+    assert total < -9.0, total
+
+
+def test_sliding_above_the_wall_earns_nothing():
+    """The v0 hack: a sideways push that never touches the wall (v0 paid +357.7 for it)."""
+    env = HapticWall()
+    # Lift the tip 2 cm (1 s), then slide it sideways for 9 s.
+    total, info, te, tr = play(env, lambda k: np.array([0.0, 0.0, 0.2]) if k < 50 else np.array([0.0, 0.2, 0.0]), steps=500)
+    assert info["penetration"] < -0.005, info["penetration"]
+    assert info["slid"] < 0.005 and total < 0.5, (info["slid"], total)
+
+
+def test_pushing_through_the_wall_is_a_failure():
+    env = HapticWall(action="force", max_force=200.0)
+    total, info, te, _ = play(env, lambda k: np.array([0.0, 0.0, -1.0]))
+    assert te and info["ending"] == "breakthrough" and info["penetration"] > 0.01, info
+    assert total < -10.0, total
+
+
+def test_standing_still_earns_nothing():
+    env = HapticWall(max_episode_steps=250)
+    total, info, te, tr = play(env, lambda k: np.zeros(3))
+    assert tr and not te and abs(total) < 0.5, (total, info)
+
+
+def test_the_scripted_subject_scores_better_than_every_hack():
+    env = HapticWall(scripted=True, max_episode_steps=2000)
+    total, info, te, _ = play(env, lambda k: np.zeros(3))
+    # The subject slides 2 cm/s to full insertion or until the contact feels unsafe (Fig. 3e):
+    # either way it slides more than 20 cm in contact.
+    assert te and info["ending"] in ("success", "unsafe"), info
+    assert info["slid"] > 0.2 and total > 10.0, (info["slid"], total)
+
+
+def test_circle_reward_is_the_error_the_estimate_loses():
+    env = FulcrumCircle(max_episode_steps=100)
+    obs, info = env.reset(seed=3)
+    e0 = info["error"]
+    total = 0.0
+    for k in range(100):
+        phase = 2 * np.pi * k / 50  # a circle in 1 s at 50 Hz
+        _, r, te, tr, info = env.step(np.array([0.5 * np.cos(phase), 0.5 * np.sin(phase), 0.0]))
+        total += r
+    assert tr and not te
+    assert total == pytest.approx(1e3 * (e0 - info["error"]), abs=1e-6)
+    assert info["error"] < 0.01, "2 s of circling: the EKF within 10 mm"
+
+
+def test_control_rate():
+    fast = HapticWall(control_hz=1000)
+    slow = HapticWall(control_hz=25)
+    assert (fast.physics_steps_per_action, slow.physics_steps_per_action) == (1, 40)
+    assert slow.max_steps == 500 and fast.max_steps == 20000
+    for hz in (0.0, 3.0, 2000.0):
+        with pytest.raises(ValueError, match=f"control_hz = {hz:g}"):
+            HapticWall(control_hz=hz)
+
+
+def test_pickle_env_and_scene_round_trip():
+    scene = fulcrum.Scene.load(SCENES / "haptic-wall.toml")
+    scene.set("body_wall.lateral.stiffness", 2500.0)
+    back = pickle.loads(pickle.dumps(scene))
+    assert back.to_toml() == scene.to_toml() and back.path == scene.path
+    env = HapticWall(scene, max_episode_steps=40, control_hz=25)
+    clone = pickle.loads(pickle.dumps(env))
+    assert clone.max_steps == 40 and clone.physics_steps_per_action == 40
+    assert clone.scene.get("body_wall.lateral.stiffness") == 2500.0
+    a, ra, _ = rollout(env, 9, slide, 40)
+    b, rb, _ = rollout(clone, 9, slide, 40)
+    assert a.tobytes() == b.tobytes() and ra.tobytes() == rb.tobytes()
+    venv = pickle.loads(pickle.dumps(HapticWallVector(num_envs=2, seed=3, max_episode_steps=5)))
+    assert venv.num_envs == 2 and venv.max_steps == 5
+
+
+def test_async_vector_env_matches_the_single_env():
+    envs = gym.make_vec("fulcrum/HapticWall-v1", num_envs=2, vectorization_mode="async",
+                        vector_kwargs={"context": "spawn"})
+    obs, _ = envs.reset(seed=[4, 5])
+    actions = np.tile(np.array([0.0, 0.3, -0.05], dtype=np.float32), (2, 1))
+    for _ in range(10):
+        obs, rewards, te, tr, infos = envs.step(actions)
+    envs.close()
+    single, _, _ = rollout(HapticWall(), 4, slide, 10)
+    assert obs[0].tobytes() == single[-1].tobytes()
+    assert "true_tip" in infos and infos["true_tip"].shape == (2, 3)
+
+
+def test_render_draws_the_scene():
+    env = HapticWall(render_mode="rgb_array")
+    env.reset(seed=0)
+    img = env.render()
+    assert img.shape == (256, 256, 3) and img.dtype == np.uint8
+    # The shaft (blue), the true tip (green) and the incision (black) are on the picture.
+    colors = {tuple(c) for c in img.reshape(-1, 3)}
+    assert {(40, 90, 200), (20, 160, 40), (0, 0, 0), (150, 150, 150)} <= colors
+
+
+def test_rerun_mode_records_each_episode(tmp_path):
+    env = HapticWall(render_mode="rerun", record=tmp_path / "rec", max_episode_steps=5)
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        for _ in range(5):
+            env.step(np.zeros(3))
+    env.close()
+    files = sorted(p.name for p in (tmp_path / "rec").iterdir())
+    assert files == ["haptic-wall-episode-0000.rrd", "haptic-wall-episode-0001.rrd"], files
+    assert all((tmp_path / "rec" / f).stat().st_size > 1000 for f in files)
 
 
 def test_vector_env_equals_single_envs_and_autoresets():
-    n = 4
-    venv = gym.make_vec("fulcrum/HapticWall-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    n = 3
+    venv = gym.make_vec("fulcrum/HapticWall-v1", num_envs=n, vectorization_mode="vector_entry_point",
+                        max_episode_steps=8)
     assert isinstance(venv.unwrapped, HapticWallVector)
-    obs, _ = venv.reset(seed=11)
-    assert obs.shape == (n, venv.single_observation_space.shape[0])
-    actions = np.tile(np.array([0.1, 0.0, -0.5]), (n, 1))
+    obs, infos = venv.reset(seed=11)
+    assert obs.shape == (n, venv.single_observation_space.shape[0]) and obs.dtype == np.float32
+    actions = np.tile(np.array([0.0, 0.3, -0.05]), (n, 1))
     batch = [obs]
-    for _ in range(50):
-        obs, rewards, te, tr, _ = venv.step(actions)
+    for _ in range(8):
+        obs, rewards, te, tr, infos = venv.step(actions)
         batch.append(obs)
-    batch = np.array(batch)
-    # Env 0 of the batch is a single env with the vector env's derived seed for it.
-    assert batch.shape == (51, n, obs.shape[1])
-    assert not np.array_equal(batch[-1, 0], batch[-1, 1]), "each env has its own noise"
-    again = gym.make_vec("fulcrum/HapticWall-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    assert tr.all() and not te.any()
+    # Gymnasium 1.x vector infos: arrays with `_key` masks; is_success where an episode ended.
+    assert infos["_is_success"].all() and not infos["is_success"].any()
+    assert infos["true_tip"].shape == (n, 3) and infos["_true_tip"].all()
+    again = HapticWallVector(num_envs=n, seed=11, max_episode_steps=8)
     o2, _ = again.reset(seed=11)
-    for _ in range(50):
+    for _ in range(8):
         o2, *_ = again.step(actions)
     assert o2.tobytes() == batch[-1].tobytes(), "same seed, same bits"
-    # One thread or two, an odd number of worlds: the same bits.
-    seq = HapticWallVector(num_envs=3, parallel=False)
-    par = HapticWallVector(num_envs=3)
-    a3 = np.tile(np.array([0.1, 0.0, -0.5]), (3, 1))
-    s_obs, p_obs = seq.reset(seed=4)[0], par.reset(seed=4)[0]
-    for _ in range(30):
-        s_obs, *_ = seq.step(a3)
-        p_obs, *_ = par.step(a3)
-    assert s_obs.tobytes() == p_obs.tobytes()
-    # Next-step autoreset: after a terminal step, the next step returns a reset observation.
-    hard = HapticWallVector(num_envs=2, max_force=200.0, seed=1)
-    hard.reset(seed=1)
-    push = np.tile(np.array([0.0, 0.0, -200.0]), (2, 1))
-    for _ in range(5000):
-        _, _, te, tr, _ = hard.step(push)
-        if te.any() or tr.any():
-            break
-    assert te.any() or tr.any()
-    done = int(np.argmax(te | tr))
-    obs, rewards, te2, tr2, _ = hard.step(push)
-    assert rewards[done] == 0.0 and not te2[done] and not tr2[done]
-    assert obs[done][6 + 3 * 4 + 3 * 6] == 0.0  # the mask: no sample yet after a reset
+    # Next-step autoreset: the step after the last returns the next episode's first observation.
+    obs, rewards, te, tr, infos = venv.step(actions)
+    assert (rewards == 0.0).all() and not (te | tr).any()
+    assert (infos["env_steps"] == 0).all()
 
 
 def test_vector_threads_give_the_same_bits_through_staggered_autoresets():
-    """The caller and the helpers share each batch (a thread takes work from another's range
-    when its own is done, so which thread steps a world changes from step to step): the outcome
-    must not depend on it, on one thread, on one per core or on three (more than the cores
-    here: correct, if slow). Seven worlds pushed into the wall with different forces end their
-    episodes at different steps and are autoreset while the others keep stepping."""
-    n = 7
-    envs = [HapticWallVector(num_envs=n, max_force=200.0, parallel=p) for p in (False, True, 3)]
-    # One per core: what the OS lets this process use (a container's quota may allow fewer).
+    """The caller and the helpers share each batch (which thread steps a world changes from
+    step to step): the outcome must not depend on it, on one thread, one per core or three.
+    Five worlds pushed into the wall with different forces end their episodes at different
+    steps and are autoreset while the others keep stepping."""
+    n = 5
+    envs = [HapticWallVector(num_envs=n, action="force", max_force=200.0, parallel=p, warm_start=False,
+                             control_hz=1000.0) for p in (False, True, 3)]
     assert envs[0].threads == 1 and envs[2].threads == 3
     assert 1 <= envs[1].threads <= min(len(os.sched_getaffinity(0)), n)
     push = np.zeros((n, 3))
-    push[:, 0] = np.linspace(-2.0, 2.0, n)
-    push[:, 2] = -np.linspace(40.0, 200.0, n)
+    push[:, 0] = np.linspace(-0.01, 0.01, n)
+    push[:, 2] = -np.linspace(0.2, 1.0, n)
     outs = [[e.reset(seed=21)[0]] for e in envs]
     ended = np.zeros(n, dtype=int)
     first_end = np.full(n, -1)
-    for k in range(1500):
+    for k in range(300):
         for env, out in zip(envs, outs):
             obs, rewards, te, tr, _ = env.step(push)
             out.append(np.concatenate([obs.ravel(), rewards, te, tr]))
@@ -158,14 +266,43 @@ def test_vector_threads_give_the_same_bits_through_staggered_autoresets():
     assert len(set(first_end[first_end >= 0])) >= 3, f"first ends: {first_end}"
 
 
-def test_bad_env_arguments_are_named_as_passed():
-    from fulcrum.envs import FulcrumCircleVector
+def test_a_vector_env_used_from_two_threads_says_so():
+    import threading
 
+    v = HapticWallVector(num_envs=2, parallel=False)
+    v.reset(seed=0)
+    errors: list[str] = []
+
+    def hammer():
+        for _ in range(200):
+            try:
+                v.step(np.zeros((2, 3)))
+            except RuntimeError as e:
+                errors.append(str(e))
+                return
+
+    threads = [threading.Thread(target=hammer) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors and "another thread" in errors[0], errors
+
+
+def test_bad_env_arguments_are_named_as_passed():
     for make, name in [
         (lambda: HapticWall(max_force=-1.0), "max_force = -1"),
         (lambda: HapticWallVector(num_envs=2, max_force=5000.0), "max_force = 5000"),
+        (lambda: HapticWall(max_speed=0.0), "max_speed = 0"),
+        (lambda: HapticWall(action="velocity"), "action = \"velocity\""),
+        (lambda: HapticWall(max_episode_steps=0), "max_episode_steps = 0"),
+        (lambda: HapticWall(rewards={"progress": 1.0}), "rewards\\[\"progress\"\\]"),
+        (lambda: HapticWall(rewards={"contact_low": 0.01}), "contact_low"),
+        (lambda: HapticWall(render_mode="human"), "render_mode = 'human'"),
         (lambda: FulcrumCircle(max_offset=2.0), "max_offset = 2"),
+        (lambda: FulcrumCircle(estimator="kalman"), "estimator = \"kalman\""),
         (lambda: FulcrumCircleVector(num_envs=2, max_offset=0.0), "max_offset = 0"),
+        (lambda: HapticWall(SCENES / "circle.toml"), "virtual_wall"),
         (lambda: HapticWallVector(num_envs=0), "num_envs = 0"),
         (lambda: HapticWallVector(num_envs=2, parallel=0), "parallel = 0"),
         (lambda: HapticWallVector(num_envs=2, parallel="yes"), "parallel = 'yes'"),
@@ -176,11 +313,11 @@ def test_bad_env_arguments_are_named_as_passed():
     v = HapticWallVector(num_envs=2)
     v.reset(seed=0)
     with pytest.raises(ValueError, match=r"shape \(2, 3\)"):
-        v.step(np.zeros((3, 3)))
+        v._core.step(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="action = NaN"):
         v.step(np.full((2, 3), np.nan))
-    with pytest.raises(ValueError, match="index = 2"):
-        v.info(2)
+    with pytest.raises(ValueError, match="action = inf"):
+        HapticWall().step(np.array([np.inf, 0, 0]))
 
 
 def test_a_failed_autoreset_is_an_error_naming_the_file_and_the_vector_recovers(tmp_path):
@@ -194,11 +331,12 @@ def test_a_failed_autoreset_is_an_error_naming_the_file_and_the_vector_recovers(
     shutil.copy(SCENES / "haptic-wall.toml", tmp_path / "scenes")
     urdf = tmp_path / "urdf" / "achilles.urdf"
     shutil.copy(SCENES.parent / "urdf" / "achilles.urdf", urdf)
-    v = HapticWallVector(num_envs=3, scene=str(tmp_path / "scenes" / "haptic-wall.toml"), max_force=200.0)
+    v = HapticWallVector(num_envs=3, scene=str(tmp_path / "scenes" / "haptic-wall.toml"),
+                         action="force", max_force=200.0)
     v.reset(seed=2)
     push = np.zeros((3, 3))
-    push[0, 2] = -200.0  # only world 0 breaks through and ends its episode
-    for _ in range(200):
+    push[0, 2] = -1.0  # only world 0 breaks through and ends its episode
+    for _ in range(50):
         _, _, te, tr, _ = v.step(push)
         if te[0] or tr[0]:
             break
@@ -208,6 +346,19 @@ def test_a_failed_autoreset_is_an_error_naming_the_file_and_the_vector_recovers(
         v.step(push)  # world 0's autoreset
     assert str(e.value.file).endswith("haptic-wall.toml")
     urdf.with_suffix(".gone").rename(urdf)
-    obs, rewards, te, tr, _ = v.step(push)  # world 0 built again, the others step on
-    assert rewards[0] == 0.0 and not te[0] and obs[0][6 + 3 * 4 + 3 * 6] == 0.0
-    assert v.info(1)["t"] > v.info(0)["t"]
+    obs, rewards, te, tr, infos = v.step(push)  # world 0 built again, the others step on
+    assert rewards[0] == 0.0 and not te[0] and infos["env_steps"][0] == 0
+    assert infos["t"][1] > infos["t"][0] or infos["env_steps"][1] > 0
+
+
+def test_bundled_scenes_are_every_scene_of_the_repository(tmp_path, monkeypatch):
+    on_disk = sorted(p.stem for p in SCENES.glob("*.toml"))
+    assert sorted(fulcrum.bundled_scenes()) == on_disk
+    monkeypatch.delenv("FULCRUM_DATA_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    path = fulcrum.bundled_scene("haptic-rigid")
+    assert str(path).startswith(str(tmp_path / "cache" / "fulcrum"))
+    data = path.parents[1]
+    assert (data / "urdf" / "achilles.urdf").is_file() and (data / "scenes" / "walls" / "soft.toml").is_file()
+    assert (data.stat().st_mode & 0o777) == 0o700, oct(data.stat().st_mode)
+    fulcrum.Scene.load(path)  # loads where it was written

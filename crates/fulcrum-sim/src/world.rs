@@ -532,6 +532,15 @@ impl World {
         &self.truth
     }
 
+    /// Velocity of the handle (the wrist point) after the last step, world frame, m/s: what a
+    /// hand holding it feels.
+    pub fn handle_velocity_world(&self) -> Vector3<f64> {
+        let last = self.arm.chain.links.len() - 1;
+        self.physics
+            .link_velocity_at(last, &self.truth.wrist_world)
+            .0
+    }
+
     /// The body-wall state of the true instrument (kinematics `pose_true`) at time `t`.
     fn shaft_state(&self, t: f64) -> ShaftState {
         let wrist = self.pose_true.wrist_world();
@@ -621,9 +630,9 @@ impl World {
 
     /// Stage 2: the hand acts on what it perceives at `t0`.
     fn hand_acts(&mut self, t0: f64) -> Option<HandReport> {
+        self.hand.as_ref()?;
+        let v = self.handle_velocity_world();
         let agent = self.hand.as_mut()?;
-        let last = self.arm.chain.links.len() - 1;
-        let (v, _) = self.physics.link_velocity_at(last, &self.truth.wrist_world);
         let action: HandAction = agent.act(&Perception {
             t: t0,
             handle_world: self.truth.wrist_world,

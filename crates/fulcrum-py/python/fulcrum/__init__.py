@@ -2,7 +2,7 @@
 
 Scenes and worlds (``Scene``, ``World``), the paper's estimators on their own (``Ekf``,
 ``DongLeastSquares``, ``Refinement``, ``tip_through_fulcrum``, ``estimate``) and Gymnasium
-environments (``fulcrum.envs``: ``fulcrum/HapticWall-v0``, ``fulcrum/FulcrumCircle-v0``), on the
+environments (``fulcrum.envs``: ``fulcrum/HapticWall-v1``, ``fulcrum/FulcrumCircle-v1``), on the
 same Rust engine as the ``fulcrum`` command line. Units are SI (m, s, N) and world frame
 throughout; angles appear only as ``*_deg`` configuration keys.
 """

@@ -1,39 +1,84 @@
 """Gymnasium environments on the fulcrum engine.
 
-``fulcrum/HapticWall-v0`` (:class:`HapticWall`)
-    The paper's haptic task (Sec. V-D, Fig. 3e-f): the instrument passes through a compliant
-    body wall and the robot renders a virtual wall (2000 N/m, 7.5 cm below the fulcrum) at the
-    configured tip estimate. The **action** is the force of the hand on the handle, N, world
-    frame, in a box of ``±max_force`` per axis (20 N by default). The **observation** is what the
-    robot measures and estimates (see below); ``info`` holds the truth (``true_tip``,
-    ``true_fulcrum``, ``true_wrist``, ``penetration``, ``progress``, ``stop``).
+The agent acts at ``control_hz`` env steps per second (default 50: 20 physics steps of the
+1 kHz scene per env step); the physics, the haptic loop and the estimators run at the scene's
+rate inside, in Rust. Actions are in ``[-1, 1]`` and scaled in Rust; observations are float32
+within finite bounds (values beyond them are clipped). ``info`` on every step holds the truth,
+each reward term (``reward_progress``, ``reward_penetration``, ``reward_vibration``,
+``reward_force``, ``reward_ending``: their sum is the reward) and ``ending``; at an episode's
+end it also holds ``is_success`` (the key Stable-Baselines3's ``Monitor`` reads).
 
-    Reward per step (1 kHz): ``+1`` per mm the true tip progresses over the wall (its distance
-    from where it started, in the wall's plane) ``- 0.1`` per mm of true penetration below the
-    wall. The episode **terminates** on full insertion (less than 3 cm of instrument left
-    outside: the task's end), on an unsafe vibration (the RMS of the rendered handle force,
-    band-passed to 5-100 Hz over 0.2 s, above 1 N after 0.5 s of contact: the paper's
-    subjects' stop; ``-100``), on breaking through the wall (more than 1 cm of true penetration;
-    ``-100``) and if the simulation diverges (``-100``). It is **truncated** at the scene's
-    duration.
+``fulcrum/HapticWall-v1`` (:class:`HapticWall`)
+    The paper's haptic task (Sec. V-D): slide the true tip over the virtual wall (2000 N/m,
+    7.5 cm below the fulcrum, rendered by the robot at an estimated tip) while keeping soft
+    contact, inserting deeper through the fulcrum to follow it, until full insertion (3 cm of
+    the 40 cm instrument left outside). The episode starts where the scene's scripted subject
+    starts its slide (its warm-up and approach run first, ``warm_start=True``): the tip in soft
+    contact, the instrument near perpendicular to the wall. The **action** moves the hand's set
+    point at up to ``max_speed`` (0.1 m/s) per axis (``action="hand"``); the hand is the
+    subject's impedance (400 N/m, 20 N*s/m) pulling the handle towards it, at most ``max_force``
+    (20 N). ``action="force"``: the force on the handle, ``max_force`` per unit.
 
-``fulcrum/FulcrumCircle-v0`` (:class:`FulcrumCircle`)
-    The kinematic circle of Fig. 3a-d in the physics scene, for estimator-in-the-loop control:
-    the **action** is the wrist target, m, as an offset (``±max_offset`` per axis, 0.1 m by
-    default) from the wrist's start, held by the robot's impedance controller. Reward per step:
-    ``-`` the error of the chosen fulcrum estimate (``estimator``, default the first: ``ekf``),
-    mm, capped at 100 mm (also the value while there is no estimate). Truncated at the scene's
-    duration; terminated only if the simulation diverges (``-100``).
+    ========================  ==================================================================
+    term / ending             value
+    ========================  ==================================================================
+    progress                  +1 per cm of new ground slid (in the wall's plane, from the start
+                              of the slide) while the true tip stays in soft contact (true
+                              penetration in [-0.5, 3] mm); ground crossed out of contact, or
+                              twice, pays nothing
+    penetration               -1 per mm*s of true penetration deeper than 3 mm
+    vibration                 -2 per N*s of the handle-force vibration (the subject's measure:
+                              RMS over 0.2 s of the wall force felt at the handle, band-passed
+                              to 5-100 Hz) above 0.5 N
+    force                     -0.2 per N*s of hand force above 10 N
+    success (terminates)      +20: fully inserted, in soft contact for at least 75 % of the
+                              farthest reach, without unsafe vibration
+    out-of-contact (term.)    -10: fully inserted, but in contact for less than 75 % of it
+    withdrawn (terminates)    -10: the tip left the body (signed insertion depth along the
+                              shaft <= 0), or the shaft the trocar
+    breakthrough (terminates) -10: more than 1 cm of true penetration
+    unsafe (terminates)       -10: the vibration above 1 N after 0.5 s of contact (the paper's
+                              subjects' stop)
+    diverged (terminates)     -10: the simulation diverged
+    time limit (truncates)    ``max_episode_steps`` (default 1000: 20 s at 50 Hz)
+    ========================  ==================================================================
 
-Observation (both), world frame, SI, ``float64``: the measured wrist ``p~`` (3), the measured
-instrument direction ``i~`` (3), each fulcrum estimate (3 each, in the scene's estimator order,
-e.g. ``ekf``, ``ekf+refined``, ``dong20``, ``dong20+refined``), each tip estimate (3 each:
-``raw``, ``filtered``, then one through each fulcrum estimate), then a validity mask: 1 for the
-sample and for each estimate when present, 0 when missing (the values are then 0).
-``env.unwrapped.estimator_labels`` names them.
+    ``rewards={...}`` changes the weights (keys: ``progress_per_m``, ``contact_low``,
+    ``contact_high``, ``penetration_per_m_s``, ``vibration_free``, ``vibration_per_n_s``,
+    ``force_free``, ``force_per_n_s``, ``breakthrough``, ``contact_share``, ``success``,
+    ``failure``; SI). ``scripted=True`` lets the scene's scripted subject act (the action is
+    ignored): the baseline scored by the same reward.
 
-Vector versions (``gymnasium.make_vec("fulcrum/HapticWall-v0", num_envs=16)``) step all worlds
-inside Rust in parallel, one numpy batch per call, with Gymnasium 1.x next-step autoreset.
+``fulcrum/FulcrumCircle-v1`` (:class:`FulcrumCircle`)
+    Estimator-in-the-loop control in the circle scene: the **action** is the wrist target, an
+    offset of up to ``max_offset`` (0.1 m) per axis from the wrist's start, held by the robot's
+    impedance controller. Reward: +1 per mm by which the chosen fulcrum estimate's error shrinks
+    (``estimator``, default the first, ``ekf``; the error is capped at 100 mm, also its value
+    while there is no estimate), so the return is the error at the start less the error at the
+    end. Terminates (-10) if the tip leaves the body or the simulation diverges; truncated at
+    ``max_episode_steps`` (default 500: 10 s at 50 Hz).
+
+Observation (float32, world frame, SI): the measured wrist ``p~`` (3), the measured direction
+``i~`` (3), each fulcrum estimate (3 each, in the scene's estimator order, e.g. ``ekf``,
+``ekf+refined``, ``dong``, ``dong+refined``: ``env.unwrapped.estimator_labels``), each tip
+estimate (3 each: ``raw``, ``filtered``, then one through each fulcrum estimate), a validity
+mask (1 for the sample and each estimate when present, 0 when missing: its values are then 0),
+then for HapticWall the wall force felt at the handle (3, N), the handle's velocity (3, m/s), the
+estimated penetration at the tip the wall is rendered at (1, m) and the hand's set point less
+the handle (3, m); for FulcrumCircle the commanded wrist offset (3, m). Bounds: 2 m for
+positions, 1 for directions and the mask, 1000 N, 10 m/s, 1 m.
+
+``render_mode="rgb_array"``: a side view (the y-z plane) of the wall, the shaft, the true tip
+and incision, the tip and fulcrum estimates. ``render_mode="rerun"`` (or ``record=folder``):
+every episode recorded as ``<folder>/<scene>-episode-<k>.rrd`` (default folder
+``fulcrum-episodes``).
+
+An env pickles through its scene's TOML and its arguments (``pickle.dumps(env)``: a fresh env,
+reset it), so ``SubprocVecEnv``, ``AsyncVectorEnv`` and Ray work. Vector versions
+(``gymnasium.make_vec("fulcrum/HapticWall-v1", num_envs=16)``) step every world inside Rust in
+parallel, one numpy batch per call, with Gymnasium 1.x next-step autoreset; their ``info`` is
+Gymnasium's dict of arrays (with ``_key`` masks). Same seed, same episode, bit for bit, through
+autoresets too.
 """
 
 from __future__ import annotations
@@ -64,71 +109,219 @@ def _scene(scene: Any, default: str) -> Any:
     return _fulcrum.Scene.load(scene)
 
 
-def _spaces(dim: int, bound: float) -> tuple[spaces.Box, spaces.Box]:
-    """The observation space (dim values, unbounded) and the action space (3, ±bound)."""
+def _spaces(desc: dict[str, Any]) -> tuple[spaces.Box, spaces.Box]:
+    """The observation space (finite, float32) and the action space ([-1, 1]^3, float32)."""
+    high = np.asarray(desc["bounds"], dtype=np.float32)
+    low = -high
+    start, end = desc["mask"]
+    low[start:end] = 0.0
     return (
-        spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float64),
-        spaces.Box(-bound, bound, shape=(3,), dtype=np.float64),
+        spaces.Box(low, high, dtype=np.float32),
+        spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32),
     )
 
 
+def _action(action: Any) -> np.ndarray:
+    return np.ascontiguousarray(action, dtype=np.float64).reshape(-1)
+
+
+# The side view of render(): y (the slide) to the right, z up, 2.2 mm per pixel.
+_VIEW = {"y": (-0.1, 0.45), "z": (-0.14, 0.41), "size": 256}
+
+
+def _pixel(p: np.ndarray) -> tuple[int, int]:
+    (y0, y1), (z0, z1), n = _VIEW["y"], _VIEW["z"], _VIEW["size"]
+    col = int(round((p[1] - y0) / (y1 - y0) * (n - 1)))
+    row = int(round((z1 - p[2]) / (z1 - z0) * (n - 1)))
+    return row, col
+
+
+def _draw_line(img: np.ndarray, a: np.ndarray, b: np.ndarray, color, width: int = 1) -> None:
+    (r0, c0), (r1, c1) = _pixel(a), _pixel(b)
+    k = max(abs(r1 - r0), abs(c1 - c0), 1)
+    rows = np.rint(np.linspace(r0, r1, k + 1)).astype(int)
+    cols = np.rint(np.linspace(c0, c1, k + 1)).astype(int)
+    n = img.shape[0]
+    for dr in range(-(width // 2), width // 2 + 1):
+        for dc in range(-(width // 2), width // 2 + 1):
+            rr, cc = rows + dr, cols + dc
+            ok = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)
+            img[rr[ok], cc[ok]] = color
+
+
+def _draw_dot(img: np.ndarray, p: np.ndarray, color, radius: int = 2) -> None:
+    r, c = _pixel(p)
+    n = img.shape[0]
+    img[max(r - radius, 0) : min(r + radius + 1, n), max(c - radius, 0) : min(c + radius + 1, n)] = color
+
+
 class _TaskEnv(gym.Env):
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 50}
     _task = ""
     _default_scene = ""
 
-    def __init__(self, scene: Any, bound: float, estimator: str | None) -> None:
+    def __init__(self, scene: Any = None, *, render_mode: str | None = None,
+                 record: Any = None, **kwargs: Any) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode = {render_mode!r} is invalid: it must be None, "
+                + " or ".join(repr(m) for m in self.metadata["render_modes"])
+            )
         self.scene = _scene(scene, self._default_scene)
-        self._core = _fulcrum._EnvCore(self.scene, self._task, bound, estimator)
-        self.observation_space, self.action_space = _spaces(self._core.dim, bound)
-        self.estimator_labels = self._core.estimator_labels
-        self.max_steps = self._core.max_steps
+        self.render_mode = render_mode
+        if render_mode == "rerun" and record is None:
+            record = "fulcrum-episodes"
+        self._kwargs = dict(kwargs, render_mode=render_mode, record=record)
+        self._core = _fulcrum._EnvCore(
+            self.scene, self._task, record=None if record is None else str(record), **kwargs
+        )
+        desc = self._core.describe()
+        self.observation_space, self.action_space = _spaces(desc)
+        self.metadata = dict(self.metadata, render_fps=kwargs.get("control_hz", 50.0))
+        #: Labels of the fulcrum estimates in the observation.
+        self.estimator_labels = list(desc["labels"])
+        #: Env steps of an episode before truncation.
+        self.max_steps = int(desc["max_steps"])
+        #: Physics steps (of the scene's dt) per env step.
+        self.physics_steps_per_action = int(desc["physics_steps_per_action"])
+        self._mask = desc["mask"]
+        self._last: tuple[np.ndarray, dict[str, Any]] | None = None
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         world_seed = seed if seed is not None else int(self.np_random.integers(0, 2**63))
-        obs = self._core.reset(world_seed)
-        return obs, self._core.info()
+        obs, info = self._core.reset(world_seed)
+        self._last = (obs, info)
+        return obs, info
 
     def step(
         self, action: np.ndarray
     ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        obs, reward, terminated, truncated = self._core.step(
-            np.ascontiguousarray(action, dtype=np.float64)
-        )
-        return obs, reward, terminated, truncated, self._core.info()
+        obs, reward, terminated, truncated, info = self._core.step(_action(action))
+        self._last = (obs, info)
+        return obs, reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: a side view (y right, z up) of the wall (gray), the shaft (blue), the
+        true tip (green) and incision (black), each tip estimate (orange) and fulcrum estimate
+        (red). ``rerun``: the episode is being recorded; returns None."""
+        if self.render_mode != "rgb_array":
+            return None
+        n = _VIEW["size"]
+        img = np.full((n, n, 3), 255, dtype=np.uint8)
+        if self._last is None:
+            return img
+        obs, info = self._last
+        z_wall = self._wall_z()
+        if z_wall is not None:
+            y0, y1 = _VIEW["y"]
+            _draw_line(img, np.array([0, y0, z_wall]), np.array([0, y1, z_wall]), (150, 150, 150), 3)
+        _draw_line(img, info["true_wrist"], info["true_tip"], (40, 90, 200), 3)
+        start, end = self._mask
+        f = len(self.estimator_labels)
+        for k in range(f + f + 2):
+            if obs[start + 1 + k] > 0:
+                p = obs[6 + 3 * k : 9 + 3 * k].astype(np.float64)
+                _draw_dot(img, p, (220, 30, 30) if k < f else (240, 150, 20), 1)
+        _draw_dot(img, info["true_fulcrum"], (0, 0, 0), 2)
+        _draw_dot(img, info["true_tip"], (20, 160, 40), 2)
+        return img
+
+    def _wall_z(self) -> float | None:
+        return None
+
+    def close(self) -> None:
+        self._core.close()
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"scene": self.scene, "kwargs": self._kwargs}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["scene"], **state["kwargs"])
 
 
 class HapticWall(_TaskEnv):
-    """``fulcrum/HapticWall-v0``: the hand's force on the handle against the virtual wall.
+    """``fulcrum/HapticWall-v1``: slide the tip over the virtual wall in soft contact to full
+    insertion (the module's docstring has the reward table).
 
-    ``scene``: a :class:`fulcrum.Scene` or a path (default: the bundled ``haptic-wall`` scene);
-    ``max_force``: the action bound per axis, N.
+    ``scene``: a :class:`fulcrum.Scene` or a path (default: the bundled ``haptic-wall``);
+    ``control_hz`` (50); ``max_episode_steps`` (1000); ``action``: ``"hand"`` or ``"force"``;
+    ``max_speed``, m/s (0.1); ``max_force``, N (20); ``warm_start`` (True); ``scripted``
+    (False); ``rewards`` (None: the defaults); ``render_mode``; ``record``: a folder.
     """
 
     _task = "haptic-wall"
     _default_scene = "haptic-wall"
 
-    def __init__(self, scene: Any = None, max_force: float = 20.0) -> None:
-        super().__init__(scene, max_force, None)
+    def __init__(
+        self,
+        scene: Any = None,
+        *,
+        control_hz: float = 50.0,
+        max_episode_steps: int | None = None,
+        action: str = "tip",
+        max_speed: float = 0.1,
+        max_force: float = 20.0,
+        warm_start: bool = True,
+        scripted: bool = False,
+        rewards: dict[str, float] | None = None,
+        render_mode: str | None = None,
+        record: Any = None,
+    ) -> None:
+        super().__init__(
+            scene,
+            render_mode=render_mode,
+            record=record,
+            control_hz=control_hz,
+            max_episode_steps=max_episode_steps,
+            action=action,
+            max_speed=max_speed,
+            max_force=max_force,
+            warm_start=warm_start,
+            scripted=scripted,
+            rewards=rewards,
+        )
+
+    def _wall_z(self) -> float | None:
+        depth = self.scene.get("virtual_wall.depth_below_incision")
+        return float(self._last[1]["true_fulcrum"][2]) - float(depth) if self._last else None
 
 
 class FulcrumCircle(_TaskEnv):
-    """``fulcrum/FulcrumCircle-v0``: the wrist target, for estimator-in-the-loop control.
+    """``fulcrum/FulcrumCircle-v1``: move the wrist so that the fulcrum estimate converges.
 
-    ``scene``: default the bundled ``circle`` scene; ``max_offset``: the action bound per axis,
-    m; ``estimator``: the fulcrum estimate whose error is the reward (default the first).
+    ``scene``: default the bundled ``circle``; ``control_hz`` (50); ``max_episode_steps``
+    (500); ``max_offset``, m (0.1); ``estimator``: the fulcrum estimate scored (default the
+    first); ``rewards``; ``render_mode``; ``record``.
     """
 
     _task = "circle"
     _default_scene = "circle"
 
     def __init__(
-        self, scene: Any = None, max_offset: float = 0.1, estimator: str | None = None
+        self,
+        scene: Any = None,
+        *,
+        control_hz: float = 50.0,
+        max_episode_steps: int | None = None,
+        max_offset: float = 0.1,
+        estimator: str | None = None,
+        rewards: dict[str, float] | None = None,
+        render_mode: str | None = None,
+        record: Any = None,
     ) -> None:
-        super().__init__(scene, max_offset, estimator)
+        super().__init__(
+            scene,
+            render_mode=render_mode,
+            record=record,
+            control_hz=control_hz,
+            max_episode_steps=max_episode_steps,
+            max_offset=max_offset,
+            estimator=estimator,
+            rewards=rewards,
+        )
 
 
 class _TaskVectorEnv(VectorEnv):
@@ -140,53 +333,81 @@ class _TaskVectorEnv(VectorEnv):
         self,
         num_envs: int,
         scene: Any,
-        bound: float,
-        estimator: str | None,
         seed: int | None,
         parallel: bool | int,
+        **kwargs: Any,
     ) -> None:
         self.scene = _scene(scene, self._default_scene)
+        self._kwargs = dict(kwargs, num_envs=num_envs, seed=seed, parallel=parallel)
         self._core = _fulcrum._VectorCore(
-            self.scene, self._task, num_envs, bound, estimator, seed, parallel
+            self.scene, self._task, num_envs, seed=seed, parallel=parallel, **kwargs
         )
+        desc = self._core.describe()
         self.num_envs = num_envs
-        self.single_observation_space, self.single_action_space = _spaces(self._core.dim, bound)
+        self.single_observation_space, self.single_action_space = _spaces(desc)
         self.observation_space = gym.vector.utils.batch_space(
             self.single_observation_space, num_envs
         )
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
-        self.estimator_labels = self._core.estimator_labels
-        self.max_steps = self._core.max_steps
+        self.estimator_labels = list(desc["labels"])
+        self.max_steps = int(desc["max_steps"])
+        self.physics_steps_per_action = int(desc["physics_steps_per_action"])
         #: The threads that step the worlds, the calling thread included.
         self.threads = self._core.threads
+        self._scalars, self._vectors = _fulcrum._VectorCore.info_names()
+        self._task_keys = {
+            "haptic-wall": {"error"},
+            "circle": {"penetration", "slid", "contact_share", "vibration"},
+        }[self._task]
+
+    def _infos(self, numbers: np.ndarray, endings: list[str | None], over: np.ndarray) -> dict[str, Any]:
+        n = self.num_envs
+        every = np.ones(n, dtype=bool)
+        info: dict[str, Any] = {}
+        for k, name in enumerate(self._scalars):
+            if name in self._task_keys:
+                continue
+            info[name], info["_" + name] = numbers[:, k], every
+        at = len(self._scalars)
+        for k, name in enumerate(self._vectors):
+            info[name], info["_" + name] = numbers[:, at + 3 * k : at + 3 * k + 3], every
+        info["ending"] = np.array(endings, dtype=object)
+        info["_ending"] = every
+        if over.any():
+            info["is_success"] = np.array([e == "success" for e in endings], dtype=bool)
+            info["_is_success"] = over
+        return info
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        return self._core.reset(seed), {}
+        obs, numbers, endings = self._core.reset(seed)
+        return obs, self._infos(numbers, endings, np.zeros(self.num_envs, dtype=bool))
 
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        obs, rewards, terminated, truncated = self._core.step(
-            np.ascontiguousarray(actions, dtype=np.float64)
-        )
-        return obs, rewards, terminated, truncated, {}
+        a = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, 3)
+        obs, rewards, terminated, truncated, numbers, endings = self._core.step(a)
+        return obs, rewards, terminated, truncated, self._infos(numbers, endings, terminated | truncated)
 
-    def info(self, index: int) -> dict[str, Any]:
-        """The truth of environment ``index`` (what a single env's ``info`` holds)."""
-        return self._core.info(index)
+    def __getstate__(self) -> dict[str, Any]:
+        return {"scene": self.scene, "kwargs": self._kwargs}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        kwargs = dict(state["kwargs"])
+        self.__init__(kwargs.pop("num_envs"), state["scene"], **kwargs)
 
 
 class HapticWallVector(_TaskVectorEnv):
     """``num_envs`` :class:`HapticWall` worlds stepped in parallel inside Rust.
 
     ``parallel``: ``True`` (default) steps the worlds on a thread per core, the calling thread and
-    helpers that spin between calls (1.85-1.89x one world's steps per second on two idle cores);
-    a number, on that many threads; ``False``, on the calling thread alone: the choice when the
-    cores are busy with other work (a policy's own threads), where spinning helpers cost more
-    than they give. Which thread steps a world never changes its numbers.
+    helpers that spin between calls; a number, on that many threads; ``False``, on the calling
+    thread alone: the choice when the cores are busy with other work (a policy's own threads),
+    where spinning helpers cost more than they give. Which thread steps a world never changes
+    its numbers. The other arguments are :class:`HapticWall`'s (no rendering).
     """
 
     _task = "haptic-wall"
@@ -196,11 +417,32 @@ class HapticWallVector(_TaskVectorEnv):
         self,
         num_envs: int = 1,
         scene: Any = None,
-        max_force: float = 20.0,
         seed: int | None = None,
         parallel: bool | int = True,
+        *,
+        control_hz: float = 50.0,
+        max_episode_steps: int | None = None,
+        action: str = "tip",
+        max_speed: float = 0.1,
+        max_force: float = 20.0,
+        warm_start: bool = True,
+        scripted: bool = False,
+        rewards: dict[str, float] | None = None,
     ) -> None:
-        super().__init__(num_envs, scene, max_force, None, seed, parallel)
+        super().__init__(
+            num_envs,
+            scene,
+            seed,
+            parallel,
+            control_hz=control_hz,
+            max_episode_steps=max_episode_steps,
+            action=action,
+            max_speed=max_speed,
+            max_force=max_force,
+            warm_start=warm_start,
+            scripted=scripted,
+            rewards=rewards,
+        )
 
 
 class FulcrumCircleVector(_TaskVectorEnv):
@@ -214,19 +456,33 @@ class FulcrumCircleVector(_TaskVectorEnv):
         self,
         num_envs: int = 1,
         scene: Any = None,
-        max_offset: float = 0.1,
-        estimator: str | None = None,
         seed: int | None = None,
         parallel: bool | int = True,
+        *,
+        control_hz: float = 50.0,
+        max_episode_steps: int | None = None,
+        max_offset: float = 0.1,
+        estimator: str | None = None,
+        rewards: dict[str, float] | None = None,
     ) -> None:
-        super().__init__(num_envs, scene, max_offset, estimator, seed, parallel)
+        super().__init__(
+            num_envs,
+            scene,
+            seed,
+            parallel,
+            control_hz=control_hz,
+            max_episode_steps=max_episode_steps,
+            max_offset=max_offset,
+            estimator=estimator,
+            rewards=rewards,
+        )
 
 
 def register() -> None:
-    """Registers ``fulcrum/HapticWall-v0`` and ``fulcrum/FulcrumCircle-v0`` (done on import)."""
+    """Registers ``fulcrum/HapticWall-v1`` and ``fulcrum/FulcrumCircle-v1`` (done on import)."""
     for env_id, single, vector in [
-        ("fulcrum/HapticWall-v0", "HapticWall", "HapticWallVector"),
-        ("fulcrum/FulcrumCircle-v0", "FulcrumCircle", "FulcrumCircleVector"),
+        ("fulcrum/HapticWall-v1", "HapticWall", "HapticWallVector"),
+        ("fulcrum/FulcrumCircle-v1", "FulcrumCircle", "FulcrumCircleVector"),
     ]:
         if env_id in gym.registry:
             continue

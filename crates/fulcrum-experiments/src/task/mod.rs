@@ -1,0 +1,823 @@
+//! The learning tasks: a world of a scene driven at a control rate by an agent's normalised
+//! actions, with the task's observation, reward terms and endings ([`score`]). The Gymnasium
+//! environments of the Python package (`fulcrum.envs`) are thin wrappers of [`TaskEnv`]; the
+//! physics, the haptic loop and the estimators run at the scene's rate (1 kHz) inside.
+//!
+//! - **HapticWall** (Sec. V-D): slide the true tip over the virtual wall in soft contact,
+//!   inserting deeper through the fulcrum, until full insertion. The episode starts where the
+//!   scene's scripted subject starts its slide (its warm-up and approach are run first), and the
+//!   agent's hand takes over: an impedance (the subject's stiffness and damping) whose set
+//!   point moves at the commanded velocity (`action = hand`), or a force on the handle
+//!   (`action = force`).
+//! - **FulcrumCircle**: move the wrist (a target offset from its start, held by the robot's
+//!   impedance controller) so that the chosen fulcrum estimate converges; the reward is the
+//!   error it loses.
+
+pub mod score;
+
+pub use score::{
+    CircleRewards, CircleScore, Ending, HapticRewards, HapticScore, Terms, TrueStep, withdrawn,
+};
+
+use fulcrum_record::{RecordError, RecordOptions, RrdRecorder, RrdTarget};
+use fulcrum_sim::agent::{HandPhase, Impedance, StopCriterion, StopReason, Subject};
+use fulcrum_sim::scene::{AgentSection, Scene};
+use fulcrum_sim::world::{StepInput, StepReport, World, WorldError};
+use nalgebra::{Point3, Vector3};
+use std::path::{Path, PathBuf};
+
+/// Which task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TaskKind {
+    /// `fulcrum/HapticWall-v1`.
+    HapticWall,
+    /// `fulcrum/FulcrumCircle-v1`.
+    Circle,
+}
+
+/// What a HapticWall action commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActionMode {
+    /// The velocity of the tip the hand aims at, `max_speed` per unit of action: the hand holds
+    /// the handle where the instrument, through the incision the person sees, puts its tip
+    /// there (as the scripted subject aims), an impedance pulling the handle towards it.
+    Tip,
+    /// The velocity of the hand's set point (the handle), `max_speed` per unit of action; the
+    /// hand is an impedance pulling the handle towards it (the fulcrum's inversion and scaling
+    /// are the agent's to learn).
+    Hand,
+    /// The force on the handle, `max_force` per unit of action.
+    Force,
+}
+
+/// A task's settings (the Python environments' keyword arguments).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskConfig {
+    /// The task.
+    pub kind: TaskKind,
+    /// Env steps per second (default: 50); must divide the scene's physics rate.
+    pub control_hz: f64,
+    /// Env steps of an episode before truncation (default: HapticWall 1000, FulcrumCircle
+    /// 500: 20 s and 10 s at 50 Hz).
+    pub max_episode_steps: Option<u64>,
+    /// HapticWall: what the action commands (default: [`ActionMode::Tip`]).
+    pub action: ActionMode,
+    /// HapticWall, hand: the set point's speed at an action of 1, m/s (default: 0.1).
+    pub max_speed: f64,
+    /// HapticWall: the force at an action of 1 (force mode), and the most the hand ever
+    /// pushes, N (default: 20).
+    pub max_force: f64,
+    /// FulcrumCircle: the wrist target's offset at an action of 1, m (default: 0.1).
+    pub max_offset: f64,
+    /// FulcrumCircle: the estimate whose error is scored (default: the first).
+    pub estimator: Option<String>,
+    /// HapticWall: start at the scripted subject's slide (default: true, when the scene has a
+    /// scripted hand).
+    pub warm_start: bool,
+    /// HapticWall: the scene's scripted subject acts and the action is ignored (the baseline
+    /// the tasks' scores are compared with).
+    pub scripted: bool,
+    /// HapticWall's weights.
+    pub haptic: HapticRewards,
+    /// FulcrumCircle's weights.
+    pub circle: CircleRewards,
+    /// Record every episode as `<folder>/<scene>-episode-<k>.rrd`.
+    pub record: Option<PathBuf>,
+}
+
+impl TaskConfig {
+    /// The defaults of `kind`.
+    pub fn new(kind: TaskKind) -> Self {
+        Self {
+            kind,
+            control_hz: 50.0,
+            max_episode_steps: None,
+            action: ActionMode::Tip,
+            max_speed: 0.1,
+            max_force: 20.0,
+            max_offset: 0.1,
+            estimator: None,
+            warm_start: true,
+            scripted: false,
+            haptic: HapticRewards::default(),
+            circle: CircleRewards::default(),
+            record: None,
+        }
+    }
+}
+
+/// What a task could not do.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TaskError {
+    /// A task argument out of its range.
+    #[error("{field} = {value} is invalid: it must be {requirement}")]
+    Argument {
+        /// The argument, as the Python environments name it.
+        field: &'static str,
+        /// Its value, as text.
+        value: String,
+        /// What it must be.
+        requirement: String,
+    },
+    /// The scene or its world.
+    #[error(transparent)]
+    World(#[from] WorldError),
+    /// The episode's recording.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// The recordings' folder.
+    #[error("record = {folder}: cannot create the folder: {message}")]
+    Folder {
+        /// The folder.
+        folder: PathBuf,
+        /// What the file system said.
+        message: String,
+    },
+    /// The warm start did not reach the scripted subject's slide.
+    #[error("{scene}: the warm start ended before the scripted subject's slide: {reason}")]
+    WarmStart {
+        /// The scene file.
+        scene: PathBuf,
+        /// Why.
+        reason: String,
+    },
+}
+
+fn argument(field: &'static str, value: f64, requirement: &str) -> TaskError {
+    TaskError::Argument {
+        field,
+        value: fulcrum_sim::scene::number_text(value),
+        requirement: requirement.to_owned(),
+    }
+}
+
+/// What one env step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutcome {
+    /// The reward, by term (over the step's physics steps).
+    pub terms: Terms,
+    /// The episode ended on this step ([`StepOutcome::ending`] says how).
+    pub terminated: bool,
+    /// The episode reached its length.
+    pub truncated: bool,
+    /// How it ended.
+    pub ending: Option<Ending>,
+}
+
+enum Score {
+    Haptic(HapticScore),
+    Circle(CircleScore),
+}
+
+/// The state of one episode.
+struct Episode {
+    score: Score,
+    env_steps: u64,
+    start_wrist: Point3<f64>,
+    /// The hand's set point (HapticWall, hand and tip modes): the handle's target.
+    set_point: Point3<f64>,
+    /// The tip the hand aims at (tip mode).
+    tip_aim: Point3<f64>,
+    /// The action held over the current env step, scaled (N, m/s or m).
+    command: Vector3<f64>,
+    hand_force: Vector3<f64>,
+    last: Option<StepReport>,
+    terms: Terms,
+    ending: Option<Ending>,
+    recorder: Option<RrdRecorder>,
+}
+
+/// The observation's groups, in order, each with its bounds (values are clipped to them).
+fn layout(kind: TaskKind, fulcra: usize, tips: usize, max_offset: f64) -> Vec<(usize, f32)> {
+    let mut g = vec![
+        (3, 2.0),
+        (3, 1.0),
+        (3 * fulcra, 2.0),
+        (3 * tips, 2.0),
+        (1 + fulcra + tips, 1.0),
+    ];
+    match kind {
+        // Felt handle force, handle velocity, estimated penetration, set point − handle.
+        TaskKind::HapticWall => g.extend([(3, 1000.0), (3, 10.0), (1, 1.0), (3, 1.0)]),
+        // The wrist target's offset from the start.
+        TaskKind::Circle => g.push((3, max_offset as f32)),
+    }
+    g
+}
+
+/// One task environment: a world, its episode and the task's settings.
+pub struct TaskEnv {
+    scene: Scene,
+    path: PathBuf,
+    cfg: TaskConfig,
+    world: World,
+    episode: Episode,
+    per_action: u64,
+    max_steps: u64,
+    estimator: usize,
+    labels: Vec<String>,
+    hand: Impedance,
+    criterion: StopCriterion,
+    bounds: Vec<f32>,
+    episodes: u64,
+}
+
+impl TaskEnv {
+    /// The task on `scene` (its file `path`), its first episode with `seed`.
+    pub fn new(scene: &Scene, path: &Path, cfg: TaskConfig, seed: u64) -> Result<Self, TaskError> {
+        let mut scene = scene.clone();
+        scene.seed = seed;
+        let world = World::new(&scene, path)?;
+        let dt = world.dt();
+        if !(cfg.control_hz > 0.0 && cfg.control_hz <= 1.0 / dt * (1.0 + 1e-9)) {
+            return Err(argument(
+                "control_hz",
+                cfg.control_hz,
+                &format!("in (0, {}] Hz (the scene's physics rate)", 1.0 / dt),
+            ));
+        }
+        let ratio = 1.0 / (dt * cfg.control_hz);
+        let per_action = ratio.round();
+        if (ratio - per_action).abs() > 1e-6 * ratio {
+            return Err(argument(
+                "control_hz",
+                cfg.control_hz,
+                &format!(
+                    "a divisor of the scene's physics rate, {} Hz (a whole number of physics \
+                     steps per env step)",
+                    1.0 / dt
+                ),
+            ));
+        }
+        let per_action = per_action as u64;
+        let max_steps = match cfg.max_episode_steps {
+            Some(n) if (1..=100_000_000).contains(&n) => n,
+            Some(n) => return Err(argument("max_episode_steps", n as f64, "in [1, 1e8]")),
+            None => match cfg.kind {
+                TaskKind::HapticWall => (20.0 * cfg.control_hz).round().max(1.0) as u64,
+                TaskKind::Circle => (10.0 * cfg.control_hz).round().max(1.0) as u64,
+            },
+        };
+        for (field, v, hi) in [
+            ("max_speed", cfg.max_speed, 10.0),
+            ("max_force", cfg.max_force, 1000.0),
+            ("max_offset", cfg.max_offset, 1.0),
+        ] {
+            if !(v > 0.0 && v <= hi) {
+                return Err(argument(field, v, &format!("in (0, {hi}]")));
+            }
+        }
+        let labels: Vec<String> = world
+            .estimators()
+            .fulcrum_labels()
+            .map(String::from)
+            .collect();
+        let estimator = match &cfg.estimator {
+            None => 0,
+            Some(l) => labels
+                .iter()
+                .position(|w| w == l)
+                .ok_or_else(|| TaskError::Argument {
+                    field: "estimator",
+                    value: format!("{l:?}"),
+                    requirement: format!(
+                        "one of the scene's fulcrum estimates: {}",
+                        labels.join(", ")
+                    ),
+                })?,
+        };
+        if cfg.kind == TaskKind::HapticWall && world.virtual_wall().is_none() {
+            return Err(TaskError::Argument {
+                field: "scene",
+                value: path.display().to_string(),
+                requirement: "a scene with a [virtual_wall] for HapticWall".into(),
+            });
+        }
+        if cfg.scripted && !matches!(scene.agent, Some(AgentSection::Scripted { .. })) {
+            return Err(TaskError::Argument {
+                field: "scripted",
+                value: "True".into(),
+                requirement: "used with a scene whose [agent] is scripted".into(),
+            });
+        }
+        let (subject, criterion) = match &scene.agent {
+            Some(AgentSection::Scripted { subject, stop, .. }) => (*subject, *stop),
+            _ => (Subject::default(), StopCriterion::default()),
+        };
+        let hand = Impedance {
+            stiffness: subject.stiffness,
+            damping: subject.damping,
+        };
+        let f = labels.len();
+        let t = world.estimators().tip_labels().count();
+        let bounds = layout(cfg.kind, f, t, cfg.max_offset)
+            .into_iter()
+            .flat_map(|(n, b)| std::iter::repeat_n(b, n))
+            .collect();
+        let episode = Self::placeholder(&world, &cfg, criterion)?;
+        let mut env = Self {
+            scene,
+            path: path.to_owned(),
+            cfg,
+            world,
+            episode,
+            per_action,
+            max_steps,
+            estimator,
+            labels,
+            hand,
+            criterion,
+            bounds,
+            episodes: 0,
+        };
+        env.start_episode(false)?;
+        Ok(env)
+    }
+
+    fn placeholder(
+        world: &World,
+        cfg: &TaskConfig,
+        criterion: StopCriterion,
+    ) -> Result<Episode, TaskError> {
+        let score = match cfg.kind {
+            TaskKind::HapticWall => {
+                let normal = world
+                    .virtual_wall()
+                    .map_or_else(Vector3::z_axis, |w| w.normal_world);
+                Score::Haptic(
+                    HapticScore::new(cfg.haptic, criterion, normal, 1.0 / world.dt()).map_err(
+                        |e| TaskError::Argument {
+                            field: "agent.stop",
+                            value: e.to_string(),
+                            requirement: "a valid unsafe-vibration criterion".into(),
+                        },
+                    )?,
+                )
+            }
+            TaskKind::Circle => Score::Circle(CircleScore::new(cfg.circle, None)),
+        };
+        let wrist = world.truth().wrist_world;
+        Ok(Episode {
+            score,
+            env_steps: 0,
+            start_wrist: wrist,
+            set_point: wrist,
+            tip_aim: world.truth().tip_world,
+            command: Vector3::zeros(),
+            hand_force: Vector3::zeros(),
+            last: None,
+            terms: Terms::default(),
+            ending: None,
+            recorder: None,
+        })
+    }
+
+    /// A new episode with `seed`: the world built again (the same seed, the same episode, bit
+    /// for bit).
+    pub fn reset(&mut self, seed: u64) -> Result<(), TaskError> {
+        self.finish_recording()?;
+        self.scene.seed = seed;
+        self.world = World::new(&self.scene, &self.path)?;
+        self.start_episode(true)
+    }
+
+    /// Starts an episode on the world just built; `record`: with its recording (the episodes
+    /// of `reset`, not the one a constructor prepares).
+    fn start_episode(&mut self, record: bool) -> Result<(), TaskError> {
+        self.episode = Self::placeholder(&self.world, &self.cfg, self.criterion)?;
+        if let Some(dir) = self.cfg.record.as_ref().filter(|_| record) {
+            std::fs::create_dir_all(dir).map_err(|e| TaskError::Folder {
+                folder: dir.clone(),
+                message: e.to_string(),
+            })?;
+            let name = self.scene.name_or(&self.path);
+            let file = dir.join(format!("{name}-episode-{:04}.rrd", self.episodes));
+            let text = toml::to_string(&self.scene).unwrap_or_default();
+            self.episode.recorder = Some(RrdRecorder::new(
+                &RrdTarget::File(file),
+                &name,
+                &text,
+                &self.world,
+                RecordOptions::default(),
+            )?);
+        }
+        self.episodes += u64::from(record);
+        let warm = self.cfg.kind == TaskKind::HapticWall
+            && (self.cfg.warm_start || self.cfg.scripted)
+            && matches!(self.scene.agent, Some(AgentSection::Scripted { .. }));
+        if warm {
+            self.warm_start()?;
+        }
+        let ep = &mut self.episode;
+        ep.start_wrist = self.world.truth().wrist_world;
+        if let Score::Circle(_) = ep.score {
+            let e = self.estimate_error();
+            self.episode.score = Score::Circle(CircleScore::new(self.cfg.circle, e));
+        }
+        Ok(())
+    }
+
+    /// Runs the scene's scripted subject up to the start of its slide.
+    fn warm_start(&mut self) -> Result<(), TaskError> {
+        let limit = (self.scene.duration / self.world.dt()).ceil() as u64;
+        for _ in 0..limit {
+            let report = self.world.step_with(&StepInput::default());
+            self.record(&report)?;
+            let fail = |reason: String| TaskError::WarmStart {
+                scene: self.path.clone(),
+                reason,
+            };
+            if let Some(q) = report.divergence() {
+                return Err(fail(format!("the simulation diverged ({q})")));
+            }
+            let hand = report.hand.as_ref();
+            if let Some(stop) = hand.and_then(|h| h.stop) {
+                return Err(fail(format!("the subject stopped ({})", stop.name())));
+            }
+            self.episode.last = Some(report);
+            if let Some(h) = hand
+                && h.phase == HandPhase::Slide
+            {
+                self.episode.set_point = h.target_world.unwrap_or(report.truth.wrist_world);
+                self.episode.tip_aim = self.aimed_tip(&self.episode.set_point);
+                return Ok(());
+            }
+        }
+        Err(TaskError::WarmStart {
+            scene: self.path.clone(),
+            reason: format!(
+                "no slide within the scene's duration ({} s)",
+                self.scene.duration
+            ),
+        })
+    }
+
+    fn record(&mut self, report: &StepReport) -> Result<(), TaskError> {
+        if let Some(r) = self.episode.recorder.as_mut() {
+            r.record(report, &self.world)?;
+        }
+        Ok(())
+    }
+
+    /// Closes the episode's recording, if any (done by [`TaskEnv::reset`] and on drop).
+    pub fn finish_recording(&mut self) -> Result<(), TaskError> {
+        if let Some(r) = self.episode.recorder.take() {
+            r.finish()?;
+        }
+        Ok(())
+    }
+
+    fn estimate_error(&self) -> Option<f64> {
+        let f = self
+            .world
+            .estimators()
+            .outputs()
+            .get(self.estimator)?
+            .fulcrum_world?;
+        Some((f - self.world.truth().incision_world).norm())
+    }
+
+    /// One env step with `action` (each component in [−1, 1]; clamped).
+    pub fn step(&mut self, action: &[f64; 3]) -> Result<StepOutcome, TaskError> {
+        let a = Vector3::from(action.map(|v| if v.is_nan() { 0.0 } else { v.clamp(-1.0, 1.0) }));
+        if let Some(ending) = self.episode.ending {
+            // Stepped after its end (Gymnasium leaves this undefined): nothing happens.
+            return Ok(StepOutcome {
+                terms: Terms::default(),
+                terminated: true,
+                truncated: false,
+                ending: Some(ending),
+            });
+        }
+        self.episode.command = match (self.cfg.kind, self.cfg.action) {
+            (TaskKind::Circle, _) => a * self.cfg.max_offset,
+            (_, ActionMode::Hand | ActionMode::Tip) => a * self.cfg.max_speed,
+            (_, ActionMode::Force) => a * self.cfg.max_force,
+        };
+        let mut terms = Terms::default();
+        let mut ending = None;
+        for _ in 0..self.per_action {
+            let (t, e) = self.physics_step()?;
+            terms.add(&t);
+            if e.is_some() {
+                ending = e;
+                break;
+            }
+        }
+        let ep = &mut self.episode;
+        ep.env_steps += 1;
+        ep.terms = terms;
+        ep.ending = ending;
+        let truncated = ending.is_none() && ep.env_steps >= self.max_steps;
+        Ok(StepOutcome {
+            terms,
+            terminated: ending.is_some(),
+            truncated,
+            ending,
+        })
+    }
+
+    /// Where the tip is with the handle at `handle` and the shaft through the incision.
+    fn aimed_tip(&self, handle: &Point3<f64>) -> Point3<f64> {
+        let incision = self.world.truth().incision_world;
+        let u = incision - handle;
+        handle + u * (self.world.arm().instrument_length / u.norm().max(1e-9))
+    }
+
+    /// Where the handle must be for the shaft, through the incision, to put its tip at `tip`.
+    fn handle_for(&self, tip: &Point3<f64>) -> Point3<f64> {
+        let incision = self.world.truth().incision_world;
+        let u = incision - tip;
+        tip + u * (self.world.arm().instrument_length / u.norm().max(1e-9))
+    }
+
+    /// The hand's force this physics step (HapticWall).
+    fn hand_force(&mut self) -> Vector3<f64> {
+        let dt = self.world.dt();
+        let wrist = self.world.truth().wrist_world;
+        let v = self.world.handle_velocity_world();
+        // The set point stays within the reach of the hand's strength (a leash).
+        let reach = self.cfg.max_force / self.hand.stiffness;
+        let leash = |p: Point3<f64>| {
+            let off = p - wrist;
+            if off.norm() > reach {
+                wrist + off * (reach / off.norm())
+            } else {
+                p
+            }
+        };
+        let (target, target_velocity) = match self.cfg.action {
+            ActionMode::Force => return self.episode.command,
+            ActionMode::Hand => {
+                let ep = &mut self.episode;
+                ep.set_point = leash(ep.set_point + ep.command * dt);
+                (ep.set_point, ep.command)
+            }
+            ActionMode::Tip => {
+                // The aim moves; the handle's target follows it through the incision. An aim
+                // the hand cannot reach is pulled back to what the leashed handle reaches.
+                let aim = self.episode.tip_aim + self.episode.command * dt;
+                let wanted = self.handle_for(&aim);
+                let target = leash(wanted);
+                self.episode.tip_aim = if target == wanted {
+                    aim
+                } else {
+                    self.aimed_tip(&target)
+                };
+                let previous = std::mem::replace(&mut self.episode.set_point, target);
+                (target, (target - previous) / dt)
+            }
+        };
+        let f = self.hand.force(&target, &target_velocity, &wrist, &v);
+        let n = f.norm();
+        if n > self.cfg.max_force {
+            f * (self.cfg.max_force / n)
+        } else {
+            f
+        }
+    }
+
+    fn physics_step(&mut self) -> Result<(Terms, Option<Ending>), TaskError> {
+        let input = match self.cfg.kind {
+            TaskKind::HapticWall if self.cfg.scripted => StepInput::default(),
+            TaskKind::HapticWall => {
+                let f = self.hand_force();
+                StepInput {
+                    hand_force_world: Some(f),
+                    wrist_target_world: None,
+                }
+            }
+            TaskKind::Circle => StepInput {
+                hand_force_world: None,
+                wrist_target_world: Some(self.episode.start_wrist + self.episode.command),
+            },
+        };
+        let report = self.world.step_with(&input);
+        self.record(&report)?;
+        let hand_force = report.hand.map_or_else(Vector3::zeros, |h| h.force_world);
+        self.episode.hand_force = hand_force;
+        if report.divergence().is_some() {
+            self.episode.last = Some(report);
+            let failure = match self.cfg.kind {
+                TaskKind::HapticWall => self.cfg.haptic.failure,
+                TaskKind::Circle => self.cfg.circle.failure,
+            };
+            let terms = Terms {
+                ending: failure,
+                ..Terms::default()
+            };
+            return Ok((terms, Some(Ending::Diverged)));
+        }
+        let wall = report.wall.as_ref();
+        let s = TrueStep {
+            t: report.t,
+            dt: self.world.dt(),
+            tip_world: report.truth.tip_world,
+            dir_world: report.truth.dir_world,
+            incision_world: report.truth.incision_world,
+            instrument_length: self.world.arm().instrument_length,
+            penetration: wall.map_or(f64::NEG_INFINITY, |w| w.true_penetration),
+            haptic_force_world: wall.map_or_else(Vector3::zeros, |w| w.haptic_force_world),
+            hand_force_world: hand_force,
+        };
+        let error = self.estimate_error();
+        self.episode.last = Some(report);
+        let scripted_stop = report.hand.and_then(|h| h.stop);
+        Ok(match &mut self.episode.score {
+            Score::Haptic(score) => {
+                let (mut terms, mut ending) = score.step(&s);
+                // The scripted baseline ends where its subject stops.
+                if ending.is_none()
+                    && let Some(stop) = scripted_stop
+                {
+                    let e = match stop {
+                        StopReason::FullyInserted
+                            if score.contact_share() >= self.cfg.haptic.contact_share =>
+                        {
+                            Ending::Success
+                        }
+                        StopReason::FullyInserted => Ending::OutOfContact,
+                        _ => Ending::Unsafe,
+                    };
+                    terms.ending = if e.is_success() {
+                        self.cfg.haptic.success
+                    } else {
+                        self.cfg.haptic.failure
+                    };
+                    ending = Some(e);
+                }
+                (terms, ending)
+            }
+            Score::Circle(score) => score.step(&s, error),
+        })
+    }
+
+    /// The observation's length.
+    pub fn dim(&self) -> usize {
+        self.bounds.len()
+    }
+
+    /// The observation's bounds (symmetric: `[−b, b]` per value; the mask is in [0, 1]).
+    pub fn bounds(&self) -> &[f32] {
+        &self.bounds
+    }
+
+    /// The mask's range in the observation (its values are 0 or 1).
+    pub fn mask_range(&self) -> std::ops::Range<usize> {
+        let f = self.labels.len();
+        let t = self.world.estimators().tip_labels().count();
+        let start = 6 + 3 * f + 3 * t;
+        start..start + 1 + f + t
+    }
+
+    /// Labels of the fulcrum estimates in the observation.
+    pub fn labels(&self) -> &[String] {
+        &self.labels
+    }
+
+    /// Env steps of an episode.
+    pub fn max_steps(&self) -> u64 {
+        self.max_steps
+    }
+
+    /// Physics steps per env step.
+    pub fn physics_steps_per_action(&self) -> u64 {
+        self.per_action
+    }
+
+    /// Writes the observation (float32, clipped to [`TaskEnv::bounds`]) into `out`.
+    pub fn observe(&self, out: &mut [f32]) {
+        let bank = self.world.estimators();
+        let ep = &self.episode;
+        let mut v: Vec<f64> = Vec::with_capacity(out.len());
+        let sample = ep.last.as_ref().map(|r| r.sample);
+        let valid = sample.is_some_and(|s| {
+            s.p_world
+                .iter()
+                .chain(s.dir_world.iter())
+                .all(|x| x.is_finite())
+        });
+        match (valid, sample) {
+            (true, Some(s)) => {
+                v.extend(s.p_world.iter());
+                v.extend(s.dir_world.iter());
+            }
+            // Before the first sample or on a lost one: zeros, and 0 in the mask.
+            _ => v.extend([0.0; 6]),
+        }
+        let points: Vec<Option<Point3<f64>>> = bank
+            .outputs()
+            .iter()
+            .map(|o| o.fulcrum_world)
+            .chain(bank.tips().map(|(_, t)| t))
+            .collect();
+        for p in &points {
+            v.extend(p.map_or([0.0; 3], |q| [q.x, q.y, q.z]));
+        }
+        v.push(f64::from(u8::from(valid)));
+        v.extend(points.iter().map(|p| f64::from(u8::from(p.is_some()))));
+        match self.cfg.kind {
+            TaskKind::HapticWall => {
+                let wall = ep.last.as_ref().and_then(|r| r.wall);
+                let wrist = self.world.truth().wrist_world;
+                v.extend(
+                    wall.map_or([0.0; 3], |w| w.haptic_force_world.into())
+                        .iter(),
+                );
+                v.extend(self.world.handle_velocity_world().iter());
+                v.push(wall.and_then(|w| w.estimated_penetration).unwrap_or(0.0));
+                let off = match self.cfg.action {
+                    ActionMode::Hand | ActionMode::Tip => ep.set_point - wrist,
+                    ActionMode::Force => Vector3::zeros(),
+                };
+                v.extend(off.iter());
+            }
+            TaskKind::Circle => v.extend(ep.command.iter()),
+        }
+        debug_assert_eq!(v.len(), out.len());
+        let mask = self.mask_range();
+        for (k, ((o, x), b)) in out.iter_mut().zip(&v).zip(&self.bounds).enumerate() {
+            let lo = if mask.contains(&k) { 0.0 } else { -b };
+            let x = if x.is_finite() { *x as f32 } else { 0.0 };
+            *o = x.clamp(lo, *b);
+        }
+    }
+
+    /// What `info` holds after the last step.
+    pub fn info(&self) -> TaskInfo {
+        let truth = self.world.truth();
+        let ep = &self.episode;
+        let dir = truth.dir_world;
+        let (penetration, slid, share, vibration, error) = match &ep.score {
+            Score::Haptic(s) => (
+                self.world
+                    .virtual_wall()
+                    .map_or(f64::NAN, |w| w.penetration(&truth.tip_world)),
+                s.slid(),
+                s.contact_share(),
+                s.vibration().unwrap_or(0.0),
+                f64::NAN,
+            ),
+            Score::Circle(s) => (f64::NAN, f64::NAN, f64::NAN, f64::NAN, s.error()),
+        };
+        TaskInfo {
+            t: self.world.steps() as f64 * self.world.dt(),
+            env_steps: ep.env_steps,
+            true_tip: truth.tip_world.into(),
+            true_fulcrum: truth.incision_world.into(),
+            true_wrist: truth.wrist_world.into(),
+            insertion_depth: (truth.tip_world - truth.incision_world).dot(&dir),
+            penetration,
+            slid,
+            contact_share: share,
+            vibration,
+            error,
+            hand_force: ep.hand_force.into(),
+            terms: ep.terms,
+            ending: ep.ending,
+            over: ep.ending.is_some() || ep.env_steps >= self.max_steps,
+        }
+    }
+}
+
+impl Drop for TaskEnv {
+    fn drop(&mut self) {
+        let _ = self.finish_recording();
+    }
+}
+
+/// The state reported in `info` after a step (SI, world frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskInfo {
+    /// Simulated time, s.
+    pub t: f64,
+    /// Env steps of the episode so far.
+    pub env_steps: u64,
+    /// True tip, m.
+    pub true_tip: [f64; 3],
+    /// True fulcrum (incision), m.
+    pub true_fulcrum: [f64; 3],
+    /// True wrist, m.
+    pub true_wrist: [f64; 3],
+    /// Signed insertion depth along the shaft, m.
+    pub insertion_depth: f64,
+    /// HapticWall: true penetration into the wall, m (NaN otherwise).
+    pub penetration: f64,
+    /// HapticWall: new ground slid in soft contact, m.
+    pub slid: f64,
+    /// HapticWall: the share of the reach slid in soft contact.
+    pub contact_share: f64,
+    /// HapticWall: the vibration measure felt at the handle, N.
+    pub vibration: f64,
+    /// FulcrumCircle: the scored estimate's error, m (capped).
+    pub error: f64,
+    /// The hand's force on the handle, N.
+    pub hand_force: [f64; 3],
+    /// The last step's reward by term.
+    pub terms: Terms,
+    /// How the episode ended, if it has.
+    pub ending: Option<Ending>,
+    /// The episode is over: ended, or at its length.
+    pub over: bool,
+}

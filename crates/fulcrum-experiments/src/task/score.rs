@@ -1,0 +1,610 @@
+//! The learning tasks' rewards and endings, as pure functions of the true state of each
+//! physics step: what the Gymnasium environments pay and when they end. Kept apart from the
+//! world so that each known way of gaming a reward is a test on a constructed state.
+
+use fulcrum_estimation::ParamError;
+use fulcrum_sim::agent::{StopCriterion, VibrationMonitor};
+use nalgebra::{Point3, Unit, Vector3};
+
+/// How an episode ended (a time limit is a truncation, not an ending).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ending {
+    /// HapticWall: fully inserted after a slide in soft contact, without unsafe vibration.
+    Success,
+    /// HapticWall: fully inserted, but in soft contact for less than the required share of
+    /// the slide.
+    OutOfContact,
+    /// The tip left the body (insertion depth ≤ 0), or the shaft left the trocar.
+    Withdrawn,
+    /// HapticWall: the true tip went deeper than the breakthrough depth into the wall.
+    Breakthrough,
+    /// HapticWall: the wall force felt at the handle vibrated above the subject's threshold.
+    Unsafe,
+    /// The simulation diverged.
+    Diverged,
+}
+
+impl Ending {
+    /// Short name, as `info["ending"]` gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Success => "success",
+            Self::OutOfContact => "out-of-contact",
+            Self::Withdrawn => "withdrawn",
+            Self::Breakthrough => "breakthrough",
+            Self::Unsafe => "unsafe",
+            Self::Diverged => "diverged",
+        }
+    }
+
+    /// Whether the episode reached the task's goal.
+    pub fn is_success(self) -> bool {
+        self == Self::Success
+    }
+
+    /// Every ending, in a fixed order (for tables and tests).
+    pub const ALL: [Ending; 6] = [
+        Self::Success,
+        Self::OutOfContact,
+        Self::Withdrawn,
+        Self::Breakthrough,
+        Self::Unsafe,
+        Self::Diverged,
+    ];
+}
+
+/// The reward of a stretch of physics steps, by term (their sum is the reward).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Terms {
+    /// HapticWall: new ground slid in soft contact. FulcrumCircle: the estimate's error reduced.
+    pub progress: f64,
+    /// HapticWall: true penetration deeper than the contact band (a cost, ≤ 0).
+    pub penetration: f64,
+    /// HapticWall: vibration of the wall force felt at the handle (a cost, ≤ 0).
+    pub vibration: f64,
+    /// HapticWall: hand force beyond the comfortable (a cost, ≤ 0).
+    pub force: f64,
+    /// The ending's bonus or penalty.
+    pub ending: f64,
+}
+
+impl Terms {
+    /// The reward: the sum of the terms.
+    pub fn total(&self) -> f64 {
+        self.progress + self.penetration + self.vibration + self.force + self.ending
+    }
+
+    /// Adds `other` term by term.
+    pub fn add(&mut self, other: &Terms) {
+        self.progress += other.progress;
+        self.penetration += other.penetration;
+        self.vibration += other.vibration;
+        self.force += other.force;
+        self.ending += other.ending;
+    }
+
+    /// The terms' names, in [`Terms::values`] order.
+    pub const NAMES: [&'static str; 5] = [
+        "reward_progress",
+        "reward_penetration",
+        "reward_vibration",
+        "reward_force",
+        "reward_ending",
+    ];
+
+    /// The terms, in [`Terms::NAMES`] order.
+    pub fn values(&self) -> [f64; 5] {
+        [
+            self.progress,
+            self.penetration,
+            self.vibration,
+            self.force,
+            self.ending,
+        ]
+    }
+}
+
+/// The HapticWall task's weights and limits (SI; documented in the README's table).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HapticRewards {
+    /// Reward per m of new ground slid in soft contact (default: 100, i.e. 1 per cm).
+    pub progress_per_m: f64,
+    /// Soft contact: the true penetration within [low, high], m (default: [−0.5 mm, 3 mm]).
+    pub contact_band: [f64; 2],
+    /// Cost per m·s of true penetration beyond the band (default: 1000, i.e. 1 per mm·s).
+    pub penetration_per_m_s: f64,
+    /// Vibration (RMS of the band-passed handle force, N) free of cost (default: 0.5).
+    pub vibration_free: f64,
+    /// Cost per N·s of vibration above that (default: 2).
+    pub vibration_per_n_s: f64,
+    /// Hand force free of cost, N (default: 10).
+    pub force_free: f64,
+    /// Cost per N·s of hand force above that (default: 0.2).
+    pub force_per_n_s: f64,
+    /// True penetration that breaks through the wall, m (default: 0.01).
+    pub breakthrough: f64,
+    /// Share of the slide in soft contact a success needs (default: 0.75).
+    pub contact_share: f64,
+    /// Length of instrument left outside at full insertion, m (default: 0.03, the scripted
+    /// subject's).
+    pub min_outside: f64,
+    /// Bonus of a success (default: 20).
+    pub success: f64,
+    /// Penalty of every other ending (default: −10).
+    pub failure: f64,
+}
+
+impl Default for HapticRewards {
+    fn default() -> Self {
+        Self {
+            progress_per_m: 100.0,
+            contact_band: [-0.0005, 0.003],
+            penetration_per_m_s: 1000.0,
+            vibration_free: 0.5,
+            vibration_per_n_s: 2.0,
+            force_free: 10.0,
+            force_per_n_s: 0.2,
+            breakthrough: 0.01,
+            contact_share: 0.75,
+            min_outside: 0.03,
+            success: 20.0,
+            failure: -10.0,
+        }
+    }
+}
+
+/// The true state of one physics step, as the tasks score it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrueStep {
+    /// Time at the end of the step, s.
+    pub t: f64,
+    /// The step's length, s.
+    pub dt: f64,
+    /// True tip, m.
+    pub tip_world: Point3<f64>,
+    /// True instrument direction (wrist to tip).
+    pub dir_world: Unit<Vector3<f64>>,
+    /// True incision, m.
+    pub incision_world: Point3<f64>,
+    /// Instrument length, m.
+    pub instrument_length: f64,
+    /// True penetration of the tip into the virtual wall, m (positive inside).
+    pub penetration: f64,
+    /// The wall force the robot rendered at the handle, N.
+    pub haptic_force_world: Vector3<f64>,
+    /// The hand's force on the handle, N.
+    pub hand_force_world: Vector3<f64>,
+}
+
+impl TrueStep {
+    /// Signed insertion depth along the shaft: the length of instrument beyond the incision,
+    /// m (≤ 0: the tip is out of the body; ≥ the instrument length: the shaft is out of the
+    /// trocar at the handle's end).
+    pub fn insertion_depth(&self) -> f64 {
+        (self.tip_world - self.incision_world).dot(&self.dir_world)
+    }
+}
+
+/// Whether a step left the instrument out of the body: the tip above the incision, or the
+/// whole shaft below it.
+pub fn withdrawn(s: &TrueStep) -> bool {
+    let depth = s.insertion_depth();
+    depth <= 0.0 || depth >= s.instrument_length
+}
+
+/// The HapticWall score of one episode: fed every physics step from the start of the slide.
+#[derive(Debug, Clone)]
+pub struct HapticScore {
+    rewards: HapticRewards,
+    criterion: StopCriterion,
+    monitor: VibrationMonitor,
+    normal: Unit<Vector3<f64>>,
+    start_tip: Option<Point3<f64>>,
+    /// In-plane distance from the start and whether in the band, at the previous step.
+    prev: Option<(f64, bool)>,
+    /// The farthest in-plane distance reached by sliding in the band, m.
+    frontier: f64,
+    /// New ground slid in the band, m (the sum of the credited progress).
+    slid: f64,
+    /// The farthest in-plane distance reached at all, m.
+    reach: f64,
+    contact_since: Option<f64>,
+    vibration: Option<f64>,
+}
+
+impl HapticScore {
+    /// A score for a wall of normal `normal` (out of the forbidden side), the unsafe stop
+    /// `criterion`, at `rate_hz` physics steps per second.
+    pub fn new(
+        rewards: HapticRewards,
+        criterion: StopCriterion,
+        normal: Unit<Vector3<f64>>,
+        rate_hz: f64,
+    ) -> Result<Self, ParamError> {
+        let monitor = VibrationMonitor::new(
+            criterion.band_hz[0],
+            criterion.band_hz[1],
+            criterion.window,
+            rate_hz,
+        )?;
+        Ok(Self {
+            rewards,
+            criterion,
+            monitor,
+            normal,
+            start_tip: None,
+            prev: None,
+            frontier: 0.0,
+            slid: 0.0,
+            reach: 0.0,
+            contact_since: None,
+            vibration: None,
+        })
+    }
+
+    /// New ground slid in soft contact so far, m.
+    pub fn slid(&self) -> f64 {
+        self.slid
+    }
+
+    /// The share of the farthest reach that was slid in soft contact (1 before any reach).
+    pub fn contact_share(&self) -> f64 {
+        if self.reach > 1e-3 {
+            (self.slid / self.reach).min(1.0)
+        } else {
+            1.0
+        }
+    }
+
+    /// The last vibration measure, N (`None` until its window is full).
+    pub fn vibration(&self) -> Option<f64> {
+        self.vibration
+    }
+
+    /// Whether the true tip is in soft contact at penetration `pen`.
+    pub fn in_band(&self, pen: f64) -> bool {
+        let [lo, hi] = self.rewards.contact_band;
+        (lo..=hi).contains(&pen)
+    }
+
+    /// Scores one physics step: its reward terms, and the ending if the episode ends on it.
+    pub fn step(&mut self, s: &TrueStep) -> (Terms, Option<Ending>) {
+        let r = &self.rewards;
+        let start = *self.start_tip.get_or_insert(s.tip_world);
+        let d = s.tip_world - start;
+        let n = self.normal.into_inner();
+        let rho = (d - n * d.dot(&n)).norm();
+        let in_band = self.in_band(s.penetration);
+        let mut terms = Terms::default();
+        // Progress: only new ground (beyond the frontier), only while the tip stays in the band
+        // from one step to the next (no credit for ground crossed above the wall).
+        if let Some((prev_rho, prev_in)) = self.prev
+            && in_band
+            && prev_in
+        {
+            let from = self.frontier.max(prev_rho);
+            if rho > from {
+                terms.progress = r.progress_per_m * (rho - from);
+                self.slid += rho - from;
+            }
+            self.frontier = self.frontier.max(rho);
+        }
+        self.prev = Some((rho, in_band));
+        self.reach = self.reach.max(rho);
+        terms.penetration =
+            -r.penetration_per_m_s * (s.penetration - r.contact_band[1]).max(0.0) * s.dt;
+        self.vibration = self.monitor.push(&s.haptic_force_world);
+        let v = self.vibration.unwrap_or(0.0);
+        terms.vibration = -r.vibration_per_n_s * (v - r.vibration_free).max(0.0) * s.dt;
+        terms.force = -r.force_per_n_s * (s.hand_force_world.norm() - r.force_free).max(0.0) * s.dt;
+        if s.penetration > r.contact_band[0] && self.contact_since.is_none() {
+            self.contact_since = Some(s.t);
+        }
+        let unsafe_vibration = self.contact_since.is_some_and(|since| {
+            s.t - since >= self.criterion.grace && v > self.criterion.threshold
+        });
+        let ending = if withdrawn(s) {
+            Some(Ending::Withdrawn)
+        } else if s.penetration > r.breakthrough {
+            Some(Ending::Breakthrough)
+        } else if unsafe_vibration {
+            Some(Ending::Unsafe)
+        } else if s.insertion_depth() >= s.instrument_length - r.min_outside {
+            Some(if self.contact_share() >= r.contact_share {
+                Ending::Success
+            } else {
+                Ending::OutOfContact
+            })
+        } else {
+            None
+        };
+        if let Some(e) = ending {
+            terms.ending = if e.is_success() { r.success } else { r.failure };
+        }
+        (terms, ending)
+    }
+}
+
+/// The FulcrumCircle task's weights (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CircleRewards {
+    /// Reward per m by which the chosen estimate's error shrinks (default: 1000, i.e. 1 per
+    /// mm); the return is the error at the start less the error at the end.
+    pub progress_per_m: f64,
+    /// The error counted for a missing or farther estimate, m (default: 0.1).
+    pub error_cap: f64,
+    /// Penalty of an ending (withdrawal, divergence) (default: −10).
+    pub failure: f64,
+}
+
+impl Default for CircleRewards {
+    fn default() -> Self {
+        Self {
+            progress_per_m: 1000.0,
+            error_cap: 0.1,
+            failure: -10.0,
+        }
+    }
+}
+
+/// The FulcrumCircle score of one episode.
+#[derive(Debug, Clone)]
+pub struct CircleScore {
+    rewards: CircleRewards,
+    error: f64,
+}
+
+impl CircleScore {
+    /// A score starting from the estimate's error at the episode's start (`None`: no
+    /// estimate yet).
+    pub fn new(rewards: CircleRewards, start_error: Option<f64>) -> Self {
+        let error = start_error.map_or(rewards.error_cap, |e| e.min(rewards.error_cap));
+        Self { rewards, error }
+    }
+
+    /// The estimate's error after the last step, m (capped).
+    pub fn error(&self) -> f64 {
+        self.error
+    }
+
+    /// Scores one physics step with the estimate's error after it.
+    pub fn step(&mut self, s: &TrueStep, error: Option<f64>) -> (Terms, Option<Ending>) {
+        let r = &self.rewards;
+        let e = error.map_or(r.error_cap, |e| e.min(r.error_cap));
+        let mut terms = Terms {
+            progress: r.progress_per_m * (self.error - e),
+            ..Terms::default()
+        };
+        self.error = e;
+        let ending = withdrawn(s).then_some(Ending::Withdrawn);
+        if ending.is_some() {
+            terms.ending = r.failure;
+        }
+        (terms, ending)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Each known way of gaming the HapticWall reward, on constructed states: the wall is the
+    //! plane z = −0.075 (normal +z), the incision at the origin, a 0.4 m instrument, 1 kHz.
+    use super::*;
+
+    const L: f64 = 0.4;
+    const WALL: f64 = -0.075;
+    const DT: f64 = 1e-3;
+
+    /// The true step with the tip at `tip` (the shaft through the incision) and a hand force.
+    fn at(k: usize, tip: Point3<f64>, hand: Vector3<f64>) -> TrueStep {
+        let dir = Unit::new_normalize(tip.coords);
+        TrueStep {
+            t: k as f64 * DT,
+            dt: DT,
+            tip_world: tip,
+            dir_world: dir,
+            incision_world: Point3::origin(),
+            instrument_length: L,
+            penetration: WALL - tip.z,
+            haptic_force_world: Vector3::zeros(),
+            hand_force_world: hand,
+        }
+    }
+
+    fn score() -> HapticScore {
+        HapticScore::new(
+            HapticRewards::default(),
+            StopCriterion::default(),
+            Vector3::z_axis(),
+            1.0 / DT,
+        )
+        .expect("default criterion")
+    }
+
+    /// Runs the tip along `path(k)` for `n` steps: (return, ending, steps run).
+    fn run(
+        n: usize,
+        mut path: impl FnMut(usize) -> (Point3<f64>, Vector3<f64>),
+    ) -> (f64, Option<Ending>, usize) {
+        let mut s = score();
+        let mut total = 0.0;
+        for k in 0..n {
+            let (tip, hand) = path(k);
+            let (terms, ending) = s.step(&at(k, tip, hand));
+            total += terms.total();
+            if ending.is_some() {
+                return (total, ending, k + 1);
+            }
+        }
+        (total, None, n)
+    }
+
+    /// The paper's gesture: the tip 1 mm into the wall, sliding along +y at `speed` m/s.
+    fn slide(speed: f64, depth: f64) -> impl FnMut(usize) -> (Point3<f64>, Vector3<f64>) {
+        move |k| {
+            (
+                Point3::new(0.0, speed * k as f64 * DT, WALL - depth),
+                Vector3::new(0.0, 2.0, -1.0),
+            )
+        }
+    }
+
+    #[test]
+    fn the_gesture_slid_to_full_insertion_succeeds() {
+        let (ret, ending, steps) = run(30_000, slide(0.05, 0.001));
+        // Full insertion (3 cm outside): the tip 0.37 m from the incision, 0.362 m along the
+        // wall; 1 per cm of it, and the success bonus.
+        let slid = (0.37f64.powi(2) - (0.076f64).powi(2)).sqrt();
+        assert_eq!(ending, Some(Ending::Success));
+        assert!(
+            (ret - (100.0 * slid + 20.0)).abs() < 0.2,
+            "{ret} after {steps} steps"
+        );
+    }
+
+    #[test]
+    fn withdrawing_the_instrument_fails() {
+        // The old v0 hack: pull the handle up until the tip is out of the body; the old test
+        // |incision − tip| ≥ L − 3 cm called it fully inserted.
+        let (ret, ending, _) = run(5_000, |k| {
+            (
+                Point3::new(0.0, 0.0, WALL + 0.05 * k as f64 * DT),
+                Vector3::new(0.0, 0.0, 6.0),
+            )
+        });
+        assert_eq!(ending, Some(Ending::Withdrawn));
+        assert!(ret <= -10.0 + 1e-9, "{ret}");
+        // A tip as far outside as full insertion is inside: still withdrawn, not a success.
+        let mut s = score();
+        let out = at(0, Point3::new(0.0, 0.0, L - 0.03), Vector3::zeros());
+        let out = TrueStep {
+            dir_world: -Vector3::z_axis(),
+            ..out
+        };
+        assert!(out.insertion_depth() < 0.0);
+        assert_eq!(s.step(&out).1, Some(Ending::Withdrawn));
+    }
+
+    #[test]
+    fn sliding_above_the_wall_earns_nothing() {
+        // The v0 hack: a sideways push that never comes within 20 mm of the wall.
+        let (ret, ending, _) = run(10_000, slide(0.05, -0.02));
+        assert_eq!(ending, None);
+        assert_eq!(ret, 0.0);
+        // Sliding above, then touching down: only the ground slid after touching counts.
+        let mut s = score();
+        for k in 0..2000 {
+            let z = if k < 1000 { WALL + 0.01 } else { WALL - 0.001 };
+            s.step(&at(
+                k,
+                Point3::new(0.0, 0.05 * k as f64 * DT, z),
+                Vector3::zeros(),
+            ));
+        }
+        assert!((s.slid() - 0.05 * 0.999).abs() < 1e-9, "{}", s.slid());
+        assert!((s.contact_share() - 0.4995).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_full_insertion_out_of_contact_is_no_success() {
+        // Slide in contact for a third, then above the wall to full insertion.
+        let (ret, ending, _) = run(30_000, |k| {
+            let y = 0.05 * k as f64 * DT;
+            let z = if y < 0.12 { WALL - 0.001 } else { WALL + 0.002 };
+            (Point3::new(0.0, y, z), Vector3::zeros())
+        });
+        assert_eq!(ending, Some(Ending::OutOfContact));
+        assert!(ret < 100.0 * 0.12 - 10.0 + 0.1, "{ret}");
+    }
+
+    #[test]
+    fn going_back_and_forth_pays_only_once() {
+        let (ret, _, _) = run(20_000, |k| {
+            // 2 cm forth and back, 5 times.
+            let phase = (k % 4000) as f64 * DT;
+            let y = if phase < 2.0 {
+                0.01 * phase
+            } else {
+                0.01 * (4.0 - phase)
+            };
+            (Point3::new(0.0, y, WALL - 0.001), Vector3::zeros())
+        });
+        assert!((ret - 2.0).abs() < 0.01, "{ret}");
+    }
+
+    #[test]
+    fn pushing_through_the_wall_costs_and_ends() {
+        let (ret, ending, steps) = run(5_000, |k| {
+            (
+                Point3::new(0.0, 0.0, WALL - 0.02 * k as f64 * DT),
+                Vector3::new(0.0, 0.0, -30.0),
+            )
+        });
+        assert_eq!(ending, Some(Ending::Breakthrough));
+        // 1 cm at 2 cm/s: 0.5 s, the last 0.35 s of it beyond the band, and 20 N too much.
+        assert_eq!(steps, 501);
+        assert!(ret < -10.0 - 1.0, "{ret}");
+        // Pressing deep but not through: a cost per mm·s beyond 3 mm.
+        let (ret, ending, _) = run(1000, slide(0.0, 0.008));
+        assert_eq!(ending, None);
+        assert!((ret - (-5.0)).abs() < 0.01, "{ret}");
+    }
+
+    #[test]
+    fn standing_still_earns_nothing_and_costs_nothing() {
+        let (ret, ending, _) = run(10_000, slide(0.0, 0.001));
+        assert_eq!((ret, ending), (0.0, None));
+    }
+
+    #[test]
+    fn a_vibrating_handle_costs_and_then_ends_unsafely() {
+        let mut s = score();
+        let mut total = 0.0;
+        let mut ending = None;
+        for k in 0..3000 {
+            let mut step = at(k, Point3::new(0.0, 0.0, WALL - 0.001), Vector3::zeros());
+            // 40 Hz, 2 N: in the subject's 5–100 Hz band, RMS 1.41 N.
+            step.haptic_force_world = Vector3::new(
+                0.0,
+                0.0,
+                2.0 * (std::f64::consts::TAU * 40.0 * step.t).sin(),
+            );
+            let (terms, e) = s.step(&step);
+            assert!(terms.vibration <= 0.0);
+            total += terms.total();
+            if e.is_some() {
+                ending = e;
+                break;
+            }
+        }
+        assert_eq!(ending, Some(Ending::Unsafe));
+        assert!(total < -10.0, "{total}");
+    }
+
+    #[test]
+    fn a_hard_push_costs() {
+        let (ret, _, _) = run(1000, |_| {
+            (Point3::new(0.0, 0.0, WALL - 0.001), Vector3::x() * 20.0)
+        });
+        // 10 N beyond the free 10 N for 1 s at 0.2 per N·s.
+        assert!((ret + 2.0).abs() < 1e-9, "{ret}");
+    }
+
+    #[test]
+    fn the_circle_pays_the_error_reduced_and_fails_on_withdrawal() {
+        let mut s = CircleScore::new(CircleRewards::default(), None);
+        let inside = at(0, Point3::new(0.0, 0.0, -0.1), Vector3::zeros());
+        let (t, e) = s.step(&inside, Some(0.03));
+        assert_eq!(e, None);
+        assert!((t.progress - 70.0).abs() < 1e-9);
+        let (t, _) = s.step(&inside, None);
+        assert!(
+            (t.progress + 70.0).abs() < 1e-9,
+            "a lost estimate counts as the cap"
+        );
+        let mut out = inside;
+        out.dir_world = -Vector3::z_axis();
+        let (t, e) = s.step(&out, Some(0.1));
+        assert_eq!(e, Some(Ending::Withdrawn));
+        assert_eq!(t.ending, -10.0);
+    }
+}

@@ -1,0 +1,60 @@
+"""Learnability, shown rather than claimed: the cross-entropy method (numpy only) on a linear
+policy learns the HapticWall slide on a shortened episode, and beats the zero and the random
+policy by a stated margin. The full task with PPO is `examples/train_ppo.py` (README)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fulcrum.envs import HapticWall
+
+# A shortened task: 3 s of the slide at 50 Hz (150 env steps). At the hand's top speed the tip
+# could cover ~30 cm; the scripted subject's 2 cm/s covers 6 cm.
+STEPS = 150
+
+
+def features(obs: np.ndarray, env: HapticWall) -> np.ndarray:
+    """The task part of the observation, scaled to order 1, and a bias."""
+    start = env._mask[1]
+    felt, vel, pen, offset = obs[start : start + 3], obs[start + 3 : start + 6], obs[start + 6], obs[start + 7 : start + 10]
+    return np.concatenate([felt / 5.0, vel / 0.05, [pen / 0.002], offset / 0.02, [1.0]])
+
+
+def episode(env: HapticWall, policy, seed: int) -> float:
+    obs, _ = env.reset(seed=seed)
+    total = 0.0
+    for _ in range(STEPS):
+        obs, r, te, tr, _ = env.step(policy(obs))
+        total += r
+        if te or tr:
+            break
+    return total
+
+
+def linear(theta: np.ndarray, env: HapticWall):
+    w = theta.reshape(3, -1)
+    return lambda obs: np.tanh(w @ features(obs, env))
+
+
+def test_cross_entropy_on_a_linear_policy_beats_zero_and_random():
+    env = HapticWall(max_episode_steps=STEPS)
+    dim = 3 * features(env.reset(seed=0)[0], env).size
+    rng = np.random.default_rng(0)
+    zero = np.mean([episode(env, lambda o: np.zeros(3), s) for s in (100, 101)])
+    random = np.mean(
+        [episode(env, lambda o: rng.uniform(-1, 1, 3), s) for s in (100, 101, 102, 103)]
+    )
+    mean, std = np.zeros(dim), np.full(dim, 0.5)
+    population, elite = 16, 4
+    for it in range(6):
+        thetas = mean + std * rng.standard_normal((population, dim))
+        # Common random numbers: every candidate of an iteration on the same seed.
+        scores = np.array([episode(env, linear(t, env), 10 + it) for t in thetas])
+        best = thetas[np.argsort(scores)[-elite:]]
+        mean, std = best.mean(axis=0), best.std(axis=0) + 0.05
+    learned = np.mean([episode(env, linear(mean, env), s) for s in (100, 101)])
+    # Held-out seeds. 1 point is 1 cm slid in soft contact: the zero policy holds the start
+    # (0), a random one jitters in place (about 0); the learned one must slide 3 cm more than
+    # either in 3 s (the scripted subject slides 6 cm in that time).
+    margin = 3.0
+    assert learned > max(zero, random) + margin, (learned, zero, random)
