@@ -8,8 +8,9 @@ faster than torch's default (``--torch-threads``, default 1). Usage::
     python crates/fulcrum-py/examples/train_ppo.py --steps 300000 --out out/ppo
 
 writes ``out/ppo/learning_curve.png`` (episode return and success rate against env steps),
-``out/ppo/progress.csv``, ``out/ppo/summary.json`` (wall time, fps, the evaluation table) and
-``out/ppo/model.zip``.
+``out/ppo/progress.csv``, ``out/ppo/summary.json`` (wall time, fps, the evaluation table),
+``out/ppo/model.zip`` and ``out/ppo/vecnormalize.pkl`` (the observation scaling it was trained
+with: ``VecNormalize.load``).
 """
 
 from __future__ import annotations
@@ -52,6 +53,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval-episodes", type=int, default=10)
     ap.add_argument("--torch-threads", type=int, default=1)
+    ap.add_argument("--gamma", type=float, default=0.995, help="discount per env step (0.995: a 4 s horizon at 50 Hz)")
+    ap.add_argument("--log-std-init", type=float, default=-1.0, help="initial log std of the Gaussian policy (-1: 0.37)")
     ap.add_argument("--out", type=Path, default=Path("out/ppo"))
     args = ap.parse_args()
 
@@ -81,28 +84,36 @@ def main() -> None:
                     self.rows.append(
                         (self.num_timesteps, info["episode"]["r"], bool(info.get("is_success", False)), info.get("slid", 0.0))
                     )
+                    if len(self.rows) % 50 == 0:
+                        recent = self.rows[-50:]
+                        print(
+                            f"{self.num_timesteps:>8} steps: return {np.mean([r[1] for r in recent]):7.2f}, "
+                            f"success {np.mean([r[2] for r in recent]):.2f} (last 50 episodes)",
+                            flush=True,
+                        )
             return True
 
     venv = make_vec_env("fulcrum/HapticWall-v1", n_envs=args.envs, seed=args.seed)
-    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=0.99)
+    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=args.gamma)
     model = PPO(
         "MlpPolicy",
         venv,
-        n_steps=512,
+        n_steps=1024,
         batch_size=256,
         learning_rate=3e-4,
-        gamma=0.99,
+        gamma=args.gamma,
         gae_lambda=0.95,
         ent_coef=0.0,
         seed=args.seed,
         verbose=0,
-        policy_kwargs={"net_arch": [64, 64]},
+        policy_kwargs={"net_arch": [64, 64], "log_std_init": args.log_std_init},
     )
     curve = Curve()
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.steps, callback=curve)
     wall = time.perf_counter() - t0
     model.save(args.out / "model.zip")
+    venv.save(str(args.out / "vecnormalize.pkl"))  # the observation scaling the policy needs
     venv.training = False
 
     def ppo_policy(obs):

@@ -111,11 +111,18 @@ pub(crate) const REWARD_KEYS: [&str; 12] = [
 ];
 
 fn set_reward(cfg: &mut TaskConfig, key: &str, v: f64) -> PyResult<()> {
-    if !v.is_finite() || v.abs() > 1e9 {
+    // Lengths (m) and the share have physical ranges; weights are bounded.
+    let (lo, hi, what) = match key {
+        "contact_low" | "contact_high" => (-0.1, 0.1, "in [-0.1, 0.1] m"),
+        "breakthrough" | "error_cap" => (1e-6, 1.0, "in [1e-6, 1] m"),
+        "contact_share" => (0.0, 1.0, "in [0, 1]"),
+        _ => (-1e6, 1e6, "finite, within ±1e6"),
+    };
+    if !(lo..=hi).contains(&v) {
         return Err(bad_argument(
             &format!("rewards[{key:?}]"),
-            v,
-            "finite, within ±1e9",
+            fulcrum_sim::scene::number_text(v),
+            what,
         ));
     }
     let h = &mut cfg.haptic;
@@ -134,12 +141,12 @@ fn set_reward(cfg: &mut TaskConfig, key: &str, v: f64) -> PyResult<()> {
         (TaskKind::HapticWall, "success") => h.success = v,
         (TaskKind::HapticWall, "failure") => h.failure = v,
         (TaskKind::Circle, "progress_per_m") => c.progress_per_m = v,
-        (TaskKind::Circle, "error_cap") if v > 0.0 => c.error_cap = v,
+        (TaskKind::Circle, "error_cap") => c.error_cap = v,
         (TaskKind::Circle, "failure") => c.failure = v,
         _ => {
             let keys = match cfg.kind {
                 TaskKind::HapticWall => REWARD_KEYS.join(", "),
-                TaskKind::Circle => "progress_per_m, error_cap (> 0), failure".into(),
+                TaskKind::Circle => "progress_per_m, error_cap, failure".into(),
             };
             return Err(PyValueError::new_err(format!(
                 "rewards[{key:?}] = {v} is invalid: the keys are {keys}"

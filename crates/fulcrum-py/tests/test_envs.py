@@ -298,6 +298,8 @@ def test_bad_env_arguments_are_named_as_passed():
         (lambda: HapticWall(max_episode_steps=0), "max_episode_steps = 0"),
         (lambda: HapticWall(rewards={"progress": 1.0}), "rewards\\[\"progress\"\\]"),
         (lambda: HapticWall(rewards={"contact_low": 0.01}), "contact_low"),
+        (lambda: HapticWall(rewards={"breakthrough": 1e300}), "breakthrough.. = 1e300"),
+        (lambda: HapticWall(rewards={"success": float("nan")}), "success.. = NaN"),
         (lambda: HapticWall(render_mode="human"), "render_mode = 'human'"),
         (lambda: FulcrumCircle(max_offset=2.0), "max_offset = 2"),
         (lambda: FulcrumCircle(estimator="kalman"), "estimator = \"kalman\""),
@@ -362,3 +364,41 @@ def test_bundled_scenes_are_every_scene_of_the_repository(tmp_path, monkeypatch)
     assert (data / "urdf" / "achilles.urdf").is_file() and (data / "scenes" / "walls" / "soft.toml").is_file()
     assert (data.stat().st_mode & 0o777) == 0o700, oct(data.stat().st_mode)
     fulcrum.Scene.load(path)  # loads where it was written
+
+
+def test_gym_make_with_the_module_prefix_needs_no_import():
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium as gym, numpy as np\n"
+        "env = gym.make('fulcrum:fulcrum/HapticWall-v1')\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "print(obs.shape, env.step(np.zeros(3, dtype=np.float32))[1])\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("(57,)"), r.stdout
+
+
+def test_stable_baselines3_subproc_vec_env_with_a_scene_in_env_kwargs():
+    """SB3 is an optional extra (`pip install "./crates/fulcrum-py[rl]"`): skipped without it."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    for env_id in IDS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            sb3_check_env(gym.make(env_id).unwrapped)
+    scene = fulcrum.Scene.load(SCENES / "haptic-wall.toml")
+    scene.set("virtual_wall.stiffness", 1500.0)
+    venv = make_vec_env("fulcrum/HapticWall-v1", n_envs=2, vec_env_cls=SubprocVecEnv,
+                        env_kwargs={"scene": scene, "max_episode_steps": 3},
+                        vec_env_kwargs={"start_method": "spawn"})
+    venv.reset()
+    for _ in range(3):
+        obs, rewards, dones, infos = venv.step(np.zeros((2, 3), dtype=np.float32))
+    venv.close()
+    assert dones.all() and all("is_success" in i for i in infos)

@@ -54,7 +54,9 @@ def test_cross_entropy_on_a_linear_policy_beats_zero_and_random():
         mean, std = best.mean(axis=0), best.std(axis=0) + 0.05
     learned = np.mean([episode(env, linear(mean, env), s) for s in (100, 101)])
     # Held-out seeds. 1 point is 1 cm slid in soft contact: the zero policy holds the start
-    # (0), a random one jitters in place (about 0); the learned one must slide 3 cm more than
-    # either in 3 s (the scripted subject slides 6 cm in that time).
-    margin = 3.0
+    # (0), a random one wanders off and fails (about -7); the learned one must slide 10 cm more
+    # than either in 3 s, five times the scripted subject's 2 cm/s (it slid 23 cm when this was
+    # written: the margin leaves room for another seed's search, not for a policy that stands).
+    margin = 10.0
+    print(f"CEM: learned {learned:.2f}, zero {zero:.2f}, random {random:.2f}")
     assert learned > max(zero, random) + margin, (learned, zero, random)

@@ -39,3 +39,8 @@ def test_the_from_python_examples_run_as_written(tmp_path, fulcrum_bin, monkeypa
     assert np.isfinite(namespace["tip"]).all()
     assert set(namespace["est"]) >= {"ekf_x", "dong50_x"}
     assert namespace["obs"].shape == (16, namespace["envs"].single_observation_space.shape[0])
+    assert namespace["picture"].shape == (256, 256, 3)
+    # The Gymnasium example works on its own, in a fresh interpreter's namespace.
+    alone: dict = {}
+    exec(compile(blocks[3], str(DOC.relative_to(REPO)), "exec"), alone)
+    assert alone["rewards"].shape == (16,)

@@ -93,6 +93,14 @@ def test_recording_to_rrd(tmp_path):
     out = tmp_path / "py.rrd"
     w.run(0.5, record=out)
     assert out.stat().st_size > 10_000
+    # A folder that does not exist yet is made, as `fulcrum run --out` makes its own.
+    nested = tmp_path / "new" / "folder" / "py.rrd"
+    w.run(0.1, record=nested)
+    assert nested.stat().st_size > 1000
+    # One that cannot be made is named in the error.
+    (tmp_path / "a-file").write_text("")
+    with pytest.raises(OSError, match="a-file"):
+        w.run(0.1, record=tmp_path / "a-file" / "py.rrd")
 
 
 def test_ctrl_c_interrupts_a_run_cleanly(tmp_path):
