@@ -126,6 +126,8 @@ def main() -> None:
         "zero": evaluate(HapticWall, lambda o: np.zeros(3, np.float32), args.eval_episodes, 10_000),
         "random": evaluate(HapticWall, lambda o: rng.uniform(-1, 1, 3).astype(np.float32), args.eval_episodes, 10_000),
         "scripted subject": evaluate(lambda: HapticWall(scripted=True), lambda o: np.zeros(3, np.float32), args.eval_episodes, 10_000),
+        # The tip aimed along the wall at a constant 7 cm/s: the best constant action found.
+        "constant slide": evaluate(HapticWall, lambda o: np.array([0.0, -0.7, 0.0], np.float32), args.eval_episodes, 10_000),
     }
     summary = {
         "command": "python crates/fulcrum-py/examples/train_ppo.py " + " ".join(
@@ -165,7 +167,8 @@ def plot(rows, table, path: Path, summary) -> None:
     a.plot(steps, ret, ".", alpha=0.2, color="tab:blue")
     if len(rows) >= k:
         a.plot(steps[k - 1 :], smooth(ret), color="tab:blue", label="PPO (training episodes)")
-    for name, color in [("zero", "gray"), ("random", "tab:orange"), ("scripted subject", "tab:green")]:
+    for name, color in [("zero", "gray"), ("random", "tab:orange"), ("scripted subject", "tab:green"),
+                        ("constant slide", "tab:purple")]:
         a.axhline(table[name]["return"], color=color, ls="--", label=f"{name} (evaluation)")
     a.set_xlabel("env steps (50 Hz)")
     a.set_ylabel("episode return")

@@ -1,7 +1,7 @@
 """A simple policy in the vector environment: 16 haptic-wall worlds stepped in parallel in Rust.
 
-The policy slides the hand along the wall (+y) at a constant speed, pressing lightly: the
-action ``[0, slide, -0.05]`` moves the hand's set point (1 = 0.1 m/s). Each environment runs its
+The policy slides the tip along the wall (+y) at a constant speed, pressing lightly: the
+action ``[0, slide, -0.05]`` moves the tip the hand aims at (1 = 0.1 m/s). Each environment runs its
 own slide speed, so the output shows the first episode's return, how it ended and how far the
 tip slid in soft contact against it. Usage::
 
@@ -41,7 +41,7 @@ def main() -> None:
     ap.add_argument("--envs", type=int, default=16)
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--plot", default=None, help="PNG file of the return against the slide force")
+    ap.add_argument("--plot", default=None, help="PNG file of the return against the slide action")
     args = ap.parse_args()
     slide, returns = run(args.envs, args.steps, args.seed)
     for s, (r, ending, slid) in zip(slide, returns):

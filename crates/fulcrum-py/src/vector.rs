@@ -20,8 +20,11 @@ use std::sync::Mutex;
 /// A task error as the Python exception of its kind (the CLI's text).
 fn task_error(py: Python<'_>, e: &TaskError, scene: &Path) -> PyErr {
     match e {
-        TaskError::Argument { .. } => PyValueError::new_err(e.to_string()),
+        TaskError::Argument { .. } | TaskError::WarmStart { .. } => {
+            PyValueError::new_err(e.to_string())
+        }
         TaskError::World(w) => world_error(py, w, scene),
+        TaskError::Folder { .. } => pyo3::exceptions::PyOSError::new_err(e.to_string()),
         _ => runtime(e),
     }
 }
@@ -114,7 +117,7 @@ fn set_reward(cfg: &mut TaskConfig, key: &str, v: f64) -> PyResult<()> {
     // Lengths (m) and the share have physical ranges; weights are bounded.
     let (lo, hi, what) = match key {
         "contact_low" | "contact_high" => (-0.1, 0.1, "in [-0.1, 0.1] m"),
-        "breakthrough" | "error_cap" => (1e-6, 1.0, "in [1e-6, 1] m"),
+        "breakthrough" | "error_cap" | "success_error" => (1e-6, 1.0, "in [1e-6, 1] m"),
         "contact_share" => (0.0, 1.0, "in [0, 1]"),
         _ => (-1e6, 1e6, "finite, within ±1e6"),
     };
@@ -143,10 +146,11 @@ fn set_reward(cfg: &mut TaskConfig, key: &str, v: f64) -> PyResult<()> {
         (TaskKind::Circle, "progress_per_m") => c.progress_per_m = v,
         (TaskKind::Circle, "error_cap") => c.error_cap = v,
         (TaskKind::Circle, "failure") => c.failure = v,
+        (TaskKind::Circle, "success_error") => c.success_error = v,
         _ => {
             let keys = match cfg.kind {
                 TaskKind::HapticWall => REWARD_KEYS.join(", "),
-                TaskKind::Circle => "progress_per_m, error_cap, failure".into(),
+                TaskKind::Circle => "progress_per_m, error_cap, failure, success_error".into(),
             };
             return Err(PyValueError::new_err(format!(
                 "rewards[{key:?}] = {v} is invalid: the keys are {keys}"
@@ -164,7 +168,8 @@ fn set_reward(cfg: &mut TaskConfig, key: &str, v: f64) -> PyResult<()> {
 }
 
 /// The numbers of `info`, in [`INFO_SCALARS`] then [`INFO_VECTORS`] order (3 each).
-const INFO_SCALARS: [&str; 13] = [
+const INFO_SCALARS: [&str; 14] = [
+    "is_success",
     "t",
     "env_steps",
     "insertion_depth",
@@ -185,6 +190,7 @@ const INFO_LEN: usize = INFO_SCALARS.len() + 3 * INFO_VECTORS.len();
 fn info_row(i: &TaskInfo, out: &mut [f64]) {
     let t = i.terms.values();
     let scalars = [
+        f64::from(u8::from(i.is_success)),
         i.t,
         i.env_steps as f64,
         i.insertion_depth,
@@ -214,7 +220,7 @@ fn info_dict<'py>(py: Python<'py>, env: &TaskEnv) -> PyResult<Bound<'py, PyDict>
     let mut row = [0.0; INFO_LEN];
     info_row(&info, &mut row);
     let d = PyDict::new(py);
-    for (k, name) in INFO_SCALARS.iter().enumerate() {
+    for (k, name) in INFO_SCALARS.iter().enumerate().skip(1) {
         // Keys of the other task are left out (their values are NaN).
         if row[k].is_nan() {
             continue;
@@ -226,12 +232,9 @@ fn info_dict<'py>(py: Python<'py>, env: &TaskEnv) -> PyResult<Bound<'py, PyDict>
         d.set_item(*name, PyArray1::from_slice(py, &row[at..at + 3]))?;
     }
     d.set_item(pyo3::intern!(py, "ending"), info.ending.map(Ending::name))?;
-    if info.over {
-        d.set_item(
-            pyo3::intern!(py, "is_success"),
-            info.ending.is_some_and(Ending::is_success),
-        )?;
-    }
+    // On every step (False until the goal is reached): an episode that Gymnasium's TimeLimit
+    // truncates still tells Stable-Baselines3's Monitor it did not succeed.
+    d.set_item(pyo3::intern!(py, "is_success"), info.is_success)?;
     Ok(d)
 }
 
@@ -368,6 +371,14 @@ impl PyEnvCore {
             o.truncated,
             info,
         ))
+    }
+
+    /// Sets the env steps of an episode (Gymnasium's `make(…, max_episode_steps=n)`).
+    fn set_max_steps(&mut self, py: Python<'_>, n: u64) -> PyResult<()> {
+        let path = self.path.clone();
+        self.env_mut()
+            .set_max_steps(n)
+            .map_err(|e| task_error(py, &e, &path))
     }
 
     /// Closes the episode's recording, if any.
@@ -633,9 +644,12 @@ impl PyVectorCore {
             )));
         }
         let v = actions.as_array();
+        // Every action checked before any world's episode count moves on.
+        let rows = (0..n)
+            .map(|i| action3(&[v[[i, 0]], v[[i, 1]], v[[i, 2]]]))
+            .collect::<PyResult<Vec<_>>>()?;
         let mut orders = Vec::with_capacity(n);
-        for i in 0..n {
-            let a = action3(&[v[[i, 0]], v[[i, 1]], v[[i, 2]]])?;
+        for (i, a) in rows.into_iter().enumerate() {
             orders.push(if st.needs_reset[i] {
                 st.episodes[i] += 1;
                 Order::Reset(derive_seed(st.base_seed, i, st.episodes[i]))

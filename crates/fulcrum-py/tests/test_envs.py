@@ -71,16 +71,24 @@ def test_same_seed_same_bits_other_seed_other_noise():
 def test_info_holds_the_truth_the_reward_terms_and_the_ending():
     env = HapticWall(max_episode_steps=30)
     _, rewards, infos = rollout(env, 1, slide, steps=30)
+    # Through gym.make, max_episode_steps reaches the env too (Gymnasium keeps it for its
+    # TimeLimit): the episode ends there with is_success in its info.
+    made = gym.make("fulcrum/HapticWall-v1", max_episode_steps=7)
+    _, r7, i7 = rollout(made, 1, slide, steps=30)
+    assert len(r7) == 7 and i7[-1]["is_success"] is False
+    # Beyond the env's own default of 1000 too.
+    long = gym.make("fulcrum/HapticWall-v1", max_episode_steps=1200)
+    _, r, _ = rollout(long, 1, lambda k, o: np.zeros(3, dtype=np.float32), steps=1300)
+    assert len(r) == 1200
     terms = ["reward_progress", "reward_penetration", "reward_vibration", "reward_force", "reward_ending"]
     for r, info in zip(rewards, infos[1:]):
         assert set(info) >= {"true_tip", "true_fulcrum", "true_wrist", "penetration", "insertion_depth",
                              "slid", "contact_share", "vibration", "hand_force", "ending", *terms}
         assert r == pytest.approx(sum(info[t] for t in terms), abs=1e-12)
-    assert "is_success" not in infos[-2], "only at an episode's end"
     assert infos[-1]["is_success"] is False and infos[-1]["ending"] is None  # truncated
     # The start of the slide: the tip in soft contact, about 7.5 cm below the incision.
     first = infos[0]
-    assert -0.0005 <= first["penetration"] <= 0.003, first["penetration"]
+    assert 0.0 <= first["penetration"] <= 0.003, first["penetration"]
     assert 0.07 < first["insertion_depth"] < 0.09
 
 
@@ -147,6 +155,7 @@ def test_circle_reward_is_the_error_the_estimate_loses():
     assert tr and not te
     assert total == pytest.approx(1e3 * (e0 - info["error"]), abs=1e-6)
     assert info["error"] < 0.01, "2 s of circling: the EKF within 10 mm"
+    assert info["is_success"] == (info["error"] <= 0.002)
 
 
 def test_control_rate():
@@ -198,16 +207,23 @@ def test_render_draws_the_scene():
     assert {(40, 90, 200), (20, 160, 40), (0, 0, 0), (150, 150, 150)} <= colors
 
 
-def test_rerun_mode_records_each_episode(tmp_path):
-    env = HapticWall(render_mode="rerun", record=tmp_path / "rec", max_episode_steps=5)
-    for seed in (0, 1):
-        env.reset(seed=seed)
-        for _ in range(5):
-            env.step(np.zeros(3))
-    env.close()
-    files = sorted(p.name for p in (tmp_path / "rec").iterdir())
-    assert files == ["haptic-wall-episode-0000.rrd", "haptic-wall-episode-0001.rrd"], files
-    assert all((tmp_path / "rec" / f).stat().st_size > 1000 for f in files)
+def test_record_mode_writes_each_episode_and_never_over_another(tmp_path):
+    rec = tmp_path / "rec"
+    env = HapticWall(record=rec, max_episode_steps=5)
+    assert rec.is_dir(), "the folder is made when the env is"
+    other = pickle.loads(pickle.dumps(env))  # a copy recording into the same folder
+    for e in (env, other):
+        for seed in (0, 1):
+            e.reset(seed=seed)
+            for _ in range(5):
+                e.step(np.zeros(3))
+        e.close()
+    files = sorted(p.name for p in rec.iterdir())
+    assert files == [f"haptic-wall-episode-{k:04}.rrd" for k in range(4)], files
+    assert all((rec / f).stat().st_size > 1000 for f in files)
+    (tmp_path / "a-file").write_text("")
+    with pytest.raises(OSError, match="a-file"):
+        HapticWall(record=tmp_path / "a-file" / "rec")
 
 
 def test_vector_env_equals_single_envs_and_autoresets():
@@ -301,6 +317,10 @@ def test_bad_env_arguments_are_named_as_passed():
         (lambda: HapticWall(rewards={"breakthrough": 1e300}), "breakthrough.. = 1e300"),
         (lambda: HapticWall(rewards={"success": float("nan")}), "success.. = NaN"),
         (lambda: HapticWall(render_mode="human"), "render_mode = 'human'"),
+        (lambda: HapticWall(render_mode="rerun"), "render_mode = 'rerun'"),
+        (lambda: HapticWall(max_episode_steps=-1), "max_episode_steps = -1"),
+        (lambda: HapticWallVector(num_envs=2, seed=-1), "seed = -1"),
+        (lambda: HapticWall(_short_scene()), "before the scripted subject's slide"),
         (lambda: FulcrumCircle(max_offset=2.0), "max_offset = 2"),
         (lambda: FulcrumCircle(estimator="kalman"), "estimator = \"kalman\""),
         (lambda: FulcrumCircleVector(num_envs=2, max_offset=0.0), "max_offset = 0"),
@@ -312,14 +332,60 @@ def test_bad_env_arguments_are_named_as_passed():
     ]:
         with pytest.raises(ValueError, match=name):
             make()
+    for make, name in [
+        (lambda: HapticWall(control_hz="50"), "control_hz must be a number"),
+        (lambda: HapticWall(max_episode_steps=True), "max_episode_steps must be an int"),
+        (lambda: HapticWall(action=1), "action must be a str"),
+        (lambda: HapticWall(warm_start=0), "warm_start must be True or False"),
+        (lambda: HapticWall(record=42), "record must be a folder"),
+        (lambda: HapticWall(rewards=[1]), "rewards must be a dict"),
+        (lambda: HapticWall(scene=3), "scene must be a fulcrum.Scene or a path"),
+    ]:
+        with pytest.raises(TypeError, match=name):
+            make()
     v = HapticWallVector(num_envs=2)
     v.reset(seed=0)
     with pytest.raises(ValueError, match=r"shape \(2, 3\)"):
         v._core.step(np.zeros((3, 3)))
+    for wrong in (np.zeros((3, 2)), np.zeros(6)):
+        with pytest.raises(ValueError, match=r"shape \(2, 3\)"):
+            v.step(wrong)
     with pytest.raises(ValueError, match="action = NaN"):
         v.step(np.full((2, 3), np.nan))
     with pytest.raises(ValueError, match="action = inf"):
         HapticWall().step(np.array([np.inf, 0, 0]))
+
+
+def _short_scene():
+    scene = fulcrum.Scene.load(SCENES / "haptic-wall.toml")
+    scene.set("duration", 1.0)
+    return scene
+
+
+def test_a_rejected_vector_step_changes_no_world_s_seeds():
+    """Found by an adversarial trial: a NaN action rejected while another world was due for
+    its autoreset still moved that world's episode count on (its later seeds changed)."""
+    a, b = (HapticWallVector(num_envs=2, max_episode_steps=2, seed=5) for _ in range(2))
+    for v in (a, b):
+        v.reset(seed=5)
+        v.step(np.zeros((2, 3)))
+        v.step(np.zeros((2, 3)))  # both episodes end: the next step resets them
+    bad = np.zeros((2, 3))
+    bad[1, 0] = np.nan
+    with pytest.raises(ValueError, match="action = NaN"):
+        a.step(bad)
+    oa = a.step(np.zeros((2, 3)))[0]
+    ob = b.step(np.zeros((2, 3)))[0]
+    assert oa.tobytes() == ob.tobytes()
+
+
+def test_an_env_keeps_the_scene_it_was_built_with():
+    scene = fulcrum.Scene.load(SCENES / "haptic-wall.toml")
+    env = HapticWall(scene)
+    scene.set("virtual_wall.depth_below_incision", 0.05)
+    clone = pickle.loads(pickle.dumps(env))
+    assert env.scene.get("virtual_wall.depth_below_incision") == 0.075
+    assert clone.scene.get("virtual_wall.depth_below_incision") == 0.075
 
 
 def test_a_failed_autoreset_is_an_error_naming_the_file_and_the_vector_recovers(tmp_path):

@@ -315,6 +315,12 @@ impl TaskEnv {
             .into_iter()
             .flat_map(|(n, b)| std::iter::repeat_n(b, n))
             .collect();
+        if let Some(dir) = &cfg.record {
+            std::fs::create_dir_all(dir).map_err(|e| TaskError::Folder {
+                folder: dir.clone(),
+                message: e.to_string(),
+            })?;
+        }
         let episode = Self::placeholder(&world, &cfg, criterion)?;
         let mut env = Self {
             scene,
@@ -386,13 +392,9 @@ impl TaskEnv {
     /// of `reset`, not the one a constructor prepares).
     fn start_episode(&mut self, record: bool) -> Result<(), TaskError> {
         self.episode = Self::placeholder(&self.world, &self.cfg, self.criterion)?;
-        if let Some(dir) = self.cfg.record.as_ref().filter(|_| record) {
-            std::fs::create_dir_all(dir).map_err(|e| TaskError::Folder {
-                folder: dir.clone(),
-                message: e.to_string(),
-            })?;
+        if let Some(dir) = self.cfg.record.clone().filter(|_| record) {
+            let file = self.new_recording_file(&dir)?;
             let name = self.scene.name_or(&self.path);
-            let file = dir.join(format!("{name}-episode-{:04}.rrd", self.episodes));
             let text = toml::to_string(&self.scene).unwrap_or_default();
             self.episode.recorder = Some(RrdRecorder::new(
                 &RrdTarget::File(file),
@@ -451,6 +453,32 @@ impl TaskEnv {
                 self.scene.duration
             ),
         })
+    }
+
+    /// The next free `<scene>-episode-<k>.rrd` of `dir`, claimed (created empty, never an
+    /// existing file): envs sharing a folder, a pickled copy or another process never write
+    /// over each other's episodes.
+    fn new_recording_file(&mut self, dir: &Path) -> Result<PathBuf, TaskError> {
+        let name = self.scene.name_or(&self.path);
+        let folder = |e: std::io::Error| TaskError::Folder {
+            folder: dir.to_owned(),
+            message: e.to_string(),
+        };
+        for _ in 0..1_000_000 {
+            let file = dir.join(format!("{name}-episode-{:04}.rrd", self.episodes));
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&file)
+            {
+                Ok(_) => return Ok(file),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => self.episodes += 1,
+                Err(e) => return Err(folder(e)),
+            }
+        }
+        Err(folder(std::io::Error::other(
+            "a million recordings already",
+        )))
     }
 
     fn record(&mut self, report: &StepReport) -> Result<(), TaskError> {
@@ -681,16 +709,38 @@ impl TaskEnv {
         self.max_steps
     }
 
+    /// Sets the env steps of an episode (Gymnasium's `make(…, max_episode_steps=n)`), in
+    /// [1, 1e8].
+    pub fn set_max_steps(&mut self, n: u64) -> Result<(), TaskError> {
+        if !(1..=100_000_000).contains(&n) {
+            return Err(argument("max_episode_steps", n as f64, "in [1, 1e8]"));
+        }
+        self.max_steps = n;
+        Ok(())
+    }
+
     /// Physics steps per env step.
     pub fn physics_steps_per_action(&self) -> u64 {
         self.per_action
     }
 
-    /// Writes the observation (float32, clipped to [`TaskEnv::bounds`]) into `out`.
+    /// Writes the observation (float32, clipped to [`TaskEnv::bounds`]) into `out`, of length
+    /// [`TaskEnv::dim`] (no allocation: it runs once per env step).
     pub fn observe(&self, out: &mut [f32]) {
         let bank = self.world.estimators();
         let ep = &self.episode;
-        let mut v: Vec<f64> = Vec::with_capacity(out.len());
+        let mask = self.mask_range();
+        let mut k = 0;
+        let mut put = |x: f64| {
+            let b = self.bounds[k];
+            let lo = if mask.contains(&k) { 0.0 } else { -b };
+            out[k] = if x.is_finite() {
+                (x as f32).clamp(lo, b)
+            } else {
+                0.0
+            };
+            k += 1;
+        };
         let sample = ep.last.as_ref().map(|r| r.sample);
         let valid = sample.is_some_and(|s| {
             s.p_world
@@ -699,49 +749,49 @@ impl TaskEnv {
                 .all(|x| x.is_finite())
         });
         match (valid, sample) {
-            (true, Some(s)) => {
-                v.extend(s.p_world.iter());
-                v.extend(s.dir_world.iter());
-            }
+            (true, Some(s)) => s
+                .p_world
+                .iter()
+                .chain(s.dir_world.iter())
+                .for_each(|&x| put(x)),
             // Before the first sample or on a lost one: zeros, and 0 in the mask.
-            _ => v.extend([0.0; 6]),
+            _ => (0..6).for_each(|_| put(0.0)),
         }
-        let points: Vec<Option<Point3<f64>>> = bank
-            .outputs()
-            .iter()
-            .map(|o| o.fulcrum_world)
-            .chain(bank.tips().map(|(_, t)| t))
-            .collect();
-        for p in &points {
-            v.extend(p.map_or([0.0; 3], |q| [q.x, q.y, q.z]));
+        let points = || {
+            bank.outputs()
+                .iter()
+                .map(|o| o.fulcrum_world)
+                .chain(bank.tips().map(|(_, t)| t))
+        };
+        for p in points() {
+            p.map_or([0.0; 3], |q| [q.x, q.y, q.z])
+                .into_iter()
+                .for_each(&mut put);
         }
-        v.push(f64::from(u8::from(valid)));
-        v.extend(points.iter().map(|p| f64::from(u8::from(p.is_some()))));
+        put(f64::from(u8::from(valid)));
+        for p in points() {
+            put(f64::from(u8::from(p.is_some())));
+        }
         match self.cfg.kind {
             TaskKind::HapticWall => {
                 let wall = ep.last.as_ref().and_then(|r| r.wall);
                 let wrist = self.world.truth().wrist_world;
-                v.extend(
-                    wall.map_or([0.0; 3], |w| w.haptic_force_world.into())
-                        .iter(),
-                );
-                v.extend(self.world.handle_velocity_world().iter());
-                v.push(wall.and_then(|w| w.estimated_penetration).unwrap_or(0.0));
+                let felt = wall.map_or_else(Vector3::zeros, |w| w.haptic_force_world);
+                felt.iter().for_each(|&x| put(x));
+                self.world
+                    .handle_velocity_world()
+                    .iter()
+                    .for_each(|&x| put(x));
+                put(wall.and_then(|w| w.estimated_penetration).unwrap_or(0.0));
                 let off = match self.cfg.action {
                     ActionMode::Hand | ActionMode::Tip => ep.set_point - wrist,
                     ActionMode::Force => Vector3::zeros(),
                 };
-                v.extend(off.iter());
+                off.iter().for_each(|&x| put(x));
             }
-            TaskKind::Circle => v.extend(ep.command.iter()),
+            TaskKind::Circle => ep.command.iter().for_each(|&x| put(x)),
         }
-        debug_assert_eq!(v.len(), out.len());
-        let mask = self.mask_range();
-        for (k, ((o, x), b)) in out.iter_mut().zip(&v).zip(&self.bounds).enumerate() {
-            let lo = if mask.contains(&k) { 0.0 } else { -b };
-            let x = if x.is_finite() { *x as f32 } else { 0.0 };
-            *o = x.clamp(lo, *b);
-        }
+        debug_assert_eq!(k, out.len());
     }
 
     /// What `info` holds after the last step.
@@ -749,6 +799,7 @@ impl TaskEnv {
         let truth = self.world.truth();
         let ep = &self.episode;
         let dir = truth.dir_world;
+        let over = ep.ending.is_some() || ep.env_steps >= self.max_steps;
         let (penetration, slid, share, vibration, error) = match &ep.score {
             Score::Haptic(s) => (
                 self.world
@@ -776,7 +827,12 @@ impl TaskEnv {
             hand_force: ep.hand_force.into(),
             terms: ep.terms,
             ending: ep.ending,
-            over: ep.ending.is_some() || ep.env_steps >= self.max_steps,
+            over,
+            is_success: over
+                && match &ep.score {
+                    Score::Haptic(_) => ep.ending.is_some_and(Ending::is_success),
+                    Score::Circle(s) => ep.ending.is_none() && s.succeeded(),
+                },
         }
     }
 }
@@ -820,4 +876,7 @@ pub struct TaskInfo {
     pub ending: Option<Ending>,
     /// The episode is over: ended, or at its length.
     pub over: bool,
+    /// The episode is over and reached the task's goal (HapticWall: the success ending;
+    /// FulcrumCircle: the estimate within `success_error` at the end).
+    pub is_success: bool,
 }

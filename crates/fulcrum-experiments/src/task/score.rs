@@ -109,7 +109,8 @@ impl Terms {
 pub struct HapticRewards {
     /// Reward per m of new ground slid in soft contact (default: 100, i.e. 1 per cm).
     pub progress_per_m: f64,
-    /// Soft contact: the true penetration within [low, high], m (default: [−0.5 mm, 3 mm]).
+    /// Soft contact: the true penetration within [low, high], m (default: [0, 3 mm]: the true
+    /// tip touching the wall, at most 6 N deep into it; hovering above it is not contact).
     pub contact_band: [f64; 2],
     /// Cost per m·s of true penetration beyond the band (default: 1000, i.e. 1 per mm·s).
     pub penetration_per_m_s: f64,
@@ -138,7 +139,7 @@ impl Default for HapticRewards {
     fn default() -> Self {
         Self {
             progress_per_m: 100.0,
-            contact_band: [-0.0005, 0.003],
+            contact_band: [0.0, 0.003],
             penetration_per_m_s: 1000.0,
             vibration_free: 0.5,
             vibration_per_n_s: 2.0,
@@ -335,6 +336,8 @@ pub struct CircleRewards {
     pub error_cap: f64,
     /// Penalty of an ending (withdrawal, divergence) (default: −10).
     pub failure: f64,
+    /// An episode that ends with the error at most this is a success, m (default: 0.002).
+    pub success_error: f64,
 }
 
 impl Default for CircleRewards {
@@ -343,39 +346,52 @@ impl Default for CircleRewards {
             progress_per_m: 1000.0,
             error_cap: 0.1,
             failure: -10.0,
+            success_error: 0.002,
         }
     }
 }
 
-/// The FulcrumCircle score of one episode.
+/// The FulcrumCircle score of one episode: the error is counted from the estimate's first
+/// value (its appearance pays nothing), so the return is the first error less the last.
 #[derive(Debug, Clone)]
 pub struct CircleScore {
     rewards: CircleRewards,
-    error: f64,
+    error: Option<f64>,
 }
 
 impl CircleScore {
     /// A score starting from the estimate's error at the episode's start (`None`: no
     /// estimate yet).
     pub fn new(rewards: CircleRewards, start_error: Option<f64>) -> Self {
-        let error = start_error.map_or(rewards.error_cap, |e| e.min(rewards.error_cap));
+        let error = start_error.map(|e| e.min(rewards.error_cap));
         Self { rewards, error }
     }
 
-    /// The estimate's error after the last step, m (capped).
+    /// The estimate's error after the last step, m (capped; the cap before the first
+    /// estimate).
     pub fn error(&self) -> f64 {
-        self.error
+        self.error.unwrap_or(self.rewards.error_cap)
     }
 
-    /// Scores one physics step with the estimate's error after it.
+    /// Whether an episode ending now is a success.
+    pub fn succeeded(&self) -> bool {
+        self.error.is_some_and(|e| e <= self.rewards.success_error)
+    }
+
+    /// Scores one physics step with the estimate's error after it (`None`: no estimate, or
+    /// a lost one, which counts as the cap).
     pub fn step(&mut self, s: &TrueStep, error: Option<f64>) -> (Terms, Option<Ending>) {
         let r = &self.rewards;
-        let e = error.map_or(r.error_cap, |e| e.min(r.error_cap));
-        let mut terms = Terms {
-            progress: r.progress_per_m * (self.error - e),
-            ..Terms::default()
-        };
-        self.error = e;
+        let mut terms = Terms::default();
+        match (self.error, error) {
+            (None, None) => {}
+            (None, Some(e)) => self.error = Some(e.min(r.error_cap)),
+            (Some(prev), e) => {
+                let e = e.map_or(r.error_cap, |e| e.min(r.error_cap));
+                terms.progress = r.progress_per_m * (prev - e);
+                self.error = Some(e);
+            }
+        }
         let ending = withdrawn(s).then_some(Ending::Withdrawn);
         if ending.is_some() {
             terms.ending = r.failure;
@@ -394,9 +410,14 @@ mod tests {
     const WALL: f64 = -0.075;
     const DT: f64 = 1e-3;
 
-    /// The true step with the tip at `tip` (the shaft through the incision) and a hand force.
+    /// The true step with the tip at `tip` and a hand force: the shaft through the incision
+    /// while the tip is below it; above it (pulled out), the shaft vertical above the tip.
     fn at(k: usize, tip: Point3<f64>, hand: Vector3<f64>) -> TrueStep {
-        let dir = Unit::new_normalize(tip.coords);
+        let dir = if tip.z < 0.0 {
+            Unit::new_normalize(tip.coords)
+        } else {
+            -Vector3::z_axis()
+        };
         TrueStep {
             t: k as f64 * DT,
             dt: DT,
@@ -476,20 +497,17 @@ mod tests {
         // A tip as far outside as full insertion is inside: still withdrawn, not a success.
         let mut s = score();
         let out = at(0, Point3::new(0.0, 0.0, L - 0.03), Vector3::zeros());
-        let out = TrueStep {
-            dir_world: -Vector3::z_axis(),
-            ..out
-        };
         assert!(out.insertion_depth() < 0.0);
         assert_eq!(s.step(&out).1, Some(Ending::Withdrawn));
     }
 
     #[test]
     fn sliding_above_the_wall_earns_nothing() {
-        // The v0 hack: a sideways push that never comes within 20 mm of the wall.
+        // The v0 hack: a sideways push that never comes within 20 mm of the wall (it paid
+        // +357.7): no progress, and its full insertion, out of contact, is a failure.
         let (ret, ending, _) = run(10_000, slide(0.05, -0.02));
-        assert_eq!(ending, None);
-        assert_eq!(ret, 0.0);
+        assert_eq!(ending, Some(Ending::OutOfContact));
+        assert_eq!(ret, -10.0);
         // Sliding above, then touching down: only the ground slid after touching counts.
         let mut s = score();
         for k in 0..2000 {
@@ -502,6 +520,15 @@ mod tests {
         }
         assert!((s.slid() - 0.05 * 0.999).abs() < 1e-9, "{}", s.slid());
         assert!((s.contact_share() - 0.4995).abs() < 1e-3);
+    }
+
+    #[test]
+    fn hovering_just_above_the_wall_is_not_contact() {
+        // Found by an adversarial trial of the first draft, whose band began 0.5 mm above the
+        // wall: a tip held 0.3 mm above it slid to "success" without touching.
+        let (ret, ending, _) = run(30_000, slide(0.05, -0.0003));
+        assert_eq!(ending, Some(Ending::OutOfContact));
+        assert_eq!(ret, -10.0);
     }
 
     #[test]
@@ -540,8 +567,9 @@ mod tests {
             )
         });
         assert_eq!(ending, Some(Ending::Breakthrough));
-        // 1 cm at 2 cm/s: 0.5 s, the last 0.35 s of it beyond the band, and 20 N too much.
-        assert_eq!(steps, 501);
+        // Beyond 1 cm at 2 cm/s: the 502nd step (0.5 s), the last 0.35 s of it beyond the band,
+        // and 20 N too much all along.
+        assert_eq!(steps, 502);
         assert!(ret < -10.0 - 1.0, "{ret}");
         // Pressing deep but not through: a cost per mm·s beyond 3 mm.
         let (ret, ending, _) = run(1000, slide(0.0, 0.008));
@@ -593,16 +621,25 @@ mod tests {
     fn the_circle_pays_the_error_reduced_and_fails_on_withdrawal() {
         let mut s = CircleScore::new(CircleRewards::default(), None);
         let inside = at(0, Point3::new(0.0, 0.0, -0.1), Vector3::zeros());
+        assert_eq!(s.step(&inside, None).0.progress, 0.0);
+        // The estimate's appearance pays nothing (v1's first draft paid 96 for it).
+        assert_eq!(s.step(&inside, Some(0.05)).0.progress, 0.0);
         let (t, e) = s.step(&inside, Some(0.03));
         assert_eq!(e, None);
-        assert!((t.progress - 70.0).abs() < 1e-9);
+        assert!((t.progress - 20.0).abs() < 1e-9);
+        // Up, then down: paid once, net (the return is the first error less the last).
+        let up = s.step(&inside, Some(0.06)).0.progress;
+        let down = s.step(&inside, Some(0.03)).0.progress;
+        assert!((up + down).abs() < 1e-9 && up < 0.0);
+        assert!(!s.succeeded());
         let (t, _) = s.step(&inside, None);
         assert!(
             (t.progress + 70.0).abs() < 1e-9,
             "a lost estimate counts as the cap"
         );
-        let mut out = inside;
-        out.dir_world = -Vector3::z_axis();
+        s.step(&inside, Some(0.001));
+        assert!(s.succeeded());
+        let out = at(1, Point3::new(0.0, 0.0, 0.05), Vector3::zeros());
         let (t, e) = s.step(&out, Some(0.1));
         assert_eq!(e, Some(Ending::Withdrawn));
         assert_eq!(t.ending, -10.0);

@@ -5,8 +5,10 @@ The agent acts at ``control_hz`` env steps per second (default 50: 20 physics st
 rate inside, in Rust. Actions are in ``[-1, 1]`` and scaled in Rust; observations are float32
 within finite bounds (values beyond them are clipped). ``info`` on every step holds the truth,
 each reward term (``reward_progress``, ``reward_penetration``, ``reward_vibration``,
-``reward_force``, ``reward_ending``: their sum is the reward) and ``ending``; at an episode's
-end it also holds ``is_success`` (the key Stable-Baselines3's ``Monitor`` reads).
+``reward_force``, ``reward_ending``: their sum is the reward), ``ending`` and ``is_success``
+(False until the task's goal is reached: the key Stable-Baselines3's ``Monitor`` reads at an
+episode's end). Through ``gym.make`` an episode's length is Gymnasium's ``max_episode_steps``
+(1000 env steps for HapticWall, 500 for FulcrumCircle); built directly, ``max_episode_steps``.
 
 ``fulcrum/HapticWall-v1`` (:class:`HapticWall`)
     The paper's haptic task (Sec. V-D): slide the true tip over the virtual wall (2000 N/m,
@@ -14,18 +16,21 @@ end it also holds ``is_success`` (the key Stable-Baselines3's ``Monitor`` reads)
     contact, inserting deeper through the fulcrum to follow it, until full insertion (3 cm of
     the 40 cm instrument left outside). The episode starts where the scene's scripted subject
     starts its slide (its warm-up and approach run first, ``warm_start=True``): the tip in soft
-    contact, the instrument near perpendicular to the wall. The **action** moves the hand's set
-    point at up to ``max_speed`` (0.1 m/s) per axis (``action="hand"``); the hand is the
-    subject's impedance (400 N/m, 20 N*s/m) pulling the handle towards it, at most ``max_force``
-    (20 N). ``action="force"``: the force on the handle, ``max_force`` per unit.
+    contact, the instrument near perpendicular to the wall. The **action** moves the tip the
+    hand aims at, up to ``max_speed`` (0.1 m/s) per axis (``action="tip"``, the default): the
+    hand holds the handle where the shaft, through the incision, puts its tip there (as the
+    scripted subject aims), with the subject's impedance (400 N/m, 20 N*s/m), at most
+    ``max_force`` (20 N). ``action="hand"`` moves the handle's set point instead (the fulcrum's
+    inversion and scaling are the agent's to learn); ``action="force"`` is the force on the
+    handle, ``max_force`` per unit.
 
     ========================  ==================================================================
     term / ending             value
     ========================  ==================================================================
     progress                  +1 per cm of new ground slid (in the wall's plane, from the start
                               of the slide) while the true tip stays in soft contact (true
-                              penetration in [-0.5, 3] mm); ground crossed out of contact, or
-                              twice, pays nothing
+                              penetration in [0, 3] mm: touching; hovering is not); ground
+                              crossed out of contact, or twice, pays nothing
     penetration               -1 per mm*s of true penetration deeper than 3 mm
     vibration                 -2 per N*s of the handle-force vibration (the subject's measure:
                               RMS over 0.2 s of the wall force felt at the handle, band-passed
@@ -53,10 +58,11 @@ end it also holds ``is_success`` (the key Stable-Baselines3's ``Monitor`` reads)
     Estimator-in-the-loop control in the circle scene: the **action** is the wrist target, an
     offset of up to ``max_offset`` (0.1 m) per axis from the wrist's start, held by the robot's
     impedance controller. Reward: +1 per mm by which the chosen fulcrum estimate's error shrinks
-    (``estimator``, default the first, ``ekf``; the error is capped at 100 mm, also its value
-    while there is no estimate), so the return is the error at the start less the error at the
-    end. Terminates (-10) if the tip leaves the body or the simulation diverges; truncated at
-    ``max_episode_steps`` (default 500: 10 s at 50 Hz).
+    (``estimator``, default the first, ``ekf``; counted from the estimate's first value, capped
+    at 100 mm, a lost estimate counting as the cap), so the return is the first error less the
+    last. Terminates (-10) if the tip leaves the body or the simulation diverges; truncated at
+    ``max_episode_steps`` (default 500: 10 s at 50 Hz); a success if the error is then at most
+    2 mm (``rewards={"success_error": ...}``).
 
 Observation (float32, world frame, SI): the measured wrist ``p~`` (3), the measured direction
 ``i~`` (3), each fulcrum estimate (3 each, in the scene's estimator order, e.g. ``ekf``,
@@ -69,9 +75,9 @@ the handle (3, m); for FulcrumCircle the commanded wrist offset (3, m). Bounds: 
 positions, 1 for directions and the mask, 1000 N, 10 m/s, 1 m.
 
 ``render_mode="rgb_array"``: a side view (the y-z plane) of the wall, the shaft, the true tip
-and incision, the tip and fulcrum estimates. ``render_mode="rerun"`` (or ``record=folder``):
-every episode recorded as ``<folder>/<scene>-episode-<k>.rrd`` (default folder
-``fulcrum-episodes``).
+and incision, the tip and fulcrum estimates. The rerun recording mode, ``record=folder``: every
+episode recorded as ``<folder>/<scene>-episode-<k>.rrd`` (the next free ``k``: envs sharing a
+folder never write over each other's episodes).
 
 An env pickles through its scene's TOML and its arguments (``pickle.dumps(env)``: a fresh env,
 reset it), so ``SubprocVecEnv``, ``AsyncVectorEnv`` and Ray work. Vector versions
@@ -83,6 +89,7 @@ autoresets too.
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -102,11 +109,45 @@ __all__ = [
 
 
 def _scene(scene: Any, default: str) -> Any:
+    """The env's own copy of the scene (a later change to the caller's leaves the env as built)."""
     if scene is None:
         return _fulcrum.Scene.load(_fulcrum.bundled_scene(default))
     if isinstance(scene, _fulcrum.Scene):
-        return scene
+        return _fulcrum.Scene.from_toml(scene.to_toml(), scene.path)
+    if not isinstance(scene, (str, os.PathLike)):
+        raise TypeError(f"scene must be a fulcrum.Scene or a path, not {type(scene).__name__}")
     return _fulcrum.Scene.load(scene)
+
+
+_NUMBERS = ("control_hz", "max_speed", "max_force", "max_offset")
+_INTEGERS = ("max_episode_steps", "num_envs", "seed")
+_FLAGS = ("warm_start", "scripted")
+_TEXTS = ("action", "estimator")
+
+
+def _checked(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The keyword arguments with their types checked (TypeError naming the argument); their
+    ranges are checked in Rust (ValueError naming the argument and the value)."""
+    for name, v in kwargs.items():
+        if v is None:
+            continue
+        kind = type(v).__name__
+        if name in _NUMBERS and (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))):
+            raise TypeError(f"{name} must be a number, not {kind} ({v!r})")
+        if name in _INTEGERS:
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise TypeError(f"{name} must be an int, not {kind} ({v!r})")
+            if not 0 <= int(v) < 2**64:
+                raise ValueError(f"{name} = {int(v)} is invalid: it must be in [0, 2^64)")
+        if name in _FLAGS and not isinstance(v, (bool, np.bool_)):
+            raise TypeError(f"{name} must be True or False, not {kind} ({v!r})")
+        if name in _TEXTS and not isinstance(v, str):
+            raise TypeError(f"{name} must be a str, not {kind} ({v!r})")
+        if name == "rewards" and not isinstance(v, dict):
+            raise TypeError(f"rewards must be a dict of names to numbers, not {kind}")
+        if name == "record" and not isinstance(v, (str, os.PathLike)):
+            raise TypeError(f"record must be a folder's path, not {kind} ({v!r})")
+    return kwargs
 
 
 def _spaces(desc: dict[str, Any]) -> tuple[spaces.Box, spaces.Box]:
@@ -156,24 +197,27 @@ def _draw_dot(img: np.ndarray, p: np.ndarray, color, radius: int = 2) -> None:
 
 
 class _TaskEnv(gym.Env):
-    metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 50}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
     _task = ""
     _default_scene = ""
 
     def __init__(self, scene: Any = None, *, render_mode: str | None = None,
-                 record: Any = None, **kwargs: Any) -> None:
+                 record: Any = None, _outer_time_limit: bool = False, **kwargs: Any) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(
                 f"render_mode = {render_mode!r} is invalid: it must be None, "
                 + " or ".join(repr(m) for m in self.metadata["render_modes"])
             )
+        _checked(dict(kwargs, record=record))
         self.scene = _scene(scene, self._default_scene)
         self.render_mode = render_mode
-        if render_mode == "rerun" and record is None:
-            record = "fulcrum-episodes"
-        self._kwargs = dict(kwargs, render_mode=render_mode, record=record)
+        self._kwargs = dict(kwargs, render_mode=render_mode, record=record,
+                            _outer_time_limit=_outer_time_limit)
+        if _outer_time_limit and kwargs.get("max_episode_steps") is None:
+            # Made by gym.make: Gymnasium's TimeLimit ends the episode (its max_episode_steps).
+            kwargs["max_episode_steps"] = 100_000_000
         self._core = _fulcrum._EnvCore(
-            self.scene, self._task, record=None if record is None else str(record), **kwargs
+            self.scene, self._task, record=None if record is None else os.fspath(record), **kwargs
         )
         desc = self._core.describe()
         self.observation_space, self.action_space = _spaces(desc)
@@ -191,6 +235,8 @@ class _TaskEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
+        if seed is not None:
+            _checked({"seed": seed})
         world_seed = seed if seed is not None else int(self.np_random.integers(0, 2**63))
         obs, info = self._core.reset(world_seed)
         self._last = (obs, info)
@@ -206,7 +252,7 @@ class _TaskEnv(gym.Env):
     def render(self) -> np.ndarray | None:
         """``rgb_array``: a side view (y right, z up) of the wall (gray), the shaft (blue), the
         true tip (green) and incision (black), each tip estimate (orange) and fulcrum estimate
-        (red). ``rerun``: the episode is being recorded; returns None."""
+        (red, drawn over the incision they estimate). Without a render mode: None."""
         if self.render_mode != "rgb_array":
             return None
         n = _VIEW["size"]
@@ -219,13 +265,13 @@ class _TaskEnv(gym.Env):
             y0, y1 = _VIEW["y"]
             _draw_line(img, np.array([0, y0, z_wall]), np.array([0, y1, z_wall]), (150, 150, 150), 3)
         _draw_line(img, info["true_wrist"], info["true_tip"], (40, 90, 200), 3)
+        _draw_dot(img, info["true_fulcrum"], (0, 0, 0), 3)
         start, end = self._mask
         f = len(self.estimator_labels)
         for k in range(f + f + 2):
             if obs[start + 1 + k] > 0:
                 p = obs[6 + 3 * k : 9 + 3 * k].astype(np.float64)
                 _draw_dot(img, p, (220, 30, 30) if k < f else (240, 150, 20), 1)
-        _draw_dot(img, info["true_fulcrum"], (0, 0, 0), 2)
         _draw_dot(img, info["true_tip"], (20, 160, 40), 2)
         return img
 
@@ -247,7 +293,8 @@ class HapticWall(_TaskEnv):
     insertion (the module's docstring has the reward table).
 
     ``scene``: a :class:`fulcrum.Scene` or a path (default: the bundled ``haptic-wall``);
-    ``control_hz`` (50); ``max_episode_steps`` (1000); ``action``: ``"hand"`` or ``"force"``;
+    ``control_hz`` (50); ``max_episode_steps`` (1000; ``gym.make(..., max_episode_steps=n)``
+    works too); ``action``: ``"tip"``, ``"hand"`` or ``"force"``;
     ``max_speed``, m/s (0.1); ``max_force``, N (20); ``warm_start`` (True); ``scripted``
     (False); ``rewards`` (None: the defaults); ``render_mode``; ``record``: a folder.
     """
@@ -269,11 +316,13 @@ class HapticWall(_TaskEnv):
         rewards: dict[str, float] | None = None,
         render_mode: str | None = None,
         record: Any = None,
+        _outer_time_limit: bool = False,
     ) -> None:
         super().__init__(
             scene,
             render_mode=render_mode,
             record=record,
+            _outer_time_limit=_outer_time_limit,
             control_hz=control_hz,
             max_episode_steps=max_episode_steps,
             action=action,
@@ -311,11 +360,13 @@ class FulcrumCircle(_TaskEnv):
         rewards: dict[str, float] | None = None,
         render_mode: str | None = None,
         record: Any = None,
+        _outer_time_limit: bool = False,
     ) -> None:
         super().__init__(
             scene,
             render_mode=render_mode,
             record=record,
+            _outer_time_limit=_outer_time_limit,
             control_hz=control_hz,
             max_episode_steps=max_episode_steps,
             max_offset=max_offset,
@@ -337,6 +388,7 @@ class _TaskVectorEnv(VectorEnv):
         parallel: bool | int,
         **kwargs: Any,
     ) -> None:
+        _checked(dict(kwargs, num_envs=num_envs, seed=seed))
         self.scene = _scene(scene, self._default_scene)
         self._kwargs = dict(kwargs, num_envs=num_envs, seed=seed, parallel=parallel)
         self._core = _fulcrum._VectorCore(
@@ -365,7 +417,7 @@ class _TaskVectorEnv(VectorEnv):
         every = np.ones(n, dtype=bool)
         info: dict[str, Any] = {}
         for k, name in enumerate(self._scalars):
-            if name in self._task_keys:
+            if name in self._task_keys or name == "is_success":
                 continue
             info[name], info["_" + name] = numbers[:, k], every
         at = len(self._scalars)
@@ -373,22 +425,25 @@ class _TaskVectorEnv(VectorEnv):
             info[name], info["_" + name] = numbers[:, at + 3 * k : at + 3 * k + 3], every
         info["ending"] = np.array(endings, dtype=object)
         info["_ending"] = every
-        if over.any():
-            info["is_success"] = np.array([e == "success" for e in endings], dtype=bool)
-            info["_is_success"] = over
+        info["is_success"] = numbers[:, self._scalars.index("is_success")] > 0.5
+        info["_is_success"] = every
         return info
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
+        if seed is not None:
+            _checked({"seed": seed})
         obs, numbers, endings = self._core.reset(seed)
         return obs, self._infos(numbers, endings, np.zeros(self.num_envs, dtype=bool))
 
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        a = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, 3)
+        a = np.ascontiguousarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, 3):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 3); got {a.shape}")
         obs, rewards, terminated, truncated, numbers, endings = self._core.step(a)
         return obs, rewards, terminated, truncated, self._infos(numbers, endings, terminated | truncated)
 
@@ -428,7 +483,9 @@ class HapticWallVector(_TaskVectorEnv):
         warm_start: bool = True,
         scripted: bool = False,
         rewards: dict[str, float] | None = None,
+        _outer_time_limit: bool = False,
     ) -> None:
+        # (_outer_time_limit is the single env's; the vector env ends its episodes itself.)
         super().__init__(
             num_envs,
             scene,
@@ -464,7 +521,9 @@ class FulcrumCircleVector(_TaskVectorEnv):
         max_offset: float = 0.1,
         estimator: str | None = None,
         rewards: dict[str, float] | None = None,
+        _outer_time_limit: bool = False,
     ) -> None:
+        # (_outer_time_limit is the single env's; the vector env ends its episodes itself.)
         super().__init__(
             num_envs,
             scene,
@@ -480,9 +539,12 @@ class FulcrumCircleVector(_TaskVectorEnv):
 
 def register() -> None:
     """Registers ``fulcrum/HapticWall-v1`` and ``fulcrum/FulcrumCircle-v1`` (done on import)."""
-    for env_id, single, vector in [
-        ("fulcrum/HapticWall-v1", "HapticWall", "HapticWallVector"),
-        ("fulcrum/FulcrumCircle-v1", "FulcrumCircle", "FulcrumCircleVector"),
+    # Through gym.make, Gymnasium's TimeLimit ends the episodes (``max_episode_steps``, in env
+    # steps whatever ``control_hz``; ``gym.make(id, max_episode_steps=n)`` changes it); built
+    # directly, or as a vector env, the env ends them itself.
+    for env_id, single, vector, steps in [
+        ("fulcrum/HapticWall-v1", "HapticWall", "HapticWallVector", 1000),
+        ("fulcrum/FulcrumCircle-v1", "FulcrumCircle", "FulcrumCircleVector", 500),
     ]:
         if env_id in gym.registry:
             continue
@@ -490,5 +552,7 @@ def register() -> None:
             id=env_id,
             entry_point=f"fulcrum.envs:{single}",
             vector_entry_point=f"fulcrum.envs:{vector}",
+            max_episode_steps=steps,
+            kwargs={"_outer_time_limit": True},
             disable_env_checker=False,
         )
