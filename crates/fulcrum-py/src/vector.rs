@@ -749,6 +749,7 @@ impl PyVectorCore {
         }
     }
 
+    #[allow(clippy::type_complexity)]
     fn arrays<'py>(
         &self,
         py: Python<'py>,

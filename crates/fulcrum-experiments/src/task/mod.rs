@@ -166,7 +166,7 @@ pub struct StepOutcome {
 }
 
 enum Score {
-    Haptic(HapticScore),
+    Haptic(Box<HapticScore>),
     Circle(CircleScore),
 }
 
@@ -351,7 +351,7 @@ impl TaskEnv {
                 let normal = world
                     .virtual_wall()
                     .map_or_else(Vector3::z_axis, |w| w.normal_world);
-                Score::Haptic(
+                Score::Haptic(Box::new(
                     HapticScore::new(cfg.haptic, criterion, normal, 1.0 / world.dt()).map_err(
                         |e| TaskError::Argument {
                             field: "agent.stop",
@@ -359,7 +359,7 @@ impl TaskEnv {
                             requirement: "a valid unsafe-vibration criterion".into(),
                         },
                     )?,
-                )
+                ))
             }
             TaskKind::Circle => Score::Circle(CircleScore::new(cfg.circle, None)),
         };
