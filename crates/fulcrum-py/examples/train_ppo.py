@@ -55,6 +55,12 @@ def main() -> None:
     ap.add_argument("--torch-threads", type=int, default=1)
     ap.add_argument("--gamma", type=float, default=0.995, help="discount per env step (0.995: a 4 s horizon at 50 Hz)")
     ap.add_argument("--log-std-init", type=float, default=-1.0, help="initial log std of the Gaussian policy (-1: 0.37)")
+    ap.add_argument(
+        "--success-bonus", type=float, default=50.0,
+        help="the success bonus PPO trains with (the env's default is 20; the evaluation uses the "
+        "env's default reward): with 20, PPO settled on sliding 34 cm and stopping short of full "
+        "insertion, where an unsafe vibration costs 10",
+    )
     ap.add_argument("--out", type=Path, default=Path("out/ppo"))
     args = ap.parse_args()
 
@@ -93,7 +99,10 @@ def main() -> None:
                         )
             return True
 
-    venv = make_vec_env("fulcrum/HapticWall-v1", n_envs=args.envs, seed=args.seed)
+    venv = make_vec_env(
+        "fulcrum/HapticWall-v1", n_envs=args.envs, seed=args.seed,
+        env_kwargs={"rewards": {"success": args.success_bonus}},
+    )
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=args.gamma)
     model = PPO(
         "MlpPolicy",
@@ -139,6 +148,7 @@ def main() -> None:
         "episodes": len(curve.rows),
         "evaluation": table,
         "torch_threads": args.torch_threads,
+        "success_bonus": args.success_bonus,
     }
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
     with open(args.out / "progress.csv", "w") as f:
@@ -166,7 +176,7 @@ def plot(rows, table, path: Path, summary) -> None:
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
     a.plot(steps, ret, ".", alpha=0.2, color="tab:blue")
     if len(rows) >= k:
-        a.plot(steps[k - 1 :], smooth(ret), color="tab:blue", label="PPO (training episodes)")
+        a.plot(steps[k - 1 :], smooth(ret), color="tab:blue", label=f"PPO (training episodes, success bonus {summary['success_bonus']:g})")
     for name, color in [("zero", "gray"), ("random", "tab:orange"), ("scripted subject", "tab:green"),
                         ("constant slide", "tab:purple")]:
         a.axhline(table[name]["return"], color=color, ls="--", label=f"{name} (evaluation)")
