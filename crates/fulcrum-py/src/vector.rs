@@ -9,7 +9,7 @@ use fulcrum_experiments::spin_pool::SpinPool;
 use fulcrum_experiments::task::{
     ActionMode, Ending, StepOutcome, TaskConfig, TaskEnv, TaskError, TaskInfo, TaskKind, Terms,
 };
-use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
@@ -216,25 +216,39 @@ fn info_row(i: &TaskInfo, out: &mut [f64]) {
 /// `info` of one environment as a dict: the truth, the reward terms, `ending`, and at an
 /// episode's end `is_success`.
 fn info_dict<'py>(py: Python<'py>, env: &TaskEnv) -> PyResult<Bound<'py, PyDict>> {
+    // The keys as Python strings, made once (a step at 1 kHz would otherwise make 23).
+    static KEYS: pyo3::sync::PyOnceLock<Vec<Py<pyo3::types::PyString>>> =
+        pyo3::sync::PyOnceLock::new();
+    let keys = KEYS.get_or_init(py, || {
+        INFO_SCALARS
+            .iter()
+            .chain(INFO_VECTORS.iter())
+            .chain(["ending"].iter())
+            .map(|k| pyo3::types::PyString::intern(py, k).unbind())
+            .collect()
+    });
     let info = env.info();
     let mut row = [0.0; INFO_LEN];
     info_row(&info, &mut row);
     let d = PyDict::new(py);
-    for (k, name) in INFO_SCALARS.iter().enumerate().skip(1) {
+    for (k, key) in keys.iter().enumerate().take(INFO_SCALARS.len()).skip(1) {
         // Keys of the other task are left out (their values are NaN).
         if row[k].is_nan() {
             continue;
         }
-        d.set_item(*name, row[k])?;
+        d.set_item(key.bind(py), row[k])?;
     }
-    for (k, name) in INFO_VECTORS.iter().enumerate() {
+    for k in 0..INFO_VECTORS.len() {
         let at = INFO_SCALARS.len() + 3 * k;
-        d.set_item(*name, PyArray1::from_slice(py, &row[at..at + 3]))?;
+        d.set_item(
+            keys[INFO_SCALARS.len() + k].bind(py),
+            PyArray1::from_slice(py, &row[at..at + 3]),
+        )?;
     }
-    d.set_item(pyo3::intern!(py, "ending"), info.ending.map(Ending::name))?;
+    d.set_item(keys[keys.len() - 1].bind(py), info.ending.map(Ending::name))?;
     // On every step (False until the goal is reached): an episode that Gymnasium's TimeLimit
     // truncates still tells Stable-Baselines3's Monitor it did not succeed.
-    d.set_item(pyo3::intern!(py, "is_success"), info.is_success)?;
+    d.set_item(keys[0].bind(py), info.is_success)?;
     Ok(d)
 }
 
@@ -344,12 +358,13 @@ impl PyEnvCore {
         Ok((self.observation(py), info_dict(py, self.env_mut())?))
     }
 
-    /// One env step: (observation, reward, terminated, truncated, info).
+    /// One env step: (observation, reward, terminated, truncated, info). `action`: three
+    /// numbers (a float32 or float64 array, or a sequence), converted here, not in Python.
     #[allow(clippy::type_complexity)]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        action: PyReadonlyArray1<'py, f64>,
+        action: &Bound<'py, PyAny>,
     ) -> PyResult<(
         Bound<'py, PyArray1<f32>>,
         f64,
@@ -357,7 +372,24 @@ impl PyEnvCore {
         bool,
         Bound<'py, PyDict>,
     )> {
-        let a = action3(action.as_slice()?)?;
+        let a = if let Ok(v) = action.cast::<PyArray1<f32>>() {
+            let v = v.readonly();
+            let v: Vec<f64> = v.as_array().iter().map(|&x| f64::from(x)).collect();
+            action3(&v)?
+        } else if let Ok(v) = action.cast::<PyArray1<f64>>() {
+            action3(&v.readonly().as_array().to_vec())?
+        } else {
+            let v: Vec<f64> = action.extract().map_err(|_| {
+                pyo3::exceptions::PyTypeError::new_err(format!(
+                    "action must be 3 numbers (an array or a sequence), not {}",
+                    action
+                        .get_type()
+                        .name()
+                        .map_or_else(|_| "?".into(), |n| n.to_string())
+                ))
+            })?;
+            action3(&v)?
+        };
         let path = self.path.clone();
         let env = self.env_mut();
         let o: StepOutcome = py

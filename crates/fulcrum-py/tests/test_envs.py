@@ -354,6 +354,18 @@ def test_bad_env_arguments_are_named_as_passed():
         v.step(np.full((2, 3), np.nan))
     with pytest.raises(ValueError, match="action = inf"):
         HapticWall().step(np.array([np.inf, 0, 0]))
+    env = HapticWall()
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match="action must be 3 numbers"):
+        env.step("abc")
+    with pytest.raises(ValueError, match="3 components, got 2"):
+        env.step(np.zeros(2, dtype=np.float32))
+    # float32, float64 and a list give the same step.
+    outs = []
+    for a in (np.full(3, 0.25, dtype=np.float32), np.full(3, 0.25), [0.25, 0.25, 0.25]):
+        env.reset(seed=4)
+        outs.append(env.step(a)[0].tobytes())
+    assert outs[0] == outs[1] == outs[2]
 
 
 def _short_scene():

@@ -162,10 +162,6 @@ def _spaces(desc: dict[str, Any]) -> tuple[spaces.Box, spaces.Box]:
     )
 
 
-def _action(action: Any) -> np.ndarray:
-    return np.ascontiguousarray(action, dtype=np.float64).reshape(-1)
-
-
 # The side view of render(): y (the slide) to the right, z up, 2.2 mm per pixel.
 _VIEW = {"y": (-0.1, 0.45), "z": (-0.14, 0.41), "size": 256}
 
@@ -239,15 +235,15 @@ class _TaskEnv(gym.Env):
             _checked({"seed": seed})
         world_seed = seed if seed is not None else int(self.np_random.integers(0, 2**63))
         obs, info = self._core.reset(world_seed)
-        self._last = (obs, info)
+        self._last = (obs, 0.0, False, False, info)
         return obs, info
 
     def step(
         self, action: np.ndarray
     ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        obs, reward, terminated, truncated, info = self._core.step(_action(action))
-        self._last = (obs, info)
-        return obs, reward, terminated, truncated, info
+        out = self._core.step(action)  # the action is converted in Rust
+        self._last = out
+        return out
 
     def render(self) -> np.ndarray | None:
         """``rgb_array``: a side view (y right, z up) of the wall (gray), the shaft (blue), the
@@ -259,7 +255,7 @@ class _TaskEnv(gym.Env):
         img = np.full((n, n, 3), 255, dtype=np.uint8)
         if self._last is None:
             return img
-        obs, info = self._last
+        obs, info = self._last[0], self._last[4]
         z_wall = self._wall_z()
         if z_wall is not None:
             y0, y1 = _VIEW["y"]
@@ -335,7 +331,7 @@ class HapticWall(_TaskEnv):
 
     def _wall_z(self) -> float | None:
         depth = self.scene.get("virtual_wall.depth_below_incision")
-        return float(self._last[1]["true_fulcrum"][2]) - float(depth) if self._last else None
+        return float(self._last[4]["true_fulcrum"][2]) - float(depth) if self._last else None
 
 
 class FulcrumCircle(_TaskEnv):
