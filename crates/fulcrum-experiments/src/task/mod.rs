@@ -649,7 +649,11 @@ impl TaskEnv {
             haptic_force_world: wall.map_or_else(Vector3::zeros, |w| w.haptic_force_world),
             hand_force_world: hand_force,
         };
-        let error = self.estimate_error();
+        // The estimate's error is the circle's score; the haptic task has no use for it.
+        let error = match self.episode.score {
+            Score::Circle(_) => self.estimate_error(),
+            Score::Haptic(_) => None,
+        };
         self.episode.last = Some(report);
         let scripted_stop = report.hand.and_then(|h| h.stop);
         Ok(match &mut self.episode.score {
@@ -730,8 +734,7 @@ impl TaskEnv {
         let bank = self.world.estimators();
         let ep = &self.episode;
         let mask = self.mask_range();
-        let mut k = 0;
-        let mut put = |x: f64| {
+        let mut set = |k: usize, x: f64| {
             let b = self.bounds[k];
             let lo = if mask.contains(&k) { 0.0 } else { -b };
             out[k] = if x.is_finite() {
@@ -739,7 +742,6 @@ impl TaskEnv {
             } else {
                 0.0
             };
-            k += 1;
         };
         let sample = ep.last.as_ref().map(|r| r.sample);
         let valid = sample.is_some_and(|s| {
@@ -749,29 +751,34 @@ impl TaskEnv {
                 .all(|x| x.is_finite())
         });
         match (valid, sample) {
-            (true, Some(s)) => s
-                .p_world
-                .iter()
-                .chain(s.dir_world.iter())
-                .for_each(|&x| put(x)),
+            (true, Some(s)) => {
+                for (k, &x) in s.p_world.iter().chain(s.dir_world.iter()).enumerate() {
+                    set(k, x);
+                }
+            }
             // Before the first sample or on a lost one: zeros, and 0 in the mask.
-            _ => (0..6).for_each(|_| put(0.0)),
+            _ => (0..6).for_each(|k| set(k, 0.0)),
         }
-        let points = || {
-            bank.outputs()
-                .iter()
-                .map(|o| o.fulcrum_world)
-                .chain(bank.tips().map(|(_, t)| t))
+        set(mask.start, f64::from(u8::from(valid)));
+        // Each estimate's values and its flag in the mask, in one pass over the bank (the tips
+        // are computed as they are read).
+        let points = bank
+            .outputs()
+            .iter()
+            .map(|o| o.fulcrum_world)
+            .chain(bank.tips().map(|(_, t)| t));
+        for (g, p) in points.enumerate() {
+            let v = p.map_or([0.0; 3], |q| [q.x, q.y, q.z]);
+            for (c, x) in v.into_iter().enumerate() {
+                set(6 + 3 * g + c, x);
+            }
+            set(mask.start + 1 + g, f64::from(u8::from(p.is_some())));
+        }
+        let mut k = mask.end;
+        let mut put = |x: f64| {
+            set(k, x);
+            k += 1;
         };
-        for p in points() {
-            p.map_or([0.0; 3], |q| [q.x, q.y, q.z])
-                .into_iter()
-                .for_each(&mut put);
-        }
-        put(f64::from(u8::from(valid)));
-        for p in points() {
-            put(f64::from(u8::from(p.is_some())));
-        }
         match self.cfg.kind {
             TaskKind::HapticWall => {
                 let wall = ep.last.as_ref().and_then(|r| r.wall);
