@@ -215,7 +215,14 @@ fn info_row(i: &TaskInfo, out: &mut [f64]) {
 
 /// `info` of one environment as a dict: the truth, the reward terms, `ending`, and at an
 /// episode's end `is_success`.
-fn info_dict<'py>(py: Python<'py>, env: &TaskEnv) -> PyResult<Bound<'py, PyDict>> {
+///
+/// `template` keeps the first dict of this env: each later one starts as its copy, its table
+/// already sized for every key (building the dict key by key resized it three times a step).
+fn info_dict<'py>(
+    py: Python<'py>,
+    env: &TaskEnv,
+    template: &mut Option<Py<PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
     // The keys as Python strings, made once (a step at 1 kHz would otherwise make 23).
     static KEYS: pyo3::sync::PyOnceLock<Vec<Py<pyo3::types::PyString>>> =
         pyo3::sync::PyOnceLock::new();
@@ -230,10 +237,16 @@ fn info_dict<'py>(py: Python<'py>, env: &TaskEnv) -> PyResult<Bound<'py, PyDict>
     let info = env.info();
     let mut row = [0.0; INFO_LEN];
     info_row(&info, &mut row);
-    let d = PyDict::new(py);
+    let d = match template {
+        Some(t) => t.bind(py).copy()?,
+        None => PyDict::new(py),
+    };
     for (k, key) in keys.iter().enumerate().take(INFO_SCALARS.len()).skip(1) {
         // Keys of the other task are left out (their values are NaN).
         if row[k].is_nan() {
+            if d.contains(key.bind(py))? {
+                d.del_item(key.bind(py))?;
+            }
             continue;
         }
         d.set_item(key.bind(py), row[k])?;
@@ -249,6 +262,9 @@ fn info_dict<'py>(py: Python<'py>, env: &TaskEnv) -> PyResult<Bound<'py, PyDict>
     // On every step (False until the goal is reached): an episode that Gymnasium's TimeLimit
     // truncates still tells Stable-Baselines3's Monitor it did not succeed.
     d.set_item(keys[0].bind(py), info.is_success)?;
+    if template.is_none() {
+        *template = Some(d.copy()?.unbind());
+    }
     Ok(d)
 }
 
@@ -289,6 +305,7 @@ pub struct PyEnvCore {
     // A Mutex only to make the class Sync: `&mut self` methods reach it with `get_mut`.
     env: Mutex<TaskEnv>,
     path: PathBuf,
+    info_template: Option<Py<PyDict>>,
 }
 
 #[pymethods]
@@ -337,6 +354,7 @@ impl PyEnvCore {
         Ok(Self {
             env: Mutex::new(env),
             path: scene.path.clone(),
+            info_template: None,
         })
     }
 
@@ -355,7 +373,9 @@ impl PyEnvCore {
         let env = self.env_mut();
         py.detach(|| env.reset(seed))
             .map_err(|e| task_error(py, &e, &path))?;
-        Ok((self.observation(py), info_dict(py, self.env_mut())?))
+        let env = self.env.get_mut().unwrap_or_else(|p| p.into_inner());
+        let info = info_dict(py, env, &mut self.info_template)?;
+        Ok((self.observation(py), info))
     }
 
     /// One env step: (observation, reward, terminated, truncated, info). `action`: three
@@ -374,10 +394,23 @@ impl PyEnvCore {
     )> {
         let a = if let Ok(v) = action.cast::<PyArray1<f32>>() {
             let v = v.readonly();
-            let v: Vec<f64> = v.as_array().iter().map(|&x| f64::from(x)).collect();
-            action3(&v)?
+            let v = v.as_array();
+            let mut a = [0.0; 3];
+            if v.len() == 3 {
+                a.iter_mut()
+                    .zip(v.iter())
+                    .for_each(|(a, &x)| *a = f64::from(x));
+                action3(&a)?
+            } else {
+                action3(&v.iter().map(|&x| f64::from(x)).collect::<Vec<_>>())?
+            }
         } else if let Ok(v) = action.cast::<PyArray1<f64>>() {
-            action3(&v.readonly().as_array().to_vec())?
+            let v = v.readonly();
+            let v = v.as_array();
+            match v.as_slice() {
+                Some(s) => action3(s)?,
+                None => action3(&v.to_vec())?,
+            }
         } else {
             let v: Vec<f64> = action.extract().map_err(|_| {
                 pyo3::exceptions::PyTypeError::new_err(format!(
@@ -390,12 +423,11 @@ impl PyEnvCore {
             })?;
             action3(&v)?
         };
-        let path = self.path.clone();
-        let env = self.env_mut();
+        let env = self.env.get_mut().unwrap_or_else(|p| p.into_inner());
         let o: StepOutcome = py
             .detach(|| env.step(&a))
-            .map_err(|e| task_error(py, &e, &path))?;
-        let info = info_dict(py, self.env_mut())?;
+            .map_err(|e| task_error(py, &e, &self.path))?;
+        let info = info_dict(py, env, &mut self.info_template)?;
         Ok((
             self.observation(py),
             o.terms.total(),
