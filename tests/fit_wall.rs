@@ -38,6 +38,10 @@ fn probe(candidate: Candidate, truth: &[f64], protocol: Protocol) -> Vec<Sample>
 /// memoryless models (stiffness and damping, the amplitude reaching into the nonlinearity), a
 /// ramp and hold for the viscoelastic ones (instantaneous and relaxed stiffness, the time
 /// constant).
+fn named(kind: &str) -> Candidate {
+    Candidate::parse(kind).expect("a fittable model")
+}
+
 fn cases() -> Vec<(Candidate, Vec<f64>, Protocol)> {
     let sine = Protocol::Sine {
         amplitude: 0.005,
@@ -50,17 +54,17 @@ fn cases() -> Vec<(Candidate, Vec<f64>, Protocol)> {
         hold: 2.0,
     };
     vec![
-        (Candidate::Linear, vec![2000.0, 5.0], sine),
-        (Candidate::Exponential, vec![1500.0, 0.004, 8.0], sine),
+        (named("linear"), vec![2000.0, 5.0], sine),
+        (named("exponential"), vec![1500.0, 0.004, 8.0], sine),
         (
-            Candidate::StandardLinearSolid,
+            named("standard-linear-solid"),
             vec![1000.0, 2000.0, 0.2],
             ramp,
         ),
         // Faster, so that the deflection-rate damping is 6 % of the force, not 0.1 % (at 1 Hz a
         // 1 % noise leaves λ undetermined: ± 50 %).
         (
-            Candidate::HuntCrossley,
+            named("hunt-crossley"),
             vec![5e4, 1.5, 2e4],
             Protocol::Sine {
                 amplitude: 0.005,
@@ -69,7 +73,7 @@ fn cases() -> Vec<(Candidate, Vec<f64>, Protocol)> {
             },
         ),
         (
-            Candidate::QuasiLinearViscoelastic,
+            named("quasi-linear-viscoelastic"),
             vec![1500.0, 0.004, 0.4, 0.3],
             ramp,
         ),
@@ -137,9 +141,9 @@ fn every_model_fits_back_within_its_standard_errors_with_noise() {
 fn the_true_model_ranks_first_on_its_own_data() {
     for (c, truth, protocol) in cases() {
         let samples = probe(c, &truth, protocol);
-        let fits: Vec<_> = Candidate::ALL
-            .iter()
-            .map(|&m| fit(m, &samples).expect("fits"))
+        let fits: Vec<_> = Candidate::all()
+            .into_iter()
+            .map(|m| fit(m, &samples).expect("fits"))
             .collect();
         let own = fits.iter().find(|f| f.candidate == c).expect("own fit");
         // Nested models (linear ⊂ exponential as δ₀ → ∞, SLS ⊂ QLV as δ₀ → ∞) may tie: no other
@@ -187,4 +191,31 @@ fn each_fitted_section_reads_back_as_its_model() {
         assert_eq!(section.validate(), Ok(()), "{text}");
         assert_eq!(section.lateral, c.model(&f.params), "{text}");
     }
+}
+
+#[test]
+fn fit_wall_offers_every_fittable_model_of_the_scene_registry() {
+    use fulcrum_sim::scene::LateralModel;
+    let offered: Vec<&str> = Candidate::all().iter().map(|c| c.name()).collect();
+    let registry: Vec<&str> = LateralModel::fittable().iter().map(|(k, _)| *k).collect();
+    assert_eq!(offered, registry);
+    // Every offered name is a kind a scene can name, and the models without a fit (the alias
+    // and the measured table) are the only ones left out.
+    for k in &offered {
+        assert!(LateralModel::KINDS.contains(k), "{k}");
+    }
+    let left_out: Vec<&&str> = LateralModel::KINDS
+        .iter()
+        .filter(|k| !offered.contains(k))
+        .collect();
+    assert_eq!(left_out, [&"kelvin-voigt", &"table"]);
+    assert_eq!(
+        Candidate::default_list(),
+        "linear,exponential,standard-linear-solid,hunt-crossley,quasi-linear-viscoelastic"
+    );
+    let e = Candidate::parse("kelvin-voigt").expect_err("not fittable");
+    assert!(
+        e.to_string().contains("hunt-crossley or quasi-linear-viscoelastic"),
+        "{e}"
+    );
 }

@@ -5,7 +5,7 @@
 //! expectations name an estimator the sweep relabels.
 
 use fulcrum_experiments::expect::{Check, Status};
-use fulcrum_experiments::scene_test::{
+use fulcrum_experiments::scenario_checks::{
     Baseline, Comparison, SceneOutcome, TestOptions, Tolerance, compare, find_scenes, report_cases,
     run_scene_tests,
 };
@@ -370,7 +370,7 @@ fn a_baseline_holds_exact_values_and_catches_an_injected_regression() {
         .expect("case");
     assert_eq!(
         case.verdict(),
-        fulcrum_experiments::scene_test::Verdict::Fail
+        fulcrum_experiments::scenario_checks::Verdict::Fail
     );
     assert!(case.message().contains("regressed from the baseline's"));
     // Which way is worse: below → up, above → down.

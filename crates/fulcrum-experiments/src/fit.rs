@@ -5,10 +5,7 @@
 //! a probe of a model fits back to its own parameters.
 
 use crate::ExperimentError;
-use fulcrum_sim::body_wall::{
-    BodyWallSection, ElasticResponse, ExponentialStiffening, HuntCrossley, LinearSpringDamper,
-    QuasiLinearViscoelastic, ShaftState, StandardLinearSolid,
-};
+use fulcrum_sim::body_wall::{BodyWallSection, FitSpec, RecordShape, ShaftState};
 use fulcrum_sim::scene::LateralModel;
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{Point3, Unit, Vector3};
@@ -139,131 +136,80 @@ fn check_record(path: &Path, s: &[Sample]) -> Result<(), ExperimentError> {
     Ok(())
 }
 
-/// The candidate models.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Candidate {
-    /// `k δ + c v`.
-    Linear,
-    /// `k δ₀ (e^{δ/δ₀} − 1) + c v`.
-    Exponential,
-    /// Standard linear solid.
-    StandardLinearSolid,
-    /// `k δⁿ + λ δⁿ δ̇`.
-    HuntCrossley,
-    /// QLV, exponential response, one Prony term.
-    QuasiLinearViscoelastic,
+/// A candidate model: one of the registry's fittable lateral models
+/// ([`LateralModel::fittable`]); how it is fitted is declared in its own file ([`FitSpec`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Candidate {
+    kind: &'static str,
+    spec: &'static FitSpec<LateralModel>,
 }
 
+impl PartialEq for Candidate {
+    fn eq(&self, other: &Self) -> bool {
+        self.kind == other.kind
+    }
+}
+impl Eq for Candidate {}
+
 impl Candidate {
-    /// Every candidate.
-    pub const ALL: [Candidate; 5] = [
-        Self::Linear,
-        Self::Exponential,
-        Self::StandardLinearSolid,
-        Self::HuntCrossley,
-        Self::QuasiLinearViscoelastic,
-    ];
+    /// Every candidate, in the registry's order.
+    pub fn all() -> Vec<Candidate> {
+        LateralModel::fittable()
+            .into_iter()
+            .map(|(kind, spec)| Candidate { kind, spec })
+            .collect()
+    }
+
+    /// The default of `fit-wall --models`: every candidate, comma-separated.
+    pub fn default_list() -> String {
+        Self::all()
+            .iter()
+            .map(|c| c.kind)
+            .collect::<Vec<_>>()
+            .join(",")
+    }
 
     /// As on the command line (the scene's `kind`).
     pub fn name(self) -> &'static str {
-        match self {
-            Self::Linear => "linear",
-            Self::Exponential => "exponential",
-            Self::StandardLinearSolid => "standard-linear-solid",
-            Self::HuntCrossley => "hunt-crossley",
-            Self::QuasiLinearViscoelastic => "quasi-linear-viscoelastic",
-        }
+        self.kind
     }
 
     /// Parses a name.
     pub fn parse(name: &str) -> Result<Self, ExperimentError> {
-        Self::ALL
-            .into_iter()
+        let all = Self::all();
+        all.iter()
+            .copied()
             .find(|c| c.name() == name.trim())
             .ok_or_else(|| {
-                ExperimentError::param(
-                    "--models",
-                    name,
-                    "linear, exponential, standard-linear-solid, hunt-crossley or quasi-linear-viscoelastic",
-                )
+                let names: Vec<&str> = all.iter().map(|c| c.kind).collect();
+                let requirement = match names.split_last() {
+                    Some((last, rest)) if !rest.is_empty() => {
+                        format!("{} or {last}", rest.join(", "))
+                    }
+                    _ => names.join(""),
+                };
+                ExperimentError::param("--models", name, &requirement)
             })
     }
 
     /// The parameters' names as in the scene's table, with their units.
-    pub fn parameters(self) -> &'static [(&'static str, &'static str)] {
-        match self {
-            Self::Linear => &[("stiffness", "N/m"), ("damping", "N·s/m")],
-            Self::Exponential => &[("stiffness", "N/m"), ("length", "m"), ("damping", "N·s/m")],
-            Self::StandardLinearSolid => &[
-                ("stiffness_equilibrium", "N/m"),
-                ("stiffness_maxwell", "N/m"),
-                ("relaxation_time", "s"),
-            ],
-            Self::HuntCrossley => &[
-                ("stiffness", "N/m^n"),
-                ("exponent", ""),
-                ("damping", "N·s/m^(n+1)"),
-            ],
-            Self::QuasiLinearViscoelastic => &[
-                ("stiffness", "N/m"),
-                ("length", "m"),
-                ("g_infinity", ""),
-                ("relaxation_time", "s"),
-            ],
-        }
+    pub fn parameters(self) -> Vec<(&'static str, &'static str)> {
+        self.spec
+            .parameters
+            .iter()
+            .map(|p| (p.name, p.unit))
+            .collect()
     }
 
     /// Natural parameters from the unconstrained ones the optimiser moves (logs of scales,
     /// logistic maps of bounded ones), and the derivative of each.
     fn natural(self, u: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let sigmoid = |x: f64| 1.0 / (1.0 + (-x).exp());
-        let mut p = Vec::with_capacity(u.len());
-        let mut dp = Vec::with_capacity(u.len());
-        for (k, &x) in u.iter().enumerate() {
-            let (v, d) = match (self, k) {
-                (Self::Linear, _) | (Self::Exponential, 2) | (Self::HuntCrossley, 2) => (x, 1.0),
-                (Self::HuntCrossley, 1) => {
-                    let s = sigmoid(x);
-                    (1.0 + 3.0 * s, 3.0 * s * (1.0 - s))
-                }
-                (Self::QuasiLinearViscoelastic, 2) => {
-                    let s = sigmoid(x);
-                    (s, s * (1.0 - s))
-                }
-                _ => (x.exp(), x.exp()),
-            };
-            p.push(v);
-            dp.push(d);
-        }
-        (p, dp)
+        self.spec.natural(u)
     }
 
     /// The model with natural parameters `p`.
     pub fn model(self, p: &[f64]) -> LateralModel {
-        match self {
-            Self::Linear => LateralModel::Linear(LinearSpringDamper {
-                stiffness: p[0],
-                damping: p[1],
-            }),
-            Self::Exponential => LateralModel::Exponential(ExponentialStiffening {
-                stiffness: p[0],
-                length: p[1],
-                damping: p[2],
-            }),
-            Self::StandardLinearSolid => {
-                LateralModel::StandardLinearSolid(StandardLinearSolid::new(p[0], p[1], p[2]))
-            }
-            Self::HuntCrossley => LateralModel::HuntCrossley(HuntCrossley::new(p[0], p[1], p[2])),
-            Self::QuasiLinearViscoelastic => {
-                LateralModel::QuasiLinearViscoelastic(QuasiLinearViscoelastic::new(
-                    ElasticResponse::Exponential,
-                    p[0],
-                    Some(p[1]),
-                    p[2],
-                    vec![[1.0 - p[2], p[3]]],
-                ))
-            }
-        }
+        (self.spec.model)(p)
     }
 
     /// A starting point from the data (unconstrained).
@@ -271,20 +217,15 @@ impl Candidate {
         let (num, den) = s.iter().fold((0.0, 0.0), |(n, d), x| {
             (n + x.force * x.deflection, d + x.deflection * x.deflection)
         });
-        let k = (num / den).abs().max(1.0);
-        let dmax = s.iter().map(|x| x.deflection.abs()).fold(0.0, f64::max);
-        let span = match (s.first(), s.last()) {
-            (Some(a), Some(b)) => (b.t - a.t).max(1e-3),
-            _ => 1.0,
+        let shape = RecordShape {
+            secant_stiffness: (num / den).abs().max(1.0),
+            max_deflection: s.iter().map(|x| x.deflection.abs()).fold(0.0, f64::max),
+            span: match (s.first(), s.last()) {
+                (Some(a), Some(b)) => (b.t - a.t).max(1e-3),
+                _ => 1.0,
+            },
         };
-        match self {
-            Self::Linear => vec![k, 0.0],
-            Self::Exponential => vec![k.ln(), dmax.ln(), 0.0],
-            Self::StandardLinearSolid => vec![(0.5 * k).ln(), (0.5 * k).ln(), (span / 10.0).ln()],
-            // n = 1.5 (logit of 1/6), k from the secant at the largest deflection.
-            Self::HuntCrossley => vec![(k / dmax.sqrt()).ln(), -(5.0f64).ln(), 0.0],
-            Self::QuasiLinearViscoelastic => vec![k.ln(), dmax.ln(), 0.0, (span / 10.0).ln()],
-        }
+        (self.spec.start)(&shape)
     }
 }
 

@@ -22,11 +22,12 @@ pub mod output;
 pub mod plot;
 pub mod probe;
 pub mod replay;
+pub mod scenario_checks;
 pub mod scene_run;
 pub mod scene_sweep;
-pub mod scene_test;
 pub mod spin_pool;
 pub mod stats;
+pub mod summary;
 pub mod sweep;
 pub mod task;
 pub mod trace;
@@ -34,7 +35,7 @@ pub mod writers;
 
 pub use error::ExperimentError;
 pub use haptic::{HapticParams, HapticResult, run_haptic_wall};
-pub use kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic, run_seed};
+pub use kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic};
 pub use moving::{MovingFulcrumParams, MovingResult, run_moving_fulcrum};
 pub use output::{OutputOptions, Traces};
 pub use replay::{
@@ -47,5 +48,6 @@ pub use scene_sweep::{
     Shard, SweepPlan, SweepRun, SweepSpec, SweptParameter, merge_shards, plan_sweep,
     plot_sweep_cells, run_scene_sweep, summarise_sweep,
 };
+pub use stats::run_seed;
 pub use sweep::{SweepKind, SweepParams, SweepResult, run_sweep};
 pub use trace::{RowWriter, TraceWriter};

@@ -1,11 +1,12 @@
 //! Fig. 3c/3d: the instrument held still from 10 s to 13 s while the fulcrum moves 5 cm sideways.
 
 use crate::ExperimentError;
-use crate::kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic, run_seed};
+use crate::kinematic::{KinematicSetup, RunOutcome, Window, run_kinematic};
 use crate::output::OutputOptions;
 use crate::output::write_rows;
 use crate::plot::plot_series;
 use crate::replay::{EstimateConfigFile, write_toml};
+use crate::stats::run_seed;
 use crate::sweep::{EKF_SIGMA_FLOOR_DEG, paper_fulcrum_estimators};
 use crate::trace::TraceWriter;
 use fulcrum_sim::{DirectionSensor, EstimatorsConfig, IncisionMotion, WristCircle};

@@ -3,8 +3,9 @@
 //! `fulcrum_record::RrdRecorder`'s own observer.
 
 use crate::ExperimentError;
-use crate::scene_run::{HandOutcome, RunSummary, SummaryRow, SummaryWindow};
 use crate::stats::ErrorAccumulator;
+use crate::summary::{HandOutcome, RunSummary, SummaryRow, SummaryWindow, WORLD_QUANTITIES};
+pub use crate::summary::{in_summary_window, world_value};
 use crate::trace::{MEASUREMENT_COLUMNS, RowWriter, xyz};
 use crate::writers::{Column, Columns, RowSink};
 use fulcrum_sim::agent::HandPhase;
@@ -203,39 +204,6 @@ impl Observer<ExperimentError> for HandCsv {
 
     fn finish(&mut self, _outcome: &RunOutcome, _world: &World) -> Result<(), ExperimentError> {
         self.writer.flush()
-    }
-}
-
-/// The world's own summary quantities, in [`SummaryObserver`]'s order.
-const WORLD_QUANTITIES: [Quantity; 6] = [
-    Quantity::BodyWallForce,
-    Quantity::BodyWallDeflection,
-    Quantity::WristTrackingError,
-    Quantity::WallPenetrationTrue,
-    Quantity::WallPenetrationEstimated,
-    Quantity::HandForce,
-];
-
-/// One step's value of a world quantity (`None`: the scene has no such part, or the quantity is
-/// not the world's).
-pub fn world_value(q: Quantity, r: &StepReport) -> Option<f64> {
-    match q {
-        Quantity::BodyWallForce => Some(r.body_wall_force_world.norm()),
-        Quantity::BodyWallDeflection => Some(r.body_wall_deflection),
-        Quantity::WristTrackingError => r.target_world.map(|t| (t - r.truth.wrist_world).norm()),
-        Quantity::WallPenetrationTrue => r.wall.map(|w| w.true_penetration),
-        Quantity::WallPenetrationEstimated => r.wall.and_then(|w| w.estimated_penetration),
-        Quantity::HandForce => r.hand.map(|h| h.force_world.norm()),
-        _ => None,
-    }
-}
-
-/// Is this step in the summary's window: with a hand, the steps of its task (sliding, or every
-/// step of a replayed or live hand); without, the steps after `summarise_from`.
-pub fn in_summary_window(r: &StepReport, summarise_from: u64) -> bool {
-    match &r.hand {
-        Some(h) => matches!(h.phase, HandPhase::Slide | HandPhase::External),
-        None => r.step > summarise_from,
     }
 }
 

@@ -1,15 +1,14 @@
 //! `fulcrum run`: a scene, headless, with a per-step CSV and a summary.
 
 use crate::ExperimentError;
-use crate::expect::{Check, ExpectObserver};
+use crate::expect::ExpectObserver;
 use crate::observers::{HandCsv, StepCsv, SummaryObserver};
 use crate::output::write_rows;
+pub use crate::summary::{HandOutcome, RunSummary, SummaryRow, SummaryWindow, Unchecked};
 use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
-use fulcrum_sim::agent::{LiveStats, StopReason};
 use fulcrum_sim::run::{Observer, OnStep, Runner};
 use fulcrum_sim::scene::Scene;
 use fulcrum_sim::world::World;
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Where a scene run writes.
@@ -25,27 +24,6 @@ pub struct RunOutputs {
     pub record: RecordOptions,
 }
 
-/// One row of a run's summary: a quantity for one estimator (or `-`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SummaryRow {
-    /// The scene's name.
-    pub scene: String,
-    /// `fulcrum_error_m`, `tip_error_m`, `body_wall_force_n`, `body_wall_deflection_m`,
-    /// `wrist_tracking_error_m`, `wall_penetration_true_m`, `wall_penetration_estimated_m`
-    /// (signed: positive inside the wall), `hand_force_n`.
-    pub quantity: String,
-    /// Estimator or tip label, `-` for the world's own quantities.
-    pub estimator: String,
-    /// Mean over the summarised steps.
-    pub mean: f64,
-    /// Root mean square.
-    pub rms: f64,
-    /// Largest value.
-    pub max: f64,
-    /// Steps summarised.
-    pub samples: u64,
-}
-
 /// How a scene is run.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RunOptions {
@@ -54,98 +32,6 @@ pub struct RunOptions {
     /// Pace the loop to the wall clock (one control period per `dt` of real time), for live
     /// hands.
     pub realtime: bool,
-}
-
-/// How the hand's task ended.
-#[derive(Debug, Clone, PartialEq)]
-pub struct HandOutcome {
-    /// Why the hand let go (`None`: the run reached its duration first).
-    pub stop: Option<StopReason>,
-    /// When, s.
-    pub stop_time: Option<f64>,
-    /// Distance the true tip travelled over the wall while sliding, m (scripted hands).
-    pub slide_distance: Option<f64>,
-    /// What a live stream delivered and dropped.
-    pub live: Option<LiveStats>,
-}
-
-/// The steps a run's summary rows cover.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SummaryWindow {
-    /// The second half of the run (after convergence).
-    SecondHalf,
-    /// The hand's task: its slide, or every step of a replayed or live hand.
-    HandTask,
-}
-
-/// What a scene run did.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunSummary {
-    /// Scene name.
-    pub scene: String,
-    /// Steps run.
-    pub steps: u64,
-    /// Simulated time, s.
-    pub simulated: f64,
-    /// Wall-clock time of the loop, s.
-    pub wall_clock: f64,
-    /// Samples lost (dropouts) and skipped by the estimators.
-    pub invalid_samples: u64,
-    /// What the summary rows cover.
-    pub window: SummaryWindow,
-    /// The summary rows (second half of the run, after convergence; with a hand, the steps
-    /// of its task: sliding, or every step of a replayed or live hand).
-    pub rows: Vec<SummaryRow>,
-    /// The hand's outcome, for scenes with one.
-    pub hand: Option<HandOutcome>,
-    /// The run ended before its end (an interrupt, an observer asking): its expectations are
-    /// not checked.
-    pub cut_short: bool,
-    /// The scene's expectations, checked (empty without `[[expect]]`, or when they were not
-    /// checked: see `unchecked`).
-    pub checks: Vec<Check>,
-    /// Why the scene's expectations were not checked: the run was cut short, or `--duration`
-    /// made it another run than the one they were written for.
-    pub unchecked: Option<Unchecked>,
-}
-
-/// Why a scene's expectations were not checked.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Unchecked {
-    /// The run was cut short (an interrupt, an observer asking).
-    CutShort,
-    /// `--duration` made it another run than the one they were written for.
-    DurationChanged,
-}
-
-impl std::fmt::Display for Unchecked {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Self::CutShort => "the run was cut short",
-            Self::DurationChanged => {
-                "--duration made it another run than the one they were written for"
-            }
-        })
-    }
-}
-
-impl RunSummary {
-    /// Simulated seconds per wall-clock second.
-    pub fn real_time_factor(&self) -> f64 {
-        self.simulated / self.wall_clock
-    }
-
-    /// The expectations that did not pass.
-    pub fn failed_checks(&self) -> impl Iterator<Item = &Check> {
-        self.checks.iter().filter(|c| !c.passed())
-    }
-
-    /// The row of `quantity` for `estimator`.
-    pub fn row(&self, quantity: &str, estimator: &str) -> Option<&SummaryRow> {
-        self.rows
-            .iter()
-            .find(|r| r.quantity == quantity && r.estimator == estimator)
-    }
 }
 
 /// Runs the scene at `scene_path` for its duration (or `options.duration`), or until its hand

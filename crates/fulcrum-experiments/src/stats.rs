@@ -106,6 +106,17 @@ impl ErrorAccumulator {
     }
 }
 
+/// A run's seed (a haptic trial's, a sweep's point's, an env's episode's) from the experiment's base seed and the run's indices (SplitMix64 finaliser):
+/// every run draws from its own stream, so parallel runs give the same numbers as serial ones.
+pub fn run_seed(base: u64, level: usize, repetition: usize) -> u64 {
+    let mut z = base
+        ^ (level as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (repetition as u64).wrapping_mul(0xD1B5_4A32_D192_ED69);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -118,5 +129,12 @@ mod tests {
         assert!((s.std - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
         assert_eq!((s.min, s.max), (1.0, 4.0));
         assert!(Spread::of([]).mean.is_nan());
+    }
+
+    #[test]
+    fn seeds_differ_per_run_and_repeat() {
+        assert_eq!(run_seed(1, 2, 3), run_seed(1, 2, 3));
+        assert_ne!(run_seed(1, 2, 3), run_seed(1, 3, 2));
+        assert_ne!(run_seed(1, 0, 0), run_seed(2, 0, 0));
     }
 }

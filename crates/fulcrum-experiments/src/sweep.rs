@@ -1,11 +1,12 @@
 //! Fig. 3a/3b: fulcrum error against orientation noise (Gaussian) or quantization.
 
 use crate::ExperimentError;
-use crate::kinematic::{KinematicSetup, Window, run_kinematic, run_seed};
+use crate::kinematic::{KinematicSetup, Window, run_kinematic};
 use crate::output::OutputOptions;
 use crate::plot::{SweepCurve, plot_sweep};
 use crate::replay::{EstimateConfigFile, write_toml};
 use crate::stats::Spread;
+use crate::stats::run_seed;
 use crate::trace::TraceWriter;
 use fulcrum_sim::estimators::{DongConfig, EkfConfig, OrtmaierConfig};
 use fulcrum_sim::{DirectionSensor, EstimatorsConfig, IncisionMotion, WristCircle};

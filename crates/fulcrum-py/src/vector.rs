@@ -466,7 +466,7 @@ impl PyEnvCore {
 
 /// A seed for episode `episode` of environment `index` from a base seed (splitmix64).
 fn derive_seed(base: u64, index: usize, episode: u64) -> u64 {
-    fulcrum_experiments::kinematic::run_seed(base, index, episode as usize)
+    fulcrum_experiments::stats::run_seed(base, index, episode as usize)
 }
 
 /// What one world of the vector does in the next batch.

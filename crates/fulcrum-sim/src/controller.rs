@@ -6,10 +6,67 @@
 //! Everything here works on the *measured* joints: the controller never sees the truth.
 
 use crate::arm::{Arm, ArmPose};
+use crate::error::{Fields, SceneError};
 use crate::haptics::joint_torques;
 use crate::motion::WristCircle;
-use crate::scene::ControllerSection;
 use nalgebra::{Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// `[controller]`: Cartesian impedance of the wrist point towards a scripted target, with
+/// gravity compensation, through the actuated joints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSection {
+    /// Wrist stiffness, N/m (default: 1500).
+    #[serde(default = "default_kp")]
+    pub stiffness: f64,
+    /// Wrist damping, N·s/m (default: 60).
+    #[serde(default = "default_kd")]
+    pub damping: f64,
+    /// Compensate gravity (default: true).
+    #[serde(default = "default_true")]
+    pub gravity_compensation: bool,
+    /// The scripted wrist target: the paper's circle (default: none — the robot is
+    /// transparent, gravity compensated, and a hand moves it; `damping` then acts on the wrist
+    /// velocity alone).
+    #[serde(default)]
+    pub target: Option<WristCircle>,
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        Self {
+            stiffness: default_kp(),
+            damping: default_kd(),
+            gravity_compensation: true,
+            target: None,
+        }
+    }
+}
+
+fn default_kp() -> f64 {
+    1500.0
+}
+fn default_kd() -> f64 {
+    60.0
+}
+fn default_true() -> bool {
+    true
+}
+
+impl ControllerSection {
+    /// Checks every value (`controller.…`).
+    pub fn validate(&self, f: &Fields<'_>) -> Result<(), SceneError> {
+        f.non_negative("controller.stiffness", self.stiffness)?;
+        f.non_negative("controller.damping", self.damping)?;
+        if let Some(target) = &self.target {
+            target
+                .validate()
+                .map_err(|e| f.invalid("controller.target", e.to_string(), "a valid circle"))?;
+        }
+        Ok(())
+    }
+}
 
 /// The wrist controller and its state (the filtered wrist velocity).
 #[derive(Debug, Clone)]

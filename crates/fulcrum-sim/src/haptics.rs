@@ -13,10 +13,88 @@
 //! is the same). The wall stiffness felt at the wrist, `k (l/d)²` laterally, grows as the
 //! instrument goes deeper: the fulcrum effect that makes the wall hard to render.
 
-use crate::scene::{SceneError, VirtualWallSection};
+use crate::error::{Fields, SceneError};
 use fulcrum_estimation::{EstimatorBank, TipSelector};
 use nalgebra::{Matrix3, Point3, Unit, Vector3};
+use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// `[virtual_wall]`: a plane below the incision, rendered at one of the six tip estimates
+/// through the lever about a fulcrum estimate (Sec. V-D).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VirtualWallSection {
+    /// Depth of the plane below the incision (at t = 0) along the normal, m (default: 0.075).
+    #[serde(default = "default_wall_depth")]
+    pub depth_below_incision: f64,
+    /// Normal of the plane, out of the forbidden side, world frame (default: [0, 0, 1]).
+    #[serde(default = "default_wall_normal")]
+    pub normal: [f64; 3],
+    /// N/m (default: 2000, as in the paper).
+    #[serde(default = "default_wall_stiffness")]
+    pub stiffness: f64,
+    /// N·s/m on the estimated penetration rate (default: 0).
+    #[serde(default)]
+    pub damping: f64,
+    /// The tip estimate the wall is rendered at: `raw`, `filtered`, or an estimator label
+    /// (`dong`, `dong+refined`, `ekf`, `ekf+refined`, …; default: `ekf+refined`).
+    #[serde(default = "default_wall_tip")]
+    pub tip: String,
+    /// The fulcrum estimate the lever is computed about (default: `ekf+refined`). The same for
+    /// every tip, so that the tips are compared on the tip alone.
+    #[serde(default = "default_wall_tip")]
+    pub lever_fulcrum: String,
+    /// Shortest lever arm (wrist to fulcrum) rendered, m (default: 0.02).
+    #[serde(default = "default_min_lever")]
+    pub min_lever_arm: f64,
+}
+
+fn default_wall_depth() -> f64 {
+    0.075
+}
+fn default_wall_normal() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
+}
+fn default_wall_stiffness() -> f64 {
+    2000.0
+}
+fn default_wall_tip() -> String {
+    "ekf+refined".into()
+}
+fn default_min_lever() -> f64 {
+    0.02
+}
+
+impl Default for VirtualWallSection {
+    fn default() -> Self {
+        Self {
+            depth_below_incision: default_wall_depth(),
+            normal: default_wall_normal(),
+            stiffness: default_wall_stiffness(),
+            damping: 0.0,
+            tip: default_wall_tip(),
+            lever_fulcrum: default_wall_tip(),
+            min_lever_arm: default_min_lever(),
+        }
+    }
+}
+
+impl VirtualWallSection {
+    /// Checks every value (`virtual_wall.…`).
+    pub fn validate(&self, f: &Fields<'_>) -> Result<(), SceneError> {
+        f.positive(
+            "virtual_wall.depth_below_incision",
+            self.depth_below_incision,
+        )?;
+        let n = Vector3::from(self.normal);
+        if !(n.norm() > 0.0) || !n.iter().all(|v| v.is_finite()) {
+            return Err(f.bad("virtual_wall.normal", n.norm(), "a finite non-zero vector"));
+        }
+        f.non_negative("virtual_wall.stiffness", self.stiffness)?;
+        f.non_negative("virtual_wall.damping", self.damping)?;
+        f.positive("virtual_wall.min_lever_arm", self.min_lever_arm)
+    }
+}
 
 /// A plane the tip must not cross, pushed back with a spring (and an optional damper).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -11,6 +11,7 @@ pub mod agent;
 pub mod arm;
 pub mod body_wall;
 pub mod controller;
+pub mod error;
 pub mod estimators;
 pub mod expect;
 pub mod haptics;

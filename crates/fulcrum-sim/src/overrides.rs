@@ -8,17 +8,7 @@
 use crate::scene::{Scene, SceneError};
 use std::path::Path;
 
-/// Why a value could not be set (before the scene's own validation).
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{field} = {value} is invalid: it must be {requirement}")]
-pub struct OverrideError {
-    /// The path as given, or the prefix of it that does not exist.
-    pub field: String,
-    /// The value, as text.
-    pub value: String,
-    /// What it must be.
-    pub requirement: String,
-}
+pub use crate::error::OverrideError;
 
 /// Parses one value as written on a command line: an integer, a float, `true`/`false`, or text
 /// (optionally in double quotes).

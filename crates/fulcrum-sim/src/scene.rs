@@ -3,11 +3,15 @@
 //! target, the haptic virtual wall, the comanipulating hand, the estimators, duration and seed. Unknown keys are rejected; every value is checked
 //! before anything runs, and an error names the file, the field and the value.
 
-use crate::agent::{Gesture, StopCriterion, Subject};
+pub use crate::agent::AgentSection;
 pub use crate::body_wall::{BodyWallSection, InclinationSection, LateralModel};
+pub use crate::controller::ControllerSection;
+pub use crate::error::{Fields, SceneError, number_text};
 use crate::estimators::EstimatorsConfig;
 pub use crate::expect::Expectation;
-use crate::motion::{IncisionMotion, WristCircle};
+pub use crate::haptics::VirtualWallSection;
+use crate::motion::IncisionMotion;
+pub use crate::sensors::SensorsSection;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -141,262 +145,6 @@ pub struct IncisionSection {
     pub motion: IncisionMotion,
 }
 
-/// `[sensors]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SensorsSection {
-    /// Encoder resolution of the actuated joints, degrees (default: 0.001, µm at the wrist).
-    pub encoder_resolution_deg: f64,
-    /// Gaussian noise on the actuated joints, degrees (default: 0).
-    pub encoder_noise_std_deg: f64,
-    /// Gaussian noise on each wrist potentiometer, degrees (default: 0.2, as the paper measured).
-    pub wrist_noise_std_deg: f64,
-    /// Quantization step of the potentiometers, degrees (default: 0).
-    pub wrist_quantization_deg: f64,
-    /// Probability that a whole sample is lost (default: 0).
-    pub dropout_probability: f64,
-}
-
-impl Default for SensorsSection {
-    fn default() -> Self {
-        Self {
-            encoder_resolution_deg: 0.001,
-            encoder_noise_std_deg: 0.0,
-            wrist_noise_std_deg: 0.2,
-            wrist_quantization_deg: 0.0,
-            dropout_probability: 0.0,
-        }
-    }
-}
-
-/// `[controller]`: Cartesian impedance of the wrist point towards a scripted target, with
-/// gravity compensation, through the actuated joints.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ControllerSection {
-    /// Wrist stiffness, N/m (default: 1500).
-    #[serde(default = "default_kp")]
-    pub stiffness: f64,
-    /// Wrist damping, N·s/m (default: 60).
-    #[serde(default = "default_kd")]
-    pub damping: f64,
-    /// Compensate gravity (default: true).
-    #[serde(default = "default_true")]
-    pub gravity_compensation: bool,
-    /// The scripted wrist target: the paper's circle (default: none — the robot is
-    /// transparent, gravity compensated, and a hand moves it; `damping` then acts on the wrist
-    /// velocity alone).
-    #[serde(default)]
-    pub target: Option<WristCircle>,
-}
-
-impl Default for ControllerSection {
-    fn default() -> Self {
-        Self {
-            stiffness: default_kp(),
-            damping: default_kd(),
-            gravity_compensation: true,
-            target: None,
-        }
-    }
-}
-
-/// `[virtual_wall]`: a plane below the incision, rendered at one of the six tip estimates
-/// through the lever about a fulcrum estimate (Sec. V-D).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct VirtualWallSection {
-    /// Depth of the plane below the incision (at t = 0) along the normal, m (default: 0.075).
-    #[serde(default = "default_wall_depth")]
-    pub depth_below_incision: f64,
-    /// Normal of the plane, out of the forbidden side, world frame (default: [0, 0, 1]).
-    #[serde(default = "default_wall_normal")]
-    pub normal: [f64; 3],
-    /// N/m (default: 2000, as in the paper).
-    #[serde(default = "default_wall_stiffness")]
-    pub stiffness: f64,
-    /// N·s/m on the estimated penetration rate (default: 0).
-    #[serde(default)]
-    pub damping: f64,
-    /// The tip estimate the wall is rendered at: `raw`, `filtered`, or an estimator label
-    /// (`dong`, `dong+refined`, `ekf`, `ekf+refined`, …; default: `ekf+refined`).
-    #[serde(default = "default_wall_tip")]
-    pub tip: String,
-    /// The fulcrum estimate the lever is computed about (default: `ekf+refined`). The same for
-    /// every tip, so that the tips are compared on the tip alone.
-    #[serde(default = "default_wall_tip")]
-    pub lever_fulcrum: String,
-    /// Shortest lever arm (wrist to fulcrum) rendered, m (default: 0.02).
-    #[serde(default = "default_min_lever")]
-    pub min_lever_arm: f64,
-}
-
-fn default_wall_depth() -> f64 {
-    0.075
-}
-fn default_wall_normal() -> [f64; 3] {
-    [0.0, 0.0, 1.0]
-}
-fn default_wall_stiffness() -> f64 {
-    2000.0
-}
-fn default_wall_tip() -> String {
-    "ekf+refined".into()
-}
-fn default_min_lever() -> f64 {
-    0.02
-}
-
-impl Default for VirtualWallSection {
-    fn default() -> Self {
-        Self {
-            depth_below_incision: default_wall_depth(),
-            normal: default_wall_normal(),
-            stiffness: default_wall_stiffness(),
-            damping: 0.0,
-            tip: default_wall_tip(),
-            lever_fulcrum: default_wall_tip(),
-            min_lever_arm: default_min_lever(),
-        }
-    }
-}
-
-/// `[agent]`: the hand.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum AgentSection {
-    /// The paper's gesture by a simulated subject (needs `[virtual_wall]`).
-    Scripted {
-        /// The subject's mechanics and habits.
-        #[serde(default)]
-        subject: Subject,
-        /// The gesture.
-        #[serde(default)]
-        gesture: Gesture,
-        /// When the subject stops.
-        #[serde(default)]
-        stop: StopCriterion,
-    },
-    /// A recorded hand (CSV: `t` and `force_x,force_y,force_z` or `target_x,target_y,target_z`).
-    Replay {
-        /// The recording, relative to the scene file.
-        file: PathBuf,
-        /// Stiffness pulling the handle to a recorded target, N/m (default: 400).
-        #[serde(default = "default_hand_stiffness")]
-        stiffness: f64,
-        /// Damping, N·s/m (default: 20).
-        #[serde(default = "default_hand_damping")]
-        damping: f64,
-    },
-    /// Hand commands over UDP (format in `fulcrum_sim::agent::live`).
-    Live {
-        /// Address to listen on (default: `127.0.0.1:7070`).
-        #[serde(default = "default_live_address")]
-        address: String,
-        /// Stiffness pulling the handle to a streamed target, N/m (default: 400).
-        #[serde(default = "default_hand_stiffness")]
-        stiffness: f64,
-        /// Damping, N·s/m (default: 20).
-        #[serde(default = "default_hand_damping")]
-        damping: f64,
-        /// Let go when no message came for this long, s of wall-clock time (default: 0.25).
-        #[serde(default = "default_stale_after")]
-        stale_after: f64,
-        /// Wait this long for the first message, s (default: 10).
-        #[serde(default = "default_wait_first")]
-        wait_first: f64,
-        /// Largest force applied, N; larger ones are clamped and counted (default: 200).
-        #[serde(default = "default_max_force")]
-        max_force: f64,
-    },
-}
-
-fn default_hand_stiffness() -> f64 {
-    400.0
-}
-fn default_hand_damping() -> f64 {
-    20.0
-}
-fn default_live_address() -> String {
-    "127.0.0.1:7070".into()
-}
-fn default_stale_after() -> f64 {
-    0.25
-}
-fn default_max_force() -> f64 {
-    crate::agent::live::DEFAULT_MAX_FORCE
-}
-fn default_wait_first() -> f64 {
-    10.0
-}
-
-fn default_kp() -> f64 {
-    1500.0
-}
-fn default_kd() -> f64 {
-    60.0
-}
-fn default_true() -> bool {
-    true
-}
-
-/// A scene that cannot be used: names the file, the field and the value.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum SceneError {
-    /// Reading the file failed.
-    #[error("{path}: {message}")]
-    Read {
-        /// The scene file.
-        path: PathBuf,
-        /// What failed.
-        message: String,
-    },
-    /// TOML syntax, an unknown key or a value of the wrong type (the message names the key and
-    /// the line).
-    #[error("{path}: {message}")]
-    Parse {
-        /// The scene file.
-        path: PathBuf,
-        /// The parser's message.
-        message: String,
-    },
-    /// A value out of range.
-    #[error("{path}: {field} = {value} is invalid: it must be {requirement}")]
-    Invalid {
-        /// The scene file.
-        path: PathBuf,
-        /// Dotted path of the field.
-        field: String,
-        /// The value.
-        value: String,
-        /// What it must be.
-        requirement: &'static str,
-    },
-    /// An `[[expect]]` table that cannot be checked.
-    #[error("{path}: expect[{index}].{field} = {value} is invalid: it must be {requirement}")]
-    Expectation {
-        /// The scene file.
-        path: PathBuf,
-        /// Which table (0-based, in file order).
-        index: usize,
-        /// The field within it.
-        field: &'static str,
-        /// The value.
-        value: String,
-        /// What it must be.
-        requirement: String,
-    },
-    /// A value set by path (`fulcrum sweep --set`, Python's `Scene.set`) does not fit the scene.
-    #[error("{path}: {error}")]
-    Override {
-        /// The scene file.
-        path: PathBuf,
-        /// The path, the value and what it must be.
-        error: crate::overrides::OverrideError,
-    },
-}
-
 impl Scene {
     /// Reads and validates a scene file.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
@@ -448,26 +196,12 @@ impl Scene {
 
     /// Checks every value (the URDF-dependent checks happen when the world is built).
     pub fn validate(&self, path: &Path) -> Result<(), SceneError> {
-        let bad = |field: &str, value: f64, requirement: &'static str| SceneError::Invalid {
-            path: path.to_owned(),
-            field: field.into(),
-            value: number_text(value),
-            requirement,
+        let fields = Fields::new(path);
+        let bad = |field: &str, value: f64, requirement: &'static str| {
+            fields.bad(field, value, requirement)
         };
-        let positive = |field: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(bad(field, v, "finite and > 0"))
-            }
-        };
-        let non_negative = |field: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(bad(field, v, "finite and ≥ 0"))
-            }
-        };
+        let positive = |field: &str, v: f64| fields.positive(field, v);
+        let non_negative = |field: &str, v: f64| fields.non_negative(field, v);
         // Every number of the scene, wherever it is: finite and of a magnitude no physical
         // quantity here reaches (1e300 m, 2^62 slots), with the field as written.
         // (The seed may be any u64, which TOML's i64 cannot hold: it is not checked here.)
@@ -497,11 +231,7 @@ impl Scene {
             }
         }
         let within = |field: &str, v: f64, lo: f64, hi: f64, requirement: &'static str| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err(bad(field, v, requirement))
-            }
+            fields.within(field, v, lo, hi, requirement)
         };
         within("dt", self.dt, 1e-6, 0.1, "in [1e-6, 0.1] s")?;
         within(
@@ -574,111 +304,25 @@ impl Scene {
                 value: e.value.to_string(),
                 requirement: e.requirement,
             })?;
-        let s = &self.sensors;
-        non_negative("sensors.encoder_resolution_deg", s.encoder_resolution_deg)?;
-        non_negative("sensors.encoder_noise_std_deg", s.encoder_noise_std_deg)?;
-        non_negative("sensors.wrist_noise_std_deg", s.wrist_noise_std_deg)?;
-        non_negative("sensors.wrist_quantization_deg", s.wrist_quantization_deg)?;
-        if !(0.0..1.0).contains(&s.dropout_probability) {
-            return Err(bad(
-                "sensors.dropout_probability",
-                s.dropout_probability,
-                "in [0, 1)",
-            ));
-        }
-        non_negative("controller.stiffness", self.controller.stiffness)?;
-        non_negative("controller.damping", self.controller.damping)?;
-        if let Some(target) = &self.controller.target {
-            target.validate().map_err(|e| SceneError::Invalid {
-                path: path.to_owned(),
-                field: "controller.target".into(),
-                value: e.to_string(),
-                requirement: "a valid circle",
-            })?;
-        }
+        self.sensors.validate(&fields)?;
+        self.controller.validate(&fields)?;
         if let Some(w) = &self.start.wrist_world
             && !w.iter().all(|v| v.is_finite())
         {
-            return Err(SceneError::Invalid {
-                path: path.to_owned(),
-                field: "start.wrist_world".into(),
-                value: format!("{w:?}"),
-                requirement: "finite",
-            });
+            return Err(fields.invalid("start.wrist_world", format!("{w:?}"), "finite"));
         }
         if let Some(w) = &self.virtual_wall {
-            positive("virtual_wall.depth_below_incision", w.depth_below_incision)?;
-            let n = Vector3::from(w.normal);
-            if !(n.norm() > 0.0) || !n.iter().all(|v| v.is_finite()) {
-                return Err(bad(
-                    "virtual_wall.normal",
-                    n.norm(),
-                    "a finite non-zero vector",
+            w.validate(&fields)?;
+        }
+        if let Some(agent) = &self.agent {
+            if matches!(agent, AgentSection::Scripted { .. }) && self.virtual_wall.is_none() {
+                return Err(fields.invalid(
+                    "agent.kind",
+                    "\"scripted\"".into(),
+                    "used with a [virtual_wall] (the gesture slides over it)",
                 ));
             }
-            non_negative("virtual_wall.stiffness", w.stiffness)?;
-            non_negative("virtual_wall.damping", w.damping)?;
-            positive("virtual_wall.min_lever_arm", w.min_lever_arm)?;
-        }
-        match &self.agent {
-            // The subject's own values are checked where the hand is built (ScriptedHand::new,
-            // with the field names), not twice.
-            Some(AgentSection::Scripted { .. }) if self.virtual_wall.is_none() => {
-                return Err(SceneError::Invalid {
-                    path: path.to_owned(),
-                    field: "agent.kind".into(),
-                    value: "\"scripted\"".into(),
-                    requirement: "used with a [virtual_wall] (the gesture slides over it)",
-                });
-            }
-            Some(AgentSection::Scripted { .. }) => {}
-            Some(AgentSection::Replay {
-                stiffness, damping, ..
-            }) => {
-                non_negative("agent.stiffness", *stiffness)?;
-                non_negative("agent.damping", *damping)?;
-            }
-            Some(AgentSection::Live {
-                address,
-                stiffness,
-                damping,
-                stale_after,
-                wait_first,
-                max_force,
-            }) => {
-                if address.parse::<std::net::SocketAddr>().is_err() {
-                    return Err(SceneError::Invalid {
-                        path: path.to_owned(),
-                        field: "agent.address".into(),
-                        value: format!("{address:?}"),
-                        requirement: "an IP address and port, e.g. \"127.0.0.1:7070\"",
-                    });
-                }
-                non_negative("agent.stiffness", *stiffness)?;
-                non_negative("agent.damping", *damping)?;
-                within(
-                    "agent.stale_after",
-                    *stale_after,
-                    1e-3,
-                    3600.0,
-                    "in [0.001, 3600] s",
-                )?;
-                within(
-                    "agent.wait_first",
-                    *wait_first,
-                    1e-3,
-                    3600.0,
-                    "in [0.001, 3600] s",
-                )?;
-                within(
-                    "agent.max_force",
-                    *max_force,
-                    1e-3,
-                    1e4,
-                    "in [0.001, 10000] N",
-                )?;
-            }
-            None => {}
+            agent.validate(&fields)?;
         }
         self.build_estimators(path)?;
         Ok(())
@@ -785,16 +429,6 @@ pub const MAX_SUBSTEPS: usize = 1000;
 /// The largest magnitude of any number in a scene: no quantity here (m, s, N, N/m, Hz, counts)
 /// comes near it, so a larger one is a typo or an attack, not a setting.
 pub const MAX_MAGNITUDE: f64 = 1e9;
-
-/// A number as an error message shows it: plain when short, in scientific notation when it
-/// would print hundreds of digits.
-pub fn number_text(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && !(1e-4..1e7).contains(&v.abs()) {
-        format!("{v:e}")
-    } else {
-        v.to_string()
-    }
-}
 
 /// Every number under `value` (at dotted path `at`): finite and at most [`MAX_MAGNITUDE`]; the
 /// seed may be any 64-bit value.

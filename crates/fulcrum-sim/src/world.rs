@@ -5,7 +5,7 @@
 //! calls it.
 
 use crate::agent::{HandAction, HandAgent, HandContext, HandPhase, LiveStats, Perception};
-use crate::agent::{ReplayError, StopReason};
+use crate::agent::{HandError, ReplayError, StopReason};
 use crate::arm::{Arm, ArmPose};
 use crate::body_wall::{BodyWall, ShaftState};
 use crate::controller::{Command, WristController};
@@ -57,6 +57,24 @@ pub enum WorldError {
         /// What the socket said.
         message: String,
     },
+}
+
+impl From<HandError> for WorldError {
+    fn from(e: HandError) -> Self {
+        match e {
+            HandError::Scene(e) => WorldError::Scene(e),
+            HandError::Replay(e) => WorldError::Replay(e),
+            HandError::Live {
+                scene,
+                address,
+                message,
+            } => WorldError::Live {
+                scene,
+                address,
+                message,
+            },
+        }
+    }
 }
 
 /// Inputs from outside the scene for one step ([`World::step_with`]); `None` leaves that part

@@ -12,12 +12,9 @@ pub struct FitWallArgs {
     /// The record (CSV): columns t (s), deflection (m), force (N), optionally velocity (m/s) —
     /// what `fulcrum probe-wall` writes, or a bench measurement.
     data: PathBuf,
-    /// The candidate models, comma-separated.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "linear,exponential,standard-linear-solid,hunt-crossley,quasi-linear-viscoelastic"
-    )]
+    /// The candidate models, comma-separated (default: every model of the scene's registry
+    /// that declares how it is fitted).
+    #[arg(long, value_delimiter = ',', default_value = default_models())]
     models: Vec<String>,
     /// Output folder: fit-wall.csv (the ranking), fit-wall.toml (a `[body_wall]` per model),
     /// fit-wall.png (the data against every fit).
@@ -26,6 +23,12 @@ pub struct FitWallArgs {
     /// Do not draw the plot.
     #[arg(long)]
     no_plot: bool,
+}
+
+/// The registry's fittable models, comma-separated: clap's default of `--models`.
+fn default_models() -> &'static str {
+    static LIST: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    LIST.get_or_init(Candidate::default_list)
 }
 
 pub fn fit_wall(args: FitWallArgs) -> Result<()> {

@@ -4,7 +4,7 @@ use crate::util::{EXIT_EXPECTATION_FAILED, EXIT_INTERRUPTED, Verdict};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use fulcrum_experiments::Shard;
-use fulcrum_experiments::scene_test::{
+use fulcrum_experiments::scenario_checks::{
     Baseline, SceneOutcome, Tally, TestOptions, Tolerance, Verdict as CaseVerdict, find_scenes,
     junit_xml, report_cases, run_scene_tests, summary_markdown,
 };
@@ -138,7 +138,7 @@ pub fn test(args: TestArgs) -> Result<()> {
             .filter(|c| {
                 !matches!(
                     c.comparison,
-                    Some(fulcrum_experiments::scene_test::Comparison::Within { .. })
+                    Some(fulcrum_experiments::scenario_checks::Comparison::Within { .. })
                 )
             })
             .collect();

@@ -1,7 +1,7 @@
 //! The experiment's design: parameters, subjects drawn around the scene's, the trial plan.
 
 use crate::ExperimentError;
-use crate::kinematic::run_seed;
+use crate::stats::run_seed;
 use fulcrum_estimation::{FILTERED_TIP, RAW_TIP, REFINED_SUFFIX};
 use fulcrum_sim::agent::{StopCriterion, Subject};
 use fulcrum_sim::scene::{AgentSection, Scene};

@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::ExperimentError;
-use crate::kinematic::run_seed;
+use crate::stats::run_seed;
 use fulcrum_sim::scene::Scene;
 use fulcrum_sim::world::World;
 use std::collections::BTreeSet;

@@ -18,11 +18,80 @@ pub use replay::{ReplayError, ReplayHand};
 pub use scripted::{Gesture, ScriptedHand, StopCriterion, StopSignal, Subject};
 pub use vibration::VibrationMonitor;
 
+use crate::error::{Fields, SceneError};
 use crate::haptics::VirtualWall;
-use crate::scene::{AgentSection, SceneError};
-use crate::world::WorldError;
 use nalgebra::{Point3, Vector3};
-use std::path::Path;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// `[agent]`: the hand.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum AgentSection {
+    /// The paper's gesture by a simulated subject (needs `[virtual_wall]`).
+    Scripted {
+        /// The subject's mechanics and habits.
+        #[serde(default)]
+        subject: Subject,
+        /// The gesture.
+        #[serde(default)]
+        gesture: Gesture,
+        /// When the subject stops.
+        #[serde(default)]
+        stop: StopCriterion,
+    },
+    /// A recorded hand (CSV: `t` and `force_x,force_y,force_z` or `target_x,target_y,target_z`).
+    Replay {
+        /// The recording, relative to the scene file.
+        file: PathBuf,
+        /// Stiffness pulling the handle to a recorded target, N/m (default: 400).
+        #[serde(default = "default_hand_stiffness")]
+        stiffness: f64,
+        /// Damping, N·s/m (default: 20).
+        #[serde(default = "default_hand_damping")]
+        damping: f64,
+    },
+    /// Hand commands over UDP (format in `fulcrum_sim::agent::live`).
+    Live {
+        /// Address to listen on (default: `127.0.0.1:7070`).
+        #[serde(default = "default_live_address")]
+        address: String,
+        /// Stiffness pulling the handle to a streamed target, N/m (default: 400).
+        #[serde(default = "default_hand_stiffness")]
+        stiffness: f64,
+        /// Damping, N·s/m (default: 20).
+        #[serde(default = "default_hand_damping")]
+        damping: f64,
+        /// Let go when no message came for this long, s of wall-clock time (default: 0.25).
+        #[serde(default = "default_stale_after")]
+        stale_after: f64,
+        /// Wait this long for the first message, s (default: 10).
+        #[serde(default = "default_wait_first")]
+        wait_first: f64,
+        /// Largest force applied, N; larger ones are clamped and counted (default: 200).
+        #[serde(default = "default_max_force")]
+        max_force: f64,
+    },
+}
+
+fn default_hand_stiffness() -> f64 {
+    400.0
+}
+fn default_hand_damping() -> f64 {
+    20.0
+}
+fn default_live_address() -> String {
+    "127.0.0.1:7070".into()
+}
+fn default_stale_after() -> f64 {
+    0.25
+}
+fn default_max_force() -> f64 {
+    live::DEFAULT_MAX_FORCE
+}
+fn default_wait_first() -> f64 {
+    10.0
+}
 
 /// What a hand is built against: the scene's wall, incision, instrument and timing.
 #[derive(Debug, Clone, Copy)]
@@ -41,9 +110,84 @@ pub struct HandContext<'a> {
     pub seed: u64,
 }
 
+/// Why a hand could not be built.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum HandError {
+    /// A value of the section (the subject's, with its field).
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The hand's recording.
+    #[error(transparent)]
+    Replay(#[from] ReplayError),
+    /// The live hand's socket.
+    #[error("{scene}: agent.address = {address:?}: {message}")]
+    Live {
+        /// The scene file.
+        scene: PathBuf,
+        /// The address.
+        address: String,
+        /// What the socket said.
+        message: String,
+    },
+}
+
 impl AgentSection {
+    /// Checks the values of a replayed or live hand (`agent.…`); the subject's own values are
+    /// checked where the hand is built ([`ScriptedHand::new`], with the field names), not twice.
+    pub fn validate(&self, f: &Fields<'_>) -> Result<(), SceneError> {
+        match self {
+            AgentSection::Scripted { .. } => Ok(()),
+            AgentSection::Replay {
+                stiffness, damping, ..
+            } => {
+                f.non_negative("agent.stiffness", *stiffness)?;
+                f.non_negative("agent.damping", *damping)
+            }
+            AgentSection::Live {
+                address,
+                stiffness,
+                damping,
+                stale_after,
+                wait_first,
+                max_force,
+            } => {
+                if address.parse::<std::net::SocketAddr>().is_err() {
+                    return Err(f.invalid(
+                        "agent.address",
+                        format!("{address:?}"),
+                        "an IP address and port, e.g. \"127.0.0.1:7070\"",
+                    ));
+                }
+                f.non_negative("agent.stiffness", *stiffness)?;
+                f.non_negative("agent.damping", *damping)?;
+                f.within(
+                    "agent.stale_after",
+                    *stale_after,
+                    1e-3,
+                    3600.0,
+                    "in [0.001, 3600] s",
+                )?;
+                f.within(
+                    "agent.wait_first",
+                    *wait_first,
+                    1e-3,
+                    3600.0,
+                    "in [0.001, 3600] s",
+                )?;
+                f.within(
+                    "agent.max_force",
+                    *max_force,
+                    1e-3,
+                    1e4,
+                    "in [0.001, 10000] N",
+                )
+            }
+        }
+    }
+
     /// The hand this section describes.
-    pub fn build(&self, ctx: &HandContext<'_>) -> Result<Box<dyn HandAgent>, WorldError> {
+    pub fn build(&self, ctx: &HandContext<'_>) -> Result<Box<dyn HandAgent>, HandError> {
         let scene_path = ctx.scene_path;
         Ok(match self {
             AgentSection::Scripted {
@@ -95,7 +239,7 @@ impl AgentSection {
                 wait_first,
                 max_force,
             } => {
-                let live_err = |message: String| WorldError::Live {
+                let live_err = |message: String| HandError::Live {
                     scene: scene_path.to_owned(),
                     address: address.clone(),
                     message,

@@ -1,6 +1,7 @@
 //! The exponentially stiffening lateral wall.
 
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
+use super::{FitMap, FitParameter, FitSpec, LateralModel};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -27,6 +28,44 @@ impl ExponentialStiffening {
         Invalid::positive("length", self.length)?;
         Invalid::non_negative("damping", self.damping)
     }
+}
+
+impl ExponentialStiffening {
+    /// How `fulcrum fit-wall` fits it: `k` and `δ₀` positive (logs), `c` free; from the secant
+    /// stiffness, `δ₀` the largest deflection, no damping.
+    pub const FIT: FitSpec<LateralModel> = FitSpec {
+        parameters: &[
+        FitParameter {
+            name: "stiffness",
+            unit: "N/m",
+            map: FitMap::Log,
+        },
+        FitParameter {
+            name: "length",
+            unit: "m",
+            map: FitMap::Log,
+        },
+        FitParameter {
+            name: "damping",
+            unit: "N·s/m",
+            map: FitMap::Free,
+        },
+        ],
+        start: |r| {
+            vec![
+                r.secant_stiffness.ln(),
+                r.max_deflection.ln(),
+                0.0,
+            ]
+        },
+        model: |p| {
+            LateralModel::Exponential(ExponentialStiffening {
+                stiffness: p[0],
+                length: p[1],
+                damping: p[2],
+            })
+        },
+    };
 }
 
 impl BodyWall for ExponentialStiffening {

@@ -1,6 +1,7 @@
 //! The Hunt–Crossley lateral wall: nonlinear contact damping of soft tissue.
 
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
+use super::{FitMap, FitParameter, FitSpec, LateralModel};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -60,6 +61,38 @@ impl HuntCrossley {
         let xn = x.powf(self.exponent);
         (self.stiffness * xn + self.damping * xn * rate).max(0.0)
     }
+}
+
+impl HuntCrossley {
+    /// How `fulcrum fit-wall` fits it: `k` positive (log), `n` in (1, 4), `λ` free; from
+    /// `n = 1.5` (the logit of 1/6), `k` from the secant at the largest deflection, no damping.
+    pub const FIT: FitSpec<LateralModel> = FitSpec {
+        parameters: &[
+        FitParameter {
+            name: "stiffness",
+            unit: "N/m^n",
+            map: FitMap::Log,
+        },
+        FitParameter {
+            name: "exponent",
+            unit: "",
+            map: FitMap::Logistic { lo: 1.0, hi: 4.0 },
+        },
+        FitParameter {
+            name: "damping",
+            unit: "N·s/m^(n+1)",
+            map: FitMap::Free,
+        },
+        ],
+        start: |r| {
+            vec![
+                (r.secant_stiffness / r.max_deflection.sqrt()).ln(),
+                -(5.0f64).ln(),
+                0.0,
+            ]
+        },
+        model: |p| LateralModel::HuntCrossley(HuntCrossley::new(p[0], p[1], p[2])),
+    };
 }
 
 impl BodyWall for HuntCrossley {

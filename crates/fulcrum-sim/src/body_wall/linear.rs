@@ -1,6 +1,7 @@
 //! The linear (Kelvin–Voigt) lateral wall.
 
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
+use super::{FitMap, FitParameter, FitSpec, LateralModel};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +25,32 @@ impl LinearSpringDamper {
         Invalid::non_negative("stiffness", self.stiffness)?;
         Invalid::non_negative("damping", self.damping)
     }
+}
+
+impl LinearSpringDamper {
+    /// How `fulcrum fit-wall` fits it: `k` and `c` as they are, from the secant stiffness and no
+    /// damping.
+    pub const FIT: FitSpec<LateralModel> = FitSpec {
+        parameters: &[
+        FitParameter {
+            name: "stiffness",
+            unit: "N/m",
+            map: FitMap::Free,
+        },
+        FitParameter {
+            name: "damping",
+            unit: "N·s/m",
+            map: FitMap::Free,
+        },
+        ],
+        start: |r| vec![r.secant_stiffness, 0.0],
+        model: |p| {
+            LateralModel::Linear(LinearSpringDamper {
+                stiffness: p[0],
+                damping: p[1],
+            })
+        },
+    };
 }
 
 impl BodyWall for LinearSpringDamper {

@@ -6,7 +6,9 @@
 //! moment, an optional axial friction. Each model is one file here: its struct is what the
 //! scene's TOML deserializes into, and it validates its own parameters. A new lateral model is
 //! one file (a struct with `Serialize`/`Deserialize`, `validate()` and [`BodyWall`]) plus one
-//! line in the `lateral_models!` list below that names it. A model that needs no scene syntax runs in a
+//! line in the `lateral_models!` list below that names it; a model that can be fitted to a
+//! record declares its `FIT` ([`FitSpec`]: parameters, maps, start) in the same file and is marked
+//! `fit` on its line, and `fulcrum fit-wall` offers it. A model that needs no scene syntax runs in a
 //! full world through [`crate::world::WorldBuilder::body_wall`].
 //!
 //! Ranges from the literature, for choosing parameters: lateral trocar/abdominal-wall stiffness
@@ -17,6 +19,7 @@
 mod anisotropy;
 mod axial_friction;
 mod exponential;
+mod fitting;
 mod hunt_crossley;
 mod inclination;
 mod linear;
@@ -27,6 +30,7 @@ mod table;
 pub use anisotropy::{Anisotropic, AnisotropySection};
 pub use axial_friction::AxialFriction;
 pub use exponential::ExponentialStiffening;
+pub use fitting::{FitMap, FitParameter, FitSpec, RecordShape};
 pub use hunt_crossley::HuntCrossley;
 pub use inclination::{InclinationMoment, InclinationSection};
 pub use linear::LinearSpringDamper;
@@ -77,50 +81,80 @@ impl Invalid {
     }
 }
 
-/// The lateral models a scene can name (`[body_wall] lateral = { kind = "…", … }`): one line
-/// per model, `Variant(Type)`; the kind is the variant's name in kebab case.
+/// The lateral models of a registry: one line per model, `Variant = "kind" (Type)`, followed by
+/// `fit` when the model declares how it is fitted (`Type::FIT`, a [`FitSpec`]). From the list the
+/// macro makes the enum a scene deserialises (`kind = "…"`), its `build` and `validate`, and
+/// `fittable()`, the models `fulcrum fit-wall` offers. The crate's registry is [`LateralModel`];
+/// a test builds its own to show that a new model is one file and one line.
+#[macro_export]
 macro_rules! lateral_models {
-    ($($(#[$doc:meta])* $variant:ident($model:ty),)*) => {
-        /// A lateral body-wall model, as a scene names it.
-        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-        #[serde(tag = "kind", rename_all = "kebab-case")]
-        pub enum LateralModel {
-            $($(#[$doc])* $variant($model),)*
+    ($(#[$outer:meta])* $vis:vis enum $name:ident {
+        $($(#[$doc:meta])* $variant:ident = $kind:literal ($model:ty) $($fit:ident)?,)*
+    }) => {
+        $(#[$outer])*
+        #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+        #[serde(tag = "kind")]
+        $vis enum $name {
+            $($(#[$doc])* #[serde(rename = $kind)] $variant($model),)*
         }
 
-        impl LateralModel {
+        impl $name {
             /// A fresh (relaxed) model.
-            pub fn build(&self) -> Box<dyn BodyWall> {
+            pub fn build(&self) -> Box<dyn $crate::body_wall::BodyWall> {
                 match self {
                     $(Self::$variant(m) => Box::new(m.clone()),)*
                 }
             }
 
             /// Checks the model's parameters.
-            pub fn validate(&self) -> Result<(), Invalid> {
+            pub fn validate(&self) -> Result<(), $crate::body_wall::Invalid> {
                 match self {
                     $(Self::$variant(m) => m.validate(),)*
                 }
+            }
+
+            /// The scene's `kind` of this model.
+            pub fn kind(&self) -> &'static str {
+                match self {
+                    $(Self::$variant(_) => $kind,)*
+                }
+            }
+
+            /// Every kind a scene may name, in the list's order.
+            pub const KINDS: &'static [&'static str] = &[$($kind),*];
+
+            /// The models that can be fitted, with their kind, in the list's order.
+            pub fn fittable() -> Vec<(&'static str, &'static $crate::body_wall::FitSpec<$name>)> {
+                #[allow(unused_mut)]
+                let mut out = Vec::new();
+                $($(
+                    let _ = stringify!($fit);
+                    out.push(($kind, &<$model>::FIT));
+                )?)*
+                out
             }
         }
     };
 }
 
 lateral_models! {
-    /// `F = −k δ − c v` (Kelvin–Voigt).
-    Linear(LinearSpringDamper),
-    /// The same as `linear`: Kelvin–Voigt is a spring and a damper in parallel.
-    KelvinVoigt(LinearSpringDamper),
-    /// `|F| = k δ₀ (e^{|δ|/δ₀} − 1)` plus damping.
-    Exponential(ExponentialStiffening),
-    /// Standard linear solid.
-    StandardLinearSolid(StandardLinearSolid),
-    /// `F = k δⁿ + λ δⁿ δ̇` (Hunt–Crossley).
-    HuntCrossley(HuntCrossley),
-    /// Fung's QLV: an elastic response convolved with a Prony-series relaxation function.
-    QuasiLinearViscoelastic(QuasiLinearViscoelastic),
-    /// A measured force–deflection curve (monotone cubic), odd in δ, plus damping.
-    Table(ForceTable),
+    /// A lateral body-wall model, as a scene names it.
+    pub enum LateralModel {
+        /// `F = −k δ − c v` (Kelvin–Voigt).
+        Linear = "linear" (LinearSpringDamper) fit,
+        /// The same as `linear`: Kelvin–Voigt is a spring and a damper in parallel.
+        KelvinVoigt = "kelvin-voigt" (LinearSpringDamper),
+        /// `|F| = k δ₀ (e^{|δ|/δ₀} − 1)` plus damping.
+        Exponential = "exponential" (ExponentialStiffening) fit,
+        /// Standard linear solid.
+        StandardLinearSolid = "standard-linear-solid" (StandardLinearSolid) fit,
+        /// `F = k δⁿ + λ δⁿ δ̇` (Hunt–Crossley).
+        HuntCrossley = "hunt-crossley" (HuntCrossley) fit,
+        /// Fung's QLV: an elastic response convolved with a Prony-series relaxation function.
+        QuasiLinearViscoelastic = "quasi-linear-viscoelastic" (QuasiLinearViscoelastic) fit,
+        /// A measured force–deflection curve (monotone cubic), odd in δ, plus damping.
+        Table = "table" (ForceTable),
+    }
 }
 
 /// `[body_wall]`: a lateral model, an optional inclination moment, an optional seal friction.

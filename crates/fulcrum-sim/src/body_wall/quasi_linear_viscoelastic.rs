@@ -1,6 +1,7 @@
 //! Fung's quasi-linear viscoelastic (QLV) lateral wall.
 
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
+use super::{FitMap, FitParameter, FitSpec, LateralModel};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -179,6 +180,53 @@ fn term_factors(prony: &[[f64; 2]], dt: f64) -> impl Iterator<Item = (f64, f64)>
         let gain = if r > 1e-12 { -(-r).exp_m1() / r } else { 1.0 };
         ((-r).exp(), g * gain)
     })
+}
+
+impl QuasiLinearViscoelastic {
+    /// How `fulcrum fit-wall` fits it: the exponential response with one Prony term; `k`, `δ₀`
+    /// and `τ` positive (logs), `g∞` in (0, 1); from the secant stiffness, `δ₀` the largest
+    /// deflection, `g∞ = 0.5` and a tenth of the record as `τ`.
+    pub const FIT: FitSpec<LateralModel> = FitSpec {
+        parameters: &[
+        FitParameter {
+            name: "stiffness",
+            unit: "N/m",
+            map: FitMap::Log,
+        },
+        FitParameter {
+            name: "length",
+            unit: "m",
+            map: FitMap::Log,
+        },
+        FitParameter {
+            name: "g_infinity",
+            unit: "",
+            map: FitMap::Logistic { lo: 0.0, hi: 1.0 },
+        },
+        FitParameter {
+            name: "relaxation_time",
+            unit: "s",
+            map: FitMap::Log,
+        },
+        ],
+        start: |r| {
+            vec![
+                r.secant_stiffness.ln(),
+                r.max_deflection.ln(),
+                0.0,
+                (r.span / 10.0).ln(),
+            ]
+        },
+        model: |p| {
+            LateralModel::QuasiLinearViscoelastic(QuasiLinearViscoelastic::new(
+                ElasticResponse::Exponential,
+                p[0],
+                Some(p[1]),
+                p[2],
+                vec![[1.0 - p[2], p[3]]],
+            ))
+        },
+    };
 }
 
 impl BodyWall for QuasiLinearViscoelastic {

@@ -1,6 +1,7 @@
 //! The standard linear solid (Zener) lateral wall.
 
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
+use super::{FitMap, FitParameter, FitSpec, LateralModel};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -40,6 +41,38 @@ impl StandardLinearSolid {
         Invalid::non_negative("stiffness_maxwell", self.stiffness_maxwell)?;
         Invalid::positive("relaxation_time", self.relaxation_time)
     }
+}
+
+impl StandardLinearSolid {
+    /// How `fulcrum fit-wall` fits it: every parameter positive (logs); from half the secant
+    /// stiffness in each spring and a tenth of the record as the relaxation time.
+    pub const FIT: FitSpec<LateralModel> = FitSpec {
+        parameters: &[
+        FitParameter {
+            name: "stiffness_equilibrium",
+            unit: "N/m",
+            map: FitMap::Log,
+        },
+        FitParameter {
+            name: "stiffness_maxwell",
+            unit: "N/m",
+            map: FitMap::Log,
+        },
+        FitParameter {
+            name: "relaxation_time",
+            unit: "s",
+            map: FitMap::Log,
+        },
+        ],
+        start: |r| {
+            vec![
+                (0.5 * r.secant_stiffness).ln(),
+                (0.5 * r.secant_stiffness).ln(),
+                (r.span / 10.0).ln(),
+            ]
+        },
+        model: |p| LateralModel::StandardLinearSolid(StandardLinearSolid::new(p[0], p[1], p[2])),
+    };
 }
 
 impl BodyWall for StandardLinearSolid {

@@ -6,9 +6,9 @@
 //! are left alone; a file there that is not valid TOML is reported as an error, not skipped).
 
 use crate::ExperimentError;
-use crate::expect::{Check, Status};
 use crate::scene_run::{RunOptions, RunOutputs, RunSummary, run_scene_value};
 use crate::scene_sweep::Shard;
+use crate::summary::{Check, Status};
 use fulcrum_sim::scene::Scene;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
