@@ -215,7 +215,8 @@ fn fit_wall_offers_every_fittable_model_of_the_scene_registry() {
     );
     let e = Candidate::parse("kelvin-voigt").expect_err("not fittable");
     assert!(
-        e.to_string().contains("hunt-crossley or quasi-linear-viscoelastic"),
+        e.to_string()
+            .contains("hunt-crossley or quasi-linear-viscoelastic"),
         "{e}"
     );
 }

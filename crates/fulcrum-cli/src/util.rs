@@ -23,11 +23,17 @@ pub fn interrupt_flag() -> Result<Arc<AtomicBool>> {
 }
 
 pub fn progress_bar(len: usize) -> ProgressBar {
-    let bar = ProgressBar::new(len as u64);
+    progress(len as u64, "{pos}/{len} runs")
+}
+
+/// The one progress bar of every command: elapsed, bar, `what` (an indicatif template part,
+/// e.g. `{percent}% simulated`), ETA.
+pub fn progress(len: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
     bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} runs, ETA {eta}",
-        )
+        ProgressStyle::with_template(&format!(
+            "{{spinner}} [{{elapsed_precise}}] {{bar:40}} {what}, ETA {{eta}}"
+        ))
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar

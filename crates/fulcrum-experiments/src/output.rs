@@ -1,7 +1,7 @@
 //! Output folders.
 
 use crate::ExperimentError;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Which runs get a per-step CSV trace (and its sidecar TOML).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -54,14 +54,10 @@ impl OutputOptions {
     /// Creates the folder (and `runs/` when traces are on) and checks it is writable, before any
     /// run starts.
     pub fn prepare(&self) -> Result<(), ExperimentError> {
-        let mk = |p: &Path| std::fs::create_dir_all(p).map_err(ExperimentError::io(p));
-        mk(&self.dir)?;
+        crate::writers::writable_dir(&self.dir)?;
         if self.traces != Traces::None {
-            mk(&self.runs_dir())?;
+            crate::writers::writable_dir(&self.runs_dir())?;
         }
-        let probe = self.dir.join(".fulcrum-write-probe");
-        std::fs::write(&probe, b"").map_err(ExperimentError::io(&self.dir))?;
-        let _ = std::fs::remove_file(&probe);
         Ok(())
     }
 

@@ -5,6 +5,7 @@ use crate::expect::ExpectObserver;
 use crate::observers::{HandCsv, StepCsv, SummaryObserver};
 use crate::output::write_rows;
 pub use crate::summary::{HandOutcome, RunSummary, SummaryRow, SummaryWindow, Unchecked};
+pub use crate::writers::prepare_out_dir;
 use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
 use fulcrum_sim::run::{Observer, OnStep, Runner};
 use fulcrum_sim::scene::Scene;
@@ -133,21 +134,4 @@ pub fn run_scene_value(
         write_rows(&o.dir.join(format!("{name}-summary.csv")), &summary.rows)?;
     }
     Ok(summary)
-}
-
-/// Creates `dir` (with its parents) and checks that files can be written in it, before any
-/// work: an unwritable `--out` is an error up front, not after the run.
-pub fn prepare_out_dir(dir: &Path) -> Result<(), ExperimentError> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(ExperimentError::param(
-            "--out",
-            dir.display(),
-            "a folder (this is a file)",
-        ));
-    }
-    std::fs::create_dir_all(dir).map_err(ExperimentError::io(dir))?;
-    let probe = dir.join(".fulcrum-write-probe");
-    std::fs::write(&probe, b"").map_err(ExperimentError::io(dir))?;
-    let _ = std::fs::remove_file(&probe);
-    Ok(())
 }

@@ -306,3 +306,26 @@ pub fn csv_header<R: std::io::Read>(
         .map(String::from)
         .collect())
 }
+
+/// Creates `dir` (with its parents) and checks that files can be written in it, before any
+/// work: an unwritable `--out` is an error up front, not after the run.
+pub fn prepare_out_dir(dir: &Path) -> Result<(), ExperimentError> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(ExperimentError::param(
+            "--out",
+            dir.display(),
+            "a folder (this is a file)",
+        ));
+    }
+    writable_dir(dir)
+}
+
+/// Creates `dir` (with its parents) and checks that a file can be written in it: the one check
+/// every command makes before its runs, so that hours of work are not lost to a read-only folder.
+pub fn writable_dir(dir: &Path) -> Result<(), ExperimentError> {
+    std::fs::create_dir_all(dir).map_err(ExperimentError::io(dir))?;
+    let probe = dir.join(".fulcrum-write-probe");
+    std::fs::write(&probe, b"").map_err(ExperimentError::io(dir))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}

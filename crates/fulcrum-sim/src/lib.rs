@@ -1,8 +1,13 @@
 //! # fulcrum-sim
 //!
-//! The simulation side of fulcrum: the estimator configuration shared by every front end
-//! ([`estimators`]), prescribed incision and wrist motions ([`motion`]) and the orientation
-//! sensor models of the paper's kinematic experiments ([`sensors`]).
+//! The simulation side of fulcrum: the scene file ([`scene`], composed of each stage's own
+//! section, with the errors and field checks of [`error`]), the world and its step ([`world`]:
+//! incision, hand, controller and virtual wall, body wall, physics, sensors, estimators), the
+//! robot from its URDF ([`robot`], [`arm`]) on rapier ([`physics`]), the body-wall models and their
+//! registry ([`body_wall`]), the hands ([`agent`]), the haptic wall ([`haptics`]), the sensors
+//! ([`sensors`]), the estimator configuration shared by every front end ([`estimators`]),
+//! prescribed incision and wrist motions ([`motion`]), the `[[expect]]` tables ([`expect`]),
+//! values set by path ([`overrides`]) and the one loop that runs a world ([`run`]).
 //!
 //! Randomness lives here, never in `fulcrum-estimation`: every noise source takes an explicit
 //! RNG, so a scene and a seed give the same numbers bit for bit.

@@ -126,15 +126,20 @@ fn the_one_file_model_is_read_checked_built_and_offered_for_fitting() {
     assert_eq!((e.field, e.value), ("cubic", -1.0));
     // An unknown field is refused, as for every model.
     assert!(
-        toml::from_str::<Section>("lateral = { kind = \"test-cubic\", stiffness = 1.0, cubic = 1.0, k4 = 1.0 }")
-            .is_err()
+        toml::from_str::<Section>(
+            "lateral = { kind = \"test-cubic\", stiffness = 1.0, cubic = 1.0, k4 = 1.0 }"
+        )
+        .is_err()
     );
     // Built, it gives its closed form: at δ = 10 mm, F = −(1000 · 0.01 + 4e6 · 1e-6) = −14 N.
     let wall = s.lateral.build();
     let shaft = shaft_at(0.01);
     assert!((shaft.lateral_offset().x - 0.01).abs() < 1e-15);
     let f = wall.wrench(&shaft, 1e-3).force_world;
-    assert!((f.x + 14.0).abs() < 1e-9 && f.y == 0.0 && f.z.abs() < 1e-12, "{f}");
+    assert!(
+        (f.x + 14.0).abs() < 1e-9 && f.y == 0.0 && f.z.abs() < 1e-12,
+        "{f}"
+    );
     // Energy: ½ k δ² + ¼ k₃ δ⁴ = 0.05 + 0.01 J; the implicit part is the linear spring.
     assert!((wall.stored_energy(&shaft) - 0.06).abs() < 1e-12);
     assert_eq!(wall.implicit_lateral(1e-3).stiffness, 1000.0);
@@ -151,7 +156,10 @@ fn the_one_file_model_is_read_checked_built_and_offered_for_fitting() {
         span: 2.0,
     };
     let (p, dp) = spec.natural(&(spec.start)(&shape));
-    assert!((p[0] - 1000.0).abs() < 1e-9 && (p[1] - 1e7).abs() < 1e-3, "{p:?}");
+    assert!(
+        (p[0] - 1000.0).abs() < 1e-9 && (p[1] - 1e7).abs() < 1e-3,
+        "{p:?}"
+    );
     assert_eq!(p, dp, "logs: the derivative of e^u is e^u");
     assert_eq!(
         (spec.model)(&[1000.0, 4e6]),

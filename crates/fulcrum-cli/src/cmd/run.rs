@@ -4,7 +4,6 @@ use anyhow::{Result, bail};
 use clap::Args;
 use fulcrum_experiments::{RunOptions, RunOutputs, SummaryWindow, run_scene};
 use fulcrum_record::{RecordOptions, RrdTarget, rrd_path};
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 
@@ -76,13 +75,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     // Ctrl-C ends the run after the current step: the CSV and the recording keep every
     // finished step and stay valid.
     let interrupted = crate::util::interrupt_flag()?;
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:40} {percent}% simulated, ETA {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = crate::util::progress(0, "{percent}% simulated");
     let options = RunOptions {
         duration: args.duration,
         realtime: args.realtime,

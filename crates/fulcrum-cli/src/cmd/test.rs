@@ -1,14 +1,13 @@
 //! `fulcrum test`: the scenes' expectations as a CI verdict.
 
 use crate::util::{EXIT_EXPECTATION_FAILED, EXIT_INTERRUPTED, Verdict};
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use fulcrum_experiments::Shard;
 use fulcrum_experiments::scenario_checks::{
     Baseline, SceneOutcome, Tally, TestOptions, Tolerance, Verdict as CaseVerdict, find_scenes,
     junit_xml, report_cases, run_scene_tests, summary_markdown,
 };
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 
@@ -81,19 +80,10 @@ pub fn test(args: TestArgs) -> Result<()> {
             .parent()
             .filter(|d| !d.as_os_str().is_empty())
             .unwrap_or(std::path::Path::new("."));
-        std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
-        let probe = dir.join(".fulcrum-write-probe");
-        std::fs::write(&probe, b"").with_context(|| format!("{}", dir.display()))?;
-        let _ = std::fs::remove_file(&probe);
+        fulcrum_experiments::writers::writable_dir(dir)?;
     }
     let interrupted = crate::util::interrupt_flag()?;
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:40} {percent}% of the scenes' steps, ETA {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = crate::util::progress(0, "{percent}% of the scenes' steps");
     let options = TestOptions {
         threads: args.threads,
         shard,

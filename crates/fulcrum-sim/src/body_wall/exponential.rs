@@ -35,29 +35,23 @@ impl ExponentialStiffening {
     /// stiffness, `δ₀` the largest deflection, no damping.
     pub const FIT: FitSpec<LateralModel> = FitSpec {
         parameters: &[
-        FitParameter {
-            name: "stiffness",
-            unit: "N/m",
-            map: FitMap::Log,
-        },
-        FitParameter {
-            name: "length",
-            unit: "m",
-            map: FitMap::Log,
-        },
-        FitParameter {
-            name: "damping",
-            unit: "N·s/m",
-            map: FitMap::Free,
-        },
+            FitParameter {
+                name: "stiffness",
+                unit: "N/m",
+                map: FitMap::Log,
+            },
+            FitParameter {
+                name: "length",
+                unit: "m",
+                map: FitMap::Log,
+            },
+            FitParameter {
+                name: "damping",
+                unit: "N·s/m",
+                map: FitMap::Free,
+            },
         ],
-        start: |r| {
-            vec![
-                r.secant_stiffness.ln(),
-                r.max_deflection.ln(),
-                0.0,
-            ]
-        },
+        start: |r| vec![r.secant_stiffness.ln(), r.max_deflection.ln(), 0.0],
         model: |p| {
             LateralModel::Exponential(ExponentialStiffening {
                 stiffness: p[0],

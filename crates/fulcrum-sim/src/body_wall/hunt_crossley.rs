@@ -68,21 +68,21 @@ impl HuntCrossley {
     /// `n = 1.5` (the logit of 1/6), `k` from the secant at the largest deflection, no damping.
     pub const FIT: FitSpec<LateralModel> = FitSpec {
         parameters: &[
-        FitParameter {
-            name: "stiffness",
-            unit: "N/m^n",
-            map: FitMap::Log,
-        },
-        FitParameter {
-            name: "exponent",
-            unit: "",
-            map: FitMap::Logistic { lo: 1.0, hi: 4.0 },
-        },
-        FitParameter {
-            name: "damping",
-            unit: "N·s/m^(n+1)",
-            map: FitMap::Free,
-        },
+            FitParameter {
+                name: "stiffness",
+                unit: "N/m^n",
+                map: FitMap::Log,
+            },
+            FitParameter {
+                name: "exponent",
+                unit: "",
+                map: FitMap::Logistic { lo: 1.0, hi: 4.0 },
+            },
+            FitParameter {
+                name: "damping",
+                unit: "N·s/m^(n+1)",
+                map: FitMap::Free,
+            },
         ],
         start: |r| {
             vec![

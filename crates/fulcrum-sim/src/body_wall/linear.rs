@@ -32,16 +32,16 @@ impl LinearSpringDamper {
     /// damping.
     pub const FIT: FitSpec<LateralModel> = FitSpec {
         parameters: &[
-        FitParameter {
-            name: "stiffness",
-            unit: "N/m",
-            map: FitMap::Free,
-        },
-        FitParameter {
-            name: "damping",
-            unit: "N·s/m",
-            map: FitMap::Free,
-        },
+            FitParameter {
+                name: "stiffness",
+                unit: "N/m",
+                map: FitMap::Free,
+            },
+            FitParameter {
+                name: "damping",
+                unit: "N·s/m",
+                map: FitMap::Free,
+            },
         ],
         start: |r| vec![r.secant_stiffness, 0.0],
         model: |p| {

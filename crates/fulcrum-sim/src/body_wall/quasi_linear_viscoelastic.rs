@@ -188,26 +188,26 @@ impl QuasiLinearViscoelastic {
     /// deflection, `g∞ = 0.5` and a tenth of the record as `τ`.
     pub const FIT: FitSpec<LateralModel> = FitSpec {
         parameters: &[
-        FitParameter {
-            name: "stiffness",
-            unit: "N/m",
-            map: FitMap::Log,
-        },
-        FitParameter {
-            name: "length",
-            unit: "m",
-            map: FitMap::Log,
-        },
-        FitParameter {
-            name: "g_infinity",
-            unit: "",
-            map: FitMap::Logistic { lo: 0.0, hi: 1.0 },
-        },
-        FitParameter {
-            name: "relaxation_time",
-            unit: "s",
-            map: FitMap::Log,
-        },
+            FitParameter {
+                name: "stiffness",
+                unit: "N/m",
+                map: FitMap::Log,
+            },
+            FitParameter {
+                name: "length",
+                unit: "m",
+                map: FitMap::Log,
+            },
+            FitParameter {
+                name: "g_infinity",
+                unit: "",
+                map: FitMap::Logistic { lo: 0.0, hi: 1.0 },
+            },
+            FitParameter {
+                name: "relaxation_time",
+                unit: "s",
+                map: FitMap::Log,
+            },
         ],
         start: |r| {
             vec![

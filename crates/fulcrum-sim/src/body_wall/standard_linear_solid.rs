@@ -48,21 +48,21 @@ impl StandardLinearSolid {
     /// stiffness in each spring and a tenth of the record as the relaxation time.
     pub const FIT: FitSpec<LateralModel> = FitSpec {
         parameters: &[
-        FitParameter {
-            name: "stiffness_equilibrium",
-            unit: "N/m",
-            map: FitMap::Log,
-        },
-        FitParameter {
-            name: "stiffness_maxwell",
-            unit: "N/m",
-            map: FitMap::Log,
-        },
-        FitParameter {
-            name: "relaxation_time",
-            unit: "s",
-            map: FitMap::Log,
-        },
+            FitParameter {
+                name: "stiffness_equilibrium",
+                unit: "N/m",
+                map: FitMap::Log,
+            },
+            FitParameter {
+                name: "stiffness_maxwell",
+                unit: "N/m",
+                map: FitMap::Log,
+            },
+            FitParameter {
+                name: "relaxation_time",
+                unit: "s",
+                map: FitMap::Log,
+            },
         ],
         start: |r| {
             vec![
