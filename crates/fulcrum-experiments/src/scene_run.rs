@@ -48,14 +48,39 @@ pub fn run_scene(
     outputs: Option<&RunOutputs>,
     on_step: impl FnMut(u64, u64) -> bool,
 ) -> Result<RunSummary, ExperimentError> {
-    let scene = Scene::load(scene_path).map_err(|e| ExperimentError::Scene(e.into()))?;
-    run_scene_value(scene, scene_path, options, outputs, on_step)
+    let (scene, text) = Scene::read(scene_path).map_err(|e| ExperimentError::Scene(e.into()))?;
+    run_scene_read(scene, &text, scene_path, options, outputs, on_step)
+}
+
+/// [`run_scene`] on a scene read with [`Scene::read`] (`text` is the file's, logged in the
+/// recording): the file is not read again.
+pub fn run_scene_read(
+    scene: Scene,
+    text: &str,
+    scene_path: &Path,
+    options: &RunOptions,
+    outputs: Option<&RunOutputs>,
+    on_step: impl FnMut(u64, u64) -> bool,
+) -> Result<RunSummary, ExperimentError> {
+    run(scene, Some(text), scene_path, options, outputs, on_step)
 }
 
 /// [`run_scene`] on a scene already in memory (e.g. one point of a sweep); `scene_path` is where
 /// its relative paths (URDF, recordings) are resolved from, and the text logged in a recording.
 pub fn run_scene_value(
+    scene: Scene,
+    scene_path: &Path,
+    options: &RunOptions,
+    outputs: Option<&RunOutputs>,
+    on_step: impl FnMut(u64, u64) -> bool,
+) -> Result<RunSummary, ExperimentError> {
+    run(scene, None, scene_path, options, outputs, on_step)
+}
+
+/// The run; `text`: the scene file's text if already read (else read when a recording logs it).
+fn run(
     mut scene: Scene,
+    text: Option<&str>,
     scene_path: &Path,
     options: &RunOptions,
     outputs: Option<&RunOutputs>,
@@ -94,8 +119,12 @@ pub fn run_scene_value(
     }
     let mut recorder = match outputs.and_then(|o| o.rrd.as_ref().map(|t| (o, t))) {
         Some((o, target)) => {
-            let text =
-                std::fs::read_to_string(scene_path).map_err(ExperimentError::io(scene_path))?;
+            let text = match text {
+                Some(t) => std::borrow::Cow::Borrowed(t),
+                None => std::borrow::Cow::Owned(
+                    std::fs::read_to_string(scene_path).map_err(ExperimentError::io(scene_path))?,
+                ),
+            };
             Some(RrdRecorder::new(target, &name, &text, &world, o.record)?)
         }
         None => None,

@@ -148,6 +148,12 @@ pub struct IncisionSection {
 impl Scene {
     /// Reads and validates a scene file.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
+        Self::read(path).map(|(scene, _)| scene)
+    }
+
+    /// [`Scene::load`], with the file's text as read (what a recording logs): a run reads its
+    /// scene file once.
+    pub fn read(path: &Path) -> Result<(Self, String), SceneError> {
         let text = std::fs::read_to_string(path).map_err(|e| SceneError::Read {
             path: path.to_owned(),
             message: e.to_string(),
@@ -158,7 +164,7 @@ impl Scene {
         })?;
         scene.resolve_files(path)?;
         scene.validate(path)?;
-        Ok(scene)
+        Ok((scene, text))
     }
 
     /// Reads the files the scene refers to besides its URDF (a table wall's curve), relative to

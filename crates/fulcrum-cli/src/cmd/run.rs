@@ -2,7 +2,7 @@
 
 use anyhow::{Result, bail};
 use clap::Args;
-use fulcrum_experiments::{RunOptions, RunOutputs, SummaryWindow, run_scene};
+use fulcrum_experiments::{RunOptions, RunOutputs, SummaryWindow, run_scene_read};
 use fulcrum_record::{RecordOptions, RrdTarget, rrd_path};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -49,7 +49,9 @@ pub fn run(args: RunArgs) -> Result<()> {
             args.rrd_3d_hz
         );
     }
-    let scene_name = fulcrum_sim::scene::Scene::load(&args.scene)?.name_or(&args.scene);
+    // The scene file is read once: the run and its recording use this copy.
+    let (scene, text) = fulcrum_sim::scene::Scene::read(&args.scene)?;
+    let scene_name = scene.name_or(&args.scene);
     let rrd = if args.no_rrd {
         None
     } else if args.spawn {
@@ -80,13 +82,20 @@ pub fn run(args: RunArgs) -> Result<()> {
         duration: args.duration,
         realtime: args.realtime,
     };
-    let summary = run_scene(&args.scene, &options, Some(&outputs), |done, total| {
-        if done % 100 == 0 {
-            bar.set_length(total);
-            bar.set_position(done);
-        }
-        !interrupted.load(Ordering::SeqCst)
-    })?;
+    let summary = run_scene_read(
+        scene,
+        &text,
+        &args.scene,
+        &options,
+        Some(&outputs),
+        |done, total| {
+            if done % 100 == 0 {
+                bar.set_length(total);
+                bar.set_position(done);
+            }
+            !interrupted.load(Ordering::SeqCst)
+        },
+    )?;
     bar.finish_and_clear();
     outln!(
         "{}: {:.1} s simulated in {:.2} s ({:.0}× real time, {:.1} µs per step), {} samples lost",
