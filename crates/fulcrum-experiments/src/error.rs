@@ -100,6 +100,14 @@ pub enum ExperimentError {
     /// Recording to rerun failed.
     #[error(transparent)]
     Record(#[from] fulcrum_record::RecordError),
+    /// An output path that is refused (an input of the command, a folder, a block device, …).
+    #[error("{path}: {message}")]
+    Output {
+        /// The output path as given.
+        path: PathBuf,
+        /// Why it is refused.
+        message: String,
+    },
     /// Drawing a plot failed.
     #[error("{path}: plotting failed: {message}")]
     Plot {

@@ -154,7 +154,7 @@ pub struct RowWriter {
 impl RowWriter {
     /// Creates `path` and writes the header.
     pub fn create<S: AsRef<str>>(path: &Path, header: &[S]) -> Result<Self, ExperimentError> {
-        let file = File::create(path).map_err(ExperimentError::io(path))?;
+        let file = create_output(path)?;
         let mut writer = csv::Writer::from_writer(BufWriter::new(file));
         writer
             .write_record(header.iter().map(|h| h.as_ref()))
@@ -260,15 +260,167 @@ pub fn write_toml<T: Serialize>(path: &Path, value: &T) -> Result<(), Experiment
     write_atomically(path, text.as_bytes())
 }
 
-/// Writes `bytes` to a temporary file beside `path` and renames it over `path`: a reader (or a
-/// `--resume`) sees the old file or the whole new one, never a cut one (a full disk fails the
-/// write and leaves the old file).
+/// The files this command reads (its scenes, records, baselines, configurations), by canonical
+/// path and file identity: no output may replace one ([`guard_inputs`]).
+static INPUTS: std::sync::Mutex<Vec<Input>> = std::sync::Mutex::new(Vec::new());
+
+/// An input's canonical path and its file identity (device, inode).
+type Input = (PathBuf, Option<(u64, u64)>);
+
+fn identity(path: &Path) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()))
+}
+
+/// Declares the inputs of this command: every later output path is refused if it is one of
+/// them (the same canonical path, or the same file through another name — a hard link).
+pub fn guard_inputs<'a>(paths: impl IntoIterator<Item = &'a Path>) {
+    let mut inputs = INPUTS.lock().unwrap_or_else(|p| p.into_inner());
+    for p in paths {
+        let canonical = std::fs::canonicalize(p).unwrap_or_else(|_| p.to_owned());
+        inputs.push((canonical, identity(p)));
+    }
+}
+
+/// The input `path` would replace, if any.
+fn input_at(path: &Path) -> Option<PathBuf> {
+    let inputs = INPUTS.lock().unwrap_or_else(|p| p.into_inner());
+    if inputs.is_empty() {
+        return None;
+    }
+    let canonical = std::fs::canonicalize(path).ok();
+    let id = identity(path);
+    inputs
+        .iter()
+        .find(|(c, i)| canonical.as_ref() == Some(c) || (id.is_some() && *i == id))
+        .map(|(c, _)| c.clone())
+}
+
+/// How an output reaches its path.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Sink {
+    /// A regular file (or none yet), replaced atomically: at this path (a symlink's target).
+    Atomic(PathBuf),
+    /// A character device or a FIFO (`/dev/stdout`, a pipe someone reads): written through, never
+    /// replaced by a file.
+    Through(PathBuf),
+}
+
+fn refused(path: &Path, message: String) -> ExperimentError {
+    ExperimentError::Output {
+        path: path.to_owned(),
+        message,
+    }
+}
+
+/// Where `path` leads, by the one rule of every file the tool writes: a regular file or a new one
+/// is written atomically; a symlink is followed (its target is written, the link stays); a
+/// character device or a FIFO is written through; a folder, a block device, a socket, a dangling
+/// symlink and any input of the command are refused, with the reason.
+fn sink(path: &Path) -> Result<Sink, ExperimentError> {
+    use std::os::unix::fs::FileTypeExt;
+    let target = match std::fs::symlink_metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Sink::Atomic(path.into())),
+        Err(e) => return Err(ExperimentError::io(path)(e)),
+        Ok(m) if m.file_type().is_symlink() => std::fs::canonicalize(path).map_err(|_| {
+            refused(
+                path,
+                "a symlink to nothing: refusing to write through it (remove it or point it at a file)"
+                    .into(),
+            )
+        })?,
+        Ok(_) => path.to_owned(),
+    };
+    if let Some(input) = input_at(&target) {
+        return Err(refused(
+            path,
+            format!(
+                "an input of this command ({}): refusing to write over it (choose another output)",
+                input.display()
+            ),
+        ));
+    }
+    let kind = match std::fs::metadata(&target) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Sink::Atomic(target)),
+        Err(e) => return Err(ExperimentError::io(path)(e)),
+        Ok(m) => m.file_type(),
+    };
+    if kind.is_file() {
+        Ok(Sink::Atomic(target))
+    } else if kind.is_char_device() || kind.is_fifo() {
+        Ok(Sink::Through(target))
+    } else {
+        let what = if kind.is_dir() {
+            "a folder, not a file"
+        } else if kind.is_block_device() {
+            "a block device: refusing to write a report onto it"
+        } else {
+            "neither a file, a character device nor a FIFO: refusing to write to it"
+        };
+        Err(refused(path, what.into()))
+    }
+}
+
+/// Checks up front that `path` may be written (the rule of [`sink`]), so that a refused output
+/// is an error before the work, not after it.
+pub fn check_output(path: &Path) -> Result<(), ExperimentError> {
+    sink(path).map(|_| ())
+}
+
+/// Opens a character device or a FIFO for writing, without creating or truncating anything; a
+/// FIFO without a reader is an error, not a hang.
+fn open_through(path: &Path) -> Result<File, ExperimentError> {
+    use std::os::unix::fs::OpenOptionsExt;
+    // A non-blocking open fails at once when a FIFO has no reader; then the file is opened again,
+    // blocking, so that a reader slower than the writer is waited for, not an error.
+    std::fs::OpenOptions::new()
+        .write(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)
+        .map_err(|e| {
+            if e.raw_os_error() == Some(libc::ENXIO) {
+                refused(
+                    path,
+                    "a FIFO that nobody reads: start the reader first".into(),
+                )
+            } else {
+                ExperimentError::io(path)(e)
+            }
+        })?;
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(ExperimentError::io(path))
+}
+
+/// Opens `path` for a file written as it goes (a per-step CSV, a sweep's partial rows), by the
+/// rule of [`sink`]: a regular file is created or truncated (or a symlink's target), a device or
+/// FIFO written through, anything else refused.
+pub fn create_output(path: &Path) -> Result<File, ExperimentError> {
+    match sink(path)? {
+        Sink::Atomic(p) => File::create(&p).map_err(ExperimentError::io(path)),
+        Sink::Through(p) => open_through(&p),
+    }
+}
+
+/// Writes `bytes` to `path` by the rule of [`sink`]. A regular file goes to a temporary file
+/// beside it, renamed over it: a reader (or a `--resume`) sees the old file or the whole new one,
+/// never a cut one (a full disk fails the write and leaves the old file).
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ExperimentError> {
-    let name = path
+    let target = match sink(path)? {
+        Sink::Atomic(p) => p,
+        Sink::Through(p) => {
+            use std::io::Write as _;
+            return open_through(&p)?
+                .write_all(bytes)
+                .map_err(ExperimentError::io(path));
+        }
+    };
+    let name = target
         .file_name()
         .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = path.with_file_name(format!(".{name}.tmp"));
-    let written = std::fs::write(&tmp, bytes).and_then(|_| std::fs::rename(&tmp, path));
+    let tmp = target.with_file_name(format!(".{name}.tmp"));
+    let written = std::fs::write(&tmp, bytes).and_then(|_| std::fs::rename(&tmp, &target));
     if let Err(e) = written {
         let _ = std::fs::remove_file(&tmp);
         return Err(ExperimentError::Io {
@@ -277,6 +429,25 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ExperimentError
         });
     }
     Ok(())
+}
+
+/// Moves a finished file (written at `tmp`, beside `path`, e.g. a plot) to `path` by the rule
+/// of [`sink`]: renamed over a regular file, copied through to a device or FIFO.
+pub fn publish(tmp: &Path, path: &Path) -> Result<(), ExperimentError> {
+    let result = match sink(path) {
+        Ok(Sink::Atomic(p)) => std::fs::rename(tmp, &p).map_err(ExperimentError::io(path)),
+        Ok(Sink::Through(p)) => std::fs::read(tmp)
+            .map_err(ExperimentError::io(tmp))
+            .and_then(|bytes| {
+                use std::io::Write as _;
+                open_through(&p)?
+                    .write_all(&bytes)
+                    .map_err(ExperimentError::io(path))
+            }),
+        Err(e) => Err(e),
+    };
+    let _ = std::fs::remove_file(tmp);
+    result
 }
 
 /// Writes serde rows as a CSV with a header.

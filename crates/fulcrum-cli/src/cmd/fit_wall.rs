@@ -41,6 +41,11 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
     }
     let samples = read_record(&args.data)?;
     fulcrum_experiments::scene_run::prepare_out_dir(&args.out)?;
+    // The outputs may not replace the record (`--out` its own folder): checked before the fits.
+    fulcrum_experiments::writers::guard_inputs([args.data.as_path()]);
+    for name in ["fit-wall.csv", "fit-wall.toml", "fit-wall.png"] {
+        fulcrum_experiments::writers::check_output(&args.out.join(name))?;
+    }
     let started = std::time::Instant::now();
     let results: Vec<Result<Fit, String>> =
         candidates.par_iter().map(|&c| fit(c, &samples)).collect();

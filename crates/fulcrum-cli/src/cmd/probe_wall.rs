@@ -68,6 +68,7 @@ pub struct ProbeWallArgs {
 
 pub fn probe(args: ProbeWallArgs) -> Result<()> {
     let scene = Scene::load(&args.scene)?;
+    fulcrum_experiments::writers::guard_inputs([args.scene.as_path()]);
     let vector = |flag: &str, v: &[f64]| -> Result<Vector3<f64>> {
         let &[x, y, z] = v else {
             bail!("{flag} = {v:?} is invalid: it must be three numbers x,y,z");

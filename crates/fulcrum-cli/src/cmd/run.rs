@@ -52,6 +52,10 @@ pub fn run(args: RunArgs) -> Result<()> {
     // The scene file is read once: the run and its recording use this copy.
     let (scene, text) = fulcrum_sim::scene::Scene::read(&args.scene)?;
     let scene_name = scene.name_or(&args.scene);
+    fulcrum_experiments::writers::guard_inputs([
+        args.scene.as_path(),
+        &scene.urdf_path(&args.scene),
+    ]);
     let rrd = if args.no_rrd {
         None
     } else if args.spawn {

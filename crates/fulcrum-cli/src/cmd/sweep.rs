@@ -98,6 +98,13 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     if args.duration.is_some() {
         spec.duration = args.duration;
     }
+    // No output of the sweep may replace its scene or its configuration.
+    fulcrum_experiments::writers::guard_inputs(
+        args.config
+            .as_deref()
+            .into_iter()
+            .chain(std::iter::once(spec.scene.as_path())),
+    );
     let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
     let planned = Instant::now();
     let plan = plan_sweep(&spec)?;
@@ -154,6 +161,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
 }
 
 pub fn sweep_merge(args: SweepMergeArgs) -> Result<()> {
+    fulcrum_experiments::writers::guard_inputs(args.inputs.iter().map(|p| p.as_path()));
     let runs = merge_shards(&args.inputs, &args.output)?;
     outln!(
         "{} shards, {runs} runs -> {}",

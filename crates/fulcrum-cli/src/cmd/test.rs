@@ -55,6 +55,13 @@ pub fn test(args: TestArgs) -> Result<()> {
     // Read before anything runs: a bad baseline is an error up front, not after the runs.
     let baseline = args.baseline.as_deref().map(Baseline::load).transpose()?;
     let scenes = find_scenes(&args.paths)?;
+    // No report may replace a scene under test or the baseline being read.
+    fulcrum_experiments::writers::guard_inputs(
+        scenes
+            .iter()
+            .map(|s| s.as_path())
+            .chain(args.baseline.as_deref()),
+    );
     if scenes.is_empty() {
         bail!(
             "no scene with [[expect]] tables under {}",
@@ -81,6 +88,7 @@ pub fn test(args: TestArgs) -> Result<()> {
             .filter(|d| !d.as_os_str().is_empty())
             .unwrap_or(std::path::Path::new("."));
         fulcrum_experiments::writers::writable_dir(dir)?;
+        fulcrum_experiments::writers::check_output(p)?;
     }
     let interrupted = crate::util::interrupt_flag()?;
     let bar = crate::util::progress(0, "{percent}% of the scenes' steps");
@@ -164,7 +172,16 @@ pub fn test(args: TestArgs) -> Result<()> {
         )?;
         outln!("-> {} (Markdown summary)", p.display());
     }
-    if let Some(p) = &args.save_baseline {
+    let cut_short = interrupted.load(Ordering::SeqCst)
+        || results
+            .iter()
+            .any(|r| matches!(r.outcome, SceneOutcome::Interrupted));
+    if let (Some(p), true) = (&args.save_baseline, cut_short) {
+        outln!(
+            "-> {} not written: the run was interrupted (a baseline holds every scene's values)",
+            p.display()
+        );
+    } else if let Some(p) = &args.save_baseline {
         // A shard adds its scenes to the file and keeps the other shards' rows.
         let keep = match (&shard, p.exists()) {
             (Some(_), true) => Some(Baseline::load(p)?),

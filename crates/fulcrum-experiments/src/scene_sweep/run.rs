@@ -356,8 +356,7 @@ pub fn run_scene_sweep(
         .collect();
     // The partial file starts with what was kept, then grows run by run.
     {
-        let mut f =
-            std::fs::File::create(&partial_path).map_err(ExperimentError::io(&partial_path))?;
+        let mut f = crate::writers::create_output(&partial_path)?;
         let mut all = vec![csv::StringRecord::from(header.clone())];
         all.extend(kept.iter().map(|(_, r)| r.clone()));
         f.write_all(&csv_bytes(&all))
