@@ -220,3 +220,73 @@ fn fit_wall_offers_every_fittable_model_of_the_scene_registry() {
         "{e}"
     );
 }
+
+/// A record file of `force(t, deflection)` over a 1 Hz sine of 5 mm, 500 samples.
+fn record_file(dir: &std::path::Path, force: impl Fn(f64) -> f64) -> std::path::PathBuf {
+    let rows: String = (0..500)
+        .map(|k| {
+            let t = k as f64 * 2e-3;
+            let d = 0.005 * (std::f64::consts::TAU * t).sin();
+            format!("{t},{d},{:e}\n", force(d))
+        })
+        .collect();
+    let p = dir.join("record.csv");
+    std::fs::write(&p, format!("t,deflection,force\n{rows}")).expect("writes");
+    p
+}
+
+#[test]
+fn a_record_with_the_opposite_sign_convention_is_refused_not_fitted_with_negative_stiffness() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let p = record_file(dir.path(), |d| -2000.0 * d);
+    let e = fulcrum_experiments::fit::read_record(&p).expect_err("refused");
+    let text = e.to_string();
+    assert!(
+        text.contains("opposite sign convention") && text.contains("record.csv"),
+        "{text}"
+    );
+    // The same record the right way round fits a positive stiffness.
+    let p = record_file(dir.path(), |d| 2000.0 * d);
+    let samples = fulcrum_experiments::fit::read_record(&p).expect("reads");
+    let f = fit(named("linear"), &samples).expect("fits");
+    assert!((f.params[0] - 2000.0).abs() < 1e-6, "{:?}", f.params);
+}
+
+#[test]
+fn a_fit_with_statistics_out_of_range_or_parameters_the_model_refuses_is_an_error() {
+    let dir = tempfile::tempdir().expect("tmp");
+    // Forces of 1e300 N: the squares overflow; no model is reported (RMS inf, ΔAIC NaN before).
+    let p = record_file(dir.path(), |d| 2e302 * d);
+    let samples = fulcrum_experiments::fit::read_record(&p).expect("reads");
+    for c in Candidate::all() {
+        match fit(c, &samples) {
+            Err(e) => assert!(e.starts_with(c.name()), "{e}"),
+            Ok(f) => assert!(
+                f.rms.is_finite() && f.aic.is_finite(),
+                "{} reported with RMS {} AIC {}",
+                c.name(),
+                f.rms,
+                f.aic
+            ),
+        }
+    }
+    // A softening record (the force falls below its secant as the deflection grows), which no
+    // candidate describes: whatever is reported is a section a scene loads, with standard errors
+    // that are measurements (> 0) or "undetermined" (None), never ± 0.
+    let p = record_file(dir.path(), |d| 2000.0 * d - 2e7 * d * d * d);
+    let samples = fulcrum_experiments::fit::read_record(&p).expect("reads");
+    for c in Candidate::all() {
+        if let Ok(f) = fit(c, &samples) {
+            let toml = f.toml();
+            let section: toml::Table = toml.parse().expect("toml");
+            let wall: BodyWallSection = section["body_wall"].clone().try_into().expect("a section");
+            wall.validate()
+                .unwrap_or_else(|e| panic!("{} wrote an invalid section: {e:?}\n{toml}", c.name()));
+            assert!(
+                f.std_errors.iter().flatten().all(|se| *se > 0.0),
+                "{:?}",
+                f.std_errors
+            );
+        }
+    }
+}

@@ -60,7 +60,11 @@ fn a_report_never_replaces_the_scene_under_test_or_the_baseline_being_read() {
             "{flag}: {}",
             text(&o)
         );
-        assert_eq!(std::fs::read(&sc).expect("reads"), before, "{flag} wrote over the scene");
+        assert_eq!(
+            std::fs::read(&sc).expect("reads"),
+            before,
+            "{flag} wrote over the scene"
+        );
     }
     // The baseline being read, through a hard link of another name: the same file.
     let baseline = dir.path().join("baseline.csv");
@@ -69,9 +73,20 @@ fn a_report_never_replaces_the_scene_under_test_or_the_baseline_being_read() {
     let link = dir.path().join("same-baseline.csv");
     std::fs::hard_link(&baseline, &link).expect("hard link");
     let saved = std::fs::read(&baseline).expect("reads");
-    let o = fulcrum(&["test", s(&sc), "--baseline", s(&baseline), "--junit", s(&link)]);
+    let o = fulcrum(&[
+        "test",
+        s(&sc),
+        "--baseline",
+        s(&baseline),
+        "--junit",
+        s(&link),
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(text(&o).contains("an input of this command"), "{}", text(&o));
+    assert!(
+        text(&o).contains("an input of this command"),
+        "{}",
+        text(&o)
+    );
     assert_eq!(std::fs::read(&baseline).expect("reads"), saved);
 }
 
@@ -90,7 +105,11 @@ fn fit_wall_does_not_write_over_its_own_record() {
     let before = std::fs::read(&record).expect("reads");
     let o = fulcrum(&["fit-wall", s(&record), "--out", s(dir.path()), "--no-plot"]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(text(&o).contains("an input of this command"), "{}", text(&o));
+    assert!(
+        text(&o).contains("an input of this command"),
+        "{}",
+        text(&o)
+    );
     assert_eq!(std::fs::read(&record).expect("reads"), before);
     // Elsewhere it fits (the same record, another folder).
     let out = dir.path().join("fits");
@@ -109,8 +128,17 @@ fn a_fifo_is_written_through_and_stays_a_fifo_and_a_symlink_is_followed() {
     // Without a reader: an error that says so, not a hang and not a file in its place.
     let o = fulcrum(&["test", s(&sc), "--junit", s(&fifo)]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(text(&o).contains("a FIFO that nobody reads"), "{}", text(&o));
-    assert!(std::fs::metadata(&fifo).expect("there").file_type().is_fifo());
+    assert!(
+        text(&o).contains("a FIFO that nobody reads"),
+        "{}",
+        text(&o)
+    );
+    assert!(
+        std::fs::metadata(&fifo)
+            .expect("there")
+            .file_type()
+            .is_fifo()
+    );
     // With a reader: the report goes through the pipe.
     let reader_path = fifo.clone();
     let reader = std::thread::spawn(move || std::fs::read_to_string(reader_path).expect("reads"));
@@ -119,8 +147,16 @@ fn a_fifo_is_written_through_and_stays_a_fifo_and_a_symlink_is_followed() {
     let o = fulcrum(&["test", s(&sc), "--junit", s(&fifo)]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let xml = reader.join().expect("reader");
-    assert!(xml.starts_with("<?xml") && xml.contains("<testsuite"), "{xml}");
-    assert!(std::fs::metadata(&fifo).expect("there").file_type().is_fifo());
+    assert!(
+        xml.starts_with("<?xml") && xml.contains("<testsuite"),
+        "{xml}"
+    );
+    assert!(
+        std::fs::metadata(&fifo)
+            .expect("there")
+            .file_type()
+            .is_fifo()
+    );
 
     // A symlink: its target is written, the link stays a link.
     let target = dir.path().join("real.md");
@@ -129,8 +165,17 @@ fn a_fifo_is_written_through_and_stays_a_fifo_and_a_symlink_is_followed() {
     std::os::unix::fs::symlink(&target, &link).expect("symlink");
     let o = fulcrum(&["test", s(&sc), "--summary-md", s(&link)]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    assert!(std::fs::symlink_metadata(&link).expect("there").file_type().is_symlink());
-    assert!(std::fs::read_to_string(&target).expect("reads").contains('|'));
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .expect("there")
+            .file_type()
+            .is_symlink()
+    );
+    assert!(
+        std::fs::read_to_string(&target)
+            .expect("reads")
+            .contains('|')
+    );
     // A dangling one is refused.
     let dangling = dir.path().join("dangling.md");
     std::os::unix::fs::symlink(dir.path().join("nowhere/x.md"), &dangling).expect("symlink");
@@ -159,7 +204,10 @@ fn a_character_device_is_written_through_never_replaced() {
         let o = fulcrum(&["test", s(&sc), flag, s(&dev)]);
         assert_eq!(o.status.code(), Some(0), "{flag}: {}", text(&o));
         assert!(
-            std::fs::metadata(&dev).expect("there").file_type().is_char_device(),
+            std::fs::metadata(&dev)
+                .expect("there")
+                .file_type()
+                .is_char_device(),
             "{flag} replaced the device with a file"
         );
     }
@@ -198,7 +246,11 @@ fn an_interrupted_save_baseline_writes_nothing_and_keeps_the_old_file() {
     assert!(killed.success());
     let o = child.wait_with_output().expect("ends");
     assert_eq!(o.status.code(), Some(4), "{}", text(&o));
-    assert!(text(&o).contains("not written: the run was interrupted"), "{}", text(&o));
+    assert!(
+        text(&o).contains("not written: the run was interrupted"),
+        "{}",
+        text(&o)
+    );
     assert_eq!(
         std::fs::read_to_string(&baseline).expect("reads"),
         "old baseline\n"

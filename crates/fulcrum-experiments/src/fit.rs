@@ -133,6 +133,29 @@ fn check_record(path: &Path, s: &[Sample]) -> Result<(), ExperimentError> {
             "a record with force",
         ));
     }
+    // The convention: the force pushes back against the deflection (positive with it). A record
+    // whose force goes along the deflection on the whole would fit a negative stiffness.
+    let work: f64 = s.iter().map(|x| x.force * x.deflection).sum();
+    if !work.is_finite() {
+        return Err(ExperimentError::param(
+            &name,
+            format!(
+                "Σ force × deflection = {}",
+                fulcrum_sim::scene::number_text(work)
+            ),
+            "finite (forces and deflections of a physical record)",
+        ));
+    }
+    if work < 0.0 {
+        return Err(ExperimentError::param(
+            &name,
+            format!(
+                "Σ force × deflection = {} N·m",
+                fulcrum_sim::scene::number_text(work)
+            ),
+            "positive: the force column is the wall's force pushing back against the deflection (positive with a positive deflection); this record has the opposite sign convention — negate its force column",
+        ));
+    }
     Ok(())
 }
 
@@ -339,13 +362,7 @@ impl Fit {
         struct Scene<'a> {
             body_wall: &'a BodyWallSection,
         }
-        let params: Vec<f64> = self
-            .candidate
-            .parameters()
-            .iter()
-            .zip(&self.params)
-            .map(|((name, _), p)| if *name == "damping" { p.max(0.0) } else { *p })
-            .collect();
+        let params = self.section_params();
         let section = BodyWallSection {
             lateral: self.candidate.model(&params),
             inclination: None,
@@ -398,7 +415,10 @@ pub fn fit(candidate: Candidate, samples: &[Sample]) -> Result<Fit, String> {
                 Some(c) => (0..np)
                     .map(|k| {
                         let se = (c[(k, k)] * s2).sqrt() * dp[k].abs();
-                        se.is_finite().then_some(se)
+                        // 0 with residuals left is not a measurement: the data do not
+                        // determine the parameter (its map saturated, its column vanished);
+                        // 0 of an exact fit (no residual) is.
+                        (se.is_finite() && (se > 0.0 || s2 == 0.0)).then_some(se)
                     })
                     .collect(),
                 None => vec![None; np],
@@ -408,7 +428,7 @@ pub fn fit(candidate: Candidate, samples: &[Sample]) -> Result<Fit, String> {
     };
     // A perfect fit has RSS 0: the criteria then take the floor of f64 (they rank, not measure).
     let ln_sigma2 = (rss / n).max(1e-300).ln();
-    Ok(Fit {
+    let fitted = Fit {
         candidate,
         params,
         std_errors,
@@ -416,5 +436,42 @@ pub fn fit(candidate: Candidate, samples: &[Sample]) -> Result<Fit, String> {
         aic: n * ln_sigma2 + 2.0 * np as f64,
         bic: n * ln_sigma2 + np as f64 * n.ln(),
         converged: report.termination.was_successful(),
-    })
+    };
+    fitted.check()?;
+    Ok(fitted)
+}
+
+impl Fit {
+    /// A fit is reported only if it is one: finite statistics, and parameters the model accepts
+    /// (the section written is what a scene would load). An error says which and why.
+    fn check(&self) -> Result<(), String> {
+        let name = self.candidate.name();
+        if !(self.rms.is_finite() && self.aic.is_finite() && self.bic.is_finite()) {
+            return Err(format!(
+                "{name}: the fit's statistics are not finite (RMS {}, AIC {}): forces or deflections out of any physical range",
+                fulcrum_sim::scene::number_text(self.rms),
+                fulcrum_sim::scene::number_text(self.aic)
+            ));
+        }
+        let params = self.section_params();
+        if let Err(e) = self.candidate.model(&params).validate() {
+            return Err(format!(
+                "{name}: the fitted {} = {} leaves the model's range (it must be {}): the record does not behave as this model",
+                e.field,
+                fulcrum_sim::scene::number_text(e.value),
+                e.requirement
+            ));
+        }
+        Ok(())
+    }
+
+    /// The parameters as written in the section: a damping the noise drove below 0 is 0.
+    fn section_params(&self) -> Vec<f64> {
+        self.candidate
+            .parameters()
+            .iter()
+            .zip(&self.params)
+            .map(|((name, _), p)| if *name == "damping" { p.max(0.0) } else { *p })
+            .collect()
+    }
 }

@@ -60,6 +60,15 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
                 }
                 (ok, bad)
             });
+    if fits.is_empty() {
+        for e in &failed {
+            outln!("  not fitted: {e}");
+        }
+        anyhow::bail!(
+            "{}: no model could be fitted (see above); nothing written",
+            args.data.display()
+        );
+    }
     fits.sort_by(|a, b| a.aic.total_cmp(&b.aic));
     let best_aic = fits.first().map_or(0.0, |f| f.aic);
     outln!(
