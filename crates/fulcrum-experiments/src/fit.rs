@@ -33,11 +33,65 @@ pub const MAX_SAMPLES: usize = 1_000_000;
 /// Reads `t, deflection, force` (and `velocity`, else derived by central differences); an error
 /// names the file and line. Refuses too few points, no motion, time not increasing.
 pub fn read_record(path: &Path) -> Result<Vec<Sample>, ExperimentError> {
+    let file = std::fs::File::open(path).map_err(ExperimentError::io(path))?;
+    read_record_from(file, path)
+}
+
+/// The most bytes a record may have (1 million rows of four long numbers fit in 100 MB): the cap
+/// counts bytes read, so a device that never ends (`/dev/zero`) is refused, not read forever.
+pub const MAX_RECORD_BYTES: u64 = 256 << 20;
+
+/// A reader that fails once more than `cap` bytes came (not merely as many).
+struct Capped<R> {
+    inner: R,
+    left: u64,
+    cap: u64,
+}
+
+impl<R: std::io::Read> std::io::Read for Capped<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if self.left == 0 {
+            // At the cap: the end of the input, or too much of it.
+            let mut one = [0u8; 1];
+            return match self.inner.read(&mut one)? {
+                0 => Ok(0),
+                _ => Err(std::io::Error::other(format!(
+                    "more than {} bytes: a record of at most 1 million rows (is this a device or \
+                     a stream that never ends?)",
+                    self.cap
+                ))),
+            };
+        }
+        let n = buf
+            .len()
+            .min(usize::try_from(self.left).unwrap_or(usize::MAX));
+        let got = self.inner.read(&mut buf[..n])?;
+        self.left -= got as u64;
+        Ok(got)
+    }
+}
+
+/// [`read_record`] from any reader; `path` names it in errors.
+pub fn read_record_from(
+    input: impl std::io::Read,
+    path: &Path,
+) -> Result<Vec<Sample>, ExperimentError> {
+    read_capped(input, path, MAX_RECORD_BYTES)
+}
+
+fn read_capped(
+    input: impl std::io::Read,
+    path: &Path,
+    cap: u64,
+) -> Result<Vec<Sample>, ExperimentError> {
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
-        .from_path(path)
-        .map_err(ExperimentError::csv(path))?;
+        .from_reader(Capped {
+            inner: input,
+            left: cap,
+            cap,
+        });
     let header = crate::writers::csv_header(&mut reader, path)?;
     let col = |c: &str| crate::scene_sweep::column(path, &header, c);
     let (ct, cd, cf) = (col("t")?, col("deflection")?, col("force")?);
@@ -473,5 +527,38 @@ impl Fit {
             .zip(&self.params)
             .map(|((name, _), p)| if *name == "damping" { p.max(0.0) } else { *p })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_record_that_never_ends_is_refused_by_the_bytes_read() {
+        // `/dev/zero` reports a size of 0; what counts is what is read.
+        let e =
+            read_capped(std::io::repeat(0), Path::new("/dev/zero"), 1 << 16).expect_err("refused");
+        let text = e.to_string();
+        assert!(
+            text.contains("/dev/zero") && text.contains("more than 65536 bytes"),
+            "{text}"
+        );
+        // A record of exactly the cap is read whole.
+        let rows: String = (0..20)
+            .map(|k| {
+                format!(
+                    "{},{},{}\n",
+                    k as f64 * 1e-3,
+                    k as f64 * 1e-4,
+                    k as f64 * 0.2
+                )
+            })
+            .collect();
+        let text = format!("t,deflection,force\n{rows}");
+        let n = text.len() as u64;
+        let samples = read_capped(text.as_bytes(), Path::new("r.csv"), n).expect("reads");
+        assert_eq!(samples.len(), 20);
+        assert!(read_capped(text.as_bytes(), Path::new("r.csv"), n - 1).is_err());
     }
 }

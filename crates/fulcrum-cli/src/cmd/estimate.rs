@@ -21,10 +21,11 @@ pub struct EstimateArgs {
 }
 
 pub fn estimate(args: EstimateArgs) -> Result<()> {
+    // Its own check names the flags (`--output` is its `--input`); the guard also catches the
+    // same file by another name (a hard link) or the configuration.
     fulcrum_experiments::writers::guard_inputs(
         std::iter::once(args.input.as_path()).chain(args.config.as_deref()),
     );
-    fulcrum_experiments::writers::check_output(&args.output)?;
     let config = match &args.config {
         Some(c) => estimators_from(c)?,
         None => fulcrum_sim::EstimatorsConfig::default(),
