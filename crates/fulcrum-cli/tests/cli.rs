@@ -646,3 +646,18 @@ fn a_closed_or_full_stdout_loses_the_text_not_the_run() {
         200
     );
 }
+
+#[test]
+fn probe_wall_names_a_negative_or_absurd_number_as_written() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes/haptic-wall.toml");
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = dir.path().to_str().expect("utf-8");
+    // A negative value is the flag's value (clap used to suggest `-- -0.001`), refused by range.
+    let o = fulcrum(&["probe-wall", scene, "--amplitude", "-0.001", "--out", out]);
+    fails_with(&o, &["--amplitude = -0.001 is invalid"]);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("-- -0"));
+    // 1e300 printed short, not as 301 digits.
+    let o = fulcrum(&["probe-wall", scene, "--hold", "1e300", "--out", out]);
+    fails_with(&o, &["--hold = 1e300 is invalid"]);
+    assert!(String::from_utf8_lossy(&o.stderr).len() < 400);
+}

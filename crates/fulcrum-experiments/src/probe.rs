@@ -111,7 +111,11 @@ impl Protocol {
             if v.is_finite() && v >= lo && v <= hi {
                 Ok(())
             } else {
-                Err(ExperimentError::param(flag, v, what))
+                Err(ExperimentError::param(
+                    flag,
+                    fulcrum_sim::scene::number_text(v),
+                    what,
+                ))
             }
         };
         let amplitude = match *self {

@@ -93,6 +93,16 @@ fn scene_fields(e: &RustSceneError) -> (std::path::PathBuf, Option<String>, Opti
             Some(format!("expect[{index}].{field}")),
             Some(value.clone()),
         ),
+        RustSceneError::Table { path, at, .. } => (
+            path.clone(),
+            Some(
+                at.split(':')
+                    .next()
+                    .unwrap_or("body_wall.lateral")
+                    .to_owned(),
+            ),
+            None,
+        ),
         RustSceneError::Read { path, .. } | RustSceneError::Parse { path, .. } => {
             (path.clone(), None, None)
         }

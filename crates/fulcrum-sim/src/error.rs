@@ -37,6 +37,17 @@ pub enum SceneError {
         /// What it must be.
         requirement: &'static str,
     },
+    /// A table wall's curve that cannot be used: where (the field, or the table file and line)
+    /// and why.
+    #[error("{path}: {at}: {message}")]
+    Table {
+        /// The scene file.
+        path: PathBuf,
+        /// `body_wall.lateral.points[k]`, `body_wall.lateral.file`, or the table's `file:line`.
+        at: String,
+        /// What is wrong.
+        message: String,
+    },
     /// An `[[expect]]` table that cannot be checked.
     #[error("{path}: expect[{index}].{field} = {value} is invalid: it must be {requirement}")]
     Expectation {

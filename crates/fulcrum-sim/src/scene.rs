@@ -171,17 +171,11 @@ impl Scene {
     /// the scene file at `path`; [`Scene::load`] does it, a scene built from text must too.
     pub fn resolve_files(&mut self, path: &Path) -> Result<(), SceneError> {
         let dir = path.parent().unwrap_or_else(|| Path::new("."));
-        self.body_wall
-            .resolve(dir)
-            .map_err(|e| SceneError::Invalid {
-                path: path.to_owned(),
-                field: match &self.body_wall.lateral {
-                    LateralModel::Table(t) if t.file.is_some() => "body_wall.lateral.file".into(),
-                    _ => "body_wall.lateral.points".into(),
-                },
-                value: e.to_string(),
-                requirement: "a monotone force–deflection table: deflection (m) increasing from ≥ 0, force (N) not decreasing, finite",
-            })
+        self.body_wall.resolve(dir).map_err(|e| SceneError::Table {
+            path: path.to_owned(),
+            at: e.at,
+            message: e.message,
+        })
     }
 
     /// The name of the scene: `name`, or the file stem.

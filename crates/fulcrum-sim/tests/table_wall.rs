@@ -85,6 +85,36 @@ fn a_bad_table_file_is_an_error_naming_its_line() {
     );
     let e = Scene::load(&p).expect_err("both").to_string();
     assert!(e.contains("not both"), "{e}");
+    // Neither, or an empty path: said as such (it used to be "must be a monotone table").
+    for (lateral, why) in [
+        ("lateral = { kind = \"table\" }", "give `file`"),
+        (
+            "lateral = { kind = \"table\", file = \"\" }",
+            "empty: give the path",
+        ),
+    ] {
+        let p = scene_with(dir.path(), lateral);
+        let e = Scene::load(&p).expect_err(lateral).to_string();
+        assert!(
+            e.contains(why) && !e.contains("monotone force–deflection table"),
+            "{lateral}: {e}"
+        );
+    }
+    // A file that never ends (here 17 MiB of zeros, as `/dev/zero` would give): refused by the
+    // bytes read, not by the size the file system reports, and without reading it all.
+    let zeros = dir.path().join("walls/zeros.csv");
+    std::fs::File::create(&zeros)
+        .and_then(|f| f.set_len(17 << 20))
+        .expect("a sparse file");
+    let p = scene_with(
+        dir.path(),
+        "lateral = { kind = \"table\", file = \"walls/zeros.csv\" }",
+    );
+    let e = Scene::load(&p).expect_err("too long").to_string();
+    assert!(
+        e.contains("body_wall.lateral.file") && e.contains("more than 16 MiB"),
+        "{e}"
+    );
 }
 
 #[test]

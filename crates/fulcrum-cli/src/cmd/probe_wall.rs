@@ -25,19 +25,19 @@ pub struct ProbeWallArgs {
     #[arg(long, value_enum, default_value = "ramp-hold")]
     protocol: ProtocolKind,
     /// Peak deflection, m.
-    #[arg(long, default_value_t = 0.003)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.003)]
     amplitude: f64,
     /// Ramp time, s (ramp-hold, steps).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.1)]
     ramp: f64,
     /// Hold time, s (ramp-hold, steps).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 2.0)]
     hold: f64,
     /// Frequency, Hz (sine).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
     frequency: f64,
     /// Periods (sine).
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 3.0)]
     cycles: f64,
     /// Number of steps (steps).
     #[arg(long, default_value_t = 4)]

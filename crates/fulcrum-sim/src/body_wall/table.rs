@@ -3,6 +3,7 @@
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use std::io::Read as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -257,12 +258,24 @@ impl ForceTable {
                 at: format!("body_wall.lateral.points[{k}]"),
                 message,
             })?,
+            (Some(f), None) if f.as_os_str().is_empty() => {
+                return Err(TableError {
+                    at: "body_wall.lateral.file".into(),
+                    message:
+                        "empty: give the path of a CSV of deflection, force (relative to the scene)"
+                            .into(),
+                });
+            }
             (Some(f), None) => {
                 let path = scene_dir.join(f);
-                let points = read_table(&path)?;
+                let in_file = |at: String| format!("body_wall.lateral.file: {at}");
+                let points = read_table(&path).map_err(|e| TableError {
+                    at: in_file(e.at),
+                    message: e.message,
+                })?;
                 // Lines: the header is line 1, point k is line k + 2.
                 Curve::new(&points).map_err(|(k, message)| TableError {
-                    at: format!("{}:{}", path.display(), k + 2),
+                    at: in_file(format!("{}:{}", path.display(), k + 2)),
                     message,
                 })?
             }
@@ -292,24 +305,25 @@ impl ForceTable {
 /// Reads `deflection,force` rows; an error names the file and line.
 fn read_table(path: &Path) -> Result<Vec<[f64; 2]>, TableError> {
     let at = |line: u64| format!("{}:{line}", path.display());
-    let meta = std::fs::metadata(path).map_err(|e| TableError {
-        at: path.display().to_string(),
-        message: e.to_string(),
-    })?;
-    if meta.len() > 16 << 20 {
+    // The cap counts the bytes read, not the size the file system reports (a device reports 0).
+    const MAX_BYTES: u64 = 16 << 20;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| std::io::Read::take(f, MAX_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| TableError {
+            at: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+    if bytes.len() as u64 > MAX_BYTES {
         return Err(TableError {
             at: path.display().to_string(),
-            message: format!("{} bytes: a table of at most 16 MiB", meta.len()),
+            message: "more than 16 MiB: a table of at most 16 MiB (is this a device or a stream that never ends?)".into(),
         });
     }
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
-        .from_path(path)
-        .map_err(|e| TableError {
-            at: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        .from_reader(bytes.as_slice());
     let header: Vec<String> = reader
         .headers()
         .map_err(|e| TableError {
