@@ -539,7 +539,7 @@ mod tests {
         // `/dev/zero` reports a size of 0; what counts is what is read.
         let e =
             read_capped(std::io::repeat(0), Path::new("/dev/zero"), 1 << 16).expect_err("refused");
-        let text = e.to_string();
+        let text = fulcrum_sim::error_chain(&e);
         assert!(
             text.contains("/dev/zero") && text.contains("more than 65536 bytes"),
             "{text}"
