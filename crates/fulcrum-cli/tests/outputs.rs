@@ -22,25 +22,18 @@ fn text(o: &Output) -> String {
     )
 }
 
-/// `scenes/circle.toml` in `dir` as `name.toml`, `duration` s long, its URDF path absolute and one
-/// loose expectation, so that `fulcrum test` runs it quickly.
+mod common;
+
+/// A circle scene `duration` s long with one loose expectation, so that `fulcrum test` runs it
+/// quickly.
 fn scene(dir: &Path, name: &str, duration: f64) -> PathBuf {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let base = std::fs::read_to_string(root.join("scenes/circle.toml")).expect("reads");
-    let mut v: toml::Table = base.parse().expect("toml");
-    v.remove("expect");
-    v["robot"]["urdf"] = toml::Value::String(root.join("urdf/achilles.urdf").display().to_string());
-    v["duration"] = toml::Value::Float(duration);
-    let p = dir.join(format!("{name}.toml"));
-    std::fs::write(
-        &p,
-        format!(
-            "{}\n[[expect]]\nquantity = \"fulcrum_error\"\nestimator = \"ekf\"\nbelow = 1.0\n",
-            toml::to_string(&v).expect("toml")
-        ),
+    common::scene(
+        dir,
+        name,
+        duration,
+        0.2,
+        "[[expect]]\nquantity = \"fulcrum_error\"\nestimator = \"ekf\"\nbelow = 1.0\n",
     )
-    .expect("writes");
-    p
 }
 
 fn s(p: &Path) -> &str {
