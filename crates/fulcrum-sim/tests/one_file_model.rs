@@ -33,16 +33,8 @@ impl CubicSpring {
     /// term that doubles the force at the largest deflection.
     pub const FIT: FitSpec<Models> = FitSpec {
         parameters: &[
-            FitParameter {
-                name: "stiffness",
-                unit: "N/m",
-                map: FitMap::Log,
-            },
-            FitParameter {
-                name: "cubic",
-                unit: "N/m³",
-                map: FitMap::Log,
-            },
+            FitParameter::log("stiffness", "N/m"),
+            FitParameter::log("cubic", "N/m³"),
         ],
         start: |r| {
             vec![

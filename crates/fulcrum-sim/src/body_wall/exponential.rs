@@ -1,7 +1,7 @@
 //! The exponentially stiffening lateral wall.
 
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
-use super::{FitMap, FitParameter, FitSpec, LateralModel};
+use super::{FitParameter, FitSpec, LateralModel};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -35,21 +35,9 @@ impl ExponentialStiffening {
     /// stiffness, `δ₀` the largest deflection, no damping.
     pub const FIT: FitSpec<LateralModel> = FitSpec {
         parameters: &[
-            FitParameter {
-                name: "stiffness",
-                unit: "N/m",
-                map: FitMap::Log,
-            },
-            FitParameter {
-                name: "length",
-                unit: "m",
-                map: FitMap::Log,
-            },
-            FitParameter {
-                name: "damping",
-                unit: "N·s/m",
-                map: FitMap::Free,
-            },
+            FitParameter::log("stiffness", "N/m"),
+            FitParameter::log("length", "m"),
+            FitParameter::free("damping", "N·s/m"),
         ],
         start: |r| vec![r.secant_stiffness.ln(), r.max_deflection.ln(), 0.0],
         model: |p| {

@@ -48,6 +48,35 @@ pub struct FitParameter {
     pub map: FitMap,
 }
 
+impl FitParameter {
+    /// A parameter the optimiser moves as it is (any sign).
+    pub const fn free(name: &'static str, unit: &'static str) -> Self {
+        Self {
+            name,
+            unit,
+            map: FitMap::Free,
+        }
+    }
+
+    /// A positive scale (the optimiser moves its log).
+    pub const fn log(name: &'static str, unit: &'static str) -> Self {
+        Self {
+            name,
+            unit,
+            map: FitMap::Log,
+        }
+    }
+
+    /// A value kept in `(lo, hi)` (the optimiser moves its logit).
+    pub const fn logistic(name: &'static str, unit: &'static str, lo: f64, hi: f64) -> Self {
+        Self {
+            name,
+            unit,
+            map: FitMap::Logistic { lo, hi },
+        }
+    }
+}
+
 /// What a fit's starting point is made from: the record's shape.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RecordShape {

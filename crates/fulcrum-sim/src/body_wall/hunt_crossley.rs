@@ -1,7 +1,7 @@
 //! The Hunt–Crossley lateral wall: nonlinear contact damping of soft tissue.
 
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
-use super::{FitMap, FitParameter, FitSpec, LateralModel};
+use super::{FitParameter, FitSpec, LateralModel};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -68,21 +68,9 @@ impl HuntCrossley {
     /// `n = 1.5` (the logit of 1/6), `k` from the secant at the largest deflection, no damping.
     pub const FIT: FitSpec<LateralModel> = FitSpec {
         parameters: &[
-            FitParameter {
-                name: "stiffness",
-                unit: "N/m^n",
-                map: FitMap::Log,
-            },
-            FitParameter {
-                name: "exponent",
-                unit: "",
-                map: FitMap::Logistic { lo: 1.0, hi: 4.0 },
-            },
-            FitParameter {
-                name: "damping",
-                unit: "N·s/m^(n+1)",
-                map: FitMap::Free,
-            },
+            FitParameter::log("stiffness", "N/m^n"),
+            FitParameter::logistic("exponent", "", 1.0, 4.0),
+            FitParameter::free("damping", "N·s/m^(n+1)"),
         ],
         start: |r| {
             vec![

@@ -1,7 +1,7 @@
 //! The linear (Kelvin–Voigt) lateral wall.
 
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
-use super::{FitMap, FitParameter, FitSpec, LateralModel};
+use super::{FitParameter, FitSpec, LateralModel};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -32,16 +32,8 @@ impl LinearSpringDamper {
     /// damping.
     pub const FIT: FitSpec<LateralModel> = FitSpec {
         parameters: &[
-            FitParameter {
-                name: "stiffness",
-                unit: "N/m",
-                map: FitMap::Free,
-            },
-            FitParameter {
-                name: "damping",
-                unit: "N·s/m",
-                map: FitMap::Free,
-            },
+            FitParameter::free("stiffness", "N/m"),
+            FitParameter::free("damping", "N·s/m"),
         ],
         start: |r| vec![r.secant_stiffness, 0.0],
         model: |p| {

@@ -1,7 +1,7 @@
 //! Fung's quasi-linear viscoelastic (QLV) lateral wall.
 
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
-use super::{FitMap, FitParameter, FitSpec, LateralModel};
+use super::{FitParameter, FitSpec, LateralModel};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -188,26 +188,10 @@ impl QuasiLinearViscoelastic {
     /// deflection, `g∞ = 0.5` and a tenth of the record as `τ`.
     pub const FIT: FitSpec<LateralModel> = FitSpec {
         parameters: &[
-            FitParameter {
-                name: "stiffness",
-                unit: "N/m",
-                map: FitMap::Log,
-            },
-            FitParameter {
-                name: "length",
-                unit: "m",
-                map: FitMap::Log,
-            },
-            FitParameter {
-                name: "g_infinity",
-                unit: "",
-                map: FitMap::Logistic { lo: 0.0, hi: 1.0 },
-            },
-            FitParameter {
-                name: "relaxation_time",
-                unit: "s",
-                map: FitMap::Log,
-            },
+            FitParameter::log("stiffness", "N/m"),
+            FitParameter::log("length", "m"),
+            FitParameter::logistic("g_infinity", "", 0.0, 1.0),
+            FitParameter::log("relaxation_time", "s"),
         ],
         start: |r| {
             vec![

@@ -1,7 +1,7 @@
 //! The standard linear solid (Zener) lateral wall.
 
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
-use super::{FitMap, FitParameter, FitSpec, LateralModel};
+use super::{FitParameter, FitSpec, LateralModel};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -48,21 +48,9 @@ impl StandardLinearSolid {
     /// stiffness in each spring and a tenth of the record as the relaxation time.
     pub const FIT: FitSpec<LateralModel> = FitSpec {
         parameters: &[
-            FitParameter {
-                name: "stiffness_equilibrium",
-                unit: "N/m",
-                map: FitMap::Log,
-            },
-            FitParameter {
-                name: "stiffness_maxwell",
-                unit: "N/m",
-                map: FitMap::Log,
-            },
-            FitParameter {
-                name: "relaxation_time",
-                unit: "s",
-                map: FitMap::Log,
-            },
+            FitParameter::log("stiffness_equilibrium", "N/m"),
+            FitParameter::log("stiffness_maxwell", "N/m"),
+            FitParameter::log("relaxation_time", "s"),
         ],
         start: |r| {
             vec![
