@@ -1,5 +1,6 @@
 //! Rust errors as Python exceptions, with the CLI's messages.
 
+use fulcrum_sim::agent::HandError;
 use fulcrum_sim::scene::SceneError as RustSceneError;
 use fulcrum_sim::world::WorldError;
 use pyo3::create_exception;
@@ -62,7 +63,8 @@ pub(crate) fn world_error(py: Python<'_>, e: &WorldError, scene_file: &Path) -> 
         WorldError::SceneRobot { scene, field, .. } => {
             (scene.clone(), Some((*field).to_owned()), None)
         }
-        WorldError::Live { scene, address, .. } => (
+        WorldError::Hand(HandError::Scene(s)) => scene_fields(s),
+        WorldError::Hand(HandError::Live { scene, address, .. }) => (
             scene.clone(),
             Some("agent.address".into()),
             Some(address.clone()),

@@ -5,7 +5,7 @@
 //! calls it.
 
 use crate::agent::{HandAction, HandAgent, HandContext, HandPhase, LiveStats, Perception};
-use crate::agent::{HandError, ReplayError, StopReason};
+use crate::agent::{HandError, StopReason};
 use crate::arm::{Arm, ArmPose};
 use crate::body_wall::{BodyWall, ShaftState};
 use crate::controller::{Command, WristController};
@@ -44,37 +44,9 @@ pub enum WorldError {
         #[source]
         source: Box<RobotError>,
     },
-    /// The hand's recording.
+    /// The hand: its recording, its socket, a subject's value.
     #[error(transparent)]
-    Replay(#[from] ReplayError),
-    /// The live hand's socket.
-    #[error("{scene}: agent.address = {address:?}: {message}")]
-    Live {
-        /// The scene file.
-        scene: std::path::PathBuf,
-        /// The address.
-        address: String,
-        /// What the socket said.
-        message: String,
-    },
-}
-
-impl From<HandError> for WorldError {
-    fn from(e: HandError) -> Self {
-        match e {
-            HandError::Scene(e) => WorldError::Scene(e),
-            HandError::Replay(e) => WorldError::Replay(e),
-            HandError::Live {
-                scene,
-                address,
-                message,
-            } => WorldError::Live {
-                scene,
-                address,
-                message,
-            },
-        }
-    }
+    Hand(#[from] HandError),
 }
 
 /// Inputs from outside the scene for one step ([`World::step_with`]); `None` leaves that part
