@@ -361,7 +361,7 @@ fn sink(path: &Path) -> Result<Sink, ExperimentError> {
     }
 }
 
-/// Checks up front that `path` may be written (the rule of [`sink`]), so that a refused output
+/// Checks up front that `path` may be written (the rule of `sink`), so that a refused output
 /// is an error before the work, not after it.
 pub fn check_output(path: &Path) -> Result<(), ExperimentError> {
     sink(path).map(|_| ())
@@ -394,7 +394,7 @@ fn open_through(path: &Path) -> Result<File, ExperimentError> {
 }
 
 /// Opens `path` for a file written as it goes (a per-step CSV, a sweep's partial rows), by the
-/// rule of [`sink`]: a regular file is created or truncated (or a symlink's target), a device or
+/// rule of `sink`: a regular file is created or truncated (or a symlink's target), a device or
 /// FIFO written through, anything else refused.
 pub fn create_output(path: &Path) -> Result<File, ExperimentError> {
     match sink(path)? {
@@ -403,7 +403,7 @@ pub fn create_output(path: &Path) -> Result<File, ExperimentError> {
     }
 }
 
-/// Writes `bytes` to `path` by the rule of [`sink`]. A regular file goes to a temporary file
+/// Writes `bytes` to `path` by the rule of `sink`. A regular file goes to a temporary file
 /// beside it, renamed over it: a reader (or a `--resume`) sees the old file or the whole new one,
 /// never a cut one (a full disk fails the write and leaves the old file).
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ExperimentError> {
@@ -432,7 +432,7 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ExperimentError
 }
 
 /// Moves a finished file (written at `tmp`, beside `path`, e.g. a plot) to `path` by the rule
-/// of [`sink`]: renamed over a regular file, copied through to a device or FIFO.
+/// of `sink`: renamed over a regular file, copied through to a device or FIFO.
 pub fn publish(tmp: &Path, path: &Path) -> Result<(), ExperimentError> {
     let result = match sink(path) {
         Ok(Sink::Atomic(p)) => std::fs::rename(tmp, &p).map_err(ExperimentError::io(path)),
