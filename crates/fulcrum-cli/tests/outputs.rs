@@ -249,3 +249,56 @@ fn an_interrupted_save_baseline_writes_nothing_and_keeps_the_old_file() {
         "old baseline\n"
     );
 }
+
+#[test]
+fn a_run_does_not_truncate_the_hand_recording_it_replays() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let scripted = root.join("scenes/haptic-wall.toml");
+    let o = fulcrum(&[
+        "run",
+        s(&scripted),
+        "--duration",
+        "0.5",
+        "--no-rrd",
+        "--out",
+        s(dir.path()),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let recording = dir.path().join("haptic-wall-hand.csv");
+    let before = std::fs::read(&recording).expect("the hand's recording");
+    // The same scene replaying that recording, named so that its own hand CSV is that file.
+    let mut v: toml::Table = std::fs::read_to_string(&scripted)
+        .expect("reads")
+        .parse()
+        .expect("toml");
+    v.remove("expect");
+    v.remove("name");
+    v["robot"]["urdf"] = toml::Value::String(root.join("urdf/achilles.urdf").display().to_string());
+    let mut agent = toml::Table::new();
+    agent.insert("kind".into(), "replay".into());
+    agent.insert("file".into(), "haptic-wall-hand.csv".into());
+    v.insert("agent".into(), toml::Value::Table(agent));
+    let replay = dir.path().join("haptic-wall.toml");
+    std::fs::write(&replay, toml::to_string(&v).expect("toml")).expect("writes");
+    let o = fulcrum(&[
+        "run",
+        s(&replay),
+        "--duration",
+        "0.5",
+        "--no-rrd",
+        "--out",
+        s(dir.path()),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("an input of this command"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(
+        std::fs::read(&recording).expect("reads"),
+        before,
+        "the recording was cut"
+    );
+}

@@ -32,8 +32,8 @@ def fulcrum_bin() -> Path:
     pytest.fail(f"no fulcrum CLI found (tried {candidates}); run bash tests/python or set FULCRUM_BIN")
 
 
-def run_cli(binary: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([str(binary), *args], capture_output=True, text=True, timeout=600)
+def run_cli(binary: Path, *args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([str(binary), *args], capture_output=True, text=True, timeout=600, cwd=cwd)
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray | list[str]]:

@@ -88,12 +88,7 @@ def test_the_commands_of_a_page_run_as_written(page, tmp_path, fulcrum_bin):
             continue
         by_hand(page, c, tmp_path)
         args = shlex.split(c)[1:]
-        cwd = os.getcwd()
-        os.chdir(tmp_path)
-        try:
-            r = run_cli(fulcrum_bin, *args)
-        finally:
-            os.chdir(cwd)
+        r = run_cli(fulcrum_bin, *args, cwd=tmp_path)
         assert r.returncode == 0, f"{page.relative_to(REPO)}: `{c}` exited {r.returncode}:\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
         ran += 1
         # What the command says it writes is there.

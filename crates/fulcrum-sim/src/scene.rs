@@ -197,11 +197,6 @@ impl Scene {
     /// Checks every value (the URDF-dependent checks happen when the world is built).
     pub fn validate(&self, path: &Path) -> Result<(), SceneError> {
         let fields = Fields::new(path);
-        let bad = |field: &str, value: f64, requirement: &'static str| {
-            fields.bad(field, value, requirement)
-        };
-        let positive = |field: &str, v: f64| fields.positive(field, v);
-        let non_negative = |field: &str, v: f64| fields.non_negative(field, v);
         // Every number of the scene, wherever it is: finite and of a magnitude no physical
         // quantity here reaches (1e300 m, 2^62 slots), with the field as written.
         // (The seed may be any u64, which TOML's i64 cannot hold: it is not checked here.)
@@ -230,11 +225,8 @@ impl Scene {
                 });
             }
         }
-        let within = |field: &str, v: f64, lo: f64, hi: f64, requirement: &'static str| {
-            fields.within(field, v, lo, hi, requirement)
-        };
-        within("dt", self.dt, 1e-6, 0.1, "in [1e-6, 0.1] s")?;
-        within(
+        fields.within("dt", self.dt, 1e-6, 0.1, "in [1e-6, 0.1] s")?;
+        fields.within(
             "duration",
             self.duration,
             1e-9,
@@ -250,28 +242,28 @@ impl Scene {
             });
         }
         if !(1..=MAX_SUBSTEPS).contains(&self.physics_substeps) {
-            return Err(bad(
+            return Err(fields.bad(
                 "physics_substeps",
                 self.physics_substeps as f64,
                 "in [1, 1000]",
             ));
         }
         let g = Vector3::from(self.gravity).norm();
-        within("gravity", g, 0.0, 100.0, "a vector of at most 100 m/s²")?;
-        positive("robot.instrument_length", self.robot.instrument_length)?;
+        fields.within("gravity", g, 0.0, 100.0, "a vector of at most 100 m/s²")?;
+        fields.positive("robot.instrument_length", self.robot.instrument_length)?;
         if Vector3::from(self.robot.instrument_axis).norm() == 0.0 {
-            return Err(bad("robot.instrument_axis", 0.0, "a non-zero vector"));
+            return Err(fields.bad("robot.instrument_axis", 0.0, "a non-zero vector"));
         }
         if let Some(l) = &self.robot.torque_limits {
             if l.len() != self.robot.actuated.len() {
-                return Err(bad(
+                return Err(fields.bad(
                     "robot.torque_limits",
                     l.len() as f64,
                     "one per actuated joint",
                 ));
             }
             for (k, v) in l.iter().enumerate() {
-                positive(&format!("robot.torque_limits[{k}]"), *v)?;
+                fields.positive(&format!("robot.torque_limits[{k}]"), *v)?;
             }
         }
         for (field, values) in [
@@ -280,10 +272,10 @@ impl Scene {
         ] {
             if let Some(d) = values {
                 if d.len() != self.robot.wrist.len() {
-                    return Err(bad(field, d.len() as f64, "one per wrist joint"));
+                    return Err(fields.bad(field, d.len() as f64, "one per wrist joint"));
                 }
                 for (k, v) in d.iter().enumerate() {
-                    non_negative(&format!("{field}[{k}]"), *v)?;
+                    fields.non_negative(&format!("{field}[{k}]"), *v)?;
                 }
             }
         }

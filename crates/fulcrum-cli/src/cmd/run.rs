@@ -52,10 +52,23 @@ pub fn run(args: RunArgs) -> Result<()> {
     // The scene file is read once: the run and its recording use this copy.
     let (scene, text) = fulcrum_sim::scene::Scene::read(&args.scene)?;
     let scene_name = scene.name_or(&args.scene);
-    fulcrum_experiments::writers::guard_inputs([
-        args.scene.as_path(),
-        &scene.urdf_path(&args.scene),
-    ]);
+    // No output may replace the scene, its URDF or a replayed hand's recording (a replay of
+    // `out/<name>-hand.csv` into `out` would truncate it before reading it).
+    let replayed = match &scene.agent {
+        Some(fulcrum_sim::scene::AgentSection::Replay { file, .. }) => Some(
+            args.scene
+                .parent()
+                .unwrap_or(std::path::Path::new("."))
+                .join(file),
+        ),
+        _ => None,
+    };
+    fulcrum_experiments::writers::guard_inputs(
+        [args.scene.clone(), scene.urdf_path(&args.scene)]
+            .iter()
+            .chain(replayed.as_ref())
+            .map(|p| p.as_path()),
+    );
     let rrd = if args.no_rrd {
         None
     } else if args.spawn {
