@@ -4,7 +4,7 @@
 
 use fulcrum_experiments::{RunOptions, RunOutputs, run_scene};
 use fulcrum_record::RecordOptions;
-use fulcrum_sim::scene::{AgentSection, Scene};
+use fulcrum_sim::scene::{AgentSection, ReplaySection, Scene};
 use std::path::PathBuf;
 
 fn outputs(dir: PathBuf) -> RunOutputs {
@@ -45,11 +45,9 @@ fn replaying_the_recorded_hand_reproduces_the_run_byte_for_byte() {
     let hand = a.hand.as_ref().expect("hand");
     assert_eq!(hand.stop.map(|s| s.name()), Some("unsafe"), "{hand:?}");
 
-    scene.agent = Some(AgentSection::Replay {
-        file: tmp.path().join("a/original-hand.csv"),
-        stiffness: 400.0,
-        damping: 20.0,
-    });
+    scene.agent = Some(AgentSection::Replay(ReplaySection::new(
+        tmp.path().join("a/original-hand.csv"),
+    )));
     scene.name = Some("original".into());
     let replay = write("replay", &scene);
     let b = run_scene(

@@ -21,7 +21,7 @@ fn errors(motion: &IncisionMotion, window: (f64, f64)) -> ([f64; 2], [f64; 2]) {
     let mut world = World::new(&scene, &path).expect("builds");
     let mut sums = [0.0; 2];
     let mut n = 0.0;
-    let steps = (window.1 / scene.dt).round() as u64;
+    let steps = (window.1 / scene.dt.get()).round() as u64;
     for _ in 0..steps {
         let r = world.step();
         if r.t >= window.0 {
@@ -42,12 +42,12 @@ fn errors(motion: &IncisionMotion, window: (f64, f64)) -> ([f64; 2], [f64; 2]) {
         wrist: WristCircle::default(),
         incision: motion.clone(),
         sensor: DirectionSensor {
-            noise_std: scene.sensors.wrist_noise_std_deg.to_radians(),
+            noise_std: scene.sensors.wrist_noise_std_deg.get().to_radians(),
             ..DirectionSensor::default()
         },
         estimators: scene.estimators.clone(),
         duration: window.1,
-        dt: scene.dt,
+        dt: scene.dt.get(),
     };
     let out = run_kinematic(
         &setup,

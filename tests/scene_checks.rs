@@ -40,7 +40,7 @@ fn expectation(quantity: &str, estimator: Option<&str>) -> Expectation {
 /// The circle scene, 2 s, with `expect` instead of its own expectations.
 fn circle_with(expect: Vec<Expectation>) -> Scene {
     let mut scene = Scene::load(&scene_path("circle.toml")).expect("loads");
-    scene.duration = 2.0;
+    scene.duration = fulcrum_sim::range::SimDuration::of(2.0);
     scene.expect = expect;
     scene
 }
@@ -294,6 +294,29 @@ fn a_changed_duration_or_an_interrupt_leaves_the_expectations_unchecked() {
     .expect("runs");
     assert_eq!(s.unchecked, Some(Unchecked::CutShort));
     assert!(s.cut_short && s.checks.is_empty());
+}
+
+#[test]
+fn a_run_stopped_before_its_summary_window_writes_the_summary_header_not_an_empty_file() {
+    // 2 s: the window is the second half; stopped after 300 steps (0.3 s), nothing is in it.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let outputs = RunOutputs {
+        dir: tmp.path().to_owned(),
+        csv: false,
+        rrd: None,
+        record: Default::default(),
+    };
+    let s = run_scene_value(
+        circle_with(Vec::new()),
+        &scene_path("circle.toml"),
+        &RunOptions::default(),
+        Some(&outputs),
+        |done, _| done < 300,
+    )
+    .expect("runs");
+    assert!(s.cut_short && s.rows.is_empty());
+    let text = std::fs::read_to_string(tmp.path().join("circle-summary.csv")).expect("summary");
+    assert_eq!(text, "scene,quantity,estimator,mean,rms,max,samples\n");
 }
 
 /// Two copies of the circle scene in a folder (URDF path made absolute), the second with more

@@ -11,18 +11,19 @@ fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    let Ok(scene) = toml::from_str::<Scene>(text) else {
-        return;
-    };
     // Paths resolve against the repository's scenes/ (the bundled URDF); a live hand would
     // bind a socket, so it stops at validation.
     let path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/fuzz.toml"));
+    // As `Scene::load` reads it: the range types and their field paths, then the whole scene.
+    let Ok(scene) = Scene::parse(text, &path) else {
+        return;
+    };
     if scene.validate(&path).is_err() {
         return;
     }
     // The [[expect]] tables against the scene's estimators and parts.
     let _ = scene.validate_expectations(&path);
-    if matches!(scene.agent, Some(fulcrum_sim::scene::AgentSection::Live { .. })) {
+    if matches!(scene.agent, Some(fulcrum_sim::scene::AgentSection::Live(_))) {
         return;
     }
     if let Ok(mut world) = World::new(&scene, &path) {

@@ -37,7 +37,7 @@ fuzz_target!(|data: &[u8]| {
             if let Ok(changed) = scene.with_values(&[(p.as_str(), v)], path) {
                 // A valid scene serialises and reads back to the same scene.
                 let text = toml::to_string(&changed).unwrap_or_else(|e| panic!("serialises: {e}"));
-                let back: Scene = toml::from_str(&text).unwrap_or_else(|e| panic!("reads back: {e}"));
+                let back = Scene::parse(&text, path).unwrap_or_else(|e| panic!("reads back: {e}"));
                 assert!(back.validate(path).is_ok(), "a valid scene stays valid");
             }
         }

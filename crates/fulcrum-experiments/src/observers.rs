@@ -147,6 +147,15 @@ impl StepColumns {
         }
     }
 
+    /// Bytes the columns of `steps` steps take (8 per value; a text column's short names as
+    /// much again), or `None` beyond what an address can count.
+    pub fn bytes_for(&self, steps: u64) -> Option<usize> {
+        usize::try_from(steps)
+            .ok()?
+            .checked_mul(self.columns.width())?
+            .checked_mul(8)
+    }
+
     /// The column names and the columns, in [`step_header`] order.
     pub fn into_columns(self) -> Vec<(String, Column)> {
         self.columns.into_columns()

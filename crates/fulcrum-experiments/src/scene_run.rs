@@ -3,7 +3,6 @@
 use crate::ExperimentError;
 use crate::expect::ExpectObserver;
 use crate::observers::{HandCsv, StepCsv, SummaryObserver};
-use crate::output::write_rows;
 pub use crate::summary::{HandOutcome, RunSummary, SummaryRow, SummaryWindow, Unchecked};
 pub use crate::writers::prepare_out_dir;
 use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
@@ -86,16 +85,10 @@ fn run(
     outputs: Option<&RunOutputs>,
     on_step: impl FnMut(u64, u64) -> bool,
 ) -> Result<RunSummary, ExperimentError> {
-    let written_duration = scene.duration;
+    let written_duration = scene.duration.get();
     if let Some(d) = options.duration {
-        if !(d > 0.0 && d <= fulcrum_sim::scene::MAX_DURATION) {
-            return Err(ExperimentError::param(
-                "--duration",
-                fulcrum_sim::scene::number_text(d),
-                "in (0, 1e7] s",
-            ));
-        }
-        scene.duration = d;
+        scene.duration = fulcrum_sim::scene::SimDuration::new(d)
+            .map_err(|e| ExperimentError::param("--duration", e.value, e.requirement))?;
     }
     // Expectations hold for the scene as written (its duration, hence its windows).
     let duration_changed = options.duration.is_some_and(|d| d != written_duration);
@@ -129,7 +122,7 @@ fn run(
         }
         None => None,
     };
-    let runner = Runner::for_duration(&world, scene.duration).realtime(options.realtime);
+    let runner = Runner::for_duration(&world, scene.duration.get()).realtime(options.realtime);
     let mut summary = SummaryObserver::new(&world, runner.steps() / 2);
     let mut expect = ExpectObserver::new(&scene.expect, &world, runner.steps() / 2);
     let mut progress = OnStep::new(on_step);
@@ -148,7 +141,7 @@ fn run(
     }
     observers.push(&mut progress);
     let outcome = runner.run(&mut world, &mut observers)?;
-    crate::error::check_diverged(&name, &outcome, scene.dt)?;
+    crate::error::check_diverged(&name, &outcome, scene.dt.get())?;
     let mut summary = summary.summary(&name, &outcome, &world);
     if !scene.expect.is_empty() {
         if duration_changed {
@@ -160,7 +153,12 @@ fn run(
         }
     }
     if let Some(o) = outputs {
-        write_rows(&o.dir.join(format!("{name}-summary.csv")), &summary.rows)?;
+        // A run stopped before its summary window has no rows: the file still has its header.
+        crate::writers::write_table(
+            &o.dir.join(format!("{name}-summary.csv")),
+            SummaryRow::HEADER,
+            &summary.rows,
+        )?;
     }
     Ok(summary)
 }

@@ -29,6 +29,19 @@ pub struct SummaryRow {
     pub samples: u64,
 }
 
+impl SummaryRow {
+    /// The summary CSV's header: the field names, in order.
+    pub const HEADER: &'static [&'static str] = &[
+        "scene",
+        "quantity",
+        "estimator",
+        "mean",
+        "rms",
+        "max",
+        "samples",
+    ];
+}
+
 /// How the hand's task ended.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HandOutcome {
@@ -272,5 +285,30 @@ pub fn in_summary_window(r: &StepReport, summarise_from: u64) -> bool {
     match &r.hand {
         Some(h) => matches!(h.phase, HandPhase::Slide | HandPhase::External),
         None => r.step > summarise_from,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_summary_header_is_the_rows_field_names() {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(SummaryRow {
+            scene: "s".into(),
+            quantity: "q".into(),
+            estimator: "-".into(),
+            mean: 0.0,
+            rms: 0.0,
+            max: 0.0,
+            samples: 0,
+        })
+        .expect("serialises");
+        let text = String::from_utf8(w.into_inner().expect("bytes")).expect("utf-8");
+        assert_eq!(
+            text.lines().next(),
+            Some(SummaryRow::HEADER.join(",").as_str())
+        );
     }
 }

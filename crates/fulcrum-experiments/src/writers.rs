@@ -108,6 +108,11 @@ impl Columns {
         self.rows
     }
 
+    /// Columns.
+    pub fn width(&self) -> usize {
+        self.names.len()
+    }
+
     /// The names and the columns, in order.
     pub fn into_columns(self) -> Vec<(String, Column)> {
         self.names.into_iter().zip(self.columns).collect()
@@ -456,6 +461,26 @@ pub fn write_rows<T: serde::Serialize>(
     rows: &[T],
 ) -> Result<(), ExperimentError> {
     let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r).map_err(ExperimentError::csv(path))?;
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| ExperimentError::io(path)(e.into_error()))?;
+    write_atomically(path, &bytes)
+}
+
+/// [`write_rows`] with the `header` written even when there are no rows (a table with nothing in
+/// it is a header, never a 0-byte file). `header` must be `T`'s field names, in order.
+pub fn write_table<T: serde::Serialize>(
+    path: &std::path::Path,
+    header: &[&str],
+    rows: &[T],
+) -> Result<(), ExperimentError> {
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
+    w.write_record(header).map_err(ExperimentError::csv(path))?;
     for r in rows {
         w.serialize(r).map_err(ExperimentError::csv(path))?;
     }

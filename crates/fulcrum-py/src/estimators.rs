@@ -1,7 +1,7 @@
 //! The estimators on their own: `fulcrum.Ekf`, `fulcrum.DongLeastSquares`,
 //! `fulcrum.Refinement`, `fulcrum.tip_through_fulcrum`, and `fulcrum.estimate` over arrays.
 
-use crate::errors::{bad_argument, runtime};
+use crate::errors::bad_argument;
 use crate::models::extract_vec3;
 use crate::scene::toml_value;
 use fulcrum_estimation::{
@@ -113,7 +113,9 @@ impl PyEkf {
     #[pyo3(signature = (**kwargs))]
     fn new(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let config: EkfConfig = config_from(kwargs, "Ekf")?;
-        let ekf = FulcrumEkf::new(config.params()).map_err(|e| runtime(&e))?;
+        let ekf = config
+            .build()
+            .map_err(|e| PyValueError::new_err(format!("Ekf: {e}")))?;
         Ok(Self { ekf })
     }
 
@@ -166,7 +168,9 @@ impl PyDong {
     #[pyo3(signature = (**kwargs))]
     fn new(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let config: DongConfig = config_from(kwargs, "DongLeastSquares")?;
-        let dong = DongLeastSquares::new(config.params()).map_err(|e| runtime(&e))?;
+        let dong = config
+            .build()
+            .map_err(|e| PyValueError::new_err(format!("DongLeastSquares: {e}")))?;
         Ok(Self { dong })
     }
 
@@ -205,8 +209,13 @@ impl PyRefinement {
     #[pyo3(signature = (gain = FulcrumRefinement::DEFAULT_GAIN))]
     fn new(gain: f64) -> PyResult<Self> {
         Ok(Self {
-            r: FulcrumRefinement::new(gain)
-                .map_err(|e| bad_argument("gain", gain, &e.to_string()))?,
+            r: FulcrumRefinement::new(gain).map_err(|e| {
+                bad_argument(
+                    "gain",
+                    fulcrum_sim::scene::number_text(gain),
+                    e.requirement(),
+                )
+            })?,
         })
     }
 

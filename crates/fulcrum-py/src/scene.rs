@@ -2,7 +2,7 @@
 
 use crate::errors::{scene_error, scene_only_error};
 use fulcrum_sim::scene::{Scene, SceneError};
-use pyo3::exceptions::PyTypeError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyFloat, PyInt, PyString};
 use std::path::PathBuf;
@@ -22,7 +22,14 @@ pub(crate) fn toml_value(v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
         return Ok(toml::Value::Boolean(v.extract()?));
     }
     if v.is_instance_of::<PyInt>() {
-        return Ok(toml::Value::Integer(v.extract()?));
+        // TOML's integers are 64-bit signed: a larger one is a bad value, not an overflow.
+        return match v.extract::<i64>() {
+            Ok(i) => Ok(toml::Value::Integer(i)),
+            Err(_) => Err(PyValueError::new_err(format!(
+                "{} is invalid: it must be an integer in [-2^63, 2^63 - 1] (a TOML integer)",
+                v.str()?
+            ))),
+        };
     }
     if v.is_instance_of::<PyFloat>() {
         return Ok(toml::Value::Float(v.extract()?));
@@ -63,15 +70,7 @@ impl PyScene {
     /// resolve against its folder).
     #[staticmethod]
     fn from_toml(py: Python<'_>, text: &str, path: PathBuf) -> PyResult<Self> {
-        let mut scene: Scene = toml::from_str(text).map_err(|e| {
-            scene_only_error(
-                py,
-                &SceneError::Parse {
-                    path: path.clone(),
-                    message: e.to_string(),
-                },
-            )
-        })?;
+        let mut scene = Scene::parse(text, &path).map_err(|e| scene_only_error(py, &e))?;
         scene
             .resolve_files(&path)
             .map_err(|e| scene_only_error(py, &e))?;
@@ -85,11 +84,24 @@ impl PyScene {
     /// `estimators.dong.0.buffer_len`): the same paths and checks as `fulcrum sweep --set`. The
     /// scene is validated whole; on an error it is left unchanged.
     fn set(&mut self, py: Python<'_>, path: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
-        let v = toml_value(value)?;
+        let v = toml_value(value).map_err(|e| {
+            if e.is_instance_of::<PyValueError>(py) {
+                PyValueError::new_err(format!("{}: {path} = {}", self.path.display(), e.value(py)))
+            } else {
+                e
+            }
+        })?;
         self.scene = self
             .scene
             .with_values(&[(path, &v)], &self.path)
-            .map_err(|e| scene_only_error(py, &e))?;
+            .map_err(|e| match &e {
+                // A value of another type than the scene's (text for a number): a TypeError,
+                // with the CLI's message.
+                SceneError::Override { error, .. } if error.wrong_type => {
+                    PyTypeError::new_err(e.to_string())
+                }
+                _ => scene_only_error(py, &e),
+            })?;
         Ok(())
     }
 
@@ -141,13 +153,13 @@ impl PyScene {
     /// Control period, s.
     #[getter]
     fn dt(&self) -> f64 {
-        self.scene.dt
+        self.scene.dt.get()
     }
 
     /// Simulated duration of a run, s.
     #[getter]
     fn duration(&self) -> f64 {
-        self.scene.duration
+        self.scene.duration.get()
     }
 
     /// The scene's seed.

@@ -414,14 +414,12 @@ impl PyWorld {
         record: Option<PathBuf>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let mut state = self.lock()?;
-        let seconds = seconds.unwrap_or(state.scene.duration);
-        if !(seconds > 0.0 && seconds <= fulcrum_sim::scene::MAX_DURATION) {
-            return Err(bad_argument(
-                "seconds",
-                fulcrum_sim::scene::number_text(seconds),
-                "in (0, 1e7] s",
-            ));
-        }
+        let seconds = match seconds {
+            Some(s) => fulcrum_sim::scene::SimDuration::new(s)
+                .map_err(|e| bad_argument("seconds", e.value, e.requirement))?
+                .get(),
+            None => state.scene.duration.get(),
+        };
         let name = state.scene.name_or(&state.path);
         let mut recorder = match &record {
             Some(path) => {
@@ -451,6 +449,18 @@ impl PyWorld {
         };
         let interrupted = Arc::new(AtomicBool::new(false));
         let mut columns = StepColumns::new(&state.world);
+        // The columns stay in memory: refuse a run whose columns cannot be allocated with a
+        // MemoryError saying what it needs, before anything runs (not an abort halfway).
+        let steps = Runner::for_duration(&state.world, seconds).steps();
+        let bytes = columns.bytes_for(steps);
+        let allocatable = bytes.is_some_and(|b| Vec::<u8>::new().try_reserve_exact(b).is_ok());
+        if !allocatable {
+            return Err(pyo3::exceptions::PyMemoryError::new_err(format!(
+                "World.run(seconds={}): the {steps} steps' columns need {} GB in memory, more than can be allocated here; run shorter pieces (each run() continues the world), or record=… to a file",
+                fulcrum_sim::scene::number_text(seconds),
+                bytes.map_or("over 1e10".into(), |b| format!("{:.1}", b as f64 / 1e9)),
+            )));
+        }
         let mut guard = PythonGuard {
             errors: state.errors.clone(),
             interrupted: interrupted.clone(),

@@ -27,9 +27,8 @@ def test_load_get_set_and_round_trip(tmp_path):
     "path, value, field, needle",
     [
         ("body_wall.lateral.stiffnes", 1.0, "body_wall.lateral.stiffnes", "a path that exists"),
-        ("dt", math.nan, "dt", "finite"),
+        ("dt", math.nan, "dt", "dt = NaN is invalid: it must be in [1e-6, 0.1] s"),
         ("dt", 1e-300, "dt", "[1e-6, 0.1] s"),
-        ("estimators.dong.0.buffer_len", 2.5, "estimators.dong.0.buffer_len", "an integer"),
         ("estimators.dong.0.buffer_len", 2**40, "estimators.dong[0].buffer_len", "at most 1e9"),
         ("estimators.dong.0.buffer_len", 2_000_000, "estimators.dong[0].buffer_len", "2000000"),
     ],
@@ -46,10 +45,33 @@ def test_a_bad_value_is_a_scene_error_naming_file_field_and_value(path, value, f
     assert s.to_toml() == before, "a refused set leaves the scene unchanged"
 
 
-def test_a_wrong_type_is_a_type_error():
+def test_a_wrong_type_is_a_type_error_with_the_clis_words():
     s = fulcrum.Scene.load(SCENES / "circle.toml")
     with pytest.raises(TypeError):
         s.set("dt", [0.001])
+    with pytest.raises(TypeError, match=r"buffer_len = 2.5 is invalid: it must be an integer"):
+        s.set("estimators.dong.0.buffer_len", 2.5)
+    # Text is not a number, and the message shows it as text.
+    with pytest.raises(TypeError, match=r'stiffness = "2000" is invalid: it must be a number'):
+        s.set("body_wall.lateral.stiffness", "2000")
+
+
+def test_an_integer_beyond_tomls_is_a_value_error_naming_the_path():
+    s = fulcrum.Scene.load(SCENES / "circle.toml")
+    with pytest.raises(ValueError, match=r"seed = 9223372036854775808 is invalid: it must be an integer in"):
+        s.set("seed", 2**63)
+    s.set("seed", 2**63 - 1)
+    assert s.get("seed") == 2**63 - 1
+
+
+def test_estimator_parameters_are_value_errors_in_the_tables_words():
+    with pytest.raises(ValueError, match=r"angle_measurement_std_deg = -1 is invalid"):
+        fulcrum.Ekf(angle_measurement_std_deg=-1.0)
+    with pytest.raises(ValueError, match=r"buffer_len = 0 is invalid"):
+        fulcrum.DongLeastSquares(buffer_len=0)
+    with pytest.raises(ValueError) as e:
+        fulcrum.Refinement(gain=math.nan)
+    assert str(e.value) == "gain = NaN is invalid: it must be in (0, 1)", str(e.value)
 
 
 def test_the_message_is_the_clis(tmp_path, fulcrum_bin):

@@ -73,6 +73,17 @@ def test_run_arguments_are_checked():
             w.run(bad)
 
 
+def test_a_run_whose_columns_cannot_fit_in_memory_is_a_memory_error_before_it_starts():
+    # 1e7 s at 1 kHz: 1e10 steps, terabytes of columns. Refused at once, saying what it needs,
+    # and the world is untouched (no step taken).
+    w = fulcrum.World(fulcrum.Scene.load(SCENES / "circle.toml"))
+    with pytest.raises(MemoryError, match=r"1e7.*10000000000 steps.*GB"):
+        w.run(1e7)
+    assert w.steps == 0
+    w.run(0.01)
+    assert w.steps == 10
+
+
 class Exploding:
     """A body wall that returns an absurd force: the world must stop, not go on in NaN."""
 

@@ -9,6 +9,7 @@ use crate::arm::{Arm, ArmPose};
 use crate::error::{Fields, SceneError};
 use crate::haptics::joint_torques;
 use crate::motion::WristCircle;
+use crate::range::NonNegative;
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -19,10 +20,10 @@ use serde::{Deserialize, Serialize};
 pub struct ControllerSection {
     /// Wrist stiffness, N/m (default: 1500).
     #[serde(default = "default_kp")]
-    pub stiffness: f64,
+    pub stiffness: NonNegative,
     /// Wrist damping, N·s/m (default: 60).
     #[serde(default = "default_kd")]
-    pub damping: f64,
+    pub damping: NonNegative,
     /// Compensate gravity (default: true).
     #[serde(default = "default_true")]
     pub gravity_compensation: bool,
@@ -44,11 +45,11 @@ impl Default for ControllerSection {
     }
 }
 
-fn default_kp() -> f64 {
-    1500.0
+fn default_kp() -> NonNegative {
+    NonNegative::of(1500.0)
 }
-fn default_kd() -> f64 {
-    60.0
+fn default_kd() -> NonNegative {
+    NonNegative::of(60.0)
 }
 fn default_true() -> bool {
     true
@@ -57,8 +58,6 @@ fn default_true() -> bool {
 impl ControllerSection {
     /// Checks every value (`controller.…`).
     pub fn validate(&self, f: &Fields<'_>) -> Result<(), SceneError> {
-        f.non_negative("controller.stiffness", self.stiffness)?;
-        f.non_negative("controller.damping", self.damping)?;
         if let Some(target) = &self.target {
             target
                 .validate()
@@ -103,8 +102,8 @@ impl ControllerSection {
     ) -> WristController {
         WristController {
             target: self.target.clone(),
-            stiffness: self.stiffness,
-            damping: self.damping,
+            stiffness: self.stiffness.get(),
+            damping: self.damping.get(),
             gravity_compensation: self.gravity_compensation,
             gravity_world,
             torque_limits,

@@ -1,7 +1,8 @@
-//! The errors of a scene and the checks that make them: a leaf module (it imports nothing of
-//! the crate), so that every stage's section (`sensors`, `controller`, `haptics`, `agent`,
+//! The errors of a scene and the checks that make them: it imports only the range types (a
+//! leaf), so that every stage's section (`sensors`, `controller`, `haptics`, `agent`,
 //! `body_wall`, …) checks its own values with the same words, and the scene file composes them.
 
+pub use crate::range::number_text;
 use std::path::{Path, PathBuf};
 
 /// A scene that cannot be used: names the file, the field and the value.
@@ -82,16 +83,9 @@ pub struct OverrideError {
     pub value: String,
     /// What it must be.
     pub requirement: String,
-}
-
-/// A number as an error message shows it: plain when short, in scientific notation when it
-/// would print hundreds of digits.
-pub fn number_text(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && !(1e-4..1e7).contains(&v.abs()) {
-        format!("{v:e}")
-    } else {
-        v.to_string()
-    }
+    /// The value is of another type than the scene's there (a `TypeError` in Python), not out
+    /// of range or at no path.
+    pub wrong_type: bool,
 }
 
 /// The checks of one scene file's values: each failure a [`SceneError::Invalid`] naming the file,
@@ -121,24 +115,6 @@ impl<'a> Fields<'a> {
     /// [`Fields::invalid`] for a number, shown as [`number_text`] shows it.
     pub fn bad(&self, field: &str, value: f64, requirement: &'static str) -> SceneError {
         self.invalid(field, number_text(value), requirement)
-    }
-
-    /// Finite and > 0.
-    pub fn positive(&self, field: &str, v: f64) -> Result<(), SceneError> {
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(self.bad(field, v, "finite and > 0"))
-        }
-    }
-
-    /// Finite and ≥ 0.
-    pub fn non_negative(&self, field: &str, v: f64) -> Result<(), SceneError> {
-        if v.is_finite() && v >= 0.0 {
-            Ok(())
-        } else {
-            Err(self.bad(field, v, "finite and ≥ 0"))
-        }
     }
 
     /// Finite and in `[lo, hi]`.

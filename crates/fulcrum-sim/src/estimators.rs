@@ -128,6 +128,11 @@ impl Default for EkfConfig {
 }
 
 impl EkfConfig {
+    /// The filter; an error names the table's key, in its units (degrees for angles).
+    pub fn build(&self) -> Result<FulcrumEkf, ParamError> {
+        FulcrumEkf::new(self.params()).map_err(in_config_words)
+    }
+
     /// The estimation crate's parameters (degrees converted to radians).
     pub fn params(&self) -> EkfParams {
         EkfParams {
@@ -221,6 +226,11 @@ impl Default for DongConfig {
 }
 
 impl DongConfig {
+    /// The estimator; an error names the table's key, in its units (degrees for angles).
+    pub fn build(&self) -> Result<DongLeastSquares, ParamError> {
+        DongLeastSquares::new(self.params()).map_err(in_config_words)
+    }
+
     /// A refined Dong estimator with buffer size n and default thresholds.
     pub fn with_buffer(buffer_len: usize) -> Self {
         Self {
@@ -299,6 +309,35 @@ pub struct EstimatorConfigError {
     pub source: BankError,
 }
 
+/// A parameter error in the configuration's own words: an angle by the key written in the table
+/// (`angle_measurement_std_deg`), in degrees, not the estimator's radians.
+fn in_config_words(e: ParamError) -> ParamError {
+    const ANGLES: &[(&str, &str)] = &[
+        ("angle_measurement_std", "angle_measurement_std_deg"),
+        ("frame.max_deviation", "frame_max_deviation_deg"),
+        ("gate.min_rotation", "gate.min_rotation_deg"),
+        ("min_pair_angle", "min_pair_angle_deg"),
+    ];
+    match e {
+        ParamError::OutOfRange {
+            field,
+            value,
+            requirement,
+        } => match ANGLES.iter().find(|(internal, _)| *internal == field) {
+            Some((_, key)) => ParamError::OutOfRange {
+                field: key,
+                value: value.to_degrees(),
+                requirement: match requirement {
+                    "in (0, π/2) rad" => "in (0, 90)°",
+                    other => other,
+                },
+            },
+            None => e,
+        },
+        other => other,
+    }
+}
+
 /// Instrument length of a configuration that gives none, m: the paper's 40 cm instrument.
 pub const DEFAULT_INSTRUMENT_LENGTH: f64 = 0.4;
 
@@ -329,11 +368,11 @@ impl EstimatorsConfig {
         let wrap = |section: String| {
             move |e: ParamError| EstimatorConfigError {
                 section,
-                source: e.into(),
+                source: in_config_words(e).into(),
             }
         };
         if let Some(ekf) = &self.ekf {
-            let est = FulcrumEkf::new(ekf.params()).map_err(wrap("ekf".into()))?;
+            let est = ekf.build().map_err(wrap("ekf".into()))?;
             bank.add(ekf.label.clone(), Box::new(est), gain(ekf.refine))
                 .map_err(|source| EstimatorConfigError {
                     section: "ekf".into(),
@@ -342,7 +381,7 @@ impl EstimatorsConfig {
         }
         for (k, d) in self.dong.iter().enumerate() {
             let section = format!("dong[{k}]");
-            let est = DongLeastSquares::new(d.params()).map_err(wrap(section.clone()))?;
+            let est = d.build().map_err(wrap(section.clone()))?;
             bank.add(d.label(), Box::new(est), gain(d.refine))
                 .map_err(|source| EstimatorConfigError { section, source })?;
         }
@@ -405,10 +444,15 @@ mod tests {
         let c: EstimatorsConfig =
             toml::from_str("[ekf]\nangle_measurement_std_deg = -0.2\n").expect("parses");
         let err = chain(&c.build().expect_err("negative"));
+        // Named as written, in degrees: not the estimator's radians.
         assert!(
-            err.contains("[ekf]") && err.contains("angle_measurement_std"),
+            err.contains("[ekf]") && err.contains("angle_measurement_std_deg = -0.2"),
             "{err}"
         );
+        let c: EstimatorsConfig =
+            toml::from_str("[[ortmaier]]\nmin_pair_angle_deg = -3.0\n").expect("parses");
+        let err = chain(&c.build().expect_err("negative"));
+        assert!(err.contains("min_pair_angle_deg = -3"), "{err}");
         let err = toml::from_str::<EstimatorsConfig>("[ekf]\nbogus = 1\n")
             .expect_err("unknown key")
             .to_string();

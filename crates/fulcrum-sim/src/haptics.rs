@@ -14,6 +14,7 @@
 //! instrument goes deeper: the fulcrum effect that makes the wall hard to render.
 
 use crate::error::{Fields, SceneError};
+use crate::range::{NonNegative, Positive};
 use fulcrum_estimation::{EstimatorBank, TipSelector};
 use nalgebra::{Matrix3, Point3, Unit, Vector3};
 use serde::{Deserialize, Serialize};
@@ -26,16 +27,16 @@ use std::path::Path;
 pub struct VirtualWallSection {
     /// Depth of the plane below the incision (at t = 0) along the normal, m (default: 0.075).
     #[serde(default = "default_wall_depth")]
-    pub depth_below_incision: f64,
+    pub depth_below_incision: Positive,
     /// Normal of the plane, out of the forbidden side, world frame (default: [0, 0, 1]).
     #[serde(default = "default_wall_normal")]
     pub normal: [f64; 3],
     /// N/m (default: 2000, as in the paper).
     #[serde(default = "default_wall_stiffness")]
-    pub stiffness: f64,
+    pub stiffness: NonNegative,
     /// N·s/m on the estimated penetration rate (default: 0).
     #[serde(default)]
-    pub damping: f64,
+    pub damping: NonNegative,
     /// The tip estimate the wall is rendered at: `raw`, `filtered`, or an estimator label
     /// (`dong`, `dong+refined`, `ekf`, `ekf+refined`, …; default: `ekf+refined`).
     #[serde(default = "default_wall_tip")]
@@ -46,23 +47,23 @@ pub struct VirtualWallSection {
     pub lever_fulcrum: String,
     /// Shortest lever arm (wrist to fulcrum) rendered, m (default: 0.02).
     #[serde(default = "default_min_lever")]
-    pub min_lever_arm: f64,
+    pub min_lever_arm: Positive,
 }
 
-fn default_wall_depth() -> f64 {
-    0.075
+fn default_wall_depth() -> Positive {
+    Positive::of(0.075)
 }
 fn default_wall_normal() -> [f64; 3] {
     [0.0, 0.0, 1.0]
 }
-fn default_wall_stiffness() -> f64 {
-    2000.0
+fn default_wall_stiffness() -> NonNegative {
+    NonNegative::of(2000.0)
 }
 fn default_wall_tip() -> String {
     "ekf+refined".into()
 }
-fn default_min_lever() -> f64 {
-    0.02
+fn default_min_lever() -> Positive {
+    Positive::of(0.02)
 }
 
 impl Default for VirtualWallSection {
@@ -71,7 +72,7 @@ impl Default for VirtualWallSection {
             depth_below_incision: default_wall_depth(),
             normal: default_wall_normal(),
             stiffness: default_wall_stiffness(),
-            damping: 0.0,
+            damping: NonNegative::default(),
             tip: default_wall_tip(),
             lever_fulcrum: default_wall_tip(),
             min_lever_arm: default_min_lever(),
@@ -82,17 +83,11 @@ impl Default for VirtualWallSection {
 impl VirtualWallSection {
     /// Checks every value (`virtual_wall.…`).
     pub fn validate(&self, f: &Fields<'_>) -> Result<(), SceneError> {
-        f.positive(
-            "virtual_wall.depth_below_incision",
-            self.depth_below_incision,
-        )?;
         let n = Vector3::from(self.normal);
         if !(n.norm() > 0.0) || !n.iter().all(|v| v.is_finite()) {
             return Err(f.bad("virtual_wall.normal", n.norm(), "a finite non-zero vector"));
         }
-        f.non_negative("virtual_wall.stiffness", self.stiffness)?;
-        f.non_negative("virtual_wall.damping", self.damping)?;
-        f.positive("virtual_wall.min_lever_arm", self.min_lever_arm)
+        Ok(())
     }
 }
 
@@ -201,10 +196,10 @@ impl VirtualWallSection {
     pub fn wall(&self, incision0_world: &Point3<f64>) -> VirtualWall {
         let normal = Unit::new_normalize(Vector3::from(self.normal));
         VirtualWall {
-            point_world: incision0_world - normal.into_inner() * self.depth_below_incision,
+            point_world: incision0_world - normal.into_inner() * self.depth_below_incision.get(),
             normal_world: normal,
-            stiffness: self.stiffness,
-            damping: self.damping,
+            stiffness: self.stiffness.get(),
+            damping: self.damping.get(),
         }
     }
 
@@ -234,7 +229,7 @@ impl VirtualWallSection {
             wall: self.wall(incision0_world),
             tip,
             lever,
-            min_lever_arm: self.min_lever_arm,
+            min_lever_arm: self.min_lever_arm.get(),
             prev_depth: None,
             last_haptic_force_world: Vector3::zeros(),
         })

@@ -1,7 +1,8 @@
 //! # fulcrum-sim
 //!
 //! The simulation side of fulcrum: the scene file ([`scene`], composed of each stage's own
-//! section, with the errors and field checks of [`error`]), the world and its step ([`world`]:
+//! section, its numbers of range types checked as they are read ([`range`]), with the errors and
+//! field checks of [`error`]), the world and its step ([`world`]:
 //! incision, hand, controller and virtual wall, body wall, physics, sensors, estimators), the
 //! robot from its URDF ([`robot`], [`arm`]) on rapier ([`physics`]), the body-wall models and their
 //! registry ([`body_wall`]), the hands ([`agent`]), the haptic wall ([`haptics`]), the sensors
@@ -24,6 +25,7 @@ pub mod motion;
 pub mod overrides;
 pub mod palette;
 pub mod physics;
+pub mod range;
 pub mod robot;
 pub mod run;
 pub mod scene;

@@ -53,6 +53,7 @@ pub fn parse_assignment(arg: &str) -> Result<(String, Vec<toml::Value>), Overrid
             field: "--set".into(),
             value: shown(),
             requirement: "PATH=VALUE[,VALUE…], e.g. body_wall.lateral.stiffness=500,1000".into(),
+            wrong_type: false,
         });
     };
     let path = path.trim();
@@ -61,6 +62,7 @@ pub fn parse_assignment(arg: &str) -> Result<(String, Vec<toml::Value>), Overrid
             field: "--set".into(),
             value: shown(),
             requirement: "a path and at least one value".into(),
+            wrong_type: false,
         });
     }
     let count = values.split(',').count();
@@ -72,6 +74,7 @@ pub fn parse_assignment(arg: &str) -> Result<(String, Vec<toml::Value>), Overrid
                 path.chars().take(80).collect::<String>()
             ),
             requirement: "at most 1000000 values per parameter".into(),
+            wrong_type: false,
         });
     }
     let values = values.split(',').map(|v| parse_value(v.trim())).collect();
@@ -92,6 +95,7 @@ pub fn set_path(
         field: prefix.to_owned(),
         value: value_text(value),
         requirement: "a path that exists in the scene (optional sections must be written in the scene to be set)".into(),
+        wrong_type: false,
     }
     };
     if path.split('.').count() > MAX_PATH_PARTS {
@@ -99,6 +103,7 @@ pub fn set_path(
             field: path.chars().take(80).collect(),
             value: value_text(value),
             requirement: format!("a path of at most {MAX_PATH_PARTS} parts"),
+            wrong_type: false,
         });
     }
     let mut node = root;
@@ -130,7 +135,12 @@ pub fn set_path(
         (old, new) => {
             return Err(OverrideError {
                 field: path.to_owned(),
-                value: value_text(new),
+                // Text is shown quoted: `"2000"` is not the number 2000.
+                value: match new {
+                    toml::Value::String(s) => format!("{s:?}"),
+                    other => value_text(other),
+                },
+                wrong_type: true,
                 requirement: match old {
                     toml::Value::Integer(_) => "an integer, like the scene's value",
                     toml::Value::Float(_) => "a number, like the scene's value",
@@ -166,16 +176,20 @@ impl Scene {
                 error: e,
             })?;
         }
-        let mut scene: Scene = tree.try_into().map_err(|e: toml::de::Error| {
-            let at = values
-                .iter()
-                .map(|(p, v)| format!("{p} = {}", value_text(v)))
-                .collect::<Vec<_>>()
-                .join(", ");
-            SceneError::Parse {
-                path: file.to_owned(),
-                message: format!("at {at}: {e}"),
+        let mut scene = Scene::from_value(tree, file).map_err(|e| match e {
+            // A type the scene does not take there: say which assignment made it.
+            SceneError::Parse { path, message } => {
+                let at = values
+                    .iter()
+                    .map(|(p, v)| format!("{p} = {}", value_text(v)))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                SceneError::Parse {
+                    path,
+                    message: format!("at {at}: {message}"),
+                }
             }
+            other => other,
         })?;
         scene.resolve_files(file)?;
         scene.validate(file)?;

@@ -3,7 +3,7 @@
 //! target, the haptic virtual wall, the comanipulating hand, the estimators, duration and seed. Unknown keys are rejected; every value is checked
 //! before anything runs, and an error names the file, the field and the value.
 
-pub use crate::agent::AgentSection;
+pub use crate::agent::{AgentSection, LiveSection, ReplaySection, ScriptedSection};
 pub use crate::body_wall::{BodyWallSection, InclinationSection, LateralModel};
 pub use crate::controller::ControllerSection;
 pub use crate::error::{Fields, SceneError, number_text};
@@ -11,6 +11,8 @@ use crate::estimators::EstimatorsConfig;
 pub use crate::expect::Expectation;
 pub use crate::haptics::VirtualWallSection;
 use crate::motion::IncisionMotion;
+use crate::range::{FieldError, OutOfRange, located};
+pub use crate::range::{NonNegative, Positive, SimDuration, Substeps, TimeStep};
 pub use crate::sensors::SensorsSection;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -25,15 +27,15 @@ pub struct Scene {
     #[serde(default)]
     pub name: Option<String>,
     /// Simulated time, s.
-    pub duration: f64,
+    pub duration: SimDuration,
     /// Control, sensor and estimator period, s (default: 0.001).
     #[serde(default = "default_dt")]
-    pub dt: f64,
+    pub dt: TimeStep,
     /// Physics substeps per control step: the body wall is re-anchored and recomputed on each
     /// (default: 1; the wall's stiff linear part is implicit, so one is stable; 4 make the energy
     /// of a passive system strictly monotone step to step, at about 4× the cost).
     #[serde(default = "default_substeps")]
-    pub physics_substeps: usize,
+    pub physics_substeps: Substeps,
     /// Seed of every noise source (default: 0).
     #[serde(default)]
     pub seed: u64,
@@ -70,11 +72,11 @@ pub struct Scene {
     pub expect: Vec<Expectation>,
 }
 
-fn default_dt() -> f64 {
-    1e-3
+fn default_dt() -> TimeStep {
+    TimeStep::of(1e-3)
 }
-fn default_substeps() -> usize {
-    1
+fn default_substeps() -> Substeps {
+    Substeps::of(1)
 }
 fn default_gravity() -> [f64; 3] {
     [0.0, 0.0, -9.81]
@@ -103,23 +105,23 @@ pub struct RobotSection {
     pub instrument_axis: [f64; 3],
     /// Wrist point to tip, m (default: 0.4).
     #[serde(default = "default_length")]
-    pub instrument_length: f64,
+    pub instrument_length: Positive,
     /// Torque limit of each actuated joint, N·m (default: the URDF's effort limits).
     #[serde(default)]
-    pub torque_limits: Option<Vec<f64>>,
+    pub torque_limits: Option<Vec<Positive>>,
     /// Viscous damping of each wrist joint, N·m·s/rad (default: the URDF's `<dynamics>`).
     #[serde(default)]
-    pub wrist_damping: Option<Vec<f64>>,
+    pub wrist_damping: Option<Vec<NonNegative>>,
     /// Dry friction of each wrist joint, N·m (default: the URDF's `<dynamics>`).
     #[serde(default)]
-    pub wrist_friction: Option<Vec<f64>>,
+    pub wrist_friction: Option<Vec<NonNegative>>,
 }
 
 fn default_axis() -> [f64; 3] {
     [0.0, 0.0, -1.0]
 }
-fn default_length() -> f64 {
-    0.4
+fn default_length() -> Positive {
+    Positive::of(0.4)
 }
 
 /// `[start]`.
@@ -158,13 +160,36 @@ impl Scene {
             path: path.to_owned(),
             message: e.to_string(),
         })?;
-        let mut scene: Scene = toml::from_str(&text).map_err(|e| SceneError::Parse {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
+        let mut scene = Scene::parse(&text, path)?;
         scene.resolve_files(path)?;
         scene.validate(path)?;
         Ok((scene, text))
+    }
+
+    /// A scene from its TOML text, not yet validated as a whole (`path` is the file, for
+    /// messages). A value out of its field's range is a [`SceneError::Invalid`] naming the dotted
+    /// field, as [`Scene::validate`]'s are.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, SceneError> {
+        let document = toml::Deserializer::parse(text).map_err(|e| SceneError::Parse {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        serde_path_to_error::deserialize(document).map_err(|e| {
+            let line = e
+                .inner()
+                .span()
+                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            field_error(
+                path,
+                FieldError::decode(e.path(), e.inner().message()),
+                line,
+            )
+        })
+    }
+
+    /// A scene from a TOML tree (a scene with values set by path), not yet validated as a whole.
+    pub fn from_value(tree: toml::Value, path: &Path) -> Result<Self, SceneError> {
+        located(tree).map_err(|e| field_error(path, e, None))
     }
 
     /// Reads the files the scene refers to besides its URDF (a table wall's curve), relative to
@@ -225,58 +250,39 @@ impl Scene {
                 });
             }
         }
-        fields.within("dt", self.dt, 1e-6, 0.1, "in [1e-6, 0.1] s")?;
-        fields.within(
-            "duration",
-            self.duration,
-            1e-9,
-            MAX_DURATION,
-            "in (0, 1e7] s",
-        )?;
-        if self.duration / self.dt > MAX_STEPS {
+        // dt, duration, substeps, lengths and limits are range types, checked as they are read;
+        // what is left are the checks across fields.
+        let steps = self.duration.get() / self.dt.get();
+        if steps > MAX_STEPS {
             return Err(SceneError::Invalid {
                 path: path.to_owned(),
                 field: "duration / dt".into(),
-                value: format!("{} steps", number_text(self.duration / self.dt)),
+                value: format!("{} steps", number_text(steps)),
                 requirement: "at most 1e10 steps",
             });
         }
-        if !(1..=MAX_SUBSTEPS).contains(&self.physics_substeps) {
-            return Err(fields.bad(
-                "physics_substeps",
-                self.physics_substeps as f64,
-                "in [1, 1000]",
-            ));
-        }
         let g = Vector3::from(self.gravity).norm();
         fields.within("gravity", g, 0.0, 100.0, "a vector of at most 100 m/s²")?;
-        fields.positive("robot.instrument_length", self.robot.instrument_length)?;
         if Vector3::from(self.robot.instrument_axis).norm() == 0.0 {
             return Err(fields.bad("robot.instrument_axis", 0.0, "a non-zero vector"));
         }
-        if let Some(l) = &self.robot.torque_limits {
-            if l.len() != self.robot.actuated.len() {
-                return Err(fields.bad(
-                    "robot.torque_limits",
-                    l.len() as f64,
-                    "one per actuated joint",
-                ));
-            }
-            for (k, v) in l.iter().enumerate() {
-                fields.positive(&format!("robot.torque_limits[{k}]"), *v)?;
-            }
+        if let Some(l) = &self.robot.torque_limits
+            && l.len() != self.robot.actuated.len()
+        {
+            return Err(fields.bad(
+                "robot.torque_limits",
+                l.len() as f64,
+                "one per actuated joint",
+            ));
         }
         for (field, values) in [
             ("robot.wrist_damping", &self.robot.wrist_damping),
             ("robot.wrist_friction", &self.robot.wrist_friction),
         ] {
-            if let Some(d) = values {
-                if d.len() != self.robot.wrist.len() {
-                    return Err(fields.bad(field, d.len() as f64, "one per wrist joint"));
-                }
-                for (k, v) in d.iter().enumerate() {
-                    fields.non_negative(&format!("{field}[{k}]"), *v)?;
-                }
+            if let Some(d) = values
+                && d.len() != self.robot.wrist.len()
+            {
+                return Err(fields.bad(field, d.len() as f64, "one per wrist joint"));
             }
         }
         self.incision
@@ -293,10 +299,9 @@ impl Scene {
             .map_err(|(field, e)| SceneError::Invalid {
                 path: path.to_owned(),
                 field,
-                value: e.value.to_string(),
+                value: number_text(e.value),
                 requirement: e.requirement,
             })?;
-        self.sensors.validate(&fields)?;
         self.controller.validate(&fields)?;
         if let Some(w) = &self.start.wrist_world
             && !w.iter().all(|v| v.is_finite())
@@ -307,7 +312,7 @@ impl Scene {
             w.validate(&fields)?;
         }
         if let Some(agent) = &self.agent {
-            if matches!(agent, AgentSection::Scripted { .. }) && self.virtual_wall.is_none() {
+            if matches!(agent, AgentSection::Scripted(_)) && self.virtual_wall.is_none() {
                 return Err(fields.invalid(
                     "agent.kind",
                     "\"scripted\"".into(),
@@ -350,7 +355,7 @@ impl Scene {
             virtual_wall: self.virtual_wall.is_some(),
             hand: self.agent.is_some(),
             target: self.controller.target.is_some(),
-            duration: self.duration,
+            duration: self.duration.get(),
         };
         let mut ids = std::collections::BTreeMap::new();
         for (k, e) in self.expect.iter().enumerate() {
@@ -377,7 +382,7 @@ impl Scene {
         &self,
         path: &Path,
     ) -> Result<fulcrum_estimation::EstimatorBank, SceneError> {
-        let length = self.robot.instrument_length;
+        let length = self.robot.instrument_length.get();
         if let Some(l) = self.estimators.instrument_length
             && l != length
         {
@@ -412,12 +417,37 @@ impl Scene {
     }
 }
 
-/// The longest scene, s (about four months simulated).
+/// A field that could not be read: out of its range ([`SceneError::Invalid`]), or of the wrong
+/// type, unknown, missing ([`SceneError::Parse`], with the line when the parser knows it).
+fn field_error(path: &Path, e: FieldError, line: Option<usize>) -> SceneError {
+    match OutOfRange::decode(&e.message) {
+        Some(r) => SceneError::Invalid {
+            path: path.to_owned(),
+            field: e.field,
+            value: r.value,
+            requirement: r.requirement,
+        },
+        None => {
+            let at = match (e.field.is_empty(), line) {
+                (true, Some(l)) => format!("line {l}: "),
+                (false, Some(l)) => format!("{} (line {l}): ", e.field),
+                (false, None) => format!("{}: ", e.field),
+                (true, None) => String::new(),
+            };
+            SceneError::Parse {
+                path: path.to_owned(),
+                message: format!("{at}{}", e.message),
+            }
+        }
+    }
+}
+
+/// The longest scene, s (about four months simulated; [`SimDuration`]'s range).
 pub const MAX_DURATION: f64 = 1e7;
 /// The most steps a scene may ask for.
 pub const MAX_STEPS: f64 = 1e10;
 /// The most physics substeps per control step.
-pub const MAX_SUBSTEPS: usize = 1000;
+pub const MAX_SUBSTEPS: usize = Substeps::MAX;
 /// The largest magnitude of any number in a scene: no quantity here (m, s, N, N/m, Hz, counts)
 /// comes near it, so a larger one is a typo or an attack, not a setting.
 pub const MAX_MAGNITUDE: f64 = 1e9;

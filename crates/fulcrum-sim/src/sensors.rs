@@ -1,7 +1,7 @@
 //! Orientation sensor models of the kinematic experiments (Sec. V-A to V-C): the true instrument
 //! direction, perturbed by isotropic Gaussian noise, quantized, or dropped.
 
-use crate::error::{Fields, SceneError};
+use crate::range::{NonNegative, Probability};
 use fulcrum_estimation::frame_centred_on;
 use nalgebra::{Unit, Vector3};
 use rand::{Rng, RngExt};
@@ -164,60 +164,38 @@ pub struct JointSensors {
 #[serde(deny_unknown_fields, default)]
 pub struct SensorsSection {
     /// Encoder resolution of the actuated joints, degrees (default: 0.001, µm at the wrist).
-    pub encoder_resolution_deg: f64,
+    pub encoder_resolution_deg: NonNegative,
     /// Gaussian noise on the actuated joints, degrees (default: 0).
-    pub encoder_noise_std_deg: f64,
+    pub encoder_noise_std_deg: NonNegative,
     /// Gaussian noise on each wrist potentiometer, degrees (default: 0.2, as the paper measured).
-    pub wrist_noise_std_deg: f64,
+    pub wrist_noise_std_deg: NonNegative,
     /// Quantization step of the potentiometers, degrees (default: 0).
-    pub wrist_quantization_deg: f64,
+    pub wrist_quantization_deg: NonNegative,
     /// Probability that a whole sample is lost (default: 0).
-    pub dropout_probability: f64,
+    pub dropout_probability: Probability,
 }
 
 impl Default for SensorsSection {
     fn default() -> Self {
         Self {
-            encoder_resolution_deg: 0.001,
-            encoder_noise_std_deg: 0.0,
-            wrist_noise_std_deg: 0.2,
-            wrist_quantization_deg: 0.0,
-            dropout_probability: 0.0,
+            encoder_resolution_deg: NonNegative::of(0.001),
+            encoder_noise_std_deg: NonNegative::of(0.0),
+            wrist_noise_std_deg: NonNegative::of(0.2),
+            wrist_quantization_deg: NonNegative::of(0.0),
+            dropout_probability: Probability::of(0.0),
         }
     }
 }
 
 impl SensorsSection {
-    /// Checks every value (`sensors.…`).
-    pub fn validate(&self, f: &Fields<'_>) -> Result<(), SceneError> {
-        f.non_negative(
-            "sensors.encoder_resolution_deg",
-            self.encoder_resolution_deg,
-        )?;
-        f.non_negative("sensors.encoder_noise_std_deg", self.encoder_noise_std_deg)?;
-        f.non_negative("sensors.wrist_noise_std_deg", self.wrist_noise_std_deg)?;
-        f.non_negative(
-            "sensors.wrist_quantization_deg",
-            self.wrist_quantization_deg,
-        )?;
-        if !(0.0..1.0).contains(&self.dropout_probability) {
-            return Err(f.bad(
-                "sensors.dropout_probability",
-                self.dropout_probability,
-                "in [0, 1)",
-            ));
-        }
-        Ok(())
-    }
-
     /// The sensor model (degrees of the scene converted to radians).
     pub fn build(&self) -> JointSensors {
         JointSensors {
-            encoder_resolution: self.encoder_resolution_deg.to_radians(),
-            encoder_noise_std: self.encoder_noise_std_deg.to_radians(),
-            wrist_noise_std: self.wrist_noise_std_deg.to_radians(),
-            wrist_quantization: self.wrist_quantization_deg.to_radians(),
-            dropout_probability: self.dropout_probability,
+            encoder_resolution: self.encoder_resolution_deg.get().to_radians(),
+            encoder_noise_std: self.encoder_noise_std_deg.get().to_radians(),
+            wrist_noise_std: self.wrist_noise_std_deg.get().to_radians(),
+            wrist_quantization: self.wrist_quantization_deg.get().to_radians(),
+            dropout_probability: self.dropout_probability.get(),
         }
     }
 }

@@ -239,7 +239,7 @@ fn scene_arm(scene: &Scene, scene_path: &Path) -> Result<(Arm, std::path::PathBu
         &r.actuated,
         &r.wrist,
         Vector3::from(r.instrument_axis),
-        r.instrument_length,
+        r.instrument_length.get(),
     )
     .map_err(in_scene(scene_path, "robot.actuated / robot.wrist"))?;
     if arm.actuated.len() != 3 {
@@ -274,7 +274,7 @@ fn start_wrist(
     incision0: &Point3<f64>,
     wall: Option<&VirtualWall>,
 ) -> Result<Point3<f64>, SceneError> {
-    let length = scene.robot.instrument_length;
+    let length = scene.robot.instrument_length.get();
     match (
         &scene.start.wrist_world,
         &scene.controller.target,
@@ -338,7 +338,7 @@ fn scene_physics(
     }
     if let Some(wd) = &r.wrist_damping {
         for (&d, &c) in arm.wrist.iter().zip(wd) {
-            damping[d] = c;
+            damping[d] = c.get();
         }
     }
     let mut friction: Vec<f64> = (0..arm.chain.dof())
@@ -346,7 +346,7 @@ fn scene_physics(
         .collect();
     if let Some(wf) = &r.wrist_friction {
         for (&d, &f) in arm.wrist.iter().zip(wf) {
-            friction[d] = f;
+            friction[d] = f.get();
         }
     }
     Ok(PhysicsRobot::load(
@@ -357,7 +357,7 @@ fn scene_physics(
             q0,
             damping: &damping,
             friction: &friction,
-            dt: scene.dt / scene.physics_substeps as f64,
+            dt: scene.dt.get() / scene.physics_substeps.get() as f64,
             gravity_world: Vector3::from(scene.gravity),
         },
     )?)
@@ -394,7 +394,7 @@ impl World {
         scene.validate(scene_path)?;
         let (arm, urdf) = scene_arm(scene, scene_path)?;
         let torque_limits = match &scene.robot.torque_limits {
-            Some(l) => l.clone(),
+            Some(l) => l.iter().map(|v| v.get()).collect(),
             None => arm
                 .actuated
                 .iter()
@@ -419,7 +419,8 @@ impl World {
             Some(model) => model,
             None => scene.body_wall.build(dir0),
         };
-        let implicit = body_wall.implicit_lateral(scene.dt / scene.physics_substeps as f64);
+        let implicit =
+            body_wall.implicit_lateral(scene.dt.get() / scene.physics_substeps.get() as f64);
         physics.add_trocar(
             &incision0,
             arm.chain.links.len() - 1,
@@ -438,7 +439,7 @@ impl World {
                 wall: wall.as_ref().map(WallRenderer::wall),
                 incision0_world: incision0,
                 instrument_length: arm.instrument_length,
-                dt: scene.dt,
+                dt: scene.dt.get(),
                 seed: scene.seed,
             })?),
             (None, None) => None,
@@ -471,8 +472,8 @@ impl World {
             sensors: scene.sensors.build(),
             bank,
             rng: ChaCha8Rng::seed_from_u64(scene.seed),
-            dt: scene.dt,
-            substeps: scene.physics_substeps,
+            dt: scene.dt.get(),
+            substeps: scene.physics_substeps.get(),
             step: 0,
             q_true,
             pose_true,

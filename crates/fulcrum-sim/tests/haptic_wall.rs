@@ -2,7 +2,8 @@
 
 use fulcrum_sim::agent::{HandAgent as _, Impedance, LiveHand, Perception, StopReason};
 use fulcrum_sim::arm::ArmPose;
-use fulcrum_sim::scene::{AgentSection, Scene};
+use fulcrum_sim::range::{NonNegative, Timeout};
+use fulcrum_sim::scene::{AgentSection, LiveSection, Scene};
 use fulcrum_sim::world::World;
 use nalgebra::{Matrix3, Point3, Vector3};
 use std::net::UdpSocket;
@@ -22,9 +23,9 @@ fn wall_force_lever_and_joint_torques_match_a_hand_computation() {
     // The wall alone: no hand, no damping, no gravity compensation, noiseless sensors; the
     // wrist placed so that the tilted instrument's tip is ≈ 4.9 mm inside the wall.
     scene.agent = None;
-    scene.controller.damping = 0.0;
+    scene.controller.damping = NonNegative::of(0.0);
     scene.controller.gravity_compensation = false;
-    scene.sensors.wrist_noise_std_deg = 0.0;
+    scene.sensors.wrist_noise_std_deg = NonNegative::of(0.0);
     scene.start.wrist_world = Some([0.0, -0.1, 0.3]);
     let mut world = World::new(&scene, &path).expect("world");
     let r1 = world.step();
@@ -114,8 +115,8 @@ fn scene_errors_name_the_wall_fields() {
     assert!(e.contains("agent.kind"), "{e}");
     // The subject's values are checked once, where the hand is built, with the field's name.
     let mut scene = Scene::load(&path).expect("loads");
-    if let Some(AgentSection::Scripted { subject, .. }) = scene.agent.as_mut() {
-        subject.stiffness = 0.0;
+    if let Some(AgentSection::Scripted(scripted)) = scene.agent.as_mut() {
+        scripted.subject.stiffness = 0.0;
     }
     let e = World::new(&scene, &path)
         .err()
@@ -238,14 +239,12 @@ fn a_live_scene_runs_until_the_stream_goes_quiet() {
         .port();
     let path = scene_path("haptic-wall.toml");
     let mut scene = Scene::load(&path).expect("loads");
-    scene.agent = Some(AgentSection::Live {
+    scene.agent = Some(AgentSection::Live(LiveSection {
         address: format!("127.0.0.1:{port}"),
-        stiffness: 400.0,
-        damping: 20.0,
-        stale_after: 0.2,
-        wait_first: 5.0,
-        max_force: 200.0,
-    });
+        stale_after: Timeout::of(0.2),
+        wait_first: Timeout::of(5.0),
+        ..LiveSection::default()
+    }));
     let mut world = World::new(&scene, &path).expect("world");
     let sender = std::thread::spawn(move || {
         let s = UdpSocket::bind("127.0.0.1:0").expect("bind");

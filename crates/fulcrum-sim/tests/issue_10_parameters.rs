@@ -15,7 +15,7 @@ fn circle() -> (Scene, PathBuf) {
 #[test]
 fn the_tips_use_the_robots_instrument_length() {
     let (mut s, p) = circle();
-    s.robot.instrument_length = 0.3;
+    s.robot.instrument_length = fulcrum_sim::range::Positive::of(0.3);
     let mut world = World::new(&s, &p).expect("builds");
     assert_eq!(world.estimators().instrument_length(), 0.3);
     let r = world.step();

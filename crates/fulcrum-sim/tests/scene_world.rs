@@ -5,6 +5,7 @@ use fulcrum_sim::body_wall::{
     QuasiLinearViscoelastic,
 };
 use fulcrum_sim::motion::{IncisionMotion, WristCircle};
+use fulcrum_sim::range::{NonNegative, Substeps};
 use fulcrum_sim::scene::{LateralModel, Scene};
 use fulcrum_sim::world::World;
 use nalgebra::Vector3;
@@ -45,8 +46,8 @@ fn static_pivot_the_wall_balances_the_instruments_weight_about_the_passive_wrist
     s.body_wall.axial_friction = None;
     // The wrist bearings' dry friction (0.5 mN·m, ≈ 1 % of the moment) would take part in the
     // balance: the closed form is for a frictionless wrist.
-    s.robot.wrist_friction = Some(vec![0.0; 3]);
-    s.sensors.wrist_noise_std_deg = 0.0;
+    s.robot.wrist_friction = Some(vec![NonNegative::of(0.0); 3]);
+    s.sensors.wrist_noise_std_deg = NonNegative::of(0.0);
     let k = 2000.0;
     s.body_wall.lateral = LateralModel::Linear(LinearSpringDamper {
         stiffness: k,
@@ -104,10 +105,10 @@ fn energy_only_decays_with(
     let (mut s, p) = circle();
     s = held(s);
     s.gravity = [0.0; 3];
-    s.controller.stiffness = 0.0;
-    s.controller.damping = 0.0;
+    s.controller.stiffness = NonNegative::of(0.0);
+    s.controller.damping = NonNegative::of(0.0);
     s.controller.gravity_compensation = false;
-    s.physics_substeps = substeps;
+    s.physics_substeps = Substeps::new(substeps as i64).expect("a substep count");
     s.body_wall.axial_friction = None;
     s.body_wall.lateral = lateral;
     s.body_wall.anisotropy = anisotropy;

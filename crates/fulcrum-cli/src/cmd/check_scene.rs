@@ -31,7 +31,7 @@ impl HandAgent for NotListening {
 pub fn check_scene(args: CheckSceneArgs) -> Result<()> {
     let scene = Scene::load(&args.scene)?;
     scene.validate_expectations(&args.scene)?;
-    let live = matches!(scene.agent, Some(AgentSection::Live { .. }));
+    let live = matches!(scene.agent, Some(AgentSection::Live(_)));
     let mut builder = World::builder(&scene, &args.scene);
     if live {
         // The live section itself (address, timeouts, max force) is checked by `Scene::load`.

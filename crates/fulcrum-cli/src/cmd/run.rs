@@ -55,11 +55,11 @@ pub fn run(args: RunArgs) -> Result<()> {
     // No output may replace the scene, its URDF or a replayed hand's recording (a replay of
     // `out/<name>-hand.csv` into `out` would truncate it before reading it).
     let replayed = match &scene.agent {
-        Some(fulcrum_sim::scene::AgentSection::Replay { file, .. }) => Some(
+        Some(fulcrum_sim::scene::AgentSection::Replay(r)) => Some(
             args.scene
                 .parent()
                 .unwrap_or(std::path::Path::new("."))
-                .join(file),
+                .join(&r.file),
         ),
         _ => None,
     };
@@ -170,6 +170,9 @@ pub fn run(args: RunArgs) -> Result<()> {
             r.rms * scale,
             r.max * scale
         );
+    }
+    if summary.rows.is_empty() {
+        outln!("(no step reached the summary's window: the summary CSV holds its header only)");
     }
     if interrupted.load(Ordering::SeqCst) {
         outln!(

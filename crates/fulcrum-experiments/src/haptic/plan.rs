@@ -175,14 +175,14 @@ impl HapticParams {
             ));
         }
         let scene = Scene::load(&self.scene).map_err(|e| ExperimentError::Scene(e.into()))?;
-        let Some(AgentSection::Scripted { subject, stop, .. }) = &scene.agent else {
+        let Some(AgentSection::Scripted(scripted)) = &scene.agent else {
             return Err(ExperimentError::param(
                 &format!("{}: agent.kind", self.scene.display()),
                 "not scripted",
                 "a scene with a scripted [agent] and a [virtual_wall]",
             ));
         };
-        let (subject, stop) = (*subject, *stop);
+        let (subject, stop) = (scripted.subject, scripted.stop);
         // Every tip label must name a tip of the scene's bank: check by building one world.
         let bank = scene.estimators.build()?;
         for t in &self.tips {
@@ -205,9 +205,9 @@ pub(crate) fn trial_scene(base: &Scene, trial: &Trial, draw: &SubjectDraw) -> Sc
     if let Some(w) = scene.virtual_wall.as_mut() {
         w.tip = trial.tip.clone();
     }
-    if let Some(AgentSection::Scripted { subject, stop, .. }) = scene.agent.as_mut() {
-        *subject = draw.subject;
-        *stop = draw.stop;
+    if let Some(AgentSection::Scripted(scripted)) = scene.agent.as_mut() {
+        scripted.subject = draw.subject;
+        scripted.stop = draw.stop;
     }
     scene
 }

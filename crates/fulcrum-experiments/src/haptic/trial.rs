@@ -127,8 +127,9 @@ pub(crate) fn run_trial(
     if let Some(rec) = recorder.as_mut() {
         observers.push(rec);
     }
-    let outcome = Runner::for_duration(&world, scene.duration).run(&mut world, &mut observers)?;
-    crate::error::check_diverged(&trial_name(trial), &outcome, scene.dt)?;
+    let outcome =
+        Runner::for_duration(&world, scene.duration.get()).run(&mut world, &mut observers)?;
+    crate::error::check_diverged(&trial_name(trial), &outcome, scene.dt.get())?;
     let stop = outcome.hand_stop().map(|(r, _)| r);
     let TrialObserver {
         tracker,
@@ -162,7 +163,7 @@ pub(crate) fn run_trial(
             Some(StopReason::Unsafe { value, .. }) => value,
             _ => f64::NAN,
         },
-        slide_time_s: slide_steps as f64 * scene.dt,
+        slide_time_s: slide_steps as f64 * scene.dt.get(),
         distance_m: tracker.distance().unwrap_or(0.0),
         penetration_mean_m: if n > 0 { sum / n as f64 } else { f64::NAN },
         penetration_max_m: if n > 0 { max } else { f64::NAN },

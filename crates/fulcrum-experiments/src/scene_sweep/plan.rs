@@ -60,22 +60,37 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
             "in [1, 1000000]",
         ));
     }
-    if let Some(d) = spec.duration
-        && !(d > 0.0 && d <= fulcrum_sim::scene::MAX_DURATION)
-    {
-        return Err(ExperimentError::param(
-            "--duration",
-            fulcrum_sim::scene::number_text(d),
-            "in (0, 1e7] s",
-        ));
+    if let Some(d) = spec.duration {
+        fulcrum_sim::scene::SimDuration::new(d)
+            .map_err(|e| ExperimentError::param("--duration", e.value, e.requirement))?;
     }
     let mut names = BTreeSet::new();
     for p in &spec.set {
         if p.values.is_empty() {
             return Err(ExperimentError::param(&p.path, "[]", "at least one value"));
         }
+        let flag = if p.labels.is_some() {
+            "--set-file"
+        } else {
+            "--set"
+        };
         if !names.insert(&p.path) {
-            return Err(ExperimentError::param("--set", &p.path, "each path once"));
+            return Err(ExperimentError::param(
+                flag,
+                &p.path,
+                "each path once (given twice, by --set or --set-file)",
+            ));
+        }
+        // A value given twice would make two points of one: their runs pooled as extra seeds.
+        let mut seen = BTreeSet::new();
+        for (k, v) in p.values.iter().enumerate() {
+            if !seen.insert(v.to_string()) {
+                return Err(ExperimentError::param(
+                    flag,
+                    format!("{}={}", p.path, p.label(k)),
+                    "distinct values (this one is given twice)",
+                ));
+            }
         }
     }
     let base = Scene::load(&spec.scene).map_err(|e| ExperimentError::Scene(e.into()))?;

@@ -294,7 +294,7 @@ impl TaskEnv {
                 requirement: "a scene with a [virtual_wall] for HapticWall".into(),
             });
         }
-        if cfg.scripted && !matches!(scene.agent, Some(AgentSection::Scripted { .. })) {
+        if cfg.scripted && !matches!(scene.agent, Some(AgentSection::Scripted(_))) {
             return Err(TaskError::Argument {
                 field: "scripted",
                 value: "True".into(),
@@ -302,7 +302,7 @@ impl TaskEnv {
             });
         }
         let (subject, criterion) = match &scene.agent {
-            Some(AgentSection::Scripted { subject, stop, .. }) => (*subject, *stop),
+            Some(AgentSection::Scripted(s)) => (s.subject, s.stop),
             _ => (Subject::default(), StopCriterion::default()),
         };
         let hand = Impedance {
@@ -407,7 +407,7 @@ impl TaskEnv {
         self.episodes += u64::from(record);
         let warm = self.cfg.kind == TaskKind::HapticWall
             && (self.cfg.warm_start || self.cfg.scripted)
-            && matches!(self.scene.agent, Some(AgentSection::Scripted { .. }));
+            && matches!(self.scene.agent, Some(AgentSection::Scripted(_)));
         if warm {
             self.warm_start()?;
         }
@@ -422,7 +422,7 @@ impl TaskEnv {
 
     /// Runs the scene's scripted subject up to the start of its slide.
     fn warm_start(&mut self) -> Result<(), TaskError> {
-        let limit = (self.scene.duration / self.world.dt()).ceil() as u64;
+        let limit = (self.scene.duration.get() / self.world.dt()).ceil() as u64;
         for _ in 0..limit {
             let report = self.world.step_with(&StepInput::default());
             self.record(&report)?;

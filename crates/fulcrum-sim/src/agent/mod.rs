@@ -20,77 +20,134 @@ pub use vibration::VibrationMonitor;
 
 use crate::error::{Fields, SceneError};
 use crate::haptics::VirtualWall;
+use crate::range::{ForceLimit, NonNegative, Timeout, located, tagged};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// `[agent]`: the hand.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+/// `[agent]`: the hand (`kind = "scripted"`, `"replay"` or `"live"` beside the kind's fields).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum AgentSection {
     /// The paper's gesture by a simulated subject (needs `[virtual_wall]`).
-    Scripted {
-        /// The subject's mechanics and habits.
-        #[serde(default)]
-        subject: Subject,
-        /// The gesture.
-        #[serde(default)]
-        gesture: Gesture,
-        /// When the subject stops.
-        #[serde(default)]
-        stop: StopCriterion,
-    },
+    Scripted(ScriptedSection),
     /// A recorded hand (CSV: `t` and `force_x,force_y,force_z` or `target_x,target_y,target_z`).
-    Replay {
-        /// The recording, relative to the scene file.
-        file: PathBuf,
-        /// Stiffness pulling the handle to a recorded target, N/m (default: 400).
-        #[serde(default = "default_hand_stiffness")]
-        stiffness: f64,
-        /// Damping, N·s/m (default: 20).
-        #[serde(default = "default_hand_damping")]
-        damping: f64,
-    },
+    Replay(ReplaySection),
     /// Hand commands over UDP (format in `fulcrum_sim::agent::live`).
-    Live {
-        /// Address to listen on (default: `127.0.0.1:7070`).
-        #[serde(default = "default_live_address")]
-        address: String,
-        /// Stiffness pulling the handle to a streamed target, N/m (default: 400).
-        #[serde(default = "default_hand_stiffness")]
-        stiffness: f64,
-        /// Damping, N·s/m (default: 20).
-        #[serde(default = "default_hand_damping")]
-        damping: f64,
-        /// Let go when no message came for this long, s of wall-clock time (default: 0.25).
-        #[serde(default = "default_stale_after")]
-        stale_after: f64,
-        /// Wait this long for the first message, s (default: 10).
-        #[serde(default = "default_wait_first")]
-        wait_first: f64,
-        /// Largest force applied, N; larger ones are clamped and counted (default: 200).
-        #[serde(default = "default_max_force")]
-        max_force: f64,
-    },
+    Live(LiveSection),
 }
 
-fn default_hand_stiffness() -> f64 {
-    400.0
+impl<'de> Deserialize<'de> for AgentSection {
+    /// By `kind`, keeping the path of a failing field (`agent.stiffness`).
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        tagged(
+            d,
+            "kind",
+            &["scripted", "replay", "live"],
+            |kind, rest| match kind {
+                "scripted" => Some(located(rest).map(Self::Scripted)),
+                "replay" => Some(located(rest).map(Self::Replay)),
+                "live" => Some(located(rest).map(Self::Live)),
+                _ => None,
+            },
+        )
+    }
 }
-fn default_hand_damping() -> f64 {
-    20.0
+
+/// `[agent] kind = "scripted"`: the subject, the gesture and when it stops.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScriptedSection {
+    /// The subject's mechanics and habits.
+    #[serde(default)]
+    pub subject: Subject,
+    /// The gesture.
+    #[serde(default)]
+    pub gesture: Gesture,
+    /// When the subject stops.
+    #[serde(default)]
+    pub stop: StopCriterion,
+}
+
+/// `[agent] kind = "replay"`: a recorded hand.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplaySection {
+    /// The recording, relative to the scene file.
+    pub file: PathBuf,
+    /// Stiffness pulling the handle to a recorded target, N/m (default: 400).
+    #[serde(default = "default_hand_stiffness")]
+    pub stiffness: NonNegative,
+    /// Damping, N·s/m (default: 20).
+    #[serde(default = "default_hand_damping")]
+    pub damping: NonNegative,
+}
+
+impl ReplaySection {
+    /// Replaying `file` with the default impedance.
+    pub fn new(file: impl Into<PathBuf>) -> Self {
+        Self {
+            file: file.into(),
+            stiffness: default_hand_stiffness(),
+            damping: default_hand_damping(),
+        }
+    }
+}
+
+/// `[agent] kind = "live"`: hand commands over UDP.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LiveSection {
+    /// Address to listen on (default: `127.0.0.1:7070`).
+    #[serde(default = "default_live_address")]
+    pub address: String,
+    /// Stiffness pulling the handle to a streamed target, N/m (default: 400).
+    #[serde(default = "default_hand_stiffness")]
+    pub stiffness: NonNegative,
+    /// Damping, N·s/m (default: 20).
+    #[serde(default = "default_hand_damping")]
+    pub damping: NonNegative,
+    /// Let go when no message came for this long, s of wall-clock time (default: 0.25).
+    #[serde(default = "default_stale_after")]
+    pub stale_after: Timeout,
+    /// Wait this long for the first message, s (default: 10).
+    #[serde(default = "default_wait_first")]
+    pub wait_first: Timeout,
+    /// Largest force applied, N; larger ones are clamped and counted (default: 200).
+    #[serde(default = "default_max_force")]
+    pub max_force: ForceLimit,
+}
+
+impl Default for LiveSection {
+    fn default() -> Self {
+        Self {
+            address: default_live_address(),
+            stiffness: default_hand_stiffness(),
+            damping: default_hand_damping(),
+            stale_after: default_stale_after(),
+            wait_first: default_wait_first(),
+            max_force: default_max_force(),
+        }
+    }
+}
+
+fn default_hand_stiffness() -> NonNegative {
+    NonNegative::of(400.0)
+}
+fn default_hand_damping() -> NonNegative {
+    NonNegative::of(20.0)
 }
 fn default_live_address() -> String {
     "127.0.0.1:7070".into()
 }
-fn default_stale_after() -> f64 {
-    0.25
+fn default_stale_after() -> Timeout {
+    Timeout::of(0.25)
 }
-fn default_max_force() -> f64 {
-    live::DEFAULT_MAX_FORCE
+fn default_max_force() -> ForceLimit {
+    ForceLimit::of(live::DEFAULT_MAX_FORCE)
 }
-fn default_wait_first() -> f64 {
-    10.0
+fn default_wait_first() -> Timeout {
+    Timeout::of(10.0)
 }
 
 /// What a hand is built against: the scene's wall, incision, instrument and timing.
@@ -133,56 +190,19 @@ pub enum HandError {
 }
 
 impl AgentSection {
-    /// Checks the values of a replayed or live hand (`agent.…`); the subject's own values are
-    /// checked where the hand is built ([`ScriptedHand::new`], with the field names), not twice.
+    /// Checks what the range types cannot: a live hand's address (`agent.address`); the
+    /// subject's own values are checked where the hand is built ([`ScriptedHand::new`], with the
+    /// field names), not twice.
     pub fn validate(&self, f: &Fields<'_>) -> Result<(), SceneError> {
         match self {
-            AgentSection::Scripted { .. } => Ok(()),
-            AgentSection::Replay {
-                stiffness, damping, ..
-            } => {
-                f.non_negative("agent.stiffness", *stiffness)?;
-                f.non_negative("agent.damping", *damping)
+            AgentSection::Live(live) if live.address.parse::<std::net::SocketAddr>().is_err() => {
+                Err(f.invalid(
+                    "agent.address",
+                    format!("{:?}", live.address),
+                    "an IP address and port, e.g. \"127.0.0.1:7070\"",
+                ))
             }
-            AgentSection::Live {
-                address,
-                stiffness,
-                damping,
-                stale_after,
-                wait_first,
-                max_force,
-            } => {
-                if address.parse::<std::net::SocketAddr>().is_err() {
-                    return Err(f.invalid(
-                        "agent.address",
-                        format!("{address:?}"),
-                        "an IP address and port, e.g. \"127.0.0.1:7070\"",
-                    ));
-                }
-                f.non_negative("agent.stiffness", *stiffness)?;
-                f.non_negative("agent.damping", *damping)?;
-                f.within(
-                    "agent.stale_after",
-                    *stale_after,
-                    1e-3,
-                    3600.0,
-                    "in [0.001, 3600] s",
-                )?;
-                f.within(
-                    "agent.wait_first",
-                    *wait_first,
-                    1e-3,
-                    3600.0,
-                    "in [0.001, 3600] s",
-                )?;
-                f.within(
-                    "agent.max_force",
-                    *max_force,
-                    1e-3,
-                    1e4,
-                    "in [0.001, 10000] N",
-                )
-            }
+            _ => Ok(()),
         }
     }
 
@@ -190,18 +210,14 @@ impl AgentSection {
     pub fn build(&self, ctx: &HandContext<'_>) -> Result<Box<dyn HandAgent>, HandError> {
         let scene_path = ctx.scene_path;
         Ok(match self {
-            AgentSection::Scripted {
-                subject,
-                gesture,
-                stop,
-            } => {
+            AgentSection::Scripted(s) => {
                 let Some(wall) = ctx.wall else {
                     unreachable!("validate() requires a [virtual_wall] with a scripted hand")
                 };
                 let hand = ScriptedHand::new(
-                    *subject,
-                    *gesture,
-                    *stop,
+                    s.subject,
+                    s.gesture,
+                    s.stop,
                     wall,
                     &ctx.incision0_world,
                     ctx.instrument_length,
@@ -216,48 +232,38 @@ impl AgentSection {
                 })?;
                 Box::new(hand)
             }
-            AgentSection::Replay {
-                file,
-                stiffness,
-                damping,
-            } => {
+            AgentSection::Replay(r) => {
                 let path = scene_path
                     .parent()
                     .unwrap_or_else(|| Path::new("."))
-                    .join(file);
+                    .join(&r.file);
                 let imp = Impedance {
-                    stiffness: *stiffness,
-                    damping: *damping,
+                    stiffness: r.stiffness.get(),
+                    damping: r.damping.get(),
                 };
                 Box::new(ReplayHand::from_csv(&path, Some(imp))?)
             }
-            AgentSection::Live {
-                address,
-                stiffness,
-                damping,
-                stale_after,
-                wait_first,
-                max_force,
-            } => {
+            AgentSection::Live(live) => {
                 let live_err = |message: String| HandError::Live {
                     scene: scene_path.to_owned(),
-                    address: address.clone(),
+                    address: live.address.clone(),
                     message,
                 };
-                let addr = address
+                let addr = live
+                    .address
                     .parse()
                     .map_err(|e: std::net::AddrParseError| live_err(e.to_string()))?;
                 let hand = LiveHand::bind(
                     addr,
                     Impedance {
-                        stiffness: *stiffness,
-                        damping: *damping,
+                        stiffness: live.stiffness.get(),
+                        damping: live.damping.get(),
                     },
-                    std::time::Duration::from_secs_f64(*stale_after),
-                    std::time::Duration::from_secs_f64(*wait_first),
+                    std::time::Duration::from_secs_f64(live.stale_after.get()),
+                    std::time::Duration::from_secs_f64(live.wait_first.get()),
                 )
                 .map_err(|e| live_err(e.to_string()))?
-                .with_max_force(*max_force);
+                .with_max_force(live.max_force.get());
                 Box::new(hand)
             }
         })
@@ -267,7 +273,7 @@ impl AgentSection {
     /// scene without a target).
     pub fn warmup_clearance(&self) -> f64 {
         match self {
-            AgentSection::Scripted { gesture, .. } => gesture.warmup_clearance,
+            AgentSection::Scripted(s) => s.gesture.warmup_clearance,
             _ => Gesture::default().warmup_clearance,
         }
     }

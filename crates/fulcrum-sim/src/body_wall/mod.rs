@@ -38,6 +38,7 @@ pub use quasi_linear_viscoelastic::{ElasticResponse, QuasiLinearViscoelastic};
 pub use standard_linear_solid::StandardLinearSolid;
 pub use table::{Curve, ForceTable, MAX_TABLE_ROWS, TableError};
 
+use crate::range::{NonNegative, Positive};
 use nalgebra::{Point3, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -54,28 +55,34 @@ pub struct Invalid {
 }
 
 impl Invalid {
-    /// `Ok` when `value` is finite and ≥ 0.
+    /// `Ok` when `value` is finite and ≥ 0 ([`NonNegative`]'s range).
     pub fn non_negative(field: &'static str, value: f64) -> Result<(), Invalid> {
-        if value.is_finite() && value >= 0.0 {
-            Ok(())
-        } else {
-            Err(Invalid {
-                field,
-                value,
-                requirement: "finite and ≥ 0",
-            })
-        }
+        Self::check(
+            field,
+            value,
+            NonNegative::contains,
+            NonNegative::REQUIREMENT,
+        )
     }
 
-    /// `Ok` when `value` is finite and > 0.
+    /// `Ok` when `value` is finite and > 0 ([`Positive`]'s range).
     pub fn positive(field: &'static str, value: f64) -> Result<(), Invalid> {
-        if value.is_finite() && value > 0.0 {
+        Self::check(field, value, Positive::contains, Positive::REQUIREMENT)
+    }
+
+    fn check(
+        field: &'static str,
+        value: f64,
+        contains: fn(f64) -> bool,
+        requirement: &'static str,
+    ) -> Result<(), Invalid> {
+        if contains(value) {
             Ok(())
         } else {
             Err(Invalid {
                 field,
                 value,
-                requirement: "finite and > 0",
+                requirement,
             })
         }
     }
