@@ -5,8 +5,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use fulcrum_experiments::stats::Spread;
 use fulcrum_experiments::{
-    HapticParams, MovingFulcrumParams, OutputOptions, SweepKind, SweepParams, Traces, read_toml,
-    run_haptic_wall, run_moving_fulcrum, run_sweep,
+    ExperimentError, HapticParams, MovingFulcrumParams, OutputOptions, SweepKind, SweepParams,
+    Traces, read_toml, run_haptic_wall, run_moving_fulcrum, run_sweep,
 };
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -144,6 +144,56 @@ struct AllArgs {
     config: Option<PathBuf>,
 }
 
+/// What every experiment shares: the output folder, the parameters (a params.toml written by an
+/// earlier run, or the paper's; the flags then override them), and around the runs a progress bar
+/// and the line that says what ran, how long it took and where it went.
+struct Prologue<P> {
+    out: OutputOptions,
+    params: P,
+    started: Instant,
+}
+
+impl<P: serde::de::DeserializeOwned> Prologue<P> {
+    /// The output of `common` in `dir`, and the parameters from `file` or `paper`.
+    fn begin(
+        common: &CommonArgs,
+        dir: &Path,
+        file: Option<&Path>,
+        paper: impl FnOnce() -> P,
+    ) -> Result<Self> {
+        let out = output(common, dir)?;
+        let started = Instant::now();
+        let params = match file {
+            Some(path) => read_toml::<P>(path)?,
+            None => paper(),
+        };
+        Ok(Self {
+            out,
+            params,
+            started,
+        })
+    }
+
+    /// Runs `go` with a bar over `runs` runs, then says `what` ran for `name`.
+    fn run<R>(
+        &self,
+        name: &str,
+        runs: usize,
+        what: &str,
+        go: impl FnOnce(&P, &OutputOptions, &(dyn Fn() + Sync)) -> Result<R, ExperimentError>,
+    ) -> Result<R> {
+        let bar = progress_bar(runs);
+        let result = go(&self.params, &self.out, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        outln!(
+            "{name}: {what} in {:.2} s -> {}",
+            self.started.elapsed().as_secs_f64(),
+            self.out.dir.display()
+        );
+        Ok(result)
+    }
+}
+
 fn output(common: &CommonArgs, dir: &Path) -> Result<OutputOptions> {
     let out = OutputOptions {
         dir: dir.to_owned(),
@@ -218,12 +268,10 @@ pub fn experiment(args: ExperimentArgs) -> Result<()> {
 }
 
 fn sweep(kind: SweepKind, args: &SweepArgs, dir: &Path) -> Result<()> {
-    let out = output(&args.common, dir)?;
-    let started = Instant::now();
-    let mut p = match &args.params {
-        Some(path) => read_toml::<SweepParams>(path)?,
-        None => SweepParams::paper(kind),
-    };
+    let mut run = Prologue::begin(&args.common, dir, args.params.as_deref(), || {
+        SweepParams::paper(kind)
+    })?;
+    let p = &mut run.params;
     if p.kind != kind {
         bail!(
             "{}: kind = {:?} does not match the experiment `{}`",
@@ -253,17 +301,12 @@ fn sweep(kind: SweepKind, args: &SweepArgs, dir: &Path) -> Result<()> {
         p.estimators = estimators_from(c)?;
     }
     p.validate()?;
-    let bar = progress_bar(p.levels_deg.len() * p.seeds);
-    let result = run_sweep(&p, Some(&out), &|| bar.inc(1))?;
-    bar.finish_and_clear();
-    outln!(
-        "{}: {} runs of {} s in {:.2} s -> {}",
-        kind.name(),
-        p.levels_deg.len() * p.seeds,
-        p.duration,
-        started.elapsed().as_secs_f64(),
-        out.dir.display()
-    );
+    let runs = p.levels_deg.len() * p.seeds;
+    let what = format!("{runs} runs of {} s", p.duration);
+    let result = run.run(kind.name(), runs, &what, |p, out, tick| {
+        run_sweep(p, Some(out), tick)
+    })?;
+    let p = &run.params;
     out!("{:>8}", "level°");
     for l in &result.labels {
         out!(" {l:>20}");
@@ -286,12 +329,13 @@ fn sweep(kind: SweepKind, args: &SweepArgs, dir: &Path) -> Result<()> {
 }
 
 fn haptic(args: &HapticArgs, dir: &Path) -> Result<()> {
-    let out = output(&args.common, dir)?;
-    let started = Instant::now();
-    let mut p = match &args.params {
-        Some(path) => read_toml::<HapticParams>(path)?,
-        None => HapticParams::default(),
-    };
+    let mut run = Prologue::begin(
+        &args.common,
+        dir,
+        args.params.as_deref(),
+        HapticParams::default,
+    )?;
+    let p = &mut run.params;
     if let Some(v) = args.subjects {
         p.subjects = v;
     }
@@ -306,17 +350,16 @@ fn haptic(args: &HapticArgs, dir: &Path) -> Result<()> {
     }
     p.base_scene()?;
     let trials = p.subjects * p.repetitions * p.tips.len();
-    let bar = progress_bar(trials);
-    let result = run_haptic_wall(&p, Some(&out), || bar.inc(1))?;
-    bar.finish_and_clear();
-    outln!(
-        "haptic-wall: {trials} trials ({} subjects × {} repetitions × {} tips) in {:.2} s -> {}",
+    let what = format!(
+        "{trials} trials ({} subjects × {} repetitions × {} tips)",
         p.subjects,
         p.repetitions,
-        p.tips.len(),
-        started.elapsed().as_secs_f64(),
-        out.dir.display()
+        p.tips.len()
     );
+    let result = run.run("haptic-wall", trials, &what, |p, out, tick| {
+        run_haptic_wall(p, Some(out), tick)
+    })?;
+    let p = &run.params;
     outln!(
         "{:>16} {:>12} {:>12} {:>12} {:>10} {:>14}",
         "tip",
@@ -345,12 +388,13 @@ fn haptic(args: &HapticArgs, dir: &Path) -> Result<()> {
 }
 
 fn moving(args: &MovingArgs, dir: &Path) -> Result<()> {
-    let out = output(&args.common, dir)?;
-    let started = Instant::now();
-    let mut p = match &args.params {
-        Some(path) => read_toml::<MovingFulcrumParams>(path)?,
-        None => MovingFulcrumParams::default(),
-    };
+    let mut run = Prologue::begin(
+        &args.common,
+        dir,
+        args.params.as_deref(),
+        MovingFulcrumParams::default,
+    )?;
+    let p = &mut run.params;
     if let Some(v) = args.seeds {
         p.seeds = v;
     }
@@ -369,16 +413,10 @@ fn moving(args: &MovingArgs, dir: &Path) -> Result<()> {
         p.ekf_matched_noise = false;
     }
     p.validate()?;
-    let bar = progress_bar(p.seeds);
-    let result = run_moving_fulcrum(&p, Some(&out), &|| bar.inc(1))?;
-    bar.finish_and_clear();
-    outln!(
-        "moving-fulcrum: {} runs of {} s in {:.2} s -> {}",
-        p.seeds,
-        p.duration,
-        started.elapsed().as_secs_f64(),
-        out.dir.display()
-    );
+    let (runs, what) = (p.seeds, format!("{} runs of {} s", p.seeds, p.duration));
+    let result = run.run("moving-fulcrum", runs, &what, |p, out, tick| {
+        run_moving_fulcrum(p, Some(out), tick)
+    })?;
     outln!(
         "{:>16} {:>14} {:>14} {:>16} {:>14} {:>14}",
         "estimator",
