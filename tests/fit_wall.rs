@@ -24,6 +24,7 @@ fn probe(candidate: Candidate, truth: &[f64], protocol: Protocol) -> Vec<Sample>
         Vector3::x(),
     )
     .expect("probes")
+    .samples
     .into_iter()
     .map(|s| Sample {
         t: s.t,

@@ -28,6 +28,7 @@ fn probe(lateral: LateralModel, protocol: Protocol) -> Vec<ProbeSample> {
         Vector3::new(1.0, 0.0, 0.0),
     )
     .expect("probes")
+    .samples
 }
 
 const RAMP: Protocol = Protocol::RampHold {
@@ -204,9 +205,83 @@ fn an_anisotropic_wall_probes_stiffer_along_its_axis() {
         ..section(linear)
     };
     let along = |direction: Vector3<f64>| {
-        probe_wall(&wall, &SINE, 1e-3, 1, -Vector3::z_axis(), direction).expect("probes")
+        probe_wall(&wall, &SINE, 1e-3, 1, -Vector3::z_axis(), direction)
+            .expect("probes")
+            .samples
     };
     // k (I + (r − 1) â âᵀ): r k along the axis, k across it.
     assert!(worst(&along(Vector3::x()), |s| 6000.0 * s.deflection) < 1e-12);
     assert!(worst(&along(Vector3::y()), |s| 2000.0 * s.deflection) < 1e-12);
+}
+
+#[test]
+fn a_force_that_goes_non_finite_stops_the_probe_and_keeps_the_samples_before() {
+    // k ℓ e^(δ/ℓ) passes 1e9 N once δ > ℓ ln(1e9 / (k ℓ)) ≈ 27 ℓ: with ℓ = 1 µm, at δ ≈ 27 µm,
+    // about 2 ms into a 0.2 s ramp to 3 mm (and overflows to infinity at δ ≈ 0.71 mm).
+    let wall = section(LateralModel::Exponential(ExponentialStiffening {
+        stiffness: 2000.0,
+        length: 1e-6,
+        damping: 0.0,
+    }));
+    let run = probe_wall(&wall, &RAMP, 1e-3, 1, -Vector3::z_axis(), Vector3::x()).expect("runs");
+    let (step, t) = run.diverged.expect("diverges");
+    assert_eq!(run.samples.len() as u64, step);
+    assert!((0.001..0.003).contains(&t), "t = {t}");
+    assert!(run.samples.iter().all(|s| s.force.abs() <= 1e9));
+    // A wall that stays finite runs to the end.
+    let run = probe_wall(
+        &section(LateralModel::Linear(LinearSpringDamper {
+            stiffness: 2000.0,
+            damping: 0.0,
+        })),
+        &RAMP,
+        1e-3,
+        1,
+        -Vector3::z_axis(),
+        Vector3::x(),
+    )
+    .expect("runs");
+    assert_eq!(run.diverged, None);
+    assert_eq!(run.samples.len(), 1200);
+}
+
+#[test]
+fn a_protocol_the_scene_cannot_sample_is_refused_naming_the_flag() {
+    let wall = section(LateralModel::Linear(LinearSpringDamper {
+        stiffness: 2000.0,
+        damping: 0.0,
+    }));
+    let probe = |p: Protocol, dt: f64, substeps: usize| {
+        probe_wall(&wall, &p, dt, substeps, -Vector3::z_axis(), Vector3::x())
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    };
+    // 500 Hz is the Nyquist frequency of dt = 1 ms: every sample would fall on a zero crossing.
+    let at_nyquist = Protocol::Sine {
+        amplitude: 0.001,
+        frequency: 500.0,
+        cycles: 10.0,
+    };
+    let e = probe(at_nyquist, 1e-3, 1).expect_err("Nyquist");
+    assert!(
+        e.contains("--frequency = 500") && e.contains("500 Hz"),
+        "{e}"
+    );
+    assert!(probe(at_nyquist, 1e-4, 1).is_ok());
+    // A ramp shorter than one period is never sampled.
+    let short = Protocol::RampHold {
+        amplitude: 0.001,
+        ramp: 5e-4,
+        hold: 0.1,
+    };
+    let e = probe(short, 1e-3, 1).expect_err("ramp < dt");
+    assert!(e.contains("--ramp = 0.0005"), "{e}");
+    // The work is bounded in physics steps, substeps included: 9e6 samples × 1000 substeps.
+    let long = Protocol::RampHold {
+        amplitude: 0.001,
+        ramp: 0.1,
+        hold: 9000.0,
+    };
+    let e = probe(long, 1e-3, 1000).expect_err("1e10 physics steps");
+    assert!(e.contains("at most 1e8 physics steps"), "{e}");
 }

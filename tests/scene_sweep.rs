@@ -421,3 +421,32 @@ fn a_sweep_over_three_wall_files_labels_each_run_by_its_file() {
     let e = SweptParameter::parse_files("body_wall=/nonexistent/wall.toml").expect_err("missing");
     assert!(e.to_string().contains("/nonexistent/wall.toml"), "{e}");
 }
+
+/// A value given twice would be two points of one, their runs pooled as extra seeds (the spread
+/// underestimated); a path given twice is named with the flag that gave it.
+#[test]
+fn a_value_or_a_path_given_twice_is_refused_naming_its_flag() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let soft = root.join("scenes/walls/soft.toml");
+    let twice =
+        SweptParameter::parse_files(&format!("body_wall={},{}", soft.display(), soft.display()))
+            .expect("reads");
+    let with = |set: Vec<SweptParameter>| SweepSpec { set, ..spec() };
+    let e = plan_sweep(&with(vec![twice]))
+        .expect_err("twice")
+        .to_string();
+    assert!(e.starts_with("--set-file = body_wall="), "{e}");
+    assert!(e.contains("distinct values"), "{e}");
+    let e = plan_sweep(&with(vec![
+        SweptParameter::parse("sensors.wrist_noise_std_deg=0.1,0.2,0.1").expect("parses"),
+    ]))
+    .expect_err("twice")
+    .to_string();
+    assert!(e.contains("--set = sensors.wrist_noise_std_deg=0.1"), "{e}");
+    let file =
+        SweptParameter::parse_files(&format!("body_wall={}", soft.display())).expect("reads");
+    let e = plan_sweep(&with(vec![file.clone(), file]))
+        .expect_err("path twice")
+        .to_string();
+    assert!(e.starts_with("--set-file = body_wall"), "{e}");
+}

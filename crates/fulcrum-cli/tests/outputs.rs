@@ -108,7 +108,26 @@ fn fit_wall_does_not_write_over_its_own_record() {
     let out = dir.path().join("fits");
     let o = fulcrum(&["fit-wall", s(&record), "--out", s(&out), "--no-plot"]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    assert!(out.join("fit-wall.toml").is_file());
+    // fit-wall.toml is one valid TOML file: the best fit's [body_wall], the others as comments;
+    // a sweep takes it whole as a wall file.
+    let fitted = out.join("fit-wall.toml");
+    let table: toml::Table = std::fs::read_to_string(&fitted)
+        .expect("reads")
+        .parse()
+        .expect("one valid TOML file");
+    assert_eq!(table.keys().collect::<Vec<_>>(), ["body_wall"]);
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/circle.toml");
+    let o = fulcrum(&[
+        "sweep",
+        s(&scene),
+        "--set-file",
+        &format!("body_wall={}", fitted.display()),
+        "--duration",
+        "0.2",
+        "--out",
+        s(&dir.path().join("sweep")),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
 }
 
 #[test]

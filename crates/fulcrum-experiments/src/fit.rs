@@ -30,6 +30,22 @@ pub const MIN_SAMPLES: usize = 10;
 /// The most samples read (1000 s at 1 kHz): each model's Jacobian holds samples × parameters.
 pub const MAX_SAMPLES: usize = 1_000_000;
 
+/// The most samples fitted by default: a longer record is decimated to at most this many (every
+/// k-th sample, velocities taken from the whole record first), so that five models fit in
+/// seconds, not minutes.
+pub const DEFAULT_MAX_FIT_SAMPLES: usize = 20_000;
+
+/// Every `k`-th sample (the first kept), with `k` the smallest stride that leaves at most `max`;
+/// returns the samples and `k` (1: the record as it is).
+pub fn decimate(samples: Vec<Sample>, max: usize) -> (Vec<Sample>, usize) {
+    let max = max.max(MIN_SAMPLES);
+    if samples.len() <= max {
+        return (samples, 1);
+    }
+    let stride = samples.len().div_ceil(max);
+    (samples.into_iter().step_by(stride).collect(), stride)
+}
+
 /// Reads `t, deflection, force` (and `velocity`, else derived by central differences); an error
 /// names the file and line. Refuses too few points, no motion, time not increasing.
 pub fn read_record(path: &Path) -> Result<Vec<Sample>, ExperimentError> {
@@ -532,6 +548,30 @@ impl Fit {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_long_record_is_decimated_to_at_most_the_maximum_keeping_the_first_sample() {
+        let record: Vec<Sample> = (0..1_000_001)
+            .map(|k| Sample {
+                t: k as f64 * 1e-3,
+                deflection: 0.0,
+                velocity: 0.0,
+                force: 0.0,
+            })
+            .collect();
+        let (kept, stride) = decimate(record.clone(), 20_000);
+        assert_eq!(stride, 51);
+        assert!(
+            kept.len() <= 20_000 && kept.len() > 19_000,
+            "{}",
+            kept.len()
+        );
+        assert_eq!(kept[0], record[0]);
+        assert_eq!(kept[1], record[51]);
+        let (same, stride) = decimate(record[..100].to_vec(), 20_000);
+        assert_eq!((same.len(), stride), (100, 1));
+    }
+
     use super::*;
 
     #[test]

@@ -17,6 +17,9 @@ use serde::Serialize;
 /// The most samples a probe records.
 pub const MAX_PROBE_SAMPLES: usize = 10_000_000;
 
+/// The most physics steps (samples × substeps) a probe takes: about 20 s of work here.
+pub const MAX_PROBE_STEPS: f64 = 1e8;
+
 /// A prescribed deflection against time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Protocol {
@@ -160,6 +163,43 @@ impl Protocol {
     }
 }
 
+impl Protocol {
+    /// Refuses a protocol the control period `dt` (s) cannot sample: a ramp shorter than one
+    /// period, a sine at or above the Nyquist frequency `1/(2 dt)`.
+    pub fn sampled_by(&self, dt: f64) -> Result<(), ExperimentError> {
+        let (ramp, frequency) = match *self {
+            Self::RampHold { ramp, .. } | Self::Steps { ramp, .. } => (Some(ramp), None),
+            Self::Sine { frequency, .. } => (None, Some(frequency)),
+        };
+        if let Some(ramp) = ramp
+            && ramp < dt
+        {
+            return Err(ExperimentError::param(
+                "--ramp",
+                fulcrum_sim::scene::number_text(ramp),
+                &format!(
+                    "at least the scene's dt = {} s (a shorter ramp is never sampled)",
+                    fulcrum_sim::scene::number_text(dt)
+                ),
+            ));
+        }
+        if let Some(f) = frequency
+            && f * 2.0 * dt >= 1.0
+        {
+            return Err(ExperimentError::param(
+                "--frequency",
+                fulcrum_sim::scene::number_text(f),
+                &format!(
+                    "below the Nyquist frequency of the scene's dt: 1/(2·{} s) = {} Hz",
+                    fulcrum_sim::scene::number_text(dt),
+                    fulcrum_sim::scene::number_text(0.5 / dt)
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// One sample of a probe run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ProbeSample {
@@ -173,9 +213,21 @@ pub struct ProbeSample {
     pub force: f64,
 }
 
+/// What a probe recorded: every sample up to the end of the protocol, or up to the step whose
+/// force went non-finite (or beyond 1e9 N).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProbeRun {
+    /// One per control period, the finite ones.
+    pub samples: Vec<ProbeSample>,
+    /// The step (0-based) and time, s, at which the wall's force went non-finite or beyond
+    /// 1e9 N: the probe stopped there (a wall too stiff or too nonlinear for `dt`).
+    pub diverged: Option<(u64, f64)>,
+}
+
 /// Runs `protocol` on the wall of `section` with the control period `dt` and `substeps`, the
 /// shaft along `axis_world` (wrist towards tip), displaced along `direction_world` (made ⟂ to
-/// the axis). One sample per control period, at its end.
+/// the axis). One sample per control period, at its end. The protocol must be one `dt` can
+/// sample: a ramp of at least one period, a sine below the Nyquist frequency `1/(2 dt)`.
 pub fn probe_wall(
     section: &BodyWallSection,
     protocol: &Protocol,
@@ -183,8 +235,9 @@ pub fn probe_wall(
     substeps: usize,
     axis_world: Unit<Vector3<f64>>,
     direction_world: Vector3<f64>,
-) -> Result<Vec<ProbeSample>, ExperimentError> {
+) -> Result<ProbeRun, ExperimentError> {
     protocol.validate()?;
+    protocol.sampled_by(dt)?;
     let lateral = direction_world - axis_world.into_inner() * direction_world.dot(&axis_world);
     let lateral = Unit::try_new(lateral, 1e-9).ok_or_else(|| {
         ExperimentError::param(
@@ -199,6 +252,14 @@ pub fn probe_wall(
             "duration / dt",
             format!("{steps:e} samples"),
             "at most 1e7 samples (shorten --hold, --cycles or --steps)",
+        ));
+    }
+    let work = steps * substeps as f64;
+    if work > MAX_PROBE_STEPS {
+        return Err(ExperimentError::param(
+            "duration / dt × physics_substeps",
+            format!("{work:e} physics steps"),
+            "at most 1e8 physics steps (shorten the protocol, or fewer substeps)",
         ));
     }
     let steps = steps as u64;
@@ -228,12 +289,23 @@ pub fn probe_wall(
         // The force now, after the step (no step ahead).
         let force = wall.wrench(&state, 0.0).force_world;
         let (d, v) = protocol.at(t);
-        out.push(ProbeSample {
+        let sample = ProbeSample {
             t,
             deflection: d,
             velocity: v,
             force: -force.dot(&lateral),
-        });
+        };
+        // Non-finite, or beyond any number a scene may hold (1e9): a wall too stiff for dt.
+        if !(sample.force.abs() <= fulcrum_sim::scene::MAX_MAGNITUDE) {
+            return Ok(ProbeRun {
+                samples: out,
+                diverged: Some((k, t)),
+            });
+        }
+        out.push(sample);
     }
-    Ok(out)
+    Ok(ProbeRun {
+        samples: out,
+        diverged: None,
+    })
 }

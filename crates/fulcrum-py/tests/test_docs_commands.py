@@ -1,8 +1,8 @@
 """Every shell command in README.md and docs/*.md runs as written: each `fulcrum …` line of a
 `sh` block (and the README's main job, `cargo run --release -p fulcrum-cli -- …`, through the same
 build's binary), in the order of its page, from a folder laid out as the repository (`scenes/`,
-`urdf/`), exits 0. A page's steps that the reader does by hand (saving a fitted wall as a file,
-bringing one's own log) are done here the way the page says. The commands that are not the
+`urdf/`), exits 0. A page's steps that the reader does by hand (bringing
+one's own log) are done here the way the page says. The commands that are not the
 CLI's (installing, the test command itself, opening the viewer) are listed with why they are not
 run here; a new kind of command fails the test until it is run or listed."""
 
@@ -43,12 +43,6 @@ def commands(page: Path) -> list[str]:
 
 def by_hand(page: Path, before: str, cwd: Path) -> None:
     """The steps a page leaves to the reader before `before`, done as the page says."""
-    if "fitted.toml" in before:
-        # docs/body-wall-models.md step 3: save the [body_wall] wanted from fit-wall.toml as a file
-        # of its own (here the best by AIC, the first).
-        text = (cwd / "out" / "wall" / "fit-wall.toml").read_text()
-        first = re.split(r"\n# 2\. ", text)[0]
-        (cwd / "out" / "wall" / "fitted.toml").write_text(first)
     if "samples.csv" in before and not (cwd / "samples.csv").exists():
         # docs/own-logs.md: one's own log (t, p_*, i_*), and estimators.toml as the page shows it.
         t = np.arange(4000) * 1e-3

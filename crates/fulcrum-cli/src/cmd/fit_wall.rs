@@ -23,6 +23,10 @@ pub struct FitWallArgs {
     /// Do not draw the plot.
     #[arg(long)]
     no_plot: bool,
+    /// Fit at most this many samples: a longer record is decimated (every k-th sample; the
+    /// velocities come from the whole record), and the output says so.
+    #[arg(long, default_value_t = fulcrum_experiments::fit::DEFAULT_MAX_FIT_SAMPLES)]
+    max_samples: usize,
 }
 
 /// The registry's fittable models, comma-separated: clap's default of `--models`.
@@ -39,7 +43,17 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
             candidates.push(c);
         }
     }
-    let samples = read_record(&args.data)?;
+    let read = read_record(&args.data)?;
+    let recorded = read.len();
+    let (samples, stride) = fulcrum_experiments::fit::decimate(read, args.max_samples);
+    if stride > 1 {
+        outln!(
+            "{}: {recorded} samples, every {stride}th fitted ({} samples; --max-samples {})",
+            args.data.display(),
+            samples.len(),
+            args.max_samples
+        );
+    }
     fulcrum_experiments::scene_run::prepare_out_dir(&args.out)?;
     // The outputs may not replace the record (`--out` its own folder): checked before the fits.
     fulcrum_experiments::writers::guard_inputs([args.data.as_path()]);
@@ -89,10 +103,11 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
     );
     let mut csv = String::from("rank,model,parameter,value,std_error,rms_n,aic,bic,converged\n");
     let mut toml = format!(
-        "# [body_wall] sections fitted to {} ({} samples), best first by AIC.\n# Paste one into a scene (it replaces the scene's [body_wall]) or keep it as a file for --set-file.\n",
+        "# [body_wall] sections fitted to {} ({} samples), best first by AIC.\n# One TOML file: the best usable fit is its [body_wall] (use the file as it is with\n# `fulcrum sweep --set-file body_wall=fit-wall.toml`, or paste the section into a scene);\n# the others follow as comments: uncomment one in place of it to use it instead.\n",
         args.data.display(),
         samples.len()
     );
+    let mut live_section = false;
     for (rank, f) in fits.iter().enumerate() {
         let mut shown = Vec::new();
         for ((name, unit), (p, se)) in f
@@ -137,12 +152,16 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
             .params
             .iter()
             .any(|p| !(p.abs() <= fulcrum_sim::scene::MAX_MAGNITUDE));
+        let commented = || -> String { f.toml().lines().map(|l| format!("# {l}\n")).collect() };
         let section = if runaway {
-            let commented: String = f.toml().lines().map(|l| format!("# {l}\n")).collect();
             format!(
-                "# a parameter ran off to infinity: the data do not show what this model adds (its\n# limit is a simpler model above); not usable as is:\n{commented}"
+                "# a parameter ran off to infinity: the data do not show what this model adds (its\n# limit is a simpler model above); not usable as is:\n{}",
+                commented()
             )
+        } else if live_section {
+            commented()
         } else {
+            live_section = true;
             f.toml()
         };
         let _ = writeln!(
@@ -165,7 +184,10 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
     let toml_path = args.out.join("fit-wall.toml");
     fulcrum_experiments::writers::write_atomically(&toml_path, toml.as_bytes())?;
     outln!("-> {} (ranking)", csv_path.display());
-    outln!("-> {} (a `[body_wall]` per model)", toml_path.display());
+    outln!(
+        "-> {} (the best fit's [body_wall], the others as comments)",
+        toml_path.display()
+    );
     if !args.no_plot {
         let png = args.out.join("fit-wall.png");
         // At most 2000 points per curve: a plot, not the data.

@@ -109,17 +109,29 @@ pub fn probe(args: ProbeWallArgs) -> Result<()> {
         ),
     };
     fulcrum_experiments::scene_run::prepare_out_dir(&args.out)?;
-    let samples = probe_wall(
+    let probe = probe_wall(
         &scene.body_wall,
         &protocol,
-        scene.dt,
-        scene.physics_substeps,
+        scene.dt.get(),
+        scene.physics_substeps.get(),
         axis,
         direction,
     )?;
+    let samples = probe.samples;
     let name = scene.name_or(&args.scene);
     let csv = args.out.join(format!("{name}-probe-{tag}.csv"));
+    // The samples before a divergence are kept, as a run keeps its steps.
     fulcrum_experiments::writers::write_rows(&csv, &samples)?;
+    if let Some((step, t)) = probe.diverged {
+        return Err(fulcrum_experiments::ExperimentError::Diverged {
+            scene: args.scene.display().to_string(),
+            step,
+            t,
+            quantity: "the body wall's force (beyond 1e9 N)",
+            dt: scene.dt.get(),
+        }
+        .into());
+    }
     let peak = samples.iter().map(|s| s.force).fold(f64::MIN, f64::max);
     let last = samples.last().map_or(0.0, |s| s.force);
     outln!(
