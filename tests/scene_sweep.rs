@@ -449,4 +449,24 @@ fn a_value_or_a_path_given_twice_is_refused_naming_its_flag() {
         .expect_err("path twice")
         .to_string();
     assert!(e.starts_with("--set-file = body_wall"), "{e}");
+    // 200 and 200.0 are one value; a path inside another swept path would be replaced by it.
+    let e = plan_sweep(&with(vec![
+        SweptParameter::parse("body_wall.lateral.stiffness=200,200.0").expect("parses"),
+    ]))
+    .expect_err("one value")
+    .to_string();
+    assert!(e.contains("distinct values"), "{e}");
+    let file =
+        SweptParameter::parse_files(&format!("body_wall={}", soft.display())).expect("reads");
+    let e = plan_sweep(&with(vec![
+        SweptParameter::parse("body_wall.lateral.stiffness=200,500").expect("parses"),
+        file,
+    ]))
+    .expect_err("nested")
+    .to_string();
+    assert!(
+        e.starts_with("--set = body_wall.lateral.stiffness")
+            && e.contains("body_wall is swept too"),
+        "{e}"
+    );
 }

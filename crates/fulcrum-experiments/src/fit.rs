@@ -30,9 +30,9 @@ pub const MIN_SAMPLES: usize = 10;
 /// The most samples read (1000 s at 1 kHz): each model's Jacobian holds samples × parameters.
 pub const MAX_SAMPLES: usize = 1_000_000;
 
-/// The most samples fitted by default: a longer record is decimated to at most this many (every
-/// k-th sample, velocities taken from the whole record first), so that five models fit in
-/// seconds, not minutes.
+/// A record size that five models fit in seconds (about 2 s here for 20 000 samples):
+/// `fit-wall --max-samples` decimates a longer record to it on request (every k-th sample,
+/// velocities taken from the whole record first).
 pub const DEFAULT_MAX_FIT_SAMPLES: usize = 20_000;
 
 /// Every `k`-th sample (the first kept), with `k` the smallest stride that leaves at most `max`;

@@ -200,6 +200,11 @@ impl Protocol {
     }
 }
 
+impl ProbeSample {
+    /// The probe CSV's header: the field names, in order (written even with no sample).
+    pub const HEADER: &'static [&'static str] = &["t", "deflection", "velocity", "force"];
+}
+
 /// One sample of a probe run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ProbeSample {

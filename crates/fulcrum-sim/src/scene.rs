@@ -253,6 +253,18 @@ impl Scene {
         // dt, duration, substeps, lengths and limits are range types, checked as they are read;
         // what is left are the checks across fields.
         let steps = self.duration.get() / self.dt.get();
+        if steps < 1.0 {
+            return Err(SceneError::Invalid {
+                path: path.to_owned(),
+                field: "duration".into(),
+                value: format!(
+                    "{} s (dt = {} s)",
+                    number_text(self.duration.get()),
+                    number_text(self.dt.get())
+                ),
+                requirement: "at least one step: duration ≥ dt",
+            });
+        }
         if steps > MAX_STEPS {
             return Err(SceneError::Invalid {
                 path: path.to_owned(),

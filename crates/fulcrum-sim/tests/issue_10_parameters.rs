@@ -13,6 +13,17 @@ fn circle() -> (Scene, PathBuf) {
 }
 
 #[test]
+fn a_duration_shorter_than_one_step_is_refused() {
+    let (mut s, p) = circle();
+    s.duration = fulcrum_sim::range::SimDuration::of(1e-4);
+    let e = s.validate(&p).expect_err("no step").to_string();
+    assert!(
+        e.contains("duration = 0.0001 s (dt = 0.001 s)") && e.contains("at least one step"),
+        "{e}"
+    );
+}
+
+#[test]
 fn the_tips_use_the_robots_instrument_length() {
     let (mut s, p) = circle();
     s.robot.instrument_length = fulcrum_sim::range::Positive::of(0.3);

@@ -23,9 +23,11 @@ pub struct FitWallArgs {
     /// Do not draw the plot.
     #[arg(long)]
     no_plot: bool,
-    /// Fit at most this many samples: a longer record is decimated (every k-th sample; the
-    /// velocities come from the whole record), and the output says so.
-    #[arg(long, default_value_t = fulcrum_experiments::fit::DEFAULT_MAX_FIT_SAMPLES)]
+    /// Fit at most this many samples (default: every sample): a longer record is decimated to
+    /// every k-th sample (velocities from the whole record) and fits in seconds, but
+    /// rate-dependent models are then integrated at the decimated spacing (approximate when it
+    /// nears their time constants); the output says so.
+    #[arg(long, default_value_t = fulcrum_experiments::fit::MAX_SAMPLES)]
     max_samples: usize,
 }
 
@@ -43,15 +45,28 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
             candidates.push(c);
         }
     }
+    if args.max_samples < fulcrum_experiments::fit::MIN_SAMPLES {
+        anyhow::bail!(
+            "--max-samples = {} is invalid: it must be at least {} (the fewest samples a fit takes)",
+            args.max_samples,
+            fulcrum_experiments::fit::MIN_SAMPLES
+        );
+    }
     let read = read_record(&args.data)?;
     let recorded = read.len();
     let (samples, stride) = fulcrum_experiments::fit::decimate(read, args.max_samples);
     if stride > 1 {
         outln!(
-            "{}: {recorded} samples, every {stride}th fitted ({} samples; --max-samples {})",
+            "{}: {recorded} samples, every {stride}th fitted ({} samples; --max-samples {}): rate-dependent models are integrated at that spacing, approximately where it nears their time constants",
             args.data.display(),
             samples.len(),
             args.max_samples
+        );
+    } else if recorded > 4 * fulcrum_experiments::fit::DEFAULT_MAX_FIT_SAMPLES {
+        outln!(
+            "{}: {recorded} samples, every one fitted: this takes minutes (about 0.5 ms per sample for the five models on 2 cores); --max-samples {} fits in seconds, approximately for rate-dependent models",
+            args.data.display(),
+            fulcrum_experiments::fit::DEFAULT_MAX_FIT_SAMPLES
         );
     }
     fulcrum_experiments::scene_run::prepare_out_dir(&args.out)?;

@@ -121,7 +121,11 @@ pub fn probe(args: ProbeWallArgs) -> Result<()> {
     let name = scene.name_or(&args.scene);
     let csv = args.out.join(format!("{name}-probe-{tag}.csv"));
     // The samples before a divergence are kept, as a run keeps its steps.
-    fulcrum_experiments::writers::write_rows(&csv, &samples)?;
+    fulcrum_experiments::writers::write_table(
+        &csv,
+        fulcrum_experiments::probe::ProbeSample::HEADER,
+        &samples,
+    )?;
     if let Some((step, t)) = probe.diverged {
         return Err(fulcrum_experiments::ExperimentError::Diverged {
             scene: args.scene.display().to_string(),

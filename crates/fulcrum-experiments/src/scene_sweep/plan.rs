@@ -81,10 +81,32 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
                 "each path once (given twice, by --set or --set-file)",
             ));
         }
+        // A path inside another swept path (`body_wall.lateral.stiffness` and `body_wall`): one
+        // would silently replace the other.
+        if let Some(outer) = spec
+            .set
+            .iter()
+            .find(|q| q.path != p.path && p.path.starts_with(&format!("{}.", q.path)))
+        {
+            return Err(ExperimentError::param(
+                flag,
+                &p.path,
+                &format!(
+                    "a path not inside another swept path ({} is swept too: its values would replace this one's)",
+                    outer.path
+                ),
+            ));
+        }
         // A value given twice would make two points of one: their runs pooled as extra seeds.
+        // Numbers compare as numbers (200, 200.0 and 2e2 are one value).
         let mut seen = BTreeSet::new();
         for (k, v) in p.values.iter().enumerate() {
-            if !seen.insert(v.to_string()) {
+            let key = match v {
+                toml::Value::Integer(i) => format!("{:e}", *i as f64),
+                toml::Value::Float(f) => format!("{f:e}"),
+                other => other.to_string(),
+            };
+            if !seen.insert(key) {
                 return Err(ExperimentError::param(
                     flag,
                     format!("{}={}", p.path, p.label(k)),
