@@ -472,9 +472,8 @@ pub fn fit(candidate: Candidate, samples: &[Sample]) -> Result<Fit, String> {
     let (params, dp) = candidate.natural(problem.u.as_slice());
     let Some(r) = problem.residuals() else {
         return Err(format!(
-            "{}: no finite prediction at the parameters reached ({:?})",
+            "{}: no finite prediction at the parameters the optimiser reached: the model cannot be evaluated on this record",
             candidate.name(),
-            report.termination
         ));
     };
     let rss = r.norm_squared() * scale * scale;

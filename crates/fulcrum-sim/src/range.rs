@@ -119,7 +119,9 @@ macro_rules! ranges {
         $(
             $(#[$cdoc])*
             #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-            #[serde(try_from = "i64", into = "u64")]
+            // Read as a number, so that 1e300 or 2.5 get this type's words (printed short),
+            // not serde's type error with 300 digits.
+            #[serde(try_from = "f64", into = "u64")]
             pub struct $count(usize);
 
             impl $count {
@@ -153,10 +155,17 @@ macro_rules! ranges {
                 }
             }
 
-            impl TryFrom<i64> for $count {
+            impl TryFrom<f64> for $count {
                 type Error = OutOfRange;
-                fn try_from(n: i64) -> Result<Self, OutOfRange> {
-                    Self::new(n)
+                fn try_from(v: f64) -> Result<Self, OutOfRange> {
+                    if v.fract() == 0.0 && v >= Self::MIN as f64 && v <= Self::MAX as f64 {
+                        Ok(Self(v as usize))
+                    } else {
+                        Err(OutOfRange {
+                            value: number_text(v),
+                            requirement: $creq,
+                        })
+                    }
                 }
             }
 
@@ -194,7 +203,7 @@ ranges! {
     }
     counts {
         /// Physics substeps per control step: 1 to 1000.
-        Substeps: 1 ..= 1000, "in [1, 1000]";
+        Substeps: 1 ..= 1000, "an integer in [1, 1000]";
     }
 }
 
@@ -341,8 +350,14 @@ mod tests {
         assert!(Substeps::new(1000).is_ok());
         assert_eq!(
             Substeps::new(0).expect_err("0").to_string(),
-            "0 is invalid: it must be in [1, 1000]"
+            "0 is invalid: it must be an integer in [1, 1000]"
         );
+        assert_eq!(
+            Substeps::try_from(1e300).expect_err("1e300").to_string(),
+            "1e300 is invalid: it must be an integer in [1, 1000]"
+        );
+        assert!(Substeps::try_from(2.5).is_err());
+        assert_eq!(Substeps::try_from(4.0).map(Substeps::get), Ok(4));
         assert!(Substeps::new(-3).is_err());
         assert!(Substeps::new(i64::MAX).is_err());
         // Numbers print short: 1e300, not 301 digits.

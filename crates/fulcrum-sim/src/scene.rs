@@ -297,15 +297,19 @@ impl Scene {
                 return Err(fields.bad(field, d.len() as f64, "one per wrist joint"));
             }
         }
-        self.incision
-            .motion
-            .validate()
-            .map_err(|e| SceneError::Invalid {
+        self.incision.motion.validate().map_err(|e| match e {
+            // Named as a field of the motion's table, said once.
+            crate::motion::MotionError::Invalid {
+                field,
+                value,
+                requirement,
+            } => SceneError::Invalid {
                 path: path.to_owned(),
-                field: "incision.motion".into(),
-                value: e.to_string(),
-                requirement: "a valid motion",
-            })?;
+                field: format!("incision.motion.{field}"),
+                value: number_text(value),
+                requirement,
+            },
+        })?;
         self.body_wall
             .validate()
             .map_err(|(field, e)| SceneError::Invalid {

@@ -7,6 +7,7 @@ use super::{
     VibrationMonitor,
 };
 use crate::haptics::VirtualWall;
+use crate::range::NonNegative;
 use fulcrum_estimation::ParamError;
 use nalgebra::{Point3, Unit, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -224,11 +225,11 @@ impl ScriptedHand {
             ("agent.stop.grace", stop.grace),
             ("agent.stop.threshold", stop.threshold),
         ] {
-            if !(v >= 0.0 && v.is_finite()) {
+            if !NonNegative::contains(v) {
                 return Err(ParamError::OutOfRange {
                     field,
                     value: v,
-                    requirement: ">= 0",
+                    requirement: NonNegative::REQUIREMENT,
                 });
             }
         }
