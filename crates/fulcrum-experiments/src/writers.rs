@@ -460,7 +460,15 @@ pub fn write_rows<T: serde::Serialize>(
     path: &std::path::Path,
     rows: &[T],
 ) -> Result<(), ExperimentError> {
-    let mut w = csv::Writer::from_writer(Vec::new());
+    write_serialized(path, csv::Writer::from_writer(Vec::new()), rows)
+}
+
+/// Serialises `rows` after whatever `w` holds, and writes it all to `path` atomically.
+fn write_serialized<T: serde::Serialize>(
+    path: &std::path::Path,
+    mut w: csv::Writer<Vec<u8>>,
+    rows: &[T],
+) -> Result<(), ExperimentError> {
     for r in rows {
         w.serialize(r).map_err(ExperimentError::csv(path))?;
     }
@@ -481,13 +489,7 @@ pub fn write_table<T: serde::Serialize>(
         .has_headers(false)
         .from_writer(Vec::new());
     w.write_record(header).map_err(ExperimentError::csv(path))?;
-    for r in rows {
-        w.serialize(r).map_err(ExperimentError::csv(path))?;
-    }
-    let bytes = w
-        .into_inner()
-        .map_err(|e| ExperimentError::io(path)(e.into_error()))?;
-    write_atomically(path, &bytes)
+    write_serialized(path, w, rows)
 }
 
 /// The header of a CSV being read, as owned names; an error names the file.

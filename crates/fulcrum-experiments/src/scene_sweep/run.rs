@@ -19,20 +19,14 @@ pub const RUN_END: &str = "simulated_s";
 pub fn header(plan: &SweepPlan) -> Vec<String> {
     let mut h = vec!["run".to_string()];
     h.extend(plan.spec.set.iter().map(|p| p.path.clone()));
+    h.extend(["seed_index", "seed"].map(String::from));
+    // A run's summary rows without their scene (the run names it), then the plan's size.
     h.extend(
-        [
-            "seed_index",
-            "seed",
-            "quantity",
-            "estimator",
-            "mean",
-            "rms",
-            "max",
-            "samples",
-            "planned_runs",
-        ]
-        .map(String::from),
+        crate::summary::SummaryRow::HEADER[1..]
+            .iter()
+            .map(|c| c.to_string()),
     );
+    h.push("planned_runs".into());
     h
 }
 
