@@ -285,3 +285,22 @@ fn a_protocol_the_scene_cannot_sample_is_refused_naming_the_flag() {
     let e = probe(long, 1e-3, 1000).expect_err("1e10 physics steps");
     assert!(e.contains("at most 1e8 physics steps"), "{e}");
 }
+
+#[test]
+fn the_probe_header_is_the_samples_field_names() {
+    // The CLI writes ProbeSample::HEADER even with no sample: it must be what serde writes.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let path = tmp.path().join("p.csv");
+    let sample = ProbeSample {
+        t: 0.0,
+        deflection: 0.0,
+        velocity: 0.0,
+        force: 0.0,
+    };
+    fulcrum_experiments::writers::write_rows(&path, &[sample]).expect("writes");
+    let text = std::fs::read_to_string(&path).expect("reads");
+    assert_eq!(
+        text.lines().next(),
+        Some(ProbeSample::HEADER.join(",").as_str())
+    );
+}

@@ -24,6 +24,9 @@ pub fn number_text(v: f64) -> String {
     }
 }
 
+/// The longest simulated duration, s (about four months; [`SimDuration`]'s bound).
+pub const MAX_DURATION: f64 = 1e7;
+
 /// A value outside its type's range: the value as text and what it must be.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{value}{INVALID}{requirement}")]
@@ -195,7 +198,7 @@ ranges! {
         /// The control period, s: in [1 µs, 0.1 s].
         TimeStep: "in [1e-6, 0.1] s", |v| v >= 1e-6 && v <= 0.1;
         /// A simulated duration, s: in (0, 1e7] (about 116 days).
-        SimDuration: "in (0, 1e7] s", |v| v >= 1e-9 && v <= 1e7;
+        SimDuration: "in (0, 1e7] s", |v| v > 0.0 && v <= MAX_DURATION;
         /// A wall-clock timeout, s: in [1 ms, 1 h].
         Timeout: "in [0.001, 3600] s", |v| v >= 1e-3 && v <= 3600.0;
         /// A force limit, N: in [1 mN, 10 kN].
@@ -347,6 +350,9 @@ mod tests {
         assert!(Probability::new(1.0).is_err());
         assert!(TimeStep::new(1e-3).is_ok());
         assert!(TimeStep::new(0.2).is_err());
+        // Its words are its predicate: (0, 1e7].
+        assert!(SimDuration::new(1e-12).is_ok() && SimDuration::new(MAX_DURATION).is_ok());
+        assert!(SimDuration::new(0.0).is_err() && SimDuration::new(MAX_DURATION * 1.0001).is_err());
         assert!(Substeps::new(1000).is_ok());
         assert_eq!(
             Substeps::new(0).expect_err("0").to_string(),

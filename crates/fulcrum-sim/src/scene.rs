@@ -12,7 +12,7 @@ pub use crate::expect::Expectation;
 pub use crate::haptics::VirtualWallSection;
 use crate::motion::IncisionMotion;
 use crate::range::{FieldError, OutOfRange, located};
-pub use crate::range::{NonNegative, Positive, SimDuration, Substeps, TimeStep};
+pub use crate::range::{MAX_DURATION, NonNegative, Positive, SimDuration, Substeps, TimeStep};
 pub use crate::sensors::SensorsSection;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -175,10 +175,11 @@ impl Scene {
             message: e.to_string(),
         })?;
         serde_path_to_error::deserialize(document).map_err(|e| {
-            let line = e
-                .inner()
-                .span()
-                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            let line = e.inner().span().map(|s| {
+                // Bytes, not a slice of the text: a span is never trusted to fall on a char.
+                let before = &text.as_bytes()[..s.start.min(text.len())];
+                before.iter().filter(|&&b| b == b'\n').count() + 1
+            });
             field_error(
                 path,
                 FieldError::decode(e.path(), e.inner().message()),
@@ -458,8 +459,6 @@ fn field_error(path: &Path, e: FieldError, line: Option<usize>) -> SceneError {
     }
 }
 
-/// The longest scene, s (about four months simulated; [`SimDuration`]'s range).
-pub const MAX_DURATION: f64 = 1e7;
 /// The most steps a scene may ask for.
 pub const MAX_STEPS: f64 = 1e10;
 /// The most physics substeps per control step.
