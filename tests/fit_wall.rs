@@ -291,3 +291,44 @@ fn a_fit_with_statistics_out_of_range_or_parameters_the_model_refuses_is_an_erro
         }
     }
 }
+
+#[test]
+fn a_long_record_is_fitted_at_its_own_rate_not_biased_by_the_coarse_start() {
+    // 60 000 samples at 1 kHz of a standard linear solid with a 20 ms time constant: the coarse
+    // pass fits every 3rd sample (3 ms spacing, comparable to the time constant, so its model is
+    // integrated wrongly), the whole-record pass from there fits at 1 ms and must give the truth.
+    let c = named("standard-linear-solid");
+    let truth = [1000.0, 2000.0, 0.02];
+    let samples = probe(
+        c,
+        &truth,
+        Protocol::Steps {
+            amplitude: 0.005,
+            count: 6,
+            ramp: 0.05,
+            hold: 9.95,
+        },
+    );
+    assert!(samples.len() > 2 * fulcrum_experiments::fit::COARSE_FIT_SAMPLES);
+    let f = fit(c, &samples).expect("fits");
+    // Noise-free data of the model itself, as in the round trip above: within 1e-4 of the truth.
+    for (p, t) in f.params.iter().zip(&truth) {
+        assert!(
+            (p - t).abs() <= 1e-4 * t,
+            "{:?} against {truth:?}",
+            f.params
+        );
+    }
+    assert!(f.converged);
+    // The coarse record alone (what `--max-samples 20000` fits) is biased well beyond that:
+    // the point of fitting the whole record at its own rate.
+    let (coarse, stride) = fulcrum_experiments::fit::decimate(&samples, 20_000);
+    assert_eq!(stride, 3);
+    let g = fit(c, &coarse).expect("fits");
+    let bias = (g.params[2] - truth[2]).abs() / truth[2];
+    assert!(
+        bias > 1e-3,
+        "coarse relaxation time {} (bias {bias})",
+        g.params[2]
+    );
+}

@@ -72,3 +72,39 @@ fn replaying_the_recorded_hand_reproduces_the_run_byte_for_byte() {
     // The summaries agree too (same steps summarised: the replay carries the phases).
     assert_eq!(a.rows, b.rows);
 }
+
+#[test]
+fn a_missing_or_bad_recording_is_named_with_the_scene_and_agent_file() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let scene_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/haptic-wall.toml");
+    let mut scene = Scene::load(&scene_path).expect("loads");
+    scene.robot.urdf = scene_path
+        .parent()
+        .expect("dir")
+        .join(&scene.robot.urdf)
+        .canonicalize()
+        .expect("urdf");
+    let p = tmp.path().join("replay.toml");
+    for (file, contents, why) in [
+        ("missing.csv", None, "missing.csv"),
+        (
+            "bad.csv",
+            Some("t,force_x,force_y,force_z\n0,1,0,0\n0.001,nan,0,0\n"),
+            "bad.csv:3: force_x",
+        ),
+    ] {
+        if let Some(c) = contents {
+            std::fs::write(tmp.path().join(file), c).expect("writes");
+        }
+        scene.agent = Some(AgentSection::Replay(ReplaySection::new(file)));
+        std::fs::write(&p, toml::to_string(&scene).expect("serialises")).expect("write");
+        let e = match fulcrum_sim::world::World::from_file(&p) {
+            Ok(_) => panic!("{file} accepted"),
+            Err(e) => fulcrum_sim::error_chain(&e),
+        };
+        assert!(
+            e.contains(&format!("replay.toml: agent.file = \"{file}\"")) && e.contains(why),
+            "{e}"
+        );
+    }
+}

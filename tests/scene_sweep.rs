@@ -449,6 +449,27 @@ fn a_value_or_a_path_given_twice_is_refused_naming_its_flag() {
         .expect_err("path twice")
         .to_string();
     assert!(e.starts_with("--set-file = body_wall"), "{e}");
+    // A path of a `[sweep]` file given again by --set: named with both places.
+    let dir = tempfile::tempdir().expect("tmp");
+    let config = dir.path().join("sweep.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[sweep]\nscene = {:?}\n[sweep.set]\n\"body_wall.lateral.stiffness\" = [200, 500]\n",
+            root.join("scenes/circle.toml").display().to_string()
+        ),
+    )
+    .expect("writes");
+    let mut from_file = SweepSpec::from_file(&config).expect("reads");
+    from_file
+        .set
+        .push(SweptParameter::parse("body_wall.lateral.stiffness=300").expect("parses"));
+    let e = plan_sweep(&from_file).expect_err("path twice").to_string();
+    assert!(
+        e.starts_with("--set = body_wall.lateral.stiffness")
+            && e.contains(&format!("given by {} [sweep.set] too", config.display())),
+        "{e}"
+    );
     // 200 and 200.0 are one value; a path inside another swept path would be replaced by it.
     let e = plan_sweep(&with(vec![
         SweptParameter::parse("body_wall.lateral.stiffness=200,200.0").expect("parses"),

@@ -10,224 +10,22 @@ use fulcrum_sim::scene::LateralModel;
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{Point3, Unit, Vector3};
 use nalgebra_lm::{DMatrix, DVector, Dyn, Owned};
-use std::path::Path;
 
-/// One sample of a record: time, deflection, its rate, force.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sample {
-    /// s.
-    pub t: f64,
-    /// m.
-    pub deflection: f64,
-    /// m/s.
-    pub velocity: f64,
-    /// N (positive: pushing back against the deflection).
-    pub force: f64,
-}
+pub use fulcrum_sim::body_wall::record::{
+    MAX_RECORD_BYTES, MAX_SAMPLES, MIN_SAMPLES, RecordError, Sample, decimate, read_record,
+    read_record_from,
+};
 
-/// The fewest samples a fit takes, and the most.
-pub const MIN_SAMPLES: usize = 10;
-/// The most samples read (1000 s at 1 kHz): each model's Jacobian holds samples × parameters.
-pub const MAX_SAMPLES: usize = 1_000_000;
+/// The record size a fit runs at first: a longer record is fitted on every k-th sample to this
+/// size (seconds for the five models), and the parameters found start the fit of the whole
+/// record, at its own rate (a few iterations from a close start), so that rate-dependent models
+/// are not biased by the coarse spacing. Measured in the note of `fulcrum fit-wall --help`.
+pub const COARSE_FIT_SAMPLES: usize = 20_000;
 
-/// A record size that five models fit in seconds (about 2 s here for 20 000 samples):
-/// `fit-wall --max-samples` decimates a longer record to it on request (every k-th sample,
-/// velocities taken from the whole record first).
-pub const DEFAULT_MAX_FIT_SAMPLES: usize = 20_000;
-
-/// Every `k`-th sample (the first kept), with `k` the smallest stride that leaves at most `max`;
-/// returns the samples and `k` (1: the record as it is).
-pub fn decimate(samples: Vec<Sample>, max: usize) -> (Vec<Sample>, usize) {
-    let max = max.max(MIN_SAMPLES);
-    if samples.len() <= max {
-        return (samples, 1);
-    }
-    let stride = samples.len().div_ceil(max);
-    (samples.into_iter().step_by(stride).collect(), stride)
-}
-
-/// Reads `t, deflection, force` (and `velocity`, else derived by central differences); an error
-/// names the file and line. Refuses too few points, no motion, time not increasing.
-pub fn read_record(path: &Path) -> Result<Vec<Sample>, ExperimentError> {
-    let file = std::fs::File::open(path).map_err(ExperimentError::io(path))?;
-    read_record_from(file, path)
-}
-
-/// The most bytes a record may have (1 million rows of four long numbers fit in 100 MB): the cap
-/// counts bytes read, so a device that never ends (`/dev/zero`) is refused, not read forever.
-pub const MAX_RECORD_BYTES: u64 = 256 << 20;
-
-/// A reader that fails once more than `cap` bytes came (not merely as many).
-struct Capped<R> {
-    inner: R,
-    left: u64,
-    cap: u64,
-}
-
-impl<R: std::io::Read> std::io::Read for Capped<R> {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        if self.left == 0 {
-            // At the cap: the end of the input, or too much of it.
-            let mut one = [0u8; 1];
-            return match self.inner.read(&mut one)? {
-                0 => Ok(0),
-                _ => Err(std::io::Error::other(format!(
-                    "more than {} bytes: a record of at most 1 million rows (is this a device or \
-                     a stream that never ends?)",
-                    self.cap
-                ))),
-            };
-        }
-        let n = buf
-            .len()
-            .min(usize::try_from(self.left).unwrap_or(usize::MAX));
-        let got = self.inner.read(&mut buf[..n])?;
-        self.left -= got as u64;
-        Ok(got)
-    }
-}
-
-/// [`read_record`] from any reader; `path` names it in errors.
-pub fn read_record_from(
-    input: impl std::io::Read,
-    path: &Path,
-) -> Result<Vec<Sample>, ExperimentError> {
-    read_capped(input, path, MAX_RECORD_BYTES)
-}
-
-fn read_capped(
-    input: impl std::io::Read,
-    path: &Path,
-    cap: u64,
-) -> Result<Vec<Sample>, ExperimentError> {
-    let mut reader = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .comment(Some(b'#'))
-        .from_reader(Capped {
-            inner: input,
-            left: cap,
-            cap,
-        });
-    let header = crate::writers::csv_header(&mut reader, path)?;
-    let col = |c: &str| crate::scene_sweep::column(path, &header, c);
-    let (ct, cd, cf) = (col("t")?, col("deflection")?, col("force")?);
-    let cv = header.iter().position(|h| h == "velocity");
-    let mut rows: Vec<(f64, f64, Option<f64>, f64)> = Vec::new();
-    for record in reader.records() {
-        let record = record.map_err(ExperimentError::csv(path))?;
-        let line = record.position().map_or(0, |p| p.line());
-        let num = |c: usize, name: &str| -> Result<f64, ExperimentError> {
-            let text = record.get(c).unwrap_or("");
-            match text.parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(v),
-                _ => Err(ExperimentError::NotANumber {
-                    path: path.to_owned(),
-                    line,
-                    column: name.into(),
-                    value: text.into(),
-                }),
-            }
-        };
-        let t = num(ct, "t")?;
-        if let Some(&(prev, ..)) = rows.last()
-            && !(t > prev)
-        {
-            return Err(ExperimentError::param(
-                &format!("{}:{line}", path.display()),
-                format!("t = {t} after {prev}"),
-                "increasing times",
-            ));
-        }
-        let v = cv.map(|c| num(c, "velocity")).transpose()?;
-        rows.push((t, num(cd, "deflection")?, v, num(cf, "force")?));
-        if rows.len() > MAX_SAMPLES {
-            return Err(ExperimentError::param(
-                &path.display().to_string(),
-                format!("more than {MAX_SAMPLES} rows"),
-                "a record of at most 1 million rows",
-            ));
-        }
-    }
-    let samples = with_velocity(&rows);
-    check_record(path, &samples)?;
-    Ok(samples)
-}
-
-/// Samples with their velocity: as given, or by central differences (one-sided at the ends).
-fn with_velocity(rows: &[(f64, f64, Option<f64>, f64)]) -> Vec<Sample> {
-    let n = rows.len();
-    (0..n)
-        .map(|k| {
-            let (t, d, v, f) = rows[k];
-            let derived = || {
-                let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
-                if a == b {
-                    0.0
-                } else {
-                    (rows[b].1 - rows[a].1) / (rows[b].0 - rows[a].0)
-                }
-            };
-            Sample {
-                t,
-                deflection: d,
-                velocity: v.unwrap_or_else(derived),
-                force: f,
-            }
-        })
-        .collect()
-}
-
-fn check_record(path: &Path, s: &[Sample]) -> Result<(), ExperimentError> {
-    let name = path.display().to_string();
-    if s.len() < MIN_SAMPLES {
-        return Err(ExperimentError::param(
-            &name,
-            format!("{} rows", s.len()),
-            "at least 10 rows of t, deflection, force",
-        ));
-    }
-    let (lo, hi) = s.iter().fold((f64::MAX, f64::MIN), |(lo, hi), x| {
-        (lo.min(x.deflection), hi.max(x.deflection))
-    });
-    if !(hi - lo > 1e-9) {
-        return Err(ExperimentError::param(
-            &name,
-            format!("deflection from {lo} to {hi} m"),
-            "a record with motion (the deflection must vary)",
-        ));
-    }
-    if s.iter().all(|x| x.force == 0.0) {
-        return Err(ExperimentError::param(
-            &name,
-            "force 0 throughout",
-            "a record with force",
-        ));
-    }
-    // The convention: the force pushes back against the deflection (positive with it). A record
-    // whose force goes along the deflection on the whole would fit a negative stiffness.
-    let work: f64 = s.iter().map(|x| x.force * x.deflection).sum();
-    if !work.is_finite() {
-        return Err(ExperimentError::param(
-            &name,
-            format!(
-                "Σ force × deflection = {}",
-                fulcrum_sim::scene::number_text(work)
-            ),
-            "finite (forces and deflections of a physical record)",
-        ));
-    }
-    if work < 0.0 {
-        return Err(ExperimentError::param(
-            &name,
-            format!(
-                "Σ force × deflection = {} N·m",
-                fulcrum_sim::scene::number_text(work)
-            ),
-            "positive: the force column is the wall's force pushing back against the deflection (positive with a positive deflection); this record has the opposite sign convention — negate its force column",
-        ));
-    }
-    Ok(())
-}
+/// The patience of the whole-record fit after a coarse one (Levenberg–Marquardt's budget of
+/// evaluations is `patience · (parameters + 1)`): from a close start it converges in a handful of
+/// iterations; a fit that needs more reports that it did not converge, it does not run on.
+const FULL_RATE_PATIENCE: usize = 30;
 
 /// A candidate model: one of the registry's fittable lateral models
 /// ([`LateralModel::fittable`]); how it is fitted is declared in its own file ([`FitSpec`]).
@@ -351,6 +149,10 @@ pub fn predict(model: &LateralModel, samples: &[Sample]) -> Vec<f64> {
         .collect()
 }
 
+/// The scaled residual of a sample where the model gives no finite force (residuals are forces
+/// over the record's largest, so a fit's are at most about 1).
+const UNEVALUABLE: f64 = 1e6;
+
 struct Problem<'a> {
     candidate: Candidate,
     samples: &'a [Sample],
@@ -387,7 +189,13 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
         self.u.clone()
     }
     fn residuals(&self) -> Option<DVector<f64>> {
-        self.residuals_at(self.u.as_slice())
+        // Where the model cannot be evaluated (a trial step into overflow), a residual far worse
+        // than any fit: the optimiser rejects the step and shrinks its trust region. (`None`
+        // would end the whole fit there, at the failed trial point.)
+        Some(
+            self.residuals_at(self.u.as_slice())
+                .unwrap_or_else(|| DVector::from_element(self.samples.len(), UNEVALUABLE)),
+        )
     }
     fn jacobian(&self) -> Option<DMatrix<f64>> {
         // Forward differences: the models are evaluated by their own code, not differentiated.
@@ -450,7 +258,8 @@ impl Fit {
 }
 
 /// Fits `candidate` to `samples` (from [`read_record`]); an error says why the model could not be
-/// evaluated (no finite prediction anywhere the optimiser went).
+/// evaluated (no finite prediction anywhere the optimiser went). A record longer than
+/// [`COARSE_FIT_SAMPLES`] is fitted coarse first (every k-th sample), then whole from there.
 pub fn fit(candidate: Candidate, samples: &[Sample]) -> Result<Fit, String> {
     let scale = samples
         .iter()
@@ -458,19 +267,50 @@ pub fn fit(candidate: Candidate, samples: &[Sample]) -> Result<Fit, String> {
         .fold(0.0, f64::max)
         .max(1e-12);
     let u0 = candidate.start(samples);
+    let (u_start, patience) = if samples.len() > COARSE_FIT_SAMPLES {
+        let (coarse, _) = decimate(samples, COARSE_FIT_SAMPLES);
+        let (found, _) = LevenbergMarquardt::new()
+            .with_patience(400)
+            .minimize(Problem {
+                candidate,
+                samples: &coarse,
+                scale,
+                u: DVector::from_vec(u0.clone()),
+            });
+        // The coarse optimum starts the whole fit where it is a better start than the data's
+        // (it always should be; a model the coarse spacing cannot evaluate keeps the first).
+        let at_full = |u: &DVector<f64>| {
+            Problem {
+                candidate,
+                samples,
+                scale,
+                u: u.clone(),
+            }
+            .residuals_at(u.as_slice())
+            .map_or(f64::INFINITY, |r| r.norm_squared())
+        };
+        let u0 = DVector::from_vec(u0);
+        if at_full(&found.u) <= at_full(&u0) {
+            (found.u, FULL_RATE_PATIENCE)
+        } else {
+            (u0, FULL_RATE_PATIENCE)
+        }
+    } else {
+        (DVector::from_vec(u0), 400)
+    };
     let problem = Problem {
         candidate,
         samples,
         scale,
-        u: DVector::from_vec(u0),
+        u: u_start,
     };
     let (problem, report) = LevenbergMarquardt::new()
-        .with_patience(400)
+        .with_patience(patience)
         .minimize(problem);
     let n = samples.len() as f64;
     let np = problem.u.len();
     let (params, dp) = candidate.natural(problem.u.as_slice());
-    let Some(r) = problem.residuals() else {
+    let Some(r) = problem.residuals_at(problem.u.as_slice()) else {
         return Err(format!(
             "{}: no finite prediction at the parameters the optimiser reached: the model cannot be evaluated on this record",
             candidate.name(),
@@ -542,62 +382,5 @@ impl Fit {
             .zip(&self.params)
             .map(|((name, _), p)| if *name == "damping" { p.max(0.0) } else { *p })
             .collect()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-
-    #[test]
-    fn a_long_record_is_decimated_to_at_most_the_maximum_keeping_the_first_sample() {
-        let record: Vec<Sample> = (0..1_000_001)
-            .map(|k| Sample {
-                t: k as f64 * 1e-3,
-                deflection: 0.0,
-                velocity: 0.0,
-                force: 0.0,
-            })
-            .collect();
-        let (kept, stride) = decimate(record.clone(), 20_000);
-        assert_eq!(stride, 51);
-        assert!(
-            kept.len() <= 20_000 && kept.len() > 19_000,
-            "{}",
-            kept.len()
-        );
-        assert_eq!(kept[0], record[0]);
-        assert_eq!(kept[1], record[51]);
-        let (same, stride) = decimate(record[..100].to_vec(), 20_000);
-        assert_eq!((same.len(), stride), (100, 1));
-    }
-
-    use super::*;
-
-    #[test]
-    fn a_record_that_never_ends_is_refused_by_the_bytes_read() {
-        // `/dev/zero` reports a size of 0; what counts is what is read.
-        let e =
-            read_capped(std::io::repeat(0), Path::new("/dev/zero"), 1 << 16).expect_err("refused");
-        let text = fulcrum_sim::error_chain(&e);
-        assert!(
-            text.contains("/dev/zero") && text.contains("more than 65536 bytes"),
-            "{text}"
-        );
-        // A record of exactly the cap is read whole.
-        let rows: String = (0..20)
-            .map(|k| {
-                format!(
-                    "{},{},{}\n",
-                    k as f64 * 1e-3,
-                    k as f64 * 1e-4,
-                    k as f64 * 0.2
-                )
-            })
-            .collect();
-        let text = format!("t,deflection,force\n{rows}");
-        let n = text.len() as u64;
-        let samples = read_capped(text.as_bytes(), Path::new("r.csv"), n).expect("reads");
-        assert_eq!(samples.len(), 20);
-        assert!(read_capped(text.as_bytes(), Path::new("r.csv"), n - 1).is_err());
     }
 }

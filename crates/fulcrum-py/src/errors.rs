@@ -69,6 +69,9 @@ pub(crate) fn world_error(py: Python<'_>, e: &WorldError, scene_file: &Path) -> 
             Some("agent.address".into()),
             Some(address.clone()),
         ),
+        WorldError::Hand(HandError::Replay { scene, file, .. }) => {
+            (scene.clone(), Some("agent.file".into()), Some(file.clone()))
+        }
         _ => (scene_file.to_owned(), None, None),
     };
     scene_error(py, message, &file, field, value)

@@ -253,7 +253,7 @@ impl FieldError {
         }
         Self {
             field,
-            message: message.to_owned(),
+            message: plain_words(message),
         }
     }
 
@@ -261,6 +261,41 @@ impl FieldError {
     fn encode(&self) -> String {
         format!("`{}`: {}", self.field, self.message)
     }
+}
+
+/// serde's type errors in a user's words: a quoted number short (`1e300`, not its 301 digits)
+/// and an integer type said as such (`expected usize` is a whole number ≥ 0).
+fn plain_words(message: &str) -> String {
+    let mut out = String::with_capacity(message.len());
+    let mut rest = message;
+    while let Some(open) = rest.find('`') {
+        out.push_str(&rest[..=open]);
+        rest = &rest[open + 1..];
+        let Some(close) = rest.find('`') else {
+            break;
+        };
+        let quoted = &rest[..close];
+        match quoted.parse::<f64>() {
+            Ok(v) if quoted.len() > 16 => out.push_str(&number_text(v)),
+            _ => out.push_str(quoted),
+        }
+        out.push('`');
+        rest = &rest[close + 1..];
+    }
+    out.push_str(rest);
+    for (rust, words) in [
+        ("expected usize", "expected a whole number ≥ 0"),
+        ("expected u64", "expected a whole number ≥ 0"),
+        ("expected u32", "expected a whole number ≥ 0"),
+        ("expected i64", "expected a whole number"),
+        ("expected f64", "expected a number"),
+    ] {
+        if let Some(head) = out.strip_suffix(rust) {
+            out = format!("{head}{words}");
+            break;
+        }
+    }
+    out
 }
 
 /// `a.b[2].c`, as a scene's errors write a field (enum variants are not part of it).
@@ -371,6 +406,29 @@ mod tests {
             Positive::new(-1e300).expect_err("negative").to_string(),
             "-1e300 is invalid: it must be finite and > 0"
         );
+    }
+
+    #[test]
+    fn serde_type_errors_print_numbers_short_and_types_in_words() {
+        #[derive(Debug, Deserialize)]
+        struct T {
+            #[allow(dead_code)]
+            n: usize,
+        }
+        let e = located::<T>(toml::Value::Table(
+            [("n".to_owned(), toml::Value::Float(1e300))]
+                .into_iter()
+                .collect(),
+        ))
+        .expect_err("a float");
+        assert_eq!(e.field, "n");
+        assert_eq!(
+            e.message,
+            "invalid type: floating point `1e300`, expected a whole number ≥ 0"
+        );
+        // Short numbers and other quotes are left as they are.
+        assert_eq!(plain_words("`2.5` and `agent`"), "`2.5` and `agent`");
+        assert_eq!(plain_words("an open ` quote"), "an open ` quote");
     }
 
     #[test]

@@ -180,11 +180,11 @@ impl Scene {
                 let before = &text.as_bytes()[..s.start.min(text.len())];
                 before.iter().filter(|&&b| b == b'\n').count() + 1
             });
-            field_error(
-                path,
-                FieldError::decode(e.path(), e.inner().message()),
-                line,
-            )
+            let field = FieldError::decode(e.path(), e.inner().message());
+            // Below an internally tagged table (`[agent]`) serde's span is the whole table's:
+            // the line of the key itself, where it is found inside that table.
+            let line = line.map(|l| key_line(text, l, &field.field).unwrap_or(l));
+            field_error(path, field, line)
         })
     }
 
@@ -497,4 +497,28 @@ fn check_numbers(value: &toml::Value, at: &str, path: &Path) -> Result<(), Scene
             .try_for_each(|(k, v)| check_numbers(v, &format!("{at}[{k}]"), path)),
         _ => Ok(()),
     }
+}
+
+/// The line of `field`'s last key inside the table that starts at line `from` (1-based): the
+/// first line from there, before the next table header, where the key is assigned (`key =`,
+/// also inside an inline table). `None` where it is not written (a missing field).
+fn key_line(text: &str, from: usize, field: &str) -> Option<usize> {
+    let key = field.rsplit('.').next()?.split('[').next()?;
+    if key.is_empty() {
+        return None;
+    }
+    let assigns = |line: &str| {
+        line.match_indices(key).any(|(at, _)| {
+            let before = line[..at].chars().next_back();
+            let after = line[at + key.len()..].trim_start();
+            before.is_none_or(|c| c == '{' || c == ',' || c.is_whitespace())
+                && after.starts_with('=')
+        })
+    };
+    text.lines()
+        .enumerate()
+        .skip(from.saturating_sub(1))
+        .take_while(|(k, line)| *k + 1 == from || !line.trim_start().starts_with('['))
+        .find(|(_, line)| assigns(line.split('#').next().unwrap_or("")))
+        .map(|(k, _)| k + 1)
 }

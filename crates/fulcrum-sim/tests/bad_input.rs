@@ -113,6 +113,53 @@ fn unknown_keys_and_negative_stiffness_are_named() {
 }
 
 #[test]
+fn a_wrong_type_is_said_in_words_with_its_number_short_and_its_own_line() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // serde would print 1e300 as 301 digits and say "expected usize".
+    let p = scene_with(dir.path(), |t| {
+        t.replace("buffer_len = 20", "buffer_len = 1e300")
+    });
+    let line = std::fs::read_to_string(&p)
+        .expect("reads")
+        .lines()
+        .position(|l| l.contains("1e300"))
+        .expect("written")
+        + 1;
+    refused(
+        &p,
+        &[
+            &format!("estimators.dong[0].buffer_len (line {line})"),
+            "floating point `1e300`, expected a whole number ≥ 0",
+        ],
+    );
+    // Below `[agent]` (an internally tagged table, whose span is the whole table), the line is
+    // the key's own, not the table header's.
+    let text = std::fs::read_to_string(repo().join("scenes/haptic-wall.toml")).expect("reads");
+    let text = text
+        .replace(
+            "\"../urdf/achilles.urdf\"",
+            &format!(
+                "{:?}",
+                repo().join("urdf/achilles.urdf").display().to_string()
+            ),
+        )
+        .replace("stiffness = 400.0, damping", "stiffness = \"x\", damping");
+    let line = text
+        .lines()
+        .position(|l| l.contains("stiffness = \"x\""))
+        .expect("edited")
+        + 1;
+    let p = dir.path().join("agent.toml");
+    std::fs::write(&p, text).expect("writes");
+    refused(
+        &p,
+        &[&format!(
+            "agent.subject.stiffness (line {line}): invalid type: string \"x\", expected a number"
+        )],
+    );
+}
+
+#[test]
 fn every_scene_in_scenes_parses_and_runs_briefly() {
     let mut n = 0;
     for entry in std::fs::read_dir(repo().join("scenes")).expect("scenes/") {

@@ -59,7 +59,12 @@ fn a_bad_table_file_is_an_error_naming_its_line() {
         (
             "x,force\n0,0\n0.001,2\n",
             "wall.csv:1",
-            "no column `deflection`",
+            "missing column `deflection`",
+        ),
+        (
+            "deflection,force,force\n0,0,0\n0.001,2,2\n",
+            "wall.csv:1",
+            "column `force` appears more than once",
         ),
         ("deflection,force\n0,0\n", "wall.csv", "fewer than 2"),
         (

@@ -23,10 +23,12 @@ pub struct FitWallArgs {
     /// Do not draw the plot.
     #[arg(long)]
     no_plot: bool,
-    /// Fit at most this many samples (default: every sample): a longer record is decimated to
-    /// every k-th sample (velocities from the whole record) and fits in seconds, but
-    /// rate-dependent models are then integrated at the decimated spacing (approximate when it
-    /// nears their time constants); the output says so.
+    /// Fit at most this many samples (default: every sample). A record of more than 20 000
+    /// samples is fitted on every k-th sample first and then on every sample from there, at the
+    /// record's own rate (1 million samples in about 25 s for the five models on 2 cores); this
+    /// flag decimates the record itself to every k-th sample (velocities from the whole record):
+    /// faster, but rate-dependent models are then integrated at the decimated spacing
+    /// (approximate when it nears their time constants); the output says so.
     #[arg(long, default_value_t = fulcrum_experiments::fit::MAX_SAMPLES)]
     max_samples: usize,
 }
@@ -54,7 +56,8 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
     }
     let read = read_record(&args.data)?;
     let recorded = read.len();
-    let (samples, stride) = fulcrum_experiments::fit::decimate(read, args.max_samples);
+    let (samples, stride) = fulcrum_experiments::fit::decimate(&read, args.max_samples);
+    drop(read);
     if stride > 1 {
         outln!(
             "{}: {recorded} samples, every {stride}th fitted ({} samples; --max-samples {}): rate-dependent models are integrated at that spacing, approximately where it nears their time constants",
@@ -62,11 +65,15 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
             samples.len(),
             args.max_samples
         );
-    } else if recorded > 4 * fulcrum_experiments::fit::DEFAULT_MAX_FIT_SAMPLES {
+    }
+    let coarse = fulcrum_experiments::fit::COARSE_FIT_SAMPLES;
+    let long = samples.len() > coarse;
+    if long {
         outln!(
-            "{}: {recorded} samples, every one fitted: this takes minutes (about 0.5 ms per sample for the five models on 2 cores); --max-samples {} fits in seconds, approximately for rate-dependent models",
+            "{}: {} samples: each model is fitted on every {}th sample first, then on every sample from there (at the record's own rate)",
             args.data.display(),
-            fulcrum_experiments::fit::DEFAULT_MAX_FIT_SAMPLES
+            samples.len(),
+            samples.len().div_ceil(coarse)
         );
     }
     fulcrum_experiments::scene_run::prepare_out_dir(&args.out)?;
@@ -76,8 +83,25 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
         fulcrum_experiments::writers::check_output(&args.out.join(name))?;
     }
     let started = std::time::Instant::now();
-    let results: Vec<Result<Fit, String>> =
-        candidates.par_iter().map(|&c| fit(c, &samples)).collect();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<Result<Fit, String>> = candidates
+        .par_iter()
+        .map(|&c| {
+            let result = fit(c, &samples);
+            // Progress on a long record (stderr: the ranking on stdout stays in one order).
+            if long {
+                let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                eprintln!(
+                    "  [{k}/{}] {} {} after {:.1} s",
+                    candidates.len(),
+                    c.name(),
+                    if result.is_ok() { "fitted" } else { "failed" },
+                    started.elapsed().as_secs_f64()
+                );
+            }
+            result
+        })
+        .collect();
     let elapsed = started.elapsed().as_secs_f64();
     let (mut fits, failed): (Vec<Fit>, Vec<String>) =
         results

@@ -69,16 +69,17 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
         if p.values.is_empty() {
             return Err(ExperimentError::param(&p.path, "[]", "at least one value"));
         }
-        let flag = if p.labels.is_some() {
-            "--set-file"
-        } else {
-            "--set"
-        };
+        let flag = p.origin();
         if !names.insert(&p.path) {
+            let first = spec
+                .set
+                .iter()
+                .find(|q| q.path == p.path)
+                .map_or(flag, SweptParameter::origin);
             return Err(ExperimentError::param(
                 flag,
                 &p.path,
-                "each path once (given twice, by --set or --set-file)",
+                &format!("each path once (it is given by {first} too)"),
             ));
         }
         // A path inside another swept path (`body_wall.lateral.stiffness` and `body_wall`): one

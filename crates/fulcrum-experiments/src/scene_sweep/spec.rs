@@ -16,6 +16,10 @@ pub struct SweptParameter {
     /// stem for `--set-file`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub labels: Option<Vec<String>>,
+    /// Where the user gave it, as errors name it (`--set`, `--set-file`, `sweep.toml [sweep.set]`);
+    /// empty: by the flag its values suggest.
+    #[serde(skip)]
+    pub given_by: String,
 }
 
 /// The most files one `--set-file` takes.
@@ -81,6 +85,7 @@ impl SweptParameter {
             path: path.to_string(),
             values,
             labels: Some(labels),
+            given_by: "--set-file".into(),
         })
     }
 
@@ -100,7 +105,17 @@ impl SweptParameter {
             path,
             values,
             labels: None,
+            given_by: "--set".into(),
         })
+    }
+
+    /// Where the user gave it (see [`SweptParameter::given_by`]).
+    pub fn origin(&self) -> &str {
+        match (self.given_by.as_str(), &self.labels) {
+            ("", Some(_)) => "--set-file",
+            ("", None) => "--set",
+            (given, _) => given,
+        }
     }
 }
 
@@ -166,10 +181,11 @@ impl SweepSpec {
             set: t
                 .set
                 .into_iter()
-                .map(|(path, values)| SweptParameter {
-                    path,
+                .map(|(key, values)| SweptParameter {
+                    path: key,
                     values,
                     labels: None,
+                    given_by: format!("{} [sweep.set]", path.display()),
                 })
                 .collect(),
         })

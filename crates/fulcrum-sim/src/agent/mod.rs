@@ -174,9 +174,16 @@ pub enum HandError {
     /// A value of the section (the subject's, with its field).
     #[error(transparent)]
     Scene(#[from] SceneError),
-    /// The hand's recording.
-    #[error(transparent)]
-    Replay(#[from] ReplayError),
+    /// The hand's recording (`agent.file`), named with the scene that refers to it.
+    #[error("{scene}: agent.file = {file:?}: {error}")]
+    Replay {
+        /// The scene file.
+        scene: PathBuf,
+        /// `agent.file` as written in the scene.
+        file: String,
+        /// What is wrong with the recording (its path, line and column).
+        error: Box<ReplayError>,
+    },
     /// The live hand's socket.
     #[error("{scene}: agent.address = {address:?}: {message}")]
     Live {
@@ -241,7 +248,13 @@ impl AgentSection {
                     stiffness: r.stiffness.get(),
                     damping: r.damping.get(),
                 };
-                Box::new(ReplayHand::from_csv(&path, Some(imp))?)
+                Box::new(ReplayHand::from_csv(&path, Some(imp)).map_err(|error| {
+                    HandError::Replay {
+                        scene: scene_path.to_owned(),
+                        file: r.file.display().to_string(),
+                        error: Box::new(error),
+                    }
+                })?)
             }
             AgentSection::Live(live) => {
                 let live_err = |message: String| HandError::Live {

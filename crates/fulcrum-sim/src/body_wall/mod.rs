@@ -24,6 +24,7 @@ mod hunt_crossley;
 mod inclination;
 mod linear;
 mod quasi_linear_viscoelastic;
+pub mod record;
 mod standard_linear_solid;
 mod table;
 

@@ -333,17 +333,14 @@ fn read_table(path: &Path) -> Result<Vec<[f64; 2]>, TableError> {
         .iter()
         .map(String::from)
         .collect();
-    let col =
-        |name: &str| {
-            header.iter().position(|h| h == name).ok_or_else(|| TableError {
-            at: at(1),
-            message: format!(
-                "no column `{name}` (the header has: {}); columns: deflection (m), force (N)",
-                header.join(",")
-            ),
-        })
-        };
-    let (cd, cf) = (col("deflection")?, col("force")?);
+    let (found, _) =
+        super::record::columns(&header, &["deflection", "force"], &[]).map_err(|message| {
+            TableError {
+                at: at(1),
+                message: format!("{message} (deflection in m, force in N)"),
+            }
+        })?;
+    let (cd, cf) = (found[0], found[1]);
     let mut points = Vec::new();
     for record in reader.records() {
         let record = record.map_err(|e| TableError {
