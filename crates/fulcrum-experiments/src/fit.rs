@@ -25,7 +25,7 @@ pub const COARSE_FIT_SAMPLES: usize = 20_000;
 /// The patience of the whole-record fit after a coarse one (Levenberg–Marquardt's budget of
 /// evaluations is `patience · (parameters + 1)`): from a close start it converges in a handful of
 /// iterations; a fit that needs more reports that it did not converge, it does not run on.
-const FULL_RATE_PATIENCE: usize = 30;
+const FULL_RATE_PATIENCE: usize = 10;
 
 /// A candidate model: one of the registry's fittable lateral models
 /// ([`LateralModel::fittable`]); how it is fitted is declared in its own file ([`FitSpec`]).
@@ -362,6 +362,23 @@ impl Fit {
                 fulcrum_sim::scene::number_text(self.aic)
             ));
         }
+        // A negative damping within two standard errors of 0 is noise, written as 0; beyond,
+        // the record has a negative damping (energy from nowhere) that no section can hold.
+        for (((pname, unit), p), se) in self
+            .candidate
+            .parameters()
+            .iter()
+            .zip(&self.params)
+            .zip(&self.std_errors)
+        {
+            if *pname == "damping" && *p < 0.0 && se.is_none_or(|se| -p > 2.0 * se) {
+                return Err(format!(
+                    "{name}: the fitted damping = {} {unit} is negative beyond its noise (standard error {}): the record gains energy as this model, which a body wall cannot",
+                    fulcrum_sim::scene::number_text(*p),
+                    se.map_or("undetermined".into(), fulcrum_sim::scene::number_text)
+                ));
+            }
+        }
         let params = self.section_params();
         if let Err(e) = self.candidate.model(&params).validate() {
             return Err(format!(
@@ -374,7 +391,8 @@ impl Fit {
         Ok(())
     }
 
-    /// The parameters as written in the section: a damping the noise drove below 0 is 0.
+    /// The parameters as written in the section: a damping the noise drove below 0 (within two
+    /// standard errors: [`Fit::check`] refuses more) is 0.
     fn section_params(&self) -> Vec<f64> {
         self.candidate
             .parameters()

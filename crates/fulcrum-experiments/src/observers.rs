@@ -59,7 +59,7 @@ pub fn step_header(world: &World) -> Vec<String> {
     for c in ["true_p", "true_tip", "true_f", "target", "wall_force"] {
         header.extend(xyz(c));
     }
-    header.push("wall_deflection".into());
+    header.extend(["wall_deflection", "insertion_depth", "inserted"].map(String::from));
     header.extend(["tau_0", "tau_1", "tau_2"].map(String::from));
     if world.has_hand() {
         header.extend(xyz("hand_force"));
@@ -87,6 +87,8 @@ pub fn write_step(w: &mut impl RowSink, r: &StepReport, world: &World) {
     w.point(r.target_world.as_ref());
     r.body_wall_force_world.iter().for_each(|v| w.number(*v));
     w.number(r.body_wall_deflection);
+    w.number(r.insertion_depth);
+    w.number(if r.inserted { 1.0 } else { 0.0 });
     r.torques.iter().for_each(|v| w.number(*v));
     if let Some(h) = &r.hand {
         h.force_world.iter().for_each(|v| w.number(*v));
@@ -297,6 +299,12 @@ impl SummaryObserver {
             },
             rows,
             hand,
+            instrument_out: match outcome.stop {
+                StopCause::InstrumentOut {
+                    t, insertion_depth, ..
+                } => Some((t, insertion_depth)),
+                _ => None,
+            },
             cut_short: matches!(outcome.stop, StopCause::Interrupted | StopCause::Observer),
             checks: Vec::new(),
             unchecked: None,

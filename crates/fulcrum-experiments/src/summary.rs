@@ -84,6 +84,9 @@ pub struct RunSummary {
     pub rows: Vec<SummaryRow>,
     /// The hand's outcome, for scenes with one.
     pub hand: Option<HandOutcome>,
+    /// The run ended because the instrument left the body (no re-insertion allowed): when, s,
+    /// and the signed insertion depth then, m (≤ 0: the tip above the incision).
+    pub instrument_out: Option<(f64, f64)>,
     /// The run ended before its end (an interrupt, an observer asking): its expectations are
     /// not checked.
     pub cut_short: bool,

@@ -222,6 +222,18 @@ impl PyStepReport {
     fn body_wall_deflection(&self) -> f64 {
         self.report.body_wall_deflection
     }
+    /// Signed insertion depth along the shaft, m: instrument beyond the incision (≤ 0: the tip
+    /// is above it, out of the body).
+    #[getter]
+    fn insertion_depth(&self) -> f64 {
+        self.report.insertion_depth
+    }
+    /// Does the trocar hold the shaft? False once the instrument has left the body (the body
+    /// wall then exerts nothing) until a re-insertion (`incision.reinsertion_radius`).
+    #[getter]
+    fn inserted(&self) -> bool {
+        self.report.inserted
+    }
     /// Joint torques commanded, N·m.
     #[getter]
     fn torques<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {

@@ -85,6 +85,11 @@ impl RrdRecorder {
         style("ekf/fulcrum_std".into(), "EKF fulcrum std [m]", &rec)?;
         style("measurement/alpha".into(), "measured α [rad]", &rec)?;
         style("measurement/beta".into(), "measured β [rad]", &rec)?;
+        style(
+            "instrument/insertion_depth".into(),
+            "insertion depth [m] (≤ 0: out of the body)",
+            &rec,
+        )?;
         let has_wall = world.virtual_wall().is_some();
         let has_hand = world.has_hand();
         if has_wall {
@@ -169,6 +174,7 @@ impl RrdRecorder {
             ekf_std,
             alpha,
             beta,
+            r.insertion_depth,
         ] {
             series[k].values.push(v);
             k += 1;

@@ -3,6 +3,9 @@
 //! the run, where every observer is finished (files flushed, recordings closed) whatever ended
 //! it — an error included.
 //!
+//! A step where the instrument has left the body ends the run with [`StopCause::InstrumentOut`]
+//! (after the observers saw it) unless the scene allows re-insertion.
+//!
 //! A step whose report shows the simulation diverged (NaN, infinite, or a wrist beyond any reach)
 //! ends the run with [`StopCause::Diverged`] before the observers see it: what ran before is
 //! kept, nothing NaN is recorded.
@@ -39,6 +42,18 @@ pub enum StopCause {
     Observer,
     /// An observer failed (its error is what [`Runner::run`] returns).
     Failed,
+    /// The instrument left the body on step `step` (at `t` s): the shaft no longer crosses the
+    /// incision (`insertion_depth` m of it beyond the incision: ≤ 0 is the tip above it, ≥ the
+    /// instrument's length the wrist below it), and the scene allows no re-insertion
+    /// (`incision.reinsertion_radius`). That step is the run's last, recorded.
+    InstrumentOut {
+        /// The step.
+        step: u64,
+        /// Its time, s.
+        t: f64,
+        /// The signed insertion depth then, m.
+        insertion_depth: f64,
+    },
     /// The simulation diverged on step `step` (at `t` s): `quantity` was not finite or beyond
     /// physical bounds ([`StepReport::divergence`]). That step is not passed to the observers.
     Diverged {
@@ -224,6 +239,14 @@ impl<'a> Runner<'a> {
                 if let Some(wait) = due.checked_sub(started.elapsed()) {
                     std::thread::sleep(wait);
                 }
+            }
+            if !report.inserted && !world.allows_reinsertion() {
+                stop = StopCause::InstrumentOut {
+                    step: report.step,
+                    t: report.t,
+                    insertion_depth: report.insertion_depth,
+                };
+                break;
             }
             if let Some(reason) = report.hand.and_then(|h| h.stop) {
                 stop = StopCause::Hand(reason);

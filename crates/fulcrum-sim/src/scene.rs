@@ -145,6 +145,12 @@ pub struct StartSection {
 pub struct IncisionSection {
     /// How the incision moves.
     pub motion: IncisionMotion,
+    /// Re-insertion: once the instrument has left the body (the shaft no longer crosses the
+    /// incision: the tip above it, or the wrist below it), the trocar takes the shaft again when
+    /// it crosses the incision within this distance of it, m. Absent: leaving the body ends the
+    /// run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reinsertion_radius: Option<Positive>,
 }
 
 impl Scene {
@@ -499,14 +505,33 @@ fn check_numbers(value: &toml::Value, at: &str, path: &Path) -> Result<(), Scene
     }
 }
 
-/// The line of `field`'s last key inside the table that starts at line `from` (1-based): the
-/// first line from there, before the next table header, where the key is assigned (`key =`,
-/// also inside an inline table). `None` where it is not written (a missing field).
+/// The line of `field`'s last key: inside the key's own table where it is written with a header
+/// (`[agent.subject]`, `[[estimators.dong]]`) at or after line `from` (1-based), else inside the
+/// table that starts at `from`; the first line from there, before the next table header, where
+/// the key is assigned (`key =`, also inside an inline table). `None` where it is not written (a
+/// missing field).
 fn key_line(text: &str, from: usize, field: &str) -> Option<usize> {
-    let key = field.rsplit('.').next()?.split('[').next()?;
+    let names: Vec<&str> = field
+        .split('.')
+        .map(|s| s.split('[').next().unwrap_or(s))
+        .collect();
+    let (key, parents) = names.split_last()?;
     if key.is_empty() {
         return None;
     }
+    let parent = parents.join(".");
+    let header = |line: &str| -> Option<String> {
+        let t = line.trim();
+        let name = match t.strip_prefix("[[") {
+            Some(rest) => rest.split("]]").next(),
+            None => t.strip_prefix('[').and_then(|rest| rest.split(']').next()),
+        };
+        name.map(|n| n.chars().filter(|c| !c.is_whitespace()).collect())
+    };
+    let lines: Vec<&str> = text.lines().collect();
+    let start = (from.saturating_sub(1)..lines.len())
+        .find(|&k| header(lines[k]).is_some_and(|h| h == parent))
+        .map_or(from, |k| k + 1);
     let assigns = |line: &str| {
         line.match_indices(key).any(|(at, _)| {
             let before = line[..at].chars().next_back();
@@ -515,10 +540,11 @@ fn key_line(text: &str, from: usize, field: &str) -> Option<usize> {
                 && after.starts_with('=')
         })
     };
-    text.lines()
+    lines
+        .iter()
         .enumerate()
-        .skip(from.saturating_sub(1))
-        .take_while(|(k, line)| *k + 1 == from || !line.trim_start().starts_with('['))
+        .skip(start.saturating_sub(1))
+        .take_while(|(k, line)| *k + 1 == start || !line.trim_start().starts_with('['))
         .find(|(_, line)| assigns(line.split('#').next().unwrap_or("")))
         .map(|(k, _)| k + 1)
 }

@@ -7,7 +7,7 @@
 use crate::agent::{HandAction, HandAgent, HandContext, HandPhase, LiveStats, Perception};
 use crate::agent::{HandError, StopReason};
 use crate::arm::{Arm, ArmPose};
-use crate::body_wall::{BodyWall, ShaftState};
+use crate::body_wall::{BodyWall, BodyWallWrench, ImplicitLateral, ShaftState};
 use crate::controller::{Command, WristController};
 pub use crate::haptics::WallReport;
 use crate::haptics::{VirtualWall, WallRenderer};
@@ -89,6 +89,12 @@ pub struct StepReport {
     pub body_wall_force_world: Vector3<f64>,
     /// Lateral deflection of the wall, m.
     pub body_wall_deflection: f64,
+    /// Signed insertion depth along the shaft, m: the length of instrument beyond the incision
+    /// (negative: the tip is above it; beyond the instrument's length: the wrist is below it).
+    pub insertion_depth: f64,
+    /// Does the trocar hold the shaft? False once the instrument has left the body (then the
+    /// body wall exerts nothing) until a re-insertion (`incision.reinsertion_radius`).
+    pub inserted: bool,
     /// Torques commanded on the actuated joints, N·m.
     pub torques: [f64; 3],
     /// Whether a torque limit clipped them.
@@ -186,6 +192,10 @@ pub struct World {
     pose_meas: ArmPose,
     last_force: Vector3<f64>,
     last_deflection: f64,
+    /// Does the trocar hold the shaft (see [`StepReport::inserted`])?
+    inserted: bool,
+    /// `incision.reinsertion_radius`, m.
+    reinsertion_radius: Option<f64>,
     truth: Truth,
 }
 
@@ -481,6 +491,10 @@ impl World {
             pose_meas,
             last_force: Vector3::zeros(),
             last_deflection: 0.0,
+            // The start pose puts the shaft through the incision (its direction is from the
+            // wrist to it); a start beyond the instrument's reach starts out of the body.
+            inserted: crosses(&incision0, &wrist0, &dir0, arm.instrument_length),
+            reinsertion_radius: scene.incision.reinsertion_radius.map(|r| r.get()),
             arm,
             physics,
         })
@@ -554,13 +568,51 @@ impl World {
         }
     }
 
-    /// Mechanical energy: kinetic + gravitational + stored in the body wall, J.
+    /// Mechanical energy: kinetic + gravitational + stored in the body wall (nothing once the
+    /// instrument is out), J.
     pub fn energy(&self) -> f64 {
         let t = self.step as f64 * self.dt;
         let s = self.shaft_state(t);
-        self.physics.kinetic_energy()
-            + self.physics.potential_energy()
-            + self.body_wall.stored_energy(&s)
+        let stored = if self.inserted {
+            self.body_wall.stored_energy(&s)
+        } else {
+            0.0
+        };
+        self.physics.kinetic_energy() + self.physics.potential_energy() + stored
+    }
+
+    /// May the instrument leave the body and come back (`incision.reinsertion_radius`)? If
+    /// not, [`crate::run::Runner`] ends a run on the step it leaves.
+    pub fn allows_reinsertion(&self) -> bool {
+        self.reinsertion_radius.is_some()
+    }
+
+    /// Does the trocar hold the shaft after the last step (see [`StepReport::inserted`])?
+    pub fn inserted(&self) -> bool {
+        self.inserted
+    }
+
+    /// Stage 4's first part: whether the trocar holds the shaft in state `shaft`. Leaving the
+    /// body (the crossing point beyond either end of the shaft) lets go and clears the wall's
+    /// state; with a re-insertion radius, a shaft crossing the incision within it is taken again.
+    fn engage(&mut self, shaft: &ShaftState) {
+        let through = crosses(
+            &shaft.incision_world,
+            &shaft.wrist_world,
+            &shaft.dir_world,
+            self.arm.instrument_length,
+        );
+        if self.inserted && !through {
+            self.inserted = false;
+            self.body_wall.reset();
+        } else if !self.inserted
+            && through
+            && self
+                .reinsertion_radius
+                .is_some_and(|r| shaft.lateral_offset().norm() <= r)
+        {
+            self.inserted = true;
+        }
     }
 
     /// One control period: the stages of ARCHITECTURE.md in order.
@@ -611,6 +663,9 @@ impl World {
             sample,
             body_wall_force_world: self.last_force,
             body_wall_deflection: self.last_deflection,
+            insertion_depth: (self.truth.tip_world - self.truth.incision_world)
+                .dot(&self.truth.dir_world),
+            inserted: self.inserted,
             torques: command.torques,
             torque_limited: command.torque_limited,
             target_world: target,
@@ -676,11 +731,30 @@ impl World {
         for s in 0..self.substeps {
             let t = t0 + s as f64 * sub_dt;
             let shaft = self.shaft_state(t);
-            let wrench = self.body_wall.wrench(&shaft, sub_dt);
-            // The linear lateral part is integrated implicitly by the trocar joint; only the
-            // rest of the model's force is applied explicitly. The joint takes the part the model
-            // declares now (a nonlinear model declares its tangent at the last deflection).
-            let implicit = self.body_wall.implicit_lateral(sub_dt);
+            self.engage(&shaft);
+            // Out of the body the wall holds nothing: no force, and the joint's spring is zero.
+            let (wrench, implicit) = if self.inserted {
+                (
+                    self.body_wall.wrench(&shaft, sub_dt),
+                    // The linear lateral part is integrated implicitly by the trocar joint; only
+                    // the rest of the model's force is applied explicitly. The joint takes the
+                    // part the model declares now (a nonlinear model declares its tangent at the
+                    // last deflection).
+                    self.body_wall.implicit_lateral(sub_dt),
+                )
+            } else {
+                (
+                    BodyWallWrench {
+                        force_world: Vector3::zeros(),
+                        torque_world: Vector3::zeros(),
+                    },
+                    ImplicitLateral {
+                        stiffness: 0.0,
+                        damping: 0.0,
+                        stiff_axis: None,
+                    },
+                )
+            };
             let explicit = wrench.force_world - implicit.force(&shaft);
             self.physics.update_trocar(
                 &shaft.incision_world,
@@ -701,14 +775,23 @@ impl World {
             self.physics
                 .apply_force_at_point(last, hand_force, &shaft.wrist_world);
             self.last_force = wrench.force_world;
-            self.last_deflection = shaft.lateral_offset().norm();
+            self.last_deflection = if self.inserted {
+                shaft.lateral_offset().norm()
+            } else {
+                0.0
+            };
             self.physics.step();
             // The true kinematics after the substep: computed once, used by the model's
             // state update, the next substep, the sensors and the report.
             self.physics.read_joint_positions(&mut self.q_true);
             self.arm.pose(&self.q_true, &mut self.pose_true);
             let after = self.shaft_state(t + sub_dt);
-            self.body_wall.advance(&after, sub_dt);
+            if self.inserted {
+                self.body_wall.advance(&after, sub_dt);
+            }
+            // The report's `inserted` is the state after the step (and the next substep
+            // starts from it).
+            self.engage(&after);
         }
     }
 
@@ -753,4 +836,16 @@ impl World {
     pub fn has_hand(&self) -> bool {
         self.hand.is_some()
     }
+}
+
+/// Does the shaft of length `length` (from `wrist_world` along `dir_world`) cross the wall at
+/// `incision_world`: is the point of its axis nearest the incision strictly between its ends?
+fn crosses(
+    incision_world: &Point3<f64>,
+    wrist_world: &Point3<f64>,
+    dir_world: &Unit<Vector3<f64>>,
+    length: f64,
+) -> bool {
+    let depth = (incision_world - wrist_world).dot(dir_world);
+    0.0 < depth && depth < length
 }

@@ -150,13 +150,36 @@ fn a_wrong_type_is_said_in_words_with_its_number_short_and_its_own_line() {
         .expect("edited")
         + 1;
     let p = dir.path().join("agent.toml");
-    std::fs::write(&p, text).expect("writes");
+    std::fs::write(&p, &text).expect("writes");
     refused(
         &p,
         &[&format!(
             "agent.subject.stiffness (line {line}): invalid type: string \"x\", expected a number"
         )],
     );
+    // The same key in an `[agent.subject]` table of its own: its line there.
+    let subject = text
+        .lines()
+        .find(|l| l.starts_with("subject = "))
+        .expect("subject")
+        .to_owned();
+    let table = subject
+        .trim_start_matches("subject = {")
+        .trim_end_matches('}')
+        .split(", ")
+        .collect::<Vec<_>>()
+        .join("\n");
+    let text = format!(
+        "{}\n[agent.subject]\n{table}\n",
+        text.replace(&format!("{subject}\n"), "")
+    );
+    let line = text
+        .lines()
+        .position(|l| l.contains("stiffness = \"x\""))
+        .expect("moved")
+        + 1;
+    std::fs::write(&p, &text).expect("writes");
+    refused(&p, &[&format!("agent.subject.stiffness (line {line})")]);
 }
 
 #[test]

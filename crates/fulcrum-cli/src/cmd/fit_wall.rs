@@ -25,7 +25,7 @@ pub struct FitWallArgs {
     no_plot: bool,
     /// Fit at most this many samples (default: every sample). A record of more than 20 000
     /// samples is fitted on every k-th sample first and then on every sample from there, at the
-    /// record's own rate (1 million samples in about 25 s for the five models on 2 cores); this
+    /// record's own rate (1 million samples in 20–50 s for the five models on 2 cores); this
     /// flag decimates the record itself to every k-th sample (velocities from the whole record):
     /// faster, but rate-dependent models are then integrated at the decimated spacing
     /// (approximate when it nears their time constants); the output says so.

@@ -145,6 +145,16 @@ pub fn run(args: RunArgs) -> Result<()> {
             );
         }
     }
+    if let Some((t, depth)) = summary.instrument_out {
+        outln!(
+            "the instrument left the body at {t:.3} s ({}): the run ends there (a scene allows re-insertion with incision.reinsertion_radius)",
+            if depth <= 0.0 {
+                format!("its tip {:.1} mm above the incision", -depth * 1e3)
+            } else {
+                format!("pushed in {:.1} mm, beyond its length", depth * 1e3)
+            }
+        );
+    }
     outln!(
         "{} (after convergence), mm or N:",
         match summary.window {

@@ -97,6 +97,8 @@ class StepReport:
     true_fulcrum: Vec3
     body_wall_force: Vec3
     body_wall_deflection: float
+    insertion_depth: float
+    inserted: bool
     torques: Vec3
     target: Vec3 | None
     hand_force: Vec3 | None

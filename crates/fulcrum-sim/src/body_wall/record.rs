@@ -280,7 +280,9 @@ fn check_record(path: &Path, s: &[Sample]) -> Result<(), RecordError> {
     }
     // The convention: the force pushes back against the deflection (positive with it). A record
     // whose force goes along the deflection on the whole would fit a negative stiffness.
+    // Refused only when it clearly does: a pure damper's Σ f·x is about 0 either way.
     let work: f64 = s.iter().map(|x| x.force * x.deflection).sum();
+    let magnitude: f64 = s.iter().map(|x| (x.force * x.deflection).abs()).sum();
     if !work.is_finite() {
         return Err(RecordError::new(
             &name,
@@ -290,11 +292,11 @@ fn check_record(path: &Path, s: &[Sample]) -> Result<(), RecordError> {
             ),
         ));
     }
-    if work < 0.0 {
+    if work < -0.5 * magnitude {
         return Err(RecordError::new(
             &name,
             format!(
-                "Σ force × deflection = {} N·m is invalid: it must be positive: the force column is the wall's force pushing back against the deflection (positive with a positive deflection); this record has the opposite sign convention — negate its force column",
+                "Σ force × deflection = {} N·m is invalid: it must not be mostly negative: the force column is the wall's force pushing back against the deflection (positive with a positive deflection); this record has the opposite sign convention — negate its force column",
                 number_text(work)
             ),
         ));
@@ -409,6 +411,27 @@ mod tests {
         }
         let e = read_record_from(input.as_bytes(), Path::new("r.csv")).expect_err("refused");
         assert!(e.message.contains("velocity"), "{e}");
+    }
+
+    #[test]
+    fn a_pure_damper_is_not_taken_for_the_opposite_sign_convention() {
+        // f = c v on a sine: Σ f·x is about 0 (either sign by rounding), not negative.
+        let mut input = String::from("t,deflection,force\n");
+        for k in 0..2000 {
+            let t = k as f64 * 1e-3;
+            let w = std::f64::consts::TAU;
+            let (x, v) = (0.003 * (w * t).sin(), 0.003 * w * (w * t).cos());
+            input.push_str(&format!("{t},{x:e},{:e}\n", 50.0 * v));
+        }
+        read_record_from(input.as_bytes(), Path::new("r.csv")).expect("a damper's record");
+        // The same record with its force negated as well as a spring: refused.
+        let mut input = String::from("t,deflection,force\n");
+        for k in 0..100 {
+            let x = 0.003 * (k as f64 * 0.1).sin();
+            input.push_str(&format!("{},{x:e},{:e}\n", k as f64 * 1e-3, -2000.0 * x));
+        }
+        let e = read_record_from(input.as_bytes(), Path::new("r.csv")).expect_err("refused");
+        assert!(e.message.contains("opposite sign convention"), "{e}");
     }
 
     #[test]
