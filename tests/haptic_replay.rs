@@ -16,19 +16,25 @@ fn outputs(dir: PathBuf) -> RunOutputs {
     }
 }
 
-#[test]
-fn replaying_the_recorded_hand_reproduces_the_run_byte_for_byte() {
-    let tmp = tempfile::tempdir().expect("tempdir");
+/// `scenes/haptic-wall.toml` with its URDF path made absolute (to be written anywhere).
+fn haptic_wall() -> Scene {
     let scene_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/haptic-wall.toml");
-    // The raw tip stops the subject as unsafe within ~15 s: the whole task, stop included.
     let mut scene = Scene::load(&scene_path).expect("loads");
-    scene.virtual_wall.as_mut().expect("wall").tip = "raw".into();
     scene.robot.urdf = scene_path
         .parent()
         .expect("dir")
         .join(&scene.robot.urdf)
         .canonicalize()
         .expect("urdf");
+    scene
+}
+
+#[test]
+fn replaying_the_recorded_hand_reproduces_the_run_byte_for_byte() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    // The raw tip stops the subject as unsafe within ~15 s: the whole task, stop included.
+    let mut scene = haptic_wall();
+    scene.virtual_wall.as_mut().expect("wall").tip = "raw".into();
     let write = |name: &str, s: &Scene| {
         let p = tmp.path().join(format!("{name}.toml"));
         std::fs::write(&p, toml::to_string(s).expect("serialises")).expect("write");
@@ -76,14 +82,7 @@ fn replaying_the_recorded_hand_reproduces_the_run_byte_for_byte() {
 #[test]
 fn a_missing_or_bad_recording_is_named_with_the_scene_and_agent_file() {
     let tmp = tempfile::tempdir().expect("tempdir");
-    let scene_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/haptic-wall.toml");
-    let mut scene = Scene::load(&scene_path).expect("loads");
-    scene.robot.urdf = scene_path
-        .parent()
-        .expect("dir")
-        .join(&scene.robot.urdf)
-        .canonicalize()
-        .expect("urdf");
+    let mut scene = haptic_wall();
     let p = tmp.path().join("replay.toml");
     for (file, contents, why) in [
         ("missing.csv", None, "missing.csv"),
