@@ -256,9 +256,27 @@ fn a_record_with_the_opposite_sign_convention_is_refused_not_fitted_with_negativ
 #[test]
 fn a_fit_with_statistics_out_of_range_or_parameters_the_model_refuses_is_an_error() {
     let dir = tempfile::tempdir().expect("tmp");
-    // Forces of 1e300 N: the squares overflow; no model is reported (RMS inf, ΔAIC NaN before).
+    // Forces of 1e300 N: the reader refuses them (beyond any physical magnitude, with the line);
+    // given to the fit directly, the squares overflow and no model is reported (RMS inf, ΔAIC
+    // NaN before).
     let p = record_file(dir.path(), |d| 2e302 * d);
-    let samples = fulcrum_experiments::fit::read_record(&p).expect("reads");
+    let e = fulcrum_experiments::fit::read_record(&p).expect_err("refused");
+    assert!(
+        e.to_string().contains("record.csv:3: column `force`"),
+        "{e}"
+    );
+    let samples: Vec<Sample> = (0..500)
+        .map(|k| {
+            let t = k as f64 * 2e-3;
+            let d = 0.005 * (std::f64::consts::TAU * t).sin();
+            Sample {
+                t,
+                deflection: d,
+                velocity: 0.005 * std::f64::consts::TAU * (std::f64::consts::TAU * t).cos(),
+                force: 2e302 * d,
+            }
+        })
+        .collect();
     for c in Candidate::all() {
         match fit(c, &samples) {
             Err(e) => assert!(e.starts_with(c.name()), "{e}"),

@@ -460,6 +460,26 @@ fn a_value_or_a_path_given_twice_is_refused_naming_its_flag() {
         ),
     )
     .expect("writes");
+    // A `[sweep]` file's errors are a scene's: the field, its line, numbers short, and a hint
+    // for an unquoted dotted path.
+    for (body, expected) in [
+        (
+            "seeds = 1e300\n",
+            "sweep.seeds (line 3): invalid type: floating point `1e300`, expected a whole number ≥ 0",
+        ),
+        (
+            "[sweep.set]\nbody_wall.lateral.stiffness = [200]\n",
+            "quote a dotted path",
+        ),
+    ] {
+        let bad = dir.path().join("bad.toml");
+        std::fs::write(&bad, format!("[sweep]\nscene = \"circle.toml\"\n{body}")).expect("writes");
+        let e = SweepSpec::from_file(&bad).expect_err(body).to_string();
+        assert!(
+            e.starts_with(&bad.display().to_string()) && e.contains(expected),
+            "{e}"
+        );
+    }
     let mut from_file = SweepSpec::from_file(&config).expect("reads");
     from_file
         .set

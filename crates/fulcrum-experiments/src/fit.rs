@@ -7,7 +7,7 @@
 use crate::ExperimentError;
 use fulcrum_sim::body_wall::{BodyWallSection, FitSpec, RecordShape, ShaftState};
 use fulcrum_sim::scene::LateralModel;
-use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, MinimizationReport};
 use nalgebra::{Point3, Unit, Vector3};
 use nalgebra_lm::{DMatrix, DVector, Dyn, Owned};
 
@@ -19,8 +19,12 @@ pub use fulcrum_sim::body_wall::record::{
 /// The record size a fit runs at first: a longer record is fitted on every k-th sample to this
 /// size (seconds for the five models), and the parameters found start the fit of the whole
 /// record, at its own rate (a few iterations from a close start), so that rate-dependent models
-/// are not biased by the coarse spacing. Measured in the note of `fulcrum fit-wall --help`.
+/// are not biased by the coarse spacing (times measured in docs/body-wall-models.md).
 pub const COARSE_FIT_SAMPLES: usize = 20_000;
+
+/// The patience of a fit from the data's start (Levenberg–Marquardt's budget of evaluations is
+/// `patience · (parameters + 1)`).
+const PATIENCE: usize = 400;
 
 /// The patience of the whole-record fit after a coarse one (Levenberg–Marquardt's budget of
 /// evaluations is `patience · (parameters + 1)`): from a close start it converges in a handful of
@@ -160,7 +164,23 @@ struct Problem<'a> {
     u: DVector<f64>,
 }
 
-impl Problem<'_> {
+impl<'a> Problem<'a> {
+    fn new(candidate: Candidate, samples: &'a [Sample], scale: f64, u: DVector<f64>) -> Self {
+        Self {
+            candidate,
+            samples,
+            scale,
+            u,
+        }
+    }
+
+    /// Levenberg–Marquardt from `self.u`, within `patience · (parameters + 1)` evaluations.
+    fn minimize(self, patience: usize) -> (Self, MinimizationReport<f64>) {
+        LevenbergMarquardt::new()
+            .with_patience(patience)
+            .minimize(self)
+    }
+
     fn residuals_at(&self, u: &[f64]) -> Option<DVector<f64>> {
         let (p, _) = self.candidate.natural(u);
         if !p.iter().all(|v| v.is_finite()) {
@@ -266,47 +286,28 @@ pub fn fit(candidate: Candidate, samples: &[Sample]) -> Result<Fit, String> {
         .map(|s| s.force.abs())
         .fold(0.0, f64::max)
         .max(1e-12);
-    let u0 = candidate.start(samples);
+    let u0 = DVector::from_vec(candidate.start(samples));
     let (u_start, patience) = if samples.len() > COARSE_FIT_SAMPLES {
         let (coarse, _) = decimate(samples, COARSE_FIT_SAMPLES);
-        let (found, _) = LevenbergMarquardt::new()
-            .with_patience(400)
-            .minimize(Problem {
-                candidate,
-                samples: &coarse,
-                scale,
-                u: DVector::from_vec(u0.clone()),
-            });
-        // The coarse optimum starts the whole fit where it is a better start than the data's
-        // (it always should be; a model the coarse spacing cannot evaluate keeps the first).
-        let at_full = |u: &DVector<f64>| {
-            Problem {
-                candidate,
-                samples,
-                scale,
-                u: u.clone(),
-            }
-            .residuals_at(u.as_slice())
-            .map_or(f64::INFINITY, |r| r.norm_squared())
+        let (found, _) = Problem::new(candidate, &coarse, scale, u0.clone()).minimize(PATIENCE);
+        // The coarse optimum starts the whole fit where it is the better start (it should
+        // always be; a model the coarse spacing cannot evaluate keeps the data's start).
+        let whole = Problem::new(candidate, samples, scale, u0);
+        let cost = |u: &DVector<f64>| {
+            whole
+                .residuals_at(u.as_slice())
+                .map_or(f64::INFINITY, |r| r.norm_squared())
         };
-        let u0 = DVector::from_vec(u0);
-        if at_full(&found.u) <= at_full(&u0) {
-            (found.u, FULL_RATE_PATIENCE)
+        let start = if cost(&found.u) <= cost(&whole.u) {
+            found.u
         } else {
-            (u0, FULL_RATE_PATIENCE)
-        }
+            whole.u
+        };
+        (start, FULL_RATE_PATIENCE)
     } else {
-        (DVector::from_vec(u0), 400)
+        (u0, PATIENCE)
     };
-    let problem = Problem {
-        candidate,
-        samples,
-        scale,
-        u: u_start,
-    };
-    let (problem, report) = LevenbergMarquardt::new()
-        .with_patience(patience)
-        .minimize(problem);
+    let (problem, report) = Problem::new(candidate, samples, scale, u_start).minimize(patience);
     let n = samples.len() as f64;
     let np = problem.u.len();
     let (params, dp) = candidate.natural(problem.u.as_slice());

@@ -90,13 +90,20 @@ pub fn set_path(
     path: &str,
     value: &toml::Value,
 ) -> Result<(), OverrideError> {
-    let not_found = |prefix: &str| {
-        OverrideError {
-        field: prefix.to_owned(),
+    // The whole path as written, and where it stops existing with what is there instead.
+    let not_found = |walked: &str, there: Option<&toml::Table>| OverrideError {
+        // (A path is text from the command line: at most 200 characters of it are shown.)
+        field: path.chars().take(200).collect(),
         value: value_text(value),
-        requirement: "a path that exists in the scene (optional sections must be written in the scene to be set)".into(),
+        requirement: format!(
+            "a path that exists in the scene (optional sections must be written in the scene to be set): there is no `{}`{}",
+            walked.chars().take(200).collect::<String>(),
+            there.map_or(String::new(), |t| format!(
+                " (there: {})",
+                t.keys().map(String::as_str).collect::<Vec<_>>().join(", ")
+            ))
+        ),
         wrong_type: false,
-    }
     };
     if path.split('.').count() > MAX_PATH_PARTS {
         return Err(OverrideError {
@@ -114,13 +121,18 @@ pub fn set_path(
         }
         walked.push_str(part);
         node = match node {
-            toml::Value::Table(t) => t.get_mut(part).ok_or_else(|| not_found(&walked))?,
+            toml::Value::Table(t) => {
+                if !t.contains_key(part) {
+                    return Err(not_found(&walked, Some(t)));
+                }
+                t.get_mut(part).ok_or_else(|| not_found(&walked, None))?
+            }
             toml::Value::Array(a) => part
                 .parse::<usize>()
                 .ok()
                 .and_then(|i| a.get_mut(i))
-                .ok_or_else(|| not_found(&walked))?,
-            _ => return Err(not_found(&walked)),
+                .ok_or_else(|| not_found(&walked, None))?,
+            _ => return Err(not_found(&walked, None)),
         };
     }
     let typed = match (&*node, value) {

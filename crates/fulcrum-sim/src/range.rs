@@ -8,7 +8,10 @@
 //!
 //! Serde's errors carry text only, and inside an internally tagged enum (`[agent] kind = "live"`)
 //! the path of a failing field is lost; [`located`] and [`tagged`] keep it, as a prefix
-//! `` `field.path`: `` of the message that [`FieldError::decode`] reads back. A leaf module.
+//! `` `field.path`: `` of the message that [`FieldError::decode`] reads back. [`parse_toml`] reads
+//! any TOML text (a scene, a `[sweep]` file) that way, with the line of the failing key and
+//! serde's words made plain (`1e300`, not its 301 digits; "a whole number", not `usize`). A leaf
+//! module.
 
 use serde::de::{DeserializeOwned, Error as _};
 use serde::{Deserialize, Deserializer, Serialize};
@@ -23,6 +26,10 @@ pub fn number_text(v: f64) -> String {
         v.to_string()
     }
 }
+
+/// The largest magnitude of any number in a scene or a record: no quantity here (m, s, N, N/m,
+/// Hz, counts) comes near it, so a larger one is a typo or an attack, not a setting.
+pub const MAX_MAGNITUDE: f64 = 1e9;
 
 /// The longest simulated duration, s (about four months; [`SimDuration`]'s bound).
 pub const MAX_DURATION: f64 = 1e7;
@@ -257,6 +264,16 @@ impl FieldError {
         }
     }
 
+    /// As errors print it: `field (line l): message` (each part where known).
+    pub fn text(&self, line: Option<usize>) -> String {
+        match (self.field.is_empty(), line) {
+            (true, Some(l)) => format!("line {l}: {}", self.message),
+            (false, Some(l)) => format!("{} (line {l}): {}", self.field, self.message),
+            (false, None) => format!("{}: {}", self.field, self.message),
+            (true, None) => self.message.clone(),
+        }
+    }
+
     /// The message with the path as its prefix, for a serde error of a containing deserialiser.
     fn encode(&self) -> String {
         format!("`{}`: {}", self.field, self.message)
@@ -283,6 +300,8 @@ fn plain_words(message: &str) -> String {
         rest = &rest[close + 1..];
     }
     out.push_str(rest);
+    // toml's "integer `…` as i128" (a literal beyond 64 bits): the type is not the user's.
+    let mut out = out.replace("` as i128", "`");
     for (rust, words) in [
         ("expected usize", "expected a whole number ≥ 0"),
         ("expected u64", "expected a whole number ≥ 0"),
@@ -321,6 +340,83 @@ fn path_text(path: &serde_path_to_error::Path) -> String {
         }
     }
     text
+}
+
+/// TOML text that could not be read as the type asked for.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum TomlError {
+    /// Not TOML (the parser's message names the line).
+    Syntax(String),
+    /// A field of the wrong type, unknown, missing or out of range: its path, and its line where
+    /// it is written.
+    Field {
+        /// The field and serde's message (in plain words).
+        error: FieldError,
+        /// 1-based line of the key.
+        line: Option<usize>,
+    },
+}
+
+/// Deserialises `T` from TOML text (a scene, a `[sweep]` file), keeping the path of a failing
+/// field and the line of its key.
+pub fn parse_toml<T: DeserializeOwned>(text: &str) -> Result<T, TomlError> {
+    let document = toml::Deserializer::parse(text).map_err(|e| TomlError::Syntax(e.to_string()))?;
+    serde_path_to_error::deserialize(document).map_err(|e| {
+        let line = e.inner().span().map(|s| {
+            // Bytes, not a slice of the text: a span is never trusted to fall on a char.
+            let before = &text.as_bytes()[..s.start.min(text.len())];
+            before.iter().filter(|&&b| b == b'\n').count() + 1
+        });
+        let error = FieldError::decode(e.path(), e.inner().message());
+        // Below an internally tagged table (`[agent]`) serde's span is the whole table's:
+        // the line of the key itself, where it is found inside that table.
+        let line = line.map(|l| key_line(text, l, &error.field).unwrap_or(l));
+        TomlError::Field { error, line }
+    })
+}
+
+/// The line of `field`'s last key: inside the key's own table where it is written with a header
+/// (`[agent.subject]`, `[[estimators.dong]]`) at or after line `from` (1-based), else inside the
+/// table that starts at `from`; the first line from there, before the next table header, where
+/// the key is assigned (`key =`, also inside an inline table). `None` where it is not written (a
+/// missing field).
+fn key_line(text: &str, from: usize, field: &str) -> Option<usize> {
+    let names: Vec<&str> = field
+        .split('.')
+        .map(|s| s.split('[').next().unwrap_or(s))
+        .collect();
+    let (key, parents) = names.split_last()?;
+    if key.is_empty() {
+        return None;
+    }
+    let parent = parents.join(".");
+    let header = |line: &str| -> Option<String> {
+        let t = line.trim();
+        let name = match t.strip_prefix("[[") {
+            Some(rest) => rest.split("]]").next(),
+            None => t.strip_prefix('[').and_then(|rest| rest.split(']').next()),
+        };
+        name.map(|n| n.chars().filter(|c| !c.is_whitespace()).collect())
+    };
+    let lines: Vec<&str> = text.lines().collect();
+    let start = (from.saturating_sub(1)..lines.len())
+        .find(|&k| header(lines[k]).is_some_and(|h| h == parent))
+        .map_or(from, |k| k + 1);
+    let assigns = |line: &str| {
+        line.match_indices(key).any(|(at, _)| {
+            let before = line[..at].chars().next_back();
+            let after = line[at + key.len()..].trim_start();
+            before.is_none_or(|c| c == '{' || c == ',' || c.is_whitespace())
+                && after.starts_with('=')
+        })
+    };
+    lines
+        .iter()
+        .enumerate()
+        .skip(start.saturating_sub(1))
+        .take_while(|(k, line)| *k + 1 == start || !line.trim_start().starts_with('['))
+        .find(|(_, line)| assigns(line.split('#').next().unwrap_or("")))
+        .map(|(k, _)| k + 1)
 }
 
 /// Deserialises `T` from a TOML value, keeping the path of a failing field.
@@ -429,6 +525,10 @@ mod tests {
         // Short numbers and other quotes are left as they are.
         assert_eq!(plain_words("`2.5` and `agent`"), "`2.5` and `agent`");
         assert_eq!(plain_words("an open ` quote"), "an open ` quote");
+        assert_eq!(
+            plain_words("invalid type: integer `99999999999999999999999` as i128, expected u64"),
+            "invalid type: integer `1e23`, expected a whole number ≥ 0"
+        );
     }
 
     #[test]

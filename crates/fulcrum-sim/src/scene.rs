@@ -11,8 +11,10 @@ use crate::estimators::EstimatorsConfig;
 pub use crate::expect::Expectation;
 pub use crate::haptics::VirtualWallSection;
 use crate::motion::IncisionMotion;
-use crate::range::{FieldError, OutOfRange, located};
-pub use crate::range::{MAX_DURATION, NonNegative, Positive, SimDuration, Substeps, TimeStep};
+use crate::range::{FieldError, OutOfRange, TomlError, located};
+pub use crate::range::{
+    MAX_DURATION, MAX_MAGNITUDE, NonNegative, Positive, SimDuration, Substeps, TimeStep,
+};
 pub use crate::sensors::SensorsSection;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -176,21 +178,12 @@ impl Scene {
     /// messages). A value out of its field's range is a [`SceneError::Invalid`] naming the dotted
     /// field, as [`Scene::validate`]'s are.
     pub fn parse(text: &str, path: &Path) -> Result<Self, SceneError> {
-        let document = toml::Deserializer::parse(text).map_err(|e| SceneError::Parse {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
-        serde_path_to_error::deserialize(document).map_err(|e| {
-            let line = e.inner().span().map(|s| {
-                // Bytes, not a slice of the text: a span is never trusted to fall on a char.
-                let before = &text.as_bytes()[..s.start.min(text.len())];
-                before.iter().filter(|&&b| b == b'\n').count() + 1
-            });
-            let field = FieldError::decode(e.path(), e.inner().message());
-            // Below an internally tagged table (`[agent]`) serde's span is the whole table's:
-            // the line of the key itself, where it is found inside that table.
-            let line = line.map(|l| key_line(text, l, &field.field).unwrap_or(l));
-            field_error(path, field, line)
+        crate::range::parse_toml(text).map_err(|e| match e {
+            TomlError::Syntax(message) => SceneError::Parse {
+                path: path.to_owned(),
+                message,
+            },
+            TomlError::Field { error, line } => field_error(path, error, line),
         })
     }
 
@@ -450,18 +443,10 @@ fn field_error(path: &Path, e: FieldError, line: Option<usize>) -> SceneError {
             value: r.value,
             requirement: r.requirement,
         },
-        None => {
-            let at = match (e.field.is_empty(), line) {
-                (true, Some(l)) => format!("line {l}: "),
-                (false, Some(l)) => format!("{} (line {l}): ", e.field),
-                (false, None) => format!("{}: ", e.field),
-                (true, None) => String::new(),
-            };
-            SceneError::Parse {
-                path: path.to_owned(),
-                message: format!("{at}{}", e.message),
-            }
-        }
+        None => SceneError::Parse {
+            path: path.to_owned(),
+            message: e.text(line),
+        },
     }
 }
 
@@ -469,9 +454,6 @@ fn field_error(path: &Path, e: FieldError, line: Option<usize>) -> SceneError {
 pub const MAX_STEPS: f64 = 1e10;
 /// The most physics substeps per control step.
 pub const MAX_SUBSTEPS: usize = Substeps::MAX;
-/// The largest magnitude of any number in a scene: no quantity here (m, s, N, N/m, Hz, counts)
-/// comes near it, so a larger one is a typo or an attack, not a setting.
-pub const MAX_MAGNITUDE: f64 = 1e9;
 
 /// Every number under `value` (at dotted path `at`): finite and at most [`MAX_MAGNITUDE`]; the
 /// seed may be any 64-bit value.
@@ -503,48 +485,4 @@ fn check_numbers(value: &toml::Value, at: &str, path: &Path) -> Result<(), Scene
             .try_for_each(|(k, v)| check_numbers(v, &format!("{at}[{k}]"), path)),
         _ => Ok(()),
     }
-}
-
-/// The line of `field`'s last key: inside the key's own table where it is written with a header
-/// (`[agent.subject]`, `[[estimators.dong]]`) at or after line `from` (1-based), else inside the
-/// table that starts at `from`; the first line from there, before the next table header, where
-/// the key is assigned (`key =`, also inside an inline table). `None` where it is not written (a
-/// missing field).
-fn key_line(text: &str, from: usize, field: &str) -> Option<usize> {
-    let names: Vec<&str> = field
-        .split('.')
-        .map(|s| s.split('[').next().unwrap_or(s))
-        .collect();
-    let (key, parents) = names.split_last()?;
-    if key.is_empty() {
-        return None;
-    }
-    let parent = parents.join(".");
-    let header = |line: &str| -> Option<String> {
-        let t = line.trim();
-        let name = match t.strip_prefix("[[") {
-            Some(rest) => rest.split("]]").next(),
-            None => t.strip_prefix('[').and_then(|rest| rest.split(']').next()),
-        };
-        name.map(|n| n.chars().filter(|c| !c.is_whitespace()).collect())
-    };
-    let lines: Vec<&str> = text.lines().collect();
-    let start = (from.saturating_sub(1)..lines.len())
-        .find(|&k| header(lines[k]).is_some_and(|h| h == parent))
-        .map_or(from, |k| k + 1);
-    let assigns = |line: &str| {
-        line.match_indices(key).any(|(at, _)| {
-            let before = line[..at].chars().next_back();
-            let after = line[at + key.len()..].trim_start();
-            before.is_none_or(|c| c == '{' || c == ',' || c.is_whitespace())
-                && after.starts_with('=')
-        })
-    };
-    lines
-        .iter()
-        .enumerate()
-        .skip(start.saturating_sub(1))
-        .take_while(|(k, line)| *k + 1 == start || !line.trim_start().starts_with('['))
-        .find(|(_, line)| assigns(line.split('#').next().unwrap_or("")))
-        .map(|(k, _)| k + 1)
 }

@@ -74,6 +74,14 @@ pub struct Truth {
     pub incision_world: Point3<f64>,
 }
 
+impl Truth {
+    /// Signed insertion depth along the shaft, m: the length of instrument beyond the incision
+    /// (≤ 0: the tip is above it; ≥ the instrument's length: the wrist is below it).
+    pub fn insertion_depth(&self) -> f64 {
+        (self.tip_world - self.incision_world).dot(&self.dir_world)
+    }
+}
+
 /// What one step produced.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepReport {
@@ -89,8 +97,7 @@ pub struct StepReport {
     pub body_wall_force_world: Vector3<f64>,
     /// Lateral deflection of the wall, m.
     pub body_wall_deflection: f64,
-    /// Signed insertion depth along the shaft, m: the length of instrument beyond the incision
-    /// (negative: the tip is above it; beyond the instrument's length: the wrist is below it).
+    /// [`Truth::insertion_depth`] after the step, m.
     pub insertion_depth: f64,
     /// Does the trocar hold the shaft? False once the instrument has left the body (then the
     /// body wall exerts nothing) until a re-insertion (`incision.reinsertion_radius`).
@@ -491,9 +498,9 @@ impl World {
             pose_meas,
             last_force: Vector3::zeros(),
             last_deflection: 0.0,
-            // The start pose puts the shaft through the incision (its direction is from the
-            // wrist to it); a start beyond the instrument's reach starts out of the body.
-            inserted: crosses(&incision0, &wrist0, &dir0, arm.instrument_length),
+            // The start pose puts the shaft's axis through the incision; a start beyond the
+            // instrument's reach starts out of the body.
+            inserted: through_incision(truth.insertion_depth(), arm.instrument_length),
             reinsertion_radius: scene.incision.reinsertion_radius.map(|r| r.get()),
             arm,
             physics,
@@ -592,16 +599,13 @@ impl World {
         self.inserted
     }
 
-    /// Stage 4's first part: whether the trocar holds the shaft in state `shaft`. Leaving the
-    /// body (the crossing point beyond either end of the shaft) lets go and clears the wall's
-    /// state; with a re-insertion radius, a shaft crossing the incision within it is taken again.
+    /// Whether the trocar holds the shaft in state `shaft` (after a physics substep). Leaving
+    /// the body (the crossing point beyond either end of the shaft) lets go and clears the
+    /// wall's state; with a re-insertion radius, a shaft crossing the incision within it is
+    /// taken again.
     fn engage(&mut self, shaft: &ShaftState) {
-        let through = crosses(
-            &shaft.incision_world,
-            &shaft.wrist_world,
-            &shaft.dir_world,
-            self.arm.instrument_length,
-        );
+        let length = self.arm.instrument_length;
+        let through = through_incision(length - shaft.depth(), length);
         if self.inserted && !through {
             self.inserted = false;
             self.body_wall.reset();
@@ -663,8 +667,7 @@ impl World {
             sample,
             body_wall_force_world: self.last_force,
             body_wall_deflection: self.last_deflection,
-            insertion_depth: (self.truth.tip_world - self.truth.incision_world)
-                .dot(&self.truth.dir_world),
+            insertion_depth: self.truth.insertion_depth(),
             inserted: self.inserted,
             torques: command.torques,
             torque_limited: command.torque_limited,
@@ -731,8 +734,9 @@ impl World {
         for s in 0..self.substeps {
             let t = t0 + s as f64 * sub_dt;
             let shaft = self.shaft_state(t);
-            self.engage(&shaft);
             // Out of the body the wall holds nothing: no force, and the joint's spring is zero.
+            // (Whether it is in was decided at the end of the last substep, `engage` below, or
+            // at the start pose.)
             let (wrench, implicit) = if self.inserted {
                 (
                     self.body_wall.wrench(&shaft, sub_dt),
@@ -743,17 +747,7 @@ impl World {
                     self.body_wall.implicit_lateral(sub_dt),
                 )
             } else {
-                (
-                    BodyWallWrench {
-                        force_world: Vector3::zeros(),
-                        torque_world: Vector3::zeros(),
-                    },
-                    ImplicitLateral {
-                        stiffness: 0.0,
-                        damping: 0.0,
-                        stiff_axis: None,
-                    },
-                )
+                (BodyWallWrench::default(), ImplicitLateral::default())
             };
             let explicit = wrench.force_world - implicit.force(&shaft);
             self.physics.update_trocar(
@@ -789,8 +783,7 @@ impl World {
             if self.inserted {
                 self.body_wall.advance(&after, sub_dt);
             }
-            // The report's `inserted` is the state after the step (and the next substep
-            // starts from it).
+            // Whether the trocar holds the shaft from here: the next substep and the report.
             self.engage(&after);
         }
     }
@@ -838,14 +831,10 @@ impl World {
     }
 }
 
-/// Does the shaft of length `length` (from `wrist_world` along `dir_world`) cross the wall at
-/// `incision_world`: is the point of its axis nearest the incision strictly between its ends?
-fn crosses(
-    incision_world: &Point3<f64>,
-    wrist_world: &Point3<f64>,
-    dir_world: &Unit<Vector3<f64>>,
-    length: f64,
-) -> bool {
-    let depth = (incision_world - wrist_world).dot(dir_world);
-    0.0 < depth && depth < length
+/// Does a shaft of `length` m with `insertion_depth` m of it beyond the incision (see
+/// [`Truth::insertion_depth`]) cross the wall there: is the point of its axis nearest the
+/// incision strictly between the wrist and the tip? The world's trocar holds the shaft, and a
+/// task scores it as in the body, only then.
+pub fn through_incision(insertion_depth: f64, length: f64) -> bool {
+    0.0 < insertion_depth && insertion_depth < length
 }

@@ -109,11 +109,11 @@ fn pulled_out_the_shaft_is_let_go_the_wall_exerts_nothing_and_the_run_ends() {
             insertion_depth,
         } => {
             // The step it left on is the run's last, recorded; the withdrawal is the
-            // in-loop one above (a replayed force is held from t = 0: the same pull), to the
-            // control period.
+            // in-loop one above, on the same step (a replayed force is held from t = 0: the
+            // same pull on the same physics).
             assert_eq!((step, t), (last.step, last.t));
             assert!(!last.inserted && insertion_depth <= 0.0);
-            assert!((t - out_at).abs() < 0.0015, "{t} against {out_at}");
+            assert_eq!(t, out_at);
         }
         other => panic!("{other:?}"),
     }

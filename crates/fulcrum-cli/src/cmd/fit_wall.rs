@@ -56,11 +56,15 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
     }
     let read = read_record(&args.data)?;
     let recorded = read.len();
-    let (samples, stride) = fulcrum_experiments::fit::decimate(&read, args.max_samples);
-    drop(read);
+    // (`--max-samples` is at least MIN_SAMPLES, checked above.)
+    let (samples, stride) = if recorded > args.max_samples {
+        fulcrum_experiments::fit::decimate(&read, args.max_samples)
+    } else {
+        (read, 1)
+    };
     if stride > 1 {
         outln!(
-            "{}: {recorded} samples, every {stride}th fitted ({} samples; --max-samples {}): rate-dependent models are integrated at that spacing, approximately where it nears their time constants",
+            "{}: {recorded} samples, every {stride}-th sample fitted ({} samples; --max-samples {}): rate-dependent models are integrated at that spacing, approximately where it nears their time constants",
             args.data.display(),
             samples.len(),
             args.max_samples
@@ -70,7 +74,7 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
     let long = samples.len() > coarse;
     if long {
         outln!(
-            "{}: {} samples: each model is fitted on every {}th sample first, then on every sample from there (at the record's own rate)",
+            "{}: {} samples: each model is fitted on every {}-th sample first, then on every sample from there (at the record's own rate)",
             args.data.display(),
             samples.len(),
             samples.len().div_ceil(coarse)

@@ -166,10 +166,23 @@ impl SweepSpec {
     /// Reads a `[sweep]` file; a relative `scene` is resolved against the file's folder.
     pub fn from_file(path: &Path) -> Result<Self, ExperimentError> {
         let text = std::fs::read_to_string(path).map_err(ExperimentError::io(path))?;
-        let file: SweepFile = toml::from_str(&text).map_err(|e| ExperimentError::Toml {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
+        use fulcrum_sim::range::TomlError;
+        let file: SweepFile =
+            fulcrum_sim::range::parse_toml(&text).map_err(|e| ExperimentError::Toml {
+                path: path.to_owned(),
+                message: match e {
+                    TomlError::Syntax(message) => message,
+                    // `[sweep.set]` keys are whole paths: unquoted, TOML reads a dotted key as
+                    // nested tables.
+                    TomlError::Field { error, line } if error.message.contains("expected a sequence") => {
+                        format!(
+                            "{} (quote a dotted path: \"body_wall.lateral.stiffness\" = [500, 2000])",
+                            error.text(line)
+                        )
+                    }
+                    TomlError::Field { error, line } => error.text(line),
+                },
+            })?;
         let t = file.sweep;
         Ok(Self {
             scene: path

@@ -805,7 +805,6 @@ impl TaskEnv {
     pub fn info(&self) -> TaskInfo {
         let truth = self.world.truth();
         let ep = &self.episode;
-        let dir = truth.dir_world;
         let over = ep.ending.is_some() || ep.env_steps >= self.max_steps;
         let (penetration, slid, share, vibration, error) = match &ep.score {
             Score::Haptic(s) => (
@@ -825,7 +824,7 @@ impl TaskEnv {
             true_tip: truth.tip_world.into(),
             true_fulcrum: truth.incision_world.into(),
             true_wrist: truth.wrist_world.into(),
-            insertion_depth: (truth.tip_world - truth.incision_world).dot(&dir),
+            insertion_depth: truth.insertion_depth(),
             penetration,
             slid,
             contact_share: share,

@@ -187,10 +187,10 @@ impl TrueStep {
 }
 
 /// Whether a step left the instrument out of the body: the tip above the incision, or the
-/// whole shaft below it.
+/// whole shaft below it (the world's rule, [`fulcrum_sim::world::through_incision`], by which
+/// its trocar lets go).
 pub fn withdrawn(s: &TrueStep) -> bool {
-    let depth = s.insertion_depth();
-    depth <= 0.0 || depth >= s.instrument_length
+    !fulcrum_sim::world::through_incision(s.insertion_depth(), s.instrument_length)
 }
 
 /// The HapticWall score of one episode: fed every physics step from the start of the slide.

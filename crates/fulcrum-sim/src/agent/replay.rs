@@ -80,22 +80,37 @@ impl ReplayHand {
         };
         let mut reader = csv::Reader::from_path(path).map_err(|e| read(&e))?;
         let header = reader.headers().map_err(|e| read(&e))?.clone();
-        let col = |name: &str| header.iter().position(|h| h == name);
-        let columns = |prefix: &str| -> Option<[usize; 3]> {
-            Some([
-                col(&format!("{prefix}_x"))?,
-                col(&format!("{prefix}_y"))?,
-                col(&format!("{prefix}_z"))?,
-            ])
+        let names: Vec<&str> = header.iter().collect();
+        // Each column at most once (which one would be replayed?).
+        let col =
+            |name: &str| crate::body_wall::record::column_once(&names, name).map_err(|m| read(&m));
+        let columns = |prefix: &str| -> Result<Option<[usize; 3]>, ReplayError> {
+            Ok(
+                match (
+                    col(&format!("{prefix}_x"))?,
+                    col(&format!("{prefix}_y"))?,
+                    col(&format!("{prefix}_z"))?,
+                ) {
+                    (Some(x), Some(y), Some(z)) => Some([x, y, z]),
+                    _ => None,
+                },
+            )
         };
         let no_columns = || ReplayError::Columns {
             path: path.to_owned(),
-            found: header.iter().collect::<Vec<_>>().join(","),
+            found: names.join(","),
         };
-        let t_col = col("t").ok_or_else(no_columns)?;
-        let (mode, xyz) = if let Some(c) = columns("force") {
+        let t_col = col("t")?.ok_or_else(no_columns)?;
+        let (force, target) = (columns("force")?, columns("target")?);
+        if force.is_some() && target.is_some() {
+            return Err(read(&format!(
+                "both force_x,force_y,force_z and target_x,target_y,target_z (the header has: {}): which one to replay is ambiguous",
+                names.join(",")
+            )));
+        }
+        let (mode, xyz) = if let Some(c) = force {
             (Mode::Force, c)
-        } else if let Some(c) = columns("target") {
+        } else if let Some(c) = target {
             let imp = impedance.ok_or_else(|| ReplayError::NoImpedance {
                 path: path.to_owned(),
             })?;
@@ -103,7 +118,7 @@ impl ReplayHand {
         } else {
             return Err(no_columns());
         };
-        let phase_col = col("phase");
+        let phase_col = col("phase")?;
         let (mut times, mut values, mut phases) = (Vec::new(), Vec::new(), Vec::new());
         for (i, record) in reader.records().enumerate() {
             let record = record.map_err(|e| read(&e))?;
@@ -116,7 +131,7 @@ impl ReplayHand {
                         path: path.to_owned(),
                         line,
                         column: header.get(c).unwrap_or("?").to_owned(),
-                        value: text.to_owned(),
+                        value: crate::body_wall::record::shown(text),
                         requirement: "a finite number",
                     }),
                 }
@@ -276,5 +291,23 @@ mod tests {
             .expect_err("header")
             .to_string();
         assert!(e.contains("found: time,fx"), "{e}");
+        // A column twice, or both a force and a target: which one to replay is ambiguous.
+        let f = file("t,force_x,force_x,force_y,force_z\n0,1,2,0,0\n");
+        let e = ReplayHand::from_csv(f.path(), None)
+            .expect_err("twice")
+            .to_string();
+        assert!(e.contains("column `force_x` appears more than once"), "{e}");
+        let f = file("t,force_x,force_y,force_z,target_x,target_y,target_z\n0,1,0,0,0,0,0.3\n");
+        let e = ReplayHand::from_csv(f.path(), None)
+            .expect_err("both")
+            .to_string();
+        assert!(e.contains("both force_x"), "{e}");
+        // A long bad field is shown cut, not echoed whole.
+        let long = "x".repeat(5000);
+        let f = file(&format!("t,force_x,force_y,force_z\n0,{long},0,0\n"));
+        let e = ReplayHand::from_csv(f.path(), None)
+            .expect_err("long")
+            .to_string();
+        assert!(e.len() < 300 && e.contains("(5000 bytes)"), "{}", e.len());
     }
 }

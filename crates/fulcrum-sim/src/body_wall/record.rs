@@ -8,7 +8,7 @@
 //! rows or too many (counted in rows and in bytes read, so a device that never ends is refused),
 //! no motion, no force, and the opposite sign convention (it would fit a negative stiffness).
 
-use crate::range::number_text;
+use crate::range::{MAX_MAGNITUDE, number_text};
 use std::path::Path;
 
 /// One sample of a record: time, deflection, its rate, force.
@@ -77,40 +77,51 @@ pub fn read_record_from(
     read_capped(input, path, MAX_RECORD_BYTES)
 }
 
-/// The positions of `required` and `optional` columns in `header`, each named at most once: a
-/// missing required column, or any of them twice (which one would be read?), is an error that
-/// names it and shows the header. Shared by every force–deflection CSV (records, table walls).
-pub(crate) fn columns(
-    header: &[String],
-    required: &[&str],
-    optional: &[&str],
-) -> Result<(Vec<usize>, Vec<Option<usize>>), String> {
-    let find = |name: &str| -> Result<Option<usize>, String> {
-        let mut at = header.iter().enumerate().filter(|(_, h)| *h == name);
-        match (at.next(), at.next()) {
-            (Some((k, _)), None) => Ok(Some(k)),
-            (None, _) => Ok(None),
-            (Some(_), Some(_)) => Err(format!(
-                "column `{name}` appears more than once (the header has: {}): which one is meant is ambiguous",
-                header.join(",")
-            )),
-        }
-    };
-    let mut found = Vec::with_capacity(required.len());
-    for name in required {
-        found.push(find(name)?.ok_or_else(|| {
+/// The position of column `name` in `header`, if it is there once; twice (which one would be
+/// read?) is an error naming it and showing the header. Every CSV input with named columns
+/// finds them through this (records, table walls, replayed hands).
+pub(crate) fn column_once(header: &[&str], name: &str) -> Result<Option<usize>, String> {
+    let mut at = header.iter().enumerate().filter(|(_, h)| **h == name);
+    match (at.next(), at.next()) {
+        (Some((k, _)), None) => Ok(Some(k)),
+        (None, _) => Ok(None),
+        (Some(_), Some(_)) => Err(format!(
+            "column `{name}` appears more than once (the header has: {}): which one is meant is ambiguous",
+            header.join(",")
+        )),
+    }
+}
+
+/// The positions of the `required` and `optional` columns in `header` ([`column_once`]); a
+/// missing required column is an error that names it and shows the header.
+pub(crate) fn columns<const R: usize, const O: usize>(
+    header: &[&str],
+    required: [&str; R],
+    optional: [&str; O],
+) -> Result<([usize; R], [Option<usize>; O]), String> {
+    let mut found = [0; R];
+    for (slot, name) in found.iter_mut().zip(required) {
+        *slot = column_once(header, name)?.ok_or_else(|| {
             format!(
                 "missing column `{name}` (the header has: {}); columns: {}",
                 header.join(","),
                 required.join(", ")
             )
-        })?);
+        })?;
     }
-    let extra = optional
-        .iter()
-        .map(|name| find(name))
-        .collect::<Result<_, _>>()?;
+    let mut extra = [None; O];
+    for (slot, name) in extra.iter_mut().zip(optional) {
+        *slot = column_once(header, name)?;
+    }
     Ok((found, extra))
+}
+
+/// At most 40 characters of a field for a message (a 5 MiB field is not echoed whole).
+pub(crate) fn shown(text: &str) -> String {
+    match text.char_indices().nth(40) {
+        Some((end, _)) => format!("{}… ({} bytes)", &text[..end], text.len()),
+        None => text.to_owned(),
+    }
 }
 
 /// A reader that fails once more than `cap` bytes came (not merely as many).
@@ -158,15 +169,13 @@ fn read_capped(
             left: cap,
             cap,
         });
-    let header: Vec<String> = reader
+    let header = reader
         .headers()
         .map_err(|e| RecordError::new(&name, e.to_string()))?
-        .iter()
-        .map(String::from)
-        .collect();
-    let (required, optional) = columns(&header, &["t", "deflection", "force"], &["velocity"])
+        .clone();
+    let header: Vec<&str> = header.iter().collect();
+    let ([ct, cd, cf], [cv]) = columns(&header, ["t", "deflection", "force"], ["velocity"])
         .map_err(|m| RecordError::new(at(1), m))?;
-    let (ct, cd, cf, cv) = (required[0], required[1], required[2], optional[0]);
     let mut rows: Vec<(f64, f64, Option<f64>, f64)> = Vec::new();
     for record in reader.records() {
         let record = record.map_err(|e| {
@@ -180,10 +189,21 @@ fn read_capped(
         let num = |c: usize, column: &str| -> Result<f64, RecordError> {
             let text = record.get(c).unwrap_or("");
             match text.parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(v),
+                Ok(v) if v.abs() <= MAX_MAGNITUDE => Ok(v),
+                Ok(v) if v.is_finite() => Err(RecordError::new(
+                    at(line),
+                    format!(
+                        "column `{column}` = {} is invalid: it must be at most {} in magnitude (SI units: s, m, m/s, N)",
+                        number_text(v),
+                        number_text(MAX_MAGNITUDE)
+                    ),
+                )),
                 _ => Err(RecordError::new(
                     at(line),
-                    format!("column `{column}` = {text:?} is not a number"),
+                    format!(
+                        "column `{column}` = {:?} is not a finite number",
+                        shown(text)
+                    ),
                 )),
             }
         };
@@ -386,9 +406,23 @@ mod tests {
         assert_eq!(e.at, "r.csv:14");
         assert!(
             e.message
-                .contains("column `force` = \"nan\" is not a number"),
+                .contains("column `force` = \"nan\" is not a finite number"),
             "{e}"
         );
+        // Beyond any physical magnitude: named with the line and the value, short.
+        let mut input = text(12);
+        input.push_str("1,0.002,1e300\n");
+        let e = read_record_from(input.as_bytes(), Path::new("r.csv")).expect_err("huge");
+        assert_eq!(e.at, "r.csv:14");
+        assert!(
+            e.message.contains("column `force` = 1e300 is invalid"),
+            "{e}"
+        );
+        // A 5 MiB field is shown cut.
+        let mut input = text(12);
+        input.push_str(&format!("1,0.002,{}x\n", "7".repeat(5 << 20)));
+        let e = read_record_from(input.as_bytes(), Path::new("r.csv")).expect_err("long");
+        assert!(e.message.len() < 200, "{} bytes", e.message.len());
         let mut input = text(12);
         input.push_str("0.001,0.002,1\n");
         let e = read_record_from(input.as_bytes(), Path::new("r.csv")).expect_err("t");

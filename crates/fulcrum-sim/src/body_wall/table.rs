@@ -324,23 +324,21 @@ fn read_table(path: &Path) -> Result<Vec<[f64; 2]>, TableError> {
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
         .from_reader(bytes.as_slice());
-    let header: Vec<String> = reader
+    let header = reader
         .headers()
         .map_err(|e| TableError {
             at: at(1),
             message: e.to_string(),
         })?
-        .iter()
-        .map(String::from)
-        .collect();
-    let (found, _) =
-        super::record::columns(&header, &["deflection", "force"], &[]).map_err(|message| {
+        .clone();
+    let header: Vec<&str> = header.iter().collect();
+    let ([cd, cf], []) =
+        super::record::columns(&header, ["deflection", "force"], []).map_err(|message| {
             TableError {
                 at: at(1),
                 message: format!("{message} (deflection in m, force in N)"),
             }
         })?;
-    let (cd, cf) = (found[0], found[1]);
     let mut points = Vec::new();
     for record in reader.records() {
         let record = record.map_err(|e| TableError {
@@ -352,7 +350,7 @@ fn read_table(path: &Path) -> Result<Vec<[f64; 2]>, TableError> {
             let text = record.get(c).unwrap_or("");
             text.parse::<f64>().map_err(|_| TableError {
                 at: at(line),
-                message: format!("{name} = {text:?} is not a number"),
+                message: format!("{name} = {:?} is not a number", super::record::shown(text)),
             })
         };
         points.push([field(cd, "deflection")?, field(cf, "force")?]);
