@@ -219,6 +219,7 @@ pub fn run_bench(
         )
         .at_most(8.0),
     );
+    out.extend(stage_breakdown(&mut world, o.rounds, &v, &mut stage)?);
 
     let rtf = |outputs: Option<&RunOutputs>| -> Result<Vec<f64>, ExperimentError> {
         (0..o.rounds)
@@ -273,6 +274,57 @@ pub fn run_bench(
         "sweep throughput",
         "runs/s",
         secs.iter().map(|s| runs / s).collect(),
+    ));
+    Ok(out)
+}
+
+/// The step's time stage by stage ([`fulcrum_sim::stages`]): rounds of 20 000 steps with the
+/// per-stage timers on, each stage's mean per step; then the timers' own cost (the timed step
+/// against `untimed`, the same rounds with them off) and what lies outside the stages (the
+/// runner's loop and its stop checks).
+fn stage_breakdown(
+    world: &mut World,
+    rounds: usize,
+    untimed: &[f64],
+    stage: &mut impl FnMut(&str),
+) -> Result<Vec<Timing>, ExperimentError> {
+    use fulcrum_sim::stages::Stage;
+    stage("the step, stage by stage");
+    let none: &mut [&mut dyn Observer<ExperimentError>] = &mut [];
+    let n = 20_000u64;
+    let mut per_stage = vec![Vec::new(); Stage::ALL.len()];
+    let (mut timed, mut outside) = (Vec::new(), Vec::new());
+    world.time_stages(true);
+    for _ in 0..rounds {
+        world.reset_stage_times();
+        let outcome = Runner::for_steps(n).run(world, none)?;
+        crate::error::check_diverged("the benchmark scene", &outcome, world.dt())?;
+        let times = world.stage_times();
+        for (k, &s) in Stage::ALL.iter().enumerate() {
+            per_stage[k].push(times.per_step(s) * 1e6);
+        }
+        let step = outcome.wall_clock / n as f64;
+        timed.push(step * 1e6);
+        outside.push((step - times.sum_per_step()) * 1e6);
+    }
+    world.time_stages(false);
+    let mut out: Vec<Timing> = Stage::ALL
+        .iter()
+        .zip(per_stage)
+        .map(|(s, v)| Timing::of(&format!("  stage: {}", s.name()), "µs", v))
+        .collect();
+    out.push(Timing::of(
+        "  outside the stages (the runner's loop)",
+        "µs",
+        outside,
+    ));
+    let mut base = untimed.to_vec();
+    base.sort_by(f64::total_cmp);
+    let base = base[base.len() / 2] * 1e6;
+    out.push(Timing::of(
+        "  the stage timers' own cost (timed − untimed step)",
+        "µs",
+        timed.iter().map(|t| t - base).collect(),
     ));
     Ok(out)
 }

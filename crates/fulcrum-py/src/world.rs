@@ -540,6 +540,35 @@ impl PyWorld {
         Ok(self.lock()?.seed)
     }
 
+    /// The URDF names of the arm's movable joints, in the order of `joint_positions`.
+    #[getter]
+    fn joint_names(&self) -> PyResult<Vec<String>> {
+        Ok(self
+            .lock()?
+            .world
+            .joint_names()
+            .map(str::to_owned)
+            .collect())
+    }
+
+    /// The true joint angles after the last step (the start pose before the first), rad.
+    #[getter]
+    fn joint_positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_slice(
+            py,
+            self.lock()?.world.joint_positions(),
+        ))
+    }
+
+    /// The true joint velocities after the last step, rad/s.
+    #[getter]
+    fn joint_velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_vec(
+            py,
+            self.lock()?.world.joint_velocities(),
+        ))
+    }
+
     /// Labels of the fulcrum estimates, in the columns' order.
     #[getter]
     fn estimator_labels(&self) -> PyResult<Vec<String>> {

@@ -8,7 +8,8 @@
 //! registry ([`body_wall`]), the hands ([`agent`]), the haptic wall ([`haptics`]), the sensors
 //! ([`sensors`]), the estimator configuration shared by every front end ([`estimators`]),
 //! prescribed incision and wrist motions ([`motion`]), the `[[expect]]` tables ([`expect`]),
-//! values set by path ([`overrides`]) and the one loop that runs a world ([`run`]).
+//! values set by path ([`overrides`]), the one loop that runs a world ([`run`]) and the step's
+//! per-stage timers ([`stages`]).
 //!
 //! Randomness lives here, never in `fulcrum-estimation`: every noise source takes an explicit
 //! RNG, so a scene and a seed give the same numbers bit for bit.
@@ -30,6 +31,7 @@ pub mod robot;
 pub mod run;
 pub mod scene;
 pub mod sensors;
+pub mod stages;
 pub mod world;
 
 pub use estimators::{EstimatorConfigError, EstimatorsConfig};

@@ -33,13 +33,46 @@ struct JointSlot {
     parent_fixed: bool,
 }
 
-/// The trocar: a kinematic body at the incision, tied to the instrument by a soft joint that
-/// carries the body wall's linear lateral spring-damper implicitly.
+/// The trocar: a kinematic body at the incision, tied to the instrument by a line–point joint
+/// that carries the body wall's linear lateral spring-damper implicitly. The joint's first frame
+/// is fixed on the shaft (at the wrist point, x along the instrument axis), its second at the
+/// incision on the trocar body: rapier measures the joint's error in the first frame, so its x
+/// (free) slides along the shaft and its y and z (sprung) are the wall's lateral deflection
+/// whatever the insertion, with no re-anchoring. The joint changes only when the spring does (a
+/// nonlinear model's tangent, an anisotropic one's axis, the shaft leaving the body); a moving
+/// incision moves only the trocar body.
 #[derive(Debug, Clone, Copy)]
 struct Trocar {
     body: RigidBodyHandle,
     joint: ImpulseJointHandle,
     link: usize,
+    /// The shaft frame on the instrument link: the wrist point, x along the instrument axis.
+    shaft_link: Isometry3<f64>,
+    /// What the joint holds now: the y axis's spring and damper, the z axis's, and the
+    /// rotation of the shaft frame about x that puts y along an anisotropic wall's stiff axis
+    /// (`None` before the first update).
+    spring: Option<([f32; 4], Option<nalgebra::UnitQuaternion<f64>>)>,
+}
+
+/// A joint limit from the URDF. rapier builds a limit constraint for every limited axis of a
+/// multibody on every step (with a solve against the multibody's mass matrix each) although it
+/// acts only once the joint is beyond the limit: inside, its impulse bounds are [0, 0]. So the
+/// limit is handed to rapier only while the joint is beyond it or within `2·|q̇|·dt` of it
+/// ([`PhysicsRobot::step`]). An inert constraint's impulse is exactly zero, so the numbers are
+/// the same bit for bit (every scene's CSV compared, docs/speed.md).
+#[derive(Debug, Clone, Copy)]
+struct Limit {
+    /// The link of the multibody whose joint is limited.
+    link: usize,
+    /// The limited axis (its bit in the joint's masks and its index in its coordinates).
+    axis: JointAxesMask,
+    index: usize,
+    /// Its degree of freedom in the multibody's generalized velocity.
+    dof: usize,
+    min: Real,
+    max: Real,
+    /// Handed to rapier for the coming step.
+    armed: bool,
 }
 
 /// How [`PhysicsRobot::load`] sets the robot up. Per-joint slices are in chain order.
@@ -69,6 +102,17 @@ pub struct PhysicsRobot {
     link_bodies: Vec<RigidBodyHandle>,
     /// Multibody handle used to reach the multibody.
     any_joint: MultibodyJointHandle,
+    /// The URDF's joint limits, armed in rapier only near them.
+    limits: Vec<Limit>,
+    /// Every limit armed on every step (as rapier does by itself), for checks.
+    every_limit: bool,
+}
+
+/// A rotation taking x to `axis` (about z by π when `axis` is −x).
+fn x_along(axis: &nalgebra::Unit<Vector3<f64>>) -> nalgebra::UnitQuaternion<f64> {
+    nalgebra::UnitQuaternion::rotation_between(&Vector3::x(), axis).unwrap_or_else(|| {
+        nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
+    })
 }
 
 /// The trocar joint's lateral spring and damper on one lateral axis. A force-based motor with
@@ -80,6 +124,36 @@ fn set_spring(joint: &mut GenericJoint, axis: JointAxis, stiffness: f64, damping
     let max_force = if k > 0.0 || c > 0.0 { f32::MAX } else { 0.0 };
     joint.set_motor_position(axis, 0.0, k, c);
     joint.set_motor_max_force(axis, max_force);
+}
+
+/// Takes every joint limit out of the multibody (they are armed by [`PhysicsRobot::step`]).
+fn take_limits(mb: &mut Multibody) -> Vec<Limit> {
+    let mut out = Vec::new();
+    for (id, link) in mb.links_mut().enumerate() {
+        let assembly_id = link.assembly_id();
+        let data = &mut link.joint.data;
+        let mut free_dof = 0;
+        for index in 0..SPATIAL_DIM {
+            let axis = JointAxesMask::from_bits_truncate(1 << index);
+            if data.locked_axes.contains(axis) {
+                continue;
+            }
+            if data.limit_axes.contains(axis) {
+                out.push(Limit {
+                    link: id,
+                    axis,
+                    index,
+                    dof: assembly_id + free_dof,
+                    min: data.limits[index].min,
+                    max: data.limits[index].max,
+                    armed: false,
+                });
+                data.limit_axes.remove(axis);
+            }
+            free_dof += 1;
+        }
+    }
+    out
 }
 
 impl PhysicsRobot {
@@ -177,6 +251,8 @@ impl PhysicsRobot {
             slots,
             link_bodies,
             any_joint,
+            limits: Vec::new(),
+            every_limit: false,
         };
         // The multibody counts its fixed root as free until the first forward kinematics.
         robot.with_multibody(|mb, bodies| mb.forward_kinematics(bodies, true));
@@ -191,6 +267,8 @@ impl PhysicsRobot {
             robot.slots[s].dof = dof;
         }
         robot.set_configuration(options.q0);
+        robot.limits = robot.with_multibody(|mb, _| take_limits(mb));
+        robot.arm_limits();
         let dofs: Vec<usize> = robot.slots.iter().map(|s| s.dof).collect();
         robot.with_multibody(|mb, _| {
             let d = mb.damping_mut();
@@ -352,104 +430,156 @@ impl PhysicsRobot {
             .sum()
     }
 
-    /// Adds the trocar at `incision_world`, holding chain link `link` (the instrument) with a
-    /// lateral spring of `stiffness` (N/m) and `damping` (N·s/m) that rapier's solver integrates
-    /// implicitly (a soft joint: force-based motors on the joint's two lateral axes). Explicit
-    /// springs held over a step inject energy once the wall is stiff (a 10 kN/m wall more than
-    /// tripled the energy of a passive system at one substep); the soft joint does not.
+    /// Adds the trocar at `incision_world`, holding chain link `link` (the instrument) by the
+    /// line through `point_link` along `axis_link` (the instrument axis, in the link's frame),
+    /// with no spring until [`PhysicsRobot::update_trocar`] gives it one: a lateral spring-damper
+    /// that rapier's solver integrates implicitly (force-based motors on the joint's two lateral
+    /// axes). Explicit springs held over a step inject energy once the wall is stiff (a 10 kN/m
+    /// wall more than tripled the energy of a passive system at one substep); the soft joint does
+    /// not.
     pub fn add_trocar(
         &mut self,
         incision_world: &Point3<f64>,
         link: usize,
-        stiffness: f64,
-        damping: f64,
+        point_link: &Point3<f64>,
+        axis_link: &nalgebra::Unit<Vector3<f64>>,
     ) {
         let body = self.world.bodies.insert(
             RigidBodyBuilder::kinematic_position_based()
                 .can_sleep(false)
                 .translation(v32(&incision_world.coords)),
         );
+        let shaft_link = Isometry3::from_parts(point_link.coords.into(), x_along(axis_link));
         let mut joint = GenericJointBuilder::new(JointAxesMask::empty()).build();
         for axis in [JointAxis::LinY, JointAxis::LinZ] {
             joint.set_motor_model(axis, MotorModel::ForceBased);
-            set_spring(&mut joint, axis, stiffness, damping);
+            set_spring(&mut joint, axis, 0.0, 0.0);
         }
+        joint.set_local_frame1(shaft_link.cast::<f32>().into());
+        joint.set_local_frame2(Isometry3::<f32>::identity().into());
         let handle = self
             .world
             .impulse_joints
-            .insert(body, self.link_bodies[link], joint, true);
+            .insert(self.link_bodies[link], body, joint, true);
         self.trocar = Some(Trocar {
             body,
             joint: handle,
             link,
+            shaft_link,
+            spring: None,
         });
     }
 
-    /// Re-anchors the trocar joint for the coming step: its x axis along the shaft `dir_world`,
-    /// anchored at the incision on the trocar and at the crossing point on the instrument, so that
-    /// the joint's lateral offset is the wall's deflection; its lateral spring is `spring` (with
-    /// an anisotropic one, the joint's y axis along the stiff direction). The trocar moves to
-    /// `incision_next_world` over the step.
+    /// The trocar for the coming step: it moves to `incision_next_world` over the step (a
+    /// fixed incision does not move it), and its lateral spring is `spring` (an anisotropic one
+    /// with the joint's y axis along its stiff axis, ⟂ to the shaft's direction `dir_world`).
+    /// rapier's joint is touched only when the spring changes (each touch costs it the joint
+    /// graph's re-assembly).
     pub fn update_trocar(
         &mut self,
-        incision_world: &Point3<f64>,
         incision_next_world: &Point3<f64>,
-        crossing_world: &Point3<f64>,
         dir_world: &nalgebra::Unit<Vector3<f64>>,
         spring: &ImplicitLateral,
     ) {
         let Some(t) = self.trocar else { return };
+        let next = v32(&incision_next_world.coords);
+        if self
+            .world
+            .bodies
+            .get(t.body)
+            .is_some_and(|b| b.translation() != next)
+            && let Some(b) = self.world.bodies.get_mut(t.body)
+        {
+            b.set_next_kinematic_translation(next);
+        }
         let stiff = spring
             .stiff_axis
             .and_then(|a| a.in_plane(dir_world).map(|y| (y, a.ratio)));
-        let rot = match stiff {
-            Some((y, _)) => {
-                let x = dir_world.into_inner();
-                let y = y.into_inner();
-                nalgebra::UnitQuaternion::from_rotation_matrix(
-                    &nalgebra::Rotation3::from_basis_unchecked(&[x, y, x.cross(&y)]),
-                )
-            }
-            None => nalgebra::UnitQuaternion::rotation_between(&Vector3::x(), dir_world)
-                .unwrap_or_else(|| {
-                    nalgebra::UnitQuaternion::from_axis_angle(
-                        &Vector3::z_axis(),
-                        std::f64::consts::PI,
-                    )
-                }),
-        };
+        // The stiff axis in the shaft frame: a rotation about its x.
+        let roll = stiff.map(|(y_world, _)| {
+            let instrument = self.link_pose(t.link);
+            let y = (instrument * t.shaft_link).rotation.inverse() * y_world.into_inner();
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), y.z.atan2(y.y))
+        });
         let ratio = stiff.map_or(1.0, |(_, r)| r);
-        let instrument = self.link_pose(t.link);
-        let frame1 = Isometry3::from_parts(nalgebra::Translation3::identity(), rot);
-        let world_frame2 =
-            Isometry3::from_parts(nalgebra::Translation3::from(crossing_world.coords), rot);
-        let frame2 = instrument.inverse() * world_frame2;
-        if let Some(b) = self.world.bodies.get_mut(t.body) {
-            b.set_translation(v32(&incision_world.coords), false);
-            b.set_next_kinematic_translation(v32(&incision_next_world.coords));
+        let (k, c) = (spring.stiffness, spring.damping);
+        let values = [k * ratio, c * ratio, k, c].map(|v| v as f32);
+        if t.spring == Some((values, roll)) {
+            return;
         }
         if let Some(j) = self.world.impulse_joints.get_mut(t.joint, true) {
-            j.data.set_local_frame1(frame1.cast::<f32>().into());
-            j.data.set_local_frame2(frame2.cast::<f32>().into());
-            let (k, c) = (spring.stiffness, spring.damping);
+            if roll.is_some() || t.spring.is_some_and(|(_, r)| r.is_some()) {
+                let frame = t.shaft_link * roll.unwrap_or_else(nalgebra::UnitQuaternion::identity);
+                j.data.set_local_frame1(frame.cast::<f32>().into());
+            }
             set_spring(&mut j.data, JointAxis::LinY, k * ratio, c * ratio);
             set_spring(&mut j.data, JointAxis::LinZ, k, c);
         }
+        if let Some(tr) = self.trocar.as_mut() {
+            tr.spring = Some((values, roll));
+        }
     }
 
-    /// World poses of the trocar joint's two frames as rapier holds them (diagnostics).
+    /// World poses of the trocar joint's two frames as rapier holds them (diagnostics): the
+    /// one at the incision on the trocar body, and the one on the shaft (at the wrist point, x
+    /// along the instrument).
     pub fn trocar_frames_world(&self) -> Option<(Isometry3<f64>, Isometry3<f64>)> {
         let t = self.trocar?;
         let j = self.world.impulse_joints.get(t.joint)?;
-        let b1 = self.world.bodies.get(t.body)?;
-        let b2 = self.world.bodies.get(self.link_bodies[t.link])?;
-        let f1 = nalgebra::Isometry3::<f32>::from(*b1.position() * j.data.local_frame1);
-        let f2 = nalgebra::Isometry3::<f32>::from(*b2.position() * j.data.local_frame2);
-        Some((f1.cast(), f2.cast()))
+        let shaft = self.world.bodies.get(self.link_bodies[t.link])?;
+        let trocar = self.world.bodies.get(t.body)?;
+        let on_shaft = nalgebra::Isometry3::<f32>::from(*shaft.position() * j.data.local_frame1);
+        let at_incision =
+            nalgebra::Isometry3::<f32>::from(*trocar.position() * j.data.local_frame2);
+        Some((at_incision.cast(), on_shaft.cast()))
     }
 
     /// Advances the physics by one step of `dt` (as given at load time).
     pub fn step(&mut self) {
+        self.arm_limits();
         self.world.step();
+    }
+
+    /// Hands rapier the joint limits the coming step can reach (see [`Limit`]).
+    fn arm_limits(&mut self) {
+        if self.limits.is_empty() {
+            return;
+        }
+        let dt = self.world.integration_parameters.dt;
+        let every = self.every_limit;
+        let mut limits = std::mem::take(&mut self.limits);
+        self.with_multibody(|mb, _| {
+            for l in &mut limits {
+                let Some(q) = mb.link(l.link).map(|link| link.joint().coords()[l.index]) else {
+                    continue;
+                };
+                let reach = 2.0 * mb.generalized_velocity()[l.dof].abs() * dt;
+                // Written so that a NaN coordinate arms the limit (rapier then sees what it
+                // would have seen).
+                let armed = every || !(q > l.min + reach && q < l.max - reach);
+                if armed != l.armed
+                    && let Some(link) = mb.link_mut(l.link)
+                {
+                    link.joint.data.limit_axes.set(l.axis, armed);
+                    l.armed = armed;
+                }
+            }
+        });
+        self.limits = limits;
+    }
+
+    /// Hands rapier every joint limit on every step (`true`), as it would be without
+    /// [`PhysicsRobot::step`]'s arming near them, or only near them (`false`, the default): for
+    /// the check that both give the same numbers.
+    pub fn arm_every_limit(&mut self, every: bool) {
+        self.every_limit = every;
+    }
+
+    /// How many joint limits the last step handed to rapier, of how many the URDF sets.
+    pub fn armed_limits(&self) -> (usize, usize) {
+        (
+            self.limits.iter().filter(|l| l.armed).count(),
+            self.limits.len(),
+        )
     }
 }

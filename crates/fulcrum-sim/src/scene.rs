@@ -33,7 +33,7 @@ pub struct Scene {
     /// Control, sensor and estimator period, s (default: 0.001).
     #[serde(default = "default_dt")]
     pub dt: TimeStep,
-    /// Physics substeps per control step: the body wall is re-anchored and recomputed on each
+    /// Physics substeps per control step: the body wall is recomputed on each
     /// (default: 1; the wall's stiff linear part is implicit, so one is stable; 4 make the energy
     /// of a passive system strictly monotone step to step, at about 4× the cost).
     #[serde(default = "default_substeps")]

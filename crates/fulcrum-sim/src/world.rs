@@ -16,6 +16,7 @@ use crate::physics::{LoadOptions, PhysicsRobot};
 use crate::robot::{KinematicChain, RobotError, read_urdf};
 use crate::scene::{Scene, SceneError};
 use crate::sensors::JointSensors;
+use crate::stages::{Stage, StageClock, StageTimes};
 use fulcrum_estimation::{EstimatorBank, Sample};
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::SeedableRng;
@@ -204,6 +205,8 @@ pub struct World {
     /// `incision.reinsertion_radius`, m.
     reinsertion_radius: Option<f64>,
     truth: Truth,
+    /// Per-stage timers (off unless [`World::time_stages`]).
+    clock: StageClock,
 }
 
 /// Builds a [`World`] from a scene, optionally with parts the scene schema does not describe.
@@ -436,14 +439,13 @@ impl World {
             Some(model) => model,
             None => scene.body_wall.build(dir0),
         };
-        let implicit =
-            body_wall.implicit_lateral(scene.dt.get() / scene.physics_substeps.get() as f64);
-        physics.add_trocar(
-            &incision0,
-            arm.chain.links.len() - 1,
-            implicit.stiffness,
-            implicit.damping,
-        );
+        // The trocar holds the shaft's line: through the wrist point (fixed on the instrument
+        // link: every wrist axis passes through it) along the instrument axis.
+        let last = arm.chain.links.len() - 1;
+        let mut pose0 = ArmPose::default();
+        arm.pose(&q0, &mut pose0);
+        let wrist_link = pose0.links_world()[last].inverse() * pose0.wrist_world();
+        physics.add_trocar(&incision0, last, &wrist_link, &arm.instrument_axis_link);
         let bank = scene.build_estimators(scene_path)?;
         let wall = match &scene.virtual_wall {
             Some(section) => Some(section.build(&incision0, &bank, scene_path)?),
@@ -502,6 +504,7 @@ impl World {
             // instrument's reach starts out of the body.
             inserted: through_incision(truth.insertion_depth(), arm.instrument_length),
             reinsertion_radius: scene.incision.reinsertion_radius.map(|r| r.get()),
+            clock: StageClock::default(),
             arm,
             physics,
         })
@@ -517,8 +520,9 @@ impl World {
         &self.arm
     }
 
-    /// World poses of the trocar joint's frames (on the incision and on the shaft) as the
-    /// physics engine holds them after the last step's re-anchoring.
+    /// World poses of the trocar joint's frames as the physics engine holds them after the
+    /// last step: the one at the incision, and the one on the shaft (at the wrist point, x along
+    /// the instrument).
     pub fn trocar_frames_world(&self) -> Option<(Isometry3<f64>, Isometry3<f64>)> {
         self.physics.trocar_frames_world()
     }
@@ -527,6 +531,26 @@ impl World {
     /// configuration after the last step.
     pub fn link_poses_world(&self) -> &[Isometry3<f64>] {
         self.pose_true.links_world()
+    }
+
+    /// The true angles of every movable joint after the last step (the start pose before the
+    /// first), rad, in `q` order (`arm().chain.movable`; names from
+    /// [`World::joint_names`]).
+    pub fn joint_positions(&self) -> &[f64] {
+        &self.q_true
+    }
+
+    /// The true velocities of every movable joint after the last step, rad/s, `q` order.
+    pub fn joint_velocities(&self) -> Vec<f64> {
+        let mut v = vec![0.0; self.q_true.len()];
+        self.physics.read_joint_velocities(&mut v);
+        v
+    }
+
+    /// The URDF names of the movable joints, in `q` order.
+    pub fn joint_names(&self) -> impl Iterator<Item = &str> {
+        let chain = &self.arm.chain;
+        chain.movable.iter().map(|&k| chain.joints[k].name.as_str())
     }
 
     /// The control period, s.
@@ -627,6 +651,7 @@ impl World {
     /// One control period with inputs from outside the scene (a policy's action): the hand's
     /// force or the wrist target, for this step only.
     pub fn step_with(&mut self, input: &StepInput) -> StepReport {
+        self.clock.start();
         let t0 = self.step as f64 * self.dt;
         let t1 = (self.step + 1) as f64 * self.dt;
         // 1–2. The hand, on what it perceives of the state at t0 (the incision moves with t).
@@ -639,16 +664,20 @@ impl World {
             }),
             None => self.hand_acts(t0),
         };
+        self.clock.lap(Stage::Hand);
         // 3. The controller on the measured joints; the virtual wall at the selected tip.
         let (command, target, mut wall) = self.control(t0, input.wrist_target_world);
+        self.clock.lap(Stage::Controller);
         // 4–5. The body wall and the physics.
         let hand_force = hand.map_or_else(Vector3::zeros, |h| h.force_world);
         self.integrate(t0, &command, &hand_force);
         self.step += 1;
         // 6. What the robot measures.
         let sample = self.sense(t1);
+        self.clock.lap(Stage::Sensors);
         // 7. The estimators.
         let _ = self.bank.update(&sample);
+        self.clock.lap(Stage::Estimators);
         // 8. The report.
         self.truth = Truth {
             wrist_world: self.pose_true.wrist_world(),
@@ -660,7 +689,7 @@ impl World {
         if let (Some(w), Some(renderer)) = (wall.as_mut(), self.wall.as_ref()) {
             renderer.finish(w, &self.truth.tip_world);
         }
-        StepReport {
+        let report = StepReport {
             step: self.step,
             t: t1,
             truth: self.truth,
@@ -674,7 +703,26 @@ impl World {
             target_world: target,
             hand,
             wall,
-        }
+        };
+        self.clock.lap(Stage::Report);
+        self.clock.step_done();
+        report
+    }
+
+    /// Starts (`true`) or stops the per-stage timers of [`World::step`]; what they timed is
+    /// kept until [`World::reset_stage_times`]. Timing changes no number the step computes.
+    pub fn time_stages(&mut self, on: bool) {
+        self.clock.set(on);
+    }
+
+    /// What the per-stage timers measured since they were last reset.
+    pub fn stage_times(&self) -> &StageTimes {
+        self.clock.times()
+    }
+
+    /// Forgets what the per-stage timers measured.
+    pub fn reset_stage_times(&mut self) {
+        self.clock.reset();
     }
 
     /// Stage 2: the hand acts on what it perceives at `t0`.
@@ -734,6 +782,7 @@ impl World {
         for s in 0..self.substeps {
             let t = t0 + s as f64 * sub_dt;
             let shaft = self.shaft_state(t);
+            self.clock.lap(Stage::Incision);
             // Out of the body the wall holds nothing: no force, and the joint's spring is zero.
             // (Whether it is in was decided at the end of the last substep, `engage` below, or
             // at the start pose.)
@@ -750,13 +799,13 @@ impl World {
                 (BodyWallWrench::default(), ImplicitLateral::default())
             };
             let explicit = wrench.force_world - implicit.force(&shaft);
+            self.clock.lap(Stage::BodyWall);
             self.physics.update_trocar(
-                &shaft.incision_world,
                 &self.incision.position_world(t + sub_dt),
-                &shaft.crossing_world(),
                 &shaft.dir_world,
                 &implicit,
             );
+            self.clock.lap(Stage::Trocar);
             self.physics.clear_forces();
             for (c, axis) in axes.iter().enumerate() {
                 self.physics
@@ -775,16 +824,20 @@ impl World {
                 0.0
             };
             self.physics.step();
+            self.clock.lap(Stage::Physics);
             // The true kinematics after the substep: computed once, used by the model's
             // state update, the next substep, the sensors and the report.
             self.physics.read_joint_positions(&mut self.q_true);
             self.arm.pose(&self.q_true, &mut self.pose_true);
+            self.clock.lap(Stage::Kinematics);
             let after = self.shaft_state(t + sub_dt);
+            self.clock.lap(Stage::Incision);
             if self.inserted {
                 self.body_wall.advance(&after, sub_dt);
             }
             // Whether the trocar holds the shaft from here: the next substep and the report.
             self.engage(&after);
+            self.clock.lap(Stage::BodyWall);
         }
     }
 

@@ -252,26 +252,28 @@ fn estimators_converge_on_the_incision_in_the_loop() {
     assert!(err("dong20") < 5e-3, "dong20 {}", err("dong20"));
 }
 
-/// Regression: a text edit once dropped the per-substep re-anchoring, leaving the trocar joint
-/// with identity frames: it then pulled the *wrist* towards the incision with hundreds of newtons
-/// and the arm collapsed. The joint must sit at the incision and at the shaft's crossing point.
+/// Regression: a text edit once dropped the re-anchoring of the trocar joint (then moved on
+/// every substep), leaving it with identity frames: it then pulled the *wrist* towards the
+/// incision with hundreds of newtons and the arm collapsed. The joint holds the shaft's line at
+/// the incision: one frame at the incision, the other on the shaft (at the wrist point, x along
+/// the instrument), the incision on that line but for the wall's deflection.
 #[test]
-fn trocar_joint_is_anchored_at_the_incision_and_the_crossing_point() {
+fn trocar_joint_holds_the_shaft_line_at_the_incision() {
     let (s, p) = circle();
     let mut world = World::new(&s, &p).expect("builds");
     for _ in 0..50 {
         let r = world.step();
-        let (f1, f2) = world.trocar_frames_world().expect("trocar");
-        let axis = f1.rotation * Vector3::x();
-        // frame 1 at the incision, x along the shaft (f32 physics: 1e-5).
-        assert!((f1.translation.vector - r.truth.incision_world.coords).norm() < 1e-5);
+        let (at_incision, on_shaft) = world.trocar_frames_world().expect("trocar");
+        let axis = on_shaft.rotation * Vector3::x();
+        // f32 physics: 1e-5 m, 1e-3 rad.
+        assert!((at_incision.translation.vector - r.truth.incision_world.coords).norm() < 1e-5);
+        assert!((on_shaft.translation.vector - r.truth.wrist_world.coords).norm() < 1e-5);
         assert!(axis.angle(&r.truth.dir_world) < 1e-3);
-        // frame 2 on the shaft, beside the incision by the wall's deflection (≤ 1 mm here).
-        let offset = f2.translation.vector - f1.translation.vector;
-        assert!(
-            offset.dot(&axis).abs() < 1e-3 && offset.norm() < 1e-3,
-            "{offset:?}"
-        );
+        // The incision beside the shaft's line by the wall's deflection (≤ 1 mm here).
+        let d = at_incision.translation.vector - on_shaft.translation.vector;
+        let lateral = d - axis * d.dot(&axis);
+        assert!(lateral.norm() < 1e-3, "{lateral:?}");
+        assert!((lateral.norm() - r.body_wall_deflection).abs() < 1e-5);
     }
 }
 

@@ -209,3 +209,99 @@ fn dry_joint_friction_holds_below_its_limit_and_slips_above() {
     assert!(moved(0.005) < 1e-6, "held: {}", moved(0.005));
     assert!(moved(0.02) > 1e-3, "slipped: {}", moved(0.02));
 }
+
+#[test]
+fn a_joint_pushed_past_its_limit_is_stopped_there_and_limits_are_armed_only_near_them() {
+    // The wrist roll (index 3, limits ±1.5 rad) pushed with 0.05 N·m, no gravity, no damping:
+    // free, it would turn by ½·(τ/I)·t² ≫ 1.5 rad in 1 s. The limit is handed to rapier only
+    // near it (PhysicsRobot::step): at rest mid-range none of the URDF's five limits is armed,
+    // against the limit the roll's is, and it holds the joint there.
+    let c = chain();
+    let root = Isometry3::translation(-0.45, 0.0, 0.0);
+    let mut robot = PhysicsRobot::load(
+        &urdf(),
+        &c,
+        &LoadOptions {
+            world_from_root: root,
+            q0: &[0.0; 6],
+            damping: &[0.0; 6],
+            friction: &[0.0; 6],
+            dt: 1e-3,
+            gravity_world: Vector3::zeros(),
+        },
+    )
+    .expect("loads");
+    robot.step();
+    assert_eq!(robot.armed_limits(), (0, 5));
+    let mut links = Vec::new();
+    let mut frames = Vec::new();
+    let mut most = 0.0f64;
+    for _ in 0..1000 {
+        let q = robot.joint_positions();
+        c.poses(&root, &q, &mut links, &mut frames);
+        let k = c.movable[3];
+        let axis = frames[k].rotation * c.joints[k].axis.into_inner();
+        robot.clear_forces();
+        robot.apply_joint_torque(3, &axis, 0.05);
+        robot.step();
+        most = most.max(robot.joint_positions()[3]);
+    }
+    let q = robot.joint_positions()[3];
+    assert_eq!(robot.armed_limits(), (1, 5));
+    // rapier's limit is soft (an error-reduction bias): it overshoots by what one step's
+    // velocity carries and pulls back; 0.05 rad bounds both.
+    assert!((q - 1.5).abs() < 0.05, "held at {q}");
+    assert!(most < 1.55, "overshot to {most}");
+}
+
+#[test]
+fn arming_limits_only_near_them_changes_no_bit() {
+    // Two robots driven alike, one with every limit handed to rapier on every step (as rapier
+    // does by itself), one with them armed only near them: the roll pushed into its limit, held
+    // there and pulled back through the range, under gravity with the URDF's damping and
+    // friction. Every joint angle equal bit for bit on every step.
+    let c = chain();
+    let root = Isometry3::translation(-0.45, 0.0, 0.0);
+    let damping: Vec<f64> = c.movable.iter().map(|&k| c.joints[k].damping).collect();
+    let friction: Vec<f64> = c.movable.iter().map(|&k| c.joints[k].friction).collect();
+    let q0 = [0.2, -0.5, 1.3, 1.4, -0.2, 0.1];
+    let load = || {
+        PhysicsRobot::load(
+            &urdf(),
+            &c,
+            &LoadOptions {
+                world_from_root: root,
+                q0: &q0,
+                damping: &damping,
+                friction: &friction,
+                dt: 5e-4,
+                gravity_world: Vector3::new(0.0, 0.0, -9.81),
+            },
+        )
+        .expect("loads")
+    };
+    let (mut near, mut every) = (load(), load());
+    every.arm_every_limit(true);
+    let mut links = Vec::new();
+    let mut frames = Vec::new();
+    let mut armed_near = 0;
+    for step in 0..2000 {
+        let torque = if step < 800 { 0.05 } else { -0.05 };
+        let q = near.joint_positions();
+        c.poses(&root, &q, &mut links, &mut frames);
+        let k = c.movable[3];
+        let axis = frames[k].rotation * c.joints[k].axis.into_inner();
+        for robot in [&mut near, &mut every] {
+            robot.clear_forces();
+            robot.apply_joint_torque(3, &axis, torque);
+            robot.step();
+        }
+        let (a, b) = (near.joint_positions(), every.joint_positions());
+        let same = a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(same, "step {step}: {a:?} vs {b:?}");
+        armed_near += near.armed_limits().0;
+        assert_eq!(every.armed_limits(), (5, 5));
+    }
+    // The roll's limit was armed while it was pushed against it, and not all the way.
+    assert!(armed_near > 100 && armed_near < 2000, "{armed_near}");
+}
