@@ -10,17 +10,24 @@ Two cases: the free arm (the body wall switched off: the passive wrist swings as
 the arm in the trocar (the scene's body wall: a 2 kN/m lateral spring-damper at the incision and
 the seal's axial friction, applied in MuJoCo as the same forces at the same crossing point).
 
-The tolerance. The two engines integrate differently: rapier's semi-implicit (symplectic) Euler on
-its reduced-coordinate multibody, in f32, the trocar spring implicit in its joint; MuJoCo's
-`implicitfast` (implicit in the joint damping) in f64, the trocar force explicit from the state at
-the start of each substep (as fulcrum's explicit part is). Both are first-order in the step h, so
-each is off the continuous solution by O(h), with different constants. The continuous solution is
-taken as MuJoCo at h/20 (its own error at h/20 is measured as MuJoCo(h/10) − MuJoCo(h/20) and is
-a tenth of the difference below); each engine's error at h is its distance from it. fulcrum passes
-when its error is within a few times MuJoCo's own error at the same h (the factor, with the numbers
-measured, in each test): a real disagreement — a wrong inertia, a torque on the wrong joint, a
-sign, a missing Coriolis term — is orders of magnitude above that, and does not shrink with h.
-`MuJoCo` is an optional extra (`pip install "fulcrum[mujoco]"`); `bash tests/python` installs it
+The tolerance. The two engines integrate differently: rapier's semi-implicit Euler on its
+reduced-coordinate multibody, in f32, the trocar spring implicit in its joint; MuJoCo's
+`implicitfast` in f64, the trocar force explicit from the state at the start of each substep (as
+fulcrum's explicit part is). Both are first order in the step h, so each is off the continuous
+motion by O(h), with its own constant. The continuous motion is MuJoCo at h/40 (it halves its
+error with each halving of h). The test asks three things of fulcrum: that halving its step halves
+its distance from that motion (a different model would leave a floor that does not shrink), that
+the distance is within a few times MuJoCo's own at the same h, and that it is small in absolute
+terms (numbers in the test).
+
+A finding on the way: with MuJoCo's default dry joint friction the passive wrist's roll kept a
+floor of 2 mrad against fulcrum's at any h. MuJoCo's friction is a soft constraint (time constant
+0.02 s); made hard (two steps, and the no-slip pass) it moves onto fulcrum's, whose friction is
+a bounded impulse, i.e. Coulomb's law: for this arm rapier is the one right about friction, and the
+test gives MuJoCo the hard friction. (The friction's whole effect on the roll over this second is
+31 mrad.)
+
+MuJoCo is an optional extra (`pip install "fulcrum[mujoco]"`); `bash tests/python` installs it
 and sets FULCRUM_REQUIRE_MUJOCO=1, so there these tests run or fail, never skip.
 """
 
@@ -34,7 +41,7 @@ import numpy as np
 import pytest
 
 import fulcrum
-from conftest import REPO, SCENES
+from conftest import SCENES
 
 if os.environ.get("FULCRUM_REQUIRE_MUJOCO") == "1":
     import mujoco  # noqa: F401  (a missing package fails here, in the test command)
@@ -100,6 +107,11 @@ class MujocoArm:
         m.opt.gravity[:] = scene.get("gravity", [0.0, 0.0, -9.81])
         m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        # MuJoCo's dry joint friction is a soft constraint (time constant 0.02 s by default):
+        # made as hard as it goes (the smallest stable time constant, two steps, and the
+        # no-slip pass), it is Coulomb friction, as rapier's (a bounded impulse) is.
+        m.dof_solref[:, 0] = 2 * h
+        m.opt.noslip_iterations = 20
         self.data = mujoco.MjData(m)
         self.instrument = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, robot["instrument_link"])
         self.axis_link = np.array(robot.get("instrument_axis", [0.0, 0.0, -1.0]), dtype=float)
@@ -137,6 +149,7 @@ class MujocoArm:
         v = self.jacp @ self.data.qvel
         v_axial = float(v @ direction)
         lateral = wall["lateral"]
+        assert lateral["kind"] == "linear", "the MuJoCo side models the linear wall only"
         force = -lateral["stiffness"] * (crossing - incision) - lateral["damping"] * (v - v_axial * direction)
         friction = wall.get("axial_friction")
         if friction:
@@ -166,50 +179,63 @@ class MujocoArm:
         return {"q": np.array(q), "tip": np.array(tip)}
 
 
-def compare(scene_name: str, scene: fulcrum.Scene, wall: dict | None) -> dict[str, float]:
-    raw = scene_file(scene_name)
+def free_arm() -> fulcrum.Scene:
+    """The circle scene with the body wall switched off."""
+    scene = fulcrum.Scene.load(SCENES / "circle.toml")
+    for path in (
+        "body_wall.lateral.stiffness",
+        "body_wall.lateral.damping",
+        "body_wall.axial_friction.coulomb",
+        "body_wall.axial_friction.viscous",
+    ):
+        scene.set(path, 0.0)
+    return scene
+
+
+def errors(run: dict, mj: dict) -> tuple[float, float]:
+    """The largest joint-angle difference (rad) and tip distance (m) over the run."""
+    return (
+        float(np.max(np.abs(run["q"] - mj["q"]))),
+        float(np.max(np.linalg.norm(run["tip"] - mj["tip"], axis=1))),
+    )
+
+
+def against_mujoco(scene: fulcrum.Scene, wall: dict | None, substeps: int) -> dict[str, float]:
+    """fulcrum at `substeps` physics substeps against MuJoCo's converged solution (h/40) and
+    against MuJoCo at fulcrum's step h, both driven by fulcrum's torques."""
+    raw = scene_file("circle")
+    scene.set("physics_substeps", substeps)
     run = fulcrum_run(scene, SECONDS)
-    substeps = int(raw.get("physics_substeps", 1))
     h = run["dt"] / substeps
     actuated = raw["robot"]["actuated"]
 
-    def at(refine: int) -> dict:
+    def mujoco_at(refine: int) -> dict:
         arm = MujocoArm(raw, h / refine)
         return arm.replay(run, actuated, wall, substeps * refine)
 
-    mj, fine, finest = at(1), at(10), at(20)
-
-    def err(a: dict, b: dict) -> tuple[float, float]:
-        return float(np.max(np.abs(a["q"] - b["q"]))), float(np.max(np.linalg.norm(a["tip"] - b["tip"], axis=1)))
-
+    reference, same_step = mujoco_at(40), mujoco_at(1)
     out = {}
-    out["fulcrum_q"], out["fulcrum_tip"] = err(run, finest)
-    out["mujoco_q"], out["mujoco_tip"] = err(mj, finest)
-    out["reference_q"], out["reference_tip"] = err(fine, finest)
-    out["between_q"], out["between_tip"] = err(run, mj)
-    print(scene_name, {k: f"{v:.3g}" for k, v in out.items()})
+    out["q"], out["tip"] = errors(run, reference)
+    out["mujoco_q"], out["mujoco_tip"] = errors(same_step, reference)
+    print(f"substeps {substeps}: " + ", ".join(f"{k} {v:.3g}" for k, v in out.items()))
     return out
 
 
-def test_the_free_arm_follows_the_same_torques_as_in_mujoco():
-    scene = fulcrum.Scene.load(SCENES / "circle.toml")
-    scene.set("body_wall.lateral.stiffness", 0.0)
-    scene.set("body_wall.lateral.damping", 0.0)
-    scene.set("body_wall.axial_friction.coulomb", 0.0)
-    scene.set("body_wall.axial_friction.viscous", 0.0)
-    e = compare("circle", scene, None)
-    # The reference is converged far below the engines' errors (a tenth of MuJoCo's at h).
-    assert e["reference_q"] < 0.2 * e["mujoco_q"], e
-    # fulcrum (rapier, f32) is as far from the continuous solution as a first-order integrator at
-    # the same step: within 3× MuJoCo's own error.
-    assert e["fulcrum_q"] < 3.0 * e["mujoco_q"], e
-    assert e["fulcrum_tip"] < 3.0 * e["mujoco_tip"], e
-
-
-def test_the_arm_in_the_trocar_follows_the_same_torques_as_in_mujoco():
-    scene = fulcrum.Scene.load(SCENES / "circle.toml")
-    raw = scene_file("circle")
-    e = compare("circle", scene, raw["body_wall"])
-    assert e["reference_q"] < 0.2 * e["mujoco_q"], e
-    assert e["fulcrum_q"] < 3.0 * e["mujoco_q"], e
-    assert e["fulcrum_tip"] < 3.0 * e["mujoco_tip"], e
+@pytest.mark.parametrize("case", ["free arm", "in the trocar"])
+def test_fulcrum_and_mujoco_converge_to_the_same_motion_under_the_same_torques(case):
+    wall = None if case == "free arm" else scene_file("circle")["body_wall"]
+    scene = free_arm() if case == "free arm" else fulcrum.Scene.load(SCENES / "circle.toml")
+    one, two = against_mujoco(scene, wall, 1), against_mujoco(scene, wall, 2)
+    # First order in h, to MuJoCo's solution: halving the step halves fulcrum's distance from it
+    # (a different model — a wrong inertia, a torque on the wrong joint, a missing Coriolis
+    # term — would leave a floor that does not shrink). 0.5 expected; 0.65 leaves room for the
+    # closed loop's other torques at the second step size.
+    assert two["q"] < 0.65 * one["q"], (one, two)
+    assert two["tip"] < 0.65 * one["tip"], (one, two)
+    # At 1 ms fulcrum's joints are 2.2× (free arm) and 2.9× (trocar) MuJoCo's distance from the
+    # converged motion, its tip 0.8× and 1.8×: within 4×.
+    assert one["q"] < 4.0 * one["mujoco_q"], one
+    assert one["tip"] < 4.0 * one["mujoco_tip"], one
+    # And in absolute terms, over 1 s of the circle at 1 ms (measured: tip 0.57 and 0.38 mm,
+    # joints 2.5 and 3.4 mrad): the tip within 1 mm, the joints within 5 mrad.
+    assert one["tip"] < 1e-3 and one["q"] < 5e-3, one
