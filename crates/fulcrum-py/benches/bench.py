@@ -14,7 +14,10 @@ comparisons (1, 2, 4) are of figures measured alternately, round by round.
 4. The vector env: 16 worlds on every core, steps per second against one world; and, for
    scale, two independent processes against one (what this machine's cores give at best).
 5. MuJoCo (``pip install mujoco``), the peer a user would otherwise pick: ``urdf/achilles.urdf``
-   with a Python joint controller and a Python wall force, stepped from Python.
+   with a Python joint controller and a Python wall force, stepped from Python; and
+   ``mujoco.rollout`` of the same arm without a trocar (MuJoCo's floor: no Python in the loop, no
+   loop closure) driven by a fulcrum run's torques, against ``fulcrum run``'s step, alternately
+   (``--versus-mujoco`` runs only that comparison).
 """
 
 from __future__ import annotations
@@ -186,6 +189,54 @@ def mujoco_steps(n: int) -> float | None:
     return (time.perf_counter() - t0) / n * 1e6
 
 
+def mujoco_rollout(rounds_of: int = 20) -> float | None:
+    """µs per step of ``mujoco.rollout`` (one thread): the circle scene's arm, free, from
+    fulcrum's start pose, ``rounds_of`` rollouts of 1 s of the circle's torques (open loop)."""
+    try:
+        import mujoco
+        from mujoco import rollout
+    except ImportError:
+        return None
+    import tomllib
+
+    raw = tomllib.loads(SCENE.read_text())
+    robot = raw["robot"]
+    spec = mujoco.MjSpec.from_file(str((SCENE.parent / robot["urdf"]).resolve()))
+    for body in spec.worldbody.bodies:  # the URDF's fixed root is fused into the world
+        body.pos = np.array(body.pos) + np.array(robot.get("base_position", [0.0, 0.0, 0.0]))
+    for name in robot["actuated"]:
+        spec.add_actuator(target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    model = spec.compile()
+    model.opt.timestep = raw.get("dt", 1e-3)
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    world = fulcrum.World(fulcrum.Scene.load(SCENE))
+    data = mujoco.MjData(model)
+    for name, q in zip(world.joint_names, world.joint_positions):
+        data.qpos[model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)]] = q
+    mujoco.mj_forward(model, data)
+    state = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    steps = round(1.0 / world.dt)
+    control = np.array([world.step().torques for _ in range(steps)])[None]
+    initial = np.repeat(state[None], rounds_of, axis=0)
+    t0 = time.perf_counter()
+    out, _ = rollout.rollout(model, data, initial, control)
+    elapsed = time.perf_counter() - t0
+    if not np.isfinite(out).all():
+        raise RuntimeError("MuJoCo's rollout diverged")
+    return elapsed / (rounds_of * steps) * 1e6
+
+
+def versus_mujoco(binary: str, rounds: int) -> None:
+    if mujoco_rollout(1) is None:
+        raise SystemExit("--versus-mujoco needs MuJoCo: pip install mujoco")
+    ours, theirs, ratio, _ = paired(lambda: cli_run(binary, 10.0), mujoco_rollout, rounds)
+    print(f"{'fulcrum run --no-csv --no-rrd (circle, six tips), µs per step':<64}  {ours:8.2f}")
+    print(f"{'mujoco.rollout, the same arm free (no trocar), µs per step':<64}  {theirs:8.2f}")
+    print(f"{'  fulcrum / MuJoCo (median of the rounds ratios)':<64}  {ratio:8.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--fulcrum-bin", default=str(REPO / "target" / "release" / "fulcrum"))
@@ -196,8 +247,12 @@ def main() -> None:
         help="only the vector env, with a busy loop in another process on one core: "
         "parallel=True against parallel=False",
     )
+    ap.add_argument("--versus-mujoco", action="store_true", help="only fulcrum's step against mujoco.rollout")
     args = ap.parse_args()
     r = args.rounds
+    if args.versus_mujoco:
+        versus_mujoco(args.fulcrum_bin, r)
+        return
     if args.busy_core:
         import sys
 
@@ -236,6 +291,8 @@ def main() -> None:
     rows.append(("two processes / one (the machine's ceiling)", median_of(lambda: two_process_scaling(10.0), r)))
     mj = median_of(lambda: mujoco_steps(20000), r) if mujoco_steps(10) is not None else None
     rows.append(("MuJoCo achilles.urdf + Python control and wall, µs", mj if mj is not None else float("nan")))
+    roll = median_of(mujoco_rollout, r) if mujoco_rollout(1) is not None else None
+    rows.append(("mujoco.rollout, the same arm free (no trocar), µs", roll if roll is not None else float("nan")))
     width = max(len(n) for n, _ in rows)
     for name, v in rows:
         print(f"{name:<{width}}  {v:10.2f}")
