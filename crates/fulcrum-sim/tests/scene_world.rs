@@ -277,6 +277,38 @@ fn trocar_joint_holds_the_shaft_line_at_the_incision() {
     }
 }
 
+/// An anisotropic wall turns the trocar joint's frame about the shaft so that its y axis (the
+/// stiff spring) lies along the wall's stiff axis, projected ⟂ to the shaft, as the shaft moves
+/// round the circle; and the wall's deflection is smaller along it than across it.
+#[test]
+fn an_anisotropic_walls_stiff_axis_is_the_trocar_joints_y() {
+    let (mut s, p) = circle();
+    s.body_wall.anisotropy = Some(AnisotropySection {
+        axis: [0.0, 1.0, 0.0],
+        ratio: 4.0,
+    });
+    let mut world = World::new(&s, &p).expect("builds");
+    let a = Vector3::y();
+    let (mut along, mut across) = (0.0f64, 0.0f64);
+    for k in 0..2000 {
+        let r = world.step();
+        let (at_incision, on_shaft) = world.trocar_frames_world().expect("trocar");
+        let dir = r.truth.dir_world.into_inner();
+        let in_plane = (a - dir * a.dot(&dir)).normalize();
+        let y = on_shaft.rotation * Vector3::y();
+        // f32 frames: 1e-5.
+        assert!(y.dot(&in_plane).abs() > 1.0 - 1e-5, "step {k}: {y:?} vs {in_plane:?}");
+        if k > 500 {
+            let d = at_incision.translation.vector - on_shaft.translation.vector;
+            let lateral = d - dir * d.dot(&dir);
+            along = along.max(lateral.dot(&in_plane).abs());
+            across = across.max(lateral.cross(&in_plane).norm());
+        }
+    }
+    // The circle pushes the shaft about equally in x and y; 4× stiffer along y deflects less.
+    assert!(along < 0.5 * across, "along {along}, across {across}");
+}
+
 #[test]
 fn ten_simulated_minutes_without_nan_or_drift() {
     let (s, p) = circle();
