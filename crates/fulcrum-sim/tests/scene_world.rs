@@ -297,7 +297,10 @@ fn an_anisotropic_walls_stiff_axis_is_the_trocar_joints_y() {
         let in_plane = (a - dir * a.dot(&dir)).normalize();
         let y = on_shaft.rotation * Vector3::y();
         // f32 frames: 1e-5.
-        assert!(y.dot(&in_plane).abs() > 1.0 - 1e-5, "step {k}: {y:?} vs {in_plane:?}");
+        assert!(
+            y.dot(&in_plane).abs() > 1.0 - 1e-5,
+            "step {k}: {y:?} vs {in_plane:?}"
+        );
         if k > 500 {
             let d = at_incision.translation.vector - on_shaft.translation.vector;
             let lateral = d - dir * d.dot(&dir);
