@@ -19,6 +19,9 @@ use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// The most rounds a report runs (each round of each line takes up to seconds).
+pub const MAX_ROUNDS: usize = 1000;
+
 /// One line of the report.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Timing {
@@ -123,8 +126,20 @@ pub fn run_bench(
     o: &BenchOptions,
     mut stage: impl FnMut(&str),
 ) -> Result<Vec<Timing>, ExperimentError> {
-    if o.rounds == 0 {
-        return Err(ExperimentError::param("--rounds", 0, "≥ 1"));
+    // Checked before anything runs: a bad value must not wait for the timings before it.
+    if !(1..=MAX_ROUNDS).contains(&o.rounds) {
+        return Err(ExperimentError::param(
+            "--rounds",
+            o.rounds,
+            "a whole number in [1, 1000]",
+        ));
+    }
+    if fulcrum_sim::range::SimDuration::new(o.scene_seconds).is_err() {
+        return Err(ExperimentError::param(
+            "--scene-seconds",
+            o.scene_seconds,
+            "in (0, 1e7] s",
+        ));
     }
     let mut out = Vec::new();
     let samples = stream(20_000);
@@ -201,7 +216,8 @@ pub fn run_bench(
         let none: &mut [&mut dyn Observer<ExperimentError>] = &mut [];
         let outcome = Runner::for_steps(n).run(world, none)?;
         crate::error::check_diverged("the benchmark scene", &outcome, world.dt())?;
-        Ok(outcome.wall_clock / n as f64)
+        ran_to_the_end(&outcome)?;
+        Ok(outcome.wall_clock / outcome.steps as f64)
     };
     steps(&mut world, 2000)?;
     let v = (0..o.rounds)
@@ -278,6 +294,22 @@ pub fn run_bench(
     Ok(out)
 }
 
+/// A timed round must run every step it planned: a scene whose hand ends its trial (or whose
+/// instrument leaves the body) would time a fraction of the steps and divide by all of them.
+fn ran_to_the_end(outcome: &fulcrum_sim::run::RunOutcome) -> Result<(), ExperimentError> {
+    if outcome.steps < outcome.planned_steps {
+        return Err(ExperimentError::param(
+            "--scene",
+            format!(
+                "a scene whose run stops after {} of {} steps ({:?})",
+                outcome.steps, outcome.planned_steps, outcome.stop
+            ),
+            "a scene that runs on (a hand that ends its trial stops the run: time a scene without one)",
+        ));
+    }
+    Ok(())
+}
+
 /// The step's time stage by stage ([`fulcrum_sim::stages`]): rounds of 20 000 steps with the
 /// per-stage timers on, each stage's mean per step; then the timers' own cost (the timed step
 /// against `untimed`, the same rounds with them off) and what lies outside the stages (the
@@ -299,11 +331,12 @@ fn stage_breakdown(
         world.reset_stage_times();
         let outcome = Runner::for_steps(n).run(world, none)?;
         crate::error::check_diverged("the benchmark scene", &outcome, world.dt())?;
+        ran_to_the_end(&outcome)?;
         let times = world.stage_times();
         for (k, &s) in Stage::ALL.iter().enumerate() {
             per_stage[k].push(times.per_step(s) * 1e6);
         }
-        let step = outcome.wall_clock / n as f64;
+        let step = outcome.wall_clock / outcome.steps as f64;
         timed.push(step * 1e6);
         outside.push((step - times.sum_per_step()) * 1e6);
     }

@@ -202,14 +202,22 @@ def mujoco_rollout(rounds_of: int = 20) -> float | None:
     raw = tomllib.loads(SCENE.read_text())
     robot = raw["robot"]
     spec = mujoco.MjSpec.from_file(str((SCENE.parent / robot["urdf"]).resolve()))
+    base_quat = np.zeros(4)
+    mujoco.mju_euler2Quat(base_quat, np.radians(robot.get("base_rpy_deg", [0.0, 0.0, 0.0])), "XYZ")
     for body in spec.worldbody.bodies:  # the URDF's fixed root is fused into the world
-        body.pos = np.array(body.pos) + np.array(robot.get("base_position", [0.0, 0.0, 0.0]))
+        pos, quat = np.zeros(3), np.zeros(4)
+        mujoco.mju_rotVecQuat(pos, np.array(body.pos), base_quat)
+        mujoco.mju_mulQuat(quat, base_quat, np.array(body.quat))
+        body.pos = np.array(robot.get("base_position", [0.0, 0.0, 0.0])) + pos
+        body.quat = quat
     for name in robot["actuated"]:
         spec.add_actuator(target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
     model = spec.compile()
     model.opt.timestep = raw.get("dt", 1e-3)
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    # Coulomb friction, as fulcrum's (tests/test_mujoco.py): MuJoCo's soft default made hard.
+    model.dof_solref[:, 0] = 2 * model.opt.timestep
     world = fulcrum.World(fulcrum.Scene.load(SCENE))
     data = mujoco.MjData(model)
     for name, q in zip(world.joint_names, world.joint_positions):

@@ -20,12 +20,15 @@ its distance from that motion (a different model would leave a floor that does n
 the distance is within a few times MuJoCo's own at the same h, and that it is small in absolute
 terms (numbers in the test).
 
+In the trocar, the wall's deflection itself is compared too: the joints hardly feel a 0.1 mm
+deflection, so they alone would pass a MuJoCo wall twice as stiff.
+
 A finding on the way: with MuJoCo's default dry joint friction the passive wrist's roll kept a
 floor of 2 mrad against fulcrum's at any h. MuJoCo's friction is a soft constraint (time constant
-0.02 s); made hard (two steps, and the no-slip pass) it moves onto fulcrum's, whose friction is
-a bounded impulse, i.e. Coulomb's law: for this arm rapier is the one right about friction, and the
-test gives MuJoCo the hard friction. (The friction's whole effect on the roll over this second is
-31 mrad.)
+0.02 s); made hard (its smallest stable time constant, two steps) it moves onto fulcrum's, whose
+friction is a bounded impulse, i.e. Coulomb's law: for this arm rapier is the one right about
+friction, and the test gives MuJoCo the hard friction. (The friction's whole effect on the roll
+over this second is 31 mrad.)
 
 MuJoCo is an optional extra (`pip install "fulcrum[mujoco]"`); `bash tests/python` installs it
 and sets FULCRUM_REQUIRE_MUJOCO=1, so there these tests run or fail, never skip.
@@ -61,20 +64,29 @@ def fulcrum_run(scene: fulcrum.Scene, seconds: float) -> dict[str, np.ndarray]:
     world = fulcrum.World(scene)
     assert np.all(world.joint_velocities == 0.0), "a fulcrum world starts at rest"
     q = [world.joint_positions.copy()]
-    tau, tip = [], []
+    tau, tip, deflection = [], [], []
     steps = round(seconds / world.dt)
     for _ in range(steps):
         r = world.step()
         tau.append(r.torques)
         q.append(world.joint_positions.copy())
         tip.append(r.true_tip)
+        deflection.append(lateral_offset(r.true_wrist, r.true_tip, r.true_fulcrum))
     return {
         "names": world.joint_names,
         "dt": world.dt,
         "q": np.array(q),
         "tau": np.array(tau),
         "tip": np.array(tip),
+        "deflection": np.array(deflection),
     }
+
+
+def lateral_offset(wrist: np.ndarray, tip: np.ndarray, incision: np.ndarray) -> float:
+    """How far the shaft's axis passes from the incision, m: the body wall's deflection."""
+    u = (tip - wrist) / np.linalg.norm(tip - wrist)
+    d = incision - wrist
+    return float(np.linalg.norm(d - u * (d @ u)))
 
 
 def rpy_quat(rpy_deg) -> np.ndarray:
@@ -108,10 +120,9 @@ class MujocoArm:
         m.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
         # MuJoCo's dry joint friction is a soft constraint (time constant 0.02 s by default):
-        # made as hard as it goes (the smallest stable time constant, two steps, and the
-        # no-slip pass), it is Coulomb friction, as rapier's (a bounded impulse) is.
+        # made as hard as it goes (the smallest stable time constant, two steps), it is Coulomb
+        # friction, as rapier's (a bounded impulse) is.
         m.dof_solref[:, 0] = 2 * h
-        m.opt.noslip_iterations = 20
         self.data = mujoco.MjData(m)
         self.instrument = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, robot["instrument_link"])
         self.axis_link = np.array(robot.get("instrument_axis", [0.0, 0.0, -1.0]), dtype=float)
@@ -168,7 +179,7 @@ class MujocoArm:
         mujoco.mj_forward(self.model, d)
         dofs = [self.dof(n) for n in actuated]
         incision = np.zeros(3)
-        q, tip = [d.qpos[qadr].copy()], []
+        q, tip, deflection = [d.qpos[qadr].copy()], [], []
         for tau in run["tau"]:
             for _ in range(substeps):
                 d.qfrc_applied[:] = self.wall_force(wall, incision)
@@ -176,7 +187,8 @@ class MujocoArm:
                 mujoco.mj_step(self.model, d)
             q.append(d.qpos[qadr].copy())
             tip.append(self.tip())
-        return {"q": np.array(q), "tip": np.array(tip)}
+            deflection.append(lateral_offset(self.shaft()[0], tip[-1], incision))
+        return {"q": np.array(q), "tip": np.array(tip), "deflection": np.array(deflection)}
 
 
 def free_arm() -> fulcrum.Scene:
@@ -217,6 +229,13 @@ def against_mujoco(scene: fulcrum.Scene, wall: dict | None, substeps: int) -> di
     out = {}
     out["q"], out["tip"] = errors(run, reference)
     out["mujoco_q"], out["mujoco_tip"] = errors(same_step, reference)
+    # The wall's deflection (tenths of a millimetre: it moves the joints little), relative to
+    # its largest value: what the trocar's spring itself does.
+    scale = float(np.max(reference["deflection"]))
+    out["deflection"] = float(np.max(np.abs(run["deflection"] - reference["deflection"]))) / scale
+    out["mujoco_deflection"] = (
+        float(np.max(np.abs(same_step["deflection"] - reference["deflection"]))) / scale
+    )
     print(f"substeps {substeps}: " + ", ".join(f"{k} {v:.3g}" for k, v in out.items()))
     return out
 
@@ -239,3 +258,10 @@ def test_fulcrum_and_mujoco_converge_to_the_same_motion_under_the_same_torques(c
     # And in absolute terms, over 1 s of the circle at 1 ms (measured: tip 0.57 and 0.38 mm,
     # joints 2.5 and 3.4 mrad): the tip within 1 mm, the joints within 5 mrad.
     assert one["tip"] < 1e-3 and one["q"] < 5e-3, one
+    if wall is not None:
+        # The trocar's spring itself: the wall's deflection (0.1 mm; it moves the joints little,
+        # so the joints alone pass a wall twice as stiff in MuJoCo) off the converged one by 8.7 %
+        # of its largest value at 1 ms, halving with h. A wall 20 % stiffer in MuJoCo than in
+        # fulcrum gives 28 %, twice as stiff 114 %: 15 % bounds it.
+        assert one["deflection"] < 0.15, one
+        assert two["deflection"] < 0.65 * one["deflection"], (one, two)

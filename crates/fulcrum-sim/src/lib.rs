@@ -5,11 +5,11 @@
 //! field checks of [`error`]), the world and its step ([`world`]:
 //! incision, hand, controller and virtual wall, body wall, physics, sensors, estimators), the
 //! robot from its URDF ([`robot`], [`arm`]) on rapier ([`physics`]), the body-wall models and their
-//! registry ([`body_wall`]), the hands ([`agent`]), the haptic wall ([`haptics`]), the sensors
-//! ([`sensors`]), the estimator configuration shared by every front end ([`estimators`]),
-//! prescribed incision and wrist motions ([`motion`]), the `[[expect]]` tables ([`expect`]),
-//! values set by path ([`overrides`]), the one loop that runs a world ([`run`]) and the step's
-//! per-stage timers ([`stages`]).
+//! registry ([`body_wall`]), the hands ([`agent`]), the haptic wall ([`haptics`]), the geometry of
+//! virtual fixtures of any shape ([`fixtures`]), the sensors ([`sensors`]), the estimator
+//! configuration shared by every front end ([`estimators`]), prescribed incision and wrist motions
+//! ([`motion`]), the `[[expect]]` tables ([`expect`]), values set by path ([`overrides`]), the one
+//! loop that runs a world ([`run`]) and the step's per-stage timers ([`stages`]).
 //!
 //! Randomness lives here, never in `fulcrum-estimation`: every noise source takes an explicit
 //! RNG, so a scene and a seed give the same numbers bit for bit.
@@ -21,6 +21,7 @@ pub mod controller;
 pub mod error;
 pub mod estimators;
 pub mod expect;
+pub mod fixtures;
 pub mod haptics;
 pub mod motion;
 pub mod overrides;

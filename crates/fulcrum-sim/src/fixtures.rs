@@ -1,0 +1,587 @@
+//! Virtual fixtures of any shape: the geometry a fixture is rendered from (issue 24, its first
+//! part; the scene's `[[fixtures]]`, their rendering in the loop and meshes from files build on
+//! it). A fixture is a parry3d shape at a pose in the world, its solid the forbidden region; what
+//! the haptics need of it at a point (the tip estimate) is the signed penetration, positive
+//! inside, and the normal out of the region at the nearest point of its surface. parry3d's point
+//! projection (in f64, `parry3d-f64`; rapier's own parry3d is f32) gives both.
+//!
+//! Shapes are given in the fixture's own frame: a capsule's and a cylinder's axis is its z (parry's
+//! cylinder is along y: the fixture turns it), a half-space is the side of the plane through the
+//! origin opposite its normal, a triangle mesh is closed and oriented (its triangles
+//! counter-clockwise seen from outside).
+
+use crate::range::Positive;
+use nalgebra::{Isometry3, Point3, Unit, UnitQuaternion, Vector3};
+use parry3d_f64::math::{Pose, Rot3, Vector};
+use parry3d_f64::shape::{SharedShape, TriMeshFlags};
+use serde::{Deserialize, Serialize};
+
+/// A fixture's shape, in its own frame (m).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum FixtureShape {
+    /// The side of the plane through the origin opposite `normal` (which points out of it).
+    HalfSpace {
+        /// Out of the forbidden side.
+        normal: [f64; 3],
+    },
+    /// A ball about the origin.
+    Ball {
+        /// m.
+        radius: Positive,
+    },
+    /// A box about the origin, along the frame's axes.
+    Cuboid {
+        /// Half the box's size along x, y, z, m.
+        half_extents: [Positive; 3],
+    },
+    /// A segment along z from −`half_height` to `half_height`, swept by a ball.
+    Capsule {
+        /// m.
+        half_height: Positive,
+        /// m.
+        radius: Positive,
+    },
+    /// A cylinder along z from −`half_height` to `half_height`.
+    Cylinder {
+        /// m.
+        half_height: Positive,
+        /// m.
+        radius: Positive,
+    },
+}
+
+/// Why a fixture could not be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FixtureError {
+    /// A half-space's normal that is zero or not finite.
+    #[error("a half-space's normal must be a finite non-zero vector (it is {0:?})")]
+    Normal([f64; 3]),
+    /// A pose that is not finite.
+    #[error("the fixture's pose is not finite")]
+    Pose,
+    /// A triangle mesh parry3d refused, or one that is not closed and consistently oriented.
+    #[error("{0}")]
+    Mesh(String),
+}
+
+/// Where a point is with respect to a fixture.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// Depth of the point inside the forbidden region, m: positive inside, minus the distance to
+    /// the surface outside.
+    pub penetration: f64,
+    /// Out of the forbidden region, at the nearest point of the surface.
+    pub normal_world: Unit<Vector3<f64>>,
+    /// The nearest point of the surface, m.
+    pub surface_world: Point3<f64>,
+}
+
+/// A fixture's solid: a shape at a pose in the world.
+#[derive(Clone)]
+pub struct Fixture {
+    shape: SharedShape,
+    /// The pose parry's shape is queried at (the fixture's pose, turned for a cylinder).
+    world_from_shape: Pose,
+}
+
+impl std::fmt::Debug for Fixture {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Fixture")
+            .field("shape", &self.shape.shape_type())
+            .field("world_from_shape", &self.world_from_shape)
+            .finish()
+    }
+}
+
+fn vector(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+fn point3(v: Vector) -> Point3<f64> {
+    Point3::new(v.x, v.y, v.z)
+}
+
+fn pose(iso: &Isometry3<f64>) -> Pose {
+    let q = iso.rotation.quaternion();
+    Pose::from_parts(
+        vector(&iso.translation.vector),
+        Rot3::from_xyzw(q.i, q.j, q.k, q.w),
+    )
+}
+
+impl Fixture {
+    /// `shape` at `world_from_fixture`.
+    pub fn new(
+        shape: &FixtureShape,
+        world_from_fixture: &Isometry3<f64>,
+    ) -> Result<Self, FixtureError> {
+        let finite = world_from_fixture
+            .translation
+            .vector
+            .iter()
+            .all(|v| v.is_finite())
+            && world_from_fixture
+                .rotation
+                .coords
+                .iter()
+                .all(|v| v.is_finite());
+        if !finite {
+            return Err(FixtureError::Pose);
+        }
+        let mut world_from_shape = *world_from_fixture;
+        let shape = match shape {
+            FixtureShape::HalfSpace { normal } => {
+                let n = Vector3::from(*normal);
+                let unit = Unit::try_new(n, 1e-12)
+                    .filter(|_| n.iter().all(|v| v.is_finite()))
+                    .ok_or(FixtureError::Normal(*normal))?;
+                SharedShape::halfspace(vector(&unit))
+            }
+            FixtureShape::Ball { radius } => SharedShape::ball(radius.get()),
+            FixtureShape::Cuboid { half_extents: h } => {
+                SharedShape::cuboid(h[0].get(), h[1].get(), h[2].get())
+            }
+            FixtureShape::Capsule {
+                half_height,
+                radius,
+            } => SharedShape::capsule_z(half_height.get(), radius.get()),
+            FixtureShape::Cylinder {
+                half_height,
+                radius,
+            } => {
+                // parry's cylinder is along its y: the fixture's z is parry's y after a quarter
+                // turn about x.
+                world_from_shape *= UnitQuaternion::from_axis_angle(
+                    &Vector3::x_axis(),
+                    std::f64::consts::FRAC_PI_2,
+                );
+                SharedShape::cylinder(half_height.get(), radius.get())
+            }
+        };
+        Ok(Self {
+            shape,
+            world_from_shape: pose(&world_from_shape),
+        })
+    }
+
+    /// A closed triangle mesh (vertices in the fixture's frame, m; triangles counter-clockwise
+    /// seen from outside) at `world_from_fixture`. Refused: what parry3d refuses (no triangle,
+    /// an index out of range), and a mesh with an edge not shared by exactly two triangles in
+    /// opposite directions (open, non-manifold, or inconsistently oriented): inside and outside
+    /// would not be defined.
+    pub fn closed_mesh(
+        vertices: &[Point3<f64>],
+        triangles: &[[u32; 3]],
+        world_from_fixture: &Isometry3<f64>,
+    ) -> Result<Self, FixtureError> {
+        check_closed(triangles)?;
+        if !vertices
+            .iter()
+            .all(|p| p.coords.iter().all(|v| v.is_finite()))
+        {
+            return Err(FixtureError::Mesh("a vertex is not finite".into()));
+        }
+        let shape = SharedShape::trimesh_with_flags(
+            vertices.iter().map(|p| vector(&p.coords)).collect(),
+            triangles.to_vec(),
+            TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES,
+        )
+        .map_err(|e| FixtureError::Mesh(e.to_string()))?;
+        Ok(Self {
+            shape,
+            world_from_shape: pose(world_from_fixture),
+        })
+    }
+
+    /// Where `point_world` is with respect to the fixture (`None` for a point that is not
+    /// finite).
+    pub fn contact(&self, point_world: &Point3<f64>) -> Option<Contact> {
+        if !point_world.coords.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let p = vector(&point_world.coords);
+        let (projection, feature) = self
+            .shape
+            .project_point_and_get_feature(&self.world_from_shape, p);
+        let to_surface = projection.point - p;
+        let distance = to_surface.length();
+        let surface_world = point3(projection.point);
+        let toward = |v: Vector| Unit::try_new(Vector3::new(v.x, v.y, v.z), 1e-15);
+        // Out of the region: from the point to the surface when inside, from the surface to the
+        // point outside; on the surface itself, the surface's own normal there.
+        let normal = if projection.is_inside {
+            toward(to_surface)
+        } else {
+            toward(-to_surface)
+        }
+        .or_else(|| {
+            let local = self
+                .world_from_shape
+                .inverse_transform_point(projection.point);
+            self.shape
+                .feature_normal_at_point(projection.subshape, feature, local)
+                .and_then(|n| toward(self.world_from_shape.rotation * n))
+        })
+        .unwrap_or_else(Vector3::z_axis);
+        Some(Contact {
+            penetration: if projection.is_inside {
+                distance
+            } else {
+                -distance
+            },
+            normal_world: normal,
+            surface_world,
+        })
+    }
+}
+
+/// Every edge of a closed, consistently oriented mesh is used by two triangles, once in each
+/// direction.
+fn check_closed(triangles: &[[u32; 3]]) -> Result<(), FixtureError> {
+    use std::collections::BTreeMap;
+    // Per undirected edge: how many triangles go a → b and b → a (a < b).
+    let mut edges = BTreeMap::<(u32, u32), [u32; 2]>::new();
+    for t in triangles {
+        if t[0] == t[1] || t[1] == t[2] || t[2] == t[0] {
+            return Err(FixtureError::Mesh(format!(
+                "triangle {t:?} repeats a vertex (degenerate)"
+            )));
+        }
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            edges.entry((a.min(b), a.max(b))).or_default()[usize::from(a > b)] += 1;
+        }
+    }
+    for (&(a, b), &[forward, backward]) in &edges {
+        let what = match (forward, backward) {
+            (1, 1) => continue,
+            (f, b) if f + b == 1 => "used by one triangle only: the mesh is open",
+            (f, b) if f + b > 2 => "used by more than two triangles: the mesh is not manifold",
+            _ => "used twice in the same direction: the triangles are not consistently oriented",
+        };
+        return Err(FixtureError::Mesh(format!("edge {a}–{b} is {what}")));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::haptics::VirtualWall;
+    use nalgebra::Translation3;
+    use proptest::prelude::*;
+
+    fn at(x: f64, y: f64, z: f64) -> Isometry3<f64> {
+        Isometry3::translation(x, y, z)
+    }
+
+    fn positive(v: f64) -> Positive {
+        Positive::of(v)
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-12
+    }
+
+    fn along(c: &Contact, v: [f64; 3]) -> bool {
+        (c.normal_world.into_inner() - Vector3::from(v)).norm() < 1e-12
+    }
+
+    #[test]
+    fn a_ball_is_the_distance_to_its_centre_against_its_radius() {
+        let f = Fixture::new(
+            &FixtureShape::Ball {
+                radius: positive(0.05),
+            },
+            &at(0.1, 0.0, -0.1),
+        )
+        .expect("a ball");
+        let inside = f.contact(&Point3::new(0.13, 0.0, -0.1)).expect("finite");
+        assert!(
+            close(inside.penetration, 0.02) && along(&inside, [1.0, 0.0, 0.0]),
+            "{inside:?}"
+        );
+        assert!((inside.surface_world - Point3::new(0.15, 0.0, -0.1)).norm() < 1e-12);
+        let outside = f.contact(&Point3::new(0.1, 0.0, -0.02)).expect("finite");
+        assert!(close(outside.penetration, -0.03) && along(&outside, [0.0, 0.0, 1.0]));
+        assert!(f.contact(&Point3::new(f64::NAN, 0.0, 0.0)).is_none());
+    }
+
+    #[test]
+    fn a_turned_cuboid_answers_in_the_world_frame() {
+        // 20 × 10 × 4 cm, turned a quarter about z: its long side along the world's y.
+        let pose = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, -0.1),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2),
+        );
+        let shape = FixtureShape::Cuboid {
+            half_extents: [positive(0.1), positive(0.05), positive(0.02)],
+        };
+        let f = Fixture::new(&shape, &pose).expect("a box");
+        // 1 cm inside its top face: 1 cm deep, pushed up.
+        let top = f.contact(&Point3::new(0.0, 0.08, -0.09)).expect("finite");
+        assert!(
+            close(top.penetration, 0.01) && along(&top, [0.0, 0.0, 1.0]),
+            "{top:?}"
+        );
+        // Beyond its end along the world's y: 2 cm out.
+        let end = f.contact(&Point3::new(0.0, 0.12, -0.1)).expect("finite");
+        assert!(
+            close(end.penetration, -0.02) && along(&end, [0.0, 1.0, 0.0]),
+            "{end:?}"
+        );
+        // Its half width along the world's x is 5 cm: a point at x = 9 cm is 4 cm out.
+        let side = f.contact(&Point3::new(0.09, 0.0, -0.1)).expect("finite");
+        assert!(
+            close(side.penetration, -0.04) && along(&side, [1.0, 0.0, 0.0]),
+            "{side:?}"
+        );
+    }
+
+    #[test]
+    fn a_capsule_is_a_swept_ball_along_its_z() {
+        let shape = FixtureShape::Capsule {
+            half_height: positive(0.05),
+            radius: positive(0.01),
+        };
+        let f = Fixture::new(&shape, &at(0.0, 0.0, 0.0)).expect("a capsule");
+        // Beside the segment: 5 mm inside its side.
+        let side = f.contact(&Point3::new(0.005, 0.0, 0.02)).expect("finite");
+        assert!(
+            close(side.penetration, 0.005) && along(&side, [1.0, 0.0, 0.0]),
+            "{side:?}"
+        );
+        // Beyond the end cap, off the axis: distance to the end point minus the radius.
+        let p = Point3::new(0.03, 0.0, 0.09);
+        let cap = f.contact(&p).expect("finite");
+        let expect = (p - Point3::new(0.0, 0.0, 0.05)).norm() - 0.01;
+        assert!(close(cap.penetration, -expect), "{cap:?} vs {expect}");
+        let n = (p - Point3::new(0.0, 0.0, 0.05)).normalize();
+        assert!((cap.normal_world.into_inner() - n).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_cylinder_is_along_its_z_with_flat_caps() {
+        let shape = FixtureShape::Cylinder {
+            half_height: positive(0.05),
+            radius: positive(0.02),
+        };
+        let f = Fixture::new(&shape, &at(0.0, 0.0, -0.1)).expect("a cylinder");
+        // Half the radius off the axis at mid height: the side is nearer (1 cm) than a cap (5 cm).
+        let mid = f.contact(&Point3::new(0.01, 0.0, -0.1)).expect("finite");
+        assert!(
+            close(mid.penetration, 0.01) && along(&mid, [1.0, 0.0, 0.0]),
+            "{mid:?}"
+        );
+        // 1 mm below the top cap, on the axis.
+        let top = f.contact(&Point3::new(0.0, 0.0, -0.051)).expect("finite");
+        assert!(
+            close(top.penetration, 0.001) && along(&top, [0.0, 0.0, 1.0]),
+            "{top:?}"
+        );
+        // Beside it, 3 cm from the axis: 1 cm out, whatever the height within the caps.
+        let beside = f.contact(&Point3::new(0.0, 0.03, -0.13)).expect("finite");
+        assert!(close(beside.penetration, -0.01) && along(&beside, [0.0, 1.0, 0.0]));
+    }
+
+    #[test]
+    fn a_zero_or_nan_normal_and_a_nan_pose_are_refused() {
+        for normal in [[0.0; 3], [f64::NAN, 0.0, 1.0]] {
+            let e = Fixture::new(&FixtureShape::HalfSpace { normal }, &at(0.0, 0.0, 0.0));
+            assert!(matches!(e, Err(FixtureError::Normal(_))), "{e:?}");
+        }
+        let e = Fixture::new(
+            &FixtureShape::Ball {
+                radius: positive(0.01),
+            },
+            &at(f64::NAN, 0.0, 0.0),
+        );
+        assert!(matches!(e, Err(FixtureError::Pose)));
+    }
+
+    /// A unit icosahedron's vertices and counter-clockwise faces, subdivided `levels` times and
+    /// pushed out onto the sphere of `radius`.
+    fn icosphere(radius: f64, levels: usize) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
+        let t = (1.0 + 5f64.sqrt()) / 2.0;
+        let mut v: Vec<Vector3<f64>> = [
+            [-1.0, t, 0.0],
+            [1.0, t, 0.0],
+            [-1.0, -t, 0.0],
+            [1.0, -t, 0.0],
+            [0.0, -1.0, t],
+            [0.0, 1.0, t],
+            [0.0, -1.0, -t],
+            [0.0, 1.0, -t],
+            [t, 0.0, -1.0],
+            [t, 0.0, 1.0],
+            [-t, 0.0, -1.0],
+            [-t, 0.0, 1.0],
+        ]
+        .iter()
+        .map(|p| Vector3::from(*p).normalize())
+        .collect();
+        let mut f: Vec<[u32; 3]> = vec![
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ];
+        for _ in 0..levels {
+            let mut mid = std::collections::HashMap::new();
+            let mut split = |a: u32, b: u32, v: &mut Vec<Vector3<f64>>| -> u32 {
+                *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                    v.push(((v[a as usize] + v[b as usize]) / 2.0).normalize());
+                    (v.len() - 1) as u32
+                })
+            };
+            let mut next = Vec::new();
+            for [a, b, c] in f {
+                let (ab, bc, ca) = (
+                    split(a, b, &mut v),
+                    split(b, c, &mut v),
+                    split(c, a, &mut v),
+                );
+                next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+            }
+            f = next;
+        }
+        (v.iter().map(|p| Point3::from(p * radius)).collect(), f)
+    }
+
+    #[test]
+    fn a_tessellated_ball_agrees_with_the_ball_within_the_tessellation_error() {
+        let r = 0.05;
+        let (v, f) = icosphere(r, 3);
+        let centre = at(0.0, 0.1, -0.1);
+        let mesh = Fixture::closed_mesh(&v, &f, &centre).expect("a closed mesh");
+        let ball = Fixture::new(
+            &FixtureShape::Ball {
+                radius: positive(r),
+            },
+            &centre,
+        )
+        .expect("ball");
+        // Level 3 (1280 faces): a flat face is inside the sphere by at most r − √(r² − ρ²) at
+        // its centre, ρ its circumradius; ρ ≤ e/√3 for a near-equilateral face of longest edge e
+        // (about 0.2 mm here).
+        let longest = f
+            .iter()
+            .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3])))
+            .map(|(a, b)| (v[a as usize] - v[b as usize]).norm())
+            .fold(0.0, f64::max);
+        let sagitta = r - (r * r - longest * longest / 3.0).sqrt();
+        let mut rng = 0x2545F4914F6CDD1Du64;
+        let mut uniform = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for _ in 0..2000 {
+            let p = Point3::new(
+                0.08 * uniform(),
+                0.1 + 0.08 * uniform(),
+                -0.1 + 0.08 * uniform(),
+            );
+            let (m, b) = (
+                mesh.contact(&p).expect("finite"),
+                ball.contact(&p).expect("finite"),
+            );
+            assert!(
+                (m.penetration - b.penetration).abs() <= sagitta * 1.0001,
+                "{p:?}: mesh {} ball {} (sagitta {sagitta})",
+                m.penetration,
+                b.penetration
+            );
+            // Inside is inside (away from the surface by more than the tessellation).
+            if b.penetration.abs() > sagitta {
+                assert_eq!(m.penetration > 0.0, b.penetration > 0.0, "{p:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_open_or_badly_oriented_or_degenerate_mesh_is_refused_naming_the_edge() {
+        let (v, mut f) = icosphere(0.05, 0);
+        let pose = at(0.0, 0.0, 0.0);
+        let open = Fixture::closed_mesh(&v, &f[1..], &pose).expect_err("open");
+        assert!(open.to_string().contains("open"), "{open}");
+        f[0].swap(1, 2);
+        let flipped = Fixture::closed_mesh(&v, &f, &pose).expect_err("flipped");
+        assert!(flipped.to_string().contains("oriented"), "{flipped}");
+        f[0].swap(1, 2);
+        f.push(f[0]);
+        let repeated = Fixture::closed_mesh(&v, &f, &pose).expect_err("three triangles on an edge");
+        assert!(repeated.to_string().contains("manifold"), "{repeated}");
+        let degenerate = Fixture::closed_mesh(&v, &[[0, 0, 1]], &pose).expect_err("degenerate");
+        assert!(
+            degenerate.to_string().contains("degenerate"),
+            "{degenerate}"
+        );
+    }
+
+    proptest! {
+        /// A half-space fixture is the haptic wall's plane: the same penetration and normal.
+        #[test]
+        fn a_half_space_is_the_virtual_walls_plane(
+            nx in -1.0..1.0f64, ny in -1.0..1.0f64, nz in 0.1..1.0f64,
+            ox in -0.2..0.2f64, oy in -0.2..0.2f64, oz in -0.2..0.2f64,
+            px in -0.3..0.3f64, py in -0.3..0.3f64, pz in -0.3..0.3f64,
+        ) {
+            let normal = Unit::new_normalize(Vector3::new(nx, ny, nz));
+            let wall = VirtualWall {
+                point_world: Point3::new(ox, oy, oz),
+                normal_world: normal,
+                stiffness: 2000.0,
+                damping: 0.0,
+            };
+            let f = Fixture::new(&FixtureShape::HalfSpace { normal: [nx, ny, nz] }, &at(ox, oy, oz))
+                .expect("a half-space");
+            let p = Point3::new(px, py, pz);
+            let c = f.contact(&p).expect("finite");
+            prop_assert!((c.penetration - wall.penetration(&p)).abs() < 1e-12);
+            if c.penetration.abs() > 1e-9 {
+                prop_assert!((c.normal_world.into_inner() - normal.into_inner()).norm() < 1e-9);
+            }
+        }
+
+        /// The surface point is on the surface, the normal is a unit vector, and the point is the
+        /// surface point plus the penetration against the normal, for every primitive.
+        #[test]
+        fn the_point_is_its_surface_point_moved_along_the_normal(
+            kind in 0usize..4,
+            px in -0.1..0.1f64, py in -0.1..0.1f64, pz in -0.1..0.1f64,
+        ) {
+            let shape = match kind {
+                0 => FixtureShape::Ball { radius: positive(0.04) },
+                1 => FixtureShape::Cuboid { half_extents: [positive(0.05), positive(0.03), positive(0.02)] },
+                2 => FixtureShape::Capsule { half_height: positive(0.03), radius: positive(0.02) },
+                _ => FixtureShape::Cylinder { half_height: positive(0.03), radius: positive(0.02) },
+            };
+            let f = Fixture::new(&shape, &at(0.01, -0.02, 0.03)).expect("a shape");
+            let p = Point3::new(px, py, pz);
+            let c = f.contact(&p).expect("finite");
+            let back = c.surface_world - c.normal_world.into_inner() * c.penetration;
+            prop_assert!((back - p).norm() < 1e-9, "{:?} {:?}", p, c);
+            let again = f.contact(&c.surface_world).expect("finite");
+            prop_assert!(again.penetration.abs() < 1e-9);
+        }
+    }
+}
