@@ -37,6 +37,8 @@ pub(crate) struct WorldState {
     /// Labels of the fulcrum outputs and of the tips, in the bank's order.
     pub fulcrum_labels: Arc<[String]>,
     pub tip_labels: Arc<[String]>,
+    /// Why the last `run()` ended before its duration (`None`: it ran it, or none ran yet).
+    pub stop: Option<String>,
 }
 
 impl WorldState {
@@ -75,6 +77,7 @@ impl WorldState {
             errors,
             fulcrum_labels,
             tip_labels,
+            stop: None,
         })
     }
 
@@ -354,6 +357,24 @@ impl PyWorld {
     }
 }
 
+/// Why a run ended early, in words (`None` for a run that ran its duration).
+fn stop_text(stop: &StopCause) -> Option<String> {
+    match stop {
+        StopCause::Completed => None,
+        StopCause::Hand(reason) => Some(format!("hand: {}", reason.name())),
+        StopCause::InstrumentOut {
+            t, insertion_depth, ..
+        } => Some(format!(
+            "instrument out at t = {t} s (insertion depth {insertion_depth} m)"
+        )),
+        StopCause::Interrupted => Some("interrupted".into()),
+        StopCause::Observer | StopCause::Failed => Some("stopped".into()),
+        StopCause::Diverged { t, quantity, .. } => {
+            Some(format!("diverged at t = {t} s: {quantity}"))
+        }
+    }
+}
+
 fn columns_dict<'py>(py: Python<'py>, columns: StepColumns) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, column) in columns.into_columns() {
@@ -503,6 +524,7 @@ impl PyWorld {
         if let StopCause::Diverged { step, t, quantity } = outcome.stop {
             return Err(diverged(py, &name, step, t, quantity));
         }
+        state.stop = stop_text(&outcome.stop);
         columns_dict(py, columns)
     }
 
@@ -567,6 +589,14 @@ impl PyWorld {
             py,
             self.lock()?.world.joint_velocities(),
         ))
+    }
+
+    /// Why the last `run()` ended before its duration, in words (`"instrument out at t = … s
+    /// (insertion depth … m)"`, `"hand: fully-inserted"`, …), or `None` when it ran its duration
+    /// (or no `run()` has run since the world was built or reset).
+    #[getter]
+    fn stop(&self) -> PyResult<Option<String>> {
+        Ok(self.lock()?.stop.clone())
     }
 
     /// Labels of the fulcrum estimates, in the columns' order.

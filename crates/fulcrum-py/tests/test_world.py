@@ -186,3 +186,22 @@ def test_the_gil_is_released_while_rust_runs():
     # Held, the counter could not tick at all during the run (0); released, it ticks every few
     # microseconds of the run's ~0.2 s.
     assert during > 100, during
+
+
+def test_run_says_why_it_ended_early():
+    # The haptic-wall instrument pulled up with 6 N leaves the body at 0.116 s (issue 25): the
+    # run ends there, and says so.
+    class Pull:
+        def act(self, p):
+            return [0.0, -2.5, 6.0]
+
+    world = fulcrum.World(fulcrum.Scene.load(SCENES / "haptic-wall.toml"), hand=Pull())
+    cols = world.run(2.0)
+    assert 100 < len(cols["t"]) < 200, len(cols["t"])
+    assert world.stop is not None and world.stop.startswith("instrument out at t = 0.1"), world.stop
+    assert cols["inserted"][-1] == 0.0 and cols["inserted"][0] == 1.0
+    world.reset()
+    assert world.stop is None
+    circle = fulcrum.World(fulcrum.Scene.load(SCENES / "circle.toml"))
+    circle.run(0.1)
+    assert circle.stop is None

@@ -135,6 +135,9 @@ class World:
     @property
     def seed(self) -> int: ...
     @property
+    def stop(self) -> str | None:
+        """Why the last run() ended before its duration, or None."""
+    @property
     def joint_names(self) -> list[str]: ...
     @property
     def joint_positions(self) -> npt.NDArray[np.float64]: ...
