@@ -301,8 +301,10 @@ fn ran_to_the_end(outcome: &fulcrum_sim::run::RunOutcome) -> Result<(), Experime
         return Err(ExperimentError::param(
             "--scene",
             format!(
-                "a scene whose run stops after {} of {} steps ({:?})",
-                outcome.steps, outcome.planned_steps, outcome.stop
+                "a scene whose run stops after {} of {} steps ({})",
+                outcome.steps,
+                outcome.planned_steps,
+                outcome.stop.early_end().unwrap_or_default()
             ),
             "a scene that runs on (a hand that ends its trial stops the run: time a scene without one)",
         ));

@@ -357,24 +357,6 @@ impl PyWorld {
     }
 }
 
-/// Why a run ended early, in words (`None` for a run that ran its duration).
-fn stop_text(stop: &StopCause) -> Option<String> {
-    match stop {
-        StopCause::Completed => None,
-        StopCause::Hand(reason) => Some(format!("hand: {}", reason.name())),
-        StopCause::InstrumentOut {
-            t, insertion_depth, ..
-        } => Some(format!(
-            "instrument out at t = {t} s (insertion depth {insertion_depth} m)"
-        )),
-        StopCause::Interrupted => Some("interrupted".into()),
-        StopCause::Observer | StopCause::Failed => Some("stopped".into()),
-        StopCause::Diverged { t, quantity, .. } => {
-            Some(format!("diverged at t = {t} s: {quantity}"))
-        }
-    }
-}
-
 fn columns_dict<'py>(py: Python<'py>, columns: StepColumns) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, column) in columns.into_columns() {
@@ -524,7 +506,7 @@ impl PyWorld {
         if let StopCause::Diverged { step, t, quantity } = outcome.stop {
             return Err(diverged(py, &name, step, t, quantity));
         }
-        state.stop = stop_text(&outcome.stop);
+        state.stop = outcome.stop.early_end();
         columns_dict(py, columns)
     }
 
@@ -592,7 +574,7 @@ impl PyWorld {
     }
 
     /// Why the last `run()` ended before its duration, in words (`"instrument out at t = … s
-    /// (insertion depth … m)"`, `"hand: fully-inserted"`, …), or `None` when it ran its duration
+    /// (insertion depth … m)"`, `"the hand stopped: fully-inserted"`, …), or `None` when it ran its duration
     /// (or no `run()` has run since the world was built or reset).
     #[getter]
     fn stop(&self) -> PyResult<Option<String>> {

@@ -66,6 +66,26 @@ pub enum StopCause {
     },
 }
 
+impl StopCause {
+    /// Why a run ended before its duration, in words (`None` for [`StopCause::Completed`]).
+    pub fn early_end(&self) -> Option<String> {
+        match self {
+            StopCause::Completed => None,
+            StopCause::Hand(reason) => Some(format!("the hand stopped: {}", reason.name())),
+            StopCause::InstrumentOut {
+                t, insertion_depth, ..
+            } => Some(format!(
+                "instrument out at t = {t} s (insertion depth {insertion_depth} m)"
+            )),
+            StopCause::Interrupted => Some("interrupted".into()),
+            StopCause::Observer | StopCause::Failed => Some("stopped by an observer".into()),
+            StopCause::Diverged { t, quantity, .. } => {
+                Some(format!("diverged at t = {t} s: {quantity}"))
+            }
+        }
+    }
+}
+
 /// How a run went.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunOutcome {
@@ -275,5 +295,28 @@ impl<'a> Runner<'a> {
             Some(e) => Err(e),
             None => Ok(outcome),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_early_end_is_said_in_words_and_a_completed_run_says_nothing() {
+        assert_eq!(StopCause::Completed.early_end(), None);
+        assert_eq!(
+            StopCause::Hand(StopReason::FullyInserted).early_end().as_deref(),
+            Some("the hand stopped: fully-inserted")
+        );
+        let out = StopCause::InstrumentOut {
+            step: 116,
+            t: 0.116,
+            insertion_depth: -1e-4,
+        };
+        assert_eq!(
+            out.early_end().as_deref(),
+            Some("instrument out at t = 0.116 s (insertion depth -0.0001 m)")
+        );
     }
 }
