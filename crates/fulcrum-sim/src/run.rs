@@ -306,7 +306,9 @@ mod tests {
     fn an_early_end_is_said_in_words_and_a_completed_run_says_nothing() {
         assert_eq!(StopCause::Completed.early_end(), None);
         assert_eq!(
-            StopCause::Hand(StopReason::FullyInserted).early_end().as_deref(),
+            StopCause::Hand(StopReason::FullyInserted)
+                .early_end()
+                .as_deref(),
             Some("the hand stopped: fully-inserted")
         );
         let out = StopCause::InstrumentOut {
