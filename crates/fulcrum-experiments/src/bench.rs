@@ -223,19 +223,19 @@ pub fn run_bench(
     let v = (0..o.rounds)
         .map(|_| steps(&mut world, 20_000))
         .collect::<Result<Vec<f64>, _>>()?;
-    out.push(
-        Timing::of(
-            &format!(
-                "physics step, {} with {} tips",
-                scene.name_or(&o.scene),
-                world.estimators().tip_labels().count()
-            ),
-            "µs",
-            v.iter().map(|s| s * 1e6).collect(),
-        )
-        .at_most(8.0),
-    );
-    out.extend(stage_breakdown(&mut world, o.rounds, &v, &mut stage)?);
+    let physics = Timing::of(
+        &format!(
+            "physics step, {} with {} tips",
+            scene.name_or(&o.scene),
+            world.estimators().tip_labels().count()
+        ),
+        "µs",
+        v.iter().map(|s| s * 1e6).collect(),
+    )
+    .at_most(8.0);
+    let untimed = physics.median;
+    out.push(physics);
+    out.extend(stage_breakdown(&mut world, o.rounds, untimed, &mut stage)?);
 
     let rtf = |outputs: Option<&RunOutputs>| -> Result<Vec<f64>, ExperimentError> {
         (0..o.rounds)
@@ -314,12 +314,12 @@ fn ran_to_the_end(outcome: &fulcrum_sim::run::RunOutcome) -> Result<(), Experime
 
 /// The step's time stage by stage ([`fulcrum_sim::stages`]): rounds of 20 000 steps with the
 /// per-stage timers on, each stage's mean per step; then the timers' own cost (the timed step
-/// against `untimed`, the same rounds with them off) and what lies outside the stages (the
+/// against `untimed_us`, the median step with them off) and what lies outside the stages (the
 /// runner's loop and its stop checks).
 fn stage_breakdown(
     world: &mut World,
     rounds: usize,
-    untimed: &[f64],
+    untimed_us: f64,
     stage: &mut impl FnMut(&str),
 ) -> Result<Vec<Timing>, ExperimentError> {
     use fulcrum_sim::stages::Stage;
@@ -353,13 +353,10 @@ fn stage_breakdown(
         "µs",
         outside,
     ));
-    let mut base = untimed.to_vec();
-    base.sort_by(f64::total_cmp);
-    let base = base[base.len() / 2] * 1e6;
     out.push(Timing::of(
         "  the stage timers' own cost (timed − untimed step)",
         "µs",
-        timed.iter().map(|t| t - base).collect(),
+        timed.iter().map(|t| t - untimed_us).collect(),
     ));
     Ok(out)
 }

@@ -59,7 +59,8 @@ struct Trocar {
 /// acts only once the joint is beyond the limit: inside, its impulse bounds are [0, 0]. So the
 /// limit is handed to rapier only while the joint is beyond it or within `2·|q̇|·dt` of it
 /// ([`PhysicsRobot::step`]). An inert constraint's impulse is exactly zero, so the numbers are
-/// the same bit for bit (every scene's CSV compared, docs/speed.md).
+/// the same bit for bit (`tests/urdf_model.rs` drives the arm into a limit and back beside one
+/// with every limit always armed).
 #[derive(Debug, Clone, Copy)]
 struct Limit {
     /// The link of the multibody whose joint is limited.

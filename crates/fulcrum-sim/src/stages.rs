@@ -4,7 +4,7 @@
 //!
 //! Off by default. When on, each stage boundary reads the monotonic clock once (a lap): a step
 //! with one physics substep crosses 12 boundaries, each further substep 7 more; `fulcrum bench`
-//! reports what they cost together (about 0.5 µs a step on the CI machine). When off, a
+//! reports what they cost together (0.4–0.8 µs a step on the CI machine, noisy). When off, a
 //! boundary is one predictable branch. Timing never changes a number the step computes.
 
 use std::time::Instant;

@@ -17,6 +17,26 @@ fn chain() -> KinematicChain {
     KinematicChain::from_urdf(&robot, &path, "instrument").expect("chain")
 }
 
+/// The arm loaded 0.45 m behind the origin at `q0`, at rest.
+fn load(
+    c: &KinematicChain,
+    q0: &[f64],
+    damping: &[f64],
+    friction: &[f64],
+    dt: f64,
+    gravity_world: Vector3<f64>,
+) -> PhysicsRobot {
+    let options = LoadOptions {
+        world_from_root: Isometry3::translation(-0.45, 0.0, 0.0),
+        q0,
+        damping,
+        friction,
+        dt,
+        gravity_world,
+    };
+    PhysicsRobot::load(&urdf(), c, &options).expect("loads")
+}
+
 #[test]
 fn chain_has_the_arms_joints_in_order() {
     let c = chain();
@@ -181,19 +201,7 @@ fn dry_joint_friction_holds_below_its_limit_and_slips_above() {
     let mut friction = [0.0; 6];
     friction[4] = 0.01;
     let moved = |torque: f64| {
-        let mut robot = PhysicsRobot::load(
-            &urdf(),
-            &c,
-            &LoadOptions {
-                world_from_root: root,
-                q0: &[0.0; 6],
-                damping: &[0.0; 6],
-                friction: &friction,
-                dt: 1e-3,
-                gravity_world: Vector3::zeros(),
-            },
-        )
-        .expect("loads");
+        let mut robot = load(&c, &[0.0; 6], &[0.0; 6], &friction, 1e-3, Vector3::zeros());
         let mut links = Vec::new();
         let mut frames = Vec::new();
         c.poses(&root, &[0.0; 6], &mut links, &mut frames);
@@ -218,19 +226,7 @@ fn a_joint_pushed_past_its_limit_is_stopped_there_and_limits_are_armed_only_near
     // against the limit the roll's is, and it holds the joint there.
     let c = chain();
     let root = Isometry3::translation(-0.45, 0.0, 0.0);
-    let mut robot = PhysicsRobot::load(
-        &urdf(),
-        &c,
-        &LoadOptions {
-            world_from_root: root,
-            q0: &[0.0; 6],
-            damping: &[0.0; 6],
-            friction: &[0.0; 6],
-            dt: 1e-3,
-            gravity_world: Vector3::zeros(),
-        },
-    )
-    .expect("loads");
+    let mut robot = load(&c, &[0.0; 6], &[0.0; 6], &[0.0; 6], 1e-3, Vector3::zeros());
     robot.step();
     assert_eq!(robot.armed_limits(), (0, 5));
     let mut links = Vec::new();
@@ -265,22 +261,11 @@ fn arming_limits_only_near_them_changes_no_bit() {
     let damping: Vec<f64> = c.movable.iter().map(|&k| c.joints[k].damping).collect();
     let friction: Vec<f64> = c.movable.iter().map(|&k| c.joints[k].friction).collect();
     let q0 = [0.2, -0.5, 1.3, 1.4, -0.2, 0.1];
-    let load = || {
-        PhysicsRobot::load(
-            &urdf(),
-            &c,
-            &LoadOptions {
-                world_from_root: root,
-                q0: &q0,
-                damping: &damping,
-                friction: &friction,
-                dt: 5e-4,
-                gravity_world: Vector3::new(0.0, 0.0, -9.81),
-            },
-        )
-        .expect("loads")
-    };
-    let (mut near, mut every) = (load(), load());
+    let g = Vector3::new(0.0, 0.0, -9.81);
+    let (mut near, mut every) = (
+        load(&c, &q0, &damping, &friction, 5e-4, g),
+        load(&c, &q0, &damping, &friction, 5e-4, g),
+    );
     every.arm_every_limit(true);
     let mut links = Vec::new();
     let mut frames = Vec::new();
