@@ -377,8 +377,11 @@ pub fn check_output(path: &Path) -> Result<(), ExperimentError> {
 fn open_through(path: &Path) -> Result<File, ExperimentError> {
     use std::os::unix::fs::OpenOptionsExt;
     // A non-blocking open fails at once when a FIFO has no reader; then the file is opened again,
-    // blocking, so that a reader slower than the writer is waited for, not an error.
-    std::fs::OpenOptions::new()
+    // blocking, so that a reader slower than the writer is waited for, not an error. The probe
+    // stays open until the second open has returned: closed before it, the reader could see no
+    // writer at all, read end-of-file and leave, and the second open would wait for ever (a race
+    // that hung a CI run).
+    let _probe = std::fs::OpenOptions::new()
         .write(true)
         .custom_flags(libc::O_NONBLOCK)
         .open(path)
