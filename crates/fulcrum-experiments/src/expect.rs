@@ -16,6 +16,8 @@ enum Probe {
     Fulcrum(usize),
     /// The tip at this index of the bank's tips.
     Tip(usize),
+    /// The fixture at this index: its true tip's penetration (`true`) or its estimate's.
+    Fixture(usize, bool),
     /// A world quantity.
     World(Quantity),
     /// One value per run, from the summary.
@@ -85,6 +87,11 @@ impl ExpectObserver {
                 Source::Estimate(EstimateKind::Tip) => {
                     tips.iter().position(|l| Some(*l) == label).map(Probe::Tip)
                 }
+                Source::Estimate(EstimateKind::Fixture) => world
+                    .fixtures()
+                    .iter()
+                    .position(|f| Some(f.name()) == label)
+                    .map(|k| Probe::Fixture(k, q == Quantity::FixturePenetrationTrue)),
                 Source::World => Some(Probe::World(q)),
                 Source::Run => Some(Probe::Run(q)),
             }
@@ -208,6 +215,14 @@ fn probe_value(p: Probe, r: &StepReport, world: &World) -> Option<f64> {
             .nth(k)
             .and_then(|(_, t)| t)
             .map(|t| (t - r.truth.tip_world).norm()),
+        Probe::Fixture(k, true_tip) => world.fixtures().get(k).and_then(|f| {
+            let r = f.report();
+            if true_tip {
+                Some(r.true_penetration).filter(|v| v.is_finite())
+            } else {
+                r.estimated_penetration
+            }
+        }),
         Probe::World(q) => world_value(q, r),
         Probe::Run(_) => None,
     }

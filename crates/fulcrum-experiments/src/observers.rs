@@ -73,6 +73,14 @@ pub fn step_header(world: &World) -> Vec<String> {
     bank.fulcrum_labels().for_each(|l| header.extend(xyz(l)));
     bank.tip_labels()
         .for_each(|l| header.extend(xyz(&format!("tip_{l}"))));
+    // The fixtures' columns come last: a scene without them has today's columns, and adding one
+    // moves none.
+    for f in world.fixtures() {
+        let name = f.name();
+        header.push(format!("fixture_{name}_penetration_true"));
+        header.push(format!("fixture_{name}_penetration_estimated"));
+        header.extend(xyz(&format!("fixture_{name}_haptic_force")));
+    }
     header
 }
 
@@ -104,6 +112,12 @@ pub fn write_step(w: &mut impl RowSink, r: &StepReport, world: &World) {
     }
     for (_, tip) in world.estimators().tips() {
         w.point(tip.as_ref());
+    }
+    for f in world.fixtures() {
+        let r = f.report();
+        w.number(r.true_penetration);
+        w.number(r.estimated_penetration.unwrap_or(f64::NAN));
+        r.haptic_force_world.iter().for_each(|v| w.number(*v));
     }
 }
 
@@ -226,6 +240,8 @@ pub struct SummaryObserver {
     fulcrum: Vec<ErrorAccumulator>,
     tips: Vec<ErrorAccumulator>,
     world: [ErrorAccumulator; 6],
+    /// Per fixture: the true tip's penetration and the rendered estimate's.
+    fixtures: Vec<[ErrorAccumulator; 2]>,
     slide: Option<SlideTracker>,
 }
 
@@ -238,6 +254,7 @@ impl SummaryObserver {
             fulcrum: vec![ErrorAccumulator::default(); bank.fulcrum_labels().count()],
             tips: vec![ErrorAccumulator::default(); bank.tip_labels().count()],
             world: Default::default(),
+            fixtures: vec![Default::default(); world.fixtures().len()],
             slide: world
                 .virtual_wall()
                 .map(|w| SlideTracker::new(w.normal_world)),
@@ -275,6 +292,18 @@ impl SummaryObserver {
         for (q, a) in WORLD_QUANTITIES.iter().zip(&self.world) {
             if a.stats().samples > 0 {
                 rows.push(row(a, q.name(), "-"));
+            }
+        }
+        // A fixture's rows name it in the estimator column.
+        for (f, accs) in world.fixtures().iter().zip(&self.fixtures) {
+            let quantities = [
+                Quantity::FixturePenetrationTrue,
+                Quantity::FixturePenetrationEstimated,
+            ];
+            for (q, a) in quantities.iter().zip(accs) {
+                if a.stats().samples > 0 {
+                    rows.push(row(a, q.name(), f.name()));
+                }
             }
         }
         let hand = world.has_hand().then(|| {
@@ -327,6 +356,11 @@ impl<E> Observer<E> for SummaryObserver {
             }
             for (a, q) in self.world.iter_mut().zip(WORLD_QUANTITIES) {
                 a.push(world_value(q, r));
+            }
+            for (accs, f) in self.fixtures.iter_mut().zip(world.fixtures()) {
+                let report = f.report();
+                accs[0].push(Some(report.true_penetration).filter(|v| v.is_finite()));
+                accs[1].push(report.estimated_penetration);
             }
         }
         if let (Some(t), Some(h)) = (self.slide.as_mut(), &r.hand) {

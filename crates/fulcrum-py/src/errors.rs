@@ -108,6 +108,11 @@ fn scene_fields(e: &RustSceneError) -> (std::path::PathBuf, Option<String>, Opti
             ),
             None,
         ),
+        RustSceneError::Fixture { path, at, .. } => (
+            path.clone(),
+            Some(at.split(" (").next().unwrap_or("fixtures").to_owned()),
+            None,
+        ),
         RustSceneError::Read { path, .. } | RustSceneError::Parse { path, .. } => {
             (path.clone(), None, None)
         }

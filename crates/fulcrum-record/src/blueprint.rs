@@ -18,6 +18,7 @@ pub(crate) fn time_panel() -> rerun::blueprint::TimePanel {
 pub(crate) fn send_blueprint(
     rec: &RecordingStream,
     has_wall: bool,
+    has_fixtures: bool,
 ) -> Result<(), rerun::RecordingStreamError> {
     let mut plots = vec![
         TimeSeriesView::new("fulcrum error [m]")
@@ -34,6 +35,13 @@ pub(crate) fn send_blueprint(
         plots.push(
             TimeSeriesView::new("virtual wall penetration [m]")
                 .with_origin("/wall")
+                .into(),
+        );
+    }
+    if has_fixtures {
+        plots.push(
+            TimeSeriesView::new("fixture penetration [m]")
+                .with_origin("/fixtures")
                 .into(),
         );
     }

@@ -1,7 +1,8 @@
 //! Static geometry of a scene recording: the robot's URDF shapes (boxes, cylinders, spheres,
-//! meshes) under each link's entity, and the virtual wall's plane.
+//! meshes) under each link's entity, the virtual wall's plane, the fixtures' surfaces.
 
 use crate::{entity_name, p32};
+use fulcrum_sim::fixtures::FixtureRenderer;
 use fulcrum_sim::haptics::VirtualWall;
 use fulcrum_sim::robot::{KinematicChain, read_urdf};
 use rerun::RecordingStream;
@@ -13,23 +14,64 @@ pub(crate) fn log_virtual_wall(
     rec: &RecordingStream,
     w: &VirtualWall,
 ) -> Result<(), rerun::RecordingStreamError> {
-    let q = nalgebra::UnitQuaternion::rotation_between(&nalgebra::Vector3::z(), &w.normal_world)
+    log_plane(
+        rec,
+        "world/virtual_wall",
+        &w.point_world,
+        &w.normal_world,
+        "virtual wall",
+    )
+}
+
+/// A plane through `point_world` of normal `normal_world` as a 50 cm square, 1 mm thick.
+fn log_plane(
+    rec: &RecordingStream,
+    path: &str,
+    point_world: &nalgebra::Point3<f64>,
+    normal_world: &nalgebra::Unit<nalgebra::Vector3<f64>>,
+    label: &str,
+) -> Result<(), rerun::RecordingStreamError> {
+    let q = nalgebra::UnitQuaternion::rotation_between(&nalgebra::Vector3::z(), normal_world)
         .unwrap_or_else(|| {
             nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), PI)
         });
     rec.log_static(
-        "world/virtual_wall",
+        path,
         &rerun::Transform3D::from_translation_rotation(
-            p32(&w.point_world),
+            p32(point_world),
             rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
         ),
     )?;
     rec.log_static(
-        "world/virtual_wall",
+        path,
         &rerun::Boxes3D::from_half_sizes([[0.25f32, 0.25, 0.0005]])
             .with_colors([rerun::Color::from_unmultiplied_rgba(80, 160, 220, 90)])
-            .with_labels(["virtual wall"]),
+            .with_labels([label]),
     )?;
+    Ok(())
+}
+
+/// Each `[[fixtures]]` table's surface, in the world frame, under `world/fixtures/<name>/shape`
+/// (a half-space as the wall's square).
+pub(crate) fn log_fixtures(
+    rec: &RecordingStream,
+    fixtures: &[FixtureRenderer],
+) -> Result<(), rerun::RecordingStreamError> {
+    for f in fixtures {
+        let path = format!("world/fixtures/{}/shape", entity_name(f.name()));
+        if let Some((point, normal)) = f.fixture().half_space_world() {
+            log_plane(rec, &path, &point, &normal, f.name())?;
+        } else if let Some((vertices, triangles)) = f.fixture().surface_mesh_world() {
+            rec.log_static(
+                path.as_str(),
+                &rerun::Mesh3D::new(vertices.iter().map(p32))
+                    .with_triangle_indices(triangles)
+                    .with_albedo_factor(rerun::datatypes::Rgba32::from_unmultiplied_rgba(
+                        200, 90, 90, 120,
+                    )),
+            )?;
+        }
+    }
     Ok(())
 }
 

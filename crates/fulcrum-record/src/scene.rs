@@ -2,7 +2,7 @@
 //! `rate_3d_hz`; an observer of the one driver.
 
 use crate::blueprint::send_blueprint;
-use crate::geometry::{log_robot_shapes, log_virtual_wall};
+use crate::geometry::{log_fixtures, log_robot_shapes, log_virtual_wall};
 use crate::series::{EstimateMarks, SeriesBatch, log_truth_point};
 use crate::{RecordError, RecordOptions, RrdTarget, Sink, entity_name, open, p32, rerun_err};
 use fulcrum_estimation::alt_azimuth;
@@ -57,10 +57,15 @@ impl RrdRecorder {
             &rerun::TextDocument::from_markdown(format!("```toml\n{scene_text}\n```")),
         )?;
         rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
-        send_blueprint(&rec, world.virtual_wall().is_some())?;
+        send_blueprint(
+            &rec,
+            world.virtual_wall().is_some(),
+            !world.fixtures().is_empty(),
+        )?;
         if let Some(w) = world.virtual_wall() {
             log_virtual_wall(&rec, w)?;
         }
+        log_fixtures(&rec, world.fixtures())?;
         let fulcrum_labels: Vec<String> = world
             .estimators()
             .fulcrum_labels()
@@ -102,6 +107,20 @@ impl RrdRecorder {
         }
         if has_hand {
             style("hand/force".into(), "hand force [N]", &rec)?;
+        }
+        // The fixtures' series come after every other (their number varies by scene).
+        for f in world.fixtures() {
+            let name = entity_name(f.name());
+            style(
+                format!("fixtures/{name}/penetration/true"),
+                &format!("{} truth", f.name()),
+                &rec,
+            )?;
+            style(
+                format!("fixtures/{name}/penetration/estimated"),
+                &format!("{} estimate rendered at", f.name()),
+                &rec,
+            )?;
         }
         let dt = world.dt();
         let every_3d = ((1.0 / options.rate_3d_hz) / dt).round().max(1.0) as u64;
@@ -194,6 +213,15 @@ impl RrdRecorder {
             series[k]
                 .values
                 .push(r.hand.map_or(f64::NAN, |h| h.force_world.norm()));
+            k += 1;
+        }
+        for f in world.fixtures() {
+            let report = f.report();
+            series[k].values.push(report.true_penetration);
+            series[k + 1]
+                .values
+                .push(report.estimated_penetration.unwrap_or(f64::NAN));
+            k += 2;
         }
     }
 
@@ -275,6 +303,25 @@ impl RrdRecorder {
                 &rerun::Arrows3D::from_vectors([arrow(&w.haptic_force_world)])
                     .with_origins([p32(&truth.wrist_world)])
                     .with_colors([rerun::Color::from_rgb(240, 150, 30)]),
+            )?;
+        }
+        // Each fixture: the point of its surface nearest the tip it is rendered at, and the
+        // force its rendering exerts at the wrist.
+        for f in world.fixtures() {
+            let name = entity_name(f.name());
+            if let Some(c) = f.last_contact() {
+                rec.log(
+                    format!("world/fixtures/{name}/nearest"),
+                    &rerun::Points3D::new([p32(&c.surface_world)])
+                        .with_radii([0.002])
+                        .with_colors([rerun::Color::from_rgb(200, 40, 40)]),
+                )?;
+            }
+            rec.log(
+                format!("world/forces/fixtures/{name}"),
+                &rerun::Arrows3D::from_vectors([arrow(&f.report().haptic_force_world)])
+                    .with_origins([p32(&truth.wrist_world)])
+                    .with_colors([rerun::Color::from_rgb(200, 60, 160)]),
             )?;
         }
         Ok(())

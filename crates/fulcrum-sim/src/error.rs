@@ -49,6 +49,16 @@ pub enum SceneError {
         /// What is wrong.
         message: String,
     },
+    /// A `[[fixtures]]` table whose shape or mesh cannot be used: which one and why.
+    #[error("{path}: {at}: {message}")]
+    Fixture {
+        /// The scene file.
+        path: PathBuf,
+        /// `fixtures[k] ("name")`, or the mesh file.
+        at: String,
+        /// What is wrong.
+        message: String,
+    },
     /// An `[[expect]]` table that cannot be checked.
     #[error("{path}: expect[{index}].{field} = {value} is invalid: it must be {requirement}")]
     Expectation {

@@ -92,6 +92,8 @@ pub enum EstimateKind {
     Fulcrum,
     /// A tip estimate (`raw`, `filtered` and the fulcrum labels).
     Tip,
+    /// A `[[fixtures]]` table (its `name`).
+    Fixture,
 }
 
 /// A quantity an expectation can check: the summary's, plus the run's own scalars.
@@ -119,6 +121,10 @@ pub enum Quantity {
     StopTime,
     /// Samples lost or skipped by the estimators over the whole run.
     InvalidSamples,
+    /// Signed penetration of the true tip into a fixture (positive inside), m.
+    FixturePenetrationTrue,
+    /// Signed penetration of the tip estimate the fixture is rendered at, m.
+    FixturePenetrationEstimated,
 }
 
 /// Where a quantity's values come from.
@@ -147,7 +153,7 @@ pub enum Needs {
 
 impl Quantity {
     /// Every quantity.
-    pub const ALL: [Quantity; 11] = [
+    pub const ALL: [Quantity; 13] = [
         Self::FulcrumError,
         Self::TipError,
         Self::BodyWallForce,
@@ -159,10 +165,12 @@ impl Quantity {
         Self::StopDistance,
         Self::StopTime,
         Self::InvalidSamples,
+        Self::FixturePenetrationTrue,
+        Self::FixturePenetrationEstimated,
     ];
 
     /// The names, as in the summary and the sweep CSVs (with the unit).
-    pub const NAMES: [&'static str; 11] = [
+    pub const NAMES: [&'static str; 13] = [
         "fulcrum_error_m",
         "tip_error_m",
         "body_wall_force_n",
@@ -174,6 +182,8 @@ impl Quantity {
         "stop_distance_m",
         "stop_time_s",
         "invalid_samples",
+        "fixture_penetration_true_m",
+        "fixture_penetration_estimated_m",
     ];
 
     /// The name, as in the summary (with its unit suffix).
@@ -213,6 +223,9 @@ impl Quantity {
         match self {
             Self::FulcrumError => Source::Estimate(EstimateKind::Fulcrum),
             Self::TipError => Source::Estimate(EstimateKind::Tip),
+            Self::FixturePenetrationTrue | Self::FixturePenetrationEstimated => {
+                Source::Estimate(EstimateKind::Fixture)
+            }
             Self::StopDistance | Self::StopTime | Self::InvalidSamples => Source::Run,
             _ => Source::World,
         }
@@ -252,6 +265,8 @@ pub struct Offer {
     pub fulcrum_labels: Vec<String>,
     /// Labels of the tip estimates.
     pub tip_labels: Vec<String>,
+    /// Names of the `[[fixtures]]`.
+    pub fixture_names: Vec<String>,
     /// Has a `[virtual_wall]`.
     pub virtual_wall: bool,
     /// Has an `[agent]`.
@@ -337,16 +352,22 @@ impl Expectation {
         let labels = |kind: EstimateKind| match kind {
             EstimateKind::Fulcrum => &offer.fulcrum_labels,
             EstimateKind::Tip => &offer.tip_labels,
+            EstimateKind::Fixture => &offer.fixture_names,
         };
         match quantity.source() {
             Source::Estimate(kind) => {
                 let known = labels(kind);
+                let what = match kind {
+                    EstimateKind::Fulcrum => "fulcrum estimates",
+                    EstimateKind::Tip => "tip estimates",
+                    EstimateKind::Fixture => "fixtures",
+                };
                 let check = |field: &'static str, label: &Option<String>| match label {
                     None => Err(err(
                         field,
                         "missing".into(),
                         format!(
-                            "set for {}: one of this scene's estimates {}",
+                            "set for {}: one of this scene's {what}: {}",
                             quantity.name(),
                             known.join(", ")
                         ),
@@ -354,14 +375,7 @@ impl Expectation {
                     Some(l) if !known.contains(l) => Err(err(
                         field,
                         format!("{l:?}"),
-                        format!(
-                            "one of this scene's {} estimates: {}",
-                            match kind {
-                                EstimateKind::Fulcrum => "fulcrum",
-                                EstimateKind::Tip => "tip",
-                            },
-                            known.join(", ")
-                        ),
+                        format!("one of this scene's {what}: {}", known.join(", ")),
                     )),
                     Some(_) => Ok(()),
                 };
@@ -509,6 +523,7 @@ mod tests {
         Offer {
             fulcrum_labels: vec!["ekf".into(), "dong20".into()],
             tip_labels: vec!["raw".into(), "filtered".into(), "ekf".into()],
+            fixture_names: vec!["liver".into()],
             virtual_wall: false,
             hand: false,
             target: true,

@@ -1,20 +1,33 @@
-//! Virtual fixtures of any shape: the geometry a fixture is rendered from (issue 24, its first
-//! part; the scene's `[[fixtures]]`, their rendering in the loop and meshes from files build on
-//! it). A fixture is a parry3d shape at a pose in the world, its solid the forbidden region; what
-//! the haptics need of it at a point (the tip estimate) is the signed penetration, positive
-//! inside, and the normal out of the region at the nearest point of its surface. parry3d's point
-//! projection (in f64, `parry3d-f64`; rapier's own parry3d is f32) gives both.
+//! Virtual fixtures of any shape (`[[fixtures]]`): regions the tip must stay out of, or surfaces it
+//! must stay on, rendered like the paper's plane wall at an estimated tip through the lever about
+//! an estimated fulcrum. A fixture is a parry3d shape at a pose in the world, its solid the
+//! region; what the haptics need of it at a point (the tip estimate) is the signed penetration,
+//! positive inside, and the normal out of the region at the nearest point of its surface.
+//! parry3d's point projection (in f64, `parry3d-f64`; rapier's own parry3d is f32) gives both.
+//!
+//! The force law, with `s` the penetration, `ṡ` its rate, `k` the stiffness and `b` the damping:
+//! a `forbidden` fixture pushes out with `(k s + b ṡ)⁺ n` while `s > 0`; a `guide` holds the tip
+//! within `band` of the surface, pushing out with `(k (s − band) + b ṡ)⁺ n` beyond it inside and
+//! pulling in with `(k (s + band) + b ṡ)⁻ n` beyond it outside (the damper never reverses the
+//! spring). Both are a spring on a potential of the tip's position plus a damper, passive as the
+//! plane is.
 //!
 //! Shapes are given in the fixture's own frame: a capsule's and a cylinder's axis is its z (parry's
 //! cylinder is along y: the fixture turns it), a half-space is the side of the plane through the
 //! origin opposite its normal, a triangle mesh is closed and oriented (its triangles
 //! counter-clockwise seen from outside).
 
-use crate::range::Positive;
-use nalgebra::{Isometry3, Point3, Unit, UnitQuaternion, Vector3};
+use crate::error::{SceneError, number_text};
+use crate::haptics::{
+    RenderAt, WallReport, default_min_lever, default_wall_stiffness, default_wall_tip,
+};
+use crate::range::{NonNegative, Positive};
+use fulcrum_estimation::EstimatorBank;
+use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use parry3d_f64::math::{Pose, Rot3, Vector};
 use parry3d_f64::shape::{SharedShape, TriMeshFlags};
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// A fixture's shape, in its own frame (m).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -28,27 +41,60 @@ pub enum FixtureShape {
     /// A ball about the origin.
     Ball {
         /// m.
-        radius: Positive,
+        radius: f64,
     },
     /// A box about the origin, along the frame's axes.
     Cuboid {
         /// Half the box's size along x, y, z, m.
-        half_extents: [Positive; 3],
+        half_extents: [f64; 3],
     },
     /// A segment along z from −`half_height` to `half_height`, swept by a ball.
     Capsule {
         /// m.
-        half_height: Positive,
+        half_height: f64,
         /// m.
-        radius: Positive,
+        radius: f64,
     },
     /// A cylinder along z from −`half_height` to `half_height`.
     Cylinder {
         /// m.
-        half_height: Positive,
+        half_height: f64,
         /// m.
-        radius: Positive,
+        radius: f64,
     },
+}
+
+impl FixtureShape {
+    /// Every size finite and positive (else the first that is not, named).
+    fn check_sizes(&self) -> Result<(), FixtureError> {
+        let sizes: Vec<(String, f64)> = match self {
+            Self::HalfSpace { .. } => Vec::new(),
+            Self::Ball { radius } => vec![("radius".into(), *radius)],
+            Self::Cuboid { half_extents } => half_extents
+                .iter()
+                .enumerate()
+                .map(|(k, v)| (format!("half_extents[{k}]"), *v))
+                .collect(),
+            Self::Capsule {
+                half_height,
+                radius,
+            }
+            | Self::Cylinder {
+                half_height,
+                radius,
+            } => vec![
+                ("half_height".into(), *half_height),
+                ("radius".into(), *radius),
+            ],
+        };
+        match sizes
+            .into_iter()
+            .find(|(_, v)| !(v.is_finite() && *v > 0.0))
+        {
+            Some((field, value)) => Err(FixtureError::Size { field, value }),
+            None => Ok(()),
+        }
+    }
 }
 
 /// Why a fixture could not be made.
@@ -57,6 +103,14 @@ pub enum FixtureError {
     /// A half-space's normal that is zero or not finite.
     #[error("a half-space's normal must be a finite non-zero vector (it is {0:?})")]
     Normal([f64; 3]),
+    /// A size that is not finite and positive.
+    #[error("the shape's {field} must be finite and > 0 (it is {value})")]
+    Size {
+        /// `radius`, `half_height`, `half_extents[k]`.
+        field: String,
+        /// As given.
+        value: f64,
+    },
     /// A pose that is not finite.
     #[error("the fixture's pose is not finite")]
     Pose,
@@ -129,6 +183,7 @@ impl Fixture {
         if !finite {
             return Err(FixtureError::Pose);
         }
+        shape.check_sizes()?;
         let mut world_from_shape = *world_from_fixture;
         let shape = match shape {
             FixtureShape::HalfSpace { normal } => {
@@ -138,14 +193,12 @@ impl Fixture {
                     .ok_or(FixtureError::Normal(*normal))?;
                 SharedShape::halfspace(vector(&unit))
             }
-            FixtureShape::Ball { radius } => SharedShape::ball(radius.get()),
-            FixtureShape::Cuboid { half_extents: h } => {
-                SharedShape::cuboid(h[0].get(), h[1].get(), h[2].get())
-            }
+            FixtureShape::Ball { radius } => SharedShape::ball(*radius),
+            FixtureShape::Cuboid { half_extents: h } => SharedShape::cuboid(h[0], h[1], h[2]),
             FixtureShape::Capsule {
                 half_height,
                 radius,
-            } => SharedShape::capsule_z(half_height.get(), radius.get()),
+            } => SharedShape::capsule_z(*half_height, *radius),
             FixtureShape::Cylinder {
                 half_height,
                 radius,
@@ -156,7 +209,7 @@ impl Fixture {
                     &Vector3::x_axis(),
                     std::f64::consts::FRAC_PI_2,
                 );
-                SharedShape::cylinder(half_height.get(), radius.get())
+                SharedShape::cylinder(*half_height, *radius)
             }
         };
         Ok(Self {
@@ -192,6 +245,40 @@ impl Fixture {
             shape,
             world_from_shape: pose(world_from_fixture),
         })
+    }
+
+    /// The fixture's surface as triangles in the world frame (counter-clockwise seen from
+    /// outside), for drawing; `None` for a half-space (see [`Fixture::half_space_world`]).
+    pub fn surface_mesh_world(&self) -> Option<(Vec<Point3<f64>>, Vec<[u32; 3]>)> {
+        let s = &self.shape;
+        let (vertices, triangles) = if let Some(b) = s.as_ball() {
+            b.to_trimesh(32, 16)
+        } else if let Some(c) = s.as_cuboid() {
+            c.to_trimesh()
+        } else if let Some(c) = s.as_capsule() {
+            c.to_trimesh(32, 8)
+        } else if let Some(c) = s.as_cylinder() {
+            c.to_trimesh(32)
+        } else if let Some(m) = s.as_trimesh() {
+            (m.vertices().to_vec(), m.indices().to_vec())
+        } else {
+            return None;
+        };
+        let world = vertices
+            .into_iter()
+            .map(|v| point3(self.world_from_shape.transform_point(v)))
+            .collect();
+        Some((world, triangles))
+    }
+
+    /// A half-space fixture's plane: a point of it and its normal out of the region, world frame.
+    pub fn half_space_world(&self) -> Option<(Point3<f64>, Unit<Vector3<f64>>)> {
+        let h = self.shape.as_halfspace()?;
+        let n = self.world_from_shape.rotation * h.normal;
+        Some((
+            point3(self.world_from_shape.translation),
+            Unit::new_normalize(Vector3::new(n.x, n.y, n.z)),
+        ))
     }
 
     /// Where `point_world` is with respect to the fixture (`None` for a point that is not
@@ -236,6 +323,298 @@ impl Fixture {
     }
 }
 
+/// The most `[[fixtures]]` tables of a scene (each is queried every step).
+pub const MAX_FIXTURES: usize = 16;
+
+/// What a fixture asks of the tip.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Role {
+    /// Keep out of the solid.
+    #[default]
+    Forbidden,
+    /// Stay on the surface, within `band`.
+    Guide,
+}
+
+/// The frame a fixture's `position` is given in.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Origin {
+    /// From the incision at t = 0, along the world's axes (as `[virtual_wall]` is placed).
+    #[default]
+    Incision,
+    /// The world's origin.
+    World,
+}
+
+/// `[[fixtures]]`: a virtual fixture of any shape, rendered at one of the tip estimates through
+/// the lever about a fulcrum estimate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FixtureSection {
+    /// Names the fixture's columns, rows and recording (a plain word: letters, digits, `-`, `_`).
+    pub name: String,
+    /// The shape, in the fixture's frame (`{ kind = "ball", radius = 0.04 }`, …).
+    pub shape: FixtureShape,
+    /// Position of the fixture's frame, m (from `relative_to`; default: [0, 0, 0]).
+    #[serde(default)]
+    pub position: [f64; 3],
+    /// Orientation of the fixture's frame (roll, pitch, yaw about fixed x, y, z), degrees
+    /// (default: [0, 0, 0]).
+    #[serde(default)]
+    pub rpy_deg: [f64; 3],
+    /// `incision` (at t = 0; default) or `world`.
+    #[serde(default)]
+    pub relative_to: Origin,
+    /// `forbidden` (default) or `guide`.
+    #[serde(default)]
+    pub role: Role,
+    /// A guide's free band about its surface, m (guides only; default: 0).
+    #[serde(default)]
+    pub band: Option<NonNegative>,
+    /// N/m (default: 2000).
+    #[serde(default = "default_wall_stiffness")]
+    pub stiffness: NonNegative,
+    /// N·s/m on the estimated penetration rate (default: 0).
+    #[serde(default)]
+    pub damping: NonNegative,
+    /// The tip estimate the fixture is rendered at (default: `ekf+refined`).
+    #[serde(default = "default_wall_tip")]
+    pub tip: String,
+    /// The fulcrum estimate the lever is computed about (default: `ekf+refined`).
+    #[serde(default = "default_wall_tip")]
+    pub lever_fulcrum: String,
+    /// Shortest lever arm (wrist to fulcrum) rendered, m (default: 0.02).
+    #[serde(default = "default_min_lever")]
+    pub min_lever_arm: Positive,
+}
+
+impl FixtureSection {
+    /// The fixture's pose in the world, its position taken from `incision0_world` or the origin.
+    pub fn world_from_fixture(&self, incision0_world: &Point3<f64>) -> Isometry3<f64> {
+        let origin = match self.relative_to {
+            Origin::Incision => incision0_world.coords,
+            Origin::World => Vector3::zeros(),
+        };
+        let [roll, pitch, yaw] = self.rpy_deg.map(f64::to_radians);
+        Isometry3::from_parts(
+            Translation3::from(origin + Vector3::from(self.position)),
+            UnitQuaternion::from_euler_angles(roll, pitch, yaw),
+        )
+    }
+
+    /// The fixture's solid (an error names `fixtures[index]` and what is wrong).
+    pub fn fixture(
+        &self,
+        incision0_world: &Point3<f64>,
+        scene_path: &Path,
+        index: usize,
+    ) -> Result<Fixture, SceneError> {
+        let invalid = |field: String, value: String, requirement| SceneError::Invalid {
+            path: scene_path.to_owned(),
+            field: format!("fixtures[{index}].shape.{field}"),
+            value,
+            requirement,
+        };
+        Fixture::new(&self.shape, &self.world_from_fixture(incision0_world)).map_err(|e| match e {
+            FixtureError::Size { field, value } => {
+                invalid(field, number_text(value), "finite and > 0, m")
+            }
+            FixtureError::Normal(n) => invalid(
+                "normal".into(),
+                format!("{n:?}"),
+                "a finite non-zero vector",
+            ),
+            other => SceneError::Fixture {
+                path: scene_path.to_owned(),
+                at: format!("fixtures[{index}] ({:?})", self.name),
+                message: other.to_string(),
+            },
+        })
+    }
+
+    /// Checks what the fields' types do not: the name, the band and the shape.
+    pub fn validate(&self, scene_path: &Path, index: usize) -> Result<(), SceneError> {
+        let field = |f: &str| format!("fixtures[{index}].{f}");
+        let plain = !self.name.is_empty()
+            && self.name.len() <= 64
+            && self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+        if !plain {
+            return Err(SceneError::Invalid {
+                path: scene_path.to_owned(),
+                field: field("name"),
+                value: format!("{:?}", self.name),
+                requirement: "a plain word of at most 64 letters, digits, `-` or `_` (it names CSV columns)",
+            });
+        }
+        if let (Role::Forbidden, Some(band)) = (self.role, self.band) {
+            return Err(SceneError::Invalid {
+                path: scene_path.to_owned(),
+                field: field("band"),
+                value: number_text(band.get()),
+                requirement: "left out for a forbidden fixture (a band is a guide's)",
+            });
+        }
+        // The shape's own checks (a half-space's normal): the pose at the origin is enough.
+        self.fixture(&Point3::origin(), scene_path, index)
+            .map(|_| ())
+    }
+
+    /// The renderer of this fixture, at the tip and about the fulcrum of `bank` the section
+    /// names.
+    pub fn build(
+        &self,
+        incision0_world: &Point3<f64>,
+        bank: &EstimatorBank,
+        scene_path: &Path,
+        index: usize,
+    ) -> Result<FixtureRenderer, SceneError> {
+        Ok(FixtureRenderer {
+            name: self.name.clone(),
+            fixture: self.fixture(incision0_world, scene_path, index)?,
+            law: ForceLaw {
+                stiffness: self.stiffness.get(),
+                damping: self.damping.get(),
+                band: match self.role {
+                    Role::Forbidden => None,
+                    Role::Guide => Some(self.band.map_or(0.0, NonNegative::get)),
+                },
+            },
+            at: RenderAt::resolve(
+                &self.tip,
+                &self.lever_fulcrum,
+                self.min_lever_arm.get(),
+                bank,
+                scene_path,
+                &format!("fixtures[{index}]"),
+            )?,
+            prev_depth: None,
+            last: WallReport {
+                true_penetration: f64::NAN,
+                estimated_penetration: None,
+                tip_force_world: Vector3::zeros(),
+                haptic_force_world: Vector3::zeros(),
+            },
+            last_contact: None,
+        })
+    }
+}
+
+/// The force of a fixture along its normal, N, for a penetration `s` (m) changing at `rate`
+/// (m/s): the law of the module docs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceLaw {
+    /// N/m.
+    pub stiffness: f64,
+    /// N·s/m.
+    pub damping: f64,
+    /// A guide's band, m (`None`: forbidden).
+    pub band: Option<f64>,
+}
+
+impl ForceLaw {
+    /// The signed force along the outward normal (positive pushes out), N.
+    pub fn magnitude(&self, s: f64, rate: f64) -> f64 {
+        let (excess, pushes) = match self.band {
+            None if s > 0.0 => (s, true),
+            Some(band) if s > band => (s - band, true),
+            Some(band) if s < -band => (s + band, false),
+            _ => return 0.0,
+        };
+        let f = self.stiffness * excess + self.damping * rate;
+        if pushes { f.max(0.0) } else { f.min(0.0) }
+    }
+}
+
+/// Renders one `[[fixtures]]` table (with the virtual wall, step 3 of
+/// [`crate::world::World::step`]): the fixture's force at the selected tip estimate, passed to
+/// the wrist through the lever about the selected fulcrum estimate.
+#[derive(Debug, Clone)]
+pub struct FixtureRenderer {
+    name: String,
+    fixture: Fixture,
+    law: ForceLaw,
+    at: RenderAt,
+    prev_depth: Option<f64>,
+    last: WallReport,
+    last_contact: Option<Contact>,
+}
+
+impl FixtureRenderer {
+    /// The fixture's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Its solid.
+    pub fn fixture(&self) -> &Fixture {
+        &self.fixture
+    }
+
+    /// Its force law.
+    pub fn law(&self) -> &ForceLaw {
+        &self.law
+    }
+
+    /// The last step's report: the penetration of the true tip (after the step) and of the
+    /// estimate, the force on the estimated tip and at the wrist.
+    pub fn report(&self) -> &WallReport {
+        &self.last
+    }
+
+    /// Where the estimated tip was with respect to the fixture on the last step (`None` before a
+    /// tip estimate exists).
+    pub fn last_contact(&self) -> Option<&Contact> {
+        self.last_contact.as_ref()
+    }
+
+    /// The fixture's force at the bank's selected tip, through the lever, for the measured wrist
+    /// `wrist_meas_world` of an instrument of `length` m; `dt` (s) for the penetration rate.
+    /// Returns the wrist force; the report's true penetration waits for
+    /// [`FixtureRenderer::finish`].
+    pub fn render(
+        &mut self,
+        bank: &EstimatorBank,
+        wrist_meas_world: &Point3<f64>,
+        length: f64,
+        dt: f64,
+    ) -> Vector3<f64> {
+        let contact = self.at.tip(bank).and_then(|t| self.fixture.contact(&t));
+        let depth = contact.map(|c| c.penetration);
+        let rate = match (depth, self.prev_depth) {
+            (Some(d), Some(p)) => (d - p) / dt,
+            _ => 0.0,
+        };
+        self.prev_depth = depth;
+        let tip_force = contact.map_or_else(Vector3::zeros, |c| {
+            c.normal_world.into_inner() * self.law.magnitude(c.penetration, rate)
+        });
+        let haptic = self
+            .at
+            .wrist_force(bank, &tip_force, wrist_meas_world, length);
+        self.last_contact = contact;
+        self.last = WallReport {
+            true_penetration: f64::NAN,
+            estimated_penetration: depth,
+            tip_force_world: tip_force,
+            haptic_force_world: haptic,
+        };
+        haptic
+    }
+
+    /// Fills in the true tip's penetration after the step (NaN for a tip that is not finite).
+    pub fn finish(&mut self, true_tip_world: &Point3<f64>) {
+        self.last.true_penetration = self
+            .fixture
+            .contact(true_tip_world)
+            .map_or(f64::NAN, |c| c.penetration);
+    }
+}
+
 /// Every edge of a closed, consistently oriented mesh is used by two triangles, once in each
 /// direction.
 fn check_closed(triangles: &[[u32; 3]]) -> Result<(), FixtureError> {
@@ -276,10 +655,6 @@ mod tests {
         Isometry3::translation(x, y, z)
     }
 
-    fn positive(v: f64) -> Positive {
-        Positive::of(v)
-    }
-
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() < 1e-12
     }
@@ -290,13 +665,8 @@ mod tests {
 
     #[test]
     fn a_ball_is_the_distance_to_its_centre_against_its_radius() {
-        let f = Fixture::new(
-            &FixtureShape::Ball {
-                radius: positive(0.05),
-            },
-            &at(0.1, 0.0, -0.1),
-        )
-        .expect("a ball");
+        let f = Fixture::new(&FixtureShape::Ball { radius: 0.05 }, &at(0.1, 0.0, -0.1))
+            .expect("a ball");
         let inside = f.contact(&Point3::new(0.13, 0.0, -0.1)).expect("finite");
         assert!(
             close(inside.penetration, 0.02) && along(&inside, [1.0, 0.0, 0.0]),
@@ -316,7 +686,7 @@ mod tests {
             UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2),
         );
         let shape = FixtureShape::Cuboid {
-            half_extents: [positive(0.1), positive(0.05), positive(0.02)],
+            half_extents: [0.1, 0.05, 0.02],
         };
         let f = Fixture::new(&shape, &pose).expect("a box");
         // 1 cm inside its top face: 1 cm deep, pushed up.
@@ -342,8 +712,8 @@ mod tests {
     #[test]
     fn a_capsule_is_a_swept_ball_along_its_z() {
         let shape = FixtureShape::Capsule {
-            half_height: positive(0.05),
-            radius: positive(0.01),
+            half_height: 0.05,
+            radius: 0.01,
         };
         let f = Fixture::new(&shape, &at(0.0, 0.0, 0.0)).expect("a capsule");
         // Beside the segment: 5 mm inside its side.
@@ -364,8 +734,8 @@ mod tests {
     #[test]
     fn a_cylinder_is_along_its_z_with_flat_caps() {
         let shape = FixtureShape::Cylinder {
-            half_height: positive(0.05),
-            radius: positive(0.02),
+            half_height: 0.05,
+            radius: 0.02,
         };
         let f = Fixture::new(&shape, &at(0.0, 0.0, -0.1)).expect("a cylinder");
         // Half the radius off the axis at mid height: the side is nearer (1 cm) than a cap (5 cm).
@@ -392,9 +762,7 @@ mod tests {
             assert!(matches!(e, Err(FixtureError::Normal(_))), "{e:?}");
         }
         let e = Fixture::new(
-            &FixtureShape::Ball {
-                radius: positive(0.01),
-            },
+            &FixtureShape::Ball { radius: 0.01 },
             &at(f64::NAN, 0.0, 0.0),
         );
         assert!(matches!(e, Err(FixtureError::Pose)));
@@ -471,13 +839,7 @@ mod tests {
         let (v, f) = icosphere(r, 3);
         let centre = at(0.0, 0.1, -0.1);
         let mesh = Fixture::closed_mesh(&v, &f, &centre).expect("a closed mesh");
-        let ball = Fixture::new(
-            &FixtureShape::Ball {
-                radius: positive(r),
-            },
-            &centre,
-        )
-        .expect("ball");
+        let ball = Fixture::new(&FixtureShape::Ball { radius: r }, &centre).expect("ball");
         // Level 3 (1280 faces): a flat face is inside the sphere by at most r − √(r² − ρ²) at
         // its centre, ρ its circumradius; ρ ≤ e/√3 for a near-equilateral face of longest edge e
         // (about 0.2 mm here).
@@ -570,10 +932,10 @@ mod tests {
             px in -0.1..0.1f64, py in -0.1..0.1f64, pz in -0.1..0.1f64,
         ) {
             let shape = match kind {
-                0 => FixtureShape::Ball { radius: positive(0.04) },
-                1 => FixtureShape::Cuboid { half_extents: [positive(0.05), positive(0.03), positive(0.02)] },
-                2 => FixtureShape::Capsule { half_height: positive(0.03), radius: positive(0.02) },
-                _ => FixtureShape::Cylinder { half_height: positive(0.03), radius: positive(0.02) },
+                0 => FixtureShape::Ball { radius: 0.04 },
+                1 => FixtureShape::Cuboid { half_extents: [0.05, 0.03, 0.02] },
+                2 => FixtureShape::Capsule { half_height: 0.03, radius: 0.02 },
+                _ => FixtureShape::Cylinder { half_height: 0.03, radius: 0.02 },
             };
             let f = Fixture::new(&shape, &at(0.01, -0.02, 0.03)).expect("a shape");
             let p = Point3::new(px, py, pz);
@@ -582,6 +944,111 @@ mod tests {
             prop_assert!((back - p).norm() < 1e-9, "{:?} {:?}", p, c);
             let again = f.contact(&c.surface_world).expect("finite");
             prop_assert!(again.penetration.abs() < 1e-9);
+        }
+    }
+
+    fn forbidden(k: f64, b: f64) -> ForceLaw {
+        ForceLaw {
+            stiffness: k,
+            damping: b,
+            band: None,
+        }
+    }
+
+    #[test]
+    fn a_forbidden_fixture_pushes_out_inside_only_and_its_damper_never_pulls() {
+        let law = forbidden(2000.0, 50.0);
+        // 2000·0.002 + 50·0.01 = 4.5 N out; nothing outside or on the surface.
+        assert!(close(law.magnitude(0.002, 0.01), 4.5));
+        assert_eq!(law.magnitude(-0.001, 1.0), 0.0);
+        assert_eq!(law.magnitude(0.0, 1.0), 0.0);
+        assert_eq!(law.magnitude(f64::NAN, 0.0), 0.0);
+        // Leaving fast: the damper cannot turn the push into a pull.
+        assert_eq!(law.magnitude(0.001, -1.0), 0.0);
+    }
+
+    #[test]
+    fn a_guide_holds_the_tip_within_its_band_from_both_sides() {
+        let law = ForceLaw {
+            stiffness: 1000.0,
+            damping: 10.0,
+            band: Some(0.001),
+        };
+        // In the band: free, whatever the rate.
+        for s in [-0.001, -0.0005, 0.0, 0.0007, 0.001] {
+            assert_eq!(law.magnitude(s, 0.3), 0.0, "s = {s}");
+        }
+        // 2 mm inside: pushed out by 1000·(0.002 − 0.001) = 1 N; 3 mm outside: pulled in by
+        // 1000·(−0.003 + 0.001) = −2 N; the damper adds, and never reverses either.
+        assert!(close(law.magnitude(0.002, 0.0), 1.0));
+        assert!(close(law.magnitude(-0.003, 0.0), -2.0));
+        assert!(close(law.magnitude(0.002, 0.05), 1.5));
+        assert_eq!(law.magnitude(0.002, -1.0), 0.0);
+        assert_eq!(law.magnitude(-0.003, 1.0), 0.0);
+    }
+
+    /// The stored energy of a fixture's spring at `p`: ½ k excess², the potential its force is
+    /// minus the gradient of.
+    fn energy(f: &Fixture, law: &ForceLaw, p: &Point3<f64>) -> f64 {
+        let s = f.contact(p).expect("finite").penetration;
+        let excess = match law.band {
+            None => s.max(0.0),
+            Some(b) if s > b => s - b,
+            Some(b) if s < -b => s + b,
+            Some(_) => 0.0,
+        };
+        0.5 * law.stiffness * excess * excess
+    }
+
+    fn force(f: &Fixture, law: &ForceLaw, p: &Point3<f64>) -> Vector3<f64> {
+        let c = f.contact(p).expect("finite");
+        c.normal_world.into_inner() * law.magnitude(c.penetration, 0.0)
+    }
+
+    proptest! {
+        /// Every fixture's spring is conservative: the work its force does along a path is the
+        /// drop of its stored energy (so over a slide that ends where it began, no energy is
+        /// made). A straight path through each primitive, integrated with 4000 midpoint steps of
+        /// length h: exact to O(h²) where the field is smooth; where the nearest face changes
+        /// (a cuboid's or cylinder's medial surface, a guide's band edge) the force jumps by
+        /// less than 2·F_max and the step there errs by at most h·2·F_max — a wrong normal or
+        /// sign errs by the whole energy instead.
+        #[test]
+        fn a_fixture_force_is_minus_the_gradient_of_its_energy(
+            ax in -0.08..0.08f64, ay in -0.08..0.08f64, az in -0.08..0.08f64,
+            bx in -0.08..0.08f64, by in -0.08..0.08f64, bz in -0.08..0.08f64,
+            which in 0usize..4, guide in proptest::bool::ANY,
+        ) {
+            let shapes = [
+                FixtureShape::Ball { radius: 0.04 },
+                FixtureShape::Cuboid { half_extents: [0.03, 0.05, 0.02] },
+                FixtureShape::Capsule { half_height: 0.03, radius: 0.02 },
+                FixtureShape::Cylinder { half_height: 0.04, radius: 0.03 },
+            ];
+            let pose = Isometry3::from_parts(
+                Translation3::new(0.01, -0.005, 0.002),
+                UnitQuaternion::from_euler_angles(0.3, -0.2, 0.7),
+            );
+            let f = Fixture::new(&shapes[which], &pose).expect("a fixture");
+            let law = ForceLaw {
+                stiffness: 2000.0,
+                damping: 0.0,
+                band: guide.then_some(0.005),
+            };
+            let (a, b) = (Point3::new(ax, ay, az), Point3::new(bx, by, bz));
+            let n = 4000;
+            let step = (b - a) / n as f64;
+            let forces: Vec<Vector3<f64>> = (0..n)
+                .map(|k| force(&f, &law, &(a + step * (k as f64 + 0.5))))
+                .collect();
+            let work: f64 = forces.iter().map(|v| v.dot(&step)).sum();
+            let f_max = forces.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            let kinks = 3.0 * step.norm() * 2.0 * f_max;
+            let drop = energy(&f, &law, &a) - energy(&f, &law, &b);
+            prop_assert!(
+                (work - drop).abs() < 1e-9 + kinks,
+                "work {work} J, energy drop {drop} J (allowed {kinks} J)"
+            );
         }
     }
 }

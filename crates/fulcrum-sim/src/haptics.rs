@@ -56,13 +56,13 @@ fn default_wall_depth() -> Positive {
 fn default_wall_normal() -> [f64; 3] {
     [0.0, 0.0, 1.0]
 }
-fn default_wall_stiffness() -> NonNegative {
+pub(crate) fn default_wall_stiffness() -> NonNegative {
     NonNegative::of(2000.0)
 }
-fn default_wall_tip() -> String {
+pub(crate) fn default_wall_tip() -> String {
     "ekf+refined".into()
 }
-fn default_min_lever() -> Positive {
+pub(crate) fn default_min_lever() -> Positive {
     Positive::of(0.02)
 }
 
@@ -178,15 +178,83 @@ pub struct WallReport {
     pub haptic_force_world: Vector3<f64>,
 }
 
+/// Where a virtual fixture is rendered: at one tip estimate of the bank, through the lever about
+/// one fulcrum estimate (the same for the plane wall and for every `[[fixtures]]` table).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderAt {
+    tip: TipSelector,
+    lever: usize,
+    min_lever_arm: f64,
+}
+
+impl RenderAt {
+    /// The tip labelled `tip` and the fulcrum labelled `lever_fulcrum` of `bank`; an unknown
+    /// label is an error naming `scene_path` and the field (`section.tip`,
+    /// `section.lever_fulcrum`).
+    pub fn resolve(
+        tip: &str,
+        lever_fulcrum: &str,
+        min_lever_arm: f64,
+        bank: &EstimatorBank,
+        scene_path: &Path,
+        section: &str,
+    ) -> Result<Self, SceneError> {
+        let unknown = |field: &str, value: &str| SceneError::Invalid {
+            path: scene_path.to_owned(),
+            field: format!("{section}.{field}"),
+            value: format!("{value:?}"),
+            requirement: "a tip label of the estimator bank (raw, filtered, or an estimator's label, e.g. ekf+refined)",
+        };
+        let tip = bank.tip_selector(tip).ok_or_else(|| unknown("tip", tip))?;
+        let lever = bank
+            .outputs()
+            .iter()
+            .position(|o| o.label == lever_fulcrum)
+            .ok_or_else(|| unknown("lever_fulcrum", lever_fulcrum))?;
+        Ok(Self {
+            tip,
+            lever,
+            min_lever_arm,
+        })
+    }
+
+    /// The tip estimate the fixture is rendered at (`None` before it exists).
+    pub fn tip(&self, bank: &EstimatorBank) -> Option<Point3<f64>> {
+        bank.tip(self.tip)
+    }
+
+    /// `tip_force_world` at the tip passed to the wrist `wrist_meas_world` of an instrument of
+    /// `length` m, through the lever about the selected fulcrum estimate (zero while there is
+    /// none, or the lever is shorter than the shortest rendered).
+    pub fn wrist_force(
+        &self,
+        bank: &EstimatorBank,
+        tip_force_world: &Vector3<f64>,
+        wrist_meas_world: &Point3<f64>,
+        length: f64,
+    ) -> Vector3<f64> {
+        bank.outputs()[self.lever]
+            .fulcrum_world
+            .and_then(|f| {
+                wrist_force_through_lever(
+                    tip_force_world,
+                    wrist_meas_world,
+                    &f,
+                    length,
+                    self.min_lever_arm,
+                )
+            })
+            .unwrap_or_else(Vector3::zeros)
+    }
+}
+
 /// Renders the virtual wall (step 3 of [`crate::world::World::step`]): the wall force at the
 /// selected tip estimate, passed to the wrist through the lever about the selected fulcrum
 /// estimate.
 #[derive(Debug, Clone)]
 pub struct WallRenderer {
     wall: VirtualWall,
-    tip: TipSelector,
-    lever: usize,
-    min_lever_arm: f64,
+    at: RenderAt,
     prev_depth: Option<f64>,
     last_haptic_force_world: Vector3<f64>,
 }
@@ -211,25 +279,16 @@ impl VirtualWallSection {
         bank: &EstimatorBank,
         scene_path: &Path,
     ) -> Result<WallRenderer, SceneError> {
-        let unknown = |field: &str, value: &str| SceneError::Invalid {
-            path: scene_path.to_owned(),
-            field: format!("virtual_wall.{field}"),
-            value: format!("{value:?}"),
-            requirement: "a tip label of the estimator bank (raw, filtered, or an estimator's label, e.g. ekf+refined)",
-        };
-        let tip = bank
-            .tip_selector(&self.tip)
-            .ok_or_else(|| unknown("tip", &self.tip))?;
-        let lever = bank
-            .outputs()
-            .iter()
-            .position(|o| o.label == self.lever_fulcrum)
-            .ok_or_else(|| unknown("lever_fulcrum", &self.lever_fulcrum))?;
         Ok(WallRenderer {
             wall: self.wall(incision0_world),
-            tip,
-            lever,
-            min_lever_arm: self.min_lever_arm.get(),
+            at: RenderAt::resolve(
+                &self.tip,
+                &self.lever_fulcrum,
+                self.min_lever_arm.get(),
+                bank,
+                scene_path,
+                "virtual_wall",
+            )?,
             prev_depth: None,
             last_haptic_force_world: Vector3::zeros(),
         })
@@ -258,25 +317,16 @@ impl WallRenderer {
         length: f64,
         dt: f64,
     ) -> WallReport {
-        let depth = bank.tip(self.tip).map(|t| self.wall.penetration(&t));
+        let depth = self.at.tip(bank).map(|t| self.wall.penetration(&t));
         let rate = match (depth, self.prev_depth) {
             (Some(d), Some(p)) => (d - p) / dt,
             _ => 0.0,
         };
         self.prev_depth = depth;
         let tip_force = depth.map_or_else(Vector3::zeros, |d| self.wall.tip_force(d, rate));
-        let haptic = bank.outputs()[self.lever]
-            .fulcrum_world
-            .and_then(|f| {
-                wrist_force_through_lever(
-                    &tip_force,
-                    wrist_meas_world,
-                    &f,
-                    length,
-                    self.min_lever_arm,
-                )
-            })
-            .unwrap_or_else(Vector3::zeros);
+        let haptic = self
+            .at
+            .wrist_force(bank, &tip_force, wrist_meas_world, length);
         self.last_haptic_force_world = haptic;
         WallReport {
             true_penetration: f64::NAN,

@@ -1,6 +1,6 @@
 //! Scene files (`scenes/*.toml`): the robot and the roles of its joints, the start pose, the
 //! incision and how it moves, the body wall, the sensors, the controller and its scripted wrist
-//! target, the haptic virtual wall, the comanipulating hand, the estimators, duration and seed. Unknown keys are rejected; every value is checked
+//! target, the haptic virtual wall and fixtures, the comanipulating hand, the estimators, duration and seed. Unknown keys are rejected; every value is checked
 //! before anything runs, and an error names the file, the field and the value.
 
 pub use crate::agent::{AgentSection, LiveSection, ReplaySection, ScriptedSection};
@@ -9,6 +9,7 @@ pub use crate::controller::ControllerSection;
 pub use crate::error::{Fields, SceneError, number_text};
 use crate::estimators::EstimatorsConfig;
 pub use crate::expect::Expectation;
+pub use crate::fixtures::{FixtureSection, FixtureShape, Origin, Role};
 pub use crate::haptics::VirtualWallSection;
 use crate::motion::IncisionMotion;
 use crate::range::{FieldError, OutOfRange, TomlError, located};
@@ -62,6 +63,9 @@ pub struct Scene {
     /// The haptic virtual wall the robot renders at an estimated tip (default: none).
     #[serde(default)]
     pub virtual_wall: Option<VirtualWallSection>,
+    /// Virtual fixtures of any shape, rendered like the wall (`[[fixtures]]`; default: none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub fixtures: Vec<FixtureSection>,
     /// The hand comanipulating the instrument (default: none; the robot follows
     /// `controller.target` alone).
     #[serde(default)]
@@ -327,6 +331,24 @@ impl Scene {
         if let Some(w) = &self.virtual_wall {
             w.validate(&fields)?;
         }
+        if self.fixtures.len() > crate::fixtures::MAX_FIXTURES {
+            return Err(fields.invalid(
+                "fixtures",
+                format!("{} tables", self.fixtures.len()),
+                "at most 16 tables",
+            ));
+        }
+        let mut names = BTreeMap::new();
+        for (k, f) in self.fixtures.iter().enumerate() {
+            f.validate(path, k)?;
+            if let Some(first) = names.insert(f.name.as_str(), k) {
+                return Err(fields.invalid(
+                    &format!("fixtures[{k}].name"),
+                    format!("{:?} (as fixtures[{first}])", f.name),
+                    "unique among the fixtures",
+                ));
+            }
+        }
         if let Some(agent) = &self.agent {
             if matches!(agent, AgentSection::Scripted(_)) && self.virtual_wall.is_none() {
                 return Err(fields.invalid(
@@ -368,6 +390,7 @@ impl Scene {
         let offer = crate::expect::Offer {
             fulcrum_labels: bank.fulcrum_labels().map(String::from).collect(),
             tip_labels: bank.tip_labels().map(String::from).collect(),
+            fixture_names: self.fixtures.iter().map(|f| f.name.clone()).collect(),
             virtual_wall: self.virtual_wall.is_some(),
             hand: self.agent.is_some(),
             target: self.controller.target.is_some(),

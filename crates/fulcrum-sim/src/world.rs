@@ -9,6 +9,7 @@ use crate::agent::{HandError, StopReason};
 use crate::arm::{Arm, ArmPose};
 use crate::body_wall::{BodyWall, BodyWallWrench, ImplicitLateral, ShaftState};
 use crate::controller::{Command, WristController};
+use crate::fixtures::FixtureRenderer;
 pub use crate::haptics::WallReport;
 use crate::haptics::{VirtualWall, WallRenderer};
 use crate::motion::IncisionMotion;
@@ -180,6 +181,8 @@ pub struct World {
     controller: WristController,
     /// `[virtual_wall]`.
     wall: Option<WallRenderer>,
+    /// `[[fixtures]]`, in file order.
+    fixtures: Vec<FixtureRenderer>,
     /// `[agent]`.
     hand: Option<Box<dyn HandAgent>>,
     /// `[sensors]`.
@@ -451,6 +454,12 @@ impl World {
             Some(section) => Some(section.build(&incision0, &bank, scene_path)?),
             None => None,
         };
+        let fixtures = scene
+            .fixtures
+            .iter()
+            .enumerate()
+            .map(|(k, f)| f.build(&incision0, &bank, scene_path, k))
+            .collect::<Result<Vec<_>, _>>()?;
         let hand = match (hand, &scene.agent) {
             (Some(given), _) => Some(given),
             (None, Some(agent)) => Some(agent.build(&HandContext {
@@ -486,6 +495,7 @@ impl World {
             incision: scene.incision.motion.clone(),
             controller,
             wall,
+            fixtures,
             hand,
             truth,
             sensors: scene.sensors.build(),
@@ -689,6 +699,9 @@ impl World {
         if let (Some(w), Some(renderer)) = (wall.as_mut(), self.wall.as_ref()) {
             renderer.finish(w, &self.truth.tip_world);
         }
+        for f in &mut self.fixtures {
+            f.finish(&self.truth.tip_world);
+        }
         let report = StepReport {
             step: self.step,
             t: t1,
@@ -729,16 +742,14 @@ impl World {
     fn hand_acts(&mut self, t0: f64) -> Option<HandReport> {
         self.hand.as_ref()?;
         let v = self.handle_velocity_world();
+        let haptic_force_world = self.last_haptic_force_world();
         let agent = self.hand.as_mut()?;
         let action: HandAction = agent.act(&Perception {
             t: t0,
             handle_world: self.truth.wrist_world,
             handle_velocity_world: v,
             incision_world: self.incision.position_world(t0),
-            haptic_force_world: self
-                .wall
-                .as_ref()
-                .map_or_else(Vector3::zeros, WallRenderer::last_haptic_force_world),
+            haptic_force_world,
             tip_world: self.truth.tip_world,
         });
         Some(HandReport {
@@ -765,6 +776,9 @@ impl World {
         });
         if let Some(w) = &wall {
             force += w.haptic_force_world;
+        }
+        for f in &mut self.fixtures {
+            force += f.render(&self.bank, &wrist_meas, self.arm.instrument_length, self.dt);
         }
         let command = self.controller.torques(&self.arm, &self.pose_meas, &force);
         (command, target, wall)
@@ -866,6 +880,23 @@ impl World {
     /// The virtual wall, if the scene has one.
     pub fn virtual_wall(&self) -> Option<&VirtualWall> {
         self.wall.as_ref().map(WallRenderer::wall)
+    }
+
+    /// The `[[fixtures]]`, in file order, each with its last step's report.
+    pub fn fixtures(&self) -> &[FixtureRenderer] {
+        &self.fixtures
+    }
+
+    /// The force the actuated joints rendered at the wrist on the last step for the virtual
+    /// wall and every fixture (what a hand holding the handle feels), N.
+    pub fn last_haptic_force_world(&self) -> Vector3<f64> {
+        let wall = self
+            .wall
+            .as_ref()
+            .map_or_else(Vector3::zeros, WallRenderer::last_haptic_force_world);
+        self.fixtures
+            .iter()
+            .fold(wall, |sum, f| sum + f.report().haptic_force_world)
     }
 
     /// What the live hand's stream delivered, for scenes with a live hand.

@@ -163,7 +163,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         }
     );
     outln!(
-        "{:>26} {:>16} {:>10} {:>10} {:>10}",
+        "{:>29} {:>16} {:>10} {:>10} {:>10}",
         "quantity",
         "estimator",
         "mean",
@@ -173,7 +173,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     for r in &summary.rows {
         let scale = if r.quantity.ends_with("_m") { 1e3 } else { 1.0 };
         outln!(
-            "{:>26} {:>16} {:>10.3} {:>10.3} {:>10.3}",
+            "{:>29} {:>16} {:>10.3} {:>10.3} {:>10.3}",
             r.quantity.trim_end_matches("_m").trim_end_matches("_n"),
             r.estimator,
             r.mean * scale,

@@ -1,0 +1,210 @@
+//! `[[fixtures]]` in the loop: a half-space fixture renders as the paper's wall, a rendered fixture
+//! gains no more energy than a sampled spring must, and bad tables are named.
+
+use fulcrum_sim::range::NonNegative;
+use fulcrum_sim::scene::{FixtureSection, FixtureShape, Origin, Role, Scene};
+use fulcrum_sim::world::World;
+use std::path::PathBuf;
+
+fn scene_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenes")
+        .join(name)
+}
+
+fn half_space_below_the_incision(depth: f64) -> FixtureSection {
+    FixtureSection {
+        name: "floor".into(),
+        shape: FixtureShape::HalfSpace {
+            normal: [0.0, 0.0, 1.0],
+        },
+        position: [0.0, 0.0, -depth],
+        rpy_deg: [0.0; 3],
+        relative_to: Origin::Incision,
+        role: Role::Forbidden,
+        band: None,
+        stiffness: NonNegative::of(2000.0),
+        damping: NonNegative::of(0.0),
+        tip: "ekf+refined".into(),
+        lever_fulcrum: "ekf+refined".into(),
+        min_lever_arm: fulcrum_sim::range::Positive::of(0.02),
+    }
+}
+
+#[test]
+fn a_half_space_fixture_renders_as_the_virtual_wall() {
+    // The paper's wall task twice: the wall rendered by [virtual_wall], and by a half-space
+    // fixture on the same plane (the wall kept at zero stiffness: the hand's gesture still
+    // slides over it). parry's projection on the plane and the wall's dot product agree to an
+    // ulp, so 6 s of the loop (the warm-up and the start of the slide) stay within 1e-9 m.
+    let path = scene_path("haptic-rigid.toml");
+    let wall = Scene::load(&path).expect("loads");
+    let mut fixture = wall.clone();
+    fixture.virtual_wall.as_mut().expect("a wall").stiffness = NonNegative::of(0.0);
+    fixture.fixtures = vec![half_space_below_the_incision(0.075)];
+    let mut a = World::new(&wall, &path).expect("world");
+    let mut b = World::new(&fixture, &path).expect("world");
+    let mut touched = 0;
+    for _ in 0..6000 {
+        let (ra, rb) = (a.step(), b.step());
+        let w = ra.wall.expect("a wall report");
+        let f = b.fixtures()[0].report();
+        assert!(
+            (ra.truth.tip_world - rb.truth.tip_world).norm() < 1e-9,
+            "t = {}: tips {} and {}",
+            ra.t,
+            ra.truth.tip_world,
+            rb.truth.tip_world
+        );
+        assert!((w.true_penetration - f.true_penetration).abs() < 1e-9);
+        assert!((w.haptic_force_world - f.haptic_force_world).norm() < 1e-6);
+        touched += usize::from(w.haptic_force_world.norm() > 0.0);
+    }
+    assert!(touched > 1000, "the wall acted on {touched} steps only");
+}
+
+#[test]
+fn a_rendered_fixture_gains_no_more_energy_than_a_sampled_spring_must() {
+    // A spring rendered from samples held for a period T makes energy: about (k T / 2) ∫ ṡ² dt
+    // over a passage (Colgate & Schenkel's sampled wall), which a physical damper b > K T / 2
+    // must take out. Over the subject's slide across haptic-organs.toml's organ and vessel, the
+    // work each fixture's rendered wrist force does on the true wrist is measured against that
+    // estimate (from the rendered estimate's penetration rate; measured ratio 0.8 and 1.2, the
+    // plane wall 0.7: bound 2) and against what the controller's 5 N·s/m wrist damping
+    // dissipates (0.4 J against 0.3 mJ: bound 1 %).
+    let path = scene_path("haptic-organs.toml");
+    let scene = Scene::load(&path).expect("loads");
+    let mut world = World::new(&scene, &path).expect("world");
+    let (dt, damping) = (world.dt(), scene.controller.damping.get());
+    let n = world.fixtures().len();
+    let mut work = vec![0.0; n];
+    let mut sampled = vec![0.0; n];
+    let mut previous = vec![None::<f64>; n];
+    let mut dissipated = 0.0;
+    let mut wrist = world.step().truth.wrist_world;
+    loop {
+        let r = world.step();
+        let moved = r.truth.wrist_world - wrist;
+        wrist = r.truth.wrist_world;
+        dissipated += damping * moved.norm_squared() / dt;
+        for (k, f) in world.fixtures().iter().enumerate() {
+            let report = f.report();
+            work[k] += report.haptic_force_world.dot(&moved);
+            let s = report.estimated_penetration;
+            if let (Some(s), Some(p)) = (s, previous[k])
+                && s.max(p) > 0.0
+            {
+                let rate = (s - p) / dt;
+                sampled[k] += f.law().stiffness * dt / 2.0 * rate * rate * dt;
+            }
+            previous[k] = s;
+        }
+        if r.hand.and_then(|h| h.stop).is_some() || r.step as f64 * dt >= scene.duration.get() {
+            break;
+        }
+    }
+    for (k, f) in world.fixtures().iter().enumerate() {
+        assert!(sampled[k] > 0.0, "{}: the tip never entered it", f.name());
+        assert!(
+            work[k] <= 2.0 * sampled[k],
+            "{}: the rendering did {} J of work, a sampled spring {} J",
+            f.name(),
+            work[k],
+            sampled[k]
+        );
+        assert!(
+            work[k] <= 0.01 * dissipated,
+            "{}: {} J made against {} J dissipated",
+            f.name(),
+            work[k],
+            dissipated
+        );
+    }
+}
+
+#[test]
+fn bad_fixture_tables_are_named_with_their_field() {
+    let path = scene_path("haptic-organs.toml");
+    let scene = Scene::load(&path).expect("loads");
+    let error = |change: &dyn Fn(&mut Scene)| {
+        let mut s = scene.clone();
+        change(&mut s);
+        World::new(&s, &path).err().expect("refused").to_string()
+    };
+    let e = error(&|s| s.fixtures[1].name = "organ".into());
+    assert!(
+        e.contains("fixtures[1].name") && e.contains("fixtures[0]"),
+        "{e}"
+    );
+    let e = error(&|s| s.fixtures[0].name = "liver/left".into());
+    assert!(
+        e.contains("fixtures[0].name") && e.contains("liver/left"),
+        "{e}"
+    );
+    let e = error(&|s| s.fixtures[0].band = Some(NonNegative::of(0.001)));
+    assert!(e.contains("fixtures[0].band") && e.contains("guide"), "{e}");
+    let e = error(&|s| s.fixtures[1].tip = "kalman".into());
+    assert!(e.contains("fixtures[1].tip") && e.contains("kalman"), "{e}");
+    let e = error(&|s| s.fixtures[0].lever_fulcrum = "raw".into());
+    assert!(e.contains("fixtures[0].lever_fulcrum"), "{e}");
+    let e = error(&|s| {
+        s.fixtures[0].shape = FixtureShape::HalfSpace {
+            normal: [0.0, 0.0, 0.0],
+        }
+    });
+    assert!(e.contains("fixtures[0].shape.normal"), "{e}");
+    let e = error(&|s| s.fixtures[0].shape = FixtureShape::Ball { radius: -0.03 });
+    assert!(e.contains("fixtures[0].shape.radius = -0.03"), "{e}");
+    let e = error(&|s| {
+        s.fixtures[1].shape = FixtureShape::Cuboid {
+            half_extents: [0.01, f64::NAN, 0.01],
+        }
+    });
+    assert!(e.contains("fixtures[1].shape.half_extents[1]"), "{e}");
+    let e = error(&|s| {
+        let one = s.fixtures[0].clone();
+        s.fixtures = (0..17)
+            .map(|k| FixtureSection {
+                name: format!("f{k}"),
+                ..one.clone()
+            })
+            .collect();
+    });
+    assert!(e.contains("fixtures") && e.contains("17"), "{e}");
+    let e = error(&|s| s.fixtures[0].position = [1e300, 0.0, 0.0]);
+    assert!(e.contains("fixtures") && e.contains("position"), "{e}");
+}
+
+#[test]
+fn fixture_tables_parse_with_their_defaults_and_refuse_unknown_keys() {
+    let path = scene_path("haptic-organs.toml");
+    let text = std::fs::read_to_string(&path).expect("reads");
+    let scene = Scene::parse(&text, &path).expect("parses");
+    assert_eq!(scene.fixtures.len(), 2);
+    let vessel = &scene.fixtures[1];
+    assert_eq!(vessel.role, Role::Forbidden);
+    assert_eq!(vessel.relative_to, Origin::Incision);
+    assert_eq!(vessel.tip, "ekf+refined");
+    let wrong = text.replace(
+        "shape = { kind = \"ball\", radius = 0.03 }",
+        "shape = { kind = \"ball\", radius = 0.03, height = 1.0 }",
+    );
+    let e = Scene::parse(&wrong, &path)
+        .err()
+        .expect("unknown key")
+        .to_string();
+    assert!(e.contains("height"), "{e}");
+    let wrong = text.replace("kind = \"ball\"", "kind = \"torus\"");
+    let e = Scene::parse(&wrong, &path)
+        .err()
+        .expect("unknown kind")
+        .to_string();
+    assert!(e.contains("torus"), "{e}");
+    let wrong = text.replace("rpy_deg = [0.0, 90.0, 0.0]", "rpy_deg = [0.0, nan, 0.0]");
+    let e = Scene::parse(&wrong, &path)
+        .and_then(|s| s.validate(&path))
+        .err()
+        .expect("a NaN angle")
+        .to_string();
+    assert!(e.contains("rpy_deg"), "{e}");
+}
