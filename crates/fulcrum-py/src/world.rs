@@ -9,7 +9,7 @@ use fulcrum_experiments::writers::Column;
 use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
 use fulcrum_sim::run::{Flow, Observer, RunOutcome, Runner, StopCause};
 use fulcrum_sim::scene::Scene;
-use fulcrum_sim::world::{StepInput, StepReport, World};
+use fulcrum_sim::world::{StepInput, StepReport, WallReport, World};
 use nalgebra::Point3;
 use numpy::PyArray1;
 use pyo3::exceptions::PyRuntimeError;
@@ -37,6 +37,8 @@ pub(crate) struct WorldState {
     /// Labels of the fulcrum outputs and of the tips, in the bank's order.
     pub fulcrum_labels: Arc<[String]>,
     pub tip_labels: Arc<[String]>,
+    /// Names of the `[[fixtures]]`, in file order.
+    pub fixture_names: Arc<[String]>,
     /// Why the last `run()` ended before its duration (`None`: it ran it, or none ran yet).
     pub stop: Option<String>,
 }
@@ -67,6 +69,11 @@ impl WorldState {
         let bank = world.estimators();
         let fulcrum_labels = bank.fulcrum_labels().map(String::from).collect();
         let tip_labels = bank.tip_labels().map(String::from).collect();
+        let fixture_names = world
+            .fixtures()
+            .iter()
+            .map(|f| f.name().to_owned())
+            .collect();
         Ok(Self {
             world,
             scene,
@@ -77,6 +84,7 @@ impl WorldState {
             errors,
             fulcrum_labels,
             tip_labels,
+            fixture_names,
             stop: None,
         })
     }
@@ -163,6 +171,9 @@ pub struct PyStepReport {
     tips: Vec<Option<Point3<f64>>>,
     fulcrum_labels: Arc<[String]>,
     tip_labels: Arc<[String]>,
+    /// Each `[[fixtures]]` table's report, in file order (named by `fixture_names`).
+    fixtures: Vec<WallReport>,
+    fixture_names: Arc<[String]>,
 }
 
 impl PyStepReport {
@@ -174,6 +185,8 @@ impl PyStepReport {
             tips: bank.tips().map(|(_, t)| t).collect(),
             fulcrum_labels: state.fulcrum_labels.clone(),
             tip_labels: state.tip_labels.clone(),
+            fixtures: state.world.fixtures().iter().map(|f| *f.report()).collect(),
+            fixture_names: state.fixture_names.clone(),
         }
     }
 }
@@ -289,6 +302,36 @@ impl PyStepReport {
             .wall
             .as_ref()
             .map(|w| array3(py, w.haptic_force_world.as_slice()))
+    }
+    /// Each fixture's true-tip penetration by name, m (positive inside; `{}` without fixtures).
+    #[getter]
+    fn fixture_penetration_true<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (name, r) in self.fixture_names.iter().zip(&self.fixtures) {
+            d.set_item(name, r.true_penetration)?;
+        }
+        Ok(d)
+    }
+    /// Each fixture's penetration of the tip estimate it is rendered at, m (None before one).
+    #[getter]
+    fn fixture_penetration_estimated<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (name, r) in self.fixture_names.iter().zip(&self.fixtures) {
+            d.set_item(name, r.estimated_penetration)?;
+        }
+        Ok(d)
+    }
+    /// Each fixture's force rendered at the handle, N.
+    #[getter]
+    fn fixture_haptic_force<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (name, r) in self.fixture_names.iter().zip(&self.fixtures) {
+            d.set_item(name, array3(py, r.haptic_force_world.as_slice()))?;
+        }
+        Ok(d)
     }
     /// Every fulcrum estimate by label (`ekf`, `dong20+refined`, …), m; None before the first.
     #[getter]

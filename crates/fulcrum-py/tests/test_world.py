@@ -10,7 +10,7 @@ import fulcrum
 from conftest import SCENES, read_csv, run_cli, same_bits
 
 
-@pytest.mark.parametrize("scene_name", ["circle", "haptic-wall"])
+@pytest.mark.parametrize("scene_name", ["circle", "haptic-wall", "haptic-organs"])
 def test_run_equals_the_cli_csv_bit_for_bit(tmp_path, fulcrum_bin, scene_name):
     path = SCENES / f"{scene_name}.toml"
     seconds = "1.5"
@@ -205,3 +205,36 @@ def test_run_says_why_it_ended_early():
     circle = fulcrum.World(fulcrum.Scene.load(SCENES / "circle.toml"))
     circle.run(0.1)
     assert circle.stop is None
+
+
+def test_fixtures_are_reached_by_scene_set_and_reported_per_step():
+    # haptic-organs.toml's organ (a 3 cm ball bulging 5 mm above the wall on the slide's path).
+    scene = fulcrum.Scene.load(SCENES / "haptic-organs.toml")
+    assert scene.get("fixtures.0.name") == "organ"
+    assert scene.get("fixtures.0.shape.radius") == 0.03
+    scene.set("fixtures.0.shape.radius", 0.031)
+    scene.set("fixtures.1.stiffness", 500)
+    assert scene.get("fixtures.1.stiffness") == 500.0
+    with pytest.raises(fulcrum.SceneError) as e:
+        scene.set("fixtures.0.shape.radius", -1.0)
+    assert e.value.field == "fixtures[0].shape.radius", str(e.value)
+    with pytest.raises(fulcrum.SceneError) as e:
+        scene.set("fixtures.1.name", "organ")
+    assert e.value.field == "fixtures[1].name", str(e.value)
+    world = fulcrum.World(scene)
+    r = world.step()
+    assert set(r.fixture_penetration_true) == {"organ", "vessel"}
+    # At the start the tip is 5 cm above the wall: outside the organ by the distance from the
+    # ball's surface (its centre 12 cm along y and 10 cm down, radius 3.1 cm).
+    tip = np.asarray(r.true_tip)
+    centre = np.array([0.0, 0.12, -0.1])
+    assert r.fixture_penetration_true["organ"] == pytest.approx(
+        0.031 - np.linalg.norm(tip - centre), abs=1e-12
+    )
+    assert r.fixture_penetration_estimated["organ"] is None  # no tip estimate yet
+    assert np.all(r.fixture_haptic_force["vessel"] == 0.0)
+    cols = world.run(20.0)
+    assert max(cols["fixture_organ_penetration_true"]) > 0.0, "the slide reached the organ"
+    assert np.any(np.asarray(cols["fixture_organ_haptic_force_z"]) != 0.0)
+    plain = fulcrum.World(fulcrum.Scene.load(SCENES / "haptic-wall.toml")).step()
+    assert plain.fixture_penetration_true == {}

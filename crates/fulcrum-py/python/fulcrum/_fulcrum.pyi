@@ -107,6 +107,9 @@ class StepReport:
     wall_penetration_true: float | None
     wall_penetration_estimated: float | None
     haptic_force: Vec3 | None
+    fixture_penetration_true: dict[str, float]
+    fixture_penetration_estimated: dict[str, float | None]
+    fixture_haptic_force: dict[str, Vec3]
     fulcrum: dict[str, Vec3 | None]
     tips: dict[str, Vec3 | None]
 
