@@ -80,6 +80,11 @@ pub struct BenchOptions {
     pub scene_seconds: f64,
     /// Folder for the recording runs' files (deleted afterwards).
     pub scratch: PathBuf,
+    /// The fixtures' scene, timed against `wall_scene` and holding the mesh whose query is
+    /// timed (default: `scenes/haptic-organs.toml`).
+    pub fixture_scene: PathBuf,
+    /// The same task with the wall alone (default: `scenes/haptic-rigid.toml`).
+    pub wall_scene: PathBuf,
 }
 
 impl Default for BenchOptions {
@@ -89,6 +94,8 @@ impl Default for BenchOptions {
             scene: PathBuf::from("scenes/circle.toml"),
             scene_seconds: 10.0,
             scratch: std::env::temp_dir().join(format!("fulcrum-bench-{}", std::process::id())),
+            fixture_scene: PathBuf::from("scenes/haptic-organs.toml"),
+            wall_scene: PathBuf::from("scenes/haptic-rigid.toml"),
         }
     }
 }
@@ -254,6 +261,8 @@ pub fn run_bench(
             })
             .collect()
     };
+    out.extend(fixtures(o, &mut stage)?);
+
     stage("real-time factor, headless");
     out.push(Timing::of("real-time factor, headless", "×", rtf(None)?).at_least(125.0));
     stage("real-time factor, recording");
@@ -310,6 +319,130 @@ fn ran_to_the_end(outcome: &fulcrum_sim::run::RunOutcome) -> Result<(), Experime
         ));
     }
     Ok(())
+}
+
+/// The fixtures' cost: one query of the largest mesh of the fixtures' scene (a tip sliding
+/// over it, near its surface: the 1 kHz loop's case), and the step of the whole haptic trial
+/// with the scene's fixtures against the same trial with the wall alone.
+fn fixtures(
+    o: &BenchOptions,
+    stage: &mut impl FnMut(&str),
+) -> Result<Vec<Timing>, ExperimentError> {
+    let load = |path: &Path| -> Result<Scene, ExperimentError> {
+        Scene::load(path).map_err(|e| ExperimentError::Scene(e.into()))
+    };
+    let scene = load(&o.fixture_scene)?;
+    let mut out = Vec::new();
+    if let Some(mesh) = scene
+        .fixtures
+        .iter()
+        .filter_map(|f| f.mesh.as_deref())
+        .max_by_key(|m| m.triangle_count())
+    {
+        let triangles = mesh.triangle_count();
+        let name = format!("fixture query, {triangles}-triangle mesh");
+        stage(&name);
+        let fixture = fulcrum_sim::fixtures::Fixture::from_mesh(mesh, &Default::default())
+            .map_err(|e| ExperimentError::param("--fixture-scene", e.to_string(), "a mesh"))?;
+        // 1 000 points on a lissajous over the mesh's box, from 1 cm inside to 1 cm outside
+        // its surface along the ray from its centre (the tip's path over an organ).
+        let (lo, hi) = mesh.bounds();
+        let centre = nalgebra::center(&lo, &hi);
+        let points: Vec<Point3<f64>> = (0..1000)
+            .map(|k| {
+                let t = k as f64 * 1e-3 * std::f64::consts::TAU;
+                let d =
+                    nalgebra::Vector3::new(t.cos(), (2.0 * t).sin(), 0.6 + 0.3 * (3.0 * t).sin());
+                let on = fixture
+                    .contact(&(centre + d.normalize().component_mul(&(hi - lo)) * 2.0))
+                    .map_or(centre, |c| c.surface_world);
+                on + (on - centre).normalize() * 0.01 * (5.0 * t).sin()
+            })
+            .collect();
+        let mut k = 0;
+        let v = per_call(o.rounds, 200_000, || {
+            k = (k + 1) % points.len();
+            black_box(fixture.contact(black_box(&points[k])));
+        });
+        out.push(Timing::of(
+            &format!("{name}, ±1 cm, cold"),
+            "µs",
+            v.iter().map(|s| s * 1e6).collect(),
+        ));
+        // As the loop queries it: the true tip's path over the trial (the subject's warm-up,
+        // then the slide across it), each query near the last one's nearest point.
+        let index = scene
+            .fixtures
+            .iter()
+            .position(|f| {
+                f.mesh
+                    .as_ref()
+                    .is_some_and(|m| m.triangle_count() == triangles)
+            })
+            .unwrap_or_default();
+        let mut world = World::new(&scene, &o.fixture_scene).map_err(ExperimentError::Scene)?;
+        let mut path = Vec::new();
+        loop {
+            let r = world.step();
+            path.push(r.truth.tip_world);
+            if r.hand.is_some_and(|h| h.stop.is_some())
+                || path.len() as f64 * world.dt() >= scene.duration.get()
+            {
+                break;
+            }
+        }
+        let placed = world.fixtures()[index].fixture().clone();
+        let (mut k, mut near) = (0, None);
+        let v = per_call(o.rounds, path.len().max(200_000), || {
+            k = (k + 1) % path.len();
+            let c = placed.contact_near(black_box(&path[k]), near.as_ref());
+            near = c.map(|c| c.surface_world);
+        });
+        out.push(
+            Timing::of(
+                &format!("{name}, the tip's path"),
+                "µs",
+                v.iter().map(|s| s * 1e6).collect(),
+            )
+            .at_most(1.0),
+        );
+    }
+    // Each round runs the whole trial of each scene (to its hand's stop), in turn.
+    let wall = load(&o.wall_scene)?;
+    stage("physics step, fixtures against the wall alone");
+    let trial = |scene: &Scene, path: &Path| -> Result<f64, ExperimentError> {
+        let mut world = World::new(scene, path).map_err(ExperimentError::Scene)?;
+        let none: &mut [&mut dyn Observer<ExperimentError>] = &mut [];
+        let outcome = Runner::for_duration(&world, scene.duration.get()).run(&mut world, none)?;
+        crate::error::check_diverged("the benchmark scene", &outcome, world.dt())?;
+        Ok(outcome.wall_clock / outcome.steps.max(1) as f64 * 1e6)
+    };
+    let (mut with, mut without) = (Vec::new(), Vec::new());
+    for _ in 0..o.rounds {
+        with.push(trial(&scene, &o.fixture_scene)?);
+        without.push(trial(&wall, &o.wall_scene)?);
+    }
+    let ratio: Vec<f64> = with.iter().zip(&without).map(|(a, b)| a / b).collect();
+    let label = |s: &Scene, p: &Path| s.name_or(p);
+    out.push(Timing::of(
+        &format!(
+            "physics step, {} ({} fixtures)",
+            label(&scene, &o.fixture_scene),
+            scene.fixtures.len()
+        ),
+        "µs",
+        with,
+    ));
+    out.push(Timing::of(
+        &format!(
+            "physics step, {} (the wall alone)",
+            label(&wall, &o.wall_scene)
+        ),
+        "µs",
+        without,
+    ));
+    out.push(Timing::of("  fixtures' step / the wall's step", "×", ratio).at_most(1.2));
+    Ok(out)
 }
 
 /// The step's time stage by stage ([`fulcrum_sim::stages`]): rounds of 20 000 steps with the

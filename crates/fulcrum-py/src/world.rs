@@ -314,10 +314,7 @@ impl PyStepReport {
     }
     /// Each fixture's penetration of the tip estimate it is rendered at, m (None before one).
     #[getter]
-    fn fixture_penetration_estimated<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    fn fixture_penetration_estimated<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         for (name, r) in self.fixture_names.iter().zip(&self.fixtures) {
             d.set_item(name, r.estimated_penetration)?;

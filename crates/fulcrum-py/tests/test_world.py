@@ -223,7 +223,7 @@ def test_fixtures_are_reached_by_scene_set_and_reported_per_step():
     assert e.value.field == "fixtures[1].name", str(e.value)
     world = fulcrum.World(scene)
     r = world.step()
-    assert set(r.fixture_penetration_true) == {"organ", "vessel"}
+    assert set(r.fixture_penetration_true) == {"organ", "vessel", "liver"}
     # At the start the tip is 5 cm above the wall: outside the organ by the distance from the
     # ball's surface (its centre 12 cm along y and 10 cm down, radius 3.1 cm).
     tip = np.asarray(r.true_tip)

@@ -25,9 +25,22 @@ use crate::range::{NonNegative, Positive};
 use fulcrum_estimation::EstimatorBank;
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use parry3d_f64::math::{Pose, Rot3, Vector};
+use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{SharedShape, TriMeshFlags};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// Vertices (m) and triangles (indices into them, counter-clockwise seen from outside).
+pub type TriangleMesh = (Vec<Point3<f64>>, Vec<[u32; 3]>);
+
+/// The most triangles of a mesh file.
+pub const MAX_TRIANGLES: usize = 1_000_000;
+/// The largest mesh file read, bytes (an ASCII STL of a million triangles is about 250 MB).
+pub const MAX_MESH_BYTES: u64 = 300_000_000;
+
+fn unit_scale() -> f64 {
+    1.0
+}
 
 /// A fixture's shape, in its own frame (m).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,6 +75,23 @@ pub enum FixtureShape {
         /// m.
         radius: f64,
     },
+    /// A closed, consistently oriented triangle mesh from a file (`.stl`, binary or ASCII, or
+    /// `.obj`), relative to the scene file: signed inside and outside.
+    Trimesh {
+        /// The mesh file, relative to the scene file.
+        file: PathBuf,
+        /// The file's unit in metres (default: 1; 0.001 for a file in millimetres).
+        #[serde(default = "unit_scale")]
+        scale: f64,
+    },
+    /// The convex hull of a mesh file's vertices (any mesh: open, or not oriented).
+    ConvexMesh {
+        /// The mesh file, relative to the scene file.
+        file: PathBuf,
+        /// The file's unit in metres (default: 1).
+        #[serde(default = "unit_scale")]
+        scale: f64,
+    },
 }
 
 impl FixtureShape {
@@ -86,6 +116,9 @@ impl FixtureShape {
                 ("half_height".into(), *half_height),
                 ("radius".into(), *radius),
             ],
+            Self::Trimesh { scale, .. } | Self::ConvexMesh { scale, .. } => {
+                vec![("scale".into(), *scale)]
+            }
         };
         match sizes
             .into_iter()
@@ -170,19 +203,7 @@ impl Fixture {
         shape: &FixtureShape,
         world_from_fixture: &Isometry3<f64>,
     ) -> Result<Self, FixtureError> {
-        let finite = world_from_fixture
-            .translation
-            .vector
-            .iter()
-            .all(|v| v.is_finite())
-            && world_from_fixture
-                .rotation
-                .coords
-                .iter()
-                .all(|v| v.is_finite());
-        if !finite {
-            return Err(FixtureError::Pose);
-        }
+        check_pose(world_from_fixture)?;
         shape.check_sizes()?;
         let mut world_from_shape = *world_from_fixture;
         let shape = match shape {
@@ -211,10 +232,28 @@ impl Fixture {
                 );
                 SharedShape::cylinder(*half_height, *radius)
             }
+            FixtureShape::Trimesh { file, .. } | FixtureShape::ConvexMesh { file, .. } => {
+                return Err(FixtureError::Mesh(format!(
+                    "{} is a mesh file: read it with MeshSolid::read (a scene does, in Scene::resolve_files) and place it with Fixture::from_mesh",
+                    file.display()
+                )));
+            }
         };
         Ok(Self {
             shape,
             world_from_shape: pose(&world_from_shape),
+        })
+    }
+
+    /// `mesh` at `world_from_fixture` (its BVH shared, not built again).
+    pub fn from_mesh(
+        mesh: &MeshSolid,
+        world_from_fixture: &Isometry3<f64>,
+    ) -> Result<Self, FixtureError> {
+        check_pose(world_from_fixture)?;
+        Ok(Self {
+            shape: mesh.shape.clone(),
+            world_from_shape: pose(world_from_fixture),
         })
     }
 
@@ -228,28 +267,15 @@ impl Fixture {
         triangles: &[[u32; 3]],
         world_from_fixture: &Isometry3<f64>,
     ) -> Result<Self, FixtureError> {
-        check_closed(triangles)?;
-        if !vertices
-            .iter()
-            .all(|p| p.coords.iter().all(|v| v.is_finite()))
-        {
-            return Err(FixtureError::Mesh("a vertex is not finite".into()));
-        }
-        let shape = SharedShape::trimesh_with_flags(
-            vertices.iter().map(|p| vector(&p.coords)).collect(),
-            triangles.to_vec(),
-            TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES,
+        Self::from_mesh(
+            &MeshSolid::closed(vertices.to_vec(), triangles.to_vec())?,
+            world_from_fixture,
         )
-        .map_err(|e| FixtureError::Mesh(e.to_string()))?;
-        Ok(Self {
-            shape,
-            world_from_shape: pose(world_from_fixture),
-        })
     }
 
     /// The fixture's surface as triangles in the world frame (counter-clockwise seen from
     /// outside), for drawing; `None` for a half-space (see [`Fixture::half_space_world`]).
-    pub fn surface_mesh_world(&self) -> Option<(Vec<Point3<f64>>, Vec<[u32; 3]>)> {
+    pub fn surface_mesh_world(&self) -> Option<TriangleMesh> {
         let s = &self.shape;
         let (vertices, triangles) = if let Some(b) = s.as_ball() {
             b.to_trimesh(32, 16)
@@ -261,6 +287,8 @@ impl Fixture {
             c.to_trimesh(32)
         } else if let Some(m) = s.as_trimesh() {
             (m.vertices().to_vec(), m.indices().to_vec())
+        } else if let Some(c) = s.as_convex_polyhedron() {
+            c.to_trimesh()
         } else {
             return None;
         };
@@ -284,10 +312,54 @@ impl Fixture {
     /// Where `point_world` is with respect to the fixture (`None` for a point that is not
     /// finite).
     pub fn contact(&self, point_world: &Point3<f64>) -> Option<Contact> {
+        self.contact_near(point_world, None)
+    }
+
+    /// [`Fixture::contact`], told a point of the surface near `point_world` (the nearest point
+    /// of the last query, as the tip moves by micrometres a step): the nearest point is no
+    /// farther than it, so a mesh's BVH is searched within that distance only. The same
+    /// nearest triangle, so the same contact (a point equidistant from two triangles may be
+    /// given the other's).
+    pub fn contact_near(
+        &self,
+        point_world: &Point3<f64>,
+        surface_near_world: Option<&Point3<f64>>,
+    ) -> Option<Contact> {
         if !point_world.coords.iter().all(|v| v.is_finite()) {
             return None;
         }
         let p = vector(&point_world.coords);
+        if let (Some(mesh), Some(near)) = (self.shape.as_trimesh(), surface_near_world) {
+            // Slack for the rounding of the hint's own projection (m).
+            let bound = (point_world - near).norm() * (1.0 + 1e-9) + 1e-12;
+            let local = self.world_from_shape.inverse_transform_point(p);
+            if bound.is_finite()
+                && let Some(projection) =
+                    mesh.project_local_point_with_max_dist(local, false, bound)
+            {
+                let surface = self.world_from_shape.transform_point(projection.point);
+                let to_surface = surface - p;
+                let distance = to_surface.length();
+                let toward = |v: Vector| Unit::try_new(Vector3::new(v.x, v.y, v.z), 1e-15);
+                let normal = if projection.is_inside {
+                    toward(to_surface)
+                } else {
+                    toward(-to_surface)
+                };
+                // On the surface itself the normal is the feature's: the full query gives it.
+                if let Some(normal_world) = normal {
+                    return Some(Contact {
+                        penetration: if projection.is_inside {
+                            distance
+                        } else {
+                            -distance
+                        },
+                        normal_world,
+                        surface_world: point3(surface),
+                    });
+                }
+            }
+        }
         let (projection, feature) = self
             .shape
             .project_point_and_get_feature(&self.world_from_shape, p);
@@ -388,9 +460,50 @@ pub struct FixtureSection {
     /// Shortest lever arm (wrist to fulcrum) rendered, m (default: 0.02).
     #[serde(default = "default_min_lever")]
     pub min_lever_arm: Positive,
+    /// A mesh shape's solid, read from its file when the scene is loaded
+    /// ([`FixtureSection::resolve`]).
+    #[serde(skip)]
+    pub mesh: Option<std::sync::Arc<MeshSolid>>,
 }
 
 impl FixtureSection {
+    /// Reads a mesh shape's file (relative to `scene_dir`) and builds its solid once; nothing
+    /// for the primitives. The error names the fixture, the file and what is wrong with it.
+    pub fn resolve(
+        &mut self,
+        scene_dir: &Path,
+        scene_path: &Path,
+        index: usize,
+    ) -> Result<(), SceneError> {
+        let (file, scale, convex) = match &self.shape {
+            FixtureShape::Trimesh { file, scale } => (file, *scale, false),
+            FixtureShape::ConvexMesh { file, scale } => (file, *scale, true),
+            _ => {
+                self.mesh = None;
+                return Ok(());
+            }
+        };
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(SceneError::Invalid {
+                path: scene_path.to_owned(),
+                field: format!("fixtures[{index}].shape.scale"),
+                value: number_text(scale),
+                requirement: "finite and > 0, m per unit of the file",
+            });
+        }
+        let path = scene_dir.join(file);
+        let mesh = MeshSolid::read(&path, scale, convex).map_err(|e| SceneError::Fixture {
+            path: scene_path.to_owned(),
+            at: format!("fixtures[{index}].shape.file ({})", path.display()),
+            message: match e {
+                FixtureError::Mesh(m) => m,
+                other => other.to_string(),
+            },
+        })?;
+        self.mesh = Some(std::sync::Arc::new(mesh));
+        Ok(())
+    }
+
     /// The fixture's pose in the world, its position taken from `incision0_world` or the origin.
     pub fn world_from_fixture(&self, incision0_world: &Point3<f64>) -> Isometry3<f64> {
         let origin = match self.relative_to {
@@ -417,7 +530,23 @@ impl FixtureSection {
             value,
             requirement,
         };
-        Fixture::new(&self.shape, &self.world_from_fixture(incision0_world)).map_err(|e| match e {
+        let pose = self.world_from_fixture(incision0_world);
+        let made = match (&self.shape, &self.mesh) {
+            (FixtureShape::Trimesh { .. } | FixtureShape::ConvexMesh { .. }, Some(mesh)) => {
+                Fixture::from_mesh(mesh, &pose)
+            }
+            (FixtureShape::Trimesh { file, .. } | FixtureShape::ConvexMesh { file, .. }, None) => {
+                return Err(SceneError::Fixture {
+                    path: scene_path.to_owned(),
+                    at: format!("fixtures[{index}].shape.file ({})", file.display()),
+                    message:
+                        "not read: a scene made from text reads its files with Scene::resolve_files"
+                            .into(),
+                });
+            }
+            _ => Fixture::new(&self.shape, &pose),
+        };
+        made.map_err(|e| match e {
             FixtureError::Size { field, value } => {
                 invalid(field, number_text(value), "finite and > 0, m")
             }
@@ -500,6 +629,7 @@ impl FixtureSection {
                 haptic_force_world: Vector3::zeros(),
             },
             last_contact: None,
+            last_true_surface: None,
         })
     }
 }
@@ -542,6 +672,8 @@ pub struct FixtureRenderer {
     prev_depth: Option<f64>,
     last: WallReport,
     last_contact: Option<Contact>,
+    /// The true tip's nearest surface point on the last step (the next query's hint).
+    last_true_surface: Option<Point3<f64>>,
 }
 
 impl FixtureRenderer {
@@ -583,7 +715,11 @@ impl FixtureRenderer {
         length: f64,
         dt: f64,
     ) -> Vector3<f64> {
-        let contact = self.at.tip(bank).and_then(|t| self.fixture.contact(&t));
+        let near = self.last_contact.map(|c| c.surface_world);
+        let contact = self
+            .at
+            .tip(bank)
+            .and_then(|t| self.fixture.contact_near(&t, near.as_ref()));
         let depth = contact.map(|c| c.penetration);
         let rate = match (depth, self.prev_depth) {
             (Some(d), Some(p)) => (d - p) / dt,
@@ -608,16 +744,291 @@ impl FixtureRenderer {
 
     /// Fills in the true tip's penetration after the step (NaN for a tip that is not finite).
     pub fn finish(&mut self, true_tip_world: &Point3<f64>) {
-        self.last.true_penetration = self
-            .fixture
-            .contact(true_tip_world)
-            .map_or(f64::NAN, |c| c.penetration);
+        let near = self
+            .last_true_surface
+            .or(self.last_contact.map(|c| c.surface_world));
+        let contact = self.fixture.contact_near(true_tip_world, near.as_ref());
+        self.last_true_surface = contact.map(|c| c.surface_world);
+        self.last.true_penetration = contact.map_or(f64::NAN, |c| c.penetration);
     }
+}
+
+fn check_pose(iso: &Isometry3<f64>) -> Result<(), FixtureError> {
+    let finite = iso.translation.vector.iter().all(|v| v.is_finite())
+        && iso.rotation.coords.iter().all(|v| v.is_finite());
+    if finite {
+        Ok(())
+    } else {
+        Err(FixtureError::Pose)
+    }
+}
+
+/// A mesh's solid in its own frame, its BVH built once: a closed oriented mesh or a convex hull.
+#[derive(Clone)]
+pub struct MeshSolid {
+    vertices: Vec<Point3<f64>>,
+    triangles: Vec<[u32; 3]>,
+    shape: SharedShape,
+}
+
+impl std::fmt::Debug for MeshSolid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MeshSolid")
+            .field("vertices", &self.vertices.len())
+            .field("triangles", &self.triangles.len())
+            .finish()
+    }
+}
+
+impl PartialEq for MeshSolid {
+    fn eq(&self, other: &Self) -> bool {
+        self.vertices == other.vertices && self.triangles == other.triangles
+    }
+}
+
+impl MeshSolid {
+    /// A closed triangle mesh (triangles counter-clockwise seen from outside). Refused: an
+    /// empty mesh, more than [`MAX_TRIANGLES`], a vertex that is not finite, an index out of
+    /// range, a triangle without area, and an edge not shared by exactly two triangles in
+    /// opposite directions (open, non-manifold, or inconsistently oriented: inside and outside
+    /// would not be defined); the error names the triangle or the edge.
+    pub fn closed(
+        vertices: Vec<Point3<f64>>,
+        triangles: Vec<[u32; 3]>,
+    ) -> Result<Self, FixtureError> {
+        check_triangles(&vertices, &triangles)?;
+        // Closedness on the mesh with its duplicate positions merged (an STL or OBJ may repeat a
+        // position under two indices): parry's merge, then every edge checked.
+        let shape = SharedShape::trimesh_with_flags(
+            vertices.iter().map(|p| vector(&p.coords)).collect(),
+            triangles.clone(),
+            TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES,
+        )
+        .map_err(|e| FixtureError::Mesh(e.to_string()))?;
+        if let Some(merged) = shape.as_trimesh() {
+            check_closed(merged.vertices(), merged.indices())?;
+        }
+        Ok(Self {
+            vertices,
+            triangles,
+            shape,
+        })
+    }
+
+    /// The convex hull of `vertices` (at least four, not all in a plane).
+    pub fn convex_hull(vertices: Vec<Point3<f64>>) -> Result<Self, FixtureError> {
+        if !vertices
+            .iter()
+            .all(|p| p.coords.iter().all(|v| v.is_finite()))
+        {
+            return Err(FixtureError::Mesh("a vertex is not finite".into()));
+        }
+        let points: Vec<Vector> = vertices.iter().map(|p| vector(&p.coords)).collect();
+        let shape = SharedShape::convex_hull(&points).ok_or_else(|| {
+            FixtureError::Mesh(format!(
+                "the convex hull of its {} vertices has no volume (fewer than four, or all in a plane)",
+                vertices.len()
+            ))
+        })?;
+        let triangles = shape
+            .as_convex_polyhedron()
+            .map(|c| c.to_trimesh().1)
+            .unwrap_or_default();
+        Ok(Self {
+            vertices,
+            triangles,
+            shape,
+        })
+    }
+
+    /// Reads `path` (`.stl`, binary or ASCII, or `.obj`, by its extension), its coordinates
+    /// times `scale` (m per file unit): a closed mesh, or (`convex`) the hull of its vertices.
+    /// The error says what is wrong with the file.
+    pub fn read(path: &Path, scale: f64, convex: bool) -> Result<Self, FixtureError> {
+        let (vertices, triangles) = read_mesh_file(path, scale).map_err(FixtureError::Mesh)?;
+        if convex {
+            Self::convex_hull(vertices)
+        } else {
+            Self::closed(vertices, triangles)
+        }
+    }
+
+    /// Its triangles.
+    pub fn triangle_count(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// The corners of its vertices' bounding box, in its own frame, m.
+    pub fn bounds(&self) -> (Point3<f64>, Point3<f64>) {
+        let first = self
+            .vertices
+            .first()
+            .copied()
+            .unwrap_or_else(Point3::origin);
+        self.vertices
+            .iter()
+            .fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p)))
+    }
+}
+
+/// Vertices and triangles of a mesh file, in metres (file units times `scale`).
+fn read_mesh_file(path: &Path, scale: f64) -> Result<TriangleMesh, String> {
+    let size = std::fs::metadata(path)
+        .map_err(|e| format!("cannot be read: {e}"))?
+        .len();
+    if size > MAX_MESH_BYTES {
+        return Err(format!(
+            "is {size} bytes: at most {MAX_MESH_BYTES} are read (about {MAX_TRIANGLES} triangles)"
+        ));
+    }
+    let extension = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    let file = std::fs::File::open(path).map_err(|e| format!("cannot be read: {e}"))?;
+    let mut reader = std::io::BufReader::new(file);
+    let (vertices, triangles): (Vec<[f64; 3]>, Vec<[u32; 3]>) = match extension.as_deref() {
+        Some("stl") => {
+            check_binary_stl_count(path, size)?;
+            let mesh = stl_io::read_stl(&mut reader)
+                .map_err(|e| format!("is not a readable STL file: {e}"))?;
+            let triangles = mesh
+                .faces
+                .iter()
+                .map(|f| f.vertices.map(|k| k as u32))
+                .collect();
+            let vertices = mesh
+                .vertices
+                .iter()
+                .map(|v| [v[0], v[1], v[2]].map(f64::from))
+                .collect();
+            (vertices, triangles)
+        }
+        Some("obj") => {
+            let options = tobj::LoadOptions {
+                triangulate: true,
+                ignore_points: true,
+                ignore_lines: true,
+                ..Default::default()
+            };
+            // Materials are not read: a mesh file names only itself.
+            let (models, _) = tobj::load_obj_buf(&mut reader, &options, |_| {
+                Err(tobj::LoadError::MaterialParseError)
+            })
+            .map_err(|e| format!("is not a readable OBJ file: {e}"))?;
+            let mut vertices = Vec::new();
+            let mut triangles = Vec::new();
+            for m in &models {
+                let offset = vertices.len() as u32;
+                vertices.extend(
+                    m.mesh
+                        .positions
+                        .chunks_exact(3)
+                        .map(|p| [p[0], p[1], p[2]].map(f64::from)),
+                );
+                triangles.extend(
+                    m.mesh
+                        .indices
+                        .chunks_exact(3)
+                        .map(|t| [t[0] + offset, t[1] + offset, t[2] + offset]),
+                );
+            }
+            (vertices, triangles)
+        }
+        _ => {
+            return Err(
+                "is not a mesh file this reads: its name must end in .stl or .obj".to_string(),
+            );
+        }
+    };
+    if triangles.len() > MAX_TRIANGLES {
+        return Err(format!(
+            "has {} triangles: at most {MAX_TRIANGLES}",
+            triangles.len()
+        ));
+    }
+    Ok((
+        vertices
+            .into_iter()
+            .map(|v| Point3::from(Vector3::from(v) * scale))
+            .collect(),
+        triangles,
+    ))
+}
+
+/// A binary STL's triangle count (its header) against the file's size and the cap, before any
+/// triangle is read. ASCII files (starting `solid` and not of a binary's exact size) pass.
+fn check_binary_stl_count(path: &Path, size: u64) -> Result<(), String> {
+    use std::io::Read;
+    let mut head = [0u8; 84];
+    let mut file = std::fs::File::open(path).map_err(|e| format!("cannot be read: {e}"))?;
+    if file.read_exact(&mut head).is_err() {
+        return Err(format!("is {size} bytes: too short for an STL file"));
+    }
+    let count = u64::from(u32::from_le_bytes([head[80], head[81], head[82], head[83]]));
+    let binary_size = 84 + 50 * count;
+    if head.starts_with(b"solid") && size != binary_size {
+        return Ok(());
+    }
+    if count > MAX_TRIANGLES as u64 {
+        return Err(format!(
+            "says it has {count} triangles: at most {MAX_TRIANGLES}"
+        ));
+    }
+    if size != binary_size {
+        return Err(format!(
+            "says it has {count} triangles ({binary_size} bytes) but is {size} bytes: truncated or not a binary STL"
+        ));
+    }
+    Ok(())
+}
+
+/// Triangles that index existing vertices and have an area; vertices finite.
+fn check_triangles(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> Result<(), FixtureError> {
+    if triangles.is_empty() {
+        return Err(FixtureError::Mesh("has no triangle".into()));
+    }
+    if triangles.len() > MAX_TRIANGLES {
+        return Err(FixtureError::Mesh(format!(
+            "has {} triangles: at most {MAX_TRIANGLES}",
+            triangles.len()
+        )));
+    }
+    if let Some(k) = vertices
+        .iter()
+        .position(|p| !p.coords.iter().all(|v| v.is_finite()))
+    {
+        return Err(FixtureError::Mesh(format!("vertex {k} is not finite")));
+    }
+    for (k, t) in triangles.iter().enumerate() {
+        let Some([a, b, c]) = t
+            .iter()
+            .map(|&i| vertices.get(i as usize))
+            .collect::<Option<Vec<_>>>()
+            .and_then(|v| <[&Point3<f64>; 3]>::try_from(v).ok())
+        else {
+            return Err(FixtureError::Mesh(format!(
+                "triangle {k} {t:?} names a vertex beyond the {} there are",
+                vertices.len()
+            )));
+        };
+        let longest = [(b - a).norm(), (c - b).norm(), (a - c).norm()]
+            .into_iter()
+            .fold(0.0, f64::max);
+        if t[0] == t[1] || t[1] == t[2] || t[2] == t[0] {
+            continue; // check_closed names a repeated vertex.
+        }
+        if !((b - a).cross(&(c - a)).norm() > 1e-12 * longest * longest) {
+            return Err(FixtureError::Mesh(format!(
+                "triangle {k} {t:?} has no area (degenerate)"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Every edge of a closed, consistently oriented mesh is used by two triangles, once in each
 /// direction.
-fn check_closed(triangles: &[[u32; 3]]) -> Result<(), FixtureError> {
+fn check_closed(vertices: &[Vector], triangles: &[[u32; 3]]) -> Result<(), FixtureError> {
     use std::collections::BTreeMap;
     // Per undirected edge: how many triangles go a → b and b → a (a < b).
     let mut edges = BTreeMap::<(u32, u32), [u32; 2]>::new();
@@ -639,7 +1050,16 @@ fn check_closed(triangles: &[[u32; 3]]) -> Result<(), FixtureError> {
             (f, b) if f + b > 2 => "used by more than two triangles: the mesh is not manifold",
             _ => "used twice in the same direction: the triangles are not consistently oriented",
         };
-        return Err(FixtureError::Mesh(format!("edge {a}–{b} is {what}")));
+        let at = |k: u32| {
+            vertices
+                .get(k as usize)
+                .map_or_else(String::new, |v| format!("({}, {}, {})", v.x, v.y, v.z))
+        };
+        return Err(FixtureError::Mesh(format!(
+            "edge {a}–{b}, from {} to {}, is {what}",
+            at(a),
+            at(b)
+        )));
     }
     Ok(())
 }

@@ -196,7 +196,8 @@ impl Scene {
         located(tree).map_err(|e| field_error(path, e, None))
     }
 
-    /// Reads the files the scene refers to besides its URDF (a table wall's curve), relative to
+    /// Reads the files the scene refers to besides its URDF (a table wall's curve, the fixtures'
+    /// meshes), relative to
     /// the scene file at `path`; [`Scene::load`] does it, a scene built from text must too.
     pub fn resolve_files(&mut self, path: &Path) -> Result<(), SceneError> {
         let dir = path.parent().unwrap_or_else(|| Path::new("."));
@@ -204,7 +205,11 @@ impl Scene {
             path: path.to_owned(),
             at: e.at,
             message: e.message,
-        })
+        })?;
+        for (k, f) in self.fixtures.iter_mut().enumerate() {
+            f.resolve(dir, path, k)?;
+        }
+        Ok(())
     }
 
     /// The name of the scene: `name`, or the file stem.

@@ -28,6 +28,7 @@ fn half_space_below_the_incision(depth: f64) -> FixtureSection {
         tip: "ekf+refined".into(),
         lever_fulcrum: "ekf+refined".into(),
         min_lever_arm: fulcrum_sim::range::Positive::of(0.02),
+        mesh: None,
     }
 }
 
@@ -67,11 +68,11 @@ fn a_half_space_fixture_renders_as_the_virtual_wall() {
 fn a_rendered_fixture_gains_no_more_energy_than_a_sampled_spring_must() {
     // A spring rendered from samples held for a period T makes energy: about (k T / 2) ∫ ṡ² dt
     // over a passage (Colgate & Schenkel's sampled wall), which a physical damper b > K T / 2
-    // must take out. Over the subject's slide across haptic-organs.toml's organ and vessel, the
-    // work each fixture's rendered wrist force does on the true wrist is measured against that
-    // estimate (from the rendered estimate's penetration rate; measured ratio 0.8 and 1.2, the
-    // plane wall 0.7: bound 2) and against what the controller's 5 N·s/m wrist damping
-    // dissipates (0.4 J against 0.3 mJ: bound 1 %).
+    // must take out. Over the subject's slide across haptic-organs.toml's organ, vessel and
+    // liver mesh, the work each fixture's rendered wrist force does on the true wrist is
+    // measured against that estimate (from the rendered estimate's penetration rate; measured
+    // ratios 0.83, 1.16 and 0.53, the plane wall 0.7: bound 2) and against what the controller's
+    // 5 N·s/m wrist damping dissipates (0.39 J against at most 0.8 mJ: bound 1 %).
     let path = scene_path("haptic-organs.toml");
     let scene = Scene::load(&path).expect("loads");
     let mut world = World::new(&scene, &path).expect("world");
@@ -104,6 +105,14 @@ fn a_rendered_fixture_gains_no_more_energy_than_a_sampled_spring_must() {
         }
     }
     for (k, f) in world.fixtures().iter().enumerate() {
+        eprintln!(
+            "{}: work {:.3e} J, sampled spring {:.3e} J (ratio {:.2}), dissipated {:.3} J",
+            f.name(),
+            work[k],
+            sampled[k],
+            work[k] / sampled[k],
+            dissipated
+        );
         assert!(sampled[k] > 0.0, "{}: the tip never entered it", f.name());
         assert!(
             work[k] <= 2.0 * sampled[k],
@@ -180,7 +189,7 @@ fn fixture_tables_parse_with_their_defaults_and_refuse_unknown_keys() {
     let path = scene_path("haptic-organs.toml");
     let text = std::fs::read_to_string(&path).expect("reads");
     let scene = Scene::parse(&text, &path).expect("parses");
-    assert_eq!(scene.fixtures.len(), 2);
+    assert_eq!(scene.fixtures.len(), 3);
     let vessel = &scene.fixtures[1];
     assert_eq!(vessel.role, Role::Forbidden);
     assert_eq!(vessel.relative_to, Origin::Incision);
@@ -190,21 +199,18 @@ fn fixture_tables_parse_with_their_defaults_and_refuse_unknown_keys() {
         "shape = { kind = \"ball\", radius = 0.03, height = 1.0 }",
     );
     let e = Scene::parse(&wrong, &path)
-        .err()
-        .expect("unknown key")
+        .expect_err("unknown key")
         .to_string();
     assert!(e.contains("height"), "{e}");
     let wrong = text.replace("kind = \"ball\"", "kind = \"torus\"");
     let e = Scene::parse(&wrong, &path)
-        .err()
-        .expect("unknown kind")
+        .expect_err("unknown kind")
         .to_string();
     assert!(e.contains("torus"), "{e}");
     let wrong = text.replace("rpy_deg = [0.0, 90.0, 0.0]", "rpy_deg = [0.0, nan, 0.0]");
     let e = Scene::parse(&wrong, &path)
         .and_then(|s| s.validate(&path))
-        .err()
-        .expect("a NaN angle")
+        .expect_err("a NaN angle")
         .to_string();
     assert!(e.contains("rpy_deg"), "{e}");
 }

@@ -15,6 +15,13 @@ pub struct BenchArgs {
     /// Simulated seconds of each real-time-factor run.
     #[arg(long, default_value_t = 10.0)]
     scene_seconds: f64,
+    /// The scene whose fixtures are timed (the step against `--wall-scene`'s, the query of
+    /// its largest mesh).
+    #[arg(long, default_value = "scenes/haptic-organs.toml")]
+    fixture_scene: PathBuf,
+    /// The same task with the wall alone.
+    #[arg(long, default_value = "scenes/haptic-rigid.toml")]
+    wall_scene: PathBuf,
 }
 
 pub fn bench(args: BenchArgs) -> Result<()> {
@@ -23,6 +30,8 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         rounds: args.rounds,
         scene: args.scene.clone(),
         scene_seconds: args.scene_seconds,
+        fixture_scene: args.fixture_scene,
+        wall_scene: args.wall_scene,
         ..BenchOptions::default()
     };
     let timings = run_bench(&options, |s| eprintln!("timing: {s}"))?;
