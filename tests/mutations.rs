@@ -80,7 +80,11 @@ fn check(path: &Path, text: &str, leaf: &str) -> Result<bool, String> {
     // a wrongly typed value below them; the parser then names the tagged table's line.
     let tagged_ancestor = ["agent", "body_wall.lateral", "incision.motion"]
         .iter()
-        .any(|t| leaf.starts_with(&format!("{t}.")) && text.contains(&format!("[{t}]")));
+        .any(|t| leaf.starts_with(&format!("{t}.")) && text.contains(&format!("[{t}]")))
+        // A fixture's shape (`shape = { kind = … }`), written as `[fixtures.shape]`.
+        || (leaf.starts_with("fixtures[")
+            && leaf.contains("].shape.")
+            && text.contains("[fixtures.shape]"));
     let names_it = |msg: &str| {
         msg.contains(key)
             || (!table.is_empty() && msg.contains(&format!("[{table}]")))
@@ -88,7 +92,7 @@ fn check(path: &Path, text: &str, leaf: &str) -> Result<bool, String> {
             // A finite pose or target the arm cannot reach is refused as exactly that.
             || msg.contains("out of the arm's reach")
     };
-    let scene: Scene = match toml::from_str(text) {
+    let mut scene: Scene = match toml::from_str(text) {
         Ok(s) => s,
         // The parser names the key (`a string` where a number belongs, −1 for a count).
         Err(e) => {
@@ -100,6 +104,17 @@ fn check(path: &Path, text: &str, leaf: &str) -> Result<bool, String> {
             };
         }
     };
+    // The files it refers to (a fixture's mesh), as Scene::load reads them.
+    if let Err(e) = scene.resolve_files(path) {
+        let msg = e.to_string();
+        return if names_it(&msg) {
+            Ok(false)
+        } else {
+            Err(format!(
+                "error reading its files not naming `{leaf}`: {msg}"
+            ))
+        };
+    }
     // Short runs: 50 control steps, or the mutated duration itself.
     let options = RunOptions {
         duration: (leaf != "duration").then_some(0.05),

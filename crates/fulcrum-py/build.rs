@@ -1,5 +1,5 @@
-//! Bundles every scene of the repository's `scenes/` (wall files and tables included) and every
-//! URDF of `urdf/` into the extension: `$OUT_DIR/bundled_files.rs` lists them, each as
+//! Bundles every scene of the repository's `scenes/` (wall files and tables included), every
+//! URDF of `urdf/` and every mesh of `assets/meshes/` (the scenes' fixtures) into the extension: `$OUT_DIR/bundled_files.rs` lists them, each as
 //! `(path relative to the repository, include_bytes!(absolute path))`, sorted, so a scene added
 //! to `scenes/` is bundled without touching the code.
 
@@ -16,7 +16,7 @@ fn collect(root: &Path, dir: &Path, out: &mut Vec<PathBuf>) {
             collect(root, &p, out);
         } else if matches!(
             p.extension().and_then(|x| x.to_str()),
-            Some("toml" | "csv" | "urdf")
+            Some("toml" | "csv" | "urdf" | "obj" | "stl")
         ) {
             out.push(p.strip_prefix(root).expect("below the root").to_owned());
         }
@@ -30,7 +30,7 @@ fn main() {
         .canonicalize()
         .expect("the repository");
     let mut files = Vec::new();
-    for dir in ["scenes", "urdf"] {
+    for dir in ["scenes", "urdf", "assets/meshes"] {
         println!("cargo:rerun-if-changed={}", root.join(dir).display());
         collect(&root, &root.join(dir), &mut files);
     }

@@ -1,7 +1,8 @@
 //! The repository's scenes and URDFs, compiled into the extension so that a pip-installed
 //! package has them: `fulcrum.bundled_scene("haptic-wall")` writes them (once) into a data
-//! folder with the repository's layout (`scenes/…`, `urdf/…`) and returns the scene's path.
-//! The list is made by `build.rs` from `scenes/` and `urdf/`: every scene is bundled.
+//! folder with the repository's layout (`scenes/…`, `urdf/…`, `assets/meshes/…`) and returns the scene's path.
+//! The list is made by `build.rs` from `scenes/`, `urdf/` and `assets/meshes/`: every scene is
+//! bundled, with the files it refers to.
 
 use crate::errors::bad_argument;
 use pyo3::exceptions::PyOSError;

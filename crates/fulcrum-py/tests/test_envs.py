@@ -442,6 +442,10 @@ def test_bundled_scenes_are_every_scene_of_the_repository(tmp_path, monkeypatch)
     assert (data / "urdf" / "achilles.urdf").is_file() and (data / "scenes" / "walls" / "soft.toml").is_file()
     assert (data.stat().st_mode & 0o777) == 0o700, oct(data.stat().st_mode)
     fulcrum.Scene.load(path)  # loads where it was written
+    # A scene's mesh fixtures come with it (haptic-organs.toml's liver, from assets/meshes).
+    organs = fulcrum.Scene.load(fulcrum.bundled_scene("haptic-organs"))
+    assert organs.get("fixtures.2.name") == "liver"
+    assert (data / "assets" / "meshes" / "liver.obj").is_file()
 
 
 def test_gym_make_with_the_module_prefix_needs_no_import():

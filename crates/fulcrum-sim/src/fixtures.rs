@@ -33,6 +33,13 @@ use std::path::{Path, PathBuf};
 /// Vertices (m) and triangles (indices into them, counter-clockwise seen from outside).
 pub type TriangleMesh = (Vec<Point3<f64>>, Vec<[u32; 3]>);
 
+/// The smallest and largest mesh, across its bounding box's diagonal, m.
+pub const MESH_SIZE_M: (f64, f64) = (1e-4, 100.0);
+
+/// The most vertices of a convex mesh's hull (a hull is queried through its support points,
+/// in time linear in them).
+pub const MAX_HULL_VERTICES: usize = 20_000;
+
 /// The most triangles of a mesh file.
 pub const MAX_TRIANGLES: usize = 1_000_000;
 /// The largest mesh file read, bytes (an ASCII STL of a million triangles is about 250 MB).
@@ -307,6 +314,32 @@ impl Fixture {
             point3(self.world_from_shape.translation),
             Unit::new_normalize(Vector3::new(n.x, n.y, n.z)),
         ))
+    }
+
+    /// The first point of the fixture's surface on the ray from `origin_world` along
+    /// `direction_world` within `max_distance` m, with the surface's outward normal there
+    /// (`None`: no hit, or the origin inside the solid).
+    pub fn cast_ray(
+        &self,
+        origin_world: &Point3<f64>,
+        direction_world: &Unit<Vector3<f64>>,
+        max_distance: f64,
+    ) -> Option<(Point3<f64>, Unit<Vector3<f64>>)> {
+        use parry3d_f64::query::Ray;
+        let ray = Ray::new(vector(&origin_world.coords), vector(direction_world));
+        let hit = self.shape.cast_ray_and_get_normal(
+            &self.world_from_shape,
+            &ray,
+            max_distance,
+            false,
+        )?;
+        let n = hit.normal;
+        let normal = Unit::try_new(Vector3::new(n.x, n.y, n.z), 1e-12)?;
+        // From inside, the first surface crossed faces away from the ray's origin: not a top.
+        if normal.dot(direction_world) >= 0.0 {
+            return None;
+        }
+        Some((point3(ray.point_at(hit.time_of_impact)), normal))
     }
 
     /// Where `point_world` is with respect to the fixture (`None` for a point that is not
@@ -807,6 +840,11 @@ impl MeshSolid {
         .map_err(|e| FixtureError::Mesh(e.to_string()))?;
         if let Some(merged) = shape.as_trimesh() {
             check_closed(merged.vertices(), merged.indices())?;
+            check_volume(
+                signed_volume(merged.vertices(), merged.indices()),
+                merged.vertices(),
+                "the mesh",
+            )?;
         }
         Ok(Self {
             vertices,
@@ -830,10 +868,21 @@ impl MeshSolid {
                 vertices.len()
             ))
         })?;
-        let triangles = shape
+        let (hull_points, triangles) = shape
             .as_convex_polyhedron()
-            .map(|c| c.to_trimesh().1)
+            .map(|c| c.to_trimesh())
             .unwrap_or_default();
+        if hull_points.len() > MAX_HULL_VERTICES {
+            return Err(FixtureError::Mesh(format!(
+                "its convex hull has {} vertices: at most {MAX_HULL_VERTICES} (a hull is queried through its vertices: simplify the mesh)",
+                hull_points.len()
+            )));
+        }
+        check_volume(
+            signed_volume(&hull_points, &triangles),
+            &hull_points,
+            "its convex hull",
+        )?;
         Ok(Self {
             vertices,
             triangles,
@@ -846,6 +895,18 @@ impl MeshSolid {
     /// The error says what is wrong with the file.
     pub fn read(path: &Path, scale: f64, convex: bool) -> Result<Self, FixtureError> {
         let (vertices, triangles) = read_mesh_file(path, scale).map_err(FixtureError::Mesh)?;
+        // Anatomy, an instrument or an operating room: from 0.1 mm to 100 m across.
+        let (lo, hi) = bounding_box(&vertices);
+        let across = (hi - lo).norm();
+        if !vertices.is_empty() && !(MESH_SIZE_M.0..=MESH_SIZE_M.1).contains(&across) {
+            return Err(FixtureError::Mesh(format!(
+                "is {} m across at scale {}: a mesh must be {} to {} m across (is the scale the file's unit in metres?)",
+                number_text(across),
+                number_text(scale),
+                MESH_SIZE_M.0,
+                MESH_SIZE_M.1
+            )));
+        }
         if convex {
             Self::convex_hull(vertices)
         } else {
@@ -860,22 +921,67 @@ impl MeshSolid {
 
     /// The corners of its vertices' bounding box, in its own frame, m.
     pub fn bounds(&self) -> (Point3<f64>, Point3<f64>) {
-        let first = self
-            .vertices
-            .first()
-            .copied()
-            .unwrap_or_else(Point3::origin);
-        self.vertices
-            .iter()
-            .fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p)))
+        bounding_box(&self.vertices)
     }
+}
+
+/// The corners of the points' bounding box (the origin twice for none).
+fn bounding_box(points: &[Point3<f64>]) -> (Point3<f64>, Point3<f64>) {
+    let first = points.first().copied().unwrap_or_else(Point3::origin);
+    points
+        .iter()
+        .fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p)))
+}
+
+/// The volume a closed mesh encloses, m³: positive for triangles counter-clockwise seen from
+/// outside, negative for a mesh inside out (the divergence theorem over its triangles).
+fn signed_volume(vertices: &[Vector], triangles: &[[u32; 3]]) -> f64 {
+    triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|k| vertices[k as usize]);
+            a.dot(b.cross(c)) / 6.0
+        })
+        .sum()
+}
+
+/// A solid's volume against its size: refused when it encloses none (a sheet, a flat hull) or
+/// is inside out.
+fn check_volume(volume: f64, vertices: &[Vector], what: &str) -> Result<(), FixtureError> {
+    let points: Vec<Point3<f64>> = vertices.iter().map(|v| point3(*v)).collect();
+    let (lo, hi) = bounding_box(&points);
+    let across = (hi - lo).norm();
+    // A tenth of a micrometre thick over its size, or less: flat.
+    if volume.abs() <= 1e-7 * across * across * across {
+        return Err(FixtureError::Mesh(format!(
+            "{what} encloses no volume ({} m³ for {} m across): it is flat",
+            number_text(volume),
+            number_text(across)
+        )));
+    }
+    if volume < 0.0 {
+        return Err(FixtureError::Mesh(format!(
+            "{what} is inside out (signed volume {} m³): its triangles must be counter-clockwise seen from outside (reverse their order)",
+            number_text(volume)
+        )));
+    }
+    Ok(())
 }
 
 /// Vertices and triangles of a mesh file, in metres (file units times `scale`).
 fn read_mesh_file(path: &Path, scale: f64) -> Result<TriangleMesh, String> {
-    let size = std::fs::metadata(path)
-        .map_err(|e| format!("cannot be read: {e}"))?
-        .len();
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot be read: {e}"))?;
+    if meta.is_dir() {
+        return Err("is a folder, not a mesh file".into());
+    }
+    // A FIFO, a socket or a device has no size to check and may never end: refused.
+    if !meta.is_file() {
+        return Err(
+            "is not a regular file (a pipe, socket or device): a mesh is read from a file".into(),
+        );
+    }
+    let size = meta.len();
     if size > MAX_MESH_BYTES {
         return Err(format!(
             "is {size} bytes: at most {MAX_MESH_BYTES} are read (about {MAX_TRIANGLES} triangles)"
@@ -884,11 +990,24 @@ fn read_mesh_file(path: &Path, scale: f64) -> Result<TriangleMesh, String> {
     let extension = path
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase());
-    let file = std::fs::File::open(path).map_err(|e| format!("cannot be read: {e}"))?;
-    let mut reader = std::io::BufReader::new(file);
+    if !matches!(extension.as_deref(), Some("stl" | "obj")) {
+        return Err("is not a mesh file this reads: its name must end in .stl or .obj".to_string());
+    }
+    // Read whole, at most the cap (a file growing while it is read stops there).
+    let mut bytes = Vec::with_capacity(size as usize);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_MESH_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(|e| format!("cannot be read: {e}"))?;
+    if bytes.len() as u64 > MAX_MESH_BYTES {
+        return Err(format!(
+            "is over {MAX_MESH_BYTES} bytes: at most that many are read"
+        ));
+    }
+    let size = bytes.len() as u64;
+    let mut reader = std::io::Cursor::new(&bytes[..]);
     let (vertices, triangles): (Vec<[f64; 3]>, Vec<[u32; 3]>) = match extension.as_deref() {
         Some("stl") => {
-            check_binary_stl_count(path, size)?;
+            check_binary_stl_count(&bytes, size)?;
             let mesh = stl_io::read_stl(&mut reader)
                 .map_err(|e| format!("is not a readable STL file: {e}"))?;
             let triangles = mesh
@@ -957,13 +1076,10 @@ fn read_mesh_file(path: &Path, scale: f64) -> Result<TriangleMesh, String> {
 
 /// A binary STL's triangle count (its header) against the file's size and the cap, before any
 /// triangle is read. ASCII files (starting `solid` and not of a binary's exact size) pass.
-fn check_binary_stl_count(path: &Path, size: u64) -> Result<(), String> {
-    use std::io::Read;
-    let mut head = [0u8; 84];
-    let mut file = std::fs::File::open(path).map_err(|e| format!("cannot be read: {e}"))?;
-    if file.read_exact(&mut head).is_err() {
+fn check_binary_stl_count(bytes: &[u8], size: u64) -> Result<(), String> {
+    let Some(head) = bytes.get(..84) else {
         return Err(format!("is {size} bytes: too short for an STL file"));
-    }
+    };
     let count = u64::from(u32::from_le_bytes([head[80], head[81], head[82], head[83]]));
     let binary_size = 84 + 50 * count;
     if head.starts_with(b"solid") && size != binary_size {

@@ -362,6 +362,26 @@ impl Scene {
                     "used with a [virtual_wall] (the gesture slides over it)",
                 ));
             }
+            if let AgentSection::Scripted(s) = agent
+                && let Some(name) = &s.gesture.surface
+                && !self.fixtures.iter().any(|f| &f.name == name)
+            {
+                let names: Vec<String> = self
+                    .fixtures
+                    .iter()
+                    .map(|f| format!("{:?}", f.name))
+                    .collect();
+                let known = if names.is_empty() {
+                    "the scene has none".to_string()
+                } else {
+                    format!("the scene's are {}", names.join(", "))
+                };
+                return Err(fields.invalid(
+                    "agent.gesture.surface",
+                    format!("{name:?} ({known})"),
+                    "the name of one of the scene's [[fixtures]]",
+                ));
+            }
             agent.validate(&fields)?;
         }
         self.build_estimators(path)?;

@@ -465,6 +465,7 @@ impl World {
             (None, Some(agent)) => Some(agent.build(&HandContext {
                 scene_path,
                 wall: wall.as_ref().map(WallRenderer::wall),
+                fixtures: &fixtures,
                 incision0_world: incision0,
                 instrument_length: arm.instrument_length,
                 dt: scene.dt.get(),

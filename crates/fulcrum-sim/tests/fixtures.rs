@@ -214,3 +214,25 @@ fn fixture_tables_parse_with_their_defaults_and_refuse_unknown_keys() {
         .to_string();
     assert!(e.contains("rpy_deg"), "{e}");
 }
+
+#[test]
+fn a_gesture_follows_a_fixture_the_scene_names() {
+    let path = scene_path("haptic-ball.toml");
+    let scene = Scene::load(&path).expect("loads");
+    let mut bad = scene.clone();
+    let Some(fulcrum_sim::scene::AgentSection::Scripted(s)) = &mut bad.agent else {
+        panic!("a scripted hand")
+    };
+    s.gesture.surface = Some("liver".into());
+    let e = bad
+        .validate(&path)
+        .expect_err("no such fixture")
+        .to_string();
+    assert!(
+        e.contains("agent.gesture.surface") && e.contains("\"liver\"") && e.contains("\"ball\""),
+        "{e}"
+    );
+    bad.fixtures.clear();
+    let e = bad.validate(&path).expect_err("no fixture").to_string();
+    assert!(e.contains("has none"), "{e}");
+}

@@ -255,6 +255,25 @@ fn bad_mesh_files_are_refused_with_the_file_and_the_problem() {
         "says it has 4294967295 triangles: at most 1000000",
     );
     refused("short.stl", Some(b"solid"), "too short");
+    // Inside out (every triangle reversed), and a closed sheet that encloses nothing.
+    let inverted: Vec<[u32; 3]> = CUBE_TRIANGLES.iter().map(|t| [t[0], t[2], t[1]]).collect();
+    refused(
+        "inverted.obj",
+        Some(obj(&CUBE_VERTICES, &inverted).as_bytes()),
+        "is inside out",
+    );
+    refused(
+        "sheet.obj",
+        Some(obj(&CUBE_VERTICES, &[[0, 1, 2], [0, 2, 1]]).as_bytes()),
+        "encloses no volume",
+    );
+    // A scale that makes the mesh absurd names the scale.
+    let e =
+        scene_with_mesh("organ.obj", Some(cube.as_bytes()), ", scale = 1e300").expect("refused");
+    assert!(e.contains("at scale 1e300") && e.contains("across"), "{e}");
+    let e =
+        scene_with_mesh("organ.obj", Some(cube.as_bytes()), ", scale = 1e-30").expect("refused");
+    assert!(e.contains("at scale 1e-30"), "{e}");
     let e = scene_with_mesh("organ.obj", Some(cube.as_bytes()), ", scale = 0.0").expect("refused");
     assert!(e.contains("fixtures[0].shape.scale = 0"), "{e}");
 }
@@ -319,4 +338,41 @@ fn a_query_told_the_last_nearest_point_gives_the_cold_querys_contact() {
         inside > 1000 && outside > 1000,
         "{inside} inside, {outside} outside"
     );
+}
+
+#[test]
+fn a_flat_convex_mesh_and_a_file_that_is_not_a_regular_file_are_refused() {
+    // The hull of points in a plane has no inside.
+    let flat = obj(
+        &[
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+        ],
+        &[[0, 1, 2], [0, 2, 3]],
+    );
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let path = dir.path().join("flat.obj");
+    std::fs::write(&path, flat).expect("written");
+    let e = MeshSolid::read(&path, 0.1, true)
+        .expect_err("flat")
+        .to_string();
+    assert!(e.contains("encloses no volume"), "{e}");
+    // A FIFO would block the read for ever (and a device never end): refused before it is
+    // opened. Made here, in the temp folder.
+    let fifo = dir.path().join("organ.obj");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .expect("mkfifo");
+    assert!(made.success());
+    let e = MeshSolid::read(&fifo, 1.0, false)
+        .expect_err("a FIFO")
+        .to_string();
+    assert!(e.contains("not a regular file"), "{e}");
+    let e = MeshSolid::read(dir.path(), 1.0, false)
+        .expect_err("a folder")
+        .to_string();
+    assert!(e.contains("is a folder"), "{e}");
 }

@@ -55,7 +55,7 @@ impl<'de> Deserialize<'de> for AgentSection {
 }
 
 /// `[agent] kind = "scripted"`: the subject, the gesture and when it stops.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScriptedSection {
     /// The subject's mechanics and habits.
@@ -157,6 +157,8 @@ pub struct HandContext<'a> {
     pub scene_path: &'a Path,
     /// The virtual wall, if the scene has one.
     pub wall: Option<&'a VirtualWall>,
+    /// The scene's fixtures, placed (a gesture may follow one's surface).
+    pub fixtures: &'a [crate::fixtures::FixtureRenderer],
     /// The incision at t = 0, m.
     pub incision0_world: Point3<f64>,
     /// Instrument length, m.
@@ -223,7 +225,7 @@ impl AgentSection {
                 };
                 let hand = ScriptedHand::new(
                     s.subject,
-                    s.gesture,
+                    s.gesture.clone(),
                     s.stop,
                     wall,
                     &ctx.incision0_world,
@@ -237,7 +239,17 @@ impl AgentSection {
                     value: e.value_text(),
                     requirement: e.requirement(),
                 })?;
-                Box::new(hand)
+                match &s.gesture.surface {
+                    Some(name) => {
+                        let Some(f) = ctx.fixtures.iter().find(|f| f.name() == name) else {
+                            unreachable!(
+                                "validate() requires agent.gesture.surface to name a fixture"
+                            )
+                        };
+                        Box::new(hand.following(f.fixture().clone()))
+                    }
+                    None => Box::new(hand),
+                }
             }
             AgentSection::Replay(r) => {
                 let path = scene_path

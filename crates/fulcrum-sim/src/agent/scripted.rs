@@ -6,6 +6,7 @@ use super::{
     HandAction, HandAgent, HandPhase, Impedance, Perception, StopLatch, StopReason,
     VibrationMonitor,
 };
+use crate::fixtures::Fixture;
 use crate::haptics::VirtualWall;
 use crate::range::NonNegative;
 use fulcrum_estimation::ParamError;
@@ -54,7 +55,7 @@ impl Default for Subject {
 }
 
 /// The gesture's geometry and timing.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Gesture {
     /// Direction of the slide over the wall, world frame (projected onto the wall; default:
@@ -77,6 +78,11 @@ pub struct Gesture {
     pub slide_ramp: f64,
     /// Fully inserted: the handle this close to the incision, m (default: 0.03).
     pub min_outside: f64,
+    /// The fixture whose surface the slide follows (its `name`; default: none, the wall's
+    /// plane): the tip aims at the surface's first point below the slide's path along the
+    /// wall's normal, pressed `press_depth` along the surface's normal there; where the path
+    /// leaves the fixture, the wall's plane.
+    pub surface: Option<String>,
 }
 
 impl Default for Gesture {
@@ -91,6 +97,7 @@ impl Default for Gesture {
             settle: 0.5,
             slide_ramp: 0.5,
             min_outside: 0.03,
+            surface: None,
         }
     }
 }
@@ -155,6 +162,8 @@ pub struct ScriptedHand {
     t_start: Option<f64>,
     last_target: Option<Point3<f64>>,
     stopped: StopLatch,
+    /// The fixture the slide follows ([`ScriptedHand::following`]).
+    surface: Option<Fixture>,
 }
 
 impl ScriptedHand {
@@ -275,7 +284,15 @@ impl ScriptedHand {
             t_start: None,
             last_target: None,
             stopped: StopLatch::default(),
+            surface: None,
         })
+    }
+
+    /// The same subject sliding along `surface` (placed in the world) instead of the wall's
+    /// plane ([`Gesture::surface`]).
+    pub fn following(mut self, surface: Fixture) -> Self {
+        self.surface = Some(surface);
+        self
     }
 
     /// Start of the slide, s after the hand's first step.
@@ -310,8 +327,21 @@ impl ScriptedHand {
 
     /// The tip the subject aims at while sliding, for an incision at `incision`.
     fn slide_tip(&self, tau: f64, incision: &Point3<f64>) -> Point3<f64> {
-        incision - self.normal.into_inner() * (self.wall_depth + self.subject.press_depth)
-            + self.slide.into_inner() * self.slide_distance(tau)
+        let along = self.slide.into_inner() * self.slide_distance(tau);
+        if let Some(surface) = &self.surface {
+            // Down from the incision's level above the path point, onto the surface.
+            let down = -self.normal;
+            if let Some((on, normal)) = surface.cast_ray(&(incision + along), &down, self.length) {
+                return on - normal.into_inner() * self.subject.press_depth;
+            }
+        }
+        incision - self.normal.into_inner() * (self.wall_depth + self.subject.press_depth) + along
+    }
+
+    /// The handle on the line from `tip` through the incision, an instrument's length from it.
+    fn handle_for_tip(&self, tip: &Point3<f64>, incision: &Point3<f64>) -> Point3<f64> {
+        let to_incision = incision - tip;
+        tip + to_incision * (self.length / to_incision.norm())
     }
 
     /// Where the subject wants the handle at `tau` s, for an incision at `incision`.
@@ -331,13 +361,16 @@ impl ScriptedHand {
                 let above = self.length - (self.wall_depth - g.warmup_clearance);
                 let b = ((tau - g.warmup) / g.approach).clamp(0.0, 1.0);
                 let smooth = b * b * (3.0 - 2.0 * b);
-                incision + n * (above + smooth * (contact - above))
+                if self.surface.is_some() {
+                    // Down onto where the slide starts on the surface.
+                    let start = self.slide_tip(self.slide_start(), incision);
+                    let from = incision + n * above;
+                    from + (self.handle_for_tip(&start, incision) - from) * smooth
+                } else {
+                    incision + n * (above + smooth * (contact - above))
+                }
             }
-            _ => {
-                let tip = self.slide_tip(tau, incision);
-                let to_incision = incision - tip;
-                tip + to_incision * (self.length / to_incision.norm())
-            }
+            _ => self.handle_for_tip(&self.slide_tip(tau, incision), incision),
         }
     }
 
@@ -455,6 +488,62 @@ mod tests {
             }
         }
         None
+    }
+
+    #[test]
+    fn a_hand_following_a_ball_aims_at_its_surface_pressed_along_its_normal() {
+        // A 5 cm ball whose top is on the wall's plane, 1.5 cm along the slide: over it the
+        // aimed tip is press_depth inside the surface along the ball's normal (so at R − press
+        // from the centre, closed form); past the ball's edge the path is the wall's plane.
+        let r = 0.05;
+        let centre = Point3::new(0.0, 0.015, -0.075 - r);
+        let ball = Fixture::new(
+            &crate::fixtures::FixtureShape::Ball { radius: r },
+            &nalgebra::Isometry3::translation(centre.x, centre.y, centre.z),
+        )
+        .expect("a ball");
+        let plane = hand(StopCriterion::default());
+        let h = hand(StopCriterion::default()).following(ball);
+        let press = h.subject.press_depth;
+        let incision = Point3::origin();
+        // At the start of the slide the tip is on the ball's upslope, below the plane's start.
+        let start = h.slide_tip(h.slide_start(), &incision);
+        assert!(
+            ((start - centre).norm() - (r - press)).abs() < 1e-12,
+            "{start}"
+        );
+        assert!(start.z < plane.slide_tip(plane.slide_start(), &incision).z);
+        let mut over = 0;
+        for k in 0..400 {
+            let tau = h.slide_start() + k as f64 * 0.01;
+            let along = h.slide_distance(tau);
+            let tip = h.slide_tip(tau, &incision);
+            if (along - centre.y).abs() < r - 1e-6 {
+                over += 1;
+                assert!(
+                    ((tip - centre).norm() - (r - press)).abs() < 1e-12,
+                    "{tau}: {tip}"
+                );
+                // On the slide's vertical plane, at the path's point.
+                assert!(tip.x.abs() < 1e-12);
+            } else {
+                assert_eq!(tip, plane.slide_tip(tau, &incision), "{tau}");
+            }
+            // The handle stays on the line through the incision, an instrument's length away.
+            let handle = h.handle_target(tau, &incision);
+            assert!(((handle - tip).norm() - 0.4).abs() < 1e-12);
+            assert!(
+                (handle - tip)
+                    .normalize()
+                    .dot(&(incision - tip).normalize())
+                    > 1.0 - 1e-12
+            );
+        }
+        assert!(over > 100, "{over} points over the ball");
+        // The approach ends where the slide starts, continuously.
+        let before = h.handle_target(h.slide_start() - 1e-9, &incision);
+        let after = h.handle_target(h.slide_start(), &incision);
+        assert!((before - after).norm() < 1e-6, "{before} {after}");
     }
 
     #[test]
