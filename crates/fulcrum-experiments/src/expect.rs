@@ -6,6 +6,7 @@ use crate::stats::ErrorAccumulator;
 pub use crate::summary::{Check, Status, show_value};
 use crate::summary::{RunSummary, in_summary_window, world_value};
 use fulcrum_sim::expect::{EstimateKind, Expectation, Quantity, Source, Statistic, Window};
+use fulcrum_sim::fixtures::FixtureRenderer;
 use fulcrum_sim::run::{Flow, Observer};
 use fulcrum_sim::world::{StepReport, World};
 
@@ -17,7 +18,7 @@ enum Probe {
     /// The tip at this index of the bank's tips.
     Tip(usize),
     /// The fixture at this index: its true tip's penetration (`true`) or its estimate's.
-    Fixture(usize, bool),
+    Fixture(usize, Quantity),
     /// A world quantity.
     World(Quantity),
     /// One value per run, from the summary.
@@ -91,7 +92,7 @@ impl ExpectObserver {
                     .fixtures()
                     .iter()
                     .position(|f| Some(f.name()) == label)
-                    .map(|k| Probe::Fixture(k, q == Quantity::FixturePenetrationTrue)),
+                    .map(|k| Probe::Fixture(k, q)),
                 Source::World => Some(Probe::World(q)),
                 Source::Run => Some(Probe::Run(q)),
             }
@@ -204,6 +205,17 @@ fn run_value(q: Quantity, s: &RunSummary) -> (Option<f64>, Option<String>) {
     }
 }
 
+/// A fixture's value of quantity `q` on the last step (`None`: none this step).
+pub fn fixture_value(f: &FixtureRenderer, q: Quantity) -> Option<f64> {
+    let r = f.report();
+    match q {
+        Quantity::FixturePenetrationTrue => Some(r.true_penetration).filter(|v| v.is_finite()),
+        Quantity::FixturePenetrationEstimated => r.estimated_penetration,
+        Quantity::FixtureContactForce => f.instrument_contact().map(|c| c.force_world.norm()),
+        _ => None,
+    }
+}
+
 fn probe_value(p: Probe, r: &StepReport, world: &World) -> Option<f64> {
     let bank = world.estimators();
     match p {
@@ -215,14 +227,7 @@ fn probe_value(p: Probe, r: &StepReport, world: &World) -> Option<f64> {
             .nth(k)
             .and_then(|(_, t)| t)
             .map(|t| (t - r.truth.tip_world).norm()),
-        Probe::Fixture(k, true_tip) => world.fixtures().get(k).and_then(|f| {
-            let r = f.report();
-            if true_tip {
-                Some(r.true_penetration).filter(|v| v.is_finite())
-            } else {
-                r.estimated_penetration
-            }
-        }),
+        Probe::Fixture(k, q) => world.fixtures().get(k).and_then(|f| fixture_value(f, q)),
         Probe::World(q) => world_value(q, r),
         Probe::Run(_) => None,
     }

@@ -3,6 +3,7 @@
 //! `fulcrum_record::RrdRecorder`'s own observer.
 
 use crate::ExperimentError;
+use crate::expect::fixture_value;
 use crate::stats::ErrorAccumulator;
 use crate::summary::{HandOutcome, RunSummary, SummaryRow, SummaryWindow, WORLD_QUANTITIES};
 pub use crate::summary::{in_summary_window, world_value};
@@ -80,6 +81,10 @@ pub fn step_header(world: &World) -> Vec<String> {
         header.push(format!("fixture_{name}_penetration_true"));
         header.push(format!("fixture_{name}_penetration_estimated"));
         header.extend(xyz(&format!("fixture_{name}_haptic_force")));
+        if f.has_collider() {
+            header.push(format!("fixture_{name}_contact_penetration"));
+            header.extend(xyz(&format!("fixture_{name}_contact_force")));
+        }
     }
     header
 }
@@ -118,8 +123,20 @@ pub fn write_step(w: &mut impl RowSink, r: &StepReport, world: &World) {
         w.number(r.true_penetration);
         w.number(r.estimated_penetration.unwrap_or(f64::NAN));
         r.haptic_force_world.iter().for_each(|v| w.number(*v));
+        if f.has_collider() {
+            let c = f.instrument_contact();
+            w.number(c.map_or(f64::NAN, |c| c.penetration));
+            (0..3).for_each(|i| w.number(c.map_or(0.0, |c| c.force_world[i])));
+        }
     }
 }
+
+/// A fixture's quantities, in its summary rows' order.
+const FIXTURE_QUANTITIES: [Quantity; 3] = [
+    Quantity::FixturePenetrationTrue,
+    Quantity::FixturePenetrationEstimated,
+    Quantity::FixtureContactForce,
+];
 
 /// The per-step CSV of a run (`<scene>.csv`): measurement, truth, controller, hand, wall, every
 /// estimate; flushed at the end of the run, however it ends.
@@ -240,8 +257,9 @@ pub struct SummaryObserver {
     fulcrum: Vec<ErrorAccumulator>,
     tips: Vec<ErrorAccumulator>,
     world: [ErrorAccumulator; 6],
-    /// Per fixture: the true tip's penetration and the rendered estimate's.
-    fixtures: Vec<[ErrorAccumulator; 2]>,
+    /// Per fixture: the true tip's penetration, the rendered estimate's, the contact force on
+    /// the true instrument.
+    fixtures: Vec<[ErrorAccumulator; 3]>,
     slide: Option<SlideTracker>,
 }
 
@@ -296,11 +314,7 @@ impl SummaryObserver {
         }
         // A fixture's rows name it in the estimator column.
         for (f, accs) in world.fixtures().iter().zip(&self.fixtures) {
-            let quantities = [
-                Quantity::FixturePenetrationTrue,
-                Quantity::FixturePenetrationEstimated,
-            ];
-            for (q, a) in quantities.iter().zip(accs) {
+            for (q, a) in FIXTURE_QUANTITIES.iter().zip(accs) {
                 if a.stats().samples > 0 {
                     rows.push(row(a, q.name(), f.name()));
                 }
@@ -358,9 +372,9 @@ impl<E> Observer<E> for SummaryObserver {
                 a.push(world_value(q, r));
             }
             for (accs, f) in self.fixtures.iter_mut().zip(world.fixtures()) {
-                let report = f.report();
-                accs[0].push(Some(report.true_penetration).filter(|v| v.is_finite()));
-                accs[1].push(report.estimated_penetration);
+                for (a, q) in accs.iter_mut().zip(FIXTURE_QUANTITIES) {
+                    a.push(fixture_value(f, q));
+                }
             }
         }
         if let (Some(t), Some(h)) = (self.slide.as_mut(), &r.hand) {

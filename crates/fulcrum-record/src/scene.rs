@@ -305,8 +305,8 @@ impl RrdRecorder {
                     .with_colors([rerun::Color::from_rgb(240, 150, 30)]),
             )?;
         }
-        // Each fixture: the point of its surface nearest the tip it is rendered at, and the
-        // force its rendering exerts at the wrist.
+        // Each fixture: the point of its surface nearest the tip (or shaft) it is rendered at,
+        // and the force its rendering exerts at the wrist.
         for f in world.fixtures() {
             let name = entity_name(f.name());
             if let Some(c) = f.last_contact() {
@@ -315,6 +315,15 @@ impl RrdRecorder {
                     &rerun::Points3D::new([p32(&c.surface_world)])
                         .with_radii([0.002])
                         .with_colors([rerun::Color::from_rgb(200, 40, 40)]),
+                )?;
+            }
+            // A shaft guard: the point of the estimated shaft deepest in it (or nearest it).
+            if let Some(p) = f.last_shaft_point() {
+                rec.log(
+                    format!("world/fixtures/{name}/shaft_nearest"),
+                    &rerun::Points3D::new([p32(p)])
+                        .with_radii([0.002])
+                        .with_colors([rerun::Color::from_rgb(240, 200, 40)]),
                 )?;
             }
             rec.log(

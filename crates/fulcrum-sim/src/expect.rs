@@ -125,6 +125,8 @@ pub enum Quantity {
     FixturePenetrationTrue,
     /// Signed penetration of the tip estimate the fixture is rendered at, m.
     FixturePenetrationEstimated,
+    /// Magnitude of a fixture's contact force on the true instrument (`[fixtures.collider]`), N.
+    FixtureContactForce,
 }
 
 /// Where a quantity's values come from.
@@ -153,7 +155,7 @@ pub enum Needs {
 
 impl Quantity {
     /// Every quantity.
-    pub const ALL: [Quantity; 13] = [
+    pub const ALL: [Quantity; 14] = [
         Self::FulcrumError,
         Self::TipError,
         Self::BodyWallForce,
@@ -167,10 +169,11 @@ impl Quantity {
         Self::InvalidSamples,
         Self::FixturePenetrationTrue,
         Self::FixturePenetrationEstimated,
+        Self::FixtureContactForce,
     ];
 
     /// The names, as in the summary and the sweep CSVs (with the unit).
-    pub const NAMES: [&'static str; 13] = [
+    pub const NAMES: [&'static str; 14] = [
         "fulcrum_error_m",
         "tip_error_m",
         "body_wall_force_n",
@@ -184,6 +187,7 @@ impl Quantity {
         "invalid_samples",
         "fixture_penetration_true_m",
         "fixture_penetration_estimated_m",
+        "fixture_contact_force_n",
     ];
 
     /// The name, as in the summary (with its unit suffix).
@@ -211,7 +215,7 @@ impl Quantity {
     /// The SI unit (`""` for a count).
     pub fn unit(self) -> &'static str {
         match self {
-            Self::BodyWallForce | Self::HandForce => "N",
+            Self::BodyWallForce | Self::HandForce | Self::FixtureContactForce => "N",
             Self::StopTime => "s",
             Self::InvalidSamples => "",
             _ => "m",
@@ -223,9 +227,9 @@ impl Quantity {
         match self {
             Self::FulcrumError => Source::Estimate(EstimateKind::Fulcrum),
             Self::TipError => Source::Estimate(EstimateKind::Tip),
-            Self::FixturePenetrationTrue | Self::FixturePenetrationEstimated => {
-                Source::Estimate(EstimateKind::Fixture)
-            }
+            Self::FixturePenetrationTrue
+            | Self::FixturePenetrationEstimated
+            | Self::FixtureContactForce => Source::Estimate(EstimateKind::Fixture),
             Self::StopDistance | Self::StopTime | Self::InvalidSamples => Source::Run,
             _ => Source::World,
         }

@@ -22,6 +22,7 @@ use crate::haptics::{
     RenderAt, WallReport, default_min_lever, default_wall_stiffness, default_wall_tip,
 };
 use crate::range::{NonNegative, Positive};
+use crate::world::Truth;
 use fulcrum_estimation::EstimatorBank;
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use parry3d_f64::math::{Pose, Rot3, Vector};
@@ -426,6 +427,80 @@ impl Fixture {
             surface_world,
         })
     }
+
+    /// Where a shaft is with respect to the fixture: the capsule swept by a ball of `radius` m
+    /// along the segment from `top_world` to `bottom_world` (the instrument below the fulcrum),
+    /// its deepest point inside the solid or, outside, its point nearest the surface (`None`
+    /// for a segment or radius that is not finite).
+    ///
+    /// parry's contact between the capsule and the shape; a triangle mesh answers triangle by
+    /// triangle, so its inside is known from the signed query at the end ball (`bottom_world`,
+    /// the tip), and the deeper of the two is taken.
+    pub fn shaft_contact(
+        &self,
+        top_world: &Point3<f64>,
+        bottom_world: &Point3<f64>,
+        radius: f64,
+    ) -> Option<ShaftContact> {
+        use parry3d_f64::query;
+        use parry3d_f64::shape::Capsule;
+        let finite = |p: &Point3<f64>| p.coords.iter().all(|v| v.is_finite());
+        if !(finite(top_world) && finite(bottom_world) && radius.is_finite() && radius >= 0.0) {
+            return None;
+        }
+        let capsule = Capsule::new(
+            vector(&top_world.coords),
+            vector(&bottom_world.coords),
+            radius,
+        );
+        let at = Pose::IDENTITY;
+        let shape = &*self.shape;
+        // The fixture first: parry 0.31.1's contact of a support map with a half-space (the
+        // other order) takes their relative pose the wrong way round (a half-space 7.5 cm below
+        // the origin was met 7.5 cm above it); this order's is right.
+        let swept = query::distance(&self.world_from_shape, shape, &at, &capsule)
+            .ok()
+            .and_then(|d| {
+                // Within the distance (and its rounding): the nearest pair, or the deepest.
+                let prediction = d.distance.max(0.0) * (1.0 + 1e-9) + 1e-12;
+                query::contact(&self.world_from_shape, shape, &at, &capsule, prediction)
+                    .ok()
+                    .flatten()
+            })
+            .and_then(|c| {
+                // normal1: out of the fixture, towards the shaft.
+                let n = c.normal1;
+                Some(ShaftContact {
+                    contact: Contact {
+                        penetration: -c.dist,
+                        normal_world: Unit::try_new(Vector3::new(n.x, n.y, n.z), 1e-12)?,
+                        surface_world: point3(c.point1),
+                    },
+                    shaft_world: point3(c.point2),
+                })
+            });
+        let end = self.contact(bottom_world).map(|c| ShaftContact {
+            contact: Contact {
+                penetration: c.penetration + radius,
+                ..c
+            },
+            shaft_world: bottom_world - c.normal_world.into_inner() * radius,
+        });
+        match (swept, end) {
+            (Some(s), Some(e)) if e.contact.penetration > s.contact.penetration => Some(e),
+            (s, e) => s.or(e),
+        }
+    }
+}
+
+/// Where a shaft is with respect to a fixture ([`Fixture::shaft_contact`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShaftContact {
+    /// The shaft's surface against the fixture's: penetration (positive inside), the normal out
+    /// of the fixture and the fixture's surface point.
+    pub contact: Contact,
+    /// The point of the shaft's surface deepest in the fixture (outside: nearest it), m.
+    pub shaft_world: Point3<f64>,
 }
 
 /// The most `[[fixtures]]` tables of a scene (each is queried every step).
@@ -440,6 +515,60 @@ pub enum Role {
     Forbidden,
     /// Stay on the surface, within `band`.
     Guide,
+}
+
+/// What of the instrument a fixture keeps out.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Guards {
+    /// The tip estimate, a point.
+    #[default]
+    Tip,
+    /// The shaft below the fulcrum estimate to the tip estimate: a capsule of
+    /// `robot.instrument_radius` (forbidden fixtures only).
+    Shaft,
+}
+
+impl Guards {
+    fn is_tip(&self) -> bool {
+        *self == Guards::Tip
+    }
+}
+
+/// `[fixtures.collider]`: the true instrument — wrist to tip, a capsule of
+/// `robot.instrument_radius` — touches the fixture's shape in the physics. A penalty contact on
+/// parry's contact between the two (the deepest point, its normal): `(k s + b ṡ)⁺ n` on the
+/// instrument's link at the shaft's deepest point, on every physics substep, apart from any force
+/// rendered at an estimate. Soft tissue is compliant: the stiffness is the organ's, N/m (rapier's
+/// own contacts are rigid constraints with one softness for the whole world).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColliderSection {
+    /// N/m (default: 2000).
+    #[serde(default = "default_wall_stiffness")]
+    pub stiffness: NonNegative,
+    /// N·s/m on the penetration rate (default: 0).
+    #[serde(default)]
+    pub damping: NonNegative,
+}
+
+/// The true instrument against one fixture ([`ColliderSection`]), on the last physics substep.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InstrumentContact {
+    /// The shaft's penetration into the shape, m (positive inside).
+    pub penetration: f64,
+    /// The fixture's force on the instrument, N (zero out of contact).
+    pub force_world: Vector3<f64>,
+    /// Where it acts: the shaft's point deepest in the shape, m.
+    pub point_world: Point3<f64>,
+}
+
+/// The contact of a fixture with the true instrument, its state from substep to substep.
+#[derive(Debug, Clone)]
+struct Touch {
+    law: ForceLaw,
+    prev_depth: Option<f64>,
+    last: Option<InstrumentContact>,
 }
 
 /// The frame a fixture's `position` is given in.
@@ -475,6 +604,9 @@ pub struct FixtureSection {
     /// `forbidden` (default) or `guide`.
     #[serde(default)]
     pub role: Role,
+    /// What it keeps out: `tip` (default) or `shaft` (a forbidden fixture only).
+    #[serde(default, skip_serializing_if = "Guards::is_tip")]
+    pub guards: Guards,
     /// A guide's free band about its surface, m (guides only; default: 0).
     #[serde(default)]
     pub band: Option<NonNegative>,
@@ -493,6 +625,10 @@ pub struct FixtureSection {
     /// Shortest lever arm (wrist to fulcrum) rendered, m (default: 0.02).
     #[serde(default = "default_min_lever")]
     pub min_lever_arm: Positive,
+    /// The true instrument touches the shape too (`{ stiffness = …, damping = … }`; default:
+    /// none): see [`ColliderSection`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collider: Option<ColliderSection>,
     /// A mesh shape's solid, read from its file when the scene is loaded
     /// ([`FixtureSection::resolve`]).
     #[serde(skip)]
@@ -621,22 +757,33 @@ impl FixtureSection {
                 requirement: "left out for a forbidden fixture (a band is a guide's)",
             });
         }
+        if let (Role::Guide, Guards::Shaft) = (self.role, self.guards) {
+            return Err(SceneError::Invalid {
+                path: scene_path.to_owned(),
+                field: field("guards"),
+                value: "\"shaft\"".into(),
+                requirement: "\"tip\" for a guide (a band holds a point on a surface; a shaft is kept out by a forbidden fixture)",
+            });
+        }
         // The shape's own checks (a half-space's normal): the pose at the origin is enough.
         self.fixture(&Point3::origin(), scene_path, index)
             .map(|_| ())
     }
 
     /// The renderer of this fixture, at the tip and about the fulcrum of `bank` the section
-    /// names.
+    /// names; a shaft it guards has `instrument_radius` m.
     pub fn build(
         &self,
         incision0_world: &Point3<f64>,
         bank: &EstimatorBank,
+        instrument_radius: f64,
         scene_path: &Path,
         index: usize,
     ) -> Result<FixtureRenderer, SceneError> {
         Ok(FixtureRenderer {
             name: self.name.clone(),
+            guards: self.guards,
+            instrument_radius,
             fixture: self.fixture(incision0_world, scene_path, index)?,
             law: ForceLaw {
                 stiffness: self.stiffness.get(),
@@ -662,6 +809,16 @@ impl FixtureSection {
                 haptic_force_world: Vector3::zeros(),
             },
             last_contact: None,
+            touch: self.collider.map(|c| Touch {
+                law: ForceLaw {
+                    stiffness: c.stiffness.get(),
+                    damping: c.damping.get(),
+                    band: None,
+                },
+                prev_depth: None,
+                last: None,
+            }),
+            last_shaft_point: None,
             last_true_surface: None,
         })
     }
@@ -699,12 +856,18 @@ impl ForceLaw {
 #[derive(Debug, Clone)]
 pub struct FixtureRenderer {
     name: String,
+    guards: Guards,
+    instrument_radius: f64,
     fixture: Fixture,
     law: ForceLaw,
     at: RenderAt,
     prev_depth: Option<f64>,
     last: WallReport,
     last_contact: Option<Contact>,
+    /// The true instrument's contact, for a fixture with a collider.
+    touch: Option<Touch>,
+    /// A shaft guard's point of the estimated shaft deepest in the fixture (or nearest it).
+    last_shaft_point: Option<Point3<f64>>,
     /// The true tip's nearest surface point on the last step (the next query's hint).
     last_true_surface: Option<Point3<f64>>,
 }
@@ -737,7 +900,8 @@ impl FixtureRenderer {
         self.last_contact.as_ref()
     }
 
-    /// The fixture's force at the bank's selected tip, through the lever, for the measured wrist
+    /// The fixture's force at the bank's selected tip (or a guarded shaft's deepest point),
+    /// through the lever, for the measured wrist
     /// `wrist_meas_world` of an instrument of `length` m; `dt` (s) for the penetration rate.
     /// Returns the wrist force; the report's true penetration waits for
     /// [`FixtureRenderer::finish`].
@@ -748,11 +912,38 @@ impl FixtureRenderer {
         length: f64,
         dt: f64,
     ) -> Vector3<f64> {
-        let near = self.last_contact.map(|c| c.surface_world);
-        let contact = self
-            .at
-            .tip(bank)
-            .and_then(|t| self.fixture.contact_near(&t, near.as_ref()));
+        // Where the force acts: the tip, or the shaft's point deepest in the fixture, `arm` m
+        // from the wrist along the lever.
+        let (contact, arm) = match self.guards {
+            Guards::Tip => {
+                let near = self.last_contact.map(|c| c.surface_world);
+                let contact = self
+                    .at
+                    .tip(bank)
+                    .and_then(|t| self.fixture.contact_near(&t, near.as_ref()));
+                (contact, length)
+            }
+            Guards::Shaft => {
+                let shaft =
+                    self.at
+                        .fulcrum(bank)
+                        .zip(self.at.tip(bank))
+                        .and_then(|(fulcrum, tip)| {
+                            let c = self.fixture.shaft_contact(
+                                &fulcrum,
+                                &tip,
+                                self.instrument_radius,
+                            )?;
+                            let lever = Unit::try_new(fulcrum - wrist_meas_world, 1e-12)?;
+                            Some((c, (c.shaft_world - wrist_meas_world).dot(&lever)))
+                        });
+                self.last_shaft_point = shaft.map(|(c, _)| c.shaft_world);
+                (
+                    shaft.map(|(c, _)| c.contact),
+                    shaft.map_or(length, |(_, a)| a),
+                )
+            }
+        };
         let depth = contact.map(|c| c.penetration);
         let rate = match (depth, self.prev_depth) {
             (Some(d), Some(p)) => (d - p) / dt,
@@ -762,9 +953,7 @@ impl FixtureRenderer {
         let tip_force = contact.map_or_else(Vector3::zeros, |c| {
             c.normal_world.into_inner() * self.law.magnitude(c.penetration, rate)
         });
-        let haptic = self
-            .at
-            .wrist_force(bank, &tip_force, wrist_meas_world, length);
+        let haptic = self.at.wrist_force(bank, &tip_force, wrist_meas_world, arm);
         self.last_contact = contact;
         self.last = WallReport {
             true_penetration: f64::NAN,
@@ -775,14 +964,90 @@ impl FixtureRenderer {
         haptic
     }
 
-    /// Fills in the true tip's penetration after the step (NaN for a tip that is not finite).
-    pub fn finish(&mut self, true_tip_world: &Point3<f64>) {
-        let near = self
-            .last_true_surface
-            .or(self.last_contact.map(|c| c.surface_world));
-        let contact = self.fixture.contact_near(true_tip_world, near.as_ref());
-        self.last_true_surface = contact.map(|c| c.surface_world);
+    /// Fills in the true penetration after the step, of the true tip or of the true shaft below
+    /// the incision of an instrument of `length` m (NaN for a pose that is not finite).
+    pub fn finish(&mut self, truth: &Truth, length: f64) {
+        let contact = match self.guards {
+            Guards::Tip => {
+                let near = self
+                    .last_true_surface
+                    .or(self.last_contact.map(|c| c.surface_world));
+                let contact = self.fixture.contact_near(&truth.tip_world, near.as_ref());
+                self.last_true_surface = contact.map(|c| c.surface_world);
+                contact
+            }
+            Guards::Shaft => {
+                let (top, bottom) = truth.shaft_below_incision(length);
+                self.fixture
+                    .shaft_contact(&top, &bottom, self.instrument_radius)
+                    .map(|c| c.contact)
+            }
+        };
         self.last.true_penetration = contact.map_or(f64::NAN, |c| c.penetration);
+    }
+
+    /// Does the true instrument touch this fixture (`[fixtures.collider]`)?
+    pub fn has_collider(&self) -> bool {
+        self.touch.is_some()
+    }
+
+    /// A physics substep of `dt` s: the force of the fixture on the true instrument, wrist
+    /// `wrist_world` to tip `tip_world`, and where it acts (`None`: no collider, out of contact,
+    /// or a pose that is not finite).
+    pub fn touch(
+        &mut self,
+        wrist_world: &Point3<f64>,
+        tip_world: &Point3<f64>,
+        dt: f64,
+    ) -> Option<(Vector3<f64>, Point3<f64>)> {
+        let t = self.touch.as_mut()?;
+        let c = self
+            .fixture
+            .shaft_contact(wrist_world, tip_world, self.instrument_radius);
+        let depth = c.map(|c| c.contact.penetration);
+        let rate = match (depth, t.prev_depth) {
+            (Some(d), Some(p)) => (d - p) / dt,
+            _ => 0.0,
+        };
+        t.prev_depth = depth;
+        t.last = c.map(|c| InstrumentContact {
+            penetration: c.contact.penetration,
+            force_world: c.contact.normal_world.into_inner()
+                * t.law.magnitude(c.contact.penetration, rate),
+            point_world: c.shaft_world,
+        });
+        t.last
+            .filter(|c| c.force_world != Vector3::zeros())
+            .map(|c| (c.force_world, c.point_world))
+    }
+
+    /// The true instrument's contact on the last physics substep (`None`: no collider, or no
+    /// substep yet).
+    pub fn instrument_contact(&self) -> Option<&InstrumentContact> {
+        self.touch.as_ref()?.last.as_ref()
+    }
+
+    /// Energy stored in the contact with the instrument wrist `wrist_world` to tip `tip_world`,
+    /// J (`½ k s²` while in; zero without a collider).
+    pub fn contact_energy(&self, wrist_world: &Point3<f64>, tip_world: &Point3<f64>) -> f64 {
+        let Some(t) = &self.touch else { return 0.0 };
+        self.fixture
+            .shaft_contact(wrist_world, tip_world, self.instrument_radius)
+            .map_or(0.0, |c| {
+                let s = c.contact.penetration.max(0.0);
+                0.5 * t.law.stiffness * s * s
+            })
+    }
+
+    /// What the fixture keeps out.
+    pub fn guards(&self) -> Guards {
+        self.guards
+    }
+
+    /// A shaft guard's point of the estimated shaft deepest in the fixture (outside: nearest
+    /// it) on the last step; `None` for a tip guard.
+    pub fn last_shaft_point(&self) -> Option<&Point3<f64>> {
+        self.last_shaft_point.as_ref()
     }
 }
 
@@ -1212,6 +1477,153 @@ mod tests {
         let outside = f.contact(&Point3::new(0.1, 0.0, -0.02)).expect("finite");
         assert!(close(outside.penetration, -0.03) && along(&outside, [0.0, 0.0, 1.0]));
         assert!(f.contact(&Point3::new(f64::NAN, 0.0, 0.0)).is_none());
+    }
+
+    fn near(a: &Point3<f64>, b: [f64; 3]) -> bool {
+        (a - Point3::from(b)).norm() < 1e-9
+    }
+
+    #[test]
+    fn a_shaft_beside_a_ball_is_its_axis_distance_against_both_radii() {
+        // Ball of R = 5 cm at the origin; a vertical shaft of r = 2.5 mm at x: clear of the
+        // ball by x − R − r (the nearest point at the ball's equator), into it by the opposite.
+        let (big_r, r) = (0.05, 0.0025);
+        let f = Fixture::new(&FixtureShape::Ball { radius: big_r }, &at(0.0, 0.0, 0.0))
+            .expect("a ball");
+        for (x, gap) in [(0.06, 0.0075), (0.052, -0.0005), (0.0515, -0.0010)] {
+            let c = f
+                .shaft_contact(&Point3::new(x, 0.0, 0.1), &Point3::new(x, 0.0, -0.1), r)
+                .expect("finite");
+            assert!(
+                (c.contact.penetration + gap).abs() < 1e-9,
+                "x = {x}: {c:?} (expected penetration {})",
+                -gap
+            );
+            assert!(along(&c.contact, [1.0, 0.0, 0.0]), "x = {x}: {c:?}");
+            assert!(near(&c.contact.surface_world, [big_r, 0.0, 0.0]), "{c:?}");
+            assert!(near(&c.shaft_world, [x - r, 0.0, 0.0]), "{c:?}");
+        }
+        // A shaft ending above the ball: its end ball is nearest, straight above.
+        let c = f
+            .shaft_contact(&Point3::new(0.0, 0.0, 0.2), &Point3::new(0.0, 0.0, 0.07), r)
+            .expect("finite");
+        assert!(
+            (c.contact.penetration + (0.07 - big_r - r)).abs() < 1e-9,
+            "{c:?}"
+        );
+        assert!(along(&c.contact, [0.0, 0.0, 1.0]), "{c:?}");
+        assert!(
+            f.shaft_contact(&Point3::new(f64::NAN, 0.0, 0.0), &Point3::origin(), r)
+                .is_none()
+        );
+        assert!(
+            f.shaft_contact(&Point3::origin(), &Point3::origin(), f64::INFINITY)
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn a_slanted_shaft_into_a_half_space_is_deepest_at_its_end() {
+        // z < 0 forbidden: the shaft from (0, 0, 0.1) to (0.05, 0, −0.02) is 2 cm + r deep at its
+        // end, pushed up.
+        let r = 0.002;
+        let f = Fixture::new(
+            &FixtureShape::HalfSpace {
+                normal: [0.0, 0.0, 1.0],
+            },
+            &at(0.0, 0.0, 0.0),
+        )
+        .expect("a half-space");
+        let c = f
+            .shaft_contact(
+                &Point3::new(0.0, 0.0, 0.1),
+                &Point3::new(0.05, 0.0, -0.02),
+                r,
+            )
+            .expect("finite");
+        assert!((c.contact.penetration - (0.02 + r)).abs() < 1e-9, "{c:?}");
+        assert!(along(&c.contact, [0.0, 0.0, 1.0]), "{c:?}");
+        assert!(near(&c.shaft_world, [0.05, 0.0, -0.02 - r]), "{c:?}");
+        // The same, the plane 7.5 cm down and the shaft with it (parry's contact in the other
+        // order met it 7.5 cm up).
+        let low = Fixture::new(
+            &FixtureShape::HalfSpace {
+                normal: [0.0, 0.0, 1.0],
+            },
+            &at(0.0, 0.0, -0.075),
+        )
+        .expect("a half-space");
+        let c = low
+            .shaft_contact(
+                &Point3::new(0.0, 0.0, 0.1 - 0.075),
+                &Point3::new(0.05, 0.0, -0.02 - 0.075),
+                r,
+            )
+            .expect("finite");
+        assert!((c.contact.penetration - (0.02 + r)).abs() < 1e-9, "{c:?}");
+        assert!(near(&c.shaft_world, [0.05, 0.0, -0.095 - r]), "{c:?}");
+    }
+
+    #[test]
+    fn a_shaft_crossing_a_vessel_is_the_distance_of_the_two_axes() {
+        // A vessel as a capsule along y (r_v = 4 mm) 3 cm below the origin; a shaft along z
+        // (r = 2.5 mm) at x passes it at |x| between the axes.
+        let (rv, r) = (0.004, 0.0025);
+        let vessel = Fixture::new(
+            &FixtureShape::Capsule {
+                half_height: 0.05,
+                radius: rv,
+            },
+            &Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, -0.03),
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
+            ),
+        )
+        .expect("a capsule");
+        for x in [0.02, 0.008, 0.006, -0.005] {
+            let c = vessel
+                .shaft_contact(&Point3::new(x, 0.0, 0.1), &Point3::new(x, 0.0, -0.1), r)
+                .expect("finite");
+            let expected = rv + r - f64::abs(x);
+            assert!(
+                (c.contact.penetration - expected).abs() < 1e-9,
+                "x = {x}: {c:?}, expected {expected}"
+            );
+            // GJK between the two round shapes converges to about 1e-7 m.
+            let normal = c.contact.normal_world.into_inner();
+            assert!(
+                (normal - Vector3::new(x.signum(), 0.0, 0.0)).norm() < 1e-6,
+                "{c:?}"
+            );
+            let on_shaft = Point3::new(x - x.signum() * r, 0.0, -0.03);
+            assert!((c.shaft_world - on_shaft).norm() < 1e-6, "x = {x}: {c:?}");
+        }
+    }
+
+    #[test]
+    fn a_shaft_inside_a_closed_mesh_is_known_from_its_tip() {
+        // An icosphere (R = 5 cm): a short shaft deep inside touches no triangle, and is as deep
+        // as its end ball at the centre, R + r (within the tessellation's sagitta, < 0.5 mm at 3
+        // levels).
+        let (v, t) = icosphere(0.05, 3);
+        let f = Fixture::closed_mesh(&v, &t, &at(0.0, 0.0, 0.0)).expect("closed");
+        let r = 0.0025;
+        let c = f
+            .shaft_contact(&Point3::new(0.0, 0.0, 0.01), &Point3::new(0.0, 0.0, 0.0), r)
+            .expect("finite");
+        assert!((c.contact.penetration - (0.05 + r)).abs() < 5e-4, "{c:?}");
+        // Crossing the surface: as deep as against the ball itself, within the sagitta.
+        let ball =
+            Fixture::new(&FixtureShape::Ball { radius: 0.05 }, &at(0.0, 0.0, 0.0)).expect("a ball");
+        for x in [0.06, 0.051, 0.049] {
+            let (top, bottom) = (Point3::new(x, 0.01, 0.1), Point3::new(x, 0.01, -0.1));
+            let mesh = f.shaft_contact(&top, &bottom, r).expect("finite");
+            let exact = ball.shaft_contact(&top, &bottom, r).expect("finite");
+            assert!(
+                (mesh.contact.penetration - exact.contact.penetration).abs() < 5e-4,
+                "x = {x}: mesh {mesh:?}, ball {exact:?}"
+            );
+        }
     }
 
     #[test]

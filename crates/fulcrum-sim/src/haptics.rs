@@ -223,9 +223,15 @@ impl RenderAt {
         bank.tip(self.tip)
     }
 
-    /// `tip_force_world` at the tip passed to the wrist `wrist_meas_world` of an instrument of
-    /// `length` m, through the lever about the selected fulcrum estimate (zero while there is
-    /// none, or the lever is shorter than the shortest rendered).
+    /// The fulcrum estimate of the lever (`None` before it exists).
+    pub fn fulcrum(&self, bank: &EstimatorBank) -> Option<Point3<f64>> {
+        bank.outputs()[self.lever].fulcrum_world
+    }
+
+    /// `tip_force_world` acting `length` m from the wrist `wrist_meas_world` along the
+    /// instrument (at the tip of an instrument that long; at a point of its shaft), passed to the
+    /// wrist through the lever about the selected fulcrum estimate (zero while there is none, or
+    /// the lever is shorter than the shortest rendered).
     pub fn wrist_force(
         &self,
         bank: &EstimatorBank,

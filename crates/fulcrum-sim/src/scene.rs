@@ -9,7 +9,7 @@ pub use crate::controller::ControllerSection;
 pub use crate::error::{Fields, SceneError, number_text};
 use crate::estimators::EstimatorsConfig;
 pub use crate::expect::Expectation;
-pub use crate::fixtures::{FixtureSection, FixtureShape, Origin, Role};
+pub use crate::fixtures::{ColliderSection, FixtureSection, FixtureShape, Guards, Origin, Role};
 pub use crate::haptics::VirtualWallSection;
 use crate::motion::IncisionMotion;
 use crate::range::{FieldError, OutOfRange, TomlError, located};
@@ -112,6 +112,13 @@ pub struct RobotSection {
     /// Wrist point to tip, m (default: 0.4).
     #[serde(default = "default_length")]
     pub instrument_length: Positive,
+    /// The shaft's radius, m: what a fixture guarding the shaft keeps out, and the capsule that
+    /// touches a fixture's collider (default: 0.0025, a 5 mm instrument; at most 0.05).
+    #[serde(
+        default = "default_instrument_radius",
+        skip_serializing_if = "is_default_instrument_radius"
+    )]
+    pub instrument_radius: Positive,
     /// Torque limit of each actuated joint, N·m (default: the URDF's effort limits).
     #[serde(default)]
     pub torque_limits: Option<Vec<Positive>>,
@@ -128,6 +135,14 @@ fn default_axis() -> [f64; 3] {
 }
 fn default_length() -> Positive {
     Positive::of(0.4)
+}
+/// The default `robot.instrument_radius`, m.
+pub const DEFAULT_INSTRUMENT_RADIUS: f64 = 0.0025;
+fn default_instrument_radius() -> Positive {
+    Positive::of(DEFAULT_INSTRUMENT_RADIUS)
+}
+fn is_default_instrument_radius(r: &Positive) -> bool {
+    r.get() == DEFAULT_INSTRUMENT_RADIUS
 }
 
 /// `[start]`.
@@ -284,6 +299,13 @@ impl Scene {
         }
         let g = Vector3::from(self.gravity).norm();
         fields.within("gravity", g, 0.0, 100.0, "a vector of at most 100 m/s²")?;
+        fields.within(
+            "robot.instrument_radius",
+            self.robot.instrument_radius.get(),
+            0.0,
+            0.05,
+            "a shaft radius of at most 0.05 m",
+        )?;
         if Vector3::from(self.robot.instrument_axis).norm() == 0.0 {
             return Err(fields.bad("robot.instrument_axis", 0.0, "a non-zero vector"));
         }

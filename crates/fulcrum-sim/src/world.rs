@@ -82,6 +82,16 @@ impl Truth {
     pub fn insertion_depth(&self) -> f64 {
         (self.tip_world - self.incision_world).dot(&self.dir_world)
     }
+
+    /// The shaft below the incision of an instrument of `length` m: from the point of its axis
+    /// nearest the incision (the wrist or the tip when that is beyond either end) to the tip.
+    pub fn shaft_below_incision(&self, length: f64) -> (Point3<f64>, Point3<f64>) {
+        let above = (length - self.insertion_depth()).clamp(0.0, length);
+        (
+            self.wrist_world + self.dir_world.into_inner() * above,
+            self.tip_world,
+        )
+    }
 }
 
 /// What one step produced.
@@ -458,7 +468,15 @@ impl World {
             .fixtures
             .iter()
             .enumerate()
-            .map(|(k, f)| f.build(&incision0, &bank, scene_path, k))
+            .map(|(k, f)| {
+                f.build(
+                    &incision0,
+                    &bank,
+                    scene.robot.instrument_radius.get(),
+                    scene_path,
+                    k,
+                )
+            })
             .collect::<Result<Vec<_>, _>>()?;
         let hand = match (hand, &scene.agent) {
             (Some(given), _) => Some(given),
@@ -611,7 +629,7 @@ impl World {
     }
 
     /// Mechanical energy: kinetic + gravitational + stored in the body wall (nothing once the
-    /// instrument is out), J.
+    /// instrument is out) + stored in the fixtures' contacts with the instrument, J.
     pub fn energy(&self) -> f64 {
         let t = self.step as f64 * self.dt;
         let s = self.shaft_state(t);
@@ -620,7 +638,13 @@ impl World {
         } else {
             0.0
         };
-        self.physics.kinetic_energy() + self.physics.potential_energy() + stored
+        let tip = s.wrist_world + s.dir_world.into_inner() * self.arm.instrument_length;
+        let contacts: f64 = self
+            .fixtures
+            .iter()
+            .map(|f| f.contact_energy(&s.wrist_world, &tip))
+            .sum();
+        self.physics.kinetic_energy() + self.physics.potential_energy() + stored + contacts
     }
 
     /// May the instrument leave the body and come back (`incision.reinsertion_radius`)? If
@@ -701,7 +725,7 @@ impl World {
             renderer.finish(w, &self.truth.tip_world);
         }
         for f in &mut self.fixtures {
-            f.finish(&self.truth.tip_world);
+            f.finish(&self.truth, self.arm.instrument_length);
         }
         let report = StepReport {
             step: self.step,
@@ -832,6 +856,16 @@ impl World {
             // The hand holds the handle at the wrist point: no torque on the passive wrist.
             self.physics
                 .apply_force_at_point(last, hand_force, &shaft.wrist_world);
+            // Fixtures with a collider touch the true instrument.
+            if self.fixtures.iter().any(FixtureRenderer::has_collider) {
+                let tip =
+                    shaft.wrist_world + shaft.dir_world.into_inner() * self.arm.instrument_length;
+                for f in &mut self.fixtures {
+                    if let Some((force, at)) = f.touch(&shaft.wrist_world, &tip, sub_dt) {
+                        self.physics.apply_force_at_point(last, &force, &at);
+                    }
+                }
+            }
             self.last_force = wrench.force_world;
             self.last_deflection = if self.inserted {
                 shaft.lateral_offset().norm()

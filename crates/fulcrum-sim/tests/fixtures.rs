@@ -2,7 +2,9 @@
 //! gains no more energy than a sampled spring must, and bad tables are named.
 
 use fulcrum_sim::range::NonNegative;
-use fulcrum_sim::scene::{FixtureSection, FixtureShape, Origin, Role, Scene};
+use fulcrum_sim::scene::{
+    ColliderSection, FixtureSection, FixtureShape, Guards, Origin, Role, Scene,
+};
 use fulcrum_sim::world::World;
 use std::path::PathBuf;
 
@@ -22,6 +24,8 @@ fn half_space_below_the_incision(depth: f64) -> FixtureSection {
         rpy_deg: [0.0; 3],
         relative_to: Origin::Incision,
         role: Role::Forbidden,
+        guards: Guards::Tip,
+        collider: None,
         band: None,
         stiffness: NonNegative::of(2000.0),
         damping: NonNegative::of(0.0),
@@ -180,6 +184,16 @@ fn bad_fixture_tables_are_named_with_their_field() {
             .collect();
     });
     assert!(e.contains("fixtures") && e.contains("17"), "{e}");
+    let e = error(&|s| {
+        s.fixtures[0].role = Role::Guide;
+        s.fixtures[0].guards = Guards::Shaft;
+    });
+    assert!(
+        e.contains("fixtures[0].guards") && e.contains("guide"),
+        "{e}"
+    );
+    let e = error(&|s| s.robot.instrument_radius = fulcrum_sim::range::Positive::of(0.2));
+    assert!(e.contains("robot.instrument_radius = 0.2"), "{e}");
     let e = error(&|s| s.fixtures[0].position = [1e300, 0.0, 0.0]);
     assert!(e.contains("fixtures") && e.contains("position"), "{e}");
 }
@@ -235,4 +249,189 @@ fn a_gesture_follows_a_fixture_the_scene_names() {
     bad.fixtures.clear();
     let e = bad.validate(&path).expect_err("no fixture").to_string();
     assert!(e.contains("has none"), "{e}");
+}
+
+#[test]
+fn a_shaft_guard_below_a_plane_is_the_tip_guard_deeper_by_the_radius() {
+    // A straight shaft from the fulcrum (above the plane) to the tip reaches deepest into a
+    // half-space at its end ball: the shaft guard's penetration is the tip guard's plus the
+    // radius, estimated (segment from the lever's fulcrum estimate to the tip estimate) and
+    // true (incision to true tip), on every step of the slide. Both at zero stiffness, so the
+    // two fixtures change nothing and are compared on one run.
+    let path = scene_path("haptic-rigid.toml");
+    let mut scene = Scene::load(&path).expect("loads");
+    let r = scene.robot.instrument_radius.get();
+    let mut tip = half_space_below_the_incision(0.075);
+    tip.stiffness = NonNegative::of(0.0);
+    let shaft = FixtureSection {
+        name: "floor-shaft".into(),
+        guards: Guards::Shaft,
+        ..tip.clone()
+    };
+    scene.fixtures = vec![tip, shaft];
+    let mut world = World::new(&scene, &path).expect("world");
+    let mut compared = 0;
+    for _ in 0..6000 {
+        world.step();
+        let [t, s] = [0, 1].map(|k| *world.fixtures()[k].report());
+        assert!(
+            (s.true_penetration - (t.true_penetration + r)).abs() < 1e-9,
+            "true: shaft {} tip {}",
+            s.true_penetration,
+            t.true_penetration
+        );
+        if let (Some(pt), Some(ps)) = (t.estimated_penetration, s.estimated_penetration) {
+            assert!(
+                (ps - (pt + r)).abs() < 1e-9,
+                "estimated: shaft {ps} tip {pt}"
+            );
+            let point = world.fixtures()[1]
+                .last_shaft_point()
+                .expect("a shaft point");
+            assert!(point.z.is_finite());
+            compared += 1;
+        }
+    }
+    assert!(compared > 5000, "only {compared} steps had estimates");
+}
+
+#[test]
+fn a_shaft_guard_pushes_where_the_shaft_touches_through_its_lever() {
+    // A vessel (a capsule across the shaft's path, 4 cm below the incision) that the tip
+    // passes: a tip guard never feels it once the tip is beyond it, a shaft guard does, at the
+    // depth of the contact, not at the tip. The wrist force is that of a force at the contact's
+    // distance from the wrist: compared with the lever rule applied by hand.
+    let path = scene_path("haptic-rigid.toml");
+    let mut scene = Scene::load(&path).expect("loads");
+    // The wall at zero stiffness (the hand's gesture needs one), the vessel alone renders.
+    scene.virtual_wall.as_mut().expect("a wall").stiffness = NonNegative::of(0.0);
+    let mut vessel = half_space_below_the_incision(0.0);
+    vessel.name = "vessel".into();
+    vessel.guards = Guards::Shaft;
+    // Along y, 4 cm down, its axis 3.5 mm from the shaft's start line: the 2.5 mm shaft is
+    // 3.5 mm into its 4 mm radius.
+    vessel.shape = FixtureShape::Capsule {
+        half_height: 0.05,
+        radius: 0.004,
+    };
+    vessel.rpy_deg = [90.0, 0.0, 0.0];
+    let mut world = World::new(&scene, &path).expect("world");
+    world.step();
+    let t = *world.truth();
+    let below = t.incision_world + t.dir_world.into_inner() * 0.04;
+    let side = t.dir_world.cross(&nalgebra::Vector3::y()).normalize();
+    vessel.position = (below - t.incision_world + side * 0.0035).into();
+    scene.fixtures = vec![vessel];
+    let mut world = World::new(&scene, &path).expect("world");
+    let mut felt = 0;
+    // What the render of a step sees: the wrist measured and the fulcrum estimated by the last.
+    let mut before = None;
+    for _ in 0..500 {
+        let fulcrum = world
+            .estimators()
+            .outputs()
+            .iter()
+            .find(|o| o.label == "ekf+refined")
+            .and_then(|o| o.fulcrum_world);
+        let r = world.step();
+        let seen = before.zip(fulcrum);
+        before = Some(nalgebra::Point3::from(r.sample.p_world));
+        let f = &world.fixtures()[0];
+        let report = *f.report();
+        let (Some(depth), Some(point), Some((wrist, fulcrum))) =
+            (report.estimated_penetration, f.last_shaft_point(), seen)
+        else {
+            continue;
+        };
+        if depth <= 0.0 {
+            continue;
+        }
+        let arm = (point - wrist).dot(&(fulcrum - wrist).normalize());
+        let by_hand = fulcrum_sim::haptics::wrist_force_through_lever(
+            &report.tip_force_world,
+            &wrist,
+            &fulcrum,
+            arm,
+            0.02,
+        )
+        .expect("a lever");
+        assert!(
+            (by_hand - report.haptic_force_world).norm() < 1e-9,
+            "{by_hand} vs {}",
+            report.haptic_force_world
+        );
+        // The contact is at the vessel's depth (4 cm below the incision, within the few mm the
+        // shaft moves), above the tip.
+        let vessel_arm = 0.4 - t.insertion_depth() + 0.04;
+        assert!(
+            (arm - vessel_arm).abs() < 0.005 && arm < 0.4 - 0.01,
+            "the force acts at {arm} m from the wrist, the vessel is at {vessel_arm} m"
+        );
+        felt += 1;
+    }
+    assert!(felt > 100, "the shaft guard pushed on only {felt} steps");
+}
+
+#[test]
+fn a_collider_pushes_the_true_instrument_and_gains_no_energy() {
+    // The instrument held still, no gravity, no controller; a ball collider (k = 2000 N/m, no
+    // damping) placed so that the true shaft starts 1 mm into it, at mid-depth below the
+    // incision: the contact pushes the shaft out, the body wall catches it, and the energy
+    // (kinetic + body wall + the contact's ½ k s²) may only decay — an explicit penalty held
+    // over a 1 ms substep could gain a little: bounded by 1 % of the start energy.
+    let path = scene_path("circle.toml");
+    let mut s = Scene::load(&path).expect("loads");
+    let circle = s.controller.target.take().expect("a target");
+    s.controller.target = Some(fulcrum_sim::motion::WristCircle {
+        holds: vec![[0.0, 1e9]],
+        ..circle
+    });
+    s.gravity = [0.0; 3];
+    s.controller.stiffness = NonNegative::of(0.0);
+    s.controller.damping = NonNegative::of(0.0);
+    s.controller.gravity_compensation = false;
+    s.body_wall.axial_friction = None;
+    let world = World::new(&s, &path).expect("world");
+    let t = *world.truth();
+    let r = s.robot.instrument_radius.get();
+    let radius = 0.02;
+    let side = t.dir_world.cross(&nalgebra::Vector3::x()).normalize();
+    let depth = 0.5 * t.insertion_depth();
+    let centre = t.incision_world + t.dir_world.into_inner() * depth + side * (radius + r - 0.001);
+    let mut ball = half_space_below_the_incision(0.0);
+    ball.name = "organ".into();
+    ball.shape = FixtureShape::Ball { radius };
+    ball.relative_to = Origin::World;
+    ball.position = centre.into();
+    ball.stiffness = NonNegative::of(0.0);
+    ball.collider = Some(ColliderSection {
+        stiffness: NonNegative::of(2000.0),
+        damping: NonNegative::of(0.0),
+    });
+    s.fixtures = vec![ball];
+    let mut world = World::new(&s, &path).expect("world");
+    let e0 = world.energy();
+    assert!(
+        (e0 - 0.5 * 2000.0 * 0.001f64.powi(2)).abs() < 1e-4,
+        "the start energy {e0} J is not the contact's ½ k s² = 1 mJ"
+    );
+    let mut peak = e0;
+    let mut pushed = 0;
+    for _ in 0..2000 {
+        world.step();
+        let e = world.energy();
+        assert!(e.is_finite());
+        peak = peak.max(e);
+        let c = world.fixtures()[0].instrument_contact().expect("a contact");
+        if c.force_world.norm() > 0.0 {
+            // Pushes the shaft away from the ball's centre.
+            assert!((c.point_world - centre).dot(&c.force_world) > 0.0, "{c:?}");
+            pushed += 1;
+        }
+    }
+    assert!(pushed > 0, "the collider never pushed");
+    assert!(peak <= e0 * 1.01, "energy peaked at {peak} J from {e0} J");
+    // Pushed out: the shaft ends outside the ball, or barely in.
+    let last = world.fixtures()[0].instrument_contact().expect("a contact");
+    assert!(last.penetration < 0.0005, "still {} m in", last.penetration);
 }
