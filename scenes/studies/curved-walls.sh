@@ -3,7 +3,8 @@
 # haptic-cylinder.toml slides over a ball and across a cylinder of radius R (its top kept 7.5 cm
 # below the incision), following the surface, with the fixture rendered at each tip estimate;
 # 3 seeds per point. Writes <out>/curved-walls.csv (shape, radius_m, tip, mean and max true
-# penetration over the slide, m, each averaged over the seeds) and prints it in mm.
+# penetration over the slide, m, each averaged over the seeds), prints it in mm, and draws
+# <out>/curved-walls-{ball,cylinder}.png (fulcrum plot).
 #
 #   scenes/studies/curved-walls.sh [out]       # FULCRUM=path/to/fulcrum to use a built binary
 set -euo pipefail
@@ -34,4 +35,10 @@ done
 mv "$table.part" "$table"
 awk -F, 'NR == 1 { printf "%-9s %8s %-13s %10s %10s\n", "shape", "R (mm)", "tip", "mean (mm)", "max (mm)"; next }
          { printf "%-9s %8.0f %-13s %10.3f %10.3f\n", $1, $2 * 1000, $3, $4 * 1000, $5 * 1000 }' "$table"
+# The figure: largest true penetration against the radius, one line per tip, for each shape.
+for shape in ball cylinder; do
+    $fulcrum plot "$table" --x radius_m --y max_penetration_m --group tip --where "shape=$shape" \
+        --x-scale 1000 --y-scale 1000 --x-label "radius (mm)" --y-label "largest true penetration (mm)" \
+        --title "The tip over a $shape: penetration against curvature" --out "$out/curved-walls-$shape.png"
+done
 echo "-> $table"

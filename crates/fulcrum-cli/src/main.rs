@@ -60,6 +60,9 @@ enum Command {
     /// The performance report: estimator steps, a physics step, real-time factors, sweep
     /// throughput (median and spread of repeated rounds; run it with --release).
     Bench(cmd::bench::BenchArgs),
+    /// Draw a figure from a tidy CSV: one line of a column against another per value of a
+    /// third, on the rows `--where` keeps (a study's table).
+    Plot(cmd::plot::PlotArgs),
 }
 
 /// Exit codes: 0 success (every expectation passed); 1 an error (a bad input, a file that
@@ -80,6 +83,7 @@ fn main() -> std::process::ExitCode {
         Command::Test(a) => cmd::test::test(a),
         Command::ProbeWall(a) => cmd::probe_wall::probe(a),
         Command::FitWall(a) => cmd::fit_wall::fit_wall(a),
+        Command::Plot(a) => cmd::plot::plot(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

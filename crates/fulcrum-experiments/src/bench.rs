@@ -382,9 +382,12 @@ fn fixtures(
             .unwrap_or_default();
         let mut world = World::new(&scene, &o.fixture_scene).map_err(ExperimentError::Scene)?;
         let mut path = Vec::new();
+        let mut shafts = Vec::new();
+        let length = scene.robot.instrument_length.get();
         loop {
             let r = world.step();
             path.push(r.truth.tip_world);
+            shafts.push(r.truth.shaft_below_incision(length));
             if r.hand.is_some_and(|h| h.stop.is_some())
                 || path.len() as f64 * world.dt() >= scene.duration.get()
             {
@@ -406,6 +409,20 @@ fn fixtures(
             )
             .at_most(1.0),
         );
+        // A shaft guard's query on the same path: the capsule of the shaft below the incision
+        // against the mesh (parry's contact, no hint).
+        let radius = scene.robot.instrument_radius.get();
+        let mut k = 0;
+        let v = per_call(o.rounds, shafts.len().max(20_000), || {
+            k = (k + 1) % shafts.len();
+            let (top, bottom) = &shafts[k];
+            black_box(placed.shaft_contact(black_box(top), black_box(bottom), radius));
+        });
+        out.push(Timing::of(
+            &format!("{name}, the shaft's path (a shaft guard)"),
+            "µs",
+            v.iter().map(|s| s * 1e6).collect(),
+        ));
     }
     // Each round runs the whole trial of each scene (to its hand's stop), in turn.
     let wall = load(&o.wall_scene)?;

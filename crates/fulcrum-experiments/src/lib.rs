@@ -29,6 +29,7 @@ pub mod spin_pool;
 pub mod stats;
 pub mod summary;
 pub mod sweep;
+pub mod table_plot;
 pub mod task;
 pub mod trace;
 pub mod writers;

@@ -313,9 +313,21 @@ pub fn plot_lines(
 pub fn plot_xy(
     path: &Path,
     caption: &str,
+    x: (&str, f64),
+    y: (&str, f64),
+    curves: &[(&str, Vec<(f64, f64)>)],
+) -> Result<(), ExperimentError> {
+    plot_xy_legend(path, caption, x, y, curves, SeriesLabelPosition::UpperLeft)
+}
+
+/// [`plot_xy`] with the legend at `legend`.
+pub fn plot_xy_legend(
+    path: &Path,
+    caption: &str,
     (x_desc, x_scale): (&str, f64),
     (y_desc, y_scale): (&str, f64),
     curves: &[(&str, Vec<(f64, f64)>)],
+    legend_at: SeriesLabelPosition,
 ) -> Result<(), ExperimentError> {
     drawn(path, |tmp| {
         register_font();
@@ -358,7 +370,7 @@ pub fn plot_xy(
                 path,
             )?;
         }
-        legend(&mut chart, SeriesLabelPosition::UpperLeft, path)?;
+        legend(&mut chart, legend_at, path)?;
         root.present().map_err(|e| err(e.to_string()))
     })
 }

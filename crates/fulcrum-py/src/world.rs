@@ -10,7 +10,7 @@ use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
 use fulcrum_sim::run::{Flow, Observer, RunOutcome, Runner, StopCause};
 use fulcrum_sim::scene::Scene;
 use fulcrum_sim::world::{StepInput, StepReport, WallReport, World};
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use numpy::PyArray1;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
@@ -173,6 +173,8 @@ pub struct PyStepReport {
     tip_labels: Arc<[String]>,
     /// Each `[[fixtures]]` table's report, in file order (named by `fixture_names`).
     fixtures: Vec<WallReport>,
+    /// Each fixture's contact force on the true instrument (`None` without a collider).
+    contacts: Vec<Option<Vector3<f64>>>,
     fixture_names: Arc<[String]>,
 }
 
@@ -186,6 +188,17 @@ impl PyStepReport {
             fulcrum_labels: state.fulcrum_labels.clone(),
             tip_labels: state.tip_labels.clone(),
             fixtures: state.world.fixtures().iter().map(|f| *f.report()).collect(),
+            contacts: state
+                .world
+                .fixtures()
+                .iter()
+                .map(|f| {
+                    f.has_collider().then(|| {
+                        f.instrument_contact()
+                            .map_or_else(Vector3::zeros, |c| c.force_world)
+                    })
+                })
+                .collect(),
             fixture_names: state.fixture_names.clone(),
         }
     }
@@ -327,6 +340,18 @@ impl PyStepReport {
         let d = PyDict::new(py);
         for (name, r) in self.fixture_names.iter().zip(&self.fixtures) {
             d.set_item(name, array3(py, r.haptic_force_world.as_slice()))?;
+        }
+        Ok(d)
+    }
+    /// Each collider fixture's contact force on the true instrument by name, N (`[fixtures.collider]`;
+    /// the fixtures without one are not in it).
+    #[getter]
+    fn fixture_contact_force<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (name, c) in self.fixture_names.iter().zip(&self.contacts) {
+            if let Some(f) = c {
+                d.set_item(name, array3(py, f.as_slice()))?;
+            }
         }
         Ok(d)
     }

@@ -238,3 +238,24 @@ def test_fixtures_are_reached_by_scene_set_and_reported_per_step():
     assert np.any(np.asarray(cols["fixture_organ_haptic_force_z"]) != 0.0)
     plain = fulcrum.World(fulcrum.Scene.load(SCENES / "haptic-wall.toml")).step()
     assert plain.fixture_penetration_true == {}
+    assert plain.fixture_contact_force == {}
+
+
+def test_a_shaft_guard_and_a_collider_are_set_and_reported():
+    # haptic-vessel.toml: a vessel guarding the shaft, a collider the true shaft touches.
+    scene = fulcrum.Scene.load(SCENES / "haptic-vessel.toml")
+    assert scene.get("fixtures.0.guards") == "shaft"
+    assert scene.get("fixtures.0.collider.stiffness") == 500.0
+    scene.set("fixtures.0.collider.stiffness", 800.0)
+    scene.set("robot.instrument_radius", 0.003)
+    with pytest.raises(fulcrum.SceneError) as e:
+        scene.set("robot.instrument_radius", 0.5)
+    assert e.value.field == "robot.instrument_radius", str(e.value)
+    world = fulcrum.World(scene)
+    r = world.step()
+    assert set(r.fixture_contact_force) == {"vessel"}
+    assert r.fixture_contact_force["vessel"].shape == (3,)
+    cols = world.run(10.0)
+    # The warm-up circle swings the shaft into the vessel: the true shaft touches it.
+    assert max(cols["fixture_vessel_contact_penetration"]) > 0.0
+    assert np.any(np.asarray(cols["fixture_vessel_contact_force_x"]) != 0.0)

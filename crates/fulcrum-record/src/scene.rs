@@ -326,6 +326,21 @@ impl RrdRecorder {
                         .with_colors([rerun::Color::from_rgb(240, 200, 40)]),
                 )?;
             }
+            // A collider: the true instrument's contact with it and the force it feels there.
+            if let Some(c) = f.instrument_contact() {
+                rec.log(
+                    format!("world/fixtures/{name}/instrument_contact"),
+                    &rerun::Points3D::new([p32(&c.point_world)])
+                        .with_radii([if c.penetration > 0.0 { 0.003 } else { 0.0015 }])
+                        .with_colors([rerun::Color::from_rgb(250, 110, 0)]),
+                )?;
+                rec.log(
+                    format!("world/forces/contacts/{name}"),
+                    &rerun::Arrows3D::from_vectors([arrow(&c.force_world)])
+                        .with_origins([p32(&c.point_world)])
+                        .with_colors([rerun::Color::from_rgb(250, 110, 0)]),
+                )?;
+            }
             rec.log(
                 format!("world/forces/fixtures/{name}"),
                 &rerun::Arrows3D::from_vectors([arrow(&f.report().haptic_force_world)])

@@ -377,8 +377,9 @@ fn a_collider_pushes_the_true_instrument_and_gains_no_energy() {
     // The instrument held still, no gravity, no controller; a ball collider (k = 2000 N/m, no
     // damping) placed so that the true shaft starts 1 mm into it, at mid-depth below the
     // incision: the contact pushes the shaft out, the body wall catches it, and the energy
-    // (kinetic + body wall + the contact's ½ k s²) may only decay — an explicit penalty held
-    // over a 1 ms substep could gain a little: bounded by 1 % of the start energy.
+    // (kinetic + body wall + the contact's ½ k s²) may not rise above its start (measured: the
+    // peak is the start value; an explicit penalty held over a 1 ms substep could gain a
+    // little, f32 physics slack 1e-6 of E0).
     let path = scene_path("circle.toml");
     let mut s = Scene::load(&path).expect("loads");
     let circle = s.controller.target.take().expect("a target");
@@ -430,7 +431,10 @@ fn a_collider_pushes_the_true_instrument_and_gains_no_energy() {
         }
     }
     assert!(pushed > 0, "the collider never pushed");
-    assert!(peak <= e0 * 1.01, "energy peaked at {peak} J from {e0} J");
+    assert!(
+        peak <= e0 * (1.0 + 1e-6),
+        "energy peaked at {peak} J from {e0} J"
+    );
     // Pushed out: the shaft ends outside the ball, or barely in.
     let last = world.fixtures()[0].instrument_contact().expect("a contact");
     assert!(last.penetration < 0.0005, "still {} m in", last.penetration);

@@ -110,6 +110,7 @@ class StepReport:
     fixture_penetration_true: dict[str, float]
     fixture_penetration_estimated: dict[str, float | None]
     fixture_haptic_force: dict[str, Vec3]
+    fixture_contact_force: dict[str, Vec3]
     fulcrum: dict[str, Vec3 | None]
     tips: dict[str, Vec3 | None]
 

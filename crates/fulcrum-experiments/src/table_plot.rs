@@ -1,0 +1,222 @@
+//! A figure from any tidy CSV (`fulcrum plot`): one line of `y` against `x` per value of a group
+//! column, on the rows a filter keeps — a study's table (rows of parameters and results) drawn
+//! without a notebook.
+
+use crate::ExperimentError;
+use crate::plot::plot_xy_legend;
+use plotters::prelude::SeriesLabelPosition;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// What to draw from a table.
+#[derive(Debug, Clone, Default)]
+pub struct TablePlot {
+    /// The x column.
+    pub x: String,
+    /// The y column.
+    pub y: String,
+    /// One line per value of this column (`None`: one line).
+    pub group: Option<String>,
+    /// Rows kept: each `(column, value)` must match exactly.
+    pub filters: Vec<(String, String)>,
+    /// Each axis drawn times its scale (1e3: metres as millimetres).
+    pub x_scale: f64,
+    /// The y axis's scale.
+    pub y_scale: f64,
+    /// The figure's caption and axis descriptions.
+    pub caption: String,
+    /// The x axis's description.
+    pub x_desc: String,
+    /// The y axis's description.
+    pub y_desc: String,
+}
+
+/// Reads `csv` and draws `spec` to `png`; returns the number of lines and points drawn. An
+/// unknown column, a number that is not one, or no row left by the filters is an error naming
+/// the file (and the line and column).
+pub fn plot_table(
+    csv: &Path,
+    spec: &TablePlot,
+    png: &Path,
+) -> Result<(usize, usize), ExperimentError> {
+    let mut reader = csv::Reader::from_path(csv).map_err(ExperimentError::csv(csv))?;
+    let header = reader.headers().map_err(ExperimentError::csv(csv))?.clone();
+    let column = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| ExperimentError::MissingColumn {
+                path: csv.to_owned(),
+                column: name.into(),
+                header: header.iter().collect::<Vec<_>>().join(","),
+            })
+    };
+    let (x, y) = (column(&spec.x)?, column(&spec.y)?);
+    let group = spec.group.as_deref().map(column).transpose()?;
+    let filters = spec
+        .filters
+        .iter()
+        .map(|(c, v)| Ok((column(c)?, v.as_str())))
+        .collect::<Result<Vec<_>, ExperimentError>>()?;
+    // Lines in the order their group first appears (the table's own order).
+    let mut order: Vec<String> = Vec::new();
+    let mut lines: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    for (k, record) in reader.records().enumerate() {
+        let record = record.map_err(ExperimentError::csv(csv))?;
+        let line = k as u64 + 2;
+        if !filters.iter().all(|(c, v)| record.get(*c) == Some(*v)) {
+            continue;
+        }
+        let number = |c: usize, name: &str| {
+            let text = record.get(c).unwrap_or("");
+            text.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| ExperimentError::NotANumber {
+                    path: csv.to_owned(),
+                    line,
+                    column: name.into(),
+                    value: text.into(),
+                })
+        };
+        let point = (number(x, &spec.x)?, number(y, &spec.y)?);
+        let label = group
+            .and_then(|g| record.get(g))
+            .unwrap_or(&spec.y)
+            .to_owned();
+        if !lines.contains_key(&label) {
+            order.push(label.clone());
+        }
+        lines.entry(label).or_default().push(point);
+    }
+    let points: usize = lines.values().map(Vec::len).sum();
+    if points == 0 {
+        return Err(ExperimentError::Output {
+            path: csv.to_owned(),
+            message: format!(
+                "no row to draw{}",
+                if spec.filters.is_empty() {
+                    String::new()
+                } else {
+                    let kept: Vec<String> = spec
+                        .filters
+                        .iter()
+                        .map(|(c, v)| format!("{c} = {v}"))
+                        .collect();
+                    format!(" where {}", kept.join(" and "))
+                }
+            ),
+        });
+    }
+    let curves: Vec<(&str, Vec<(f64, f64)>)> = order
+        .iter()
+        .map(|label| {
+            let mut pts = lines[label].clone();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            (label.as_str(), pts)
+        })
+        .collect();
+    plot_xy_legend(
+        png,
+        &spec.caption,
+        (&spec.x_desc, spec.x_scale),
+        (&spec.y_desc, spec.y_scale),
+        &curves,
+        legend_corner(&curves),
+    )?;
+    Ok((curves.len(), points))
+}
+
+/// The upper corner whose third of the x range holds the lower data (the legend covers less).
+fn legend_corner(curves: &[(&str, Vec<(f64, f64)>)]) -> SeriesLabelPosition {
+    let xs = || curves.iter().flat_map(|(_, c)| c.iter().map(|p| p.0));
+    let (lo, hi) = (
+        xs().fold(f64::INFINITY, f64::min),
+        xs().fold(f64::NEG_INFINITY, f64::max),
+    );
+    let third = (hi - lo) / 3.0;
+    let highest = |keep: &dyn Fn(f64) -> bool| {
+        curves
+            .iter()
+            .flat_map(|(_, c)| c.iter())
+            .filter(|p| keep(p.0))
+            .map(|p| p.1)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    if highest(&|x| x <= lo + third) > highest(&|x| x >= hi - third) {
+        SeriesLabelPosition::UpperRight
+    } else {
+        SeriesLabelPosition::UpperLeft
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table(dir: &Path, text: &str) -> std::path::PathBuf {
+        let p = dir.join("t.csv");
+        std::fs::write(&p, text).expect("writes");
+        p
+    }
+
+    fn spec() -> TablePlot {
+        TablePlot {
+            x: "radius_m".into(),
+            y: "max_m".into(),
+            group: Some("tip".into()),
+            filters: vec![("shape".into(), "ball".into())],
+            x_scale: 1e3,
+            y_scale: 1e3,
+            caption: "c".into(),
+            x_desc: "R (mm)".into(),
+            y_desc: "max (mm)".into(),
+        }
+    }
+
+    #[test]
+    fn one_line_per_group_on_the_rows_the_filter_keeps() {
+        let dir = tempfile::tempdir().expect("a temp dir");
+        let csv = table(
+            dir.path(),
+            "shape,radius_m,tip,max_m\nball,0.02,raw,0.001\nball,0.05,raw,0.0008\ncylinder,0.02,raw,0.5\nball,0.02,ekf,0.0007\n",
+        );
+        let png = dir.path().join("f.png");
+        assert_eq!(plot_table(&csv, &spec(), &png).expect("draws"), (2, 3));
+        assert!(std::fs::metadata(&png).expect("a figure").len() > 1000);
+    }
+
+    #[test]
+    fn a_missing_column_a_word_for_a_number_and_no_row_are_named() {
+        let dir = tempfile::tempdir().expect("a temp dir");
+        let png = dir.path().join("f.png");
+        let csv = table(dir.path(), "shape,radius_m,tip\nball,0.02,raw\n");
+        let e = plot_table(&csv, &spec(), &png)
+            .expect_err("no max_m")
+            .to_string();
+        assert!(
+            e.contains("missing column `max_m`") && e.contains("t.csv"),
+            "{e}"
+        );
+        let csv = table(dir.path(), "shape,radius_m,tip,max_m\nball,0.02,raw,deep\n");
+        let e = plot_table(&csv, &spec(), &png)
+            .expect_err("a word")
+            .to_string();
+        assert!(
+            e.contains("t.csv:2") && e.contains("max_m") && e.contains("deep"),
+            "{e}"
+        );
+        let csv = table(dir.path(), "shape,radius_m,tip,max_m\nball,0.02,raw,NaN\n");
+        assert!(
+            plot_table(&csv, &spec(), &png).is_err(),
+            "NaN is not drawn as a number"
+        );
+        let csv = table(dir.path(), "shape,radius_m,tip,max_m\ncube,0.02,raw,0.1\n");
+        let e = plot_table(&csv, &spec(), &png)
+            .expect_err("nothing kept")
+            .to_string();
+        assert!(e.contains("no row to draw where shape = ball"), "{e}");
+        assert!(!png.exists(), "no figure is left behind by a failed plot");
+    }
+}
