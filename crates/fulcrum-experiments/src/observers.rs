@@ -351,6 +351,7 @@ impl SummaryObserver {
             cut_short: matches!(outcome.stop, StopCause::Interrupted | StopCause::Observer),
             checks: Vec::new(),
             unchecked: None,
+            realtime: outcome.realtime,
         }
     }
 }

@@ -96,6 +96,8 @@ pub struct RunSummary {
     /// Why the scene's expectations were not checked: the run was cut short, or `--duration`
     /// made it another run than the one they were written for.
     pub unchecked: Option<Unchecked>,
+    /// How a run paced to the wall clock kept its period (`--realtime`).
+    pub realtime: Option<fulcrum_sim::run::RealtimeStats>,
 }
 
 /// Why a scene's expectations were not checked.

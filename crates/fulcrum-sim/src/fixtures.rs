@@ -986,6 +986,11 @@ impl FixtureRenderer {
         self.last.true_penetration = contact.map_or(f64::NAN, |c| c.penetration);
     }
 
+    /// Where it is rendered.
+    pub fn render_at(&self) -> &RenderAt {
+        &self.at
+    }
+
     /// Does the true instrument touch this fixture (`[fixtures.collider]`)?
     pub fn has_collider(&self) -> bool {
         self.touch.is_some()

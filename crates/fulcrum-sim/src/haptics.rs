@@ -80,6 +80,13 @@ impl Default for VirtualWallSection {
     }
 }
 
+impl WallRenderer {
+    /// Where it is rendered.
+    pub fn render_at(&self) -> &RenderAt {
+        &self.at
+    }
+}
+
 impl VirtualWallSection {
     /// Checks every value (`virtual_wall.…`).
     pub fn validate(&self, f: &Fields<'_>) -> Result<(), SceneError> {

@@ -23,6 +23,7 @@ pub mod estimators;
 pub mod expect;
 pub mod fixtures;
 pub mod haptics;
+pub mod histogram;
 pub mod motion;
 pub mod overrides;
 pub mod palette;

@@ -99,7 +99,24 @@ pub struct RunOutcome {
     pub wall_clock: f64,
     /// Why it ended.
     pub stop: StopCause,
+    /// How a run paced to the wall clock kept its period (`None`: not paced).
+    pub realtime: Option<RealtimeStats>,
 }
+
+/// How a run paced to the wall clock ([`Runner::realtime`]) kept its period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RealtimeStats {
+    /// The loop's period, from one step's start to the next's, s: p50, p99 and the largest.
+    pub period_s: [f64; 3],
+    /// Steps that ended after the next was due: the loop could not keep up there.
+    pub deadline_misses: u64,
+    /// The latest a step ended after the next was due, s (0: never late).
+    pub worst_lateness_s: f64,
+}
+
+/// How long before a step is due the paced loop stops sleeping and spins, s (a sleep wakes up
+/// to about 0.1 ms late on a loaded Linux machine).
+pub const SPIN_BEFORE_DUE_S: f64 = 3e-4;
 
 impl RunOutcome {
     /// Simulated seconds per wall-clock second.
@@ -221,6 +238,10 @@ impl<'a> Runner<'a> {
         }
         let mut done = 0;
         let mut stop = StopCause::Completed;
+        // The paced loop: its periods (1 µs bins up to 100 ms), misses and worst lateness.
+        let mut periods = crate::histogram::Histogram::new(1e-6, 100_000);
+        let (mut misses, mut worst) = (0u64, 0.0f64);
+        let mut last_start: Option<Instant> = None;
         if first_error.is_some() {
             stop = StopCause::Failed;
         }
@@ -228,6 +249,13 @@ impl<'a> Runner<'a> {
             if self.interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
                 stop = StopCause::Interrupted;
                 break;
+            }
+            if self.realtime {
+                let now = Instant::now();
+                if let Some(last) = last_start {
+                    periods.push(now.duration_since(last).as_secs_f64());
+                }
+                last_start = Some(now);
             }
             let report = world.step();
             if let Some(quantity) = report.divergence() {
@@ -255,9 +283,27 @@ impl<'a> Runner<'a> {
                 break;
             }
             if self.realtime {
-                let due = Duration::from_secs_f64(done as f64 * dt);
-                if let Some(wait) = due.checked_sub(started.elapsed()) {
-                    std::thread::sleep(wait);
+                // Sleep until shortly before the next step is due, then spin to it.
+                let due = started + Duration::from_secs_f64(done as f64 * dt);
+                let now = Instant::now();
+                if now > due {
+                    let late = now.duration_since(due).as_secs_f64();
+                    if misses == 0 {
+                        eprintln!(
+                            "warning: the loop fell behind real time at step {done} ({:.2} ms late): it keeps going and counts the steps that end late",
+                            late * 1e3
+                        );
+                    }
+                    misses += 1;
+                    worst = worst.max(late);
+                } else {
+                    let spin = Duration::from_secs_f64(SPIN_BEFORE_DUE_S);
+                    if let Some(wait) = due.checked_duration_since(now + spin) {
+                        std::thread::sleep(wait);
+                    }
+                    while Instant::now() < due {
+                        std::hint::spin_loop();
+                    }
                 }
             }
             if !report.inserted && !world.allows_reinsertion() {
@@ -283,6 +329,11 @@ impl<'a> Runner<'a> {
             simulated: done as f64 * dt,
             wall_clock: started.elapsed().as_secs_f64(),
             stop,
+            realtime: self.realtime.then(|| RealtimeStats {
+                period_s: periods.summary(),
+                deadline_misses: misses,
+                worst_lateness_s: worst,
+            }),
         };
         for o in observers.iter_mut() {
             if let Err(e) = o.finish(&outcome, world)

@@ -4,7 +4,9 @@
 //! [`World::step`] advances one control period; [`crate::run::Runner`] is the one loop that
 //! calls it.
 
-use crate::agent::{HandAction, HandAgent, HandContext, HandPhase, LiveStats, Perception};
+use crate::agent::{
+    HandAction, HandAgent, HandContext, HandFeedback, HandPhase, LiveStats, Perception,
+};
 use crate::agent::{HandError, StopReason};
 use crate::arm::{Arm, ArmPose};
 use crate::body_wall::{BodyWall, BodyWallWrench, ImplicitLateral, ShaftState};
@@ -727,6 +729,14 @@ impl World {
         for f in &mut self.fixtures {
             f.finish(&self.truth, self.arm.instrument_length);
         }
+        if self.hand.as_ref().is_some_and(|h| h.wants_feedback())
+            && let Some(h) = &hand
+        {
+            let state = self.feedback(t1, h, wall.as_ref());
+            if let Some(agent) = self.hand.as_mut() {
+                agent.feedback(&state);
+            }
+        }
         let report = StepReport {
             step: self.step,
             t: t1,
@@ -761,6 +771,27 @@ impl World {
     /// Forgets what the per-stage timers measured.
     pub fn reset_stage_times(&mut self) {
         self.clock.reset();
+    }
+
+    /// What a hand with a device is told after the step that ended at `t1`.
+    fn feedback(&self, t1: f64, hand: &HandReport, wall: Option<&WallReport>) -> HandFeedback {
+        let at = self
+            .wall
+            .as_ref()
+            .map(WallRenderer::render_at)
+            .or_else(|| self.fixtures.first().map(FixtureRenderer::render_at));
+        HandFeedback {
+            t: t1,
+            handle_world: self.truth.wrist_world,
+            handle_velocity_world: self.handle_velocity_world(),
+            haptic_force_world: self.last_haptic_force_world(),
+            tip_estimate_world: at.and_then(|a| a.tip(&self.bank)),
+            tip_true_world: self.truth.tip_world,
+            fulcrum_estimate_world: at.and_then(|a| a.fulcrum(&self.bank)),
+            wall_penetration_true: wall.map(|w| w.true_penetration).filter(|p| p.is_finite()),
+            phase: hand.phase,
+            stop: hand.stop,
+        }
     }
 
     /// Stage 2: the hand acts on what it perceives at `t0`.

@@ -43,6 +43,27 @@ pub struct PlotArgs {
 
 pub fn plot(args: PlotArgs) -> Result<()> {
     fulcrum_experiments::writers::guard_inputs([args.csv.as_path()]);
+    let png = args
+        .out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !png {
+        bail!(
+            "--out {} is invalid: it must be a .png file",
+            args.out.display()
+        );
+    }
+    let folder = match args.out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => std::path::Path::new("."),
+    };
+    if !folder.is_dir() {
+        bail!(
+            "--out {}: the folder {} does not exist",
+            args.out.display(),
+            folder.display()
+        );
+    }
     for (flag, v) in [("--x-scale", args.x_scale), ("--y-scale", args.y_scale)] {
         if !(v.is_finite() && v > 0.0 && v <= 1e12) {
             bail!("{flag} = {v} is invalid: it must be finite, > 0 and at most 1e12");

@@ -52,6 +52,22 @@ pub fn run(args: RunArgs) -> Result<()> {
     // The scene file is read once: the run and its recording use this copy.
     let (scene, text) = fulcrum_sim::scene::Scene::read(&args.scene)?;
     let scene_name = scene.name_or(&args.scene);
+    if let Some(fulcrum_sim::scene::AgentSection::Live(live)) = &scene.agent {
+        outln!(
+            "live hand on udp {}{}{}",
+            live.address,
+            if live.allow_remote {
+                " (agent.allow_remote: peers from the network are accepted)"
+            } else {
+                ""
+            },
+            if args.realtime {
+                ""
+            } else {
+                "; without --realtime the loop runs as fast as it can"
+            }
+        );
+    }
     // No output may replace the scene, its URDF or a replayed hand's recording (a replay of
     // `out/<name>-hand.csv` into `out` would truncate it before reading it).
     let replayed = match &scene.agent {
@@ -133,7 +149,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         }
         if let Some(l) = &h.live {
             outln!(
-                "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order), {} lost in transit, {} forces clamped",
+                "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order), {} lost in transit, {} from another peer (ignored), {} forces clamped",
                 l.received,
                 l.accepted,
                 l.dropped(),
@@ -141,9 +157,25 @@ pub fn run(args: RunArgs) -> Result<()> {
                 l.non_finite,
                 l.out_of_order,
                 l.lost,
+                l.foreign,
                 l.clamped
             );
+            let [p50, p99, max] = l.command_age_s.map(|s| s * 1e3);
+            outln!(
+                "live stream: {} state replies ({} refused by the socket); command age p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms; {} steps without a new command",
+                l.replies,
+                l.reply_errors,
+                l.repeated
+            );
         }
+    }
+    if let Some(r) = &summary.realtime {
+        let [p50, p99, max] = r.period_s.map(|s| s * 1e3);
+        outln!(
+            "real time: loop period p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms; {} deadline misses (worst {:.3} ms late)",
+            r.deadline_misses,
+            r.worst_lateness_s * 1e3
+        );
     }
     if let Some((t, depth)) = summary.instrument_out {
         outln!(

@@ -13,7 +13,7 @@ mod replay;
 mod scripted;
 mod vibration;
 
-pub use live::{LiveHand, LiveStats};
+pub use live::{LiveHand, LiveStats, StateMessage};
 pub use replay::{ReplayError, ReplayHand};
 pub use scripted::{Gesture, ScriptedHand, StopCriterion, StopSignal, Subject};
 pub use vibration::VibrationMonitor;
@@ -116,6 +116,19 @@ pub struct LiveSection {
     /// Largest force applied, N; larger ones are clamped and counted (default: 200).
     #[serde(default = "default_max_force")]
     pub max_force: ForceLimit,
+    /// The virtual coupling of a streamed device `position`, N/m (default: 1000).
+    #[serde(default = "default_coupling_stiffness")]
+    pub coupling_stiffness: NonNegative,
+    /// Its damping, N·s/m (default: 10; passive at 1 kHz above `k T / 2`).
+    #[serde(default = "default_coupling_damping")]
+    pub coupling_damping: NonNegative,
+    /// Answer the peer with a state message every this many steps (default: 1; 0: never).
+    #[serde(default = "default_reply_every")]
+    pub reply_every: u32,
+    /// Listen on an address other than loopback (default: false: a scene cannot open the
+    /// simulation to the network by accident).
+    #[serde(default)]
+    pub allow_remote: bool,
 }
 
 impl Default for LiveSection {
@@ -127,6 +140,10 @@ impl Default for LiveSection {
             stale_after: default_stale_after(),
             wait_first: default_wait_first(),
             max_force: default_max_force(),
+            coupling_stiffness: default_coupling_stiffness(),
+            coupling_damping: default_coupling_damping(),
+            reply_every: default_reply_every(),
+            allow_remote: false,
         }
     }
 }
@@ -145,6 +162,15 @@ fn default_stale_after() -> Timeout {
 }
 fn default_max_force() -> ForceLimit {
     ForceLimit::of(live::DEFAULT_MAX_FORCE)
+}
+fn default_coupling_stiffness() -> NonNegative {
+    NonNegative::of(live::DEFAULT_COUPLING.stiffness)
+}
+fn default_coupling_damping() -> NonNegative {
+    NonNegative::of(live::DEFAULT_COUPLING.damping)
+}
+fn default_reply_every() -> u32 {
+    1
 }
 fn default_wait_first() -> Timeout {
     Timeout::of(10.0)
@@ -204,13 +230,19 @@ impl AgentSection {
     /// field names), not twice.
     pub fn validate(&self, f: &Fields<'_>) -> Result<(), SceneError> {
         match self {
-            AgentSection::Live(live) if live.address.parse::<std::net::SocketAddr>().is_err() => {
-                Err(f.invalid(
+            AgentSection::Live(live) => match live.address.parse::<std::net::SocketAddr>() {
+                Err(_) => Err(f.invalid(
                     "agent.address",
                     format!("{:?}", live.address),
                     "an IP address and port, e.g. \"127.0.0.1:7070\"",
-                ))
-            }
+                )),
+                Ok(a) if !a.ip().is_loopback() && !live.allow_remote => Err(f.invalid(
+                    "agent.address",
+                    format!("{:?}", live.address),
+                    "a loopback address (127.0.0.1, ::1), or set agent.allow_remote = true to listen on the network",
+                )),
+                Ok(_) => Ok(()),
+            },
             _ => Ok(()),
         }
     }
@@ -288,7 +320,12 @@ impl AgentSection {
                     std::time::Duration::from_secs_f64(live.wait_first.get()),
                 )
                 .map_err(|e| live_err(e.to_string()))?
-                .with_max_force(live.max_force.get());
+                .with_max_force(live.max_force.get())
+                .with_coupling(Impedance {
+                    stiffness: live.coupling_stiffness.get(),
+                    damping: live.coupling_damping.get(),
+                })
+                .with_reply_every(u64::from(live.reply_every));
                 Box::new(hand)
             }
         })
@@ -320,6 +357,32 @@ pub struct Perception {
     pub haptic_force_world: Vector3<f64>,
     /// The instrument tip, as the person sees it on the endoscope, m.
     pub tip_world: Point3<f64>,
+}
+
+/// The world after a step, as a hand with a device is told it ([`HandAgent::feedback`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandFeedback {
+    /// Time at the end of the step, s.
+    pub t: f64,
+    /// The handle (the wrist point), m.
+    pub handle_world: Point3<f64>,
+    /// Its velocity, m/s.
+    pub handle_velocity_world: Vector3<f64>,
+    /// The force the robot rendered at the handle this step for the virtual wall and every
+    /// fixture, N.
+    pub haptic_force_world: Vector3<f64>,
+    /// The tip estimate the wall (or the first fixture) is rendered at, m.
+    pub tip_estimate_world: Option<Point3<f64>>,
+    /// The true tip, m.
+    pub tip_true_world: Point3<f64>,
+    /// The fulcrum estimate of that rendering's lever, m.
+    pub fulcrum_estimate_world: Option<Point3<f64>>,
+    /// The true tip's penetration into the virtual wall, m (positive inside).
+    pub wall_penetration_true: Option<f64>,
+    /// The hand's phase this step.
+    pub phase: HandPhase,
+    /// Set on the step the hand let go.
+    pub stop: Option<StopReason>,
 }
 
 /// Where a hand is in its task.
@@ -454,6 +517,14 @@ pub trait HandAgent: Send {
     fn live_stats(&self) -> Option<LiveStats> {
         None
     }
+
+    /// Does the hand want [`HandAgent::feedback`] after each step (a device to answer)?
+    fn wants_feedback(&self) -> bool {
+        false
+    }
+
+    /// The world after the step the hand acted in (called only when it wants it).
+    fn feedback(&mut self, _state: &HandFeedback) {}
 }
 
 /// An impedance pulling the handle towards a target: `K (x* − x) + D (v* − v)`.
