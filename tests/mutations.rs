@@ -152,7 +152,10 @@ fn every_numeric_leaf_of_every_scene_fails_cleanly_or_runs_finite() {
     let mut cases = 0;
     let mut ran = 0;
     for path in scenes() {
-        let text = std::fs::read_to_string(&path).expect("reads");
+        // A live scene listens on a port of its own choosing here (its fixed one may be in use).
+        let text = std::fs::read_to_string(&path)
+            .expect("reads")
+            .replace("127.0.0.1:7070", "127.0.0.1:0");
         let base: toml::Value = toml::from_str(&text).expect("parses");
         let mut paths = Vec::new();
         leaves(&base, "", &mut paths);

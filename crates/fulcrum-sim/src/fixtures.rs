@@ -22,7 +22,6 @@ use crate::haptics::{
     RenderAt, WallReport, default_min_lever, default_wall_stiffness, default_wall_tip,
 };
 use crate::range::{NonNegative, Positive};
-use crate::world::Truth;
 use fulcrum_estimation::EstimatorBank;
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use parry3d_f64::math::{Pose, Rot3, Vector};
@@ -964,22 +963,27 @@ impl FixtureRenderer {
         haptic
     }
 
-    /// Fills in the true penetration after the step, of the true tip or of the true shaft below
-    /// the incision of an instrument of `length` m (NaN for a pose that is not finite).
-    pub fn finish(&mut self, truth: &Truth, length: f64) {
+    /// Fills in the true penetration after the step, of the true tip `true_tip_world` or of
+    /// the true shaft below the incision, `true_shaft_world` (from the incision to the tip; see
+    /// `Truth::shaft_below_incision`); NaN for a pose that is not finite.
+    pub fn finish(
+        &mut self,
+        true_tip_world: &Point3<f64>,
+        true_shaft_world: &(Point3<f64>, Point3<f64>),
+    ) {
         let contact = match self.guards {
             Guards::Tip => {
                 let near = self
                     .last_true_surface
                     .or(self.last_contact.map(|c| c.surface_world));
-                let contact = self.fixture.contact_near(&truth.tip_world, near.as_ref());
+                let contact = self.fixture.contact_near(true_tip_world, near.as_ref());
                 self.last_true_surface = contact.map(|c| c.surface_world);
                 contact
             }
             Guards::Shaft => {
-                let (top, bottom) = truth.shaft_below_incision(length);
+                let (top, bottom) = true_shaft_world;
                 self.fixture
-                    .shaft_contact(&top, &bottom, self.instrument_radius)
+                    .shaft_contact(top, bottom, self.instrument_radius)
                     .map(|c| c.contact)
             }
         };

@@ -242,6 +242,9 @@ impl<'a> Runner<'a> {
         let mut periods = crate::histogram::Histogram::new(1e-6, 100_000);
         let (mut misses, mut worst) = (0u64, 0.0f64);
         let mut last_start: Option<Instant> = None;
+        // The paced loop's clock starts at its first step (the observers' start, opening files,
+        // is not a step that was late).
+        let mut epoch: Option<Instant> = None;
         if first_error.is_some() {
             stop = StopCause::Failed;
         }
@@ -252,6 +255,7 @@ impl<'a> Runner<'a> {
             }
             if self.realtime {
                 let now = Instant::now();
+                epoch.get_or_insert(now);
                 if let Some(last) = last_start {
                     periods.push(now.duration_since(last).as_secs_f64());
                 }
@@ -284,7 +288,7 @@ impl<'a> Runner<'a> {
             }
             if self.realtime {
                 // Sleep until shortly before the next step is due, then spin to it.
-                let due = started + Duration::from_secs_f64(done as f64 * dt);
+                let due = epoch.unwrap_or(started) + Duration::from_secs_f64(done as f64 * dt);
                 let now = Instant::now();
                 if now > due {
                     let late = now.duration_since(due).as_secs_f64();

@@ -726,8 +726,9 @@ impl World {
         if let (Some(w), Some(renderer)) = (wall.as_mut(), self.wall.as_ref()) {
             renderer.finish(w, &self.truth.tip_world);
         }
+        let shaft = self.truth.shaft_below_incision(self.arm.instrument_length);
         for f in &mut self.fixtures {
-            f.finish(&self.truth, self.arm.instrument_length);
+            f.finish(&self.truth.tip_world, &shaft);
         }
         if self.hand.as_ref().is_some_and(|h| h.wants_feedback())
             && let Some(h) = &hand
