@@ -432,65 +432,176 @@ impl Fixture {
     /// its deepest point inside the solid or, outside, its point nearest the surface (`None`
     /// for a segment or radius that is not finite).
     ///
-    /// parry's contact between the capsule and the shape; a triangle mesh answers triangle by
-    /// triangle, so its inside is known from the signed query at the end ball (`bottom_world`,
-    /// the tip), and the deeper of the two is taken.
+    /// parry's contact between the capsule and a primitive or convex shape (exact); for a
+    /// triangle mesh, signed point queries along the axis ([`Fixture::sampled_shaft_contact`]:
+    /// the deepest point within 10 µm where it is a single peak near the best sample, the
+    /// mesh's inside known everywhere).
     pub fn shaft_contact(
         &self,
         top_world: &Point3<f64>,
         bottom_world: &Point3<f64>,
         radius: f64,
     ) -> Option<ShaftContact> {
-        use parry3d_f64::query;
-        use parry3d_f64::shape::Capsule;
         let finite = |p: &Point3<f64>| p.coords.iter().all(|v| v.is_finite());
         if !(finite(top_world) && finite(bottom_world) && radius.is_finite() && radius >= 0.0) {
             return None;
         }
-        let capsule = Capsule::new(
-            vector(&top_world.coords),
-            vector(&bottom_world.coords),
-            radius,
-        );
+        if self.shape.as_trimesh().is_some() {
+            return self.sampled_shaft_contact(top_world, bottom_world, radius);
+        }
+        self.capsule_contact(top_world, bottom_world, radius)
+    }
+
+    /// [`Fixture::shaft_contact`] for a triangle mesh, from signed point queries along the
+    /// axis. parry's capsule–mesh contact and distance test triangle after triangle, hundreds of
+    /// them for a shaft a few cm from a 10 000-triangle organ (0.8–3 ms a query). The signed
+    /// depth of the axis is 1-Lipschitz along it: from the tip up, a sample `d` below the
+    /// deepest so far rules out the next `d` m, so the march steps by that (at least `h`,
+    /// finding the deepest within `h / 2`; far from the mesh the steps grow geometrically), each
+    /// query told the last one's nearest point; a golden-section search about the deepest
+    /// sample then refines it. The mesh's inside is known everywhere this way.
+    pub fn sampled_shaft_contact(
+        &self,
+        top_world: &Point3<f64>,
+        bottom_world: &Point3<f64>,
+        radius: f64,
+    ) -> Option<ShaftContact> {
+        let axis = bottom_world - top_world;
+        let length = axis.norm();
+        let h = (2.0 * radius).max(SHAFT_SAMPLE_M);
+        // `s`: m up from the tip.
+        let at = |s: f64| {
+            if length > 0.0 {
+                bottom_world - axis * (s / length)
+            } else {
+                *bottom_world
+            }
+        };
+        let mut near: Option<Point3<f64>> = None;
+        let mut query = |s: f64| {
+            let c = self.contact_near(&at(s), near.as_ref())?;
+            near = Some(c.surface_world);
+            Some(c)
+        };
+        let mut best_s = 0.0;
+        let mut best = query(0.0)?;
+        let mut s = 0.0;
+        let mut samples = 0;
+        while s < length && samples < MAX_SHAFT_SAMPLES {
+            samples += 1;
+            let c = if s == 0.0 { best } else { query(s)? };
+            if c.penetration > best.penetration {
+                (best_s, best) = (s, c);
+            }
+            let step = (best.penetration - c.penetration).max(h);
+            s = if s < length && s + step >= length {
+                length
+            } else {
+                s + step
+            };
+            if s == length {
+                let c = query(s)?;
+                if c.penetration > best.penetration {
+                    (best_s, best) = (s, c);
+                }
+                break;
+            }
+        }
+        // Golden-section search for the deepest point within a step of the best sample.
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut lo, mut hi) = ((best_s - h).max(0.0), (best_s + h).min(length));
+        let (mut a, mut b) = (hi - g * (hi - lo), lo + g * (hi - lo));
+        let (mut ca, mut cb) = (query(a)?, query(b)?);
+        for _ in 0..GOLDEN_STEPS {
+            for (u, c) in [(a, ca), (b, cb)] {
+                if c.penetration > best.penetration {
+                    (best_s, best) = (u, c);
+                }
+            }
+            if ca.penetration >= cb.penetration {
+                (hi, b, cb) = (b, a, ca);
+                a = hi - g * (hi - lo);
+                ca = query(a)?;
+            } else {
+                (lo, a, ca) = (a, b, cb);
+                b = lo + g * (hi - lo);
+                cb = query(b)?;
+            }
+        }
+        for (u, c) in [(a, ca), (b, cb)] {
+            if c.penetration > best.penetration {
+                (best_s, best) = (u, c);
+            }
+        }
+        Some(ShaftContact {
+            contact: Contact {
+                penetration: best.penetration + radius,
+                ..best
+            },
+            shaft_world: at(best_s) - best.normal_world.into_inner() * radius,
+        })
+    }
+
+    /// parry's contact of the capsule `a_world`–`b_world` (radius m) with the shape: its deepest
+    /// point in it, or, apart, its nearest point (`None`: a query parry does not answer).
+    fn capsule_contact(
+        &self,
+        a_world: &Point3<f64>,
+        b_world: &Point3<f64>,
+        radius: f64,
+    ) -> Option<ShaftContact> {
+        use parry3d_f64::query::{self, ClosestPoints};
+        use parry3d_f64::shape::Capsule;
+        let capsule = Capsule::new(vector(&a_world.coords), vector(&b_world.coords), radius);
         let at = Pose::IDENTITY;
         let shape = &*self.shape;
         // The fixture first: parry 0.31.1's contact of a support map with a half-space (the
         // other order) takes their relative pose the wrong way round (a half-space 7.5 cm below
         // the origin was met 7.5 cm above it); this order's is right.
-        let swept = query::distance(&self.world_from_shape, shape, &at, &capsule)
-            .ok()
-            .and_then(|d| {
-                // Within the distance (and its rounding): the nearest pair, or the deepest.
-                let prediction = d.distance.max(0.0) * (1.0 + 1e-9) + 1e-12;
-                query::contact(&self.world_from_shape, shape, &at, &capsule, prediction)
-                    .ok()
-                    .flatten()
-            })
-            .and_then(|c| {
-                // normal1: out of the fixture, towards the shaft.
-                let n = c.normal1;
-                Some(ShaftContact {
+        let d = query::distance(&self.world_from_shape, shape, &at, &capsule)
+            .ok()?
+            .distance;
+        let unit = |v: Vector| Unit::try_new(Vector3::new(v.x, v.y, v.z), 1e-12);
+        if d > 0.0 {
+            // Apart: the nearest pair (a best-first search of a mesh's BVH, unlike a contact
+            // with a prediction, which visits every triangle within it).
+            let margin = d * (1.0 + 1e-9) + 1e-12;
+            if let Ok(ClosestPoints::WithinMargin(on_fixture, on_shaft)) =
+                query::closest_points(&self.world_from_shape, shape, &at, &capsule, margin)
+            {
+                return Some(ShaftContact {
                     contact: Contact {
-                        penetration: -c.dist,
-                        normal_world: Unit::try_new(Vector3::new(n.x, n.y, n.z), 1e-12)?,
-                        surface_world: point3(c.point1),
+                        penetration: -d,
+                        normal_world: unit(on_shaft - on_fixture)?,
+                        surface_world: point3(on_fixture),
                     },
-                    shaft_world: point3(c.point2),
-                })
-            });
-        let end = self.contact(bottom_world).map(|c| ShaftContact {
-            contact: Contact {
-                penetration: c.penetration + radius,
-                ..c
-            },
-            shaft_world: bottom_world - c.normal_world.into_inner() * radius,
-        });
-        match (swept, end) {
-            (Some(s), Some(e)) if e.contact.penetration > s.contact.penetration => Some(e),
-            (s, e) => s.or(e),
+                    shaft_world: point3(on_shaft),
+                });
+            }
         }
+        let c = query::contact(&self.world_from_shape, shape, &at, &capsule, 1e-12)
+            .ok()
+            .flatten()?;
+        // normal1: out of the fixture, towards the shaft.
+        Some(ShaftContact {
+            contact: Contact {
+                penetration: -c.dist,
+                normal_world: unit(c.normal1)?,
+                surface_world: point3(c.point1),
+            },
+            shaft_world: point3(c.point2),
+        })
     }
 }
+
+/// The closest spacing of a shaft's samples against a triangle mesh, m (at least its
+/// diameter).
+pub const SHAFT_SAMPLE_M: f64 = 0.004;
+/// The most samples of the march (a 40 cm shaft every 4 mm).
+pub const MAX_SHAFT_SAMPLES: usize = 100;
+/// Golden-section steps about the deepest sample: the bracket of two samples shrinks 0.618¹⁴
+/// times, to 10 µm for 5 mm samples.
+const GOLDEN_STEPS: usize = 14;
 
 /// Where a shaft is with respect to a fixture ([`Fixture::shaft_contact`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -1571,6 +1682,17 @@ mod tests {
             .expect("finite");
         assert!((c.contact.penetration - (0.02 + r)).abs() < 1e-9, "{c:?}");
         assert!(near(&c.shaft_world, [0.05, 0.0, -0.095 - r]), "{c:?}");
+        // Apart: 3 cm above it, clear by 3 cm − r, the nearest point straight above.
+        let c = low
+            .shaft_contact(
+                &Point3::new(0.0, 0.0, 0.1 - 0.075),
+                &Point3::new(0.0, 0.0, 0.03 - 0.075),
+                r,
+            )
+            .expect("finite");
+        assert!((c.contact.penetration + (0.03 - r)).abs() < 1e-9, "{c:?}");
+        assert!(along(&c.contact, [0.0, 0.0, 1.0]), "{c:?}");
+        assert!(near(&c.shaft_world, [0.0, 0.0, -0.045 - r]), "{c:?}");
     }
 
     #[test]
@@ -1631,6 +1753,31 @@ mod tests {
             assert!(
                 (mesh.contact.penetration - exact.contact.penetration).abs() < 5e-4,
                 "x = {x}: mesh {mesh:?}, ball {exact:?}"
+            );
+        }
+        // Shafts of every direction passing within 1 cm of the surface (a fixed pseudo-random
+        // set): the march along the axis finds the ball's exact depth within the sagitta.
+        let mut seed = 12345u64;
+        let mut uniform = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for _ in 0..60 {
+            let d = Vector3::new(uniform(), uniform(), uniform()).normalize();
+            let off = Vector3::new(uniform(), uniform(), uniform());
+            let side = (off - d * off.dot(&d)).normalize();
+            let centre = Point3::from(side * (0.05 + 0.01 * uniform()));
+            let (top, bottom) = (
+                centre - d * 0.08,
+                centre + d * (0.02 + 0.04 * uniform().abs()),
+            );
+            let mesh = f.shaft_contact(&top, &bottom, r).expect("finite");
+            let exact = ball.shaft_contact(&top, &bottom, r).expect("finite");
+            assert!(
+                (mesh.contact.penetration - exact.contact.penetration).abs() < 5e-4,
+                "{top} to {bottom}: mesh {mesh:?}, ball {exact:?}"
             );
         }
     }

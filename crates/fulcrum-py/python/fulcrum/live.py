@@ -205,9 +205,10 @@ def coupling_force(stiffness, damping, device, device_velocity, handle, handle_v
 
 def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, person=None, goal=None):
     """Closes the loop with a live scene for ``seconds`` of its time: the person's device
-    position out at ``rate_hz``, the displayed force in. Returns the states received (t, felt
-    force) as rows. Starts at the handle of the first state (the world answers once it has a
-    command: the person sends where it is not yet known, the origin, until then).
+    position out at ``rate_hz``, the displayed force in. Returns the states received as rows:
+    seq, t, the felt force, the handle, and the round trip (s) from sending the command of that
+    seq to receiving its state (NaN for a later state of a command already answered). Starts at
+    the handle of the first state: until the world answers, the person sends a zero force.
     """
     client = LiveClient(address, binary=binary)
     period = 1.0 / rate_hz
@@ -226,17 +227,21 @@ def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, p
     t0 = first.t
     felt = (0.0, 0.0, 0.0)
     state = first
+    sent: dict[int, float] = {}
     next_due = time.monotonic()
     while state.stop is None and state.t - t0 < seconds:
         person.step(period, goal(state.t - t0), felt)
         client.send_position(person.position, person.velocity)
+        sent[client.seq] = time.monotonic()
         next_due += period
         while True:
             s = client.receive()
             if s is not None:
+                now = time.monotonic()
+                rtt = now - sent.pop(s.seq) if s.seq in sent else math.nan
                 state = s
                 felt = s.force
-                rows.append((s.seq, s.t, *s.force, *s.handle))
+                rows.append((s.seq, s.t, *s.force, *s.handle, rtt))
             if time.monotonic() >= next_due:
                 break
         if time.monotonic() > next_due + 0.5:
@@ -261,9 +266,20 @@ def main(argv=None) -> int:
     if args.out:
         with open(args.out, "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(["seq", "t", "force_x", "force_y", "force_z", "handle_x", "handle_y", "handle_z"])
+            w.writerow(["seq", "t", "force_x", "force_y", "force_z", "handle_x", "handle_y", "handle_z", "round_trip_s"])
             w.writerows(rows)
-    print(f"{len(rows)} states received over {rows[-1][1] - rows[0][1]:.3f} s" if rows else "no state received")
+    if not rows:
+        print("no state received")
+        return 1
+    trips = sorted(r[-1] for r in rows if not math.isnan(r[-1]))
+
+    def quantile(q: float) -> float:
+        return trips[min(len(trips) - 1, int(q * len(trips)))] * 1e3 if trips else math.nan
+
+    print(
+        f"{len(rows)} states received over {rows[-1][1] - rows[0][1]:.3f} s; round trip (a command to "
+        f"its state) p50 {quantile(0.5):.3f} ms, p99 {quantile(0.99):.3f} ms over {len(trips)}"
+    )
     return 0
 
 
