@@ -8,6 +8,11 @@ use plotters::prelude::SeriesLabelPosition;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// The most lines of a figure (one per value of `--group`).
+pub const MAX_LINES: usize = 64;
+/// The largest magnitude drawn, after its scale (the axes' span must stay finite).
+pub const MAX_DRAWN: f64 = 1e100;
+
 /// What to draw from a table.
 #[derive(Debug, Clone, Default)]
 pub struct TablePlot {
@@ -42,14 +47,27 @@ pub fn plot_table(
     let mut reader = csv::Reader::from_path(csv).map_err(ExperimentError::csv(csv))?;
     let header = reader.headers().map_err(ExperimentError::csv(csv))?.clone();
     let column = |name: &str| {
-        header
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| ExperimentError::MissingColumn {
+        let found: Vec<usize> = (0..header.len()).filter(|&k| &header[k] == name).collect();
+        match found[..] {
+            [k] => Ok(k),
+            [] => Err(ExperimentError::MissingColumn {
                 path: csv.to_owned(),
                 column: name.into(),
                 header: header.iter().collect::<Vec<_>>().join(","),
-            })
+            }),
+            _ => Err(ExperimentError::Output {
+                path: csv.to_owned(),
+                message: format!(
+                    "the header names `{name}` {} times (columns {}): which one is meant?",
+                    found.len(),
+                    found
+                        .iter()
+                        .map(|k| (k + 1).to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            }),
+        }
     };
     let (x, y) = (column(&spec.x)?, column(&spec.y)?);
     let group = spec.group.as_deref().map(column).transpose()?;
@@ -81,11 +99,35 @@ pub fn plot_table(
                 })
         };
         let point = (number(x, &spec.x)?, number(y, &spec.y)?);
+        // Drawn times its scale, and the axis spans the values: both must stay finite (an
+        // infinite span hung the plotting backend).
+        for (v, scale, name) in [
+            (point.0, spec.x_scale, &spec.x),
+            (point.1, spec.y_scale, &spec.y),
+        ] {
+            if !(v * scale).is_finite() || (v * scale).abs() > MAX_DRAWN {
+                return Err(ExperimentError::Output {
+                    path: csv.to_owned(),
+                    message: format!(
+                        "line {line}: column `{name}` = {v:e} is beyond what a figure draws (at most {MAX_DRAWN:e} after its scale {scale:e})"
+                    ),
+                });
+            }
+        }
         let label = group
             .and_then(|g| record.get(g))
             .unwrap_or(&spec.y)
             .to_owned();
         if !lines.contains_key(&label) {
+            if order.len() == MAX_LINES {
+                return Err(ExperimentError::Output {
+                    path: csv.to_owned(),
+                    message: format!(
+                        "line {line}: column `{}` has more than {MAX_LINES} values: a figure of one line per value would be unreadable (keep fewer rows with --where)",
+                        spec.group.as_deref().unwrap_or("")
+                    ),
+                });
+            }
             order.push(label.clone());
         }
         lines.entry(label).or_default().push(point);
@@ -212,6 +254,28 @@ mod tests {
             plot_table(&csv, &spec(), &png).is_err(),
             "NaN is not drawn as a number"
         );
+        let csv = table(
+            dir.path(),
+            "shape,radius_m,tip,max_m\nball,0.02,raw,1e308\nball,0.03,raw,-1e308\n",
+        );
+        let e = plot_table(&csv, &spec(), &png)
+            .expect_err("beyond")
+            .to_string();
+        assert!(e.contains("line 2") && e.contains("max_m"), "{e}");
+        let csv = table(
+            dir.path(),
+            "shape,radius_m,tip,max_m,tip\nball,0.02,raw,1,x\n",
+        );
+        let e = plot_table(&csv, &spec(), &png)
+            .expect_err("two tips")
+            .to_string();
+        assert!(e.contains("`tip` 2 times (columns 3, 5)"), "{e}");
+        let many: String = (0..70).map(|k| format!("ball,0.02,t{k},0.1\n")).collect();
+        let csv = table(dir.path(), &format!("shape,radius_m,tip,max_m\n{many}"));
+        let e = plot_table(&csv, &spec(), &png)
+            .expect_err("70 lines")
+            .to_string();
+        assert!(e.contains("more than 64 values"), "{e}");
         let csv = table(dir.path(), "shape,radius_m,tip,max_m\ncube,0.02,raw,0.1\n");
         let e = plot_table(&csv, &spec(), &png)
             .expect_err("nothing kept")

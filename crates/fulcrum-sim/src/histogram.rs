@@ -80,17 +80,18 @@ mod tests {
     fn quantiles_are_within_a_bin_of_the_sorted_values() {
         let mut h = Histogram::new(1e-5, 1000);
         assert!(h.quantile(0.5).is_nan() && h.max().is_nan());
-        // 1..=100 µs·10: the median is 500 µs, p99 990 µs; 2 s is beyond the bins.
+        // 0.1, 0.2, …, 10 ms: the median is 5 ms, p99 9.9 ms (within a 10 µs bin); 2 s is
+        // beyond the bins.
         for k in 1..=100 {
-            h.push(k as f64 * 1e-5 * 10.0);
+            h.push(k as f64 * 1e-4);
         }
         assert!(
-            (h.quantile(0.5) - 5e-4).abs() <= 1e-5,
+            (h.quantile(0.5) - 5e-3).abs() <= 1e-5,
             "{}",
             h.quantile(0.5)
         );
         assert!(
-            (h.quantile(0.99) - 9.9e-4).abs() <= 1e-5,
+            (h.quantile(0.99) - 9.9e-3).abs() <= 1e-5,
             "{}",
             h.quantile(0.99)
         );

@@ -160,13 +160,19 @@ pub fn run(args: RunArgs) -> Result<()> {
                 l.foreign,
                 l.clamped
             );
-            let [p50, p99, max] = l.command_age_s.map(|s| s * 1e3);
-            outln!(
-                "live stream: {} state replies ({} refused by the socket); command age p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms; {} steps without a new command",
-                l.replies,
-                l.reply_errors,
-                l.repeated
-            );
+            if l.accepted == 0 {
+                outln!(
+                    "live stream: no command was accepted (within agent.wait_first, the hand never held the handle)"
+                );
+            } else {
+                let [p50, p99, max] = l.command_age_s.map(|s| s * 1e3);
+                outln!(
+                    "live stream: {} state replies ({} refused by the socket); command age p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms; {} steps without a new command",
+                    l.replies,
+                    l.reply_errors,
+                    l.repeated
+                );
+            }
         }
     }
     if let Some(r) = &summary.realtime {
