@@ -639,12 +639,6 @@ pub enum Guards {
     Shaft,
 }
 
-impl Guards {
-    fn is_tip(&self) -> bool {
-        *self == Guards::Tip
-    }
-}
-
 /// `[fixtures.collider]`: the true instrument — wrist to tip, a capsule of
 /// `robot.instrument_radius` — touches the fixture's shape in the physics. A penalty contact on
 /// parry's contact between the two (the deepest point, its normal): `(k s + b ṡ)⁺ n` on the
@@ -715,7 +709,7 @@ pub struct FixtureSection {
     #[serde(default)]
     pub role: Role,
     /// What it keeps out: `tip` (default) or `shaft` (a forbidden fixture only).
-    #[serde(default, skip_serializing_if = "Guards::is_tip")]
+    #[serde(default)]
     pub guards: Guards,
     /// A guide's free band about its surface, m (guides only; default: 0).
     #[serde(default)]

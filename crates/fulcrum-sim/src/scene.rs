@@ -114,10 +114,7 @@ pub struct RobotSection {
     pub instrument_length: Positive,
     /// The shaft's radius, m: what a fixture guarding the shaft keeps out, and the capsule that
     /// touches a fixture's collider (default: 0.0025, a 5 mm instrument; at most 0.05).
-    #[serde(
-        default = "default_instrument_radius",
-        skip_serializing_if = "is_default_instrument_radius"
-    )]
+    #[serde(default = "default_instrument_radius")]
     pub instrument_radius: Positive,
     /// Torque limit of each actuated joint, N·m (default: the URDF's effort limits).
     #[serde(default)]
@@ -140,9 +137,6 @@ fn default_length() -> Positive {
 pub const DEFAULT_INSTRUMENT_RADIUS: f64 = 0.0025;
 fn default_instrument_radius() -> Positive {
     Positive::of(DEFAULT_INSTRUMENT_RADIUS)
-}
-fn is_default_instrument_radius(r: &Positive) -> bool {
-    r.get() == DEFAULT_INSTRUMENT_RADIUS
 }
 
 /// `[start]`.
