@@ -103,7 +103,9 @@ def test_a_virtual_person_closes_the_loop_over_loopback_at_1_khz(tmp_path, fulcr
     # within what the network's jitter moves (a command 0-1 ms older at some steps): the tip as
     # deep into the wall within 0.3 mm, the handle where it ends within 1 mm.
     s = fulcrum.Scene.load(scene)
-    ref = fulcrum.World(s, hand=InProcessPerson(1000.0, 10.0))
+    # The scene's own coupling gains, not a copy of them.
+    coupling = InProcessPerson(s.get("agent.coupling_stiffness"), s.get("agent.coupling_damping"))
+    ref = fulcrum.World(s, hand=coupling)
     ref_cols = ref.run(SECONDS + 5.0)
     depth = np.nanmax(cols["penetration_true"])
     ref_depth = np.nanmax(ref_cols["penetration_true"])

@@ -315,8 +315,16 @@ impl StateMessage {
 
     /// The text form.
     pub fn text(&self) -> String {
+        let mut s = String::new();
+        self.write_text(&mut s);
+        s
+    }
+
+    /// The text form into `s` (cleared first: a buffer kept from step to step allocates once).
+    pub fn write_text(&self, s: &mut String) {
         use std::fmt::Write as _;
-        let mut s = format!("{} state {}", self.seq, self.feedback.t);
+        s.clear();
+        let _ = write!(s, "{} state {}", self.seq, self.feedback.t);
         for v in self.numbers() {
             let _ = write!(s, " {v}");
         }
@@ -326,7 +334,6 @@ impl StateMessage {
             self.feedback.phase.name(),
             self.feedback.stop.map_or("-", |r| r.name())
         );
-        s
     }
 
     /// The binary form ([`STATE_BYTES`] bytes).
@@ -365,6 +372,8 @@ pub struct LiveHand {
     fresh: bool,
     /// The force the device is to display (the coupling's reaction for a position).
     device_force: Option<Vector3<f64>>,
+    /// The text state message, kept from step to step (no allocation in the loop).
+    text: String,
     /// Command ages at the steps that used them, s (10 µs bins up to 1 s).
     ages: Histogram,
     stats: LiveStats,
@@ -398,6 +407,7 @@ impl LiveHand {
             steps: 0,
             fresh: false,
             device_force: None,
+            text: String::with_capacity(MAX_MESSAGE_BYTES * 2),
             ages: Histogram::new(1e-5, 100_000),
             stats: LiveStats::default(),
             stopped: StopLatch::default(),
@@ -599,7 +609,10 @@ impl HandAgent for LiveHand {
             force_world: self.device_force.unwrap_or(f.haptic_force_world),
         };
         let sent = match wire {
-            Wire::Text => self.socket.send_to(message.text().as_bytes(), peer),
+            Wire::Text => {
+                message.write_text(&mut self.text);
+                self.socket.send_to(self.text.as_bytes(), peer)
+            }
             Wire::Binary => self.socket.send_to(&message.binary(), peer),
         };
         match sent {
