@@ -1,8 +1,8 @@
-//! A recorded hand reproduces its run exactly: `fulcrum run` writes the scripted subject's
-//! force per step to `<scene>-hand.csv`; a scene that replays that file gives the same per-step
-//! CSV, byte for byte, and ends on the same step.
+//! A recorded hand reproduces its run exactly: `fulcrum run` writes the hand's force per step to
+//! `<scene>-hand.csv` (the scripted subject's, or a live device's through its coupling); a scene
+//! that replays that file gives the same per-step CSV, byte for byte, and ends on the same step.
 
-use fulcrum_experiments::{RunOptions, RunOutputs, run_scene};
+use fulcrum_experiments::{RunOptions, RunOutputs, prepare_scene_read, run_scene};
 use fulcrum_record::RecordOptions;
 use fulcrum_sim::scene::{AgentSection, ReplaySection, Scene};
 use std::path::PathBuf;
@@ -77,6 +77,123 @@ fn replaying_the_recorded_hand_reproduces_the_run_byte_for_byte() {
     );
     // The summaries agree too (same steps summarised: the replay carries the phases).
     assert_eq!(a.rows, b.rows);
+}
+
+/// A device on loopback: takes the handle, reads where it is from the state reply, then moves
+/// its position 4 cm down (the tip into the wall) and 2 cm sideways over 1.2 s, and lets go.
+fn device(address: std::net::SocketAddr) {
+    use std::time::{Duration, Instant};
+    let s = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
+    s.set_read_timeout(Some(Duration::from_secs(5)))
+        .expect("timeout");
+    s.send_to(b"1 force 0 0 0", address).expect("send");
+    let mut buf = [0u8; 1024];
+    let n = s.recv(&mut buf).expect("a state reply");
+    let words: Vec<f64> = std::str::from_utf8(&buf[..n])
+        .expect("text")
+        .split_whitespace()
+        .skip(3)
+        .take(3)
+        .map(|w| w.parse().expect("a number"))
+        .collect();
+    let start = Instant::now();
+    let mut seq = 2u64;
+    loop {
+        let t = start.elapsed().as_secs_f64();
+        if t > 1.2 {
+            break;
+        }
+        let down = 0.04 * (t / 0.4).min(1.0);
+        let side = 0.02 * ((t - 0.4) / 0.8).clamp(0.0, 1.0);
+        let msg = format!(
+            "{seq} position {} {} {}",
+            words[0],
+            words[1] + side,
+            words[2] - down
+        );
+        s.send_to(msg.as_bytes(), address).expect("send");
+        seq += 1;
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    s.send_to(format!("{seq} release").as_bytes(), address)
+        .expect("send");
+}
+
+#[test]
+fn replaying_a_live_runs_hand_reproduces_it_byte_for_byte_and_scores_it_alike() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let scene_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/haptic-live.toml");
+    let mut scene = Scene::load(&scene_path).expect("loads");
+    scene.robot.urdf = scene_path
+        .parent()
+        .expect("dir")
+        .join(&scene.robot.urdf)
+        .canonicalize()
+        .expect("urdf");
+    let AgentSection::Live(live) = scene.agent.as_mut().expect("a hand") else {
+        panic!("haptic-live.toml has a live hand");
+    };
+    live.address = "127.0.0.1:0".into();
+    let path = tmp.path().join("live.toml");
+    let text = toml::to_string(&scene).expect("serialises");
+    std::fs::write(&path, &text).expect("write");
+    let options = RunOptions {
+        duration: None,
+        realtime: true,
+    };
+    let prepared = prepare_scene_read(
+        scene.clone(),
+        &text,
+        &path,
+        &options,
+        Some(&outputs(tmp.path().join("a"))),
+    )
+    .expect("prepares");
+    let address = prepared.world().live_address().expect("bound");
+    let person = std::thread::spawn(move || device(address));
+    let a = prepared.run(|_, _| true).expect("runs");
+    person.join().expect("the device");
+    let hand = a.hand.as_ref().expect("hand");
+    assert_eq!(hand.stop.map(|s| s.name()), Some("released"), "{hand:?}");
+    // Scored as a scripted trial is: pressed into the wall (the task's window starts at the
+    // first touch), slid a distance, the unsafe criterion watched (a smooth push never trips it).
+    let slid = hand.slide_distance.expect("the tip reached the wall");
+    assert!(slid > 0.005, "slid {slid} m");
+    let pen = a
+        .rows
+        .iter()
+        .find(|r| r.quantity == "wall_penetration_true_m")
+        .expect("a penetration row");
+    assert!(pen.mean > 0.0 && pen.max > pen.mean, "{pen:?}");
+
+    scene.agent = Some(AgentSection::Replay(ReplaySection::new(
+        tmp.path().join("a/live-hand.csv"),
+    )));
+    scene.name = Some("live".into());
+    let replay = tmp.path().join("replay.toml");
+    std::fs::write(&replay, toml::to_string(&scene).expect("serialises")).expect("write");
+    let b = run_scene(
+        &replay,
+        &RunOptions::default(),
+        Some(&outputs(tmp.path().join("b"))),
+        |_, _| true,
+    )
+    .expect("runs");
+    assert_eq!(b.steps, a.steps, "ends on the same step");
+    assert_eq!(
+        b.hand.as_ref().and_then(|h| h.stop).map(|s| s.name()),
+        Some("end-of-recording")
+    );
+    let csv_a = std::fs::read(tmp.path().join("a/live.csv")).expect("a");
+    let csv_b = std::fs::read(tmp.path().join("b/live.csv")).expect("b");
+    assert!(a.steps > 500, "{} steps", a.steps);
+    assert!(csv_a == csv_b, "the replayed run differs from the live one");
+    assert_eq!(a.rows, b.rows);
+    assert_eq!(
+        b.hand.as_ref().and_then(|h| h.slide_distance),
+        Some(slid),
+        "the replay slides as far"
+    );
 }
 
 #[test]

@@ -4,7 +4,7 @@
 
 use crate::stats::ErrorAccumulator;
 pub use crate::summary::{Check, Status, show_value};
-use crate::summary::{RunSummary, in_summary_window, world_value};
+use crate::summary::{RunSummary, TaskWindow, world_value};
 use fulcrum_sim::expect::{EstimateKind, Expectation, Quantity, Source, Statistic, Window};
 use fulcrum_sim::fixtures::FixtureRenderer;
 use fulcrum_sim::run::{Flow, Observer};
@@ -68,7 +68,7 @@ struct Tracked {
 /// Gathers the values of a scene's expectations during its run (an [`Observer`]).
 #[derive(Debug, Clone)]
 pub struct ExpectObserver {
-    summarise_from: u64,
+    window: TaskWindow,
     tracked: Vec<Tracked>,
 }
 
@@ -119,7 +119,7 @@ impl ExpectObserver {
             })
             .collect();
         Self {
-            summarise_from,
+            window: TaskWindow::new(summarise_from),
             tracked,
         }
     }
@@ -235,7 +235,7 @@ fn probe_value(p: Probe, r: &StepReport, world: &World) -> Option<f64> {
 
 impl<E> Observer<E> for ExpectObserver {
     fn step(&mut self, r: &StepReport, world: &World) -> Result<Flow, E> {
-        let summary_window = in_summary_window(r, self.summarise_from);
+        let summary_window = self.window.contains(r);
         for t in &mut self.tracked {
             if matches!(t.probe, Probe::Run(_)) {
                 continue;

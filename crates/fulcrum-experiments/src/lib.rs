@@ -43,8 +43,8 @@ pub use replay::{
     EstimateConfigFile, Refused, Replay, ReplaySummary, Skipped, read_toml, replay_csv, write_toml,
 };
 pub use scene_run::{
-    HandOutcome, RunOptions, RunOutputs, RunSummary, SummaryWindow, run_scene, run_scene_read,
-    run_scene_value,
+    HandOutcome, PreparedRun, RunOptions, RunOutputs, RunSummary, SummaryWindow,
+    prepare_scene_read, run_scene, run_scene_read, run_scene_value,
 };
 pub use scene_sweep::{
     Shard, SweepPlan, SweepRun, SweepSpec, SweptParameter, merge_shards, plan_sweep,

@@ -6,7 +6,7 @@ use crate::ExperimentError;
 use crate::expect::fixture_value;
 use crate::stats::ErrorAccumulator;
 use crate::summary::{HandOutcome, RunSummary, SummaryRow, SummaryWindow, WORLD_QUANTITIES};
-pub use crate::summary::{in_summary_window, world_value};
+pub use crate::summary::{TaskWindow, at_wall, world_value};
 use crate::trace::{MEASUREMENT_COLUMNS, RowWriter, xyz};
 use crate::writers::{Column, Columns, RowSink};
 use fulcrum_sim::agent::HandPhase;
@@ -16,7 +16,10 @@ use fulcrum_sim::world::{StepReport, World};
 use nalgebra::{Point3, Unit, Vector3};
 use std::path::Path;
 
-/// Distance the true tip travelled over the wall since the slide started, in the wall's plane.
+/// Distance the true tip travelled over the wall, in the wall's plane: a scripted hand's from
+/// its slide's start ([`SlideTracker::update`]); a hand driven from outside (live, replayed
+/// live) from the first step the tip is at the wall, over the steps it is
+/// ([`SlideTracker::update_at_wall`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SlideTracker {
     normal: Unit<Vector3<f64>>,
@@ -45,6 +48,16 @@ impl SlideTracker {
         let distance = in_plane.norm();
         self.distance = Some(distance);
         Some(distance)
+    }
+
+    /// Feeds one step of a hand driven from outside: `at_wall` when the true tip is in the wall
+    /// or the wall pushes back (its tip estimate in it). Returns the distance on such steps.
+    pub fn update_at_wall(&mut self, at_wall: bool, tip_world: &Point3<f64>) -> Option<f64> {
+        if !at_wall {
+            return None;
+        }
+        // The same measure as a slide's, from the first touch.
+        self.update(HandPhase::Slide, tip_world)
     }
 
     /// The last distance (`None` if the slide never started).
@@ -253,7 +266,7 @@ impl Observer<ExperimentError> for HandCsv {
 /// quantities, over the second half of the run (after convergence) or, with a hand, the steps
 /// of its task; the distance slid over the wall.
 pub struct SummaryObserver {
-    summarise_from: u64,
+    window: TaskWindow,
     fulcrum: Vec<ErrorAccumulator>,
     tips: Vec<ErrorAccumulator>,
     world: [ErrorAccumulator; 6],
@@ -268,7 +281,7 @@ impl SummaryObserver {
     pub fn new(world: &World, summarise_from: u64) -> Self {
         let bank = world.estimators();
         Self {
-            summarise_from,
+            window: TaskWindow::new(summarise_from),
             fulcrum: vec![ErrorAccumulator::default(); bank.fulcrum_labels().count()],
             tips: vec![ErrorAccumulator::default(); bank.tip_labels().count()],
             world: Default::default(),
@@ -358,7 +371,7 @@ impl SummaryObserver {
 
 impl<E> Observer<E> for SummaryObserver {
     fn step(&mut self, r: &StepReport, world: &World) -> Result<Flow, E> {
-        if in_summary_window(r, self.summarise_from) {
+        if self.window.contains(r) {
             for (a, o) in self.fulcrum.iter_mut().zip(world.estimators().outputs()) {
                 if let Some(f) = o.fulcrum_world {
                     a.push(Some((f - r.truth.incision_world).norm()));
@@ -379,7 +392,11 @@ impl<E> Observer<E> for SummaryObserver {
             }
         }
         if let (Some(t), Some(h)) = (self.slide.as_mut(), &r.hand) {
-            t.update(h.phase, &r.truth.tip_world);
+            if h.phase == HandPhase::External {
+                t.update_at_wall(at_wall(r), &r.truth.tip_world);
+            } else {
+                t.update(h.phase, &r.truth.tip_world);
+            }
         }
         Ok(Flow::Continue)
     }
@@ -403,6 +420,23 @@ mod tests {
         // 3-4-5 in the plane; the height change does not count.
         let d = t.update(HandPhase::Slide, &Point3::new(0.03, 0.05, -0.08));
         assert!((d.expect("sliding") - 0.05).abs() < 1e-12);
+        assert_eq!(t.distance(), d);
+    }
+
+    #[test]
+    fn a_hand_from_outside_slides_from_its_first_touch_over_the_steps_at_the_wall() {
+        let mut t = SlideTracker::new(Vector3::z_axis());
+        // Moving above the wall counts for nothing, and starts nothing.
+        assert_eq!(t.update_at_wall(false, &Point3::new(0.5, 0.0, 0.0)), None);
+        assert_eq!(t.distance(), None);
+        assert_eq!(
+            t.update_at_wall(true, &Point3::new(0.0, 0.0, -0.075)),
+            Some(0.0)
+        );
+        let d = t.update_at_wall(true, &Point3::new(0.03, 0.04, -0.076));
+        assert!((d.expect("at the wall") - 0.05).abs() < 1e-12);
+        // Lifted off and carried away: the distance stays where the tip left the wall.
+        assert_eq!(t.update_at_wall(false, &Point3::new(1.0, 1.0, 0.0)), None);
         assert_eq!(t.distance(), d);
     }
 }

@@ -83,8 +83,11 @@ where
     CT::From: Clone + 'static,
 {
     let color = rgb(label);
+    let points: Vec<CT::From> = points.into_iter().collect();
+    // A line of one point draws nothing: that point gets a dot.
+    let dot = if points.len() == 1 { 4 } else { 0 };
     chart
-        .draw_series(LineSeries::new(points, color.stroke_width(2)))
+        .draw_series(LineSeries::new(points, color.stroke_width(2)).point_size(dot))
         .map_err(|e| plot_err(path)(e.to_string()))?
         .label(label)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2)));

@@ -78,13 +78,50 @@ pub fn run_scene_value(
 
 /// The run; `text`: the scene file's text if already read (else read when a recording logs it).
 fn run(
-    mut scene: Scene,
+    scene: Scene,
     text: Option<&str>,
     scene_path: &Path,
     options: &RunOptions,
     outputs: Option<&RunOutputs>,
     on_step: impl FnMut(u64, u64) -> bool,
 ) -> Result<RunSummary, ExperimentError> {
+    prepare(scene, text, scene_path, options, outputs)?.run(on_step)
+}
+
+/// A scene run made ready: its world built (a live hand's socket bound), its files open, not a
+/// step run. [`prepare_scene_read`] makes one; [`PreparedRun::run`] runs it. Between the two, a
+/// caller can say what the world is (e.g. the port a live hand listens on).
+pub struct PreparedRun {
+    scene: Scene,
+    name: String,
+    world: World,
+    csv: Option<StepCsv>,
+    hand_csv: Option<HandCsv>,
+    recorder: Option<RrdRecorder>,
+    summary_path: Option<PathBuf>,
+    duration_changed: bool,
+    realtime: bool,
+}
+
+/// [`run_scene_read`] up to its first step: the scene checked, the world built, the outputs
+/// opened.
+pub fn prepare_scene_read(
+    scene: Scene,
+    text: &str,
+    scene_path: &Path,
+    options: &RunOptions,
+    outputs: Option<&RunOutputs>,
+) -> Result<PreparedRun, ExperimentError> {
+    prepare(scene, Some(text), scene_path, options, outputs)
+}
+
+fn prepare(
+    mut scene: Scene,
+    text: Option<&str>,
+    scene_path: &Path,
+    options: &RunOptions,
+    outputs: Option<&RunOutputs>,
+) -> Result<PreparedRun, ExperimentError> {
     let written_duration = scene.duration.get();
     if let Some(d) = options.duration {
         scene.duration = fulcrum_sim::scene::SimDuration::new(d)
@@ -98,7 +135,7 @@ fn run(
             .map_err(|e| ExperimentError::Scene(e.into()))?;
     }
     let name = scene.name_or(scene_path);
-    let mut world = World::new(&scene, scene_path).map_err(ExperimentError::Scene)?;
+    let world = World::new(&scene, scene_path).map_err(ExperimentError::Scene)?;
     let mut csv = None;
     let mut hand_csv = None;
     if let Some(o) = outputs {
@@ -110,7 +147,7 @@ fn run(
             hand_csv = Some(HandCsv::create(&o.dir.join(format!("{name}-hand.csv")))?);
         }
     }
-    let mut recorder = match outputs.and_then(|o| o.rrd.as_ref().map(|t| (o, t))) {
+    let recorder = match outputs.and_then(|o| o.rrd.as_ref().map(|t| (o, t))) {
         Some((o, target)) => {
             let text = match text {
                 Some(t) => std::borrow::Cow::Borrowed(t),
@@ -122,43 +159,65 @@ fn run(
         }
         None => None,
     };
-    let runner = Runner::for_duration(&world, scene.duration.get()).realtime(options.realtime);
-    let mut summary = SummaryObserver::new(&world, runner.steps() / 2);
-    let mut expect = ExpectObserver::new(&scene.expect, &world, runner.steps() / 2);
-    let mut progress = OnStep::new(on_step);
-    let mut observers: Vec<&mut dyn Observer<ExperimentError>> = vec![&mut summary];
-    if !scene.expect.is_empty() && !duration_changed {
-        observers.push(&mut expect);
+    Ok(PreparedRun {
+        summary_path: outputs.map(|o| o.dir.join(format!("{name}-summary.csv"))),
+        scene,
+        name,
+        world,
+        csv,
+        hand_csv,
+        recorder,
+        duration_changed,
+        realtime: options.realtime,
+    })
+}
+
+impl PreparedRun {
+    /// The world about to run.
+    pub fn world(&self) -> &World {
+        &self.world
     }
-    if let Some(o) = csv.as_mut() {
-        observers.push(o);
-    }
-    if let Some(o) = hand_csv.as_mut() {
-        observers.push(o);
-    }
-    if let Some(o) = recorder.as_mut() {
-        observers.push(o);
-    }
-    observers.push(&mut progress);
-    let outcome = runner.run(&mut world, &mut observers)?;
-    crate::error::check_diverged(&name, &outcome, scene.dt.get())?;
-    let mut summary = summary.summary(&name, &outcome, &world);
-    if !scene.expect.is_empty() {
-        if duration_changed {
-            summary.unchecked = Some(Unchecked::DurationChanged);
-        } else if summary.cut_short {
-            summary.unchecked = Some(Unchecked::CutShort);
-        } else {
-            summary.checks = expect.checks(&summary);
+
+    /// Runs it: see [`run_scene`].
+    pub fn run(
+        mut self,
+        on_step: impl FnMut(u64, u64) -> bool,
+    ) -> Result<RunSummary, ExperimentError> {
+        let (scene, name, world) = (&self.scene, &self.name, &mut self.world);
+        let runner = Runner::for_duration(world, scene.duration.get()).realtime(self.realtime);
+        let mut summary = SummaryObserver::new(world, runner.steps() / 2);
+        let mut expect = ExpectObserver::new(&scene.expect, world, runner.steps() / 2);
+        let mut progress = OnStep::new(on_step);
+        let mut observers: Vec<&mut dyn Observer<ExperimentError>> = vec![&mut summary];
+        if !scene.expect.is_empty() && !self.duration_changed {
+            observers.push(&mut expect);
         }
+        if let Some(o) = self.csv.as_mut() {
+            observers.push(o);
+        }
+        if let Some(o) = self.hand_csv.as_mut() {
+            observers.push(o);
+        }
+        if let Some(o) = self.recorder.as_mut() {
+            observers.push(o);
+        }
+        observers.push(&mut progress);
+        let outcome = runner.run(world, &mut observers)?;
+        crate::error::check_diverged(name, &outcome, scene.dt.get())?;
+        let mut summary = summary.summary(name, &outcome, world);
+        if !scene.expect.is_empty() {
+            if self.duration_changed {
+                summary.unchecked = Some(Unchecked::DurationChanged);
+            } else if summary.cut_short {
+                summary.unchecked = Some(Unchecked::CutShort);
+            } else {
+                summary.checks = expect.checks(&summary);
+            }
+        }
+        if let Some(path) = &self.summary_path {
+            // A run stopped before its summary window has no rows: the file still has its header.
+            crate::writers::write_table(path, SummaryRow::HEADER, &summary.rows)?;
+        }
+        Ok(summary)
     }
-    if let Some(o) = outputs {
-        // A run stopped before its summary window has no rows: the file still has its header.
-        crate::writers::write_table(
-            &o.dir.join(format!("{name}-summary.csv")),
-            SummaryRow::HEADER,
-            &summary.rows,
-        )?;
-    }
-    Ok(summary)
 }

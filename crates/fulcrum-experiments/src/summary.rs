@@ -49,7 +49,9 @@ pub struct HandOutcome {
     pub stop: Option<StopReason>,
     /// When, s.
     pub stop_time: Option<f64>,
-    /// Distance the true tip travelled over the wall while sliding, m (scripted hands).
+    /// Distance the true tip travelled over the wall, in its plane, m: a scripted hand's from
+    /// its slide's start; a live (or replayed live) hand's from its first touch of the wall,
+    /// over the steps at it ([`crate::observers::SlideTracker`]).
     pub slide_distance: Option<f64>,
     /// What a live stream delivered and dropped.
     pub live: Option<LiveStats>,
@@ -284,13 +286,44 @@ pub fn world_value(q: Quantity, r: &StepReport) -> Option<f64> {
     }
 }
 
-/// Is this step in the summary's window: with a hand, the steps of its task (sliding, or every
-/// step of a replayed or live hand); without, the steps after `summarise_from`.
-pub fn in_summary_window(r: &StepReport, summarise_from: u64) -> bool {
-    match &r.hand {
-        Some(h) => matches!(h.phase, HandPhase::Slide | HandPhase::External),
-        None => r.step > summarise_from,
+/// The steps a run's summary covers, step by step: with a hand, the steps of its task (a
+/// scripted hand's slide; a hand driven from outside — live, replayed — from the first step its
+/// tip is at the wall on, or every step in a scene without a wall); without one, the steps after
+/// `summarise_from` (the second half: after convergence).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TaskWindow {
+    summarise_from: u64,
+    touched: bool,
+}
+
+impl TaskWindow {
+    /// The window of a run summarised after step `summarise_from` when it has no hand.
+    pub fn new(summarise_from: u64) -> Self {
+        Self {
+            summarise_from,
+            touched: false,
+        }
     }
+
+    /// Is this step (the next of the run) in the window?
+    pub fn contains(&mut self, r: &StepReport) -> bool {
+        match &r.hand {
+            Some(h) if h.phase == HandPhase::External => {
+                self.touched |= r.wall.is_none() || at_wall(r);
+                self.touched
+            }
+            Some(h) => h.phase == HandPhase::Slide,
+            None => r.step > self.summarise_from,
+        }
+    }
+}
+
+/// Is the tip at the virtual wall after this step: the true tip in it, or the wall pushing back
+/// (its tip estimate in it)?
+pub fn at_wall(r: &StepReport) -> bool {
+    r.wall.is_some_and(|w| {
+        w.true_penetration > 0.0 || w.estimated_penetration.is_some_and(|e| e > 0.0)
+    })
 }
 
 #[cfg(test)]

@@ -82,7 +82,10 @@ pub fn plot_table(
     for (k, record) in reader.records().enumerate() {
         let record = record.map_err(ExperimentError::csv(csv))?;
         let line = k as u64 + 2;
-        if !filters.iter().all(|(c, v)| record.get(*c) == Some(*v)) {
+        if !filters
+            .iter()
+            .all(|(c, v)| record.get(*c).is_some_and(|cell| same_value(cell, v)))
+        {
             continue;
         }
         let number = |c: usize, name: &str| {
@@ -193,6 +196,16 @@ fn legend_corner(curves: &[(&str, Vec<(f64, f64)>)]) -> SeriesLabelPosition {
     }
 }
 
+/// Does a cell hold the `--where` value: the same text, or the same number (`2000` is
+/// `2000.0` and `2e3`)?
+fn same_value(cell: &str, wanted: &str) -> bool {
+    cell == wanted
+        || matches!(
+            (cell.trim().parse::<f64>(), wanted.trim().parse::<f64>()),
+            (Ok(a), Ok(b)) if a == b
+        )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -227,6 +240,24 @@ mod tests {
         let png = dir.path().join("f.png");
         assert_eq!(plot_table(&csv, &spec(), &png).expect("draws"), (2, 3));
         assert!(std::fs::metadata(&png).expect("a figure").len() > 1000);
+    }
+
+    #[test]
+    fn a_where_value_matches_the_same_number_in_any_spelling_and_one_point_draws() {
+        let dir = tempfile::tempdir().expect("a temp dir");
+        let csv = table(
+            dir.path(),
+            "shape,k,radius_m,tip,max_m\nball,2000.0,0.02,raw,0.001\nball,2e3,0.05,raw,0.0008\nball,20000,0.02,ekf,0.0007\nball,x2000,0.03,ekf,0.0007\n",
+        );
+        let png = dir.path().join("f.png");
+        let mut s = spec();
+        s.filters.push(("k".into(), "2000".into()));
+        assert_eq!(plot_table(&csv, &s, &png).expect("draws"), (1, 2));
+        // One row left: a line of one point (drawn as a dot).
+        s.filters.push(("radius_m".into(), "0.020".into()));
+        assert_eq!(plot_table(&csv, &s, &png).expect("draws"), (1, 1));
+        assert!(same_value("2000.0", "2000") && same_value("raw", "raw"));
+        assert!(!same_value("x2000", "2000") && !same_value("NaN", "NaN "));
     }
 
     #[test]

@@ -143,6 +143,12 @@ pub trait Observer<E> {
     /// After each step, with its report and the world after it.
     fn step(&mut self, report: &StepReport, world: &World) -> Result<Flow, E>;
 
+    /// Called every few milliseconds while the run waits, before its first step, for its hand
+    /// to be taken ([`World::hand_waiting`]); [`Flow::Stop`] ends the run there.
+    fn waiting(&mut self, _world: &World) -> Result<Flow, E> {
+        Ok(Flow::Continue)
+    }
+
     /// After the last step, however the run ended: flush, close, summarise.
     fn finish(&mut self, _outcome: &RunOutcome, _world: &World) -> Result<(), E> {
         Ok(())
@@ -171,6 +177,14 @@ impl<E, F: FnMut(u64, u64) -> bool> Observer<E> for OnStep<F> {
 
     fn step(&mut self, report: &StepReport, _world: &World) -> Result<Flow, E> {
         Ok(if (self.f)(report.step, self.planned) {
+            Flow::Continue
+        } else {
+            Flow::Stop
+        })
+    }
+
+    fn waiting(&mut self, _world: &World) -> Result<Flow, E> {
+        Ok(if (self.f)(0, self.planned) {
             Flow::Continue
         } else {
             Flow::Stop
@@ -228,7 +242,6 @@ impl<'a> Runner<'a> {
         observers: &mut [&mut dyn Observer<E>],
     ) -> Result<RunOutcome, E> {
         let dt = world.dt();
-        let started = Instant::now();
         let mut first_error = None;
         for o in observers.iter_mut() {
             if let Err(e) = o.start(world, self.steps) {
@@ -248,7 +261,32 @@ impl<'a> Runner<'a> {
         if first_error.is_some() {
             stop = StopCause::Failed;
         }
-        while first_error.is_none() && done < self.steps {
+        // A hand that waits for its person holds the run before its first step (no hand-less
+        // steps, and the paced clock starts after): the observers may end the wait.
+        'wait: while first_error.is_none() && world.hand_waiting() {
+            if self.interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                stop = StopCause::Interrupted;
+                break;
+            }
+            for o in observers.iter_mut() {
+                match o.waiting(world) {
+                    Ok(Flow::Continue) => {}
+                    Ok(Flow::Stop) => {
+                        stop = StopCause::Observer;
+                        break 'wait;
+                    }
+                    Err(e) => {
+                        first_error = Some(e);
+                        stop = StopCause::Failed;
+                        break 'wait;
+                    }
+                }
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        // The loop's wall clock: a wait for the hand is not the run's time.
+        let started = Instant::now();
+        while first_error.is_none() && stop == StopCause::Completed && done < self.steps {
             if self.interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
                 stop = StopCause::Interrupted;
                 break;

@@ -971,6 +971,17 @@ impl World {
         self.hand.as_ref().and_then(|a| a.live_stats())
     }
 
+    /// The address the live hand listens on (port 0 resolved to the bound port).
+    pub fn live_address(&self) -> Option<std::net::SocketAddr> {
+        self.hand.as_ref().and_then(|a| a.local_addr())
+    }
+
+    /// Before the first step: is the hand still waiting for someone to take the handle
+    /// ([`HandAgent::waiting`])? Polling it reads what has arrived.
+    pub fn hand_waiting(&mut self) -> bool {
+        self.hand.as_mut().is_some_and(|a| a.waiting())
+    }
+
     /// The joint positions the controller last measured (`q` order), rad.
     pub fn measured_joint_positions(&self) -> &[f64] {
         &self.q_meas

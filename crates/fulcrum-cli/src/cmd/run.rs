@@ -2,7 +2,7 @@
 
 use anyhow::{Result, bail};
 use clap::Args;
-use fulcrum_experiments::{RunOptions, RunOutputs, SummaryWindow, run_scene_read};
+use fulcrum_experiments::{RunOptions, RunOutputs, SummaryWindow, prepare_scene_read};
 use fulcrum_record::{RecordOptions, RrdTarget, rrd_path};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -52,22 +52,6 @@ pub fn run(args: RunArgs) -> Result<()> {
     // The scene file is read once: the run and its recording use this copy.
     let (scene, text) = fulcrum_sim::scene::Scene::read(&args.scene)?;
     let scene_name = scene.name_or(&args.scene);
-    if let Some(fulcrum_sim::scene::AgentSection::Live(live)) = &scene.agent {
-        outln!(
-            "live hand on udp {}{}{}",
-            live.address,
-            if live.allow_remote {
-                " (agent.allow_remote: peers from the network are accepted)"
-            } else {
-                ""
-            },
-            if args.realtime {
-                ""
-            } else {
-                "; without --realtime the loop runs as fast as it can"
-            }
-        );
-    }
     // No output may replace the scene, its URDF or a replayed hand's recording (a replay of
     // `out/<name>-hand.csv` into `out` would truncate it before reading it).
     let replayed = match &scene.agent {
@@ -115,20 +99,39 @@ pub fn run(args: RunArgs) -> Result<()> {
         duration: args.duration,
         realtime: args.realtime,
     };
-    let summary = run_scene_read(
-        scene,
-        &text,
-        &args.scene,
-        &options,
-        Some(&outputs),
-        |done, total| {
-            if done % 100 == 0 {
-                bar.set_length(total);
-                bar.set_position(done);
-            }
-            !interrupted.load(Ordering::SeqCst)
-        },
-    )?;
+    let live = match &scene.agent {
+        Some(fulcrum_sim::scene::AgentSection::Live(live)) => Some(live.clone()),
+        _ => None,
+    };
+    let prepared = prepare_scene_read(scene, &text, &args.scene, &options, Some(&outputs))?;
+    if let Some(live) = &live {
+        // Said once the socket is bound: the port a device must use (port 0 resolved).
+        let address = prepared
+            .world()
+            .live_address()
+            .map_or_else(|| live.address.clone(), |a| a.to_string());
+        outln!(
+            "live hand on udp {address}{}{}; waiting up to {} s for its first command (agent.wait_first)",
+            if live.allow_remote {
+                " (agent.allow_remote: peers from the network are accepted)"
+            } else {
+                ""
+            },
+            if args.realtime {
+                ""
+            } else {
+                "; without --realtime the loop runs as fast as it can"
+            },
+            live.wait_first.get()
+        );
+    }
+    let summary = prepared.run(|done, total| {
+        if done % 100 == 0 {
+            bar.set_length(total);
+            bar.set_position(done);
+        }
+        !interrupted.load(Ordering::SeqCst)
+    })?;
     bar.finish_and_clear();
     outln!(
         "{}: {:.1} s simulated in {:.2} s ({:.0}× real time, {:.1} µs per step), {} samples lost",
@@ -142,14 +145,20 @@ pub fn run(args: RunArgs) -> Result<()> {
     if let Some(h) = &summary.hand {
         match (&h.stop, h.stop_time) {
             (Some(s), Some(t)) => outln!("hand let go at {t:.3} s: {}", describe_stop(s)),
+            _ if summary.cut_short => outln!(
+                "the run was interrupted at {:.3} s with the hand still at work",
+                summary.simulated
+            ),
             _ => outln!("the hand was still at work when the run ended"),
         }
         if let Some(d) = h.slide_distance {
             outln!("tip travelled {:.1} mm over the wall", d * 1e3);
+        } else if h.live.is_some() && summary.rows.iter().any(|r| r.quantity.starts_with("wall_")) {
+            outln!("the tip never reached the wall");
         }
         if let Some(l) = &h.live {
             outln!(
-                "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order), {} lost in transit, {} from another peer (ignored), {} forces clamped",
+                "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order), {} lost in transit, {} from another peer (ignored), {} handovers, {} commands clamped",
                 l.received,
                 l.accepted,
                 l.dropped(),
@@ -158,6 +167,7 @@ pub fn run(args: RunArgs) -> Result<()> {
                 l.out_of_order,
                 l.lost,
                 l.foreign,
+                l.handovers,
                 l.clamped
             );
             if l.accepted == 0 {

@@ -67,6 +67,7 @@
 
 use super::{
     HandAction, HandAgent, HandFeedback, HandPhase, Impedance, Perception, StopLatch, StopReason,
+    UnsafeWatch,
 };
 use crate::histogram::Histogram;
 use nalgebra::{Point3, Vector3};
@@ -90,10 +91,14 @@ pub struct LiveStats {
     pub out_of_order: u64,
     /// Messages never received: the gaps in `seq` between accepted messages.
     pub lost: u64,
-    /// Steps whose force was clamped to `max_force`.
+    /// Commands whose force was clamped to `max_force` (once per command, however many steps
+    /// it acted).
     pub clamped: u64,
     /// Ignored: datagrams from an address other than the peer that has the handle.
     pub foreign: u64,
+    /// Times a new peer took the handle from one silent for [`LiveHand::handover_after`] (a
+    /// device program restarted on another port).
+    pub handovers: u64,
     /// State datagrams sent back to the peer.
     pub replies: u64,
     /// State datagrams the socket refused to send.
@@ -324,9 +329,11 @@ impl StateMessage {
     pub fn write_text(&self, s: &mut String) {
         use std::fmt::Write as _;
         s.clear();
-        let _ = write!(s, "{} state {}", self.seq, self.feedback.t);
+        let _ = write!(s, "{} state ", self.seq);
+        write_number(s, self.feedback.t);
         for v in self.numbers() {
-            let _ = write!(s, " {v}");
+            s.push(' ');
+            write_number(s, v);
         }
         let _ = write!(
             s,
@@ -350,6 +357,18 @@ impl StateMessage {
         b[STATE_BYTES - 1] = stop_code(self.feedback.stop);
         b
     }
+}
+
+/// `v` in the fewest characters that read back to it exactly: plain decimals from 1e-4 to 1e15,
+/// exponent form beyond (`1e-20`, not twenty zeros).
+fn write_number(s: &mut String, v: f64) {
+    use std::fmt::Write as _;
+    let a = v.abs();
+    let _ = if a == 0.0 || !a.is_finite() || (1e-4..1e15).contains(&a) {
+        write!(s, "{v}")
+    } else {
+        write!(s, "{v:e}")
+    };
 }
 
 /// A hand driven by UDP messages.
@@ -379,6 +398,13 @@ pub struct LiveHand {
     stats: LiveStats,
     stopped: StopLatch,
     max_force: f64,
+    /// The command acting now had its force clamped (counted once).
+    clamped_now: bool,
+    /// The unsafe-contact stop, judged from the first step the robot renders a force at the
+    /// handle ([`LiveHand::with_unsafe_stop`]).
+    watch: Option<UnsafeWatch>,
+    /// When the robot first rendered a force at the handle, s of simulated time.
+    contact_since: Option<f64>,
 }
 
 impl LiveHand {
@@ -412,6 +438,9 @@ impl LiveHand {
             stats: LiveStats::default(),
             stopped: StopLatch::default(),
             max_force: DEFAULT_MAX_FORCE,
+            clamped_now: false,
+            watch: None,
+            contact_since: None,
         })
     }
 
@@ -433,9 +462,23 @@ impl LiveHand {
         self
     }
 
+    /// Lets go as unsafe (as the scripted subject does) when `watch` finds the contact unsafe,
+    /// its grace time counted from the first step the robot renders a force at the handle.
+    pub fn with_unsafe_stop(mut self, watch: UnsafeWatch) -> Self {
+        self.watch = Some(watch);
+        self
+    }
+
     /// The address listened on (useful after binding port 0).
     pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
         self.socket.local_addr()
+    }
+
+    /// A peer silent this long (half of `stale_after`) gives the handle to the next peer that
+    /// sends a valid command: a device program restarted on a new port takes over before the
+    /// run goes stale, while two peers sending at once never do.
+    pub fn handover_after(&self) -> Duration {
+        self.stale_after / 2
     }
 
     /// What the stream delivered so far.
@@ -454,15 +497,24 @@ impl LiveHand {
             match self.socket.recv_from(&mut buf) {
                 Ok((n, from)) => {
                     self.stats.received += 1;
-                    if self.peer.is_some_and(|(p, _)| p != from) {
-                        self.stats.foreign += 1;
-                        continue;
-                    }
+                    let foreign = self.peer.is_some_and(|(p, _)| p != from);
                     let (parsed, wire) = if n > MAX_MESSAGE_BYTES {
                         (Parsed::Malformed, Wire::Text)
                     } else {
                         parse_any(&buf[..n])
                     };
+                    if foreign {
+                        let silent = self
+                            .last_accepted
+                            .is_none_or(|t| t.elapsed() >= self.handover_after());
+                        if !(silent && matches!(parsed, Parsed::Ok(..))) {
+                            self.stats.foreign += 1;
+                            continue;
+                        }
+                        // The new peer's stream starts afresh.
+                        self.stats.handovers += 1;
+                        self.last_seq = None;
+                    }
                     match parsed {
                         Parsed::Ok(seq, c) => {
                             let fresh = match self.last_seq {
@@ -478,6 +530,7 @@ impl LiveHand {
                                 }
                                 self.last_seq = Some(seq);
                                 self.command = c;
+                                self.clamped_now = false;
                                 self.peer = Some((from, wire));
                                 self.fresh = true;
                                 self.stats.accepted += 1;
@@ -506,7 +559,10 @@ impl LiveHand {
         // Scaled by the largest component first: |(1e308, 0, 0)| squared would overflow.
         let scale = force.amax();
         if scale > 0.0 && scale * (force / scale).norm() > self.max_force {
-            self.stats.clamped += 1;
+            if !self.clamped_now {
+                self.stats.clamped += 1;
+                self.clamped_now = true;
+            }
             let unit = force / scale;
             unit * (self.max_force / unit.norm())
         } else {
@@ -537,6 +593,15 @@ impl HandAgent for LiveHand {
         if stale {
             self.device_force = None;
             return self.stopped.stop(StopReason::Stale);
+        }
+        if let Some(watch) = self.watch.as_mut() {
+            if self.contact_since.is_none() && p.haptic_force_world != Vector3::zeros() {
+                self.contact_since = Some(p.t);
+            }
+            if let Some(reason) = watch.push(p, self.contact_since.map(|t0| p.t - t0)) {
+                self.device_force = None;
+                return self.stopped.stop(reason);
+            }
         }
         if let Some(t) = self.last_accepted {
             if !self.fresh && self.stats.accepted > 0 {
@@ -589,6 +654,20 @@ impl HandAgent for LiveHand {
 
     fn live_stats(&self) -> Option<LiveStats> {
         Some(self.stats())
+    }
+
+    fn waiting(&mut self) -> bool {
+        if self.stopped.reason().is_some() {
+            return false;
+        }
+        let now = Instant::now();
+        let started = *self.started.get_or_insert(now);
+        self.drain();
+        self.last_accepted.is_none() && now.duration_since(started) <= self.wait_first
+    }
+
+    fn local_addr(&self) -> Option<SocketAddr> {
+        self.socket.local_addr().ok()
     }
 
     fn wants_feedback(&self) -> bool {

@@ -15,8 +15,8 @@ mod vibration;
 
 pub use live::{LiveHand, LiveStats, StateMessage};
 pub use replay::{ReplayError, ReplayHand};
-pub use scripted::{Gesture, ScriptedHand, StopCriterion, StopSignal, Subject};
-pub use vibration::VibrationMonitor;
+pub use scripted::{Gesture, ScriptedHand, Subject};
+pub use vibration::{StopCriterion, StopSignal, UnsafeWatch, VibrationMonitor};
 
 use crate::error::{Fields, SceneError};
 use crate::haptics::VirtualWall;
@@ -129,6 +129,18 @@ pub struct LiveSection {
     /// simulation to the network by accident).
     #[serde(default)]
     pub allow_remote: bool,
+    /// Let go as unsafe when the contact vibrates, as the scripted subject does (default:
+    /// true): the trial is scored like a scripted one.
+    #[serde(default = "default_true")]
+    pub unsafe_stop: bool,
+    /// The unsafe-contact criterion (the scripted subject's `[agent.stop]`; its grace time
+    /// counts from the first step the robot renders a force at the handle).
+    #[serde(default)]
+    pub stop: StopCriterion,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 impl Default for LiveSection {
@@ -144,6 +156,8 @@ impl Default for LiveSection {
             coupling_damping: default_coupling_damping(),
             reply_every: default_reply_every(),
             allow_remote: false,
+            unsafe_stop: true,
+            stop: StopCriterion::default(),
         }
     }
 }
@@ -250,6 +264,12 @@ impl AgentSection {
     /// The hand this section describes.
     pub fn build(&self, ctx: &HandContext<'_>) -> Result<Box<dyn HandAgent>, HandError> {
         let scene_path = ctx.scene_path;
+        let invalid = |e: fulcrum_estimation::ParamError| SceneError::Invalid {
+            path: scene_path.to_owned(),
+            field: e.field().to_string(),
+            value: e.value_text(),
+            requirement: e.requirement(),
+        };
         Ok(match self {
             AgentSection::Scripted(s) => {
                 let Some(wall) = ctx.wall else {
@@ -265,12 +285,7 @@ impl AgentSection {
                     ctx.dt,
                     ctx.seed,
                 )
-                .map_err(|e| SceneError::Invalid {
-                    path: scene_path.to_owned(),
-                    field: e.field().to_string(),
-                    value: e.value_text(),
-                    requirement: e.requirement(),
-                })?;
+                .map_err(invalid)?;
                 match &s.gesture.surface {
                     Some(name) => {
                         let Some(f) = ctx.fixtures.iter().find(|f| f.name() == name) else {
@@ -310,7 +325,13 @@ impl AgentSection {
                     .address
                     .parse()
                     .map_err(|e: std::net::AddrParseError| live_err(e.to_string()))?;
-                let hand = LiveHand::bind(
+                // Checked before the socket is bound: a bad field is the scene's error.
+                let watch = if live.unsafe_stop {
+                    Some(UnsafeWatch::new(live.stop, ctx.dt).map_err(invalid)?)
+                } else {
+                    None
+                };
+                let mut hand = LiveHand::bind(
                     addr,
                     Impedance {
                         stiffness: live.stiffness.get(),
@@ -326,6 +347,9 @@ impl AgentSection {
                     damping: live.coupling_damping.get(),
                 })
                 .with_reply_every(u64::from(live.reply_every));
+                if let Some(w) = watch {
+                    hand = hand.with_unsafe_stop(w);
+                }
                 Box::new(hand)
             }
         })
@@ -525,6 +549,18 @@ pub trait HandAgent: Send {
 
     /// The world after the step the hand acted in (called only when it wants it).
     fn feedback(&mut self, _state: &HandFeedback) {}
+
+    /// Before the run's first step: is the hand still waiting for someone to take the handle
+    /// (a live hand before its first command, within `wait_first`)? Polled by
+    /// [`crate::run::Runner`] so a trial's time starts when its person does.
+    fn waiting(&mut self) -> bool {
+        false
+    }
+
+    /// The address a hand listens on (a live hand, after binding: a port 0 is resolved).
+    fn local_addr(&self) -> Option<std::net::SocketAddr> {
+        None
+    }
 }
 
 /// An impedance pulling the handle towards a target: `K (x* − x) + D (v* − v)`.

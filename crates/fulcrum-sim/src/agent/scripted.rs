@@ -3,8 +3,8 @@
 //! deeper to follow the wall), stop when fully inserted or when the contact becomes unsafe.
 
 use super::{
-    HandAction, HandAgent, HandPhase, Impedance, Perception, StopLatch, StopReason,
-    VibrationMonitor,
+    HandAction, HandAgent, HandPhase, Impedance, Perception, StopCriterion, StopLatch, StopReason,
+    UnsafeWatch,
 };
 use crate::fixtures::Fixture;
 use crate::haptics::VirtualWall;
@@ -102,51 +102,11 @@ impl Default for Gesture {
     }
 }
 
-/// Which signal the subject judges unsafe when it vibrates.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum StopSignal {
-    /// The wall force the robot renders at the handle (felt), N.
-    HandleForce,
-    /// The tip's position (seen on the endoscope), m.
-    TipPosition,
-}
-
-/// When the contact becomes unsafe: the windowed RMS of the band-passed signal above a
-/// threshold while sliding.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct StopCriterion {
-    /// The signal (default: `handle-force`).
-    pub signal: StopSignal,
-    /// Band felt as vibration, Hz (default: [5, 100]).
-    pub band_hz: [f64; 2],
-    /// RMS window, s (default: 0.2).
-    pub window: f64,
-    /// Threshold, in the signal's unit (default: 1.0 N).
-    pub threshold: f64,
-    /// Time after the slide starts before the criterion applies, s (default: 0.5).
-    pub grace: f64,
-}
-
-impl Default for StopCriterion {
-    fn default() -> Self {
-        Self {
-            signal: StopSignal::HandleForce,
-            band_hz: [5.0, 100.0],
-            window: 0.2,
-            threshold: 1.0,
-            grace: 0.5,
-        }
-    }
-}
-
 /// The scripted subject.
 #[derive(Debug, Clone)]
 pub struct ScriptedHand {
     subject: Subject,
     gesture: Gesture,
-    stop: StopCriterion,
     impedance: Impedance,
     /// Depth of the wall plane below the incision along its normal, m.
     wall_depth: f64,
@@ -158,7 +118,7 @@ pub struct ScriptedHand {
     tremor: [(f64, f64); 3],
     delayed: VecDeque<Point3<f64>>,
     delay_steps: usize,
-    monitor: VibrationMonitor,
+    watch: UnsafeWatch,
     t_start: Option<f64>,
     last_target: Option<Point3<f64>>,
     stopped: StopLatch,
@@ -231,8 +191,6 @@ impl ScriptedHand {
             ("agent.gesture.warmup_clearance", gesture.warmup_clearance),
             ("agent.gesture.settle", gesture.settle),
             ("agent.gesture.min_outside", gesture.min_outside),
-            ("agent.stop.grace", stop.grace),
-            ("agent.stop.threshold", stop.threshold),
         ] {
             if !NonNegative::contains(v) {
                 return Err(ParamError::OutOfRange {
@@ -251,17 +209,7 @@ impl ScriptedHand {
             };
             (f, rng.random_range(0.0..TAU))
         });
-        let monitor =
-            VibrationMonitor::new(stop.band_hz[0], stop.band_hz[1], stop.window, 1.0 / dt)
-                .map_err(|e| ParamError::OutOfRange {
-                    field: if e.field() == "window" {
-                        "agent.stop.window"
-                    } else {
-                        "agent.stop.band_hz"
-                    },
-                    value: e.value(),
-                    requirement: e.requirement(),
-                })?;
+        let watch = UnsafeWatch::new(stop, dt)?;
         let delay_steps = (subject.reaction_delay / dt).round() as usize;
         Ok(Self {
             impedance: Impedance {
@@ -270,7 +218,6 @@ impl ScriptedHand {
             },
             subject,
             gesture,
-            stop,
             wall_depth,
             normal,
             slide,
@@ -280,7 +227,7 @@ impl ScriptedHand {
             tremor,
             delayed: VecDeque::with_capacity(delay_steps + 1),
             delay_steps,
-            monitor,
+            watch,
             t_start: None,
             last_target: None,
             stopped: StopLatch::default(),
@@ -389,24 +336,15 @@ impl HandAgent for ScriptedHand {
         let tau = p.t - t0;
         let phase = self.phase_at(tau);
         // The vibration measure runs all along (its filters settle before the slide).
-        let signal = match self.stop.signal {
-            StopSignal::HandleForce => p.haptic_force_world,
-            StopSignal::TipPosition => p.tip_world.coords,
-        };
-        let vibration = self.monitor.push(&signal);
+        let in_slide = (phase == HandPhase::Slide).then(|| tau - self.slide_start());
+        let unsafe_stop = self.watch.push(p, in_slide);
         if phase == HandPhase::Slide {
             let tip = self.slide_tip(tau, &p.incision_world);
             if (p.incision_world - tip).norm() >= self.length - self.gesture.min_outside {
                 return self.stopped.stop(StopReason::FullyInserted);
             }
-            if let Some(v) = vibration
-                && tau - self.slide_start() >= self.stop.grace
-                && v > self.stop.threshold
-            {
-                return self.stopped.stop(StopReason::Unsafe {
-                    value: v,
-                    threshold: self.stop.threshold,
-                });
+            if let Some(reason) = unsafe_stop {
+                return self.stopped.stop(reason);
             }
         }
         self.delayed.push_back(p.handle_world);

@@ -2,9 +2,51 @@
 //! signal band-passed to the frequencies a person feels as vibration rather than as the task's
 //! own slow motion.
 
+use super::{Perception, StopReason};
+use crate::range::NonNegative;
 use fulcrum_estimation::{Butterworth2, ParamError};
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
+
+/// Which signal the subject judges unsafe when it vibrates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopSignal {
+    /// The wall force the robot renders at the handle (felt), N.
+    HandleForce,
+    /// The tip's position (seen on the endoscope), m.
+    TipPosition,
+}
+
+/// When the contact becomes unsafe: the windowed RMS of the band-passed signal above a
+/// threshold while sliding.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StopCriterion {
+    /// The signal (default: `handle-force`).
+    pub signal: StopSignal,
+    /// Band felt as vibration, Hz (default: [5, 100]).
+    pub band_hz: [f64; 2],
+    /// RMS window, s (default: 0.2).
+    pub window: f64,
+    /// Threshold, in the signal's unit (default: 1.0 N).
+    pub threshold: f64,
+    /// Time after the slide starts before the criterion applies, s (default: 0.5).
+    pub grace: f64,
+}
+
+impl Default for StopCriterion {
+    fn default() -> Self {
+        Self {
+            signal: StopSignal::HandleForce,
+            band_hz: [5.0, 100.0],
+            window: 0.2,
+            threshold: 1.0,
+            grace: 0.5,
+        }
+    }
+}
 
 /// Band-passed windowed RMS of a 3-vector signal (the norm of the band-passed vector).
 #[derive(Debug, Clone)]
@@ -76,6 +118,71 @@ impl VibrationMonitor {
         self.low_pass.reset();
         self.squares.clear();
         self.sum = 0.0;
+    }
+}
+
+/// A hand's unsafe-contact stop ([`StopCriterion`]): the vibration measure, fed every step (its
+/// filters settle before the task), judged once the task has run the criterion's grace time. The
+/// scripted subject's (from its slide's start) and a live hand's (from the first step the robot
+/// renders a force at the handle) are the same measure.
+#[derive(Debug, Clone)]
+pub struct UnsafeWatch {
+    monitor: VibrationMonitor,
+    criterion: StopCriterion,
+}
+
+impl UnsafeWatch {
+    /// The watch of `criterion` at control period `dt` s; a field out of range is named as
+    /// `agent.stop.<field>`.
+    pub fn new(criterion: StopCriterion, dt: f64) -> Result<Self, ParamError> {
+        for (field, v) in [
+            ("agent.stop.grace", criterion.grace),
+            ("agent.stop.threshold", criterion.threshold),
+        ] {
+            if !NonNegative::contains(v) {
+                return Err(ParamError::OutOfRange {
+                    field,
+                    value: v,
+                    requirement: NonNegative::REQUIREMENT,
+                });
+            }
+        }
+        let [low, high] = criterion.band_hz;
+        let monitor =
+            VibrationMonitor::new(low, high, criterion.window, 1.0 / dt).map_err(|e| {
+                ParamError::OutOfRange {
+                    field: if e.field() == "window" {
+                        "agent.stop.window"
+                    } else {
+                        "agent.stop.band_hz"
+                    },
+                    value: e.value(),
+                    requirement: e.requirement(),
+                }
+            })?;
+        Ok(Self { monitor, criterion })
+    }
+
+    /// The criterion watched.
+    pub fn criterion(&self) -> &StopCriterion {
+        &self.criterion
+    }
+
+    /// Feeds the step's signal from `p`; `in_task_s`: how long the task has run (`None`: not
+    /// in it). The stop, when the measure is above the threshold after the grace time.
+    pub fn push(&mut self, p: &Perception, in_task_s: Option<f64>) -> Option<StopReason> {
+        let signal = match self.criterion.signal {
+            StopSignal::HandleForce => p.haptic_force_world,
+            StopSignal::TipPosition => p.tip_world.coords,
+        };
+        let value = self.monitor.push(&signal)?;
+        let c = &self.criterion;
+        (in_task_s.is_some_and(|s| s >= c.grace) && value > c.threshold).then_some(
+            StopReason::Unsafe {
+                value,
+                threshold: c.threshold,
+            },
+        )
     }
 }
 
