@@ -711,3 +711,27 @@ fn the_runner_holds_the_first_step_until_the_person_takes_the_handle() {
     assert_eq!(watcher.forces[0], Vector3::new(0.0, 0.5, 0.0));
     assert!(outcome.steps >= 15, "{} steps", outcome.steps);
 }
+
+/// A command's age runs from its arrival in the socket (the kernel's stamp), not from when a
+/// step read it: one that waited 30 ms before the step is 30 ms old at it.
+#[cfg(unix)]
+#[test]
+fn a_commands_age_counts_the_time_it_waited_in_the_socket() {
+    let (mut hand, device) = live();
+    device.send(b"1 force 0 0 1").expect("send");
+    std::thread::sleep(Duration::from_millis(30));
+    let t0 = std::time::Instant::now();
+    assert_eq!(
+        hand.act(&perception(0.0)).force_world,
+        Vector3::new(0.0, 0.0, 1.0),
+        "delivered within 30 ms on loopback"
+    );
+    let read_after = t0.elapsed().as_secs_f64();
+    let [_, _, max] = hand.stats().command_age_s;
+    // At least the 30 ms it sat there (less the 10 µs of the histogram's bin), at most that
+    // plus the time the step took and a loaded machine's scheduling.
+    assert!(
+        max >= 0.030 - 1e-5 && max < 0.030 + read_after + 0.5,
+        "age {max} s"
+    );
+}

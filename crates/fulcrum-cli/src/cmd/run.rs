@@ -172,7 +172,12 @@ pub fn run(args: RunArgs) -> Result<()> {
             );
             if l.accepted == 0 {
                 outln!(
-                    "live stream: no command was accepted (within agent.wait_first, the hand never held the handle)"
+                    "live stream: no command was accepted: nobody held the handle{}",
+                    if summary.cut_short {
+                        " before the interrupt"
+                    } else {
+                        " within agent.wait_first"
+                    }
                 );
             } else {
                 let [p50, p99, max] = l.command_age_s.map(|s| s * 1e3);

@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import select
 import socket
 import struct
 import sys
@@ -144,16 +145,27 @@ class LiveClient:
 
     def receive(self) -> State | None:
         """The newest state waiting (older ones are skipped), or None."""
-        newest = None
+        states = self.receive_each()
+        return states[-1] if states else None
+
+    def receive_each(self) -> list[State]:
+        """Every state waiting, oldest first (without blocking; unreadable datagrams skipped)."""
+        states = []
         while True:
             try:
                 data = self.sock.recv(1024)
             except (BlockingIOError, ConnectionRefusedError):
-                return newest
+                return states
             try:
-                newest = parse_state(data)
+                states.append(parse_state(data))
             except ValueError:
                 continue
+
+    def wait(self, timeout: float) -> bool:
+        """Blocks up to ``timeout`` s for a state to arrive (without using the CPU); True if one
+        is waiting."""
+        readable, _, _ = select.select([self.sock], [], [], max(0.0, timeout))
+        return bool(readable)
 
     def close(self) -> None:
         self.sock.close()
@@ -205,7 +217,8 @@ def coupling_force(stiffness, damping, device, device_velocity, handle, handle_v
 
 def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, person=None, goal=None):
     """Closes the loop with a live scene for ``seconds`` of its time: the person's device
-    position out at ``rate_hz``, the displayed force in. Returns the states received as rows:
+    position out as each state of the last one comes back (paced by the world; after 1/``rate_hz``
+    s without it, the next goes anyway), the displayed force in. Returns the states received as rows:
     seq, t, the felt force, the handle, and the round trip (s) from sending the command of that
     seq to receiving its state (NaN for a later state of a command already answered). Starts at
     the handle of the first state: until the world answers, the person sends a zero force.
@@ -233,17 +246,23 @@ def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, p
         person.step(period, goal(state.t - t0), felt)
         client.send_position(person.position, person.velocity)
         sent[client.seq] = time.monotonic()
-        next_due += period
-        while True:
-            s = client.receive()
-            if s is not None:
+        next_due = max(next_due + period, time.monotonic())
+        # Paced by the world: the next command goes out when the state of this one comes back
+        # (so each step has a new command), or after a period without it; the CPU is free while
+        # waiting.
+        answered = False
+        while not answered:
+            for s in client.receive_each():
                 now = time.monotonic()
                 rtt = now - sent.pop(s.seq) if s.seq in sent else math.nan
                 state = s
                 felt = s.force
                 rows.append((s.seq, s.t, *s.force, *s.handle, rtt))
-            if time.monotonic() >= next_due:
+                answered |= s.seq == client.seq
+            left = next_due - time.monotonic()
+            if answered or left <= 0.0:
                 break
+            client.wait(left)
         if time.monotonic() > next_due + 0.5:
             raise TimeoutError("the world stopped answering")
     client.release()

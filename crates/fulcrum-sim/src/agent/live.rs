@@ -359,6 +359,66 @@ impl StateMessage {
     }
 }
 
+/// One datagram from `socket` into `buf`: its length, its sender, and when it arrived — the
+/// kernel's stamp (`SO_TIMESTAMP`) brought onto the monotonic clock, so a command's age counts
+/// the time it waited in the socket; the read time where there is no stamp.
+fn receive(socket: &UdpSocket, buf: &mut [u8]) -> std::io::Result<(usize, SocketAddr, Instant)> {
+    #[cfg(unix)]
+    {
+        use nix::sys::socket::{
+            ControlMessageOwned, MsgFlags, SockaddrLike as _, SockaddrStorage, recvmsg,
+        };
+        use std::os::fd::AsRawFd as _;
+        // Room for one `timeval` control message, on the stack (no allocation in the loop).
+        let mut space = [0u8; 64];
+        let mut iov = [std::io::IoSliceMut::new(buf)];
+        let r = recvmsg::<SockaddrStorage>(
+            socket.as_raw_fd(),
+            &mut iov,
+            Some(&mut space),
+            MsgFlags::empty(),
+        )
+        .map_err(std::io::Error::from)?;
+        let from = r.address.as_ref().and_then(|a| {
+            a.as_sockaddr_in()
+                .map(|v4| SocketAddr::from(*v4))
+                .or_else(|| a.as_sockaddr_in6().map(|v6| SocketAddr::from(*v6)))
+        });
+        let Some(from) = from else {
+            return Err(std::io::Error::other(format!(
+                "a datagram from an address of family {:?}",
+                r.address.and_then(|a| a.family())
+            )));
+        };
+        let now = Instant::now();
+        let stamped = r.cmsgs().ok().and_then(|mut c| {
+            c.find_map(|m| match m {
+                ControlMessageOwned::ScmTimestamp(tv) => Some(tv),
+                _ => None,
+            })
+        });
+        let arrived = stamped.map_or(now, |tv| {
+            let at = std::time::UNIX_EPOCH
+                + Duration::new(
+                    tv.tv_sec().max(0) as u64,
+                    (tv.tv_usec().clamp(0, 999_999) * 1000) as u32,
+                );
+            // Waited since: never negative, never before the epoch of the monotonic clock (a
+            // wall clock stepped back or forward by NTP bounds the error to the step).
+            let waited = std::time::SystemTime::now()
+                .duration_since(at)
+                .unwrap_or(Duration::ZERO);
+            now.checked_sub(waited).unwrap_or(now)
+        });
+        Ok((r.bytes, from, arrived))
+    }
+    #[cfg(not(unix))]
+    {
+        let (n, from) = socket.recv_from(buf)?;
+        Ok((n, from, Instant::now()))
+    }
+}
+
 /// `v` in the fewest characters that read back to it exactly: plain decimals from 1e-4 to 1e15,
 /// exponent form beyond (`1e-20`, not twenty zeros).
 fn write_number(s: &mut String, v: f64) {
@@ -418,6 +478,13 @@ impl LiveHand {
     ) -> std::io::Result<Self> {
         let socket = UdpSocket::bind(address)?;
         socket.set_nonblocking(true)?;
+        // The kernel stamps each datagram's arrival (where it cannot, the read time stands in).
+        #[cfg(unix)]
+        let _ = nix::sys::socket::setsockopt(
+            &socket,
+            nix::sys::socket::sockopt::ReceiveTimestamp,
+            &true,
+        );
         Ok(Self {
             socket,
             impedance,
@@ -494,8 +561,8 @@ impl LiveHand {
         // truncates it to the buffer) instead of its prefix being parsed.
         let mut buf = [0u8; 4 * MAX_MESSAGE_BYTES];
         for _ in 0..MAX_READS_PER_STEP {
-            match self.socket.recv_from(&mut buf) {
-                Ok((n, from)) => {
+            match receive(&self.socket, &mut buf) {
+                Ok((n, from, arrived)) => {
                     self.stats.received += 1;
                     let foreign = self.peer.is_some_and(|(p, _)| p != from);
                     let (parsed, wire) = if n > MAX_MESSAGE_BYTES {
@@ -534,7 +601,7 @@ impl LiveHand {
                                 self.peer = Some((from, wire));
                                 self.fresh = true;
                                 self.stats.accepted += 1;
-                                self.last_accepted = Some(Instant::now());
+                                self.last_accepted = Some(arrived);
                             } else {
                                 self.stats.out_of_order += 1;
                             }
