@@ -29,18 +29,55 @@ fn haptic_wall() -> Scene {
     scene
 }
 
+/// Replays `<dir>/a/<name>-hand.csv` (the run `a` of `scene` wrote) into `<dir>/b` and checks the
+/// replay is that run: the same steps, ended as `end-of-recording`, the same per-step CSV byte for
+/// byte (at least `min_bytes` of it), the same summary rows. Returns the replay's summary.
+fn replay_is_the_run(
+    dir: &std::path::Path,
+    scene: &Scene,
+    name: &str,
+    a: &fulcrum_experiments::RunSummary,
+    min_bytes: usize,
+) -> fulcrum_experiments::RunSummary {
+    let mut replayed = scene.clone();
+    replayed.agent = Some(AgentSection::Replay(ReplaySection::new(
+        dir.join(format!("a/{name}-hand.csv")),
+    )));
+    replayed.name = Some(name.into());
+    let replay = dir.join("replay.toml");
+    std::fs::write(&replay, toml::to_string(&replayed).expect("serialises")).expect("write");
+    let b = run_scene(
+        &replay,
+        &RunOptions::default(),
+        Some(&outputs(dir.join("b"))),
+        |_, _| true,
+    )
+    .expect("runs");
+    assert_eq!(b.steps, a.steps, "ends on the same step");
+    assert_eq!(
+        b.hand.as_ref().and_then(|h| h.stop).map(|s| s.name()),
+        Some("end-of-recording")
+    );
+    let csv_a = std::fs::read(dir.join(format!("a/{name}.csv"))).expect("a");
+    let csv_b = std::fs::read(dir.join(format!("b/{name}.csv"))).expect("b");
+    assert!(csv_a.len() > min_bytes, "{} bytes", csv_a.len());
+    assert!(
+        csv_a == csv_b,
+        "the replayed run differs from the recorded one"
+    );
+    // The summaries agree too (same steps summarised: the replay carries the phases).
+    assert_eq!(a.rows, b.rows);
+    b
+}
+
 #[test]
 fn replaying_the_recorded_hand_reproduces_the_run_byte_for_byte() {
     let tmp = tempfile::tempdir().expect("tempdir");
     // The raw tip stops the subject as unsafe within ~15 s: the whole task, stop included.
     let mut scene = haptic_wall();
     scene.virtual_wall.as_mut().expect("wall").tip = "raw".into();
-    let write = |name: &str, s: &Scene| {
-        let p = tmp.path().join(format!("{name}.toml"));
-        std::fs::write(&p, toml::to_string(s).expect("serialises")).expect("write");
-        p
-    };
-    let original = write("original", &scene);
+    let original = tmp.path().join("original.toml");
+    std::fs::write(&original, toml::to_string(&scene).expect("serialises")).expect("write");
     let a = run_scene(
         &original,
         &RunOptions::default(),
@@ -51,32 +88,31 @@ fn replaying_the_recorded_hand_reproduces_the_run_byte_for_byte() {
     let hand = a.hand.as_ref().expect("hand");
     assert_eq!(hand.stop.map(|s| s.name()), Some("unsafe"), "{hand:?}");
 
-    scene.agent = Some(AgentSection::Replay(ReplaySection::new(
-        tmp.path().join("a/original-hand.csv"),
-    )));
-    scene.name = Some("original".into());
-    let replay = write("replay", &scene);
-    let b = run_scene(
-        &replay,
+    replay_is_the_run(tmp.path(), &scene, "original", &a, 1_000_000);
+}
+
+#[test]
+fn replaying_an_interrupted_run_ends_where_it_was_interrupted_byte_for_byte() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let scene = haptic_wall();
+    let original = tmp.path().join("original.toml");
+    std::fs::write(&original, toml::to_string(&scene).expect("serialises")).expect("write");
+    // Cut short after 2500 steps, as Ctrl-C does (the progress callback says stop).
+    let a = run_scene(
+        &original,
         &RunOptions::default(),
-        Some(&outputs(tmp.path().join("b"))),
-        |_, _| true,
+        Some(&outputs(tmp.path().join("a"))),
+        |done, _| done < 2500,
     )
     .expect("runs");
-    assert_eq!(b.steps, a.steps, "ends on the same step");
-    assert_eq!(
-        b.hand.as_ref().and_then(|h| h.stop).map(|s| s.name()),
-        Some("end-of-recording")
-    );
-    let csv_a = std::fs::read(tmp.path().join("a/original.csv")).expect("a");
-    let csv_b = std::fs::read(tmp.path().join("b/original.csv")).expect("b");
-    assert!(csv_a.len() > 1_000_000, "{} bytes", csv_a.len());
+    assert!(a.cut_short && a.steps == 2500, "{} steps", a.steps);
+    let hand_csv = std::fs::read_to_string(tmp.path().join("a/original-hand.csv")).expect("hand");
     assert!(
-        csv_a == csv_b,
-        "the replayed run differs from the recorded one"
+        hand_csv.ends_with(",end\n"),
+        "{:?}",
+        &hand_csv[hand_csv.len() - 40..]
     );
-    // The summaries agree too (same steps summarised: the replay carries the phases).
-    assert_eq!(a.rows, b.rows);
+    replay_is_the_run(tmp.path(), &scene, "original", &a, 100_000);
 }
 
 /// A device on loopback: takes the handle, reads where it is from the state reply, then moves
@@ -166,29 +202,7 @@ fn replaying_a_live_runs_hand_reproduces_it_byte_for_byte_and_scores_it_alike() 
         .expect("a penetration row");
     assert!(pen.mean > 0.0 && pen.max > pen.mean, "{pen:?}");
 
-    scene.agent = Some(AgentSection::Replay(ReplaySection::new(
-        tmp.path().join("a/live-hand.csv"),
-    )));
-    scene.name = Some("live".into());
-    let replay = tmp.path().join("replay.toml");
-    std::fs::write(&replay, toml::to_string(&scene).expect("serialises")).expect("write");
-    let b = run_scene(
-        &replay,
-        &RunOptions::default(),
-        Some(&outputs(tmp.path().join("b"))),
-        |_, _| true,
-    )
-    .expect("runs");
-    assert_eq!(b.steps, a.steps, "ends on the same step");
-    assert_eq!(
-        b.hand.as_ref().and_then(|h| h.stop).map(|s| s.name()),
-        Some("end-of-recording")
-    );
-    let csv_a = std::fs::read(tmp.path().join("a/live.csv")).expect("a");
-    let csv_b = std::fs::read(tmp.path().join("b/live.csv")).expect("b");
-    assert!(a.steps > 500, "{} steps", a.steps);
-    assert!(csv_a == csv_b, "the replayed run differs from the live one");
-    assert_eq!(a.rows, b.rows);
+    let b = replay_is_the_run(tmp.path(), &scene, "live", &a, 100_000);
     assert_eq!(
         b.hand.as_ref().and_then(|h| h.slide_distance),
         Some(slid),

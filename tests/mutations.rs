@@ -155,7 +155,9 @@ fn every_numeric_leaf_of_every_scene_fails_cleanly_or_runs_finite() {
         // A live scene listens on a port of its own choosing here (its fixed one may be in use).
         let text = std::fs::read_to_string(&path)
             .expect("reads")
-            .replace("127.0.0.1:7070", "127.0.0.1:0");
+            .replace("127.0.0.1:7070", "127.0.0.1:0")
+            // Nobody sends: the run lets go at its first step instead of waiting 30 s for a person.
+            .replace("wait_first = 30.0", "wait_first = 0.001");
         let base: toml::Value = toml::from_str(&text).expect("parses");
         let mut paths = Vec::new();
         leaves(&base, "", &mut paths);

@@ -10,6 +10,14 @@ macro_rules! outln {
     }};
 }
 
+/// `errln!` that never panics: with stderr closed, an error's exit code stays 1, not a panic's.
+macro_rules! errln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 /// `print!` that never panics (see `outln!`).
 macro_rules! out {
     ($($arg:tt)*) => {{
@@ -90,12 +98,12 @@ fn main() -> std::process::ExitCode {
         Err(e) => match e.downcast_ref::<util::Verdict>() {
             // The run worked; its numbers did not pass (or could not be checked).
             Some(v) => {
-                eprintln!("{v}");
+                errln!("{v}");
                 std::process::ExitCode::from(v.code)
             }
             None => {
                 // The whole chain on one line: file, then field, then what is wrong.
-                eprintln!("error: {e:#}");
+                errln!("error: {e:#}");
                 std::process::ExitCode::FAILURE
             }
         },

@@ -231,6 +231,7 @@ impl<E> Observer<E> for StepColumns {
 /// The hand's force per step (`<scene>-hand.csv`), which a replayed hand reproduces exactly.
 pub struct HandCsv {
     writer: RowWriter,
+    rows: u64,
 }
 
 impl HandCsv {
@@ -238,6 +239,7 @@ impl HandCsv {
     pub fn create(path: &Path) -> Result<Self, ExperimentError> {
         Ok(Self {
             writer: RowWriter::create(path, &["t", "force_x", "force_y", "force_z", "phase"])?,
+            rows: 0,
         })
     }
 }
@@ -253,11 +255,22 @@ impl Observer<ExperimentError> for HandCsv {
             h.force_world.iter().for_each(|v| w.number(*v));
             w.text(h.phase.name());
             w.end_row()?;
+            self.rows += 1;
         }
         Ok(Flow::Continue)
     }
 
-    fn finish(&mut self, _outcome: &RunOutcome, _world: &World) -> Result<(), ExperimentError> {
+    fn finish(&mut self, outcome: &RunOutcome, world: &World) -> Result<(), ExperimentError> {
+        // A run cut short (an interrupt) ends with a row of phase `end` at the step it did not
+        // run: its replay stops there too, byte for byte. (A hand that let go needs none: its
+        // replay lets go on the same step when the rows run out.)
+        if self.rows > 0 && matches!(outcome.stop, StopCause::Interrupted | StopCause::Observer) {
+            let w = &mut self.writer;
+            w.number(outcome.steps as f64 * world.dt());
+            (0..3).for_each(|_| w.number(0.0));
+            w.text(fulcrum_sim::agent::END_PHASE);
+            w.end_row()?;
+        }
         self.writer.flush()
     }
 }

@@ -74,18 +74,22 @@ fn chart_builder<'a, 'b>(
 fn labelled_line<'a, DB, CT>(
     chart: &mut ChartContext<'a, DB, CT>,
     label: &str,
+    color: RGBColor,
     points: impl IntoIterator<Item = CT::From>,
     path: &Path,
 ) -> Result<(), ExperimentError>
 where
     DB: DrawingBackend + 'a,
     CT: CoordTranslate,
-    CT::From: Clone + 'static,
+    CT::From: Clone + PartialEq + 'static,
 {
-    let color = rgb(label);
     let points: Vec<CT::From> = points.into_iter().collect();
-    // A line of one point draws nothing: that point gets a dot.
-    let dot = if points.len() == 1 { 4 } else { 0 };
+    // A line of one point (or of one point repeated) draws nothing: it gets dots.
+    let dot = if points.windows(2).all(|w| w[0] == w[1]) {
+        4
+    } else {
+        0
+    };
     chart
         .draw_series(LineSeries::new(points, color.stroke_width(2)).point_size(dot))
         .map_err(|e| plot_err(path)(e.to_string()))?
@@ -170,7 +174,7 @@ pub fn plot_sweep(
                 .filter(|p| p.1.is_finite())
                 .map(|&(x, m, _)| (x, m.max(LOG_FLOOR)))
                 .collect();
-            labelled_line(&mut chart, c.label, pts.clone(), path)?;
+            labelled_line(&mut chart, c.label, rgb(c.label), pts.clone(), path)?;
             chart
                 .draw_series(
                     c.points
@@ -223,7 +227,7 @@ pub fn plot_series(
                 .zip(e.iter())
                 .filter(|(ti, ei)| **ti >= t_range.0 && **ti <= t_range.1 && ei.is_finite())
                 .map(|(ti, ei)| (*ti, ei.min(y_max)));
-            labelled_line(&mut chart, label, pts, path)?;
+            labelled_line(&mut chart, label, rgb(label), pts, path)?;
         }
         legend(&mut chart, SeriesLabelPosition::UpperRight, path)?;
         root.present().map_err(|e| err(e.to_string()))
@@ -363,10 +367,12 @@ pub fn plot_xy_legend(
                 BLACK.mix(0.4).stroke_width(1),
             ))
             .map_err(|e| err(e.to_string()))?;
-        for (label, c) in curves {
+        let colors = fulcrum_sim::palette::figure_colors(curves.iter().map(|(l, _)| *l));
+        for ((label, c), [r, g, b]) in curves.iter().zip(colors) {
             labelled_line(
                 &mut chart,
                 label,
+                RGBColor(r, g, b),
                 c.iter()
                     .filter(finite)
                     .map(|p| (p.0 * x_scale, p.1 * y_scale)),

@@ -197,12 +197,12 @@ fn legend_corner(curves: &[(&str, Vec<(f64, f64)>)]) -> SeriesLabelPosition {
 }
 
 /// Does a cell hold the `--where` value: the same text, or the same number (`2000` is
-/// `2000.0` and `2e3`)?
+/// `2000.0` and `2e3`; `NaN` is `nan`)?
 fn same_value(cell: &str, wanted: &str) -> bool {
     cell == wanted
         || matches!(
             (cell.trim().parse::<f64>(), wanted.trim().parse::<f64>()),
-            (Ok(a), Ok(b)) if a == b
+            (Ok(a), Ok(b)) if a == b || (a.is_nan() && b.is_nan())
         )
 }
 
@@ -257,7 +257,8 @@ mod tests {
         s.filters.push(("radius_m".into(), "0.020".into()));
         assert_eq!(plot_table(&csv, &s, &png).expect("draws"), (1, 1));
         assert!(same_value("2000.0", "2000") && same_value("raw", "raw"));
-        assert!(!same_value("x2000", "2000") && !same_value("NaN", "NaN "));
+        assert!(same_value("NaN", "nan") && !same_value("NaN", "1"));
+        assert!(!same_value("x2000", "2000"));
     }
 
     #[test]

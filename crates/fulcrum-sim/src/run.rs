@@ -291,6 +291,11 @@ impl<'a> Runner<'a> {
                 stop = StopCause::Interrupted;
                 break;
             }
+            // A recording of a run cut short ends where that run did: no step more.
+            if world.hand_finished() {
+                stop = StopCause::Hand(StopReason::EndOfRecording);
+                break;
+            }
             if self.realtime {
                 let now = Instant::now();
                 epoch.get_or_insert(now);
@@ -331,7 +336,10 @@ impl<'a> Runner<'a> {
                 if now > due {
                     let late = now.duration_since(due).as_secs_f64();
                     if misses == 0 {
-                        eprintln!(
+                        use std::io::Write as _;
+                        // Never a panic for a closed stderr.
+                        let _ = writeln!(
+                            std::io::stderr(),
                             "warning: the loop fell behind real time at step {done} ({:.2} ms late): it keeps going and counts the steps that end late",
                             late * 1e3
                         );
@@ -371,7 +379,8 @@ impl<'a> Runner<'a> {
             simulated: done as f64 * dt,
             wall_clock: started.elapsed().as_secs_f64(),
             stop,
-            realtime: self.realtime.then(|| RealtimeStats {
+            // A period needs two steps: a paced run that ran fewer has no period to report.
+            realtime: (self.realtime && periods.count() > 0).then(|| RealtimeStats {
                 period_s: periods.summary(),
                 deadline_misses: misses,
                 worst_lateness_s: worst,

@@ -398,7 +398,7 @@ impl Scene {
                     "the name of one of the scene's [[fixtures]]",
                 ));
             }
-            agent.validate(&fields)?;
+            agent.validate(&fields, self.dt.get())?;
         }
         self.build_estimators(path)?;
         Ok(())

@@ -976,6 +976,12 @@ impl World {
         self.hand.as_ref().and_then(|a| a.local_addr())
     }
 
+    /// Is the hand's task over before the next step ([`HandAgent::finished_before`])?
+    pub fn hand_finished(&self) -> bool {
+        let t = self.step as f64 * self.dt;
+        self.hand.as_ref().is_some_and(|a| a.finished_before(t))
+    }
+
     /// Before the first step: is the hand still waiting for someone to take the handle
     /// ([`HandAgent::waiting`])? Polling it reads what has arrived.
     pub fn hand_waiting(&mut self) -> bool {

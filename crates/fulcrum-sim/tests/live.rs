@@ -735,3 +735,35 @@ fn a_commands_age_counts_the_time_it_waited_in_the_socket() {
         "age {max} s"
     );
 }
+
+#[test]
+fn a_bad_unsafe_criterion_is_refused_by_the_scene_used_or_not() {
+    let live = std::fs::read_to_string(scene_path("haptic-live.toml")).expect("reads");
+    let dir = tempfile::tempdir().expect("tempdir");
+    for (extra, field) in [
+        ("stop = { band_hz = [100.0, 5.0] }", "agent.stop.band_hz"),
+        ("stop = { window = 0.0 }", "agent.stop.window"),
+        ("stop = { window = 1e5 }", "agent.stop.window"),
+        ("stop = { threshold = -1.0 }", "agent.stop.threshold"),
+        (
+            "unsafe_stop = false\nstop = { grace = -0.5 }",
+            "agent.stop.grace",
+        ),
+    ] {
+        let text = live.replace(
+            "coupling_stiffness = 1000.0",
+            &format!("coupling_stiffness = 1000.0\n{extra}"),
+        );
+        let path = dir.path().join("bad.toml");
+        std::fs::write(
+            &path,
+            text.replace("../urdf/", &format!("{}/", scene_path("../urdf").display())),
+        )
+        .expect("writes");
+        let e = match Scene::load(&path) {
+            Ok(_) => panic!("{extra} accepted"),
+            Err(e) => fulcrum_sim::error_chain(&e),
+        };
+        assert!(e.contains("bad.toml") && e.contains(field), "{extra}: {e}");
+    }
+}

@@ -34,7 +34,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         wall_scene: args.wall_scene,
         ..BenchOptions::default()
     };
-    let timings = run_bench(&options, |s| eprintln!("timing: {s}"))?;
+    let timings = run_bench(&options, |s| errln!("timing: {s}"))?;
     out!(
         "{}",
         format_report(&timings, rayon::current_num_threads(), &args.scene)

@@ -95,7 +95,7 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
             // Progress on a long record (stderr: the ranking on stdout stays in one order).
             if long {
                 let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                eprintln!(
+                errln!(
                     "  [{k}/{}] {} {} after {:.1} s",
                     candidates.len(),
                     c.name(),

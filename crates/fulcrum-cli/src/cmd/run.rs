@@ -133,18 +133,25 @@ pub fn run(args: RunArgs) -> Result<()> {
         !interrupted.load(Ordering::SeqCst)
     })?;
     bar.finish_and_clear();
-    outln!(
-        "{}: {:.1} s simulated in {:.2} s ({:.0}× real time, {:.1} µs per step), {} samples lost",
-        summary.scene,
-        summary.simulated,
-        summary.wall_clock,
-        summary.real_time_factor(),
-        summary.wall_clock / summary.steps.max(1) as f64 * 1e6,
-        summary.invalid_samples
-    );
+    if summary.steps == 0 {
+        outln!("{}: no step ran", summary.scene);
+    } else {
+        outln!(
+            "{}: {:.1} s simulated in {:.2} s ({:.0}× real time, {:.1} µs per step), {} samples lost",
+            summary.scene,
+            summary.simulated,
+            summary.wall_clock,
+            summary.real_time_factor(),
+            summary.wall_clock / summary.steps as f64 * 1e6,
+            summary.invalid_samples
+        );
+    }
     if let Some(h) = &summary.hand {
         match (&h.stop, h.stop_time) {
             (Some(s), Some(t)) => outln!("hand let go at {t:.3} s: {}", describe_stop(s)),
+            _ if summary.cut_short && h.live.as_ref().is_some_and(|l| l.accepted == 0) => {
+                outln!("the run was interrupted before anyone took the handle")
+            }
             _ if summary.cut_short => outln!(
                 "the run was interrupted at {:.3} s with the hand still at work",
                 summary.simulated

@@ -123,7 +123,7 @@ pub fn test(args: TestArgs) -> Result<()> {
                 );
                 crate::util::print_checks(&s.checks);
             }
-            SceneOutcome::Error(e) => eprintln!("\n{} ({}): ERROR {e}", r.name, r.path.display()),
+            SceneOutcome::Error(e) => errln!("\n{} ({}): ERROR {e}", r.name, r.path.display()),
             SceneOutcome::Interrupted => {
                 outln!("\n{} ({}): not run (interrupted)", r.name, r.path.display())
             }

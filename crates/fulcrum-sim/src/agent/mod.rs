@@ -14,7 +14,7 @@ mod scripted;
 mod vibration;
 
 pub use live::{LiveHand, LiveStats, StateMessage};
-pub use replay::{ReplayError, ReplayHand};
+pub use replay::{END_PHASE, ReplayError, ReplayHand};
 pub use scripted::{Gesture, ScriptedHand, Subject};
 pub use vibration::{StopCriterion, StopSignal, UnsafeWatch, VibrationMonitor};
 
@@ -239,10 +239,22 @@ pub enum HandError {
 }
 
 impl AgentSection {
-    /// Checks what the range types cannot: a live hand's address (`agent.address`); the
-    /// subject's own values are checked where the hand is built ([`ScriptedHand::new`], with the
-    /// field names), not twice.
-    pub fn validate(&self, f: &Fields<'_>) -> Result<(), SceneError> {
+    /// Checks what the range types cannot: a live hand's address (`agent.address`) and the
+    /// unsafe-contact criterion (`agent.stop`, at control period `dt`); the subject's own values
+    /// are checked where the hand is built ([`ScriptedHand::new`], with the field names).
+    pub fn validate(&self, f: &Fields<'_>, dt: f64) -> Result<(), SceneError> {
+        // The unsafe-contact criterion, whether or not a live hand uses it: a scene holds no
+        // invalid numbers (and `check-scene`, which builds no live hand, refuses what `run`
+        // would).
+        let stop = match self {
+            AgentSection::Scripted(s) => Some(&s.stop),
+            AgentSection::Live(l) => Some(&l.stop),
+            AgentSection::Replay(_) => None,
+        };
+        if let Some(stop) = stop {
+            UnsafeWatch::new(*stop, dt)
+                .map_err(|e| f.invalid(e.field(), e.value_text(), e.requirement()))?;
+        }
         match self {
             AgentSection::Live(live) => match live.address.parse::<std::net::SocketAddr>() {
                 Err(_) => Err(f.invalid(
@@ -560,6 +572,12 @@ pub trait HandAgent: Send {
     /// The address a hand listens on (a live hand, after binding: a port 0 is resolved).
     fn local_addr(&self) -> Option<std::net::SocketAddr> {
         None
+    }
+
+    /// Is the hand's task over before the step starting at `t` s (a recording of a run that was
+    /// cut short ends there: [`crate::run::Runner`] stops without that step)?
+    fn finished_before(&self, _t: f64) -> bool {
+        false
     }
 }
 

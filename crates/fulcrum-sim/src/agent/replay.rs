@@ -65,7 +65,13 @@ pub struct ReplayHand {
     mode: Mode,
     next: usize,
     stopped: StopLatch,
+    /// The time the recorded run was cut short at (a last row of phase `end`): no step from it.
+    end: Option<f64>,
 }
+
+/// The phase of the row [`ReplayHand`] reads as the end of a run that was cut short (an
+/// interrupt): the replay stops before the step starting at its time, as that run did.
+pub const END_PHASE: &str = "end";
 
 /// Tolerance on row times: a row written for the step starting at `k·dt` applies to it even if
 /// the file was written with fewer digits.
@@ -120,9 +126,21 @@ impl ReplayHand {
         };
         let phase_col = col("phase")?;
         let (mut times, mut values, mut phases) = (Vec::new(), Vec::new(), Vec::new());
+        let mut end: Option<f64> = None;
         for (i, record) in reader.records().enumerate() {
             let record = record.map_err(|e| read(&e))?;
             let line = record.position().map_or(i as u64 + 2, |p| p.line());
+            if end.is_some() {
+                return Err(ReplayError::Value {
+                    path: path.to_owned(),
+                    line,
+                    column: "phase".into(),
+                    value: phase_col
+                        .and_then(|c| record.get(c))
+                        .map_or_else(String::new, crate::body_wall::record::shown),
+                    requirement: "nothing after the row of phase `end` (the end of the run)",
+                });
+            }
             let number = |c: usize| -> Result<f64, ReplayError> {
                 let text = record.get(c).unwrap_or("");
                 match text.trim().parse::<f64>() {
@@ -145,6 +163,10 @@ impl ReplayHand {
                     value: t.to_string(),
                     requirement: "after the previous row's time",
                 });
+            }
+            if phase_col.and_then(|c| record.get(c)) == Some(END_PHASE) {
+                end = Some(t);
+                continue;
             }
             times.push(t);
             values.push(Vector3::new(
@@ -171,6 +193,7 @@ impl ReplayHand {
             mode,
             next: 0,
             stopped: StopLatch::default(),
+            end,
         })
     }
 
@@ -217,6 +240,10 @@ impl HandAgent for ReplayHand {
             Mode::Force => None,
         }
     }
+
+    fn finished_before(&self, t: f64) -> bool {
+        self.end.is_some_and(|end| t >= end - TIME_EPS)
+    }
 }
 
 #[cfg(test)]
@@ -254,6 +281,34 @@ mod tests {
         let after = h.act(&at(0.004));
         assert_eq!((after.stop, after.phase), (None, HandPhase::Done));
         assert_eq!(after.force_world, Vector3::zeros());
+    }
+
+    #[test]
+    fn a_row_of_phase_end_ends_the_task_before_its_step_and_nothing_may_follow_it() {
+        let f = file(
+            "t,force_x,force_y,force_z,phase\n0,1,0,0,external\n0.001,2,0,0,external\n0.002,0,0,0,end\n",
+        );
+        let h = ReplayHand::from_csv(f.path(), None).expect("valid");
+        assert_eq!(h.len(), 2, "the end row is not a row to replay");
+        assert!(!h.finished_before(0.001));
+        assert!(h.finished_before(0.002) && h.finished_before(0.0020000000001));
+        // Without it, a recording never ends a run by itself.
+        let f = file("t,force_x,force_y,force_z,phase\n0,1,0,0,external\n");
+        assert!(
+            !ReplayHand::from_csv(f.path(), None)
+                .expect("valid")
+                .finished_before(1e9)
+        );
+        let f = file(
+            "t,force_x,force_y,force_z,phase\n0,1,0,0,external\n0.001,0,0,0,end\n0.002,1,0,0,external\n",
+        );
+        let e = ReplayHand::from_csv(f.path(), None)
+            .expect_err("a row after the end")
+            .to_string();
+        assert!(
+            e.contains(":4: phase = `external`") && e.contains("nothing after"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -71,7 +71,7 @@ impl VibrationMonitor {
             return Err(ParamError::OutOfRange {
                 field: "band_hz",
                 value: high_hz,
-                requirement: "an upper edge above the lower edge",
+                requirement: "an upper edge above the lower edge ([low, high] Hz)",
             });
         }
         let window = (window_s * sample_rate_hz).round();
@@ -79,7 +79,7 @@ impl VibrationMonitor {
             return Err(ParamError::OutOfRange {
                 field: "window",
                 value: window_s,
-                requirement: "at least two samples and finite",
+                requirement: "at least two samples and at most 1e7 samples long",
             });
         }
         Ok(Self {
