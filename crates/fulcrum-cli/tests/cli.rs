@@ -107,7 +107,25 @@ fn unwritable_output_folder_is_named() {
             "--out",
             out.to_str().expect("utf8"),
         ]),
-        &["a-file"],
+        &[
+            "--out",
+            "a-file",
+            "a folder that can be created and written to",
+        ],
+    );
+    // The scene run and the scenario checks name their options too, before anything runs.
+    fails_with(
+        &fulcrum(&["run", CIRCLE, "--out", out.to_str().expect("utf8")]),
+        &[
+            "--out",
+            "a-file",
+            "a folder that can be created and written to",
+        ],
+    );
+    let report = out.join("junit.xml");
+    fails_with(
+        &fulcrum(&["test", CIRCLE, "--junit", report.to_str().expect("utf8")]),
+        &["--junit", "junit.xml", "cannot be created and written to"],
     );
     let input = write_csv(dir.path(), "t,p_x,p_y,p_z,i_x,i_y,i_z\n0,0,0,0.25,0,0,-1\n");
     fails_with(

@@ -54,9 +54,9 @@ impl OutputOptions {
     /// Creates the folder (and `runs/` when traces are on) and checks it is writable, before any
     /// run starts.
     pub fn prepare(&self) -> Result<(), ExperimentError> {
-        crate::writers::writable_dir(&self.dir)?;
+        crate::writers::writable_dir_for("--out", &self.dir)?;
         if self.traces != Traces::None {
-            crate::writers::writable_dir(&self.runs_dir())?;
+            crate::writers::writable_dir_for("--out", &self.runs_dir())?;
         }
         Ok(())
     }

@@ -518,7 +518,20 @@ pub fn prepare_out_dir(dir: &Path) -> Result<(), ExperimentError> {
             "a folder (this is a file)",
         ));
     }
-    writable_dir(dir)
+    writable_dir_for("--out", dir)
+}
+
+/// [`writable_dir`], its failure naming the option that gave the folder (`--out = … is invalid:
+/// it must be a folder that can be created and written to (Not a directory (os error 20))`).
+pub fn writable_dir_for(option: &str, dir: &Path) -> Result<(), ExperimentError> {
+    writable_dir(dir).map_err(|e| match e {
+        ExperimentError::Io { source, .. } => ExperimentError::param(
+            option,
+            dir.display(),
+            &format!("a folder that can be created and written to ({source})"),
+        ),
+        other => other,
+    })
 }
 
 /// Creates `dir` (with its parents) and checks that a file can be written in it: the one check

@@ -92,7 +92,9 @@ pub fn plot(args: PlotArgs) -> Result<()> {
     };
     let (lines, points) = plot_table(&args.csv, &spec, &args.out)?;
     outln!(
-        "{lines} lines, {points} points from {} -> {}",
+        "{lines} line{}, {points} point{} from {} -> {}",
+        if lines == 1 { "" } else { "s" },
+        if points == 1 { "" } else { "s" },
         args.csv.display(),
         args.out.display()
     );

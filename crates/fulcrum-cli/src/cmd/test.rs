@@ -73,13 +73,15 @@ pub fn test(args: TestArgs) -> Result<()> {
         );
     }
     // The reports' folders exist and are writable before the runs.
-    for p in [&args.junit, &args.summary_md, &args.save_baseline]
-        .into_iter()
-        .flatten()
-    {
+    for (option, p) in [
+        ("--junit", &args.junit),
+        ("--summary-md", &args.summary_md),
+        ("--save-baseline", &args.save_baseline),
+    ] {
+        let Some(p) = p else { continue };
         if p.is_dir() {
             bail!(
-                "{}: a folder, not a file to write the report to",
+                "{option} {}: a folder, not a file to write the report to",
                 p.display()
             );
         }
@@ -87,7 +89,14 @@ pub fn test(args: TestArgs) -> Result<()> {
             .parent()
             .filter(|d| !d.as_os_str().is_empty())
             .unwrap_or(std::path::Path::new("."));
-        fulcrum_experiments::writers::writable_dir(dir)?;
+        if let Err(e) = fulcrum_experiments::writers::writable_dir(dir) {
+            let cause = std::error::Error::source(&e).map_or(e.to_string(), |s| s.to_string());
+            bail!(
+                "{option} {}: its folder {} cannot be created and written to ({cause})",
+                p.display(),
+                dir.display()
+            );
+        }
         fulcrum_experiments::writers::check_output(p)?;
     }
     let interrupted = crate::util::interrupt_flag()?;
