@@ -2,7 +2,7 @@
 //! `<scene>-hand.csv` (the scripted subject's, or a live device's through its coupling); a scene
 //! that replays that file gives the same per-step CSV, byte for byte, and ends on the same step.
 
-use fulcrum_experiments::{RunOptions, RunOutputs, prepare_scene_read, run_scene};
+use fulcrum_experiments::{RunOptions, RunOutputs, SummaryWindow, prepare_scene_read, run_scene};
 use fulcrum_record::RecordOptions;
 use fulcrum_sim::scene::{AgentSection, ReplaySection, Scene};
 use std::path::PathBuf;
@@ -67,6 +67,7 @@ fn replay_is_the_run(
     );
     // The summaries agree too (same steps summarised: the replay carries the phases).
     assert_eq!(a.rows, b.rows);
+    assert_eq!(a.window, b.window);
     b
 }
 
@@ -87,6 +88,8 @@ fn replaying_the_recorded_hand_reproduces_the_run_byte_for_byte() {
     .expect("runs");
     let hand = a.hand.as_ref().expect("hand");
     assert_eq!(hand.stop.map(|s| s.name()), Some("unsafe"), "{hand:?}");
+    // A scripted hand's slide, after its warm-up.
+    assert_eq!(a.window, SummaryWindow::HandTask);
 
     replay_is_the_run(tmp.path(), &scene, "original", &a, 1_000_000);
 }
@@ -201,6 +204,8 @@ fn replaying_a_live_runs_hand_reproduces_it_byte_for_byte_and_scores_it_alike() 
         .find(|r| r.quantity == "wall_penetration_true_m")
         .expect("a penetration row");
     assert!(pen.mean > 0.0 && pen.max > pen.mean, "{pen:?}");
+    // Said so: no warm-up of its own, the window runs from the first touch.
+    assert_eq!(a.window, SummaryWindow::FromFirstTouch);
 
     let b = replay_is_the_run(tmp.path(), &scene, "live", &a, 100_000);
     assert_eq!(

@@ -361,7 +361,9 @@ impl SummaryObserver {
             simulated: outcome.simulated,
             wall_clock: outcome.wall_clock,
             invalid_samples: bank.stats().invalid,
-            window: if world.has_hand() {
+            window: if self.window.external() {
+                SummaryWindow::FromFirstTouch
+            } else if world.has_hand() {
                 SummaryWindow::HandTask
             } else {
                 SummaryWindow::SecondHalf

@@ -62,8 +62,12 @@ pub struct HandOutcome {
 pub enum SummaryWindow {
     /// The second half of the run (after convergence).
     SecondHalf,
-    /// The hand's task: its slide, or every step of a replayed or live hand.
+    /// A scripted hand's task: its slide, after its warm-up (the estimates converged in it).
     HandTask,
+    /// A hand driven from outside (live, replayed): from the first step its tip is at the
+    /// wall, or every step in a scene without a wall. Whether the estimates have converged by
+    /// then is the person's doing (a warm-up of pivots before the wall), not the window's.
+    FromFirstTouch,
 }
 
 /// What a scene run did.
@@ -82,7 +86,7 @@ pub struct RunSummary {
     /// What the summary rows cover.
     pub window: SummaryWindow,
     /// The summary rows (second half of the run, after convergence; with a hand, the steps
-    /// of its task: sliding, or every step of a replayed or live hand).
+    /// of its task: sliding, or a replayed or live hand's from its first touch of the wall).
     pub rows: Vec<SummaryRow>,
     /// The hand's outcome, for scenes with one.
     pub hand: Option<HandOutcome>,
@@ -294,6 +298,7 @@ pub fn world_value(q: Quantity, r: &StepReport) -> Option<f64> {
 pub struct TaskWindow {
     summarise_from: u64,
     touched: bool,
+    external: bool,
 }
 
 impl TaskWindow {
@@ -302,13 +307,20 @@ impl TaskWindow {
         Self {
             summarise_from,
             touched: false,
+            external: false,
         }
+    }
+
+    /// Was a step of a hand driven from outside seen (the window runs from the first touch)?
+    pub fn external(&self) -> bool {
+        self.external
     }
 
     /// Is this step (the next of the run) in the window?
     pub fn contains(&mut self, r: &StepReport) -> bool {
         match &r.hand {
             Some(h) if h.phase == HandPhase::External => {
+                self.external = true;
                 self.touched |= r.wall.is_none() || at_wall(r);
                 self.touched
             }

@@ -84,15 +84,26 @@ def test_a_virtual_person_closes_the_loop_over_loopback_at_1_khz(tmp_path, fulcr
         world.kill()
     assert world.returncode == 0, stderr
     assert "hand let go" in stdout and "released" in stdout, stdout
+    # Scored from the first touch of the wall, and said so. The person pivots the instrument
+    # before it reaches the wall, so the EKF has converged in that window: the scripted trials'
+    # bound on its mean fulcrum error, 0.5 mm (0.20 mm measured; a push straight down without
+    # the warm-up gave 5.6 mm, 78 mm at most).
+    assert "from the tip's first touch of the wall" in stdout, stdout
+    summary = (out / "haptic-live-summary.csv").read_text().splitlines()
+    ekf = next(r.split(",") for r in summary if r.startswith("haptic-live,fulcrum_error_m,ekf,"))
+    assert float(ekf[3]) < 5e-4, ekf
     felt = np.array(rows)
     assert felt[-1, 1] - felt[0, 1] >= SECONDS - 0.01, "10 s of the world's time"
-    # Every command arrived, none was stale (the person sends one a millisecond); loopback
-    # latency: on an idle machine p99 ≈ 0.1 ms (README); here under 5 ms whatever else runs.
+    # Every command arrived, none was stale (the person sends one a millisecond); the command's
+    # age at its step (its socket wait for the step included): on an idle machine p99 0.9-1.0 ms
+    # (docs/live.md#measured, inside the 2 ms asked of an idle machine); here, beside pytest and
+    # whatever else CI runs, under 5 ms.
     assert stat(r"(\d+) lost in transit", stdout) == 0, stdout
     assert stat(r"command age p50 [\d.]+ ms, p99 ([\d.]+) ms", stdout) <= 5.0, stdout
-    # The loop's deadline misses: 31 in 10 000 steps measured idle (README); a 2-core VM beside
-    # the person's busy loop and pytest was measured at 101 (a late step still uses its command;
-    # nothing is lost): the bound is 5 % of the steps, far below a loop that cannot keep up.
+    # The loop's deadline misses: 6-16 in 10 000 steps measured idle (docs/live.md#measured); a
+    # 2-core VM beside a busy-polling person and pytest was measured at 101 (a late step still
+    # uses its command; nothing is lost): the bound is 5 % of the steps, far below a loop that
+    # cannot keep up.
     assert stat(r"(\d+) deadline misses", stdout) <= 0.05 * SECONDS * 1000, stdout
     # What the device displayed is what the world's CSV says the coupling pulled with, reversed
     # (the state of the step with that t): bit for bit after the text round trip of the CSV.

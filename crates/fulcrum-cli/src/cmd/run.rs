@@ -216,10 +216,11 @@ pub fn run(args: RunArgs) -> Result<()> {
         );
     }
     outln!(
-        "{} (after convergence), mm or N:",
+        "{}, mm or N:",
         match summary.window {
-            SummaryWindow::SecondHalf => "second half of the run",
-            SummaryWindow::HandTask => "during the hand's task",
+            SummaryWindow::SecondHalf => "second half of the run (after convergence)",
+            SummaryWindow::HandTask => "during the hand's task (after convergence)",
+            SummaryWindow::FromFirstTouch => "from the tip's first touch of the wall",
         }
     );
     outln!(

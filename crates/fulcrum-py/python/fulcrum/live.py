@@ -196,10 +196,29 @@ class VirtualPerson:
             self.position[i] += self.velocity[i] * dt
 
 
-def press_and_slide(start, press=0.03, press_time=1.0, slide_speed=0.01, slide_after=1.5):
-    """A goal: down by ``press`` m over ``press_time`` s (the tip into the wall), then along +y."""
+def press_and_slide(
+    start,
+    warmup=3.0,
+    warmup_radius=0.03,
+    warmup_period=1.0,
+    press=0.03,
+    press_time=1.0,
+    slide_speed=0.01,
+    slide_after=1.5,
+):
+    """A goal: first ``warmup`` s of circles of the handle about ``start`` (up to
+    ``warmup_radius`` m, one each ``warmup_period`` s, swelling from and shrinking back to
+    nothing): the instrument pivots about the incision, as the scripted subject's warm-up makes
+    it, so the fulcrum estimates have converged when the tip reaches the wall (a push straight
+    down tells no estimator where the fulcrum is); then down by ``press`` m over ``press_time``
+    s (the tip into the wall), and along +y from ``slide_after`` s after the warm-up on."""
 
     def goal(t: float) -> Vec3:
+        if t < warmup:
+            r = warmup_radius * math.sin(math.pi * t / warmup)
+            a = 2.0 * math.pi * t / warmup_period
+            return (start[0] + r * math.cos(a), start[1] + r * math.sin(a), start[2])
+        t -= warmup
         down = press * min(t / press_time, 1.0)
         along = slide_speed * max(t - slide_after, 0.0)
         return (start[0], start[1] + along, start[2] - down)
