@@ -213,6 +213,55 @@ fn replaying_a_live_runs_hand_reproduces_it_byte_for_byte_and_scores_it_alike() 
         Some(slid),
         "the replay slides as far"
     );
+
+    // The same hand in a scene without a virtual wall: no touch to wait for, every step.
+    let mut no_wall = scene.clone();
+    no_wall.virtual_wall = None;
+    // Where the wall's clearance put the wrist (the live run's first step: the start, then).
+    let csv = std::fs::read_to_string(tmp.path().join("a/live.csv")).expect("a");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let first: Vec<&str> = lines.next().expect("a step").split(',').collect();
+    let at = |name: &str| -> f64 {
+        let i = header.iter().position(|h| *h == name).expect(name);
+        first[i].parse().expect("a number")
+    };
+    no_wall.start.wrist_world = Some([at("true_p_x"), at("true_p_y"), at("true_p_z")]);
+    no_wall.agent = Some(AgentSection::Replay(ReplaySection::new(
+        tmp.path().join("a/live-hand.csv"),
+    )));
+    let path = tmp.path().join("no-wall.toml");
+    std::fs::write(&path, toml::to_string(&no_wall).expect("serialises")).expect("write");
+    let c = run_scene(&path, &RunOptions::default(), None, |_, _| true).expect("runs");
+    assert_eq!(c.window, SummaryWindow::EveryStep);
+    let hand_force = c.rows.iter().find(|r| r.quantity == "hand_force_n");
+    assert_eq!(hand_force.map(|r| r.samples), Some(c.steps), "{:?}", c.rows);
+}
+
+#[test]
+fn a_live_run_nobody_joined_is_still_scored_from_the_first_touch() {
+    // Its one step lets go (stale, nobody came within wait_first): no step of the person's ran,
+    // and the summary says what its window would have been, not "after convergence".
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let scene_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/haptic-live.toml");
+    let mut scene = Scene::load(&scene_path).expect("loads");
+    scene.robot.urdf = scene_path
+        .parent()
+        .expect("dir")
+        .join(&scene.robot.urdf)
+        .canonicalize()
+        .expect("urdf");
+    let AgentSection::Live(live) = scene.agent.as_mut().expect("a hand") else {
+        panic!("haptic-live.toml has a live hand");
+    };
+    live.address = "127.0.0.1:0".into();
+    live.wait_first = fulcrum_sim::range::Timeout::of(0.01);
+    let path = tmp.path().join("live.toml");
+    std::fs::write(&path, toml::to_string(&scene).expect("serialises")).expect("write");
+    let a = run_scene(&path, &RunOptions::default(), None, |_, _| true).expect("runs");
+    assert_eq!(a.hand.and_then(|h| h.stop).map(|s| s.name()), Some("stale"));
+    assert_eq!(a.window, SummaryWindow::FromFirstTouch);
+    assert!(a.rows.is_empty(), "no step at the wall: {:?}", a.rows);
 }
 
 #[test]

@@ -127,6 +127,35 @@ fn unwritable_output_folder_is_named() {
         &fulcrum(&["test", CIRCLE, "--junit", report.to_str().expect("utf8")]),
         &["--junit", "junit.xml", "cannot be created and written to"],
     );
+    // A folder that is a file, said so (not "File exists").
+    fails_with(
+        &fulcrum(&[
+            "test",
+            CIRCLE,
+            "--junit",
+            file.join("j.xml").to_str().expect("utf8"),
+        ]),
+        &["--junit", "a-file is a file"],
+    );
+    fails_with(
+        &fulcrum(&[
+            "experiment",
+            "noise",
+            "--seeds",
+            "1",
+            "--out",
+            file.to_str().expect("utf8"),
+        ]),
+        &["--out", "a folder (this is a file)"],
+    );
+    // A report path that names a folder (a trailing slash) is refused before the runs, and no
+    // folder is made for it.
+    let slashed = format!("{}/new/", dir.path().display());
+    fails_with(
+        &fulcrum(&["test", CIRCLE, "--summary-md", &slashed]),
+        &["--summary-md", "a folder, not a file"],
+    );
+    assert!(!dir.path().join("new").exists());
     let input = write_csv(dir.path(), "t,p_x,p_y,p_z,i_x,i_y,i_z\n0,0,0,0.25,0,0,-1\n");
     fails_with(
         &fulcrum(&[

@@ -294,7 +294,11 @@ impl SummaryObserver {
     pub fn new(world: &World, summarise_from: u64) -> Self {
         let bank = world.estimators();
         Self {
-            window: TaskWindow::new(summarise_from),
+            window: if world.live_stats().is_some() {
+                TaskWindow::new(summarise_from).driven_from_outside()
+            } else {
+                TaskWindow::new(summarise_from)
+            },
             fulcrum: vec![ErrorAccumulator::default(); bank.fulcrum_labels().count()],
             tips: vec![ErrorAccumulator::default(); bank.tip_labels().count()],
             world: Default::default(),
@@ -361,8 +365,10 @@ impl SummaryObserver {
             simulated: outcome.simulated,
             wall_clock: outcome.wall_clock,
             invalid_samples: bank.stats().invalid,
-            window: if self.window.external() {
+            window: if self.window.external() && world.virtual_wall().is_some() {
                 SummaryWindow::FromFirstTouch
+            } else if self.window.external() {
+                SummaryWindow::EveryStep
             } else if world.has_hand() {
                 SummaryWindow::HandTask
             } else {

@@ -65,9 +65,11 @@ pub enum SummaryWindow {
     /// A scripted hand's task: its slide, after its warm-up (the estimates converged in it).
     HandTask,
     /// A hand driven from outside (live, replayed): from the first step its tip is at the
-    /// wall, or every step in a scene without a wall. Whether the estimates have converged by
-    /// then is the person's doing (a warm-up of pivots before the wall), not the window's.
+    /// wall. Whether the estimates have converged by then is the person's doing (a warm-up of
+    /// pivots before the wall), not the window's.
     FromFirstTouch,
+    /// A hand driven from outside in a scene without a virtual wall: every step.
+    EveryStep,
 }
 
 /// What a scene run did.
@@ -311,7 +313,15 @@ impl TaskWindow {
         }
     }
 
-    /// Was a step of a hand driven from outside seen (the window runs from the first touch)?
+    /// The window of a hand driven from outside from its first step on (a live hand: its
+    /// window is said to run from the first touch even when no step of it ran).
+    pub fn driven_from_outside(mut self) -> Self {
+        self.external = true;
+        self
+    }
+
+    /// Is the hand driven from outside (live, or a step of a recording without a scripted
+    /// phase seen): the window runs from the first touch of the wall?
     pub fn external(&self) -> bool {
         self.external
     }

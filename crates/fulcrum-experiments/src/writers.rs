@@ -511,19 +511,29 @@ pub fn csv_header<R: std::io::Read>(
 /// Creates `dir` (with its parents) and checks that files can be written in it, before any
 /// work: an unwritable `--out` is an error up front, not after the run.
 pub fn prepare_out_dir(dir: &Path) -> Result<(), ExperimentError> {
-    if dir.exists() && !dir.is_dir() {
-        return Err(ExperimentError::param(
-            "--out",
-            dir.display(),
-            "a folder (this is a file)",
-        ));
-    }
     writable_dir_for("--out", dir)
+}
+
+/// What keeps `dir` from being a folder however it is made: it is a file, or a symlink to
+/// nothing (dangling, or a loop). `None` when it is a folder or nothing yet.
+pub fn not_a_folder(dir: &Path) -> Option<&'static str> {
+    match (std::fs::symlink_metadata(dir), std::fs::metadata(dir)) {
+        (Ok(_), Err(_)) => Some("a symlink to nothing: dangling, or a loop"),
+        (_, Ok(m)) if !m.is_dir() => Some("a file"),
+        _ => None,
+    }
 }
 
 /// [`writable_dir`], its failure naming the option that gave the folder (`--out = … is invalid:
 /// it must be a folder that can be created and written to (Not a directory (os error 20))`).
 pub fn writable_dir_for(option: &str, dir: &Path) -> Result<(), ExperimentError> {
+    if let Some(what) = not_a_folder(dir) {
+        return Err(ExperimentError::param(
+            option,
+            dir.display(),
+            &format!("a folder (this is {what})"),
+        ));
+    }
     writable_dir(dir).map_err(|e| match e {
         ExperimentError::Io { source, .. } => ExperimentError::param(
             option,

@@ -145,3 +145,34 @@ def test_state_messages_parse_in_both_forms():
         live.parse_state(b"7 state 0.5 1 2")
     with pytest.raises(ValueError):
         live.parse_state(bytes([live.VERSION, live.KIND_STATE]) + bytes(10))
+
+
+def test_the_person_stops_when_the_world_goes_silent():
+    """A world that answers 50 commands and then ends without a word (killed, interrupted):
+    the person does not wait for it forever; it says so, with what it received."""
+    import threading
+    import time
+
+    world = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    world.bind(("127.0.0.1", 0))
+    world.settimeout(5.0)
+
+    def answer():
+        for k in range(50):
+            data, peer = world.recvfrom(2048)
+            seq = int(data.split()[0])
+            t = (k + 1) * 1e-3
+            world.sendto(f"{seq} state {t} 0 0 0.3 0 0 0 0 0 0 NaN NaN NaN 0 0 -0.1 0 0 0 -0.02 external -".encode(), peer)
+
+    thread = threading.Thread(target=answer, daemon=True)
+    thread.start()
+    started = time.monotonic()
+    with pytest.raises(TimeoutError, match="stopped answering") as e:
+        live.run_person(world.getsockname(), 10.0, binary=False)
+    elapsed = time.monotonic() - started
+    thread.join(timeout=5.0)
+    world.close()
+    # 50 states: the first introduces the device, the other 49 are the rows; silence is noticed
+    # after live.WORLD_SILENT_S (0.5 s), well before the 10 s asked.
+    assert len(e.value.rows) == 49
+    assert elapsed < live.WORLD_SILENT_S + 2.0, elapsed

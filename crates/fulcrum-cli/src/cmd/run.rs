@@ -221,6 +221,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             SummaryWindow::SecondHalf => "second half of the run (after convergence)",
             SummaryWindow::HandTask => "during the hand's task (after convergence)",
             SummaryWindow::FromFirstTouch => "from the tip's first touch of the wall",
+            SummaryWindow::EveryStep => "every step of the hand (no virtual wall to touch)",
         }
     );
     outln!(

@@ -79,7 +79,8 @@ pub fn test(args: TestArgs) -> Result<()> {
         ("--save-baseline", &args.save_baseline),
     ] {
         let Some(p) = p else { continue };
-        if p.is_dir() {
+        // `report/` names a folder even before it exists (it would be made, then not written).
+        if p.is_dir() || p.as_os_str().as_encoded_bytes().ends_with(b"/") {
             bail!(
                 "{option} {}: a folder, not a file to write the report to",
                 p.display()
@@ -89,6 +90,13 @@ pub fn test(args: TestArgs) -> Result<()> {
             .parent()
             .filter(|d| !d.as_os_str().is_empty())
             .unwrap_or(std::path::Path::new("."));
+        if let Some(what) = fulcrum_experiments::writers::not_a_folder(dir) {
+            bail!(
+                "{option} {}: its folder {} is {what}",
+                p.display(),
+                dir.display()
+            );
+        }
         if let Err(e) = fulcrum_experiments::writers::writable_dir(dir) {
             let cause = std::error::Error::source(&e).map_or(e.to_string(), |s| s.to_string());
             bail!(

@@ -234,6 +234,10 @@ def coupling_force(stiffness, damping, device, device_velocity, handle, handle_v
     )
 
 
+#: s without a state from the world: it has ended (or hangs) and the person stops.
+WORLD_SILENT_S = 0.5
+
+
 def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, person=None, goal=None):
     """Closes the loop with a live scene for ``seconds`` of its time: the person's device
     position out as each state of the last one comes back (paced by the world; after 1/``rate_hz``
@@ -261,6 +265,7 @@ def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, p
     state = first
     sent: dict[int, float] = {}
     next_due = time.monotonic()
+    heard = next_due
     while state.stop is None and state.t - t0 < seconds:
         person.step(period, goal(state.t - t0), felt)
         client.send_position(person.position, person.velocity)
@@ -275,6 +280,7 @@ def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, p
                 now = time.monotonic()
                 rtt = now - sent.pop(s.seq) if s.seq in sent else math.nan
                 state = s
+                heard = now
                 felt = s.force
                 rows.append((s.seq, s.t, *s.force, *s.handle, rtt))
                 answered |= s.seq == client.seq
@@ -282,8 +288,13 @@ def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, p
             if answered or left <= 0.0:
                 break
             client.wait(left)
-        if time.monotonic() > next_due + 0.5:
-            raise TimeoutError("the world stopped answering")
+        if time.monotonic() - heard > WORLD_SILENT_S:
+            client.close()
+            e = TimeoutError(
+                f"the world stopped answering: no state for {WORLD_SILENT_S} s after t = {state.t:.3f} s"
+            )
+            e.rows = rows
+            raise e
     client.release()
     client.close()
     return rows
@@ -294,20 +305,28 @@ def main(argv=None) -> int:
     sub = p.add_subparsers(dest="command", required=True)
     person = sub.add_parser("person", help="a virtual person closing the loop with a live scene")
     person.add_argument("--address", default="127.0.0.1:7070", help="the scene's agent.address")
-    person.add_argument("--seconds", type=float, default=10.0, help="of the world's time")
-    person.add_argument("--rate-hz", type=float, default=1000.0)
+    person.add_argument("--seconds", type=_positive, default=10.0, help="of the world's time")
+    person.add_argument("--rate-hz", type=_positive, default=1000.0)
     person.add_argument("--text", action="store_true", help="the text protocol (default: binary)")
     person.add_argument("--out", help="CSV of what the person felt: seq, t, force, handle")
     args = p.parse_args(argv)
     host, _, port = args.address.rpartition(":")
-    rows = run_person((host, int(port)), args.seconds, args.rate_hz, binary=not args.text)
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        p.error(f"--address {args.address!r}: host:port expected (as the scene's agent.address)")
+    silent = None
+    try:
+        rows = run_person((host, int(port)), args.seconds, args.rate_hz, binary=not args.text)
+    except TimeoutError as e:
+        rows, silent = getattr(e, "rows", []), e
     if args.out:
         with open(args.out, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["seq", "t", "force_x", "force_y", "force_z", "handle_x", "handle_y", "handle_z", "round_trip_s"])
             w.writerows(rows)
+    if silent is not None:
+        print(silent, file=sys.stderr)
     if not rows:
-        print("no state received")
+        print("no state received", file=sys.stderr)
         return 1
     trips = sorted(r[-1] for r in rows if not math.isnan(r[-1]))
 
@@ -318,7 +337,14 @@ def main(argv=None) -> int:
         f"{len(rows)} states received over {rows[-1][1] - rows[0][1]:.3f} s; round trip (a command to "
         f"its state) p50 {quantile(0.5):.3f} ms, p99 {quantile(0.99):.3f} ms over {len(trips)}"
     )
-    return 0
+    return 0 if silent is None else 1
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"{text!r}: a positive number expected")
+    return value
 
 
 if __name__ == "__main__":
