@@ -16,9 +16,11 @@ fn outputs(dir: PathBuf) -> RunOutputs {
     }
 }
 
-/// `scenes/haptic-wall.toml` with its URDF path made absolute (to be written anywhere).
-fn haptic_wall() -> Scene {
-    let scene_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/haptic-wall.toml");
+/// `scenes/<file>` with its URDF path made absolute (to be written anywhere).
+fn repo_scene(file: &str) -> Scene {
+    let scene_path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenes")
+        .join(file);
     let mut scene = Scene::load(&scene_path).expect("loads");
     scene.robot.urdf = scene_path
         .parent()
@@ -26,6 +28,21 @@ fn haptic_wall() -> Scene {
         .join(&scene.robot.urdf)
         .canonicalize()
         .expect("urdf");
+    scene
+}
+
+fn haptic_wall() -> Scene {
+    repo_scene("haptic-wall.toml")
+}
+
+/// `scenes/haptic-live.toml` listening on a free loopback port, its live section changed by `f`.
+fn haptic_live(f: impl FnOnce(&mut fulcrum_sim::agent::LiveSection)) -> Scene {
+    let mut scene = repo_scene("haptic-live.toml");
+    let AgentSection::Live(live) = scene.agent.as_mut().expect("a hand") else {
+        panic!("haptic-live.toml has a live hand");
+    };
+    live.address = "127.0.0.1:0".into();
+    f(live);
     scene
 }
 
@@ -161,18 +178,7 @@ fn device(address: std::net::SocketAddr) {
 #[test]
 fn replaying_a_live_runs_hand_reproduces_it_byte_for_byte_and_scores_it_alike() {
     let tmp = tempfile::tempdir().expect("tempdir");
-    let scene_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/haptic-live.toml");
-    let mut scene = Scene::load(&scene_path).expect("loads");
-    scene.robot.urdf = scene_path
-        .parent()
-        .expect("dir")
-        .join(&scene.robot.urdf)
-        .canonicalize()
-        .expect("urdf");
-    let AgentSection::Live(live) = scene.agent.as_mut().expect("a hand") else {
-        panic!("haptic-live.toml has a live hand");
-    };
-    live.address = "127.0.0.1:0".into();
+    let scene = haptic_live(|_| {});
     let path = tmp.path().join("live.toml");
     let text = toml::to_string(&scene).expect("serialises");
     std::fs::write(&path, &text).expect("write");
@@ -243,19 +249,7 @@ fn a_live_run_nobody_joined_is_still_scored_from_the_first_touch() {
     // Its one step lets go (stale, nobody came within wait_first): no step of the person's ran,
     // and the summary says what its window would have been, not "after convergence".
     let tmp = tempfile::tempdir().expect("tempdir");
-    let scene_path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/haptic-live.toml");
-    let mut scene = Scene::load(&scene_path).expect("loads");
-    scene.robot.urdf = scene_path
-        .parent()
-        .expect("dir")
-        .join(&scene.robot.urdf)
-        .canonicalize()
-        .expect("urdf");
-    let AgentSection::Live(live) = scene.agent.as_mut().expect("a hand") else {
-        panic!("haptic-live.toml has a live hand");
-    };
-    live.address = "127.0.0.1:0".into();
-    live.wait_first = fulcrum_sim::range::Timeout::of(0.01);
+    let scene = haptic_live(|live| live.wait_first = fulcrum_sim::range::Timeout::of(0.01));
     let path = tmp.path().join("live.toml");
     std::fs::write(&path, toml::to_string(&scene).expect("serialises")).expect("write");
     let a = run_scene(&path, &RunOptions::default(), None, |_, _| true).expect("runs");

@@ -98,15 +98,18 @@ fn unwritable_output_folder_is_named() {
     std::fs::write(&file, "").expect("writes");
     // A folder below a regular file can never be created.
     let out = file.join("out");
-    fails_with(
-        &fulcrum(&[
+    let noise_into = |out: &Path| {
+        fulcrum(&[
             "experiment",
             "noise",
             "--seeds",
             "1",
             "--out",
             out.to_str().expect("utf8"),
-        ]),
+        ])
+    };
+    fails_with(
+        &noise_into(&out),
         &[
             "--out",
             "a-file",
@@ -137,23 +140,13 @@ fn unwritable_output_folder_is_named() {
         ]),
         &["--junit", "a-file is a file"],
     );
-    fails_with(
-        &fulcrum(&[
-            "experiment",
-            "noise",
-            "--seeds",
-            "1",
-            "--out",
-            file.to_str().expect("utf8"),
-        ]),
-        &["--out", "a folder (this is a file)"],
-    );
+    fails_with(&noise_into(&file), &["--out", "a folder (this is a file)"]);
     // A report path that names a folder (a trailing slash) is refused before the runs, and no
     // folder is made for it.
     let slashed = format!("{}/new/", dir.path().display());
     fails_with(
         &fulcrum(&["test", CIRCLE, "--summary-md", &slashed]),
-        &["--summary-md", "a folder, not a file"],
+        &["--summary-md", "a file, not a folder"],
     );
     assert!(!dir.path().join("new").exists());
     let input = write_csv(dir.path(), "t,p_x,p_y,p_z,i_x,i_y,i_z\n0,0,0,0.25,0,0,-1\n");

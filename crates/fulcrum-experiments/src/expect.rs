@@ -119,7 +119,7 @@ impl ExpectObserver {
             })
             .collect();
         Self {
-            window: TaskWindow::new(summarise_from),
+            window: TaskWindow::of(world, summarise_from),
             tracked,
         }
     }

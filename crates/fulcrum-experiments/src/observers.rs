@@ -5,7 +5,7 @@
 use crate::ExperimentError;
 use crate::expect::fixture_value;
 use crate::stats::ErrorAccumulator;
-use crate::summary::{HandOutcome, RunSummary, SummaryRow, SummaryWindow, WORLD_QUANTITIES};
+use crate::summary::{HandOutcome, RunSummary, SummaryRow, WORLD_QUANTITIES};
 pub use crate::summary::{TaskWindow, at_wall, world_value};
 use crate::trace::{MEASUREMENT_COLUMNS, RowWriter, xyz};
 use crate::writers::{Column, Columns, RowSink};
@@ -294,11 +294,7 @@ impl SummaryObserver {
     pub fn new(world: &World, summarise_from: u64) -> Self {
         let bank = world.estimators();
         Self {
-            window: if world.live_stats().is_some() {
-                TaskWindow::new(summarise_from).driven_from_outside()
-            } else {
-                TaskWindow::new(summarise_from)
-            },
+            window: TaskWindow::of(world, summarise_from),
             fulcrum: vec![ErrorAccumulator::default(); bank.fulcrum_labels().count()],
             tips: vec![ErrorAccumulator::default(); bank.tip_labels().count()],
             world: Default::default(),
@@ -365,15 +361,7 @@ impl SummaryObserver {
             simulated: outcome.simulated,
             wall_clock: outcome.wall_clock,
             invalid_samples: bank.stats().invalid,
-            window: if self.window.external() && world.virtual_wall().is_some() {
-                SummaryWindow::FromFirstTouch
-            } else if self.window.external() {
-                SummaryWindow::EveryStep
-            } else if world.has_hand() {
-                SummaryWindow::HandTask
-            } else {
-                SummaryWindow::SecondHalf
-            },
+            window: self.window.kind(),
             rows,
             hand,
             instrument_out: match outcome.stop {

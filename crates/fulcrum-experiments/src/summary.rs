@@ -5,7 +5,7 @@
 
 use fulcrum_sim::agent::{HandPhase, LiveStats, StopReason};
 use fulcrum_sim::expect::{Expectation, Quantity};
-use fulcrum_sim::world::StepReport;
+use fulcrum_sim::world::{StepReport, World};
 use serde::{Deserialize, Serialize};
 
 /// One row of a run's summary: a quantity for one estimator (or `-`).
@@ -300,30 +300,33 @@ pub fn world_value(q: Quantity, r: &StepReport) -> Option<f64> {
 pub struct TaskWindow {
     summarise_from: u64,
     touched: bool,
+    /// Driven from outside: a live hand from the start, a replay once a step of it says so.
     external: bool,
+    has_hand: bool,
+    has_wall: bool,
 }
 
 impl TaskWindow {
-    /// The window of a run summarised after step `summarise_from` when it has no hand.
-    pub fn new(summarise_from: u64) -> Self {
+    /// The window of `world`'s run, summarised after step `summarise_from` when it has no hand.
+    /// A live hand's runs from the first touch even when no step of the person's ran.
+    pub fn of(world: &World, summarise_from: u64) -> Self {
         Self {
             summarise_from,
             touched: false,
-            external: false,
+            external: world.live_stats().is_some(),
+            has_hand: world.has_hand(),
+            has_wall: world.virtual_wall().is_some(),
         }
     }
 
-    /// The window of a hand driven from outside from its first step on (a live hand: its
-    /// window is said to run from the first touch even when no step of it ran).
-    pub fn driven_from_outside(mut self) -> Self {
-        self.external = true;
-        self
-    }
-
-    /// Is the hand driven from outside (live, or a step of a recording without a scripted
-    /// phase seen): the window runs from the first touch of the wall?
-    pub fn external(&self) -> bool {
-        self.external
+    /// What the window covered (after the run: a replay is known from its steps).
+    pub fn kind(&self) -> SummaryWindow {
+        match (self.external, self.has_wall, self.has_hand) {
+            (true, true, _) => SummaryWindow::FromFirstTouch,
+            (true, false, _) => SummaryWindow::EveryStep,
+            (false, _, true) => SummaryWindow::HandTask,
+            (false, _, false) => SummaryWindow::SecondHalf,
+        }
     }
 
     /// Is this step (the next of the run) in the window?

@@ -544,6 +544,33 @@ pub fn writable_dir_for(option: &str, dir: &Path) -> Result<(), ExperimentError>
     })
 }
 
+/// Checks before any work that the file `path`, given with `option` (`--junit out/j.xml`), can
+/// be written: not a folder (an existing one, or a path ending in `/`), its folder made and
+/// writable, the file allowed by the rule of `sink` ([`check_output`]); each failure names the
+/// option, the path and, for its folder, what is wrong there.
+pub fn writable_file_for(option: &str, path: &Path) -> Result<(), ExperimentError> {
+    let invalid =
+        |requirement: String| ExperimentError::param(option, path.display(), &requirement);
+    if path.is_dir() || path.as_os_str().as_encoded_bytes().ends_with(b"/") {
+        return Err(invalid("a file, not a folder".into()));
+    }
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let in_folder = |why: String| invalid(format!("a file in a folder ({} {why})", dir.display()));
+    if let Some(what) = not_a_folder(dir) {
+        return Err(in_folder(format!("is {what}")));
+    }
+    writable_dir(dir).map_err(|e| match e {
+        ExperimentError::Io { source, .. } => {
+            in_folder(format!("cannot be created and written to: {source}"))
+        }
+        other => other,
+    })?;
+    check_output(path)
+}
+
 /// Creates `dir` (with its parents) and checks that a file can be written in it: the one check
 /// every command makes before its runs, so that hours of work are not lost to a read-only folder.
 pub fn writable_dir(dir: &Path) -> Result<(), ExperimentError> {

@@ -20,6 +20,19 @@ fn scene_path(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// The first stop the hand reports, acting every 5 ms for up to 2 s (a datagram sent to it
+/// arrives within that on loopback).
+fn first_stop(hand: &mut LiveHand) -> Option<StopReason> {
+    for _ in 0..400 {
+        let stop = hand.act(&perception(0.0)).stop;
+        if stop.is_some() {
+            return stop;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    None
+}
+
 fn perception(t: f64) -> Perception {
     Perception {
         t,
@@ -157,15 +170,7 @@ fn binary_frames_are_read_and_wrong_ones_dropped_and_counted() {
         "an absurd position holds the last: {f}"
     );
     device.send(&frame(4, 12, &[])).expect("send");
-    let mut stop = None;
-    for _ in 0..400 {
-        stop = hand.act(&perception(0.0)).stop;
-        if stop.is_some() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    assert_eq!(stop, Some(StopReason::Released));
+    assert_eq!(first_stop(&mut hand), Some(StopReason::Released));
 }
 
 #[test]
@@ -370,15 +375,7 @@ fn live_hand_on_loopback_keeps_the_good_messages_and_counts_the_rest() {
     let f = deliver(&mut hand, &sender, &[b"5 target 0.01 0 0.3"]);
     assert!((f - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-12, "{f}");
     sender.send(b"6 release").expect("send");
-    let mut stop = None;
-    for _ in 0..200 {
-        stop = hand.act(&perception(0.0)).stop;
-        if stop.is_some() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    assert_eq!(stop, Some(StopReason::Released));
+    assert_eq!(first_stop(&mut hand), Some(StopReason::Released));
     // Once: a later message cannot restart the hand, and no stop is reported again.
     sender.send(b"7 force 1 1 1").expect("send");
     std::thread::sleep(Duration::from_millis(20));

@@ -57,6 +57,13 @@ pub fn plot(args: PlotArgs) -> Result<()> {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => std::path::Path::new("."),
     };
+    if let Some(what) = fulcrum_experiments::writers::not_a_folder(folder) {
+        bail!(
+            "--out {}: its folder {} is {what}",
+            args.out.display(),
+            folder.display()
+        );
+    }
     if !folder.is_dir() {
         bail!(
             "--out {}: the folder {} does not exist",

@@ -78,34 +78,9 @@ pub fn test(args: TestArgs) -> Result<()> {
         ("--summary-md", &args.summary_md),
         ("--save-baseline", &args.save_baseline),
     ] {
-        let Some(p) = p else { continue };
-        // `report/` names a folder even before it exists (it would be made, then not written).
-        if p.is_dir() || p.as_os_str().as_encoded_bytes().ends_with(b"/") {
-            bail!(
-                "{option} {}: a folder, not a file to write the report to",
-                p.display()
-            );
+        if let Some(p) = p {
+            fulcrum_experiments::writers::writable_file_for(option, p)?;
         }
-        let dir = p
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(std::path::Path::new("."));
-        if let Some(what) = fulcrum_experiments::writers::not_a_folder(dir) {
-            bail!(
-                "{option} {}: its folder {} is {what}",
-                p.display(),
-                dir.display()
-            );
-        }
-        if let Err(e) = fulcrum_experiments::writers::writable_dir(dir) {
-            let cause = std::error::Error::source(&e).map_or(e.to_string(), |s| s.to_string());
-            bail!(
-                "{option} {}: its folder {} cannot be created and written to ({cause})",
-                p.display(),
-                dir.display()
-            );
-        }
-        fulcrum_experiments::writers::check_output(p)?;
     }
     let interrupted = crate::util::interrupt_flag()?;
     let bar = crate::util::progress(0, "{percent}% of the scenes' steps");

@@ -279,6 +279,10 @@ def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, p
             for s in client.receive_each():
                 now = time.monotonic()
                 rtt = now - sent.pop(s.seq) if s.seq in sent else math.nan
+                # Commands before it will not be answered (a world replying every few steps,
+                # or a lost state): forgotten, so the map stays small over a long run.
+                for k in [k for k in sent if k < s.seq]:
+                    del sent[k]
                 state = s
                 heard = now
                 felt = s.force

@@ -734,7 +734,7 @@ impl HandAgent for LiveHand {
     }
 
     fn local_addr(&self) -> Option<SocketAddr> {
-        self.socket.local_addr().ok()
+        LiveHand::local_addr(self).ok()
     }
 
     fn wants_feedback(&self) -> bool {
