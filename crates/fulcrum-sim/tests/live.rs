@@ -764,3 +764,98 @@ fn a_bad_unsafe_criterion_is_refused_by_the_scene_used_or_not() {
         assert!(e.contains("bad.toml") && e.contains(field), "{extra}: {e}");
     }
 }
+
+#[test]
+fn a_device_whose_velocity_lies_cannot_pump_energy_through_the_coupling() {
+    // The red team's device: it sends its position and a velocity 20× the one its positions
+    // show. The damper used it as v_d and became a source of energy: the handle reached 8–18 m/s
+    // and the instrument left the body in 0.1–0.2 s. Now the velocity is checked against the
+    // positions and, not believed, the damper holds the handle to the ground (it only
+    // dissipates); the handle follows the device at its own speed.
+    let port = UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .expect("port")
+        .port();
+    let path = scene_path("haptic-wall.toml");
+    let mut scene = Scene::load(&path).expect("loads");
+    scene.virtual_wall = None;
+    scene.agent = Some(AgentSection::Live(LiveSection {
+        address: format!("127.0.0.1:{port}"),
+        stale_after: Timeout::of(60.0),
+        unsafe_stop: false,
+        ..LiveSection::default()
+    }));
+    scene.start.wrist_world = Some([0.0, 0.0, 0.3]);
+    let mut world = World::new(&scene, &path).expect("world");
+    let device = UdpSocket::bind("127.0.0.1:0").expect("bind");
+    let handle0 = world.truth().wrist_world;
+    // ±2 cm sideways at 2 Hz: at most 0.25 m/s; the device says 20 times that.
+    let (amplitude, w) = (0.02, std::f64::consts::TAU * 2.0);
+    let mut fastest: f64 = 0.0;
+    for k in 0..1500u64 {
+        let t = k as f64 * 1e-3;
+        let x = handle0 + Vector3::new(0.0, amplitude * (w * t).sin(), 0.0);
+        let v = 20.0 * amplitude * w * (w * t).cos();
+        device
+            .send_to(
+                format!("{} position {} {} {} 0 {v} 0", k + 1, x.x, x.y, x.z).as_bytes(),
+                ("127.0.0.1", port),
+            )
+            .expect("send");
+        // Paced about as a device is, so the positions' arrival times show their velocity.
+        std::thread::sleep(Duration::from_micros(900));
+        let r = world.step();
+        assert!(
+            r.hand.and_then(|h| h.stop).is_none(),
+            "the hand let go at {t} s: {r:?}"
+        );
+        assert!(r.inserted, "the instrument left the body at {t} s");
+        fastest = fastest.max(world.handle_velocity_world().norm());
+    }
+    let stats = world.live_stats().expect("a live hand");
+    assert!(
+        stats.implausible_velocity > stats.accepted / 2,
+        "most velocities disbelieved: {stats:?}"
+    );
+    assert!(fastest < 0.6, "the handle reached {fastest} m/s");
+}
+
+#[test]
+fn a_handle_faster_than_the_limit_lets_go_too_fast() {
+    let (hand, _device) = live();
+    let mut hand = hand.with_max_handle_speed(1.0);
+    let mut p = perception(0.0);
+    p.handle_velocity_world = Vector3::new(0.0, 0.9, 0.0);
+    assert_eq!(hand.act(&p).stop, None);
+    p.handle_velocity_world = Vector3::new(0.0, 1.5, 0.0);
+    assert_eq!(
+        hand.act(&p).stop,
+        Some(StopReason::TooFast {
+            speed: 1.5,
+            limit: 1.0
+        })
+    );
+}
+
+#[test]
+fn coupling_gains_outside_the_passivity_bound_are_refused() {
+    // The red team's gains: 1e6 N/m without damping made a device held still chatter at the force
+    // clamp at 2.8 m/s. b must be above k·T/2 (500 N·s/m here).
+    let dir = tempfile::tempdir().expect("tmp");
+    let path = scene_path("haptic-live.toml");
+    let text = std::fs::read_to_string(&path)
+        .expect("reads")
+        .replace(
+            "\"../urdf/",
+            &format!("\"{}/", scene_path("../urdf").display()),
+        )
+        .replace("coupling_stiffness = 1000.0", "coupling_stiffness = 1e6")
+        .replace("coupling_damping = 10.0", "coupling_damping = 0.0");
+    let p = dir.path().join("live.toml");
+    std::fs::write(&p, text).expect("writes");
+    let e = Scene::load(&p).expect_err("refused").to_string();
+    assert!(
+        e.contains("agent.coupling_damping") && e.contains("passivity") && e.contains("500"),
+        "{e}"
+    );
+}

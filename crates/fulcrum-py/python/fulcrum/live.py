@@ -27,7 +27,9 @@ from __future__ import annotations
 
 import argparse
 import csv
+import ipaddress
 import math
+import os
 import select
 import socket
 import struct
@@ -39,7 +41,7 @@ VERSION = 1
 KIND_FORCE, KIND_TARGET, KIND_POSITION, KIND_RELEASE, KIND_STATE = 1, 2, 3, 4, 128
 STATE_BYTES = 172
 PHASES = ("warmup", "approach", "settle", "slide", "external", "done")
-STOPS = (None, "fully-inserted", "unsafe", "end-of-recording", "released", "stale")
+STOPS = (None, "fully-inserted", "unsafe", "end-of-recording", "released", "stale", "too-fast")
 
 Vec3 = tuple[float, float, float]
 
@@ -104,13 +106,72 @@ def parse_state(data: bytes) -> State:
     )
 
 
+def parse_address(text: str) -> tuple[str, int]:
+    """``host:port`` as the scene's ``agent.address`` writes it (``127.0.0.1:7070``; an IPv6
+    address in brackets, ``[::1]:7070``) as ``(host, port)``; ValueError saying what is wrong."""
+    if text.startswith("["):
+        host, bracket, port = text[1:].partition("]")
+        if not bracket or not port.startswith(":"):
+            raise ValueError("[IPv6 address]:port expected, as [::1]:7070")
+        port = port[1:]
+        try:
+            ipaddress.IPv6Address(host)
+        except ValueError:
+            raise ValueError(f"brackets hold an IPv6 address, not {host!r}") from None
+    else:
+        host, colon, port = text.rpartition(":")
+        if not colon:
+            raise ValueError("host:port expected")
+        if ":" in host:
+            raise ValueError("an IPv6 address goes in brackets, as [::1]:7070")
+        if "[" in host or "]" in host:
+            raise ValueError("brackets go around an IPv6 address, as [::1]:7070")
+        if not host:
+            raise ValueError("no host before the port")
+        if all(c.isdigit() or c == "." for c in host):
+            try:
+                socket.inet_aton(host)  # what an IPv4 socket takes: 127.0.0.1, 127.1
+            except OSError:
+                raise ValueError(f"{host!r} is not an IPv4 address") from None
+    if not (port.isascii() and port.isdigit() and 0 < int(port) < 65536):
+        raise ValueError(f"the port must be a number in 1..65535, not {port!r}")
+    return host, int(port)
+
+
+def resolve_address(address) -> tuple[int, tuple]:
+    """The socket family and the address to connect to for ``(host, port)``: IPv6 for an IPv6
+    address (``"::1"``, or a 4-tuple), IPv4 otherwise, as a plain IPv4 socket resolves it (a
+    name: its first IPv4 address; its first IPv6 one only if it has none). socket.gaierror for a
+    host that does not resolve."""
+    if len(address) == 4:
+        return socket.AF_INET6, tuple(address)
+    host, port = address
+    if host.startswith("[") and host.endswith("]"):
+        host = host[1:-1]
+    if ":" in host:
+        return socket.AF_INET6, _sockaddr(host, port, socket.AF_INET6)
+    try:
+        return socket.AF_INET, _sockaddr(host, port, socket.AF_INET)
+    except socket.gaierror as no_ipv4:
+        try:
+            return socket.AF_INET6, _sockaddr(host, port, socket.AF_INET6)
+        except socket.gaierror:
+            raise no_ipv4 from None
+
+
+def _sockaddr(host: str, port: int, family: int) -> tuple:
+    return socket.getaddrinfo(host, port, family, socket.SOCK_DGRAM)[0][4]
+
+
 class LiveClient:
-    """One peer of a live scene: sends commands, reads states, never blocks."""
+    """One peer of a live scene: sends commands, reads states, never blocks. Speaks IPv6 to an
+    IPv6 address (``("::1", 7070)``), IPv4 otherwise."""
 
     def __init__(self, address: tuple[str, int] = ("127.0.0.1", 7070), binary: bool = True):
         self.binary = binary
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.connect(address)
+        family, sockaddr = resolve_address(address)
+        self.sock = socket.socket(family, socket.SOCK_DGRAM)
+        self.sock.connect(sockaddr)
         self.sock.setblocking(False)
         self.seq = 0
 
@@ -245,10 +306,24 @@ def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, p
     seq, t, the felt force, the handle, and the round trip (s) from sending the command of that
     seq to receiving its state (NaN for a later state of a command already answered). Starts at
     the handle of the first state: until the world answers, the person sends a zero force.
+
+    A trial that fails (the world silent: TimeoutError; a socket error; Ctrl-C) raises with the
+    rows received so far as the exception's ``rows``.
     """
     client = LiveClient(address, binary=binary)
-    period = 1.0 / rate_hz
     rows = []
+    try:
+        _close_the_loop(client, address, seconds, 1.0 / rate_hz, wait_first, person, goal, rows)
+    except BaseException as e:
+        e.rows = rows
+        raise
+    finally:
+        client.close()
+    return rows
+
+
+def _close_the_loop(client, address, seconds, period, wait_first, person, goal, rows) -> None:
+    """``run_person``'s trial, appending to ``rows`` as the states come."""
     first = None
     deadline = time.monotonic() + wait_first
     # Introduce the device: a zero force until the world answers with its handle.
@@ -293,45 +368,78 @@ def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, p
                 break
             client.wait(left)
         if time.monotonic() - heard > WORLD_SILENT_S:
-            client.close()
-            e = TimeoutError(
+            raise TimeoutError(
                 f"the world stopped answering: no state for {WORLD_SILENT_S} s after t = {state.t:.3f} s"
             )
-            e.rows = rows
-            raise e
     client.release()
-    client.close()
-    return rows
+
+
+#: The person's options, checked before a trial (out of range: a usage error). The hand is
+#: integrated at 1/rate_hz s: semi-implicitly, 0.5 kg, 300 N/m and 25 N·s/m diverge beyond
+#: 33 ms, and the world's silence (WORLD_SILENT_S) must span many periods.
+RATE_HZ_RANGE = (100.0, 100_000.0)
+#: s of the world's time: up to a day.
+SECONDS_RANGE = (0.0, 86_400.0)
+
+CSV_HEADER = ["seq", "t", "force_x", "force_y", "force_z", "handle_x", "handle_y", "handle_z", "round_trip_s"]
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m fulcrum.live", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
     person = sub.add_parser("person", help="a virtual person closing the loop with a live scene")
-    person.add_argument("--address", default="127.0.0.1:7070", help="the scene's agent.address")
-    person.add_argument("--seconds", type=_positive, default=10.0, help="of the world's time")
-    person.add_argument("--rate-hz", type=_positive, default=1000.0)
+    person.add_argument(
+        "--address",
+        type=_address,
+        default="127.0.0.1:7070",
+        help="the scene's agent.address: host:port, an IPv6 address in brackets ([::1]:7070)",
+    )
+    lo, hi = SECONDS_RANGE
+    person.add_argument(
+        "--seconds", type=_number_in(lo, hi, "s"), default=10.0, help=f"s of the world's time, in ({lo:g}, {hi:g}]"
+    )
+    lo, hi = RATE_HZ_RANGE
+    person.add_argument(
+        "--rate-hz",
+        type=_number_in(lo, hi, "Hz", low_included=True),
+        default=1000.0,
+        help=f"the person's steps a second (a command at least this often), in [{lo:g}, {hi:g}]",
+    )
     person.add_argument("--text", action="store_true", help="the text protocol (default: binary)")
-    person.add_argument("--out", help="CSV of what the person felt: seq, t, force, handle")
+    person.add_argument(
+        "--out",
+        type=_out_file,
+        help="CSV of what the person felt: seq, t, force, handle (written too if the trial fails)",
+    )
     args = p.parse_args(argv)
-    host, _, port = args.address.rpartition(":")
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        p.error(f"--address {args.address!r}: host:port expected (as the scene's agent.address)")
-    silent = None
+    failure, code = None, 1
     try:
-        rows = run_person((host, int(port)), args.seconds, args.rate_hz, binary=not args.text)
-    except TimeoutError as e:
-        rows, silent = getattr(e, "rows", []), e
+        rows = run_person(args.address, args.seconds, args.rate_hz, binary=not args.text)
+    except OSError as e:  # TimeoutError included: the world silent, or never there
+        rows, failure = getattr(e, "rows", []), str(e)
+    except KeyboardInterrupt as e:
+        rows, failure, code = getattr(e, "rows", []), "interrupted", 130
+    # What was received is written whether the trial ended or failed, then the failure told.
+    saved = ""
     if args.out:
-        with open(args.out, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["seq", "t", "force_x", "force_y", "force_z", "handle_x", "handle_y", "handle_z", "round_trip_s"])
-            w.writerows(rows)
-    if silent is not None:
-        print(silent, file=sys.stderr)
-    if not rows:
+        try:
+            with open(args.out, "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(CSV_HEADER)
+                w.writerows(rows)
+            saved = f", written to {args.out}"
+        except OSError as e:
+            if failure is None:
+                failure = f"--out {args.out!r}: the states could not be written ({e})"
+            else:
+                saved = f", not written to {args.out} ({e})"
+    if failure is not None:
+        print(f"{failure} ({len(rows)} states received{saved})", file=sys.stderr)
+    elif not rows:
         print("no state received", file=sys.stderr)
         return 1
+    if not rows:
+        return code
     trips = sorted(r[-1] for r in rows if not math.isnan(r[-1]))
 
     def quantile(q: float) -> float:
@@ -339,16 +447,65 @@ def main(argv=None) -> int:
 
     print(
         f"{len(rows)} states received over {rows[-1][1] - rows[0][1]:.3f} s; round trip (a command to "
-        f"its state) p50 {quantile(0.5):.3f} ms, p99 {quantile(0.99):.3f} ms over {len(trips)}"
+        f"its state) p50 {quantile(0.5):.3f} ms, p99 {quantile(0.99):.3f} ms over {len(trips)} states"
     )
-    return 0 if silent is None else 1
+    return 0 if failure is None else code
 
 
-def _positive(text: str) -> float:
-    value = float(text)
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"{text!r}: a positive number expected")
-    return value
+def _number_in(lo: float, hi: float, unit: str, low_included: bool = False):
+    """An option's type: a finite number in (lo, hi] (or [lo, hi]) of ``unit``."""
+    interval = f"{'[' if low_included else '('}{lo:g}, {hi:g}] {unit}"
+
+    def number(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        inside = (lo <= value if low_included else lo < value) and value <= hi
+        if not (math.isfinite(value) and inside):
+            raise argparse.ArgumentTypeError(f"{text!r}: a finite number in {interval} expected")
+        return value
+
+    return number
+
+
+def _address(text: str) -> tuple[str, int]:
+    """--address: host:port parsed, the host resolved, before any trial."""
+    try:
+        host, port = parse_address(text)
+        resolve_address((host, port))
+    except socket.gaierror as e:
+        raise argparse.ArgumentTypeError(f"{text!r}: the host does not resolve ({e.strerror})") from None
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"{text!r}: {e}") from None
+    return host, port
+
+
+def _out_file(text: str) -> str:
+    """--out: a file that can be written once the trial is over, checked before it starts: not a
+    folder (an existing one, or a path ending in a slash), not a dangling symlink, in a folder
+    that exists and can be written to (or an existing file that can)."""
+
+    def refused(requirement: str):
+        return argparse.ArgumentTypeError(f"{text!r}: {requirement}")
+
+    if not text:
+        raise refused("a file path expected")
+    if text.endswith(tuple(filter(None, ("/", os.sep, os.altsep)))) or os.path.isdir(text):
+        raise refused("a file expected, not a folder")
+    if os.path.lexists(text) and not os.path.exists(text):
+        raise refused("a symlink to nothing (dangling, or a loop)")
+    if os.path.exists(text):
+        if not os.access(text, os.W_OK):
+            raise refused("a file that can be written to (this one cannot)")
+        return text
+    folder = os.path.dirname(text) or "."
+    if not os.path.isdir(folder):
+        what = "is a file" if os.path.exists(folder) else "does not exist"
+        raise refused(f"a file in a folder ({folder!r} {what})")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise refused(f"a file in a folder that can be written to ({folder!r} cannot)")
+    return text
 
 
 if __name__ == "__main__":

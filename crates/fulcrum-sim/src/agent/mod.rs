@@ -20,7 +20,7 @@ pub use vibration::{StopCriterion, StopSignal, UnsafeWatch, VibrationMonitor};
 
 use crate::error::{Fields, SceneError};
 use crate::haptics::VirtualWall;
-use crate::range::{ForceLimit, NonNegative, Timeout, located, tagged};
+use crate::range::{ForceLimit, NonNegative, Positive, Timeout, located, tagged};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -119,9 +119,14 @@ pub struct LiveSection {
     /// The virtual coupling of a streamed device `position`, N/m (default: 1000).
     #[serde(default = "default_coupling_stiffness")]
     pub coupling_stiffness: NonNegative,
-    /// Its damping, N·s/m (default: 10; passive at 1 kHz above `k T / 2`).
+    /// Its damping, N·s/m (default: 10). It must be above `coupling_stiffness · dt / 2`, the
+    /// coupling's passivity bound at the scene's time step (a scene below it is refused).
     #[serde(default = "default_coupling_damping")]
     pub coupling_damping: NonNegative,
+    /// Let go as unsafe when the handle moves faster than this, m/s (default: 1): a device or a
+    /// coupling out of control, not a hand.
+    #[serde(default = "default_max_handle_speed")]
+    pub max_handle_speed: Positive,
     /// Answer the peer with a state message every this many steps (default: 1; 0: never).
     #[serde(default = "default_reply_every")]
     pub reply_every: u32,
@@ -154,6 +159,7 @@ impl Default for LiveSection {
             max_force: default_max_force(),
             coupling_stiffness: default_coupling_stiffness(),
             coupling_damping: default_coupling_damping(),
+            max_handle_speed: default_max_handle_speed(),
             reply_every: default_reply_every(),
             allow_remote: false,
             unsafe_stop: true,
@@ -182,6 +188,9 @@ fn default_coupling_stiffness() -> NonNegative {
 }
 fn default_coupling_damping() -> NonNegative {
     NonNegative::of(live::DEFAULT_COUPLING.damping)
+}
+fn default_max_handle_speed() -> Positive {
+    Positive::of(live::DEFAULT_MAX_HANDLE_SPEED)
 }
 fn default_reply_every() -> u32 {
     1
@@ -254,6 +263,22 @@ impl AgentSection {
         if let Some(stop) = stop {
             UnsafeWatch::new(*stop, dt)
                 .map_err(|e| f.invalid(e.field(), e.value_text(), e.requirement()))?;
+        }
+        if let AgentSection::Live(live) = self {
+            // Colgate & Schenkel's bound for a virtual coupling held for one period: below it the
+            // coupling generates energy (a device held still chatters at the force clamp).
+            let (k, b) = (live.coupling_stiffness.get(), live.coupling_damping.get());
+            if k > 0.0 && !(b > k * dt / 2.0) {
+                return Err(f.invalid(
+                    "agent.coupling_damping",
+                    format!(
+                        "{} N·s/m, at or below coupling_stiffness · dt / 2 = {} N·s/m",
+                        crate::range::number_text(b),
+                        crate::range::number_text(k * dt / 2.0)
+                    ),
+                    "above coupling_stiffness · dt / 2: the virtual coupling's passivity bound at the scene's time step",
+                ));
+            }
         }
         match self {
             AgentSection::Live(live) => match live.address.parse::<std::net::SocketAddr>() {
@@ -358,6 +383,7 @@ impl AgentSection {
                     stiffness: live.coupling_stiffness.get(),
                     damping: live.coupling_damping.get(),
                 })
+                .with_max_handle_speed(live.max_handle_speed.get())
                 .with_reply_every(u64::from(live.reply_every));
                 if let Some(w) = watch {
                     hand = hand.with_unsafe_stop(w);
@@ -470,6 +496,14 @@ pub enum StopReason {
     Released,
     /// A live stream went quiet for longer than allowed.
     Stale,
+    /// A live hand's handle moved at `speed` m/s, faster than `limit` (`agent.max_handle_speed`):
+    /// a device or a coupling out of control.
+    TooFast {
+        /// The handle's speed, m/s.
+        speed: f64,
+        /// The limit, m/s.
+        limit: f64,
+    },
 }
 
 impl StopReason {
@@ -481,6 +515,7 @@ impl StopReason {
             Self::EndOfRecording => "end-of-recording",
             Self::Released => "released",
             Self::Stale => "stale",
+            Self::TooFast { .. } => "too-fast",
         }
     }
 }

@@ -84,7 +84,9 @@ impl ReplayHand {
             path: path.to_owned(),
             message: e.to_string(),
         };
-        let mut reader = csv::Reader::from_path(path).map_err(|e| read(&e))?;
+        let bytes =
+            crate::input::read_bytes(path, crate::input::TABLE_CAP).map_err(|e| read(&e))?;
+        let mut reader = csv::Reader::from_reader(&bytes[..]);
         let header = reader.headers().map_err(|e| read(&e))?.clone();
         let names: Vec<&str> = header.iter().collect();
         // Each column at most once (which one would be replayed?).
