@@ -370,6 +370,14 @@ impl SummaryObserver {
                 } => Some((t, insertion_depth)),
                 _ => None,
             },
+            inside_body: match outcome.stop {
+                StopCause::InsideBody {
+                    t,
+                    wrist_above_skin,
+                    ..
+                } => Some((t, wrist_above_skin)),
+                _ => None,
+            },
             cut_short: matches!(outcome.stop, StopCause::Interrupted | StopCause::Observer),
             checks: Vec::new(),
             unchecked: None,

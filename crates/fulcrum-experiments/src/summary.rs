@@ -95,6 +95,9 @@ pub struct RunSummary {
     /// The run ended because the instrument left the body (no re-insertion allowed): when, s,
     /// and the signed insertion depth then, m (≤ 0: the tip above the incision).
     pub instrument_out: Option<(f64, f64)>,
+    /// The run ended because the wrist entered the body (the instrument turned over through
+    /// the incision): when, s, and the wrist's height above the skin then, m (≤ 0).
+    pub inside_body: Option<(f64, f64)>,
     /// The run ended before its end (an interrupt, an observer asking): its expectations are
     /// not checked.
     pub cut_short: bool,

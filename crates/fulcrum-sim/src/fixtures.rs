@@ -205,6 +205,12 @@ fn pose(iso: &Isometry3<f64>) -> Pose {
 }
 
 impl Fixture {
+    /// The triangles of a mesh fixture (`None`: a primitive shape, whose queries cost the same
+    /// whatever its size).
+    pub fn mesh_triangles(&self) -> Option<usize> {
+        self.shape.as_trimesh().map(|m| m.indices().len())
+    }
+
     /// `shape` at `world_from_fixture`.
     pub fn new(
         shape: &FixtureShape,

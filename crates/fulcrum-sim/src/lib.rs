@@ -24,6 +24,7 @@ pub mod expect;
 pub mod fixtures;
 pub mod haptics;
 pub mod histogram;
+pub mod input;
 pub mod motion;
 pub mod overrides;
 pub mod palette;
@@ -33,6 +34,7 @@ pub mod robot;
 pub mod run;
 pub mod scene;
 pub mod sensors;
+pub mod stability;
 pub mod stages;
 pub mod world;
 

@@ -96,6 +96,8 @@ pub struct ChainLink {
     pub mass: f64,
     /// Centre of mass in the link frame, m.
     pub com_link: Point3<f64>,
+    /// Inertia about the centre of mass, in the link frame's axes, kg·m².
+    pub inertia_link: Matrix3<f64>,
 }
 
 /// The chain from the URDF root to one link: `links[0]` is the root, `links[k + 1]` the child of
@@ -116,9 +118,11 @@ pub struct KinematicChain {
 
 /// Reads and parses a URDF file.
 pub fn read_urdf(path: &Path) -> Result<rapier3d_urdf::urdf_rs::Robot, RobotError> {
-    let text = std::fs::read_to_string(path).map_err(|e| RobotError::Read {
-        path: path.to_owned(),
-        message: e.to_string(),
+    let text = crate::input::read_text(path, crate::input::TEXT_CAP).map_err(|message| {
+        RobotError::Read {
+            path: path.to_owned(),
+            message,
+        }
     })?;
     parse_urdf(&text, path)
 }
@@ -375,10 +379,17 @@ impl KinematicChain {
                 robot.links.iter().map(|l| l.name.as_str()).collect(),
             )
         })?;
-        let make_link = |l: &rapier3d_urdf::urdf_rs::Link| ChainLink {
-            name: l.name.clone(),
-            mass: l.inertial.mass.value,
-            com_link: Point3::from(iso(&l.inertial.origin).translation.vector),
+        let make_link = |l: &rapier3d_urdf::urdf_rs::Link| {
+            let inertial = iso(&l.inertial.origin);
+            let r = inertial.rotation.to_rotation_matrix();
+            ChainLink {
+                name: l.name.clone(),
+                mass: l.inertial.mass.value,
+                com_link: Point3::from(inertial.translation.vector),
+                inertia_link: r.matrix()
+                    * inertia_matrix(&l.inertial.inertia)
+                    * r.matrix().transpose(),
+            }
         };
         links.push(make_link(root));
         for &k in &joint_idx {

@@ -4,7 +4,8 @@
 //! it — an error included.
 //!
 //! A step where the instrument has left the body ends the run with [`StopCause::InstrumentOut`]
-//! (after the observers saw it) unless the scene allows re-insertion.
+//! (after the observers saw it) unless the scene allows re-insertion; one where the wrist has
+//! entered it (the instrument turned over through the incision), with [`StopCause::InsideBody`].
 //!
 //! A step whose report shows the simulation diverged (NaN, infinite, or a wrist beyond any reach)
 //! ends the run with [`StopCause::Diverged`] before the observers see it: what ran before is
@@ -54,6 +55,18 @@ pub enum StopCause {
         /// The signed insertion depth then, m.
         insertion_depth: f64,
     },
+    /// The wrist point entered the patient's body on step `step` (at `t` s): it is
+    /// `wrist_above_skin` m (≤ 0) above the skin plane through the incision
+    /// (`incision.skin_normal`), the instrument tilted 90° or more about the incision, turned
+    /// over through it. That step is the run's last, recorded.
+    InsideBody {
+        /// The step.
+        step: u64,
+        /// Its time, s.
+        t: f64,
+        /// The wrist's height above the skin then, m (≤ 0).
+        wrist_above_skin: f64,
+    },
     /// The simulation diverged on step `step` (at `t` s): `quantity` was not finite or beyond
     /// physical bounds ([`StepReport::divergence`]). That step is not passed to the observers.
     Diverged {
@@ -76,6 +89,14 @@ impl StopCause {
                 t, insertion_depth, ..
             } => Some(format!(
                 "instrument out at t = {t} s (insertion depth {insertion_depth} m)"
+            )),
+            StopCause::InsideBody {
+                t,
+                wrist_above_skin,
+                ..
+            } => Some(format!(
+                "the wrist entered the body at t = {t} s ({:.1} mm below the skin: the instrument turned over through the incision)",
+                -wrist_above_skin * 1e3
             )),
             StopCause::Interrupted => Some("interrupted".into()),
             StopCause::Observer | StopCause::Failed => Some("stopped by an observer".into()),
@@ -361,6 +382,14 @@ impl<'a> Runner<'a> {
                     step: report.step,
                     t: report.t,
                     insertion_depth: report.insertion_depth,
+                };
+                break;
+            }
+            if crate::world::wrist_inside_body(report.wrist_above_skin) {
+                stop = StopCause::InsideBody {
+                    step: report.step,
+                    t: report.t,
+                    wrist_above_skin: report.wrist_above_skin,
                 };
                 break;
             }

@@ -166,6 +166,17 @@ pub struct IncisionSection {
     /// run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reinsertion_radius: Option<Positive>,
+    /// The patient's skin at the incision: its outward normal, world frame (normalised on use;
+    /// default `[0, 0, 1]`, up). The body is the half-space on the other side of the plane
+    /// through the incision (moving with it): the wrist point, where the arm holds the
+    /// instrument, may not enter it. Tilted 90° or more about the incision, the instrument has
+    /// turned over through it and the run stops (`StopCause::InsideBody`).
+    #[serde(default = "default_skin_normal")]
+    pub skin_normal: [f64; 3],
+}
+
+fn default_skin_normal() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
 }
 
 impl Scene {
@@ -177,9 +188,11 @@ impl Scene {
     /// [`Scene::load`], with the file's text as read (what a recording logs): a run reads its
     /// scene file once.
     pub fn read(path: &Path) -> Result<(Self, String), SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError::Read {
-            path: path.to_owned(),
-            message: e.to_string(),
+        let text = crate::input::read_text(path, crate::input::TEXT_CAP).map_err(|message| {
+            SceneError::Read {
+                path: path.to_owned(),
+                message,
+            }
         })?;
         let mut scene = Scene::parse(&text, path)?;
         scene.resolve_files(path)?;
@@ -321,6 +334,10 @@ impl Scene {
             {
                 return Err(fields.bad(field, d.len() as f64, "one per wrist joint"));
             }
+        }
+        let n = Vector3::from(self.incision.skin_normal);
+        if !(n.norm() > 0.0) || !n.iter().all(|v| v.is_finite()) {
+            return Err(fields.bad("incision.skin_normal", n.norm(), "a finite non-zero vector"));
         }
         self.incision.motion.validate().map_err(|e| match e {
             // Named as a field of the motion's table, said once.

@@ -116,6 +116,13 @@ pub struct StepReport {
     /// Does the trocar hold the shaft? False once the instrument has left the body (then the
     /// body wall exerts nothing) until a re-insertion (`incision.reinsertion_radius`).
     pub inserted: bool,
+    /// Speed of the true wrist and of the true tip over the step, m/s (the larger of the two;
+    /// beyond [`DIVERGED_SPEED`] the simulation diverged).
+    pub speed: f64,
+    /// Height of the true wrist point above the skin plane at the incision
+    /// (`incision.skin_normal`), m: at or below 0 the arm has entered the body
+    /// ([`wrist_inside_body`]).
+    pub wrist_above_skin: f64,
     /// Torques commanded on the actuated joints, N·m.
     pub torques: [f64; 3],
     /// Whether a torque limit clipped them.
@@ -132,14 +139,20 @@ pub struct StepReport {
 /// has blown up even if every number is still finite.
 pub const DIVERGED_DISTANCE: f64 = 100.0;
 
+/// Faster than this (m/s, the wrist or the tip over one step), the arm moves as no arm can: the
+/// physics has blown up (a penalty contact too stiff for the time step shot the instrument
+/// through at 229 m/s, finite all the way). A surgeon's hand moves an instrument at centimetres
+/// to decimetres a second, a fast robot at a few metres.
+pub const DIVERGED_SPEED: f64 = 20.0;
+
 impl StepReport {
     /// The first quantity of the report that shows the simulation diverged: a non-finite truth,
-    /// force or torque, or a wrist beyond [`DIVERGED_DISTANCE`] from the incision. (A NaN
-    /// *measurement* is a lost sample, not a divergence.)
+    /// force or torque, a wrist beyond [`DIVERGED_DISTANCE`] from the incision, or a wrist or tip
+    /// faster than [`DIVERGED_SPEED`]. (A NaN *measurement* is a lost sample, not a divergence.)
     pub fn divergence(&self) -> Option<&'static str> {
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         let t = &self.truth;
-        let checks: [(&'static str, bool); 6] = [
+        let checks: [(&'static str, bool); 7] = [
             // The forces first: a force that went NaN is the cause, the positions its effect.
             (
                 "the hand force",
@@ -159,6 +172,10 @@ impl StepReport {
             (
                 "the wrist's distance to the incision (beyond 100 m)",
                 (t.wrist_world - t.incision_world).norm() <= DIVERGED_DISTANCE,
+            ),
+            (
+                "the wrist's or the tip's speed (beyond 20 m/s)",
+                self.speed <= DIVERGED_SPEED,
             ),
         ];
         checks.iter().find(|(_, ok)| !ok).map(|(what, _)| *what)
@@ -219,6 +236,10 @@ pub struct World {
     inserted: bool,
     /// `incision.reinsertion_radius`, m.
     reinsertion_radius: Option<f64>,
+    /// `incision.skin_normal`, normalised.
+    skin_normal_world: Unit<Vector3<f64>>,
+    /// What the build found marginal (a spring close to its stability bound).
+    warnings: Vec<String>,
     truth: Truth,
     /// Per-stage timers (off unless [`World::time_stages`]).
     clock: StageClock,
@@ -254,6 +275,153 @@ impl<'a> WorldBuilder<'a> {
     pub fn build(self) -> Result<World, WorldError> {
         World::build(self.scene, self.scene_path, self.body_wall, self.hand)
     }
+}
+
+/// Checks every explicit spring–damper of the scene against its stability bound at the scene's
+/// time step ([`crate::stability`]): beyond it, the scene is refused naming the field; close to
+/// it, a warning.
+fn check_springs(
+    scene: &Scene,
+    scene_path: &Path,
+    arm: &Arm,
+    pose0: &ArmPose,
+) -> Result<Vec<String>, SceneError> {
+    use crate::stability::{Spring, Verdict, tip_mass, wrist_mass};
+    let dt = scene.dt.get();
+    let substep = dt / scene.physics_substeps.get() as f64;
+    let (tip, wrist) = (tip_mass(arm, pose0), wrist_mass(arm));
+    let mut springs = Vec::new();
+    let fields: Vec<String> = (0..scene.fixtures.len())
+        .map(|k| format!("fixtures[{k}].collider.stiffness"))
+        .collect();
+    for (f, field) in scene.fixtures.iter().zip(&fields) {
+        if let Some(c) = &f.collider {
+            // Applied on every physics substep, at the shaft's deepest point: the tip at worst.
+            springs.push(Spring {
+                field,
+                stiffness: c.stiffness.get(),
+                damping: c.damping.get(),
+                mass: tip,
+                on: "the instrument's tip",
+                step: substep,
+            });
+        }
+    }
+    let on_wrist = |field, stiffness, damping| Spring {
+        field,
+        stiffness,
+        damping,
+        mass: wrist,
+        on: "the wrist point",
+        step: dt,
+    };
+    springs.push(on_wrist(
+        "controller.stiffness",
+        scene.controller.stiffness.get(),
+        scene.controller.damping.get(),
+    ));
+    match &scene.agent {
+        Some(crate::agent::AgentSection::Live(l)) => {
+            springs.push(on_wrist(
+                "agent.stiffness",
+                l.stiffness.get(),
+                l.damping.get(),
+            ));
+            springs.push(on_wrist(
+                "agent.coupling_stiffness",
+                l.coupling_stiffness.get(),
+                l.coupling_damping.get(),
+            ));
+        }
+        Some(crate::agent::AgentSection::Scripted(s)) => springs.push(on_wrist(
+            "agent.subject.stiffness",
+            s.subject.stiffness,
+            s.subject.damping,
+        )),
+        _ => {}
+    }
+    let mut warnings = Vec::new();
+    for s in &springs {
+        match s.check() {
+            Verdict::Stable => {}
+            Verdict::Marginal(w) => warnings.push(format!("{}: {w}", scene_path.display())),
+            Verdict::Unstable(value) => {
+                return Err(SceneError::Invalid {
+                    path: scene_path.to_owned(),
+                    field: s.field.to_string(),
+                    value,
+                    requirement: "within the stability bound of its explicit integration at the scene's time step (lower the stiffness or the damping, or raise physics_substeps or lower dt)",
+                });
+            }
+        }
+    }
+    Ok(warnings)
+}
+
+/// The most triangles a scene's shaft queries may search, over every fixture with a shaft guard
+/// or a collider: a step's cost bounded by what the scene asks (16 closed 100 000-triangle
+/// meshes made `check-scene` take 25 s and a 1 s run more than two minutes).
+pub const MAX_SHAFT_TRIANGLES: usize = 1_000_000;
+
+/// A shaft query costlier than this, s, a step over all fixtures, is said at load (a step
+/// without fixtures costs about 13 µs: docs/speed.md).
+pub const SHAFT_QUERY_WARNING_S: f64 = 20e-6;
+
+/// Bounds the shaft queries a step makes on mesh fixtures (shaft guards and colliders: the
+/// instrument against the mesh on every step): refuses a scene over [`MAX_SHAFT_TRIANGLES`],
+/// and warns with the cost measured at the start pose when a step's queries cost more than
+/// [`SHAFT_QUERY_WARNING_S`] (a measured time in a message only: no number of the run depends
+/// on it).
+fn check_shaft_queries(
+    scene_path: &Path,
+    fixtures: &[FixtureRenderer],
+    wrist0: &Point3<f64>,
+    dir0: &Unit<Vector3<f64>>,
+    arm: &Arm,
+    radius: f64,
+) -> Result<Vec<String>, SceneError> {
+    let queried: Vec<(usize, &FixtureRenderer, usize)> = fixtures
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| f.has_collider() || f.guards() == crate::fixtures::Guards::Shaft)
+        .filter_map(|(k, f)| f.fixture().mesh_triangles().map(|n| (k, f, n)))
+        .collect();
+    let total: usize = queried.iter().map(|q| q.2).sum();
+    if total > MAX_SHAFT_TRIANGLES {
+        let (k, _, _) = queried[queried.len() - 1];
+        return Err(SceneError::Invalid {
+            path: scene_path.to_owned(),
+            field: format!("fixtures[{k}]"),
+            value: format!(
+                "{total} triangles searched by the shaft every step, over {} mesh fixtures with a shaft guard or a collider",
+                queried.len()
+            ),
+            requirement: "at most 1000000 triangles in all (coarser meshes, or guards = \"tip\" without a collider)",
+        });
+    }
+    let tip0 = wrist0 + dir0.into_inner() * arm.instrument_length;
+    let mut per_step = 0.0;
+    let mut costs = Vec::new();
+    for (k, f, n) in &queried {
+        const QUERIES: u32 = 8;
+        let started = std::time::Instant::now();
+        for _ in 0..QUERIES {
+            std::hint::black_box(f.fixture().shaft_contact(wrist0, &tip0, radius));
+        }
+        let each = started.elapsed().as_secs_f64() / f64::from(QUERIES);
+        per_step += each;
+        costs.push(format!("fixtures[{k}] {n} triangles {:.0} µs", each * 1e6));
+    }
+    Ok(if per_step > SHAFT_QUERY_WARNING_S {
+        vec![format!(
+            "{}: the shaft's queries on mesh fixtures cost about {:.0} µs a step, measured at the start pose ({}; a step without fixtures costs about 13 µs): coarser meshes run faster",
+            scene_path.display(),
+            per_step * 1e6,
+            costs.join(", ")
+        )]
+    } else {
+        Vec::new()
+    })
 }
 
 /// The arm of a scene: the chain from the URDF with the scene's roles and base pose.
@@ -448,7 +616,39 @@ impl World {
             value: format!("{wrist0:?}"),
             requirement: "a start point away from the incision",
         })?;
+        let skin_normal_world = Unit::new_normalize(Vector3::from(scene.incision.skin_normal));
+        let above = height_above_skin(&wrist0, &incision0, &skin_normal_world);
+        if wrist_inside_body(above) {
+            return Err(SceneError::Invalid {
+                path: scene_path.to_owned(),
+                field: "start.wrist_world / controller.target.center / incision.skin_normal".into(),
+                value: format!("a start wrist {} m above the skin", crate::range::number_text(above)),
+                requirement: "a start wrist outside the body: above the skin plane through the incision",
+            }
+            .into());
+        }
         let q0 = start_configuration(scene, scene_path, &arm, &wrist0, &dir0)?;
+        // A start beyond the URDF's joint limits is not a pose of the arm: the limits would snap
+        // it back on the first step at hundreds of m/s.
+        for (d, &q) in q0.iter().enumerate() {
+            let joint = &arm.chain.joints[arm.chain.movable[d]];
+            let (lo, hi) = joint.limits;
+            if !(q >= lo - 1e-9 && q <= hi + 1e-9) {
+                return Err(SceneError::Invalid {
+                    path: scene_path.to_owned(),
+                    field: "start.wrist_world / controller.target.center / robot.base_position".into(),
+                    value: format!(
+                        "a start that needs joint {} at {:.1}°, beyond its limits [{:.1}°, {:.1}°] in the URDF",
+                        joint.name,
+                        q.to_degrees(),
+                        lo.to_degrees(),
+                        hi.to_degrees()
+                    ),
+                    requirement: "a start the arm reaches within its joint limits",
+                }
+                .into());
+            }
+        }
         let mut physics = scene_physics(scene, &urdf, &arm, &q0)?;
         let body_wall = match body_wall {
             Some(model) => model,
@@ -461,6 +661,7 @@ impl World {
         arm.pose(&q0, &mut pose0);
         let wrist_link = pose0.links_world()[last].inverse() * pose0.wrist_world();
         physics.add_trocar(&incision0, last, &wrist_link, &arm.instrument_axis_link);
+        let warnings = check_springs(scene, scene_path, &arm, &pose0)?;
         let bank = scene.build_estimators(scene_path)?;
         let wall = match &scene.virtual_wall {
             Some(section) => Some(section.build(&incision0, &bank, scene_path)?),
@@ -480,6 +681,15 @@ impl World {
                 )
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let mut warnings = warnings;
+        warnings.extend(check_shaft_queries(
+            scene_path,
+            &fixtures,
+            &wrist0,
+            &dir0,
+            &arm,
+            scene.robot.instrument_radius.get(),
+        )?);
         let hand = match (hand, &scene.agent) {
             (Some(given), _) => Some(given),
             (None, Some(agent)) => Some(agent.build(&HandContext {
@@ -535,10 +745,18 @@ impl World {
             // instrument's reach starts out of the body.
             inserted: through_incision(truth.insertion_depth(), arm.instrument_length),
             reinsertion_radius: scene.incision.reinsertion_radius.map(|r| r.get()),
+            skin_normal_world,
+            warnings,
             clock: StageClock::default(),
             arm,
             physics,
         })
+    }
+
+    /// What the build found marginal, in words: a spring within reach of its stability bound
+    /// ([`crate::stability`]). A command prints them before it runs.
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
     }
 
     /// The estimators in the loop.
@@ -706,6 +924,7 @@ impl World {
         let (command, target, mut wall) = self.control(t0, input.wrist_target_world);
         self.clock.lap(Stage::Controller);
         // 4–5. The body wall and the physics.
+        let (wrist_before, dir_before) = (self.pose_true.wrist_world(), self.pose_true.dir_world());
         let hand_force = hand.map_or_else(Vector3::zeros, |h| h.force_world);
         self.integrate(t0, &command, &hand_force);
         self.step += 1;
@@ -747,6 +966,18 @@ impl World {
             body_wall_deflection: self.last_deflection,
             insertion_depth: self.truth.insertion_depth(),
             inserted: self.inserted,
+            // From the physics' own pose before the step (the truth built for the start is the
+            // pose asked for, which an unreachable start does not reach).
+            speed: ((self.truth.wrist_world - wrist_before).norm()).max(
+                (self.truth.tip_world
+                    - (wrist_before + dir_before.into_inner() * self.arm.instrument_length))
+                    .norm(),
+            ) / self.dt,
+            wrist_above_skin: height_above_skin(
+                &self.truth.wrist_world,
+                &self.truth.incision_world,
+                &self.skin_normal_world,
+            ),
             torques: command.torques,
             torque_limited: command.torque_limited,
             target_world: target,
@@ -1005,4 +1236,23 @@ impl World {
 /// task scores it as in the body, only then.
 pub fn through_incision(insertion_depth: f64, length: f64) -> bool {
     0.0 < insertion_depth && insertion_depth < length
+}
+
+/// Height of `point_world` above the patient's skin: the plane through `incision_world` of
+/// outward normal `skin_normal_world` (`incision.skin_normal`), m. At or below 0 the point is
+/// inside the body: for the wrist point, the instrument has tilted 90° or more about the
+/// incision and the arm has entered the patient ([`wrist_inside_body`]).
+pub fn height_above_skin(
+    point_world: &Point3<f64>,
+    incision_world: &Point3<f64>,
+    skin_normal_world: &Unit<Vector3<f64>>,
+) -> f64 {
+    (point_world - incision_world).dot(skin_normal_world)
+}
+
+/// Is the wrist point, `wrist_above_skin` m above the skin ([`height_above_skin`]), inside the
+/// body? The world's runs stop there ([`crate::run::StopCause::InsideBody`]) and a task ends
+/// its episode as a failure, by this one rule.
+pub fn wrist_inside_body(wrist_above_skin: f64) -> bool {
+    !(wrist_above_skin > 0.0)
 }

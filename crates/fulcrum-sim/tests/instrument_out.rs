@@ -194,3 +194,105 @@ fn pushed_in_beyond_its_length_the_shaft_leaves_the_trocar_too() {
     assert!(!next.inserted);
     assert_eq!(next.body_wall_force_world, Vector3::zeros());
 }
+
+/// A hand that swings the handle along an arc about the incision, in the y–z plane, from upright
+/// to `end_deg` from the vertical over `seconds`: a stiff pull towards a point on the arc.
+struct ArcHand {
+    radius: f64,
+    end_deg: f64,
+    seconds: f64,
+}
+
+impl fulcrum_sim::agent::HandAgent for ArcHand {
+    fn act(&mut self, p: &fulcrum_sim::agent::Perception) -> fulcrum_sim::agent::HandAction {
+        let theta = (p.t / self.seconds).min(1.0) * self.end_deg.to_radians();
+        let goal = p.incision_world + Vector3::new(0.0, theta.sin(), theta.cos()) * self.radius;
+        fulcrum_sim::agent::HandAction {
+            force_world: (goal - p.handle_world) * 600.0 - p.handle_velocity_world * 40.0,
+            phase: fulcrum_sim::agent::HandPhase::External,
+            stop: None,
+        }
+    }
+}
+
+#[test]
+fn turned_over_through_the_incision_the_run_stops_as_the_wrist_enters_the_body() {
+    // The bug a default PPO policy found: tilted past 90° about the incision, the wrist went
+    // below the skin (z −0.036 m) and the tip came out above it (z +0.345 m) with the shaft still
+    // through the trocar, and the run went on. The body is a solid now: the wrist may not enter it.
+    let dir = tempfile::tempdir().expect("tmp");
+    let p = scene(dir.path(), "haptic-wall", |s| {
+        s.virtual_wall = None;
+        s.agent = None;
+        s.start.wrist_world = Some([0.0, 0.0, 0.25]);
+    });
+    let scene = Scene::load(&p).expect("loads");
+    let hand = ArcHand {
+        radius: 0.25,
+        end_deg: 130.0,
+        seconds: 4.0,
+    };
+    let mut world = World::builder(&scene, &p)
+        .hand(Box::new(hand))
+        .build()
+        .expect("builds");
+    let mut seen = Last(None);
+    let outcome = Runner::for_duration(&world, 8.0)
+        .run::<()>(&mut world, &mut [&mut seen])
+        .expect("runs");
+    let last = seen.0.expect("steps");
+    match outcome.stop {
+        StopCause::InsideBody {
+            step,
+            t,
+            wrist_above_skin,
+        } => {
+            // The step it entered on is the run's last, recorded; the shaft still crosses the
+            // incision (not "instrument out"): the case the trocar's rule alone let through.
+            assert_eq!((step, t), (last.step, last.t));
+            assert!(wrist_above_skin <= 0.0 && last.wrist_above_skin == wrist_above_skin);
+            assert!(last.inserted, "{last:?}");
+            assert!(last.insertion_depth > 0.0 && last.insertion_depth < 0.4);
+            // Tilted about 90° from the skin's normal, 90° · 4 s / 130° in: the wrist just under
+            // the skin (the shaft crosses the compliant wall a fraction of a mm off the incision,
+            // so the axis is 89.95° here, not exactly 90°).
+            let tilt = (-last.truth.dir_world.z).acos().to_degrees();
+            assert!(tilt > 89.0, "{tilt}");
+            assert!(
+                wrist_above_skin > -0.005,
+                "stopped as it entered: {wrist_above_skin}"
+            );
+            assert!(t > 2.0 && t < 4.5, "{t}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(
+        outcome
+            .stop
+            .early_end()
+            .is_some_and(|s| s.contains("the wrist entered the body")),
+        "{:?}",
+        outcome.stop.early_end()
+    );
+}
+
+#[test]
+fn a_tilted_patient_has_its_own_skin_and_a_start_inside_the_body_is_refused() {
+    let dir = tempfile::tempdir().expect("tmp");
+    // The skin's normal along +y: the upright start (the wrist straight above the incision) has
+    // the wrist on the skin plane, inside the body by the rule: refused, naming the fields.
+    let p = scene(dir.path(), "circle", |s| {
+        s.incision.skin_normal = [0.0, 1.0, 0.0];
+        s.start.wrist_world = Some([0.0, 0.0, 0.25]);
+    });
+    let e = World::from_file(&p).err().expect("refused").to_string();
+    assert!(
+        e.contains("incision.skin_normal") && e.contains("outside the body"),
+        "{e}"
+    );
+    // A zero normal is no skin.
+    let dir2 = tempfile::tempdir().expect("tmp");
+    let p = scene(dir2.path(), "circle", |s| s.incision.skin_normal = [0.0; 3]);
+    let e = Scene::load(&p).err().expect("refused").to_string();
+    assert!(e.contains("incision.skin_normal"), "{e}");
+}

@@ -165,17 +165,19 @@ pub fn run(args: RunArgs) -> Result<()> {
         }
         if let Some(l) = &h.live {
             outln!(
-                "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order), {} lost in transit, {} from another peer (ignored), {} handovers, {} commands clamped",
+                "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order), {} resyncs, {} lost in transit, {} from another peer (ignored), {} handovers, {} commands clamped, {} device velocities not believed",
                 l.received,
                 l.accepted,
                 l.dropped(),
                 l.malformed,
                 l.non_finite,
                 l.out_of_order,
+                l.resyncs,
                 l.lost,
                 l.foreign,
                 l.handovers,
-                l.clamped
+                l.clamped,
+                l.implausible_velocity
             );
             if l.accepted == 0 {
                 outln!(
@@ -213,6 +215,12 @@ pub fn run(args: RunArgs) -> Result<()> {
             } else {
                 format!("pushed in {:.1} mm, beyond its length", depth * 1e3)
             }
+        );
+    }
+    if let Some((t, above)) = summary.inside_body {
+        outln!(
+            "the wrist entered the body at {t:.3} s ({:.1} mm below the skin: the instrument turned over through the incision): the run ends there",
+            -above * 1e3
         );
     }
     outln!(
@@ -303,6 +311,11 @@ pub fn describe_stop(s: &fulcrum_sim::agent::StopReason) -> String {
     match s {
         fulcrum_sim::agent::StopReason::Unsafe { value, threshold } => {
             format!("unsafe contact (vibration {value:.3} above {threshold:.3})")
+        }
+        fulcrum_sim::agent::StopReason::TooFast { speed, limit } => {
+            format!(
+                "too fast (the handle at {speed:.3} m/s, above agent.max_handle_speed = {limit:.3} m/s)"
+            )
         }
         other => other.name().to_string(),
     }

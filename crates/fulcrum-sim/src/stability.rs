@@ -1,0 +1,191 @@
+//! Stability where a stiffness meets a time step. A spring–damper applied explicitly — its force
+//! computed from the state at the start of a step and held over it, as the penalty contacts of
+//! fixture colliders, the virtual coupling of a live device and the impedances that pull the
+//! handle are — is stable under the semi-implicit Euler step rapier takes only while
+//!
+//! ```text
+//! k·h² + 2·b·h < 4·m
+//! ```
+//!
+//! (`k` N/m, `b` N·s/m, `h` the step, s, `m` the mass the force accelerates, kg: the discrete
+//! spring–mass–damper's eigenvalues leave the unit circle beyond it). Beyond the bound a scene
+//! cannot be integrated at all (a 1e6 N/m collider pushed 52 kN on the first step and shot the
+//! instrument through the body) and is refused, naming the field, the value and the bound; past
+//! half of it, it is marginal and the world says so ([`crate::world::World::warnings`]).
+//!
+//! The masses are lower bounds, so that the check never passes what cannot run: at the tip, the
+//! instrument alone rotating about the wrist point ([`tip_mass`]); at the wrist point, the links
+//! that move with it whatever the actuated joints do ([`wrist_mass`]). The body wall's linear
+//! part is integrated implicitly by the trocar joint and needs no bound; the virtual wall's and
+//! the fixtures' rendered forces go through the controller's torques, where a stiff wall near
+//! full insertion rings as the paper's subjects found (docs/haptic-wall.md): a finding to
+//! reproduce, not a setting to refuse.
+
+use crate::arm::{Arm, ArmPose};
+use crate::range::number_text;
+use nalgebra::{Matrix3, Vector3};
+
+/// How close an explicit spring–damper is to its bound: `(k·h² + 2·b·h) / (4·m)`; at 1 or more
+/// it cannot be integrated, above [`MARGINAL`] it is marginal.
+pub fn explicit_ratio(k: f64, b: f64, mass: f64, h: f64) -> f64 {
+    (k * h * h + 2.0 * b * h) / (4.0 * mass)
+}
+
+/// Above this share of the bound a spring is marginal: it runs, and the world warns.
+pub const MARGINAL: f64 = 0.5;
+
+/// The least mass the instrument presents at its tip, kg: its least moment of inertia about the
+/// wrist point across its axis (its own and its centre of mass's offset), over its length
+/// squared. The passive wrist lets the instrument rotate about the wrist point, so no lateral
+/// force at the tip accelerates less than this, whatever the rest of the arm does.
+pub fn tip_mass(arm: &Arm, pose: &ArmPose) -> f64 {
+    let last = arm.chain.links.len() - 1;
+    let link = &arm.chain.links[last];
+    let wrist_link = pose.links_world()[last].inverse() * pose.wrist_world();
+    let d = link.com_link - wrist_link;
+    let about_wrist = link.inertia_link
+        + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * link.mass;
+    let a = arm.instrument_axis_link.into_inner();
+    let other = if a.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = a.cross(&other).normalize();
+    let e2 = a.cross(&e1);
+    let (p, q, r) = (
+        e1.dot(&(about_wrist * e1)),
+        e1.dot(&(about_wrist * e2)),
+        e2.dot(&(about_wrist * e2)),
+    );
+    // The smaller eigenvalue of the 2 × 2 block across the axis.
+    let least = 0.5 * (p + r) - (0.25 * (p - r).powi(2) + q * q).sqrt();
+    least / arm.instrument_length.powi(2)
+}
+
+/// The least mass the arm presents at the wrist point, kg: the links past the last actuated
+/// joint's link (the passive wrist and the instrument), which move with the wrist point whatever
+/// the joints do.
+pub fn wrist_mass(arm: &Arm) -> f64 {
+    let last_actuated = arm
+        .actuated
+        .iter()
+        .map(|&d| arm.chain.movable[d])
+        .max()
+        .unwrap_or(0);
+    // links[k + 1] is joints[k]'s child: the last actuated joint's own link turns about it.
+    arm.chain.links[(last_actuated + 2).min(arm.chain.links.len())..]
+        .iter()
+        .map(|l| l.mass)
+        .sum()
+}
+
+/// An explicit spring–damper of the scene, to be checked.
+#[derive(Debug, Clone, Copy)]
+pub struct Spring<'a> {
+    /// The scene's field of the stiffness (the damping's is named in the message).
+    pub field: &'a str,
+    /// N/m.
+    pub stiffness: f64,
+    /// N·s/m.
+    pub damping: f64,
+    /// The mass it acts on, kg (a lower bound: [`tip_mass`], [`wrist_mass`]).
+    pub mass: f64,
+    /// What that mass is, in words.
+    pub on: &'static str,
+    /// The step it is held over, s.
+    pub step: f64,
+}
+
+/// What the check found.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Verdict {
+    /// Within [`MARGINAL`] of its bound.
+    Stable,
+    /// Runs, close to its bound: the warning.
+    Marginal(String),
+    /// Beyond its bound: the value and the bound, for the error.
+    Unstable(String),
+}
+
+impl Spring<'_> {
+    /// Checks the spring against its bound.
+    pub fn check(&self) -> Verdict {
+        let ratio = explicit_ratio(self.stiffness, self.damping, self.mass, self.step);
+        let bound = (4.0 * self.mass - 2.0 * self.damping * self.step).max(0.0) / self.step.powi(2);
+        let said = format!(
+            "{} N/m with {} N·s/m, on {} (at least {} kg) held over {} s: {}% of the explicit integration's bound k·h² + 2·b·h < 4·m (the stiffness at most {} N/m)",
+            number_text(self.stiffness),
+            number_text(self.damping),
+            self.on,
+            short(self.mass),
+            number_text(self.step),
+            short(100.0 * ratio),
+            short(bound),
+        );
+        if !(ratio < 1.0) {
+            Verdict::Unstable(said)
+        } else if ratio > MARGINAL {
+            Verdict::Marginal(format!("{}: marginal: {said}", self.field))
+        } else {
+            Verdict::Stable
+        }
+    }
+}
+
+/// Three significant digits.
+fn short(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        format!("{v}")
+    } else if !(1e-3..1e6).contains(&v.abs()) {
+        format!("{v:.2e}")
+    } else {
+        let digits = (2 - v.abs().log10().floor() as i32).clamp(0, 6) as usize;
+        format!("{v:.digits$}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The undamped oscillator x'' = −(k/m) x under semi-implicit Euler: bounded below the
+    /// bound, growing above it (the closed form the check states).
+    fn grows(k: f64, b: f64, m: f64, h: f64) -> bool {
+        let (mut x, mut v) = (1e-3, 0.0);
+        for _ in 0..10_000 {
+            v -= h * (k * x + b * v) / m;
+            x += h * v;
+        }
+        !(x.abs() < 1.0)
+    }
+
+    #[test]
+    fn the_bound_is_where_semi_implicit_euler_turns_unstable() {
+        let (m, h) = (0.02, 1e-3);
+        for b in [0.0, 1.0, 5.0] {
+            let at = (4.0 * m - 2.0 * b * h) / (h * h);
+            assert!(!grows(0.98 * at, b, m, h), "k = {} with b = {b}", 0.98 * at);
+            assert!(grows(1.02 * at, b, m, h), "k = {} with b = {b}", 1.02 * at);
+            assert!((explicit_ratio(at, b, m, h) - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_stiff_spring_is_refused_a_close_one_warned_a_soft_one_passes() {
+        let spring = |k| Spring {
+            field: "fixtures[0].collider.stiffness",
+            stiffness: k,
+            damping: 0.0,
+            mass: 0.02,
+            on: "the instrument's tip",
+            step: 1e-3,
+        };
+        assert_eq!(spring(500.0).check(), Verdict::Stable);
+        assert!(matches!(spring(6e4).check(), Verdict::Marginal(m) if m.contains("marginal")));
+        match spring(1e6).check() {
+            Verdict::Unstable(m) => assert!(m.contains("at most 80000 N/m"), "{m}"),
+            other => panic!("{other:?}"),
+        }
+    }
+}
