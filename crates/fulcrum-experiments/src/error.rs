@@ -54,6 +54,15 @@ pub enum ExperimentError {
         /// What is wrong, where.
         error: fulcrum_estimation::LogError,
     },
+    /// An input file could not be read whole within its cap (a folder, a device that never
+    /// ends, a pipe nobody writes to: `fulcrum_sim::input`).
+    #[error("{path}: {message}")]
+    Input {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
     /// A TOML file could not be parsed.
     #[error("{path}: {message}")]
     Toml {
@@ -119,6 +128,27 @@ pub enum ExperimentError {
 }
 
 impl ExperimentError {
+    /// The text of an input file (a scene, a sweep's values, a baseline, a params file), read
+    /// within `fulcrum_sim::input::TEXT_CAP`.
+    pub(crate) fn read_text(path: &std::path::Path) -> Result<String, Self> {
+        fulcrum_sim::input::read_text(path, fulcrum_sim::input::TEXT_CAP).map_err(|message| {
+            Self::Input {
+                path: path.to_owned(),
+                message,
+            }
+        })
+    }
+
+    /// The bytes of an input table (a CSV), read within `fulcrum_sim::input::TABLE_CAP`.
+    pub(crate) fn read_table(path: &std::path::Path) -> Result<Vec<u8>, Self> {
+        fulcrum_sim::input::read_bytes(path, fulcrum_sim::input::TABLE_CAP).map_err(|message| {
+            Self::Input {
+                path: path.to_owned(),
+                message,
+            }
+        })
+    }
+
     pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Self {
         let path = path.into();
         move |source| Self::Io { path, source }

@@ -32,7 +32,7 @@ pub fn find_scenes(paths: &[PathBuf]) -> Result<Vec<PathBuf>, ExperimentError> {
         if meta.is_dir() {
             walk(p, 0, &mut found)?;
         } else {
-            let text = std::fs::read_to_string(p).map_err(ExperimentError::io(p))?;
+            let text = ExperimentError::read_text(p)?;
             if let Ok(table) = text.parse::<toml::Table>()
                 && !table.contains_key("expect")
             {
@@ -77,7 +77,7 @@ fn walk(dir: &Path, depth: usize, found: &mut Vec<PathBuf>) -> Result<(), Experi
         if kind.is_dir() {
             walk(&path, depth + 1, found)?;
         } else if path.extension().is_some_and(|x| x == "toml") {
-            let text = std::fs::read_to_string(&path).map_err(ExperimentError::io(&path))?;
+            let text = ExperimentError::read_text(&path)?;
             match text.parse::<toml::Table>() {
                 Ok(t) if !t.contains_key("expect") => {}
                 _ => found.push(path),
@@ -409,7 +409,8 @@ impl Baseline {
                 "a baseline of at most 64 MiB",
             ));
         }
-        let mut reader = csv::Reader::from_path(path).map_err(ExperimentError::csv(path))?;
+        let bytes = ExperimentError::read_table(path)?;
+        let mut reader = csv::Reader::from_reader(&bytes[..]);
         let header = crate::writers::csv_header(&mut reader, path)?;
         for c in ["scene", "expectation", "value"] {
             crate::scene_sweep::column(path, &header, c)?;

@@ -151,9 +151,7 @@ fn prepare(
         Some((o, target)) => {
             let text = match text {
                 Some(t) => std::borrow::Cow::Borrowed(t),
-                None => std::borrow::Cow::Owned(
-                    std::fs::read_to_string(scene_path).map_err(ExperimentError::io(scene_path))?,
-                ),
+                None => std::borrow::Cow::Owned(ExperimentError::read_text(scene_path)?),
             };
             Some(RrdRecorder::new(target, &name, &text, &world, o.record)?)
         }

@@ -44,7 +44,8 @@ pub fn plot_table(
     spec: &TablePlot,
     png: &Path,
 ) -> Result<(usize, usize), ExperimentError> {
-    let mut reader = csv::Reader::from_path(csv).map_err(ExperimentError::csv(csv))?;
+    let bytes = ExperimentError::read_table(csv)?;
+    let mut reader = csv::Reader::from_reader(&bytes[..]);
     let header = reader.headers().map_err(ExperimentError::csv(csv))?.clone();
     let column = |name: &str| {
         let found: Vec<usize> = (0..header.len()).filter(|&k| &header[k] == name).collect();

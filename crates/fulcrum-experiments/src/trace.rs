@@ -56,8 +56,7 @@ impl TraceWriter {
             labels.iter().map(String::as_str),
         )?;
         if out.rrd {
-            let text =
-                std::fs::read_to_string(&toml_path).map_err(ExperimentError::io(&toml_path))?;
+            let text = ExperimentError::read_text(&toml_path)?;
             trace.rrd = Some(StreamRecorder::new(
                 &RrdTarget::File(dir.join(format!("{name}.rrd"))),
                 name,

@@ -249,7 +249,7 @@ pub struct EstimateConfigFile {
 
 /// Reads a TOML file, naming the file in any error.
 pub fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ExperimentError> {
-    let text = std::fs::read_to_string(path).map_err(ExperimentError::io(path))?;
+    let text = ExperimentError::read_text(path)?;
     toml::from_str(&text).map_err(|e| ExperimentError::Toml {
         path: path.to_owned(),
         message: e.to_string(),

@@ -117,7 +117,7 @@ fn a_bad_table_file_is_an_error_naming_its_line() {
     );
     let e = Scene::load(&p).expect_err("too long").to_string();
     assert!(
-        e.contains("body_wall.lateral.file") && e.contains("more than 16 MiB"),
+        e.contains("body_wall.lateral.file") && e.contains("over 16 MiB"),
         "{e}"
     );
 }

@@ -53,27 +53,15 @@ pub fn plot(args: PlotArgs) -> Result<()> {
             args.out.display()
         );
     }
-    let folder = match args.out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => std::path::Path::new("."),
-    };
-    if let Some(what) = fulcrum_experiments::writers::not_a_folder(folder) {
-        bail!(
-            "--out {}: its folder {} is {what}",
-            args.out.display(),
-            folder.display()
-        );
-    }
-    if !folder.is_dir() {
-        bail!(
-            "--out {}: the folder {} does not exist",
-            args.out.display(),
-            folder.display()
-        );
-    }
+    // A folder that is missing, a file, or not writable is said before anything is read or drawn
+    // (the image backend's own error was its Debug chain).
+    fulcrum_experiments::writers::writable_file_for("--out", &args.out)?;
     for (flag, v) in [("--x-scale", args.x_scale), ("--y-scale", args.y_scale)] {
         if !(v.is_finite() && v > 0.0 && v <= 1e12) {
-            bail!("{flag} = {v} is invalid: it must be finite, > 0 and at most 1e12");
+            bail!(
+                "{flag} = {} is invalid: it must be finite, > 0 and at most 1e12",
+                fulcrum_sim::range::number_text(v)
+            );
         }
     }
     let filters = args

@@ -204,7 +204,7 @@ pub(crate) fn csv_bytes(records: &[csv::StringRecord]) -> Vec<u8> {
 pub(crate) fn read_rows(
     path: &Path,
 ) -> Result<(Vec<String>, Vec<csv::StringRecord>), ExperimentError> {
-    let mut text = std::fs::read_to_string(path).map_err(ExperimentError::io(path))?;
+    let mut text = ExperimentError::read_text(path)?;
     if !text.ends_with('\n') {
         // An interrupted write: the last line is incomplete.
         let keep = text.rfind('\n').map_or(0, |i| i + 1);

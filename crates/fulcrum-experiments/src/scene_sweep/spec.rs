@@ -46,7 +46,7 @@ impl SweptParameter {
         let mut labels = Vec::with_capacity(files.len());
         for f in &files {
             let file = Path::new(f);
-            let text = std::fs::read_to_string(file).map_err(ExperimentError::io(file))?;
+            let text = ExperimentError::read_text(file)?;
             let mut table: toml::Table =
                 text.parse()
                     .map_err(|e: toml::de::Error| ExperimentError::Toml {
@@ -165,7 +165,7 @@ pub(crate) struct SweepFileTable {
 impl SweepSpec {
     /// Reads a `[sweep]` file; a relative `scene` is resolved against the file's folder.
     pub fn from_file(path: &Path) -> Result<Self, ExperimentError> {
-        let text = std::fs::read_to_string(path).map_err(ExperimentError::io(path))?;
+        let text = ExperimentError::read_text(path)?;
         use fulcrum_sim::range::TomlError;
         let file: SweepFile =
             fulcrum_sim::range::parse_toml(&text).map_err(|e| ExperimentError::Toml {

@@ -64,9 +64,11 @@ pub fn decimate(samples: &[Sample], max: usize) -> (Vec<Sample>, usize) {
 
 /// Reads a record file (see the module's doc); an error names the file and line.
 pub fn read_record(path: &Path) -> Result<Vec<Sample>, RecordError> {
-    let file =
-        std::fs::File::open(path).map_err(|e| RecordError::new(path.display(), e.to_string()))?;
-    read_record_from(file, path)
+    // Read whole within the record's cap first: a pipe nobody writes to is refused after a
+    // wait, not read for ever.
+    let bytes = crate::input::read_bytes(path, MAX_RECORD_BYTES)
+        .map_err(|m| RecordError::new(path.display(), m))?;
+    read_record_from(&bytes[..], path)
 }
 
 /// [`read_record`] from any reader; `path` names it in errors.

@@ -3,7 +3,6 @@
 use super::{BodyWall, BodyWallWrench, ImplicitLateral, Invalid, ShaftState};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use std::io::Read as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -306,20 +305,10 @@ impl ForceTable {
 fn read_table(path: &Path) -> Result<Vec<[f64; 2]>, TableError> {
     let at = |line: u64| format!("{}:{line}", path.display());
     // The cap counts the bytes read, not the size the file system reports (a device reports 0).
-    const MAX_BYTES: u64 = 16 << 20;
-    let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| std::io::Read::take(f, MAX_BYTES + 1).read_to_end(&mut bytes))
-        .map_err(|e| TableError {
-            at: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-    if bytes.len() as u64 > MAX_BYTES {
-        return Err(TableError {
-            at: path.display().to_string(),
-            message: "more than 16 MiB: a table of at most 16 MiB (is this a device or a stream that never ends?)".into(),
-        });
-    }
+    let bytes = crate::input::read_bytes(path, 16 << 20).map_err(|message| TableError {
+        at: path.display().to_string(),
+        message,
+    })?;
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
