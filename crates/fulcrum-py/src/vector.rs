@@ -302,9 +302,15 @@ fn action3(v: &[f64]) -> PyResult<[f64; 3]> {
 /// One environment: the engine side of `fulcrum.envs.HapticWall` and `FulcrumCircle`.
 #[pyclass(name = "_EnvCore", module = "fulcrum")]
 pub struct PyEnvCore {
-    // A Mutex only to make the class Sync: `&mut self` methods reach it with `get_mut`.
-    env: Mutex<TaskEnv>,
+    // Locked with `try_lock`: two threads stepping one env get an error that says so (PyO3's
+    // borrow of a `&mut self` method said only "Already borrowed").
+    state: Mutex<EnvState>,
     path: PathBuf,
+}
+
+/// The env and the first `info` dict it made (each later one starts as its copy).
+struct EnvState {
+    env: TaskEnv,
     info_template: Option<Py<PyDict>>,
 }
 
@@ -352,37 +358,39 @@ impl PyEnvCore {
             .detach(|| TaskEnv::new(sc, path, cfg, seed))
             .map_err(|e| task_error(py, &e, path))?;
         Ok(Self {
-            env: Mutex::new(env),
+            state: Mutex::new(EnvState {
+                env,
+                info_template: None,
+            }),
             path: scene.path.clone(),
-            info_template: None,
         })
     }
 
     /// dim, bounds, mask (start, end), labels, max_steps, physics_steps_per_action.
-    fn describe<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        describe(py, self.env_mut())
+    fn describe<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        describe(py, &mut self.lock()?.env)
     }
 
     /// Builds the world again with `seed`; returns (observation, info).
     fn reset<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         seed: u64,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
-        let path = self.path.clone();
-        let env = self.env_mut();
+        let mut guard = self.lock()?;
+        let st = &mut *guard;
+        let env = &mut st.env;
         py.detach(|| env.reset(seed))
-            .map_err(|e| task_error(py, &e, &path))?;
-        let env = self.env.get_mut().unwrap_or_else(|p| p.into_inner());
-        let info = info_dict(py, env, &mut self.info_template)?;
-        Ok((self.observation(py), info))
+            .map_err(|e| task_error(py, &e, &self.path))?;
+        let info = info_dict(py, &st.env, &mut st.info_template)?;
+        Ok((observation(py, &st.env), info))
     }
 
     /// One env step: (observation, reward, terminated, truncated, info). `action`: three
     /// numbers (a float32 or float64 array, or a sequence), converted here, not in Python.
     #[allow(clippy::type_complexity)]
     fn step<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
     ) -> PyResult<(
@@ -423,13 +431,15 @@ impl PyEnvCore {
             })?;
             action3(&v)?
         };
-        let env = self.env.get_mut().unwrap_or_else(|p| p.into_inner());
+        let mut guard = self.lock()?;
+        let st = &mut *guard;
+        let env = &mut st.env;
         let o: StepOutcome = py
             .detach(|| env.step(&a))
             .map_err(|e| task_error(py, &e, &self.path))?;
-        let info = info_dict(py, env, &mut self.info_template)?;
+        let info = info_dict(py, &st.env, &mut st.info_template)?;
         Ok((
-            self.observation(py),
+            observation(py, &st.env),
             o.terms.total(),
             o.terminated,
             o.truncated,
@@ -438,30 +448,37 @@ impl PyEnvCore {
     }
 
     /// Sets the env steps of an episode (Gymnasium's `make(…, max_episode_steps=n)`).
-    fn set_max_steps(&mut self, py: Python<'_>, n: u64) -> PyResult<()> {
-        let path = self.path.clone();
-        self.env_mut()
+    fn set_max_steps(&self, py: Python<'_>, n: u64) -> PyResult<()> {
+        self.lock()?
+            .env
             .set_max_steps(n)
-            .map_err(|e| task_error(py, &e, &path))
+            .map_err(|e| task_error(py, &e, &self.path))
     }
 
     /// Closes the episode's recording, if any.
-    fn close(&mut self) -> PyResult<()> {
-        self.env_mut().finish_recording().map_err(|e| runtime(&e))
+    fn close(&self) -> PyResult<()> {
+        self.lock()?.env.finish_recording().map_err(|e| runtime(&e))
     }
 }
 
 impl PyEnvCore {
-    fn env_mut(&mut self) -> &mut TaskEnv {
-        self.env.get_mut().unwrap_or_else(|p| p.into_inner())
+    /// The env, or an error naming the misuse when another thread is stepping it.
+    fn lock(&self) -> PyResult<std::sync::MutexGuard<'_, EnvState>> {
+        match self.state.try_lock() {
+            Ok(g) => Ok(g),
+            Err(std::sync::TryLockError::Poisoned(p)) => Ok(p.into_inner()),
+            Err(std::sync::TryLockError::WouldBlock) => Err(PyRuntimeError::new_err(
+                "this env is being stepped or reset by another thread: an env is used from one \
+                 thread at a time (a vector env steps many worlds in parallel)",
+            )),
+        }
     }
+}
 
-    fn observation<'py>(&mut self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        let env = self.env_mut();
-        let mut v = vec![0.0f32; env.dim()];
-        env.observe(&mut v);
-        PyArray1::from_vec(py, v)
-    }
+fn observation<'py>(py: Python<'py>, env: &TaskEnv) -> Bound<'py, PyArray1<f32>> {
+    let mut v = vec![0.0f32; env.dim()];
+    env.observe(&mut v);
+    PyArray1::from_vec(py, v)
 }
 
 /// A seed for episode `episode` of environment `index` from a base seed (splitmix64).

@@ -112,6 +112,21 @@ def test_withdrawing_the_instrument_is_a_failure():
     assert total < -9.0, total
 
 
+def test_turning_the_instrument_over_through_the_incision_is_a_failure():
+    """What SB3's PPO learned with its defaults: tilt the instrument until the wrist goes below
+    the skin and the tip comes out above it, the shaft still through the trocar (the episode ran
+    to its time limit). Aiming the tip up and sideways does it; the episode now ends there."""
+    for action in ("tip", "hand"):
+        env = HapticWall(action=action)
+        push = np.array([0.0, 1.0, 1.0]) if action == "tip" else np.array([0.0, 1.0, -1.0])
+        total, info, te, _ = play(env, lambda k: push, steps=1000)
+        assert te and info["ending"] == "inside-body" and info["is_success"] is False, (action, info)
+        wrist, fulcrum = info["true_wrist"], info["true_fulcrum"]
+        assert wrist[2] <= fulcrum[2], (action, wrist)  # at or below the skin plane (z up)
+        assert 0.0 < info["insertion_depth"] < 0.4, (action, info["insertion_depth"])
+        assert total < -9.0, (action, total)
+
+
 def test_sliding_above_the_wall_earns_nothing():
     """The v0 hack: a sideways push that never touches the wall (v0 paid +357.7 for it)."""
     env = HapticWall()
@@ -158,14 +173,62 @@ def test_circle_reward_is_the_error_the_estimate_loses():
     assert info["is_success"] == (info["error"] <= 0.002)
 
 
+def _splitmix(base: int) -> int:
+    """Environment 0's first seed in a vector env seeded with `base` (stats::run_seed(base, 0, 0))."""
+    m = 2**64 - 1
+    z = base & m
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & m
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & m
+    return z ^ (z >> 31)
+
+
+def test_circle_success_is_the_same_through_gym_make_built_directly_and_vectorised():
+    """The bug users hit: at the time limit with the error within 2 mm, ``is_success`` was False
+    through ``gym.make`` (Gymnasium's TimeLimit truncated an episode the env, built with 1e8
+    steps, did not consider over) and True built directly. Same seed, same actions, same verdict
+    on every step, whoever truncates the episode."""
+    def circle(k):
+        phase = 2 * np.pi * k / 50  # a circle in 1 s at 50 Hz
+        return np.array([0.5 * np.cos(phase), 0.5 * np.sin(phase), 0.0], dtype=np.float32)
+
+    seed = _splitmix(7)
+    made = gym.make("fulcrum/FulcrumCircle-v1")
+    direct = FulcrumCircle()
+    runs = {}
+    for name, env in (("gym.make", made), ("direct", direct)):
+        env.reset(seed=seed)
+        verdicts = []
+        for k in range(10_000):
+            _, _, te, tr, info = env.step(circle(k))
+            verdicts.append((info["is_success"], info["error"]))
+            if te or tr:
+                break
+        assert tr and not te and k + 1 == 500, (name, k, te, tr)
+        runs[name] = verdicts
+    assert runs["gym.make"] == runs["direct"]
+    last_ok, last_error = runs["direct"][-1]
+    assert last_error <= 0.002 and last_ok is True, (last_ok, last_error)
+    # On every step the verdict is the rule's: no failure ending and the error within 2 mm.
+    assert all(ok == (e <= 0.002) for ok, e in runs["direct"])
+    venv = FulcrumCircleVector(num_envs=1, seed=7)
+    venv.reset(seed=7)
+    for k in range(500):
+        _, _, te, tr, infos = venv.step(circle(k)[None, :])
+        assert (bool(infos["is_success"][0]), float(infos["error"][0])) == runs["direct"][k], k
+    assert tr[0] and not te[0]
+
+
 def test_control_rate():
     fast = HapticWall(control_hz=1000)
     slow = HapticWall(control_hz=25)
     assert (fast.physics_steps_per_action, slow.physics_steps_per_action) == (1, 40)
     assert slow.max_steps == 500 and fast.max_steps == 20000
-    for hz in (0.0, 3.0, 2000.0):
+    for hz in (0.0, 3.0, 2000.0, 0.5):
         with pytest.raises(ValueError, match=f"control_hz = {hz:g}"):
             HapticWall(control_hz=hz)
+    # A divisor of 1 kHz, but 1e12 physics steps per env step: refused, its bound said.
+    with pytest.raises(ValueError, match=r"control_hz = 1e-9 .*in \[1, 1000\] Hz"):
+        HapticWall(control_hz=1e-9)
 
 
 def test_pickle_env_and_scene_round_trip():
@@ -282,17 +345,15 @@ def test_vector_threads_give_the_same_bits_through_staggered_autoresets():
     assert len(set(first_end[first_end >= 0])) >= 3, f"first ends: {first_end}"
 
 
-def test_a_vector_env_used_from_two_threads_says_so():
+def _two_threads_stepping(step) -> list[str]:
     import threading
 
-    v = HapticWallVector(num_envs=2, parallel=False)
-    v.reset(seed=0)
     errors: list[str] = []
 
     def hammer():
         for _ in range(200):
             try:
-                v.step(np.zeros((2, 3)))
+                step()
             except RuntimeError as e:
                 errors.append(str(e))
                 return
@@ -302,7 +363,22 @@ def test_a_vector_env_used_from_two_threads_says_so():
         t.start()
     for t in threads:
         t.join()
+    return errors
+
+
+def test_a_vector_env_used_from_two_threads_says_so():
+    v = HapticWallVector(num_envs=2, parallel=False)
+    v.reset(seed=0)
+    errors = _two_threads_stepping(lambda: v.step(np.zeros((2, 3))))
     assert errors and "another thread" in errors[0], errors
+
+
+def test_an_env_used_from_two_threads_says_so():
+    # (PyO3's own borrow check said only "Already borrowed".)
+    env = HapticWall(max_episode_steps=100_000)
+    env.reset(seed=0)
+    errors = _two_threads_stepping(lambda: env.step(np.zeros(3, dtype=np.float32)))
+    assert errors and all("another thread" in e for e in errors), errors
 
 
 def test_bad_env_arguments_are_named_as_passed():

@@ -206,6 +206,11 @@ fn layout(kind: TaskKind, fulcra: usize, tips: usize, max_offset: f64) -> Vec<(u
     g
 }
 
+/// The most physics steps one env step may take (Gymnasium's frame skip): with a 1 kHz scene,
+/// a control rate of at least 1 Hz. One `step()` stays a bounded piece of work whatever
+/// `control_hz` asks.
+pub const MAX_PHYSICS_STEPS_PER_ACTION: u64 = 1000;
+
 /// One task environment: a world, its episode and the task's settings.
 pub struct TaskEnv {
     scene: Scene,
@@ -230,11 +235,20 @@ impl TaskEnv {
         scene.seed = seed;
         let world = World::new(&scene, path)?;
         let dt = world.dt();
-        if !(cfg.control_hz > 0.0 && cfg.control_hz <= 1.0 / dt * (1.0 + 1e-9)) {
+        // An env step costs `per_action` physics steps: bounded, so that no argument makes one
+        // `step()` a day's work (1e-9 Hz was 1e12 physics steps).
+        let slowest = 1.0 / (dt * MAX_PHYSICS_STEPS_PER_ACTION as f64);
+        if !(cfg.control_hz >= slowest * (1.0 - 1e-9) && cfg.control_hz <= 1.0 / dt * (1.0 + 1e-9))
+        {
             return Err(argument(
                 "control_hz",
                 cfg.control_hz,
-                &format!("in (0, {}] Hz (the scene's physics rate)", 1.0 / dt),
+                &format!(
+                    "in [{}, {}] Hz (the scene's physics rate, and at most \
+                     {MAX_PHYSICS_STEPS_PER_ACTION} physics steps per env step)",
+                    fulcrum_sim::range::number_text(slowest),
+                    fulcrum_sim::range::number_text(1.0 / dt)
+                ),
             ));
         }
         let ratio = 1.0 / (dt * cfg.control_hz);
@@ -648,6 +662,7 @@ impl TaskEnv {
             penetration: wall.map_or(f64::NEG_INFINITY, |w| w.true_penetration),
             haptic_force_world: wall.map_or_else(Vector3::zeros, |w| w.haptic_force_world),
             hand_force_world: hand_force,
+            wrist_above_skin: report.wrist_above_skin,
         };
         // The estimate's error is the circle's score; the haptic task has no use for it.
         let error = match self.episode.score {
@@ -834,11 +849,12 @@ impl TaskEnv {
             terms: ep.terms,
             ending: ep.ending,
             over,
-            is_success: over
-                && match &ep.score {
-                    Score::Haptic(_) => ep.ending.is_some_and(Ending::is_success),
-                    Score::Circle(s) => ep.ending.is_none() && s.succeeded(),
-                },
+            // Judged on the state, not on who ends the episode: Gymnasium's TimeLimit (through
+            // `gym.make`) truncates an episode that this env, built with 1e8 steps, would not.
+            is_success: match &ep.score {
+                Score::Haptic(_) => ep.ending.is_some_and(Ending::is_success),
+                Score::Circle(s) => ep.ending.is_none() && s.succeeded(),
+            },
         }
     }
 }
@@ -882,7 +898,9 @@ pub struct TaskInfo {
     pub ending: Option<Ending>,
     /// The episode is over: ended, or at its length.
     pub over: bool,
-    /// The episode is over and reached the task's goal (HapticWall: the success ending;
-    /// FulcrumCircle: the estimate within `success_error` at the end).
+    /// An episode ending here reached the task's goal (HapticWall: it ended in success;
+    /// FulcrumCircle: it has not ended in failure and the estimate is within `success_error`
+    /// now). The same on every step whatever truncates the episode: this env at its
+    /// `max_steps`, Gymnasium's `TimeLimit`, or the caller.
     pub is_success: bool,
 }

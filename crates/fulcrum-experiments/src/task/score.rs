@@ -16,6 +16,9 @@ pub enum Ending {
     OutOfContact,
     /// The tip left the body (insertion depth ≤ 0), or the shaft left the trocar.
     Withdrawn,
+    /// The wrist entered the body: the instrument tilted 90° or more about the incision, turned
+    /// over through it (the world's rule, [`fulcrum_sim::world::wrist_inside_body`]).
+    InsideBody,
     /// HapticWall: the true tip went deeper than the breakthrough depth into the wall.
     Breakthrough,
     /// HapticWall: the wall force felt at the handle vibrated above the subject's threshold.
@@ -31,6 +34,7 @@ impl Ending {
             Self::Success => "success",
             Self::OutOfContact => "out-of-contact",
             Self::Withdrawn => "withdrawn",
+            Self::InsideBody => "inside-body",
             Self::Breakthrough => "breakthrough",
             Self::Unsafe => "unsafe",
             Self::Diverged => "diverged",
@@ -43,10 +47,11 @@ impl Ending {
     }
 
     /// Every ending, in a fixed order (for tables and tests).
-    pub const ALL: [Ending; 6] = [
+    pub const ALL: [Ending; 7] = [
         Self::Success,
         Self::OutOfContact,
         Self::Withdrawn,
+        Self::InsideBody,
         Self::Breakthrough,
         Self::Unsafe,
         Self::Diverged,
@@ -175,6 +180,9 @@ pub struct TrueStep {
     pub haptic_force_world: Vector3<f64>,
     /// The hand's force on the handle, N.
     pub hand_force_world: Vector3<f64>,
+    /// Height of the true wrist above the skin plane at the incision, m
+    /// ([`fulcrum_sim::world::height_above_skin`]; ≤ 0: inside the body).
+    pub wrist_above_skin: f64,
 }
 
 impl TrueStep {
@@ -191,6 +199,19 @@ impl TrueStep {
 /// its trocar lets go).
 pub fn withdrawn(s: &TrueStep) -> bool {
     !fulcrum_sim::world::through_incision(s.insertion_depth(), s.instrument_length)
+}
+
+/// The failure ending the body itself decides, if any: the instrument out of it
+/// ([`withdrawn`]), or the wrist inside it (the world's rule,
+/// [`fulcrum_sim::world::wrist_inside_body`], by which its runs stop).
+pub fn left_the_body(s: &TrueStep) -> Option<Ending> {
+    if withdrawn(s) {
+        Some(Ending::Withdrawn)
+    } else if fulcrum_sim::world::wrist_inside_body(s.wrist_above_skin) {
+        Some(Ending::InsideBody)
+    } else {
+        None
+    }
 }
 
 /// The HapticWall score of one episode: fed every physics step from the start of the slide.
@@ -304,8 +325,8 @@ impl HapticScore {
         let unsafe_vibration = self.contact_since.is_some_and(|since| {
             s.t - since >= self.criterion.grace && v > self.criterion.threshold
         });
-        let ending = if withdrawn(s) {
-            Some(Ending::Withdrawn)
+        let ending = if let Some(out) = left_the_body(s) {
+            Some(out)
         } else if s.penetration > r.breakthrough {
             Some(Ending::Breakthrough)
         } else if unsafe_vibration {
@@ -392,7 +413,7 @@ impl CircleScore {
                 self.error = Some(e);
             }
         }
-        let ending = withdrawn(s).then_some(Ending::Withdrawn);
+        let ending = left_the_body(s);
         if ending.is_some() {
             terms.ending = r.failure;
         }
@@ -428,6 +449,8 @@ mod tests {
             penetration: WALL - tip.z,
             haptic_force_world: Vector3::zeros(),
             hand_force_world: hand,
+            // The skin is the plane z = 0 (normal +z) through the incision.
+            wrist_above_skin: (tip - dir.into_inner() * L).z,
         }
     }
 
@@ -643,5 +666,39 @@ mod tests {
         let (t, e) = s.step(&out, Some(0.1));
         assert_eq!(e, Some(Ending::Withdrawn));
         assert_eq!(t.ending, -10.0);
+    }
+
+    /// The state the policy SB3's PPO learned with its defaults reached: tilted past 90° about
+    /// the incision, the wrist below the skin and the tip above it, the shaft still through the
+    /// trocar with a positive insertion depth (neither withdrawn nor a breakthrough).
+    fn turned_over() -> TrueStep {
+        let dir = Unit::new_normalize(Vector3::new(0.0, 1.0, 0.3));
+        let mut s = at(
+            0,
+            Point3::origin() + dir.into_inner() * 0.3,
+            Vector3::zeros(),
+        );
+        s.dir_world = dir;
+        s.penetration = WALL - s.tip_world.z;
+        s.wrist_above_skin = (s.tip_world - dir.into_inner() * L).z;
+        s
+    }
+
+    #[test]
+    fn an_instrument_turned_over_through_the_incision_ends_both_tasks_as_a_failure() {
+        let s = turned_over();
+        assert!(s.insertion_depth() > 0.0 && s.insertion_depth() < L);
+        assert!(!withdrawn(&s) && s.wrist_above_skin < 0.0, "{s:?}");
+        let (t, e) = score().step(&s);
+        assert_eq!(e, Some(Ending::InsideBody));
+        assert_eq!(t.ending, HapticRewards::default().failure);
+        let mut c = CircleScore::new(CircleRewards::default(), None);
+        let (t, e) = c.step(&s, Some(0.001));
+        assert_eq!(e, Some(Ending::InsideBody));
+        assert_eq!(t.ending, -10.0);
+        // Just above the skin (tilted a little under 90°) it goes on.
+        let mut upright = s;
+        upright.wrist_above_skin = 1e-4;
+        assert_eq!(score().step(&upright).1, None);
     }
 }

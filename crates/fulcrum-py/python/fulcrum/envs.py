@@ -6,8 +6,9 @@ rate inside, in Rust. Actions are in ``[-1, 1]`` and scaled in Rust; observation
 within finite bounds (values beyond them are clipped). ``info`` on every step holds the truth,
 each reward term (``reward_progress``, ``reward_penetration``, ``reward_vibration``,
 ``reward_force``, ``reward_ending``: their sum is the reward), ``ending`` and ``is_success``
-(False until the task's goal is reached: the key Stable-Baselines3's ``Monitor`` reads at an
-episode's end). Through ``gym.make`` an episode's length is Gymnasium's ``max_episode_steps``
+(whether an episode ending on this step reached the task's goal, judged on the state, so the
+same whoever truncates the episode: the env, Gymnasium's ``TimeLimit`` or the vector env; the
+key Stable-Baselines3's ``Monitor`` reads at an episode's end). Through ``gym.make`` an episode's length is Gymnasium's ``max_episode_steps``
 (1000 env steps for HapticWall, 500 for FulcrumCircle); built directly, ``max_episode_steps``.
 
 ``fulcrum/HapticWall-v1`` (:class:`HapticWall`)
@@ -41,6 +42,8 @@ episode's end). Through ``gym.make`` an episode's length is Gymnasium's ``max_ep
     out-of-contact (term.)    -10: fully inserted, but in contact for less than 75 % of it
     withdrawn (terminates)    -10: the tip left the body (signed insertion depth along the
                               shaft <= 0), or the shaft the trocar
+    inside-body (terminates)  -10: the wrist entered the body (below the skin plane through
+                              the incision): the instrument turned over through it
     breakthrough (terminates) -10: more than 1 cm of true penetration
     unsafe (terminates)       -10: the vibration above 1 N after 0.5 s of contact (the paper's
                               subjects' stop)
@@ -60,9 +63,9 @@ episode's end). Through ``gym.make`` an episode's length is Gymnasium's ``max_ep
     impedance controller. Reward: +1 per mm by which the chosen fulcrum estimate's error shrinks
     (``estimator``, default the first, ``ekf``; counted from the estimate's first value, capped
     at 100 mm, a lost estimate counting as the cap), so the return is the first error less the
-    last. Terminates (-10) if the tip leaves the body or the simulation diverges; truncated at
-    ``max_episode_steps`` (default 500: 10 s at 50 Hz); a success if the error is then at most
-    2 mm (``rewards={"success_error": ...}``).
+    last. Terminates (-10) if the tip leaves the body, the wrist enters it or the simulation
+    diverges; truncated at ``max_episode_steps`` (default 500: 10 s at 50 Hz); a success if the
+    error is then at most 2 mm (``rewards={"success_error": ...}``).
 
 Observation (float32, world frame, SI): the measured wrist ``p~`` (3), the measured direction
 ``i~`` (3), each fulcrum estimate (3 each, in the scene's estimator order, e.g. ``ekf``,
