@@ -33,15 +33,15 @@ fn task_error(py: Python<'_>, e: &TaskError, scene: &Path) -> PyErr {
 #[allow(clippy::too_many_arguments)]
 fn config(
     task: &str,
-    control_hz: f64,
+    control_hz: Option<f64>,
     max_episode_steps: Option<u64>,
-    action: &str,
-    max_speed: f64,
-    max_force: f64,
-    max_offset: f64,
+    action: Option<&str>,
+    max_speed: Option<f64>,
+    max_force: Option<f64>,
+    max_offset: Option<f64>,
     estimator: Option<String>,
-    warm_start: bool,
-    scripted: bool,
+    warm_start: Option<bool>,
+    scripted: Option<bool>,
     rewards: Option<&Bound<'_, PyDict>>,
     record: Option<PathBuf>,
 ) -> PyResult<TaskConfig> {
@@ -56,11 +56,14 @@ fn config(
             ));
         }
     };
-    let action = match action {
-        "tip" => ActionMode::Tip,
-        "hand" => ActionMode::Hand,
-        "force" => ActionMode::Force,
-        other => {
+    // Every default is TaskConfig's (Rust): Python passes what it was given, None for the rest.
+    let mut cfg = TaskConfig::new(kind);
+    cfg.action = match action {
+        None => cfg.action,
+        Some("tip") => ActionMode::Tip,
+        Some("hand") => ActionMode::Hand,
+        Some("force") => ActionMode::Force,
+        Some(other) => {
             return Err(bad_argument(
                 "action",
                 format!("{other:?}"),
@@ -69,16 +72,14 @@ fn config(
             ));
         }
     };
-    let mut cfg = TaskConfig::new(kind);
-    cfg.control_hz = control_hz;
+    cfg.control_hz = control_hz.unwrap_or(cfg.control_hz);
     cfg.max_episode_steps = max_episode_steps;
-    cfg.action = action;
-    cfg.max_speed = max_speed;
-    cfg.max_force = max_force;
-    cfg.max_offset = max_offset;
+    cfg.max_speed = max_speed.unwrap_or(cfg.max_speed);
+    cfg.max_force = max_force.unwrap_or(cfg.max_force);
+    cfg.max_offset = max_offset.unwrap_or(cfg.max_offset);
     cfg.estimator = estimator;
-    cfg.warm_start = warm_start;
-    cfg.scripted = scripted;
+    cfg.warm_start = warm_start.unwrap_or(cfg.warm_start);
+    cfg.scripted = scripted.unwrap_or(cfg.scripted);
     cfg.record = record;
     if let Some(r) = rewards {
         for (k, v) in r.iter() {
@@ -278,6 +279,7 @@ fn describe<'py>(py: Python<'py>, env: &TaskEnv) -> PyResult<Bound<'py, PyDict>>
     d.set_item("labels", env.labels().to_vec())?;
     d.set_item("max_steps", env.max_steps())?;
     d.set_item("physics_steps_per_action", env.physics_steps_per_action())?;
+    d.set_item("control_hz", env.config().control_hz)?;
     Ok(d)
 }
 
@@ -317,24 +319,24 @@ struct EnvState {
 #[pymethods]
 impl PyEnvCore {
     #[new]
-    #[pyo3(signature = (scene, task, seed = None, control_hz = 50.0, max_episode_steps = None,
-        action = "tip", max_speed = 0.1, max_force = 20.0, max_offset = 0.1, estimator = None,
-        warm_start = true, scripted = false, rewards = None, record = None))]
+    #[pyo3(signature = (scene, task, seed = None, control_hz = None, max_episode_steps = None,
+        action = None, max_speed = None, max_force = None, max_offset = None, estimator = None,
+        warm_start = None, scripted = None, rewards = None, record = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         scene: &PyScene,
         task: &str,
         seed: Option<u64>,
-        control_hz: f64,
+        control_hz: Option<f64>,
         max_episode_steps: Option<u64>,
-        action: &str,
-        max_speed: f64,
-        max_force: f64,
-        max_offset: f64,
+        action: Option<&str>,
+        max_speed: Option<f64>,
+        max_force: Option<f64>,
+        max_offset: Option<f64>,
         estimator: Option<String>,
-        warm_start: bool,
-        scripted: bool,
+        warm_start: Option<bool>,
+        scripted: Option<bool>,
         rewards: Option<&Bound<'_, PyDict>>,
         record: Option<PathBuf>,
     ) -> PyResult<Self> {
@@ -568,9 +570,9 @@ struct VectorState {
 #[pymethods]
 impl PyVectorCore {
     #[new]
-    #[pyo3(signature = (scene, task, num_envs, seed = None, parallel = None, control_hz = 50.0,
-        max_episode_steps = None, action = "tip", max_speed = 0.1, max_force = 20.0,
-        max_offset = 0.1, estimator = None, warm_start = true, scripted = false, rewards = None))]
+    #[pyo3(signature = (scene, task, num_envs, seed = None, parallel = None, control_hz = None,
+        max_episode_steps = None, action = None, max_speed = None, max_force = None,
+        max_offset = None, estimator = None, warm_start = None, scripted = None, rewards = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -579,15 +581,15 @@ impl PyVectorCore {
         num_envs: usize,
         seed: Option<u64>,
         parallel: Option<&Bound<'_, PyAny>>,
-        control_hz: f64,
+        control_hz: Option<f64>,
         max_episode_steps: Option<u64>,
-        action: &str,
-        max_speed: f64,
-        max_force: f64,
-        max_offset: f64,
+        action: Option<&str>,
+        max_speed: Option<f64>,
+        max_force: Option<f64>,
+        max_offset: Option<f64>,
         estimator: Option<String>,
-        warm_start: bool,
-        scripted: bool,
+        warm_start: Option<bool>,
+        scripted: Option<bool>,
         rewards: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         if !(1..=4096).contains(&num_envs) {

@@ -22,8 +22,11 @@
 //! reproduce, not a setting to refuse.
 
 use crate::arm::{Arm, ArmPose};
+use crate::fixtures::{FixtureRenderer, Guards};
 use crate::range::number_text;
-use nalgebra::{Matrix3, Vector3};
+use crate::scene::{Scene, SceneError};
+use nalgebra::{Matrix3, Point3, Unit, Vector3};
+use std::path::Path;
 
 /// How close an explicit spring–damper is to its bound: `(k·h² + 2·b·h) / (4·m)`; at 1 or more
 /// it cannot be integrated, above [`MARGINAL`] it is marginal.
@@ -143,6 +146,152 @@ fn short(v: f64) -> String {
         let digits = (2 - v.abs().log10().floor() as i32).clamp(0, 6) as usize;
         format!("{v:.digits$}")
     }
+}
+
+/// Checks every explicit spring–damper of the scene against its stability bound at the scene's
+/// time step ([`crate::stability`]): beyond it, the scene is refused naming the field; close to
+/// it, a warning.
+pub fn check_springs(
+    scene: &Scene,
+    scene_path: &Path,
+    arm: &Arm,
+    pose0: &ArmPose,
+) -> Result<Vec<String>, SceneError> {
+    let dt = scene.dt.get();
+    let substep = dt / scene.physics_substeps.get() as f64;
+    let (tip, wrist) = (tip_mass(arm, pose0), wrist_mass(arm));
+    let mut springs = Vec::new();
+    let fields: Vec<String> = (0..scene.fixtures.len())
+        .map(|k| format!("fixtures[{k}].collider.stiffness"))
+        .collect();
+    for (f, field) in scene.fixtures.iter().zip(&fields) {
+        if let Some(c) = &f.collider {
+            // Applied on every physics substep, at the shaft's deepest point: the tip at worst.
+            springs.push(Spring {
+                field,
+                stiffness: c.stiffness.get(),
+                damping: c.damping.get(),
+                mass: tip,
+                on: "the instrument's tip",
+                step: substep,
+            });
+        }
+    }
+    let on_wrist = |field, stiffness, damping| Spring {
+        field,
+        stiffness,
+        damping,
+        mass: wrist,
+        on: "the wrist point",
+        step: dt,
+    };
+    springs.push(on_wrist(
+        "controller.stiffness",
+        scene.controller.stiffness.get(),
+        scene.controller.damping.get(),
+    ));
+    match &scene.agent {
+        Some(crate::agent::AgentSection::Live(l)) => {
+            springs.push(on_wrist(
+                "agent.stiffness",
+                l.stiffness.get(),
+                l.damping.get(),
+            ));
+            springs.push(on_wrist(
+                "agent.coupling_stiffness",
+                l.coupling_stiffness.get(),
+                l.coupling_damping.get(),
+            ));
+        }
+        Some(crate::agent::AgentSection::Scripted(s)) => springs.push(on_wrist(
+            "agent.subject.stiffness",
+            s.subject.stiffness,
+            s.subject.damping,
+        )),
+        _ => {}
+    }
+    let mut warnings = Vec::new();
+    for s in &springs {
+        match s.check() {
+            Verdict::Stable => {}
+            Verdict::Marginal(w) => warnings.push(format!("{}: {w}", scene_path.display())),
+            Verdict::Unstable(value) => {
+                return Err(SceneError::Invalid {
+                    path: scene_path.to_owned(),
+                    field: s.field.to_string(),
+                    value,
+                    requirement: "within the stability bound of its explicit integration at the scene's time step (lower the stiffness or the damping, or raise physics_substeps or lower dt)",
+                });
+            }
+        }
+    }
+    Ok(warnings)
+}
+
+/// The most triangles a scene's shaft queries may search, over every fixture with a shaft guard
+/// or a collider: a step's cost bounded by what the scene asks (16 closed 100 000-triangle
+/// meshes made `check-scene` take 25 s and a 1 s run more than two minutes).
+pub const MAX_SHAFT_TRIANGLES: usize = 1_000_000;
+
+/// A shaft query costlier than this, s, a step over all fixtures, is said at load (a step
+/// without fixtures costs about 13 µs: docs/speed.md).
+pub const SHAFT_QUERY_WARNING_S: f64 = 20e-6;
+
+/// Bounds the shaft queries a step makes on mesh fixtures (shaft guards and colliders: the
+/// instrument against the mesh on every step): refuses a scene over [`MAX_SHAFT_TRIANGLES`],
+/// and warns with the cost measured at the start pose when a step's queries cost more than
+/// [`SHAFT_QUERY_WARNING_S`] (a measured time in a message only: no number of the run depends
+/// on it).
+pub fn check_shaft_queries(
+    scene_path: &Path,
+    fixtures: &[FixtureRenderer],
+    wrist0: &Point3<f64>,
+    dir0: &Unit<Vector3<f64>>,
+    arm: &Arm,
+    radius: f64,
+) -> Result<Vec<String>, SceneError> {
+    let queried: Vec<(usize, &FixtureRenderer, usize)> = fixtures
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| f.has_collider() || f.guards() == Guards::Shaft)
+        .filter_map(|(k, f)| f.fixture().mesh_triangles().map(|n| (k, f, n)))
+        .collect();
+    let total: usize = queried.iter().map(|q| q.2).sum();
+    if total > MAX_SHAFT_TRIANGLES {
+        let (k, _, _) = queried[queried.len() - 1];
+        return Err(SceneError::Invalid {
+            path: scene_path.to_owned(),
+            field: format!("fixtures[{k}]"),
+            value: format!(
+                "{total} triangles searched by the shaft every step, over {} mesh fixtures with a shaft guard or a collider",
+                queried.len()
+            ),
+            requirement: "at most 1000000 triangles in all (coarser meshes, or guards = \"tip\" without a collider)",
+        });
+    }
+    let tip0 = wrist0 + dir0.into_inner() * arm.instrument_length;
+    let mut per_step = 0.0;
+    let mut costs = Vec::new();
+    for (k, f, n) in &queried {
+        const QUERIES: u32 = 8;
+        let started = std::time::Instant::now();
+        for _ in 0..QUERIES {
+            std::hint::black_box(f.fixture().shaft_contact(wrist0, &tip0, radius));
+        }
+        let each = started.elapsed().as_secs_f64() / f64::from(QUERIES);
+        per_step += each;
+        costs.push(format!("fixtures[{k}] {n} triangles {:.0} µs", each * 1e6));
+    }
+    Ok(if per_step > SHAFT_QUERY_WARNING_S {
+        vec![format!(
+            "{}: the shaft's queries on mesh fixtures cost about {:.0} µs a step, measured at the start pose ({}; a step without fixtures costs about 13 µs): coarser meshes run faster",
+            scene_path.display(),
+            per_step * 1e6,
+            costs.join(", ")
+        )]
+    } else {
+        Vec::new()
+    })
 }
 
 #[cfg(test)]

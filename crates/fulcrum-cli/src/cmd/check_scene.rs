@@ -38,6 +38,9 @@ pub fn check_scene(args: CheckSceneArgs) -> Result<()> {
         builder = builder.hand(Box::new(NotListening));
     }
     let world = builder.build()?;
+    for w in world.warnings() {
+        errln!("warning: {w}");
+    }
     let arm = world.arm();
     outln!(
         "{}: ok ({} from {}, {} movable joints, instrument {} m, estimators: {}, {} expectations){}",

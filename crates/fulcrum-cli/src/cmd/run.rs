@@ -104,6 +104,9 @@ pub fn run(args: RunArgs) -> Result<()> {
         _ => None,
     };
     let prepared = prepare_scene_read(scene, &text, &args.scene, &options, Some(&outputs))?;
+    for w in prepared.world().warnings() {
+        errln!("warning: {w}");
+    }
     if let Some(live) = &live {
         // Said once the socket is bound: the port a device must use (port 0 resolved).
         let address = prepared

@@ -738,6 +738,11 @@ impl TaskEnv {
         Ok(())
     }
 
+    /// The settings the env was made with (every default filled in).
+    pub fn config(&self) -> &TaskConfig {
+        &self.cfg
+    }
+
     /// Physics steps per env step.
     pub fn physics_steps_per_action(&self) -> u64 {
         self.per_action

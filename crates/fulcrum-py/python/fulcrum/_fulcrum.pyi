@@ -199,12 +199,14 @@ class _EnvCore:
     """One task environment (``fulcrum.envs``' engine side)."""
 
     def __init__(
-        self, scene: Scene, task: str, seed: int | None = None, control_hz: float = 50.0,
-        max_episode_steps: int | None = None, action: str = "tip", max_speed: float = 0.1,
-        max_force: float = 20.0, max_offset: float = 0.1, estimator: str | None = None,
-        warm_start: bool = True, scripted: bool = False, rewards: dict[str, float] | None = None,
-        record: str | None = None,
-    ) -> None: ...
+        self, scene: Scene, task: str, seed: int | None = None, control_hz: float | None = None,
+        max_episode_steps: int | None = None, action: str | None = None,
+        max_speed: float | None = None, max_force: float | None = None,
+        max_offset: float | None = None, estimator: str | None = None,
+        warm_start: bool | None = None, scripted: bool | None = None,
+        rewards: dict[str, float] | None = None, record: str | None = None,
+    ) -> None:
+        """None: the task's default, which lives in Rust (``TaskConfig``) alone."""
     def describe(self) -> dict[str, Any]: ...
     def reset(self, seed: int) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
     def step(
@@ -218,10 +220,12 @@ class _VectorCore:
 
     def __init__(
         self, scene: Scene, task: str, num_envs: int, seed: int | None = None,
-        parallel: bool | int | None = None, control_hz: float = 50.0,
-        max_episode_steps: int | None = None, action: str = "tip", max_speed: float = 0.1,
-        max_force: float = 20.0, max_offset: float = 0.1, estimator: str | None = None,
-        warm_start: bool = True, scripted: bool = False, rewards: dict[str, float] | None = None,
+        parallel: bool | int | None = None, control_hz: float | None = None,
+        max_episode_steps: int | None = None, action: str | None = None,
+        max_speed: float | None = None, max_force: float | None = None,
+        max_offset: float | None = None, estimator: str | None = None,
+        warm_start: bool | None = None, scripted: bool | None = None,
+        rewards: dict[str, float] | None = None,
     ) -> None: ...
     threads: int
     def describe(self) -> dict[str, Any]: ...

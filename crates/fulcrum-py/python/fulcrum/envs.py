@@ -220,7 +220,7 @@ class _TaskEnv(gym.Env):
         )
         desc = self._core.describe()
         self.observation_space, self.action_space = _spaces(desc)
-        self.metadata = dict(self.metadata, render_fps=kwargs.get("control_hz", 50.0))
+        self.metadata = dict(self.metadata, render_fps=float(desc["control_hz"]))
         #: Labels of the fulcrum estimates in the observation.
         self.estimator_labels = list(desc["labels"])
         #: Env steps of an episode before truncation.
@@ -305,13 +305,13 @@ class HapticWall(_TaskEnv):
         self,
         scene: Any = None,
         *,
-        control_hz: float = 50.0,
+        control_hz: float | None = None,
         max_episode_steps: int | None = None,
-        action: str = "tip",
-        max_speed: float = 0.1,
-        max_force: float = 20.0,
-        warm_start: bool = True,
-        scripted: bool = False,
+        action: str | None = None,
+        max_speed: float | None = None,
+        max_force: float | None = None,
+        warm_start: bool | None = None,
+        scripted: bool | None = None,
         rewards: dict[str, float] | None = None,
         render_mode: str | None = None,
         record: Any = None,
@@ -352,9 +352,9 @@ class FulcrumCircle(_TaskEnv):
         self,
         scene: Any = None,
         *,
-        control_hz: float = 50.0,
+        control_hz: float | None = None,
         max_episode_steps: int | None = None,
-        max_offset: float = 0.1,
+        max_offset: float | None = None,
         estimator: str | None = None,
         rewards: dict[str, float] | None = None,
         render_mode: str | None = None,
@@ -474,13 +474,13 @@ class HapticWallVector(_TaskVectorEnv):
         seed: int | None = None,
         parallel: bool | int = True,
         *,
-        control_hz: float = 50.0,
+        control_hz: float | None = None,
         max_episode_steps: int | None = None,
-        action: str = "tip",
-        max_speed: float = 0.1,
-        max_force: float = 20.0,
-        warm_start: bool = True,
-        scripted: bool = False,
+        action: str | None = None,
+        max_speed: float | None = None,
+        max_force: float | None = None,
+        warm_start: bool | None = None,
+        scripted: bool | None = None,
         rewards: dict[str, float] | None = None,
         _outer_time_limit: bool = False,
     ) -> None:
@@ -515,9 +515,9 @@ class FulcrumCircleVector(_TaskVectorEnv):
         seed: int | None = None,
         parallel: bool | int = True,
         *,
-        control_hz: float = 50.0,
+        control_hz: float | None = None,
         max_episode_steps: int | None = None,
-        max_offset: float = 0.1,
+        max_offset: float | None = None,
         estimator: str | None = None,
         rewards: dict[str, float] | None = None,
         _outer_time_limit: bool = False,
