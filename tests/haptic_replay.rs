@@ -184,7 +184,7 @@ fn replaying_a_live_runs_hand_reproduces_it_byte_for_byte_and_scores_it_alike() 
     std::fs::write(&path, &text).expect("write");
     let options = RunOptions {
         duration: None,
-        realtime: true,
+        realtime: Some(Default::default()),
     };
     let prepared = prepare_scene_read(
         scene.clone(),

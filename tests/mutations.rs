@@ -118,7 +118,7 @@ fn check(path: &Path, text: &str, leaf: &str) -> Result<bool, String> {
     // Short runs: 50 control steps, or the mutated duration itself.
     let options = RunOptions {
         duration: (leaf != "duration").then_some(0.05),
-        realtime: false,
+        realtime: None,
     };
     match run_scene_value(scene, path, &options, None, |_, _| true) {
         Err(e) => {

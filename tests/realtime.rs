@@ -10,7 +10,7 @@ fn a_realtime_run_takes_at_least_its_simulated_time() {
         &scene,
         &RunOptions {
             duration: Some(0.3),
-            realtime: true,
+            realtime: Some(Default::default()),
         },
         None,
         |_, _| true,
@@ -35,7 +35,7 @@ fn a_realtime_run_takes_at_least_its_simulated_time() {
         &scene,
         &RunOptions {
             duration: Some(0.01),
-            realtime: false,
+            realtime: None,
         },
         None,
         |_, _| true,

@@ -282,7 +282,7 @@ fn a_changed_duration_or_an_interrupt_leaves_the_expectations_unchecked() {
     }]);
     let options = RunOptions {
         duration: Some(0.5),
-        realtime: false,
+        realtime: None,
     };
     let path = scene_path("circle.toml");
     let s = run_scene_value(scene.clone(), &path, &options, None, |_, _| true).expect("runs");

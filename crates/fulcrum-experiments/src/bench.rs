@@ -252,7 +252,7 @@ pub fn run_bench(
                     &o.scene,
                     &RunOptions {
                         duration: Some(o.scene_seconds),
-                        realtime: false,
+                        realtime: None,
                     },
                     outputs,
                     |_, _| true,

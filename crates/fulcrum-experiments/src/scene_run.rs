@@ -30,8 +30,9 @@ pub struct RunOptions {
     /// Simulated time, s (default: the scene's `duration`).
     pub duration: Option<f64>,
     /// Pace the loop to the wall clock (one control period per `dt` of real time), for live
-    /// hands.
-    pub realtime: bool,
+    /// hands, with the scheduling the system granted the loop's thread
+    /// (`fulcrum_sim::pacer::request_realtime`, asked before the run; `None`: not paced).
+    pub realtime: Option<fulcrum_sim::pacer::Scheduling>,
 }
 
 /// Runs the scene at `scene_path` for its duration (or `options.duration`), or until its hand
@@ -100,7 +101,7 @@ pub struct PreparedRun {
     recorder: Option<RrdRecorder>,
     summary_path: Option<PathBuf>,
     duration_changed: bool,
-    realtime: bool,
+    realtime: Option<fulcrum_sim::pacer::Scheduling>,
 }
 
 /// [`run_scene_read`] up to its first step: the scene checked, the world built, the outputs
@@ -182,7 +183,10 @@ impl PreparedRun {
         on_step: impl FnMut(u64, u64) -> bool,
     ) -> Result<RunSummary, ExperimentError> {
         let (scene, name, world) = (&self.scene, &self.name, &mut self.world);
-        let runner = Runner::for_duration(world, scene.duration.get()).realtime(self.realtime);
+        let mut runner = Runner::for_duration(world, scene.duration.get());
+        if let Some(s) = self.realtime {
+            runner = runner.paced(s);
+        }
         let mut summary = SummaryObserver::new(world, runner.steps() / 2);
         let mut expect = ExpectObserver::new(&scene.expect, world, runner.steps() / 2);
         let mut progress = OnStep::new(on_step);

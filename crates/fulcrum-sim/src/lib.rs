@@ -27,6 +27,7 @@ pub mod histogram;
 pub mod input;
 pub mod motion;
 pub mod overrides;
+pub mod pacer;
 pub mod palette;
 pub mod physics;
 pub mod range;

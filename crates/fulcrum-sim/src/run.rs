@@ -124,20 +124,8 @@ pub struct RunOutcome {
     pub realtime: Option<RealtimeStats>,
 }
 
-/// How a run paced to the wall clock ([`Runner::realtime`]) kept its period.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RealtimeStats {
-    /// The loop's period, from one step's start to the next's, s: p50, p99 and the largest.
-    pub period_s: [f64; 3],
-    /// Steps that ended after the next was due: the loop could not keep up there.
-    pub deadline_misses: u64,
-    /// The latest a step ended after the next was due, s (0: never late).
-    pub worst_lateness_s: f64,
-}
-
-/// How long before a step is due the paced loop stops sleeping and spins, s (a sleep wakes up
-/// to about 0.1 ms late on a loaded Linux machine).
-pub const SPIN_BEFORE_DUE_S: f64 = 3e-4;
+use crate::pacer::{Pacer, Scheduling};
+pub use crate::pacer::{RealtimeStats, SPIN_BEFORE_DUE_S};
 
 impl RunOutcome {
     /// Simulated seconds per wall-clock second.
@@ -217,7 +205,8 @@ impl<E, F: FnMut(u64, u64) -> bool> Observer<E> for OnStep<F> {
 #[derive(Debug, Clone, Copy)]
 pub struct Runner<'a> {
     steps: u64,
-    realtime: bool,
+    /// Paced to the wall clock, with what the system granted the loop.
+    paced: Option<Scheduling>,
     interrupt: Option<&'a AtomicBool>,
 }
 
@@ -231,15 +220,23 @@ impl<'a> Runner<'a> {
     pub fn for_steps(steps: u64) -> Self {
         Self {
             steps,
-            realtime: false,
+            paced: None,
             interrupt: None,
         }
     }
 
     /// Paces the loop to the wall clock (one control period per `dt` of real time), for live
-    /// hands.
+    /// hands, on the normal scheduler (see [`Runner::paced`]).
     pub fn realtime(mut self, on: bool) -> Self {
-        self.realtime = on;
+        self.paced = on.then(Scheduling::default);
+        self
+    }
+
+    /// Paces the loop to the wall clock with the scheduling the system granted its thread
+    /// ([`crate::pacer::request_realtime`], asked by the caller before the run): under
+    /// SCHED_FIFO it sleeps to each absolute deadline, else it sleeps then spins.
+    pub fn paced(mut self, scheduling: Scheduling) -> Self {
+        self.paced = Some(scheduling);
         self
     }
 
@@ -272,13 +269,11 @@ impl<'a> Runner<'a> {
         }
         let mut done = 0;
         let mut stop = StopCause::Completed;
-        // The paced loop: its periods (1 µs bins up to 100 ms), misses and worst lateness.
-        let mut periods = crate::histogram::Histogram::new(1e-6, 100_000);
-        let (mut misses, mut worst) = (0u64, 0.0f64);
-        let mut last_start: Option<Instant> = None;
         // The paced loop's clock starts at its first step (the observers' start, opening files,
         // is not a step that was late).
-        let mut epoch: Option<Instant> = None;
+        let mut pacer = self
+            .paced
+            .map(|s| Pacer::new(Duration::from_secs_f64(dt), s));
         if first_error.is_some() {
             stop = StopCause::Failed;
         }
@@ -317,13 +312,8 @@ impl<'a> Runner<'a> {
                 stop = StopCause::Hand(StopReason::EndOfRecording);
                 break;
             }
-            if self.realtime {
-                let now = Instant::now();
-                epoch.get_or_insert(now);
-                if let Some(last) = last_start {
-                    periods.push(now.duration_since(last).as_secs_f64());
-                }
-                last_start = Some(now);
+            if let Some(p) = pacer.as_mut() {
+                p.step_starts();
             }
             let report = world.step();
             if let Some(quantity) = report.divergence() {
@@ -350,32 +340,8 @@ impl<'a> Runner<'a> {
                 stop = StopCause::Failed;
                 break;
             }
-            if self.realtime {
-                // Sleep until shortly before the next step is due, then spin to it.
-                let due = epoch.unwrap_or(started) + Duration::from_secs_f64(done as f64 * dt);
-                let now = Instant::now();
-                if now > due {
-                    let late = now.duration_since(due).as_secs_f64();
-                    if misses == 0 {
-                        use std::io::Write as _;
-                        // Never a panic for a closed stderr.
-                        let _ = writeln!(
-                            std::io::stderr(),
-                            "warning: the loop fell behind real time at step {done} ({:.2} ms late): it keeps going and counts the steps that end late",
-                            late * 1e3
-                        );
-                    }
-                    misses += 1;
-                    worst = worst.max(late);
-                } else {
-                    let spin = Duration::from_secs_f64(SPIN_BEFORE_DUE_S);
-                    if let Some(wait) = due.checked_duration_since(now + spin) {
-                        std::thread::sleep(wait);
-                    }
-                    while Instant::now() < due {
-                        std::hint::spin_loop();
-                    }
-                }
+            if let Some(p) = pacer.as_mut() {
+                p.wait_for(done);
             }
             if !report.inserted && !world.allows_reinsertion() {
                 stop = StopCause::InstrumentOut {
@@ -409,11 +375,7 @@ impl<'a> Runner<'a> {
             wall_clock: started.elapsed().as_secs_f64(),
             stop,
             // A period needs two steps: a paced run that ran fewer has no period to report.
-            realtime: (self.realtime && periods.count() > 0).then(|| RealtimeStats {
-                period_s: periods.summary(),
-                deadline_misses: misses,
-                worst_lateness_s: worst,
-            }),
+            realtime: pacer.as_ref().and_then(Pacer::stats),
         };
         for o in observers.iter_mut() {
             if let Err(e) = o.finish(&outcome, world)

@@ -208,7 +208,12 @@ pub fn check_springs(
             s.subject.stiffness,
             s.subject.damping,
         )),
-        _ => {}
+        Some(crate::agent::AgentSection::Replay(r)) => springs.push(on_wrist(
+            "agent.stiffness",
+            r.stiffness.get(),
+            r.damping.get(),
+        )),
+        None => {}
     }
     let mut warnings = Vec::new();
     for s in &springs {

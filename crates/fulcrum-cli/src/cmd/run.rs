@@ -18,9 +18,20 @@ pub struct RunArgs {
     /// Simulated seconds (default: the scene's duration; a hand may end the run sooner).
     #[arg(long)]
     duration: Option<f64>,
-    /// Pace the loop to the wall clock (1 kHz for dt = 1 ms), e.g. for a live hand.
+    /// Pace the loop to the wall clock (1 kHz for dt = 1 ms), e.g. for a live hand. The loop
+    /// asks for real-time scheduling (SCHED_FIFO, locked memory) and says what it got.
     #[arg(long)]
     realtime: bool,
+    /// The paced loop's SCHED_FIFO priority, 1–99 (ros2_control's default, 50).
+    #[arg(long, requires = "realtime", value_parser = clap::value_parser!(u8).range(1..=99),
+          default_value_t = fulcrum_sim::pacer::DEFAULT_RT_PRIORITY)]
+    rt_priority: u8,
+    /// Pace on the normal scheduler: no SCHED_FIFO, no locked memory (sleep, then spin).
+    #[arg(long, requires = "realtime", conflicts_with = "cpu")]
+    no_rt: bool,
+    /// Pin the paced loop to this core (0-based; one of the cores this process may use).
+    #[arg(long, requires = "realtime")]
+    cpu: Option<usize>,
     /// Do not write the per-step CSV (the summary is still written).
     #[arg(long)]
     no_csv: bool,
@@ -95,14 +106,38 @@ pub fn run(args: RunArgs) -> Result<()> {
     // finished step and stay valid.
     let interrupted = crate::util::interrupt_flag()?;
     let bar = crate::util::progress(0, "{percent}% simulated");
-    let options = RunOptions {
+    if let Some(cpu) = args.cpu {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if cpu >= cores {
+            bail!(
+                "--cpu {cpu} is invalid: this machine has {cores} cores for this process (0 to {})",
+                cores - 1
+            );
+        }
+    }
+    let mut options = RunOptions {
         duration: args.duration,
-        realtime: args.realtime,
+        realtime: None,
     };
     let live = match &scene.agent {
         Some(fulcrum_sim::scene::AgentSection::Live(live)) => Some(live.clone()),
         _ => None,
     };
+    if args.realtime {
+        // Asked once the scene is checked, before the files and the socket are opened (the
+        // memory they take is locked with the rest). A refusal is a warning, never a failure.
+        let request = fulcrum_sim::pacer::RealtimeRequest {
+            priority: (!args.no_rt).then_some(args.rt_priority),
+            cpu: args.cpu,
+            lock_memory: !args.no_rt,
+        };
+        let granted = fulcrum_sim::pacer::request_realtime(&request);
+        for r in &granted.refused {
+            errln!("warning: real time: not granted: {r}: the loop runs without it");
+        }
+        outln!("real time: {}", granted.scheduling.describe());
+        options.realtime = Some(granted.scheduling);
+    }
     let prepared = prepare_scene_read(scene, &text, &args.scene, &options, Some(&outputs))?;
     for w in prepared.world().warnings() {
         errln!("warning: {w}");
@@ -205,7 +240,8 @@ pub fn run(args: RunArgs) -> Result<()> {
     if let Some(r) = &summary.realtime {
         let [p50, p99, max] = r.period_s.map(|s| s * 1e3);
         outln!(
-            "real time: loop period p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms; {} deadline misses (worst {:.3} ms late)",
+            "real time ({}): loop period p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms; {} deadline misses (worst {:.3} ms late)",
+            r.scheduling.describe(),
             r.deadline_misses,
             r.worst_lateness_s * 1e3
         );

@@ -364,7 +364,7 @@ pub fn run_scene_sweep(
     );
     let options = RunOptions {
         duration: plan.spec.duration,
-        realtime: false,
+        realtime: None,
     };
     let seeds = plan.seeds.len();
     let results: Vec<Result<Option<FinishedRun>, ExperimentError>> = todo
