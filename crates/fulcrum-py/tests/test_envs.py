@@ -115,16 +115,28 @@ def test_withdrawing_the_instrument_is_a_failure():
 def test_turning_the_instrument_over_through_the_incision_is_a_failure():
     """What SB3's PPO learned with its defaults: tilt the instrument until the wrist goes below
     the skin and the tip comes out above it, the shaft still through the trocar (the episode ran
-    to its time limit). Aiming the tip up and sideways does it; the episode now ends there."""
-    for action in ("tip", "hand"):
+    to its time limit). Aiming the tip up and sideways does it (``action="tip"``), and so does
+    swinging the handle along an arc about the incision from its measured position
+    (``action="hand"``); the episode now ends there as a failure."""
+    def arc(obs):
+        th = np.arctan2(obs[1], obs[2])  # the measured wrist's angle from the vertical, y-z plane
+        return np.array([0.0, np.cos(th), -np.sin(th)])
+
+    for action, policy in (("tip", lambda obs: np.array([0.0, 1.0, 1.0])), ("hand", arc)):
         env = HapticWall(action=action)
-        push = np.array([0.0, 1.0, 1.0]) if action == "tip" else np.array([0.0, 1.0, -1.0])
-        total, info, te, _ = play(env, lambda k: push, steps=1000)
+        obs, _ = env.reset(seed=3)
+        total, te, info = 0.0, False, {}
+        for _ in range(1000):
+            obs, r, te, tr, info = env.step(policy(obs.astype(np.float64)))
+            total += r
+            if te or tr:
+                break
         assert te and info["ending"] == "inside-body" and info["is_success"] is False, (action, info)
         wrist, fulcrum = info["true_wrist"], info["true_fulcrum"]
-        assert wrist[2] <= fulcrum[2], (action, wrist)  # at or below the skin plane (z up)
+        assert wrist[2] <= fulcrum[2] + 1e-3, (action, wrist)  # at the skin plane (z up), or under
         assert 0.0 < info["insertion_depth"] < 0.4, (action, info["insertion_depth"])
-        assert total < -9.0, (action, total)
+        # The failure's -10 (a few cm slid on the way may have earned a point or two).
+        assert info["reward_ending"] == -10.0 and total < -5.0, (action, total)
 
 
 def test_sliding_above_the_wall_earns_nothing():

@@ -289,3 +289,34 @@ def test_run_person_carries_the_rows_of_any_failure():
     assert k0 >= 1 and t == answered[k0 : k0 + len(t)], (t, answered)
     t0 = answered[k0 - 1]
     assert t[-1] - t0 >= 0.02 and all(s - t0 < 0.02 for s in t[:-1]), (t0, t)
+
+
+@pytest.mark.parametrize("option,value", [("--rt-priority", "0"), ("--rt-priority", "100"),
+                                          ("--rt-priority", "x"), ("--cpu", "-1"), ("--cpu", "100000")])
+def test_a_bad_scheduling_option_is_a_usage_error(option, value):
+    done, elapsed = person(option, value)
+    assert_usage_error(option, value, done, elapsed)
+
+
+def test_the_person_says_the_scheduling_it_got_and_the_truth():
+    """In a process of its own (a SCHED_FIFO granted must not outlive the check): what
+    request_realtime says it got is what the system reports, and a refusal is words, not an
+    error."""
+    code = (
+        "import os, sys, json\n"
+        f"sys.path.insert(0, {str(LIVE_PY.parent)!r})\n"
+        "import live\n"
+        "said, refused = live.request_realtime(10, 0)\n"
+        "fifo = os.sched_getscheduler(0) == os.SCHED_FIFO\n"
+        "print(json.dumps([said, refused, fifo, sorted(os.sched_getaffinity(0))]))\n"
+    )
+    import json
+
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 0, done.stderr
+    said, refused, fifo, cores = json.loads(done.stdout)
+    assert said.startswith("SCHED_FIFO 10") == fifo, (said, refused)
+    assert fifo or any("SCHED_FIFO 10" in r for r in refused), (said, refused)
+    assert ("on core 0" in said) == (cores == [0]), (said, cores)
+    _, refused = live.request_realtime(None, 10**6)
+    assert any("core 1000000" in r for r in refused), refused

@@ -376,3 +376,122 @@ fn a_flat_convex_mesh_and_a_file_that_is_not_a_regular_file_are_refused() {
         .to_string();
     assert!(e.contains("is a folder"), "{e}");
 }
+
+/// A unit icosphere subdivided `k` times (20 · 4^k triangles, counter-clockwise from outside).
+fn icosphere(k: u32) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut v: Vec<[f64; 3]> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|p| {
+        let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+        [p[0] / n, p[1] / n, p[2] / n]
+    })
+    .collect();
+    let mut f: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..k {
+        let mut mid = std::collections::HashMap::new();
+        let mut at = |a: u32, b: u32, v: &mut Vec<[f64; 3]>| -> u32 {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                let (p, q) = (v[a as usize], v[b as usize]);
+                let m = [p[0] + q[0], p[1] + q[1], p[2] + q[2]];
+                let n = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
+                v.push([m[0] / n, m[1] / n, m[2] / n]);
+                (v.len() - 1) as u32
+            })
+        };
+        f = f
+            .iter()
+            .flat_map(|&[a, b, c]| {
+                let (ab, bc, ca) = (at(a, b, &mut v), at(b, c, &mut v), at(c, a, &mut v));
+                [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+            })
+            .collect();
+    }
+    (v, f)
+}
+
+#[test]
+fn shaft_queries_over_more_than_a_million_triangles_are_refused() {
+    // The red team's scene: closed 100 000-triangle meshes as shaft guards, 16 of them
+    // (`check-scene` took 25.6 s, a 1 s run was not done after 120 s). Here 13 spheres of 81 920
+    // triangles (1.06 million in all) guarding the shaft: refused, naming the fixture and the
+    // bound; the same meshes guarding only the tip cost a point query each and are accepted.
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let (v, f) = icosphere(6);
+    assert_eq!(f.len(), 81_920);
+    std::fs::write(
+        dir.path().join("ball.stl"),
+        binary_stl(&v, &f, f.len() as u32),
+    )
+    .expect("written");
+    let base = std::fs::read_to_string(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenes/haptic-wall.toml"),
+    )
+    .expect("reads")
+    .replace(
+        "\"../urdf/",
+        &format!(
+            "\"{}/",
+            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("../../urdf")
+                .display()
+        ),
+    );
+    let scene = |guards: &str| {
+        let mut text = base.clone();
+        for k in 0..13 {
+            text.push_str(&format!(
+                "\n[[fixtures]]\nname = \"ball{k}\"\nshape = {{ kind = \"trimesh\", file = \"ball.stl\", scale = 0.01 }}\nposition = [{}, 0.2, -0.1]\nguards = \"{guards}\"\n",
+                0.03 * k as f64
+            ));
+        }
+        let path = dir.path().join(format!("{guards}.toml"));
+        std::fs::write(&path, text).expect("written");
+        path
+    };
+    let e = fulcrum_sim::world::World::from_file(&scene("shaft"))
+        .err()
+        .map(|e| fulcrum_sim::error_chain(&e))
+        .expect("refused");
+    assert!(
+        e.contains("fixtures[12]")
+            && e.contains("1064960 triangles")
+            && e.contains("at most 1000000"),
+        "{e}"
+    );
+    fulcrum_sim::world::World::from_file(&scene("tip")).expect("tip guards are accepted");
+}

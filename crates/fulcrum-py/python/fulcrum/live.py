@@ -374,6 +374,31 @@ def _close_the_loop(client, address, seconds, period, wait_first, person, goal, 
     client.release()
 
 
+def request_realtime(priority: int | None = 50, cpu: int | None = None) -> tuple[str, list[str]]:
+    """Asks the system for what a device loop needs, for this process: SCHED_FIFO at ``priority``
+    (1-99; None: the normal scheduler) and, with ``cpu``, to run on that core only (the world's
+    ``fulcrum run --realtime`` asks the same). Returns what was granted, in words, and what was
+    refused and why: a refusal is never an error (no CAP_SYS_NICE, an rtprio limit of 0)."""
+    granted, refused = [], []
+    if cpu is not None:
+        try:
+            os.sched_setaffinity(0, {cpu})
+            granted.append(f"on core {cpu}")
+        except (OSError, ValueError, AttributeError) as e:
+            refused.append(f"core {cpu}: {e}")
+    if priority is not None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            granted.insert(0, f"SCHED_FIFO {priority}")
+        except (OSError, AttributeError) as e:
+            refused.append(
+                f"SCHED_FIFO {priority}: {e} (needs CAP_SYS_NICE or an rtprio limit, ulimit -r, of at least {priority})"
+            )
+    if not granted or not granted[0].startswith("SCHED_FIFO"):
+        granted.insert(0, "the normal scheduler")
+    return ", ".join(granted), refused
+
+
 #: The person's options, checked before a trial (out of range: a usage error). The hand is
 #: integrated at 1/rate_hz s: semi-implicitly, 0.5 kg, 300 N/m and 25 N·s/m diverge beyond
 #: 33 ms, and the world's silence (WORLD_SILENT_S) must span many periods.
@@ -407,11 +432,27 @@ def main(argv=None) -> int:
     )
     person.add_argument("--text", action="store_true", help="the text protocol (default: binary)")
     person.add_argument(
+        "--rt-priority",
+        type=_whole_in(1, 99),
+        default=50,
+        help="SCHED_FIFO priority asked for the person's loop, 1-99 (as the world's --realtime)",
+    )
+    person.add_argument("--no-rt", action="store_true", help="ask for no real-time scheduling")
+    person.add_argument(
+        "--cpu",
+        type=_whole_in(0, max(os.cpu_count() or 1, 1) - 1),
+        help="run the person on this core only",
+    )
+    person.add_argument(
         "--out",
         type=_out_file,
         help="CSV of what the person felt: seq, t, force, handle (written too if the trial fails)",
     )
     args = p.parse_args(argv)
+    scheduling, refused = request_realtime(None if args.no_rt else args.rt_priority, args.cpu)
+    for r in refused:
+        print(f"warning: real time: not granted: {r}: the person runs without it", file=sys.stderr)
+    print(f"real time: {scheduling}")
     failure, code = None, 1
     try:
         rows = run_person(args.address, args.seconds, args.rate_hz, binary=not args.text)
@@ -467,6 +508,21 @@ def _number_in(lo: float, hi: float, unit: str, low_included: bool = False):
         return value
 
     return number
+
+
+def _whole_in(lo: int, hi: int):
+    """An option's type: a whole number in [lo, hi]."""
+
+    def whole(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: a whole number in [{lo}, {hi}] expected") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{text!r}: a whole number in [{lo}, {hi}] expected")
+        return value
+
+    return whole
 
 
 def _address(text: str) -> tuple[str, int]:
