@@ -1,7 +1,7 @@
 //! The live protocol's wire format, pure: a command datagram parsed (text or binary) and a state
 //! message written. No socket and no clock: the fuzzer (`fuzz/fuzz_targets/datagram.rs`) and the
 //! tests drive it with bytes. The format is written down in [`super`] (the module's docs), and
-//! [`STATE_FIELDS`] names the state's fields in order, the table the Python client is held to.
+//! [`STATE_FIELDS`] names the state's fields in order.
 
 use crate::agent::{HandFeedback, HandPhase, StopReason};
 use nalgebra::{Point3, Vector3};
@@ -27,8 +27,9 @@ const KIND_RELEASE: u8 = 4;
 /// The kind byte of a state frame.
 pub const KIND_STATE: u8 = 128;
 
-/// The fields of a state message after `seq`, in order (text and binary alike), with their
-/// widths: the table the Python client (`fulcrum.live.parse_state`) is held to by a test.
+/// The fields of a state message after `seq` (and, in text, the word `state`), in order, text
+/// and binary alike, with their widths in numbers: the layout written once (a test holds both
+/// forms to it).
 pub const STATE_FIELDS: [(&str, usize); 10] = [
     ("t", 1),
     ("handle", 3),
@@ -266,4 +267,36 @@ fn write_number(s: &mut String, v: f64) {
     } else {
         write!(s, "{v:e}")
     };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_forms_of_the_state_follow_the_one_layout() {
+        let numbers: usize = STATE_FIELDS.iter().map(|(_, n)| n).sum();
+        let m = StateMessage {
+            seq: 7,
+            feedback: HandFeedback {
+                t: 1.5,
+                handle_world: Point3::new(0.0, 0.0, 0.3),
+                handle_velocity_world: Vector3::zeros(),
+                haptic_force_world: Vector3::zeros(),
+                tip_estimate_world: None,
+                tip_true_world: Point3::new(0.0, 0.0, -0.1),
+                fulcrum_estimate_world: None,
+                wall_penetration_true: None,
+                phase: HandPhase::External,
+                stop: None,
+            },
+            force_world: Vector3::zeros(),
+        };
+        // Text: seq, `state`, then every field's numbers (phase and stop one word each).
+        assert_eq!(m.text().split_whitespace().count(), 2 + numbers);
+        // Binary: version, kind and seq, then 8 bytes a number but one byte each for phase and
+        // stop.
+        assert_eq!(STATE_BYTES, 2 + 8 + 8 * (numbers - 2) + 2);
+        assert_eq!(m.binary().len(), STATE_BYTES);
+    }
 }
