@@ -52,7 +52,7 @@ pub fn read_text(path: &Path, cap: u64) -> Result<String, String> {
 
 fn within(bytes: Vec<u8>, cap: u64) -> Result<Vec<u8>, String> {
     if bytes.len() as u64 > cap {
-        let size = if cap >= 1 << 20 && cap % (1 << 20) == 0 {
+        let size = if cap >= 1 << 20 && cap.is_multiple_of(1 << 20) {
             format!("{} MiB", cap >> 20)
         } else {
             format!("{cap} bytes")

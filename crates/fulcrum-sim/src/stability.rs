@@ -37,6 +37,10 @@ pub fn explicit_ratio(k: f64, b: f64, mass: f64, h: f64) -> f64 {
 /// Above this share of the bound a spring is marginal: it runs, and the world warns.
 pub const MARGINAL: f64 = 0.5;
 
+/// A delayed spring (the scripted subject's, `agent.subject.reaction_delay`) is refused at this
+/// many times its passivity bound k·τ < b (see [`check_springs`]).
+pub const DELAY_REFUSED: f64 = 4.0;
+
 /// The least mass the instrument presents at its tip, kg: its least moment of inertia about the
 /// wrist point across its axis (its own and its centre of mass's offset), over its length
 /// squared. The passive wrist lets the instrument rotate about the wrist point, so no lateral
@@ -86,8 +90,12 @@ pub fn wrist_mass(arm: &Arm) -> f64 {
 /// An explicit spring–damper of the scene, to be checked.
 #[derive(Debug, Clone, Copy)]
 pub struct Spring<'a> {
-    /// The scene's field of the stiffness (the damping's is named in the message).
+    /// The scene's field of the stiffness.
     pub field: &'a str,
+    /// The scene's field of the damping (named when the damping alone breaks the bound).
+    pub damping_field: &'a str,
+    /// What lets it run, in words (a smaller step, or more substeps where it acts each one).
+    pub remedy: &'static str,
     /// N/m.
     pub stiffness: f64,
     /// N·s/m.
@@ -115,6 +123,8 @@ impl Spring<'_> {
     /// Checks the spring against its bound.
     pub fn check(&self) -> Verdict {
         let ratio = explicit_ratio(self.stiffness, self.damping, self.mass, self.step);
+        // The damping's share alone: `2·b·h < 4·m` whatever the stiffness.
+        let damping_alone = explicit_ratio(0.0, self.damping, self.mass, self.step);
         let bound = (4.0 * self.mass - 2.0 * self.damping * self.step).max(0.0) / self.step.powi(2);
         let said = format!(
             "{} N/m with {} N·s/m, on {} (at least {} kg) held over {} s: {}% of the explicit integration's bound k·h² + 2·b·h < 4·m (the stiffness at most {} N/m)",
@@ -126,8 +136,19 @@ impl Spring<'_> {
             short(100.0 * ratio),
             short(bound),
         );
-        if !(ratio < 1.0) {
-            Verdict::Unstable(said)
+        if !(damping_alone < 1.0) {
+            Verdict::Unstable(format!(
+                "{}: {} N·s/m on {} (at least {} kg) held over {} s: the damping alone breaks the explicit integration's bound 2·b·h < 4·m (at most {} N·s/m); {}",
+                self.damping_field,
+                number_text(self.damping),
+                self.on,
+                short(self.mass),
+                number_text(self.step),
+                short(2.0 * self.mass / self.step),
+                self.remedy
+            ))
+        } else if !(ratio < 1.0) {
+            Verdict::Unstable(format!("{}: {said}; {}", self.field, self.remedy))
         } else if ratio > MARGINAL {
             Verdict::Marginal(format!("{}: marginal: {said}", self.field))
         } else {
@@ -161,14 +182,21 @@ pub fn check_springs(
     let substep = dt / scene.physics_substeps.get() as f64;
     let (tip, wrist) = (tip_mass(arm, pose0), wrist_mass(arm));
     let mut springs = Vec::new();
-    let fields: Vec<String> = (0..scene.fixtures.len())
-        .map(|k| format!("fixtures[{k}].collider.stiffness"))
+    let fields: Vec<[String; 2]> = (0..scene.fixtures.len())
+        .map(|k| {
+            [
+                format!("fixtures[{k}].collider.stiffness"),
+                format!("fixtures[{k}].collider.damping"),
+            ]
+        })
         .collect();
-    for (f, field) in scene.fixtures.iter().zip(&fields) {
+    for (f, [field, damping_field]) in scene.fixtures.iter().zip(&fields) {
         if let Some(c) = &f.collider {
             // Applied on every physics substep, at the shaft's deepest point: the tip at worst.
             springs.push(Spring {
                 field,
+                damping_field,
+                remedy: "lower it, or raise physics_substeps or lower dt",
                 stiffness: c.stiffness.get(),
                 damping: c.damping.get(),
                 mass: tip,
@@ -177,8 +205,11 @@ pub fn check_springs(
             });
         }
     }
-    let on_wrist = |field, stiffness, damping| Spring {
+    // Computed once per control step and held over its substeps: only a smaller dt helps.
+    let on_wrist = |field, damping_field, stiffness, damping| Spring {
         field,
+        damping_field,
+        remedy: "lower it, or lower dt (it acts once per step: physics_substeps do not help)",
         stiffness,
         damping,
         mass: wrist,
@@ -187,29 +218,38 @@ pub fn check_springs(
     };
     springs.push(on_wrist(
         "controller.stiffness",
+        "controller.damping",
         scene.controller.stiffness.get(),
         scene.controller.damping.get(),
     ));
+    let mut delayed = None;
     match &scene.agent {
         Some(crate::agent::AgentSection::Live(l)) => {
             springs.push(on_wrist(
                 "agent.stiffness",
+                "agent.damping",
                 l.stiffness.get(),
                 l.damping.get(),
             ));
             springs.push(on_wrist(
                 "agent.coupling_stiffness",
+                "agent.coupling_damping",
                 l.coupling_stiffness.get(),
                 l.coupling_damping.get(),
             ));
         }
-        Some(crate::agent::AgentSection::Scripted(s)) => springs.push(on_wrist(
-            "agent.subject.stiffness",
-            s.subject.stiffness,
-            s.subject.damping,
-        )),
+        Some(crate::agent::AgentSection::Scripted(s)) => {
+            springs.push(on_wrist(
+                "agent.subject.stiffness",
+                "agent.subject.damping",
+                s.subject.stiffness,
+                s.subject.damping,
+            ));
+            delayed = Some(s.subject);
+        }
         Some(crate::agent::AgentSection::Replay(r)) => springs.push(on_wrist(
             "agent.stiffness",
+            "agent.damping",
             r.stiffness.get(),
             r.damping.get(),
         )),
@@ -220,14 +260,49 @@ pub fn check_springs(
         match s.check() {
             Verdict::Stable => {}
             Verdict::Marginal(w) => warnings.push(format!("{}: {w}", scene_path.display())),
-            Verdict::Unstable(value) => {
+            Verdict::Unstable(said) => {
+                // `said` starts with the field that breaks the bound (the damping's, when the
+                // damping alone does).
+                let (field, value) = said.split_once(": ").unwrap_or((s.field, &said));
                 return Err(SceneError::Invalid {
                     path: scene_path.to_owned(),
-                    field: s.field.to_string(),
-                    value,
-                    requirement: "within the stability bound of its explicit integration at the scene's time step (lower the stiffness or the damping, or raise physics_substeps or lower dt)",
+                    field: field.to_string(),
+                    value: value.to_string(),
+                    requirement: "within the stability bound of its explicit integration at the scene's time step",
                 });
             }
+        }
+    }
+    if let Some(subject) = delayed {
+        // The subject pulls towards where it saw the handle `reaction_delay` ago: a delayed
+        // spring, passive only while the damping on the wrist drains what the delay leaks,
+        // k·τ < b (the subject's and the controller's damping).
+        let leak = subject.stiffness * subject.reaction_delay;
+        let drain = subject.damping + scene.controller.damping.get();
+        let said = format!(
+            "{} N/m with a reaction delay of {} s leaks as a damping of k·τ = {} N·s/m against {} N·s/m of damping on the wrist (agent.subject.damping + controller.damping)",
+            number_text(subject.stiffness),
+            number_text(subject.reaction_delay),
+            short(leak),
+            short(drain)
+        );
+        // k·τ < b is sufficient, not necessary: past it the subject may still settle (the
+        // haptic experiment's spread of subjects reaches 0.8 of it), so it is refused only well
+        // beyond it, at DELAY_REFUSED times (measured: 1e4 N/m with 30 ms, twelve times, grew to
+        // a 272 N hand force within seconds), and said from MARGINAL of it.
+        if !(leak < DELAY_REFUSED * drain) {
+            return Err(SceneError::Invalid {
+                path: scene_path.to_owned(),
+                field: "agent.subject.stiffness".into(),
+                value: said,
+                requirement: "k·τ below four times the wrist's damping: a delayed spring far beyond k·τ < b pumps energy into the arm (lower the stiffness or the delay, or raise the damping)",
+            });
+        }
+        if leak > MARGINAL * drain {
+            warnings.push(format!(
+                "{}: agent.subject.stiffness: marginal: {said}",
+                scene_path.display()
+            ));
         }
     }
     Ok(warnings)
@@ -329,6 +404,8 @@ mod tests {
     fn a_stiff_spring_is_refused_a_close_one_warned_a_soft_one_passes() {
         let spring = |k| Spring {
             field: "fixtures[0].collider.stiffness",
+            damping_field: "fixtures[0].collider.damping",
+            remedy: "lower it",
             stiffness: k,
             damping: 0.0,
             mass: 0.02,
@@ -338,7 +415,23 @@ mod tests {
         assert_eq!(spring(500.0).check(), Verdict::Stable);
         assert!(matches!(spring(6e4).check(), Verdict::Marginal(m) if m.contains("marginal")));
         match spring(1e6).check() {
-            Verdict::Unstable(m) => assert!(m.contains("at most 80000 N/m"), "{m}"),
+            Verdict::Unstable(m) => assert!(
+                m.starts_with("fixtures[0].collider.stiffness: ")
+                    && m.contains("at most 80000 N/m"),
+                "{m}"
+            ),
+            other => panic!("{other:?}"),
+        }
+        // A damping that breaks the bound alone is named as the damping, whatever the stiffness.
+        let damped = Spring {
+            damping: 50.0,
+            ..spring(0.0)
+        };
+        match damped.check() {
+            Verdict::Unstable(m) => assert!(
+                m.starts_with("fixtures[0].collider.damping: ") && m.contains("at most 40.0 N·s/m"),
+                "{m}"
+            ),
             other => panic!("{other:?}"),
         }
     }

@@ -139,6 +139,11 @@ pub struct StepReport {
 /// has blown up even if every number is still finite.
 pub const DIVERGED_DISTANCE: f64 = 100.0;
 
+/// How far the start pose the arm reaches may be from the one asked: the wrist point, m, and the
+/// instrument's direction, rad (f32 physics reaches it to micrometres).
+const START_TOLERANCE_M: f64 = 1e-3;
+const START_TOLERANCE_RAD: f64 = 0.01;
+
 /// Faster than this (m/s, the wrist or the tip over one step), the arm moves as no arm can: the
 /// physics has blown up (a penalty contact too stiff for the time step shot the instrument
 /// through at 229 m/s, finite all the way). A surgeon's hand moves an instrument at centimetres
@@ -475,7 +480,7 @@ impl World {
             return Err(SceneError::Invalid {
                 path: scene_path.to_owned(),
                 field: "start.wrist_world / controller.target.center / incision.skin_normal".into(),
-                value: format!("a start wrist {} m above the skin", crate::range::number_text(above)),
+                value: format!("a start wrist {:.3} mm above the skin", above * 1e3),
                 requirement: "a start wrist outside the body: above the skin plane through the incision",
             }
             .into());
@@ -571,6 +576,24 @@ impl World {
         physics.read_joint_positions(&mut q_true);
         let mut pose_true = ArmPose::default();
         arm.pose(&q_true, &mut pose_true);
+        // The inverse kinematics found a pose; it must be the one asked: the wrist there, the
+        // instrument along the line to the incision (a pose with the instrument turned away from
+        // it ended its run at the first step, "pushed in 512 mm").
+        let off = (pose_true.wrist_world() - wrist0).norm();
+        let turned = pose_true.dir_world().dot(&dir0).clamp(-1.0, 1.0).acos();
+        if off > START_TOLERANCE_M || turned > START_TOLERANCE_RAD {
+            return Err(SceneError::Invalid {
+                path: scene_path.to_owned(),
+                field: "start.wrist_world / controller.target.center / robot.base_position".into(),
+                value: format!(
+                    "a start the arm reaches {:.1} mm from the wrist asked, its instrument {:.1}° from the line to the incision",
+                    off * 1e3,
+                    turned.to_degrees()
+                ),
+                requirement: "a start the arm reaches with the instrument pointing at the incision",
+            }
+            .into());
+        }
         // Before the first sample the controller sees the start pose.
         let mut pose_meas = ArmPose::default();
         arm.pose(&q0, &mut pose_meas);

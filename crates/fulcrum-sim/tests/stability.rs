@@ -138,3 +138,60 @@ fn a_run_that_blows_up_with_finite_numbers_stops_as_diverged() {
         other => panic!("{other:?}"),
     }
 }
+
+#[test]
+fn a_subject_whose_delayed_pull_pumps_energy_is_refused_and_one_close_to_it_warned() {
+    // The red team's subject: 1e4 N/m with the 30 ms reaction delay (k·τ = 300 N·s/m against
+    // 25 of damping on the wrist) grew to a 272 N hand force and ended as "left the body",
+    // exit 0. The paper's subject (400 N/m: 12 against 25) runs without a word.
+    let dir = tempfile::tempdir().expect("tmp");
+    let subject = |k: &'static str| {
+        move |t: String| {
+            t.replace(
+                "subject = { stiffness = 400.0,",
+                &format!("subject = {{ stiffness = {k},"),
+            )
+        }
+    };
+    let p = scene_with(dir.path(), "haptic-wall", subject("1e4"));
+    let e = fulcrum_sim::error_chain(&World::from_file(&p).err().expect("refused"));
+    assert!(
+        e.contains("agent.subject.stiffness") && e.contains("reaction delay"),
+        "{e}"
+    );
+    let p = scene_with(dir.path(), "haptic-wall", subject("600.0"));
+    let world = World::from_file(&p).expect("builds");
+    assert!(
+        world
+            .warnings()
+            .iter()
+            .any(|w| w.contains("agent.subject.stiffness: marginal")),
+        "{:?}",
+        world.warnings()
+    );
+    let p = scene_with(dir.path(), "haptic-wall", |t| t);
+    assert!(World::from_file(&p).expect("builds").warnings().is_empty());
+}
+
+#[test]
+fn a_start_the_arm_reaches_only_with_the_instrument_turned_away_is_refused() {
+    // The red team's start: the wrist 5 cm above the skin, 10 cm behind the incision. The
+    // inverse kinematics found a pose, its instrument pointing away from the incision; the run
+    // ended at its first step, "pushed in 511.8 mm", exit 0.
+    let dir = tempfile::tempdir().expect("tmp");
+    let p = scene_with(dir.path(), "circle", |t| {
+        t.replace(
+            "target = { center = [0.0, 0.0, 0.25], radius = 0.075, period = 2.0 }",
+            "",
+        )
+        .replace(
+            "[sensors]",
+            "[start]\nwrist_world = [-0.1, 0.0, 0.05]\n\n[sensors]",
+        )
+    });
+    let e = fulcrum_sim::error_chain(&World::from_file(&p).err().expect("refused"));
+    assert!(
+        e.contains("start.wrist_world") && e.contains("pointing at the incision"),
+        "{e}"
+    );
+}

@@ -27,10 +27,10 @@ pub struct RunArgs {
           default_value_t = fulcrum_sim::pacer::DEFAULT_RT_PRIORITY)]
     rt_priority: u8,
     /// Pace on the normal scheduler: no SCHED_FIFO, no locked memory (sleep, then spin).
-    #[arg(long, requires = "realtime", conflicts_with = "cpu")]
+    #[arg(long, requires = "realtime", conflicts_with_all = ["cpu", "rt_priority"])]
     no_rt: bool,
     /// Pin the paced loop to this core (0-based; one of the cores this process may use).
-    #[arg(long, requires = "realtime")]
+    #[arg(long, requires = "realtime", value_parser = a_core)]
     cpu: Option<usize>,
     /// Do not write the per-step CSV (the summary is still written).
     #[arg(long)]
@@ -50,6 +50,18 @@ pub struct RunArgs {
     /// Rate of the recorded 3D scene, Hz.
     #[arg(long, default_value_t = 50.0)]
     rrd_3d_hz: f64,
+}
+
+/// `--cpu`: one of the cores this process may use (a usage error otherwise, before anything runs).
+fn a_core(text: &str) -> std::result::Result<usize, String> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    match text.parse::<usize>() {
+        Ok(c) if c < cores => Ok(c),
+        _ => Err(format!(
+            "{text:?} is not a core of this machine: it has {cores} for this process (0 to {})",
+            cores - 1
+        )),
+    }
 }
 
 pub fn run(args: RunArgs) -> Result<()> {
@@ -106,15 +118,6 @@ pub fn run(args: RunArgs) -> Result<()> {
     // finished step and stay valid.
     let interrupted = crate::util::interrupt_flag()?;
     let bar = crate::util::progress(0, "{percent}% simulated");
-    if let Some(cpu) = args.cpu {
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        if cpu >= cores {
-            bail!(
-                "--cpu {cpu} is invalid: this machine has {cores} cores for this process (0 to {})",
-                cores - 1
-            );
-        }
-    }
     let mut options = RunOptions {
         duration: args.duration,
         realtime: None,

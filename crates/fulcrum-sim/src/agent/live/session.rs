@@ -30,6 +30,9 @@ pub struct Session {
     peer: Option<(SocketAddr, Wire)>,
     /// The peer's datagrams dropped as out of order since its last accepted one.
     out_of_order_run: u32,
+    /// The peer's datagrams dropped for any reason since its last accepted one: they came, so
+    /// the seqs they may have carried are not lost in transit.
+    dropped_since: u64,
 }
 
 impl Session {
@@ -43,6 +46,7 @@ impl Session {
             command: Command::Idle,
             peer: None,
             out_of_order_run: 0,
+            dropped_since: 0,
         }
     }
 
@@ -76,15 +80,18 @@ impl Session {
             stats.handovers += 1;
             self.last_seq = None;
             self.out_of_order_run = 0;
+            self.dropped_since = 0;
         }
         let (seq, command) = match parsed {
             Parsed::Ok(seq, c) => (seq, c),
             Parsed::Malformed => {
                 stats.malformed += 1;
+                self.dropped_since += 1;
                 return false;
             }
             Parsed::NonFinite => {
                 stats.non_finite += 1;
+                self.dropped_since += 1;
                 return false;
             }
         };
@@ -97,13 +104,15 @@ impl Session {
             if let Some(last) = self.last_seq
                 && seq > last
             {
-                stats.lost += seq - last - 1;
+                // The seqs skipped, less the datagrams that came and were dropped.
+                stats.lost += (seq - last - 1).saturating_sub(self.dropped_since);
             }
         } else if self.out_of_order_run + 1 >= RESYNC_AFTER {
             stats.resyncs += 1;
         } else {
             stats.out_of_order += 1;
             self.out_of_order_run += 1;
+            self.dropped_since += 1;
             return false;
         }
         self.last_seq = Some(seq);
@@ -111,6 +120,7 @@ impl Session {
         self.peer = Some((from, wire));
         self.last_accepted = Some(arrived);
         self.out_of_order_run = 0;
+        self.dropped_since = 0;
         stats.accepted += 1;
         true
     }
@@ -187,9 +197,13 @@ mod tests {
             assert!(!s.offer(&mut stats, at(9), t0, &force(k * 2 - 1)));
         }
         assert_eq!((stats.out_of_order, stats.resyncs), (100, 0));
-        // Each accepted datagram after the first skipped one seq (the late one, never accepted):
-        // counted lost.
-        assert_eq!(stats.lost, 99);
+        // Each accepted datagram after the first skipped one seq, but the late one came (and was
+        // dropped): nothing was lost in transit.
+        assert_eq!(stats.lost, 0);
+        // A real gap is: 205 after 202 with nothing between (the late 199 covered 201's).
+        assert!(s.offer(&mut stats, at(9), t0, &force(202)));
+        assert!(s.offer(&mut stats, at(9), t0, &force(205)));
+        assert_eq!(stats.lost, 2);
     }
 
     #[test]
