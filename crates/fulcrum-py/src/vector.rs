@@ -370,7 +370,7 @@ impl PyEnvCore {
 
     /// dim, bounds, mask (start, end), labels, max_steps, physics_steps_per_action.
     fn describe<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        describe(py, &mut self.lock()?.env)
+        describe(py, &self.lock()?.env)
     }
 
     /// Builds the world again with `seed`; returns (observation, info).

@@ -81,7 +81,7 @@ impl Scheduling {
 }
 
 /// Asks the system for `req` for the calling thread (and, for the memory, the process). Each
-/// part the system refuses is said in [`Scheduling::refused`]; the rest is kept.
+/// part the system refuses is said in [`Granted::refused`]; the rest is kept.
 pub fn request_realtime(req: &RealtimeRequest) -> Granted {
     let mut got = Granted::default();
     #[cfg(target_os = "linux")]

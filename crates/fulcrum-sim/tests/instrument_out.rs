@@ -293,6 +293,6 @@ fn a_tilted_patient_has_its_own_skin_and_a_start_inside_the_body_is_refused() {
     // A zero normal is no skin.
     let dir2 = tempfile::tempdir().expect("tmp");
     let p = scene(dir2.path(), "circle", |s| s.incision.skin_normal = [0.0; 3]);
-    let e = Scene::load(&p).err().expect("refused").to_string();
+    let e = Scene::load(&p).expect_err("refused").to_string();
     assert!(e.contains("incision.skin_normal"), "{e}");
 }

@@ -1,8 +1,8 @@
 //! A live hand: commands streamed over UDP (127.0.0.1 by default) by a haptic device, a
 //! teleoperation bridge or a script, and the world's state streamed back to it on the same socket.
 //!
-//! The folder's parts: [`protocol`] (the wire format, pure), [`session`] (the sequence and peer
-//! rules, pure), [`transport`] (the UDP socket behind [`Link`]), and here the hand: the
+//! The folder's parts: `protocol.rs` (the wire format, pure), `session.rs` (the sequence and peer
+//! rules, pure: [`Session`]), `transport.rs` (the UDP socket behind [`Link`]), and here the hand: the
 //! coupling, the staleness and the answers.
 //!
 //! # Commands
