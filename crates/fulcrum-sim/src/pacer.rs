@@ -4,12 +4,15 @@
 //! and sleeps to each step's deadline on the monotonic clock with an absolute deadline
 //! (`clock_nanosleep(TIMER_ABSTIME)`), so a late wake-up is never carried into the next period.
 //!
-//! Under SCHED_FIFO the kernel wakes the loop within tens of microseconds and the loop never
-//! spins: a real-time task that spins is throttled (`sched_rt_runtime_us`: 950 ms of each
-//! second), which stalled a 4 kHz loop for 54 ms. Without it (the system refused: no
-//! CAP_SYS_NICE, an rtprio limit of 0) a normal thread's wake-up comes up to its timer slack
-//! late, so the loop sleeps to [`SPIN_BEFORE_DUE_S`] before the deadline and spins the rest, as
-//! before. What was granted is reported ([`Scheduling`]), never a failure.
+//! It sleeps to [`SPIN_BEFORE_DUE_S`] before the deadline and spins the rest: a core woken from
+//! idle answers late (measured at 1 kHz under SCHED_FIFO on an idle machine: 6–86 misses in
+//! 6 000 steps sleeping to the deadline, 1 with the spin). Under SCHED_FIFO the spin is at most
+//! a quarter of the period: a real-time task that spins all the time is throttled
+//! (`sched_rt_runtime_us`: 950 ms of each second), which stalled a 4 kHz loop that spun for
+//! 54 ms. Without SCHED_FIFO (the system refused: no CAP_SYS_NICE, an rtprio limit of 0) the loop
+//! competes with whatever else runs (measured beside `stress-ng --cpu 0`: 429 misses in 6 000
+//! steps, none under SCHED_FIFO; docs/live.md). What was granted is reported ([`Scheduling`]),
+//! never a failure.
 
 use crate::histogram::Histogram;
 use std::time::{Duration, Instant};
@@ -68,7 +71,7 @@ impl Scheduling {
     pub fn describe(&self) -> String {
         let mut parts = vec![match self.fifo_priority {
             Some(p) => format!("SCHED_FIFO {p}"),
-            None => "the normal scheduler (sleep, then spin the last 0.3 ms)".into(),
+            None => "the normal scheduler".into(),
         }];
         if self.memory_locked {
             parts.push("memory locked".into());
@@ -244,18 +247,22 @@ impl Pacer {
             self.worst = self.worst.max(late);
             return;
         }
-        if self.scheduling.fifo_priority.is_some() {
-            sleep_until(due);
+        // Sleep to the absolute deadline less a short spin: a core woken from idle answers late
+        // (measured at 1 kHz idle under SCHED_FIFO: 6–86 misses in 6 000 steps sleeping to the
+        // deadline, against 2 spinning its last 0.3 ms). Under SCHED_FIFO the spin is at most a
+        // quarter of the period, so a 4 kHz loop is never throttled for spinning.
+        let spin = if self.scheduling.fifo_priority.is_some() {
+            Duration::from_secs_f64(SPIN_BEFORE_DUE_S).min(self.period / 4)
         } else {
-            let spin = Duration::from_secs_f64(SPIN_BEFORE_DUE_S);
-            if let Some(wake) = due.checked_sub(spin)
-                && wake > now
-            {
-                sleep_until(wake);
-            }
-            while monotonic_now() < due {
-                std::hint::spin_loop();
-            }
+            Duration::from_secs_f64(SPIN_BEFORE_DUE_S)
+        };
+        if let Some(wake) = due.checked_sub(spin)
+            && wake > now
+        {
+            sleep_until(wake);
+        }
+        while monotonic_now() < due {
+            std::hint::spin_loop();
         }
     }
 
