@@ -246,8 +246,8 @@ impl Arm {
         Err(RobotError::Structure {
             path: self.chain.source.clone(),
             message: format!(
-                "cannot place the wrist at {wrist_world:?} with the instrument along {:?}: out of the arm's reach",
-                dir_world.into_inner()
+                "cannot place the wrist at [{:.4}, {:.4}, {:.4}] m with the instrument along [{:.3}, {:.3}, {:.3}]: out of the arm's reach",
+                wrist_world.x, wrist_world.y, wrist_world.z, dir_world.x, dir_world.y, dir_world.z
             ),
         })
     }

@@ -59,9 +59,14 @@ impl ControllerSection {
     /// Checks every value (`controller.…`).
     pub fn validate(&self, f: &Fields<'_>) -> Result<(), SceneError> {
         if let Some(target) = &self.target {
-            target
-                .validate()
-                .map_err(|e| f.invalid("controller.target", e.to_string(), "a valid circle"))?;
+            // Named as a field of the target's table, said once (as incision.motion's are).
+            target.validate().map_err(|e| match e {
+                crate::motion::MotionError::Invalid {
+                    field,
+                    value,
+                    requirement,
+                } => f.bad(&format!("controller.target.{field}"), value, requirement),
+            })?;
         }
         Ok(())
     }

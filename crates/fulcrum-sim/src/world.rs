@@ -381,7 +381,10 @@ fn start_configuration(
         guess[k] = deg.to_radians();
     }
     arm.inverse_kinematics(&guess, wrist0, dir0)
-        .map_err(in_scene(scene_path, "controller.target"))
+        .map_err(in_scene(
+            scene_path,
+            "start.wrist_world / controller.target.center / robot.base_position",
+        ))
 }
 
 /// The rapier multibody of the arm at `q0`, with the URDF's (or the scene's) joint damping and
