@@ -93,6 +93,18 @@ fn deliver(hand: &mut LiveHand, from: &UdpSocket, messages: &[&[u8]]) -> Vector3
     force
 }
 
+/// A free loopback port, and `scenes/haptic-wall.toml` (its path and the scene) for a live hand
+/// to listen on it.
+fn haptic_wall_and_a_free_port() -> (u16, PathBuf, Scene) {
+    let port = UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .expect("port")
+        .port();
+    let path = scene_path("haptic-wall.toml");
+    let scene = Scene::load(&path).expect("loads");
+    (port, path, scene)
+}
+
 fn frame(kind: u8, seq: u64, numbers: &[f64]) -> Vec<u8> {
     let mut b = vec![PROTOCOL_VERSION, kind];
     b.extend(seq.to_le_bytes());
@@ -280,12 +292,7 @@ fn a_device_held_still_against_the_wall_through_the_coupling_gains_no_energy() {
     // its spring at the estimate is not exactly a potential of the true state; measured, the
     // energy never rose above its start (0.2 J, the coupling's) and decayed to 1.4e-9 J in 4 s,
     // the tip 4.6 mm into the wall. Bound: the start plus f32 physics slack, 1e-6 of it.
-    let port = UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .expect("port")
-        .port();
-    let path = scene_path("haptic-wall.toml");
-    let mut scene = Scene::load(&path).expect("loads");
+    let (port, path, mut scene) = haptic_wall_and_a_free_port();
     // No gravity (its compensation on the measured joints is not a potential).
     scene.gravity = [0.0; 3];
     scene.controller.gravity_compensation = false;
@@ -772,12 +779,7 @@ fn a_device_whose_velocity_lies_cannot_pump_energy_through_the_coupling() {
     // and the instrument left the body in 0.1–0.2 s. Now the velocity is checked against the
     // positions and, not believed, the damper holds the handle to the ground (it only
     // dissipates); the handle follows the device at its own speed.
-    let port = UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .expect("port")
-        .port();
-    let path = scene_path("haptic-wall.toml");
-    let mut scene = Scene::load(&path).expect("loads");
+    let (port, path, mut scene) = haptic_wall_and_a_free_port();
     scene.virtual_wall = None;
     scene.agent = Some(AgentSection::Live(LiveSection {
         address: format!("127.0.0.1:{port}"),

@@ -227,7 +227,22 @@ pub fn report_sweep(csv: &std::path::Path, name: &str, plots: bool) -> Result<()
     if plots {
         let dir = csv.parent().unwrap_or_else(|| std::path::Path::new("."));
         let files = plot_sweep_cells(dir, name, &params, &cells)?;
-        outln!("\n{} plots -> {}", files.len(), dir.display());
+        // A figure draws a quantity against a number: a parameter whose values are not numbers
+        // (`--set-file body_wall=soft.toml,stiff.toml`) has none, and says why.
+        let textual: Vec<&str> = params
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| cells.iter().any(|c| c.values[*k].parse::<f64>().is_err()))
+            .map(|(_, p)| p.as_str())
+            .collect();
+        if files.is_empty() && !textual.is_empty() {
+            outln!(
+                "\nno plot: a plot draws a quantity against a numeric parameter, and {} took values that are not numbers (the table above compares them)",
+                textual.join(", ")
+            );
+        } else {
+            outln!("\n{} plots -> {}", files.len(), dir.display());
+        }
     }
     outln!("-> {}", csv.display());
     Ok(())
