@@ -52,6 +52,22 @@ pub struct RunArgs {
     rrd_3d_hz: f64,
 }
 
+/// Asks the system for the paced loop's scheduling (`--rt-priority`, `--cpu`; nothing with
+/// `--no-rt`) and says what it got; a refusal is a warning, never a failure.
+fn pace(args: &RunArgs) -> fulcrum_sim::pacer::Scheduling {
+    let request = fulcrum_sim::pacer::RealtimeRequest {
+        priority: (!args.no_rt).then_some(args.rt_priority),
+        cpu: args.cpu,
+        lock_memory: !args.no_rt,
+    };
+    let granted = fulcrum_sim::pacer::request_realtime(&request);
+    for r in &granted.refused {
+        errln!("warning: real time: not granted: {r}: the loop runs without it");
+    }
+    outln!("real time: {}", granted.scheduling.describe());
+    granted.scheduling
+}
+
 /// `--cpu`: one of the cores this process may use (a usage error otherwise, before anything runs).
 fn a_core(text: &str) -> std::result::Result<usize, String> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -126,21 +142,9 @@ pub fn run(args: RunArgs) -> Result<()> {
         Some(fulcrum_sim::scene::AgentSection::Live(live)) => Some(live.clone()),
         _ => None,
     };
-    if args.realtime {
-        // Asked once the scene is checked, before the files and the socket are opened (the
-        // memory they take is locked with the rest). A refusal is a warning, never a failure.
-        let request = fulcrum_sim::pacer::RealtimeRequest {
-            priority: (!args.no_rt).then_some(args.rt_priority),
-            cpu: args.cpu,
-            lock_memory: !args.no_rt,
-        };
-        let granted = fulcrum_sim::pacer::request_realtime(&request);
-        for r in &granted.refused {
-            errln!("warning: real time: not granted: {r}: the loop runs without it");
-        }
-        outln!("real time: {}", granted.scheduling.describe());
-        options.realtime = Some(granted.scheduling);
-    }
+    // Asked once the scene is checked, before the files and the socket are opened (the memory
+    // they take is locked with the rest).
+    options.realtime = args.realtime.then(|| pace(&args));
     let prepared = prepare_scene_read(scene, &text, &args.scene, &options, Some(&outputs))?;
     for w in prepared.world().warnings() {
         errln!("warning: {w}");
