@@ -57,8 +57,8 @@ pub enum StopCause {
     },
     /// The wrist point entered the patient's body on step `step` (at `t` s): it is
     /// `wrist_above_skin` m (≤ 0) above the skin plane through the incision
-    /// (`incision.skin_normal`), the instrument tilted 90° or more about the incision, turned
-    /// over through it. That step is the run's last, recorded.
+    /// (`incision.skin_normal`), the instrument tilted about 90° or more about the incision,
+    /// turned over through it. That step is the run's last, recorded.
     InsideBody {
         /// The step.
         step: u64,
@@ -233,8 +233,8 @@ impl<'a> Runner<'a> {
     }
 
     /// Paces the loop to the wall clock with the scheduling the system granted its thread
-    /// ([`crate::pacer::request_realtime`], asked by the caller before the run): under
-    /// SCHED_FIFO it sleeps to each absolute deadline, else it sleeps then spins.
+    /// ([`crate::pacer::request_realtime`], asked by the caller before the run): it sleeps to
+    /// each absolute deadline less a short spin ([`crate::pacer`]).
     pub fn paced(mut self, scheduling: Scheduling) -> Self {
         self.paced = Some(scheduling);
         self

@@ -94,7 +94,8 @@ pub struct Spring<'a> {
     pub field: &'a str,
     /// The scene's field of the damping (named when the damping alone breaks the bound).
     pub damping_field: &'a str,
-    /// What lets it run, in words (a smaller step, or more substeps where it acts each one).
+    /// What it must be, with what lets it run (a smaller step, or more substeps where it acts
+    /// each one): the error's requirement.
     pub remedy: &'static str,
     /// N/m.
     pub stiffness: f64,
@@ -115,8 +116,16 @@ pub enum Verdict {
     Stable,
     /// Runs, close to its bound: the warning.
     Marginal(String),
-    /// Beyond its bound: the value and the bound, for the error.
-    Unstable(String),
+    /// Beyond its bound: the field that breaks it (the damping's when the damping alone does),
+    /// the value with the bound, and what to do (the error's requirement).
+    Unstable {
+        /// The scene's field.
+        field: String,
+        /// The value, the mass, the step and the bound, in words.
+        value: String,
+        /// What lets it run.
+        remedy: &'static str,
+    },
 }
 
 impl Spring<'_> {
@@ -137,18 +146,24 @@ impl Spring<'_> {
             short(bound),
         );
         if !(damping_alone < 1.0) {
-            Verdict::Unstable(format!(
-                "{}: {} N·s/m on {} (at least {} kg) held over {} s: the damping alone breaks the explicit integration's bound 2·b·h < 4·m (at most {} N·s/m); {}",
-                self.damping_field,
-                number_text(self.damping),
-                self.on,
-                short(self.mass),
-                number_text(self.step),
-                short(2.0 * self.mass / self.step),
-                self.remedy
-            ))
+            Verdict::Unstable {
+                field: self.damping_field.to_owned(),
+                value: format!(
+                    "{} N·s/m on {} (at least {} kg) held over {} s: the damping alone breaks the explicit integration's bound 2·b·h < 4·m (at most {} N·s/m)",
+                    number_text(self.damping),
+                    self.on,
+                    short(self.mass),
+                    number_text(self.step),
+                    short(2.0 * self.mass / self.step),
+                ),
+                remedy: self.remedy,
+            }
         } else if !(ratio < 1.0) {
-            Verdict::Unstable(format!("{}: {said}; {}", self.field, self.remedy))
+            Verdict::Unstable {
+                field: self.field.to_owned(),
+                value: said,
+                remedy: self.remedy,
+            }
         } else if ratio > MARGINAL {
             Verdict::Marginal(format!("{}: marginal: {said}", self.field))
         } else {
@@ -196,7 +211,7 @@ pub fn check_springs(
             springs.push(Spring {
                 field,
                 damping_field,
-                remedy: "lower it, or raise physics_substeps or lower dt",
+                remedy: "within its explicit integration's stability bound at the scene's step (lower it, raise physics_substeps or lower dt)",
                 stiffness: c.stiffness.get(),
                 damping: c.damping.get(),
                 mass: tip,
@@ -209,7 +224,7 @@ pub fn check_springs(
     let on_wrist = |field, damping_field, stiffness, damping| Spring {
         field,
         damping_field,
-        remedy: "lower it, or lower dt (it acts once per step: physics_substeps do not help)",
+        remedy: "within its explicit integration's stability bound at the scene's dt (lower it, or lower dt: it acts once a step, so physics_substeps do not help)",
         stiffness,
         damping,
         mass: wrist,
@@ -260,15 +275,16 @@ pub fn check_springs(
         match s.check() {
             Verdict::Stable => {}
             Verdict::Marginal(w) => warnings.push(format!("{}: {w}", scene_path.display())),
-            Verdict::Unstable(said) => {
-                // `said` starts with the field that breaks the bound (the damping's, when the
-                // damping alone does).
-                let (field, value) = said.split_once(": ").unwrap_or((s.field, &said));
+            Verdict::Unstable {
+                field,
+                value,
+                remedy,
+            } => {
                 return Err(SceneError::Invalid {
                     path: scene_path.to_owned(),
-                    field: field.to_string(),
-                    value: value.to_string(),
-                    requirement: "within the stability bound of its explicit integration at the scene's time step",
+                    field,
+                    value,
+                    requirement: remedy,
                 });
             }
         }
@@ -405,7 +421,7 @@ mod tests {
         let spring = |k| Spring {
             field: "fixtures[0].collider.stiffness",
             damping_field: "fixtures[0].collider.damping",
-            remedy: "lower it",
+            remedy: "within its bound",
             stiffness: k,
             damping: 0.0,
             mass: 0.02,
@@ -415,10 +431,9 @@ mod tests {
         assert_eq!(spring(500.0).check(), Verdict::Stable);
         assert!(matches!(spring(6e4).check(), Verdict::Marginal(m) if m.contains("marginal")));
         match spring(1e6).check() {
-            Verdict::Unstable(m) => assert!(
-                m.starts_with("fixtures[0].collider.stiffness: ")
-                    && m.contains("at most 80000 N/m"),
-                "{m}"
+            Verdict::Unstable { field, value, .. } => assert!(
+                field == "fixtures[0].collider.stiffness" && value.contains("at most 80000 N/m"),
+                "{field}: {value}"
             ),
             other => panic!("{other:?}"),
         }
@@ -428,9 +443,9 @@ mod tests {
             ..spring(0.0)
         };
         match damped.check() {
-            Verdict::Unstable(m) => assert!(
-                m.starts_with("fixtures[0].collider.damping: ") && m.contains("at most 40.0 N·s/m"),
-                "{m}"
+            Verdict::Unstable { field, value, .. } => assert!(
+                field == "fixtures[0].collider.damping" && value.contains("at most 40.0 N·s/m"),
+                "{field}: {value}"
             ),
             other => panic!("{other:?}"),
         }

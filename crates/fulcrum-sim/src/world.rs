@@ -358,6 +358,105 @@ fn start_wrist(
     }
 }
 
+/// The fields a start pose comes from, as its errors name them.
+const START_FIELDS: &str = "start.wrist_world / controller.target.center / robot.base_position";
+
+/// Where a world starts: the incision, the wrist and the instrument's direction at t = 0, the
+/// skin's normal and the joints that put the arm there.
+struct StartPose {
+    incision0: Point3<f64>,
+    wrist0: Point3<f64>,
+    dir0: Unit<Vector3<f64>>,
+    skin_normal_world: Unit<Vector3<f64>>,
+    q0: Vec<f64>,
+}
+
+/// The start: the wrist on the target at t = 0 (or where `[start]` or the hand's gesture puts
+/// it), the instrument through the incision, outside the body, within the URDF's joint limits.
+fn start_pose(scene: &Scene, scene_path: &Path, arm: &Arm) -> Result<StartPose, WorldError> {
+    let incision0 = scene.incision.motion.position_world(0.0);
+    let wall_plane = scene.virtual_wall.as_ref().map(|w| w.wall(&incision0));
+    let wrist0 = start_wrist(scene, scene_path, &incision0, wall_plane.as_ref())?;
+    let dir0 = Unit::try_new(incision0 - wrist0, 1e-6).ok_or_else(|| SceneError::Invalid {
+        path: scene_path.to_owned(),
+        field: START_FIELDS.into(),
+        value: format!(
+            "a start wrist at [{:.4}, {:.4}, {:.4}] m",
+            wrist0.x, wrist0.y, wrist0.z
+        ),
+        requirement: "a start point away from the incision",
+    })?;
+    let skin_normal_world = Unit::new_normalize(Vector3::from(scene.incision.skin_normal));
+    let above = height_above_skin(&wrist0, &incision0, &skin_normal_world);
+    if wrist_inside_body(above) {
+        return Err(SceneError::Invalid {
+            path: scene_path.to_owned(),
+            field: format!("{START_FIELDS} / incision.skin_normal"),
+            value: format!("a start wrist {:.3} mm above the skin", above * 1e3),
+            requirement: "a start wrist outside the body: above the skin plane through the incision",
+        }
+        .into());
+    }
+    let q0 = start_configuration(scene, scene_path, arm, &wrist0, &dir0)?;
+    // A start beyond the URDF's joint limits is not a pose of the arm: the limits would snap
+    // it back on the first step at hundreds of m/s.
+    for (d, &q) in q0.iter().enumerate() {
+        let joint = &arm.chain.joints[arm.chain.movable[d]];
+        let (lo, hi) = joint.limits;
+        if !(q >= lo - 1e-9 && q <= hi + 1e-9) {
+            return Err(SceneError::Invalid {
+                path: scene_path.to_owned(),
+                field: START_FIELDS.into(),
+                value: format!(
+                    "a start that needs joint {} at {:.1}°, beyond its limits [{:.1}°, {:.1}°] in the URDF",
+                    joint.name,
+                    q.to_degrees(),
+                    lo.to_degrees(),
+                    hi.to_degrees()
+                ),
+                requirement: "a start the arm reaches within its joint limits",
+            }
+            .into());
+        }
+    }
+    Ok(StartPose {
+        incision0,
+        wrist0,
+        dir0,
+        skin_normal_world,
+        q0,
+    })
+}
+
+/// The pose the physics took at the start must be the one asked (within [`START_TOLERANCE_M`]
+/// and [`START_TOLERANCE_RAD`]).
+fn check_reached(
+    scene_path: &Path,
+    pose_true: &ArmPose,
+    wrist0: &Point3<f64>,
+    dir0: &Unit<Vector3<f64>>,
+) -> Result<(), WorldError> {
+    // The inverse kinematics found a pose; it must be the one asked: the wrist there, the
+    // instrument along the line to the incision (a pose with the instrument turned away from
+    // it ended its run at the first step, "pushed in 512 mm").
+    let off = (pose_true.wrist_world() - wrist0).norm();
+    let turned = pose_true.dir_world().dot(dir0).clamp(-1.0, 1.0).acos();
+    if off > START_TOLERANCE_M || turned > START_TOLERANCE_RAD {
+        return Err(SceneError::Invalid {
+            path: scene_path.to_owned(),
+            field: START_FIELDS.into(),
+            value: format!(
+                "a start the arm reaches {:.1} mm from the wrist asked, its instrument {:.1}° from the line to the incision",
+                off * 1e3,
+                turned.to_degrees()
+            ),
+            requirement: "a start the arm reaches with the instrument pointing at the incision",
+        }
+        .into());
+    }
+    Ok(())
+}
+
 /// The start configuration: the wrist at `wrist0`, the instrument along `dir0`, by IK from the
 /// scene's guess.
 fn start_configuration(
@@ -381,10 +480,7 @@ fn start_configuration(
         guess[k] = deg.to_radians();
     }
     arm.inverse_kinematics(&guess, wrist0, dir0)
-        .map_err(in_scene(
-            scene_path,
-            "start.wrist_world / controller.target.center / robot.base_position",
-        ))
+        .map_err(in_scene(scene_path, START_FIELDS))
 }
 
 /// The rapier multibody of the arm at `q0`, with the URDF's (or the scene's) joint damping and
@@ -466,50 +562,13 @@ impl World {
                 .map(|e| if e > 0.0 { e } else { f64::INFINITY })
                 .collect(),
         };
-        // Start: the wrist on the target at t = 0 (or where [start] or the hand's gesture puts
-        // it), the instrument through the incision.
-        let incision0 = scene.incision.motion.position_world(0.0);
-        let wall_plane = scene.virtual_wall.as_ref().map(|w| w.wall(&incision0));
-        let wrist0 = start_wrist(scene, scene_path, &incision0, wall_plane.as_ref())?;
-        let dir0 = Unit::try_new(incision0 - wrist0, 1e-6).ok_or_else(|| SceneError::Invalid {
-            path: scene_path.to_owned(),
-            field: "start.wrist_world / controller.target".into(),
-            value: format!("{wrist0:?}"),
-            requirement: "a start point away from the incision",
-        })?;
-        let skin_normal_world = Unit::new_normalize(Vector3::from(scene.incision.skin_normal));
-        let above = height_above_skin(&wrist0, &incision0, &skin_normal_world);
-        if wrist_inside_body(above) {
-            return Err(SceneError::Invalid {
-                path: scene_path.to_owned(),
-                field: "start.wrist_world / controller.target.center / incision.skin_normal".into(),
-                value: format!("a start wrist {:.3} mm above the skin", above * 1e3),
-                requirement: "a start wrist outside the body: above the skin plane through the incision",
-            }
-            .into());
-        }
-        let q0 = start_configuration(scene, scene_path, &arm, &wrist0, &dir0)?;
-        // A start beyond the URDF's joint limits is not a pose of the arm: the limits would snap
-        // it back on the first step at hundreds of m/s.
-        for (d, &q) in q0.iter().enumerate() {
-            let joint = &arm.chain.joints[arm.chain.movable[d]];
-            let (lo, hi) = joint.limits;
-            if !(q >= lo - 1e-9 && q <= hi + 1e-9) {
-                return Err(SceneError::Invalid {
-                    path: scene_path.to_owned(),
-                    field: "start.wrist_world / controller.target.center / robot.base_position".into(),
-                    value: format!(
-                        "a start that needs joint {} at {:.1}°, beyond its limits [{:.1}°, {:.1}°] in the URDF",
-                        joint.name,
-                        q.to_degrees(),
-                        lo.to_degrees(),
-                        hi.to_degrees()
-                    ),
-                    requirement: "a start the arm reaches within its joint limits",
-                }
-                .into());
-            }
-        }
+        let StartPose {
+            incision0,
+            wrist0,
+            dir0,
+            skin_normal_world,
+            q0,
+        } = start_pose(scene, scene_path, &arm)?;
         let mut physics = scene_physics(scene, &urdf, &arm, &q0)?;
         let body_wall = match body_wall {
             Some(model) => model,
@@ -522,7 +581,7 @@ impl World {
         arm.pose(&q0, &mut pose0);
         let wrist_link = pose0.links_world()[last].inverse() * pose0.wrist_world();
         physics.add_trocar(&incision0, last, &wrist_link, &arm.instrument_axis_link);
-        let warnings = crate::stability::check_springs(scene, scene_path, &arm, &pose0)?;
+        let springs_said = crate::stability::check_springs(scene, scene_path, &arm, &pose0)?;
         let bank = scene.build_estimators(scene_path)?;
         let wall = match &scene.virtual_wall {
             Some(section) => Some(section.build(&incision0, &bank, scene_path)?),
@@ -542,7 +601,7 @@ impl World {
                 )
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let mut warnings = warnings;
+        let mut warnings = springs_said;
         warnings.extend(crate::stability::check_shaft_queries(
             scene_path,
             &fixtures,
@@ -579,24 +638,7 @@ impl World {
         physics.read_joint_positions(&mut q_true);
         let mut pose_true = ArmPose::default();
         arm.pose(&q_true, &mut pose_true);
-        // The inverse kinematics found a pose; it must be the one asked: the wrist there, the
-        // instrument along the line to the incision (a pose with the instrument turned away from
-        // it ended its run at the first step, "pushed in 512 mm").
-        let off = (pose_true.wrist_world() - wrist0).norm();
-        let turned = pose_true.dir_world().dot(&dir0).clamp(-1.0, 1.0).acos();
-        if off > START_TOLERANCE_M || turned > START_TOLERANCE_RAD {
-            return Err(SceneError::Invalid {
-                path: scene_path.to_owned(),
-                field: "start.wrist_world / controller.target.center / robot.base_position".into(),
-                value: format!(
-                    "a start the arm reaches {:.1} mm from the wrist asked, its instrument {:.1}° from the line to the incision",
-                    off * 1e3,
-                    turned.to_degrees()
-                ),
-                requirement: "a start the arm reaches with the instrument pointing at the incision",
-            }
-            .into());
-        }
+        check_reached(scene_path, &pose_true, &wrist0, &dir0)?;
         // Before the first sample the controller sees the start pose.
         let mut pose_meas = ArmPose::default();
         arm.pose(&q0, &mut pose_meas);

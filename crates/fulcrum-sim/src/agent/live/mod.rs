@@ -277,7 +277,7 @@ impl LiveHand {
         self
     }
 
-    /// Lets go as unsafe when the handle moves faster than `speed` m/s (default:
+    /// Lets go (stop `too-fast`) when the handle moves faster than `speed` m/s (default:
     /// [`DEFAULT_MAX_HANDLE_SPEED`]).
     pub fn with_max_handle_speed(mut self, speed: f64) -> Self {
         self.max_handle_speed = speed;
