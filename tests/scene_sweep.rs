@@ -161,16 +161,36 @@ fn merge_refuses_a_shard_missing_its_last_run_or_cut_inside_a_run_naming_the_run
         .collect();
     twice.extend(run_3);
     refused(twice, &["run 3", "each run once"]);
-    // A shard of another sweep (another size).
-    let other: Vec<String> = whole
-        .iter()
-        .enumerate()
-        .map(|(i, l)| match (i, l.rsplit_once(',')) {
-            (0, _) | (_, None) => l.clone(),
-            (_, Some((head, _))) => format!("{head},14"),
-        })
-        .collect();
-    refused(other, &["planned_runs = 14", "planned_runs = 12"]);
+    // A shard of another sweep: another size (`planned_runs`, the last column but one), or the
+    // same size and header but another sweep (`sweep_id`, the last).
+    let with_end = |end: &str| -> Vec<String> {
+        whole
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                let parts: Vec<&str> = l.rsplitn(3, ',').collect();
+                match (i, parts.as_slice()) {
+                    (0, _) => l.clone(),
+                    (_, [_, _, head]) => format!("{head},{end}"),
+                    _ => l.clone(),
+                }
+            })
+            .collect()
+    };
+    let id = whole[1].rsplit(',').next().expect("an id").to_owned();
+    assert_eq!(id.len(), 16, "sweep_id: 16 hex digits, {id}");
+    refused(
+        with_end(&format!("14,{id}")),
+        &["planned_runs = 14", "planned_runs = 12"],
+    );
+    refused(
+        with_end("12,0123456789abcdef"),
+        &[
+            "sweep_id = 0123456789abcdef",
+            &format!("sweep_id = {id}"),
+            "run 1",
+        ],
+    );
     // Untouched, the two merge.
     assert_eq!(merge_shards(&shards, &merged).expect("merges"), 12);
 }
@@ -510,4 +530,66 @@ fn a_value_or_a_path_given_twice_is_refused_naming_its_flag() {
             && e.contains("body_wall is swept too"),
         "{e}"
     );
+}
+
+/// The sweep's identity (`sweep_id`) names the sweep, not where it was started from: the same
+/// scene given by another path gives the same id; another duration, seed count or scene seed
+/// does not, so their shards are not merged and `--resume` does not keep their runs.
+#[test]
+fn the_sweep_id_is_the_sweeps_and_not_its_paths() {
+    let base = plan_sweep(&spec()).expect("plans").id;
+    let roundabout = SweepSpec {
+        scene: PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/../scenes/circle.toml"),
+        ..spec()
+    };
+    assert_eq!(plan_sweep(&roundabout).expect("plans").id, base);
+    for other in [
+        SweepSpec {
+            duration: Some(0.4),
+            ..spec()
+        },
+        SweepSpec { seeds: 2, ..spec() },
+        SweepSpec {
+            set: vec![
+                SweptParameter::parse("body_wall.lateral.stiffness=500,2001").expect("parses"),
+                SweptParameter::parse("sensors.wrist_noise_std_deg=0.1,0.4").expect("parses"),
+            ],
+            ..spec()
+        },
+    ] {
+        assert_ne!(plan_sweep(&other).expect("plans").id, base);
+    }
+    // The scene's seed.
+    let tmp = tempfile::tempdir().expect("tmp");
+    let text = std::fs::read_to_string(spec().scene)
+        .expect("scene")
+        .replacen("seed = 1", "seed = 2", 1)
+        .replace(
+            "../urdf/",
+            &format!("{}/../urdf/", env!("CARGO_MANIFEST_DIR")),
+        );
+    let reseeded = tmp.path().join("circle.toml");
+    std::fs::write(&reseeded, text).expect("writes");
+    let plan = plan_sweep(&SweepSpec {
+        scene: reseeded,
+        ..spec()
+    })
+    .expect("plans");
+    assert_ne!(plan.id, base);
+    // A partial file of the other sweep is not resumed.
+    let dir = tmp.path().join("out");
+    run(&dir, None, false, Some(2));
+    let e = run_scene_sweep(
+        &plan,
+        &SweepRun {
+            out: dir,
+            shard: None,
+            resume: true,
+            overwrite: false,
+        },
+        || {},
+        || false,
+    )
+    .expect_err("another sweep's runs");
+    assert!(fulcrum_sim::error_chain(&e).contains("sweep_id"), "{e}");
 }

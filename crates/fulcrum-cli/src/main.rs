@@ -59,6 +59,9 @@ enum Command {
     /// Run every scene with `[[expect]]` tables under PATHS in parallel and check them: a
     /// verdict table, JUnit XML and Markdown reports, baselines (exit 3 when one fails).
     Test(cmd::test::TestArgs),
+    /// Join the JUnit reports of `fulcrum test --shard K/N` (every K) into one report (exit 3
+    /// when an expectation failed in any shard).
+    TestMerge(cmd::test::TestMergeArgs),
     /// Drive the instrument through a prescribed lateral deflection (ramp-hold, sine, steps)
     /// against the scene's body wall and record the force: a virtual bench test (CSV, plot).
     ProbeWall(cmd::probe_wall::ProbeWallArgs),
@@ -89,6 +92,7 @@ fn main() -> std::process::ExitCode {
         Command::SweepMerge(a) => cmd::sweep::sweep_merge(a),
         Command::Bench(a) => cmd::bench::bench(a),
         Command::Test(a) => cmd::test::test(a),
+        Command::TestMerge(a) => cmd::test::test_merge(a),
         Command::ProbeWall(a) => cmd::probe_wall::probe(a),
         Command::FitWall(a) => cmd::fit_wall::fit_wall(a),
         Command::Plot(a) => cmd::plot::plot(a),

@@ -344,3 +344,114 @@ fn an_interrupt_before_the_checks_exits_4_with_the_files_whole_and_skipped_cases
     );
     assert!(kept.join("long/long.rrd").exists(), "the recording is kept");
 }
+
+/// `fulcrum test --shard K/N --junit` for every K, joined by `fulcrum test-merge`, is the report
+/// one machine writes (every attribute but the wall-clock times), with its verdict (exit 3);
+/// `--shard slurm` is the shard of the array task its environment names; and a missing or
+/// repeated shard, a report cut short, a report not of a shard are refused, naming the file.
+#[test]
+fn sharded_junit_reports_join_into_the_one_machine_report() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let scenes = dir.path().join("scenes");
+    std::fs::create_dir_all(&scenes).expect("mkdir");
+    scene(&scenes, "a", 1.0, 0.2, &format!("{EKF_BELOW}0.01\n"));
+    scene(&scenes, "b", 1.0, 0.2, &format!("{EKF_BELOW}1e-6\n"));
+    scene(&scenes, "c", 1.0, 0.2, &format!("{EKF_BELOW}0.01\n"));
+    let s = scenes.to_str().expect("utf-8");
+    let path = |name: &str| dir.path().join(name).to_str().expect("utf-8").to_owned();
+    let one = path("one.xml");
+    assert_eq!(
+        fulcrum(&["test", s, "--junit", &one]).status.code(),
+        Some(3)
+    );
+    let shards = [path("1.xml"), path("2.xml")];
+    for (k, p) in shards.iter().enumerate() {
+        let shard = format!("{}/2", k + 1);
+        let o = fulcrum(&["test", s, "--shard", &shard, "--junit", p]);
+        assert!(matches!(o.status.code(), Some(0 | 3)), "{:?}", text(&o));
+    }
+    let without_times = |p: &str| {
+        let xml = std::fs::read_to_string(p).expect("report");
+        let mut out = String::new();
+        for (i, part) in xml.split(" time=\"").enumerate() {
+            out.push_str(if i == 0 {
+                part
+            } else {
+                part.split_once('"').map_or(part, |(_, rest)| rest)
+            });
+        }
+        out
+    };
+    assert!(
+        without_times(&shards[0]).contains("shard=\"1/2\" scenes=\"3\""),
+        "{}",
+        without_times(&shards[0])
+    );
+    let merged = path("merged.xml");
+    let md = path("merged.md");
+    let o = fulcrum(&[
+        "test-merge",
+        &shards[1],
+        &shards[0],
+        "--junit",
+        &merged,
+        "--summary-md",
+        &md,
+    ]);
+    let (stdout, stderr) = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{stdout}\n{stderr}");
+    assert!(stdout.contains("2 shards, 3 scenes"), "{stdout}");
+    assert!(stderr.contains("1 of 3 expectations failed"), "{stderr}");
+    assert_eq!(without_times(&merged), without_times(&one));
+    let summary = std::fs::read_to_string(&md).expect("md");
+    assert!(
+        summary.contains("2 of 3 expectations passed in 3 scenes (2 shards)"),
+        "{summary}"
+    );
+    assert!(summary.contains("| ❌ | b |"), "{summary}");
+
+    // --shard slurm: task 2 of an array 0-1 is shard 2/2.
+    let slurm = path("slurm.xml");
+    let o = Command::new(env!("CARGO_BIN_EXE_fulcrum"))
+        .args(["test", s, "--shard", "slurm", "--junit", &slurm])
+        .env("SLURM_ARRAY_TASK_ID", "1")
+        .env("SLURM_ARRAY_TASK_MIN", "0")
+        .env("SLURM_ARRAY_TASK_MAX", "1")
+        .env("SLURM_ARRAY_TASK_COUNT", "2")
+        .output()
+        .expect("runs");
+    assert!(matches!(o.status.code(), Some(0 | 3)), "{:?}", text(&o));
+    assert_eq!(without_times(&slurm), without_times(&shards[1]));
+    let o = Command::new(env!("CARGO_BIN_EXE_fulcrum"))
+        .args(["test", s, "--shard", "slurm"])
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .output()
+        .expect("runs");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o).1.contains("SLURM_ARRAY_TASK_ID"), "{:?}", text(&o));
+
+    // Refused, naming what is wrong, and nothing written.
+    let cut = path("cut.xml");
+    let full = std::fs::read_to_string(&shards[1]).expect("report");
+    std::fs::write(&cut, &full[..full.len() * 2 / 3]).expect("writes");
+    let out = path("refused.xml");
+    for (inputs, needles) in [
+        (vec![shards[0].clone()], vec!["shard 2/2 missing"]),
+        (
+            vec![shards[0].clone(), shards[0].clone(), shards[1].clone()],
+            vec!["1.xml", "each shard once"],
+        ),
+        (vec![shards[0].clone(), cut.clone()], vec!["cut.xml"]),
+        (vec![one.clone()], vec!["one.xml", "not sharded"]),
+    ] {
+        let mut args = vec!["test-merge"];
+        args.extend(inputs.iter().map(String::as_str));
+        args.extend(["--junit", &out]);
+        let o = fulcrum(&args);
+        assert_eq!(o.status.code(), Some(1), "{inputs:?}: {:?}", text(&o));
+        for n in needles {
+            assert!(text(&o).1.contains(n), "{n:?} not in {:?}", text(&o));
+        }
+        assert!(!Path::new(&out).exists());
+    }
+}

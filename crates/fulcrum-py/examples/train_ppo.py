@@ -2,7 +2,9 @@
 random and the scripted subject's policy under the same reward.
 
 Needs the optional extra: ``pip install "./crates/fulcrum-py[rl]"`` (Stable-Baselines3 and
-torch, about 3 GB; never a dependency of the package). On few cores, one torch thread is much
+torch; never a dependency of the package; install torch's CPU build first, ``pip install torch
+--index-url https://download.pytorch.org/whl/cpu``, or PyPI's CUDA build makes it 5.8 GB).
+``--baselines-only`` evaluates the baselines without torch. On few cores, one torch thread is much
 faster than torch's default (``--torch-threads``, default 1). Usage::
 
     python crates/fulcrum-py/examples/train_ppo.py --steps 300000 --out out/ppo
@@ -46,6 +48,18 @@ def evaluate(make_env, policy, episodes: int, seed0: int) -> dict[str, float]:
     }
 
 
+def baselines(HapticWall, args) -> dict[str, dict[str, float]]:
+    """The policies PPO is compared with, on the same held-out seeds."""
+    rng = np.random.default_rng(args.seed)
+    return {
+        "zero": evaluate(HapticWall, lambda o: np.zeros(3, np.float32), args.eval_episodes, 10_000),
+        "random": evaluate(HapticWall, lambda o: rng.uniform(-1, 1, 3).astype(np.float32), args.eval_episodes, 10_000),
+        "scripted subject": evaluate(lambda: HapticWall(scripted=True), lambda o: np.zeros(3, np.float32), args.eval_episodes, 10_000),
+        # The tip aimed along the wall at a constant 7 cm/s: the best constant action found.
+        "constant slide": evaluate(HapticWall, lambda o: np.array([0.0, -0.7, 0.0], np.float32), args.eval_episodes, 10_000),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=300_000, help="env steps of training")
@@ -62,7 +76,22 @@ def main() -> None:
         "insertion, where an unsafe vibration costs 10",
     )
     ap.add_argument("--out", type=Path, default=Path("out/ppo"))
+    ap.add_argument(
+        "--baselines-only", action="store_true",
+        help="evaluate only the zero, random, scripted and constant policies (numpy only, no "
+        "torch: the baseline rows of docs/python.md) and print them",
+    )
     args = ap.parse_args()
+
+    if args.baselines_only:
+        from fulcrum.envs import HapticWall
+
+        table = baselines(HapticWall, args)
+        for name, row in table.items():
+            print(f"{name:<18} return {row['return']:6.1f} ± {row['return_std']:4.1f}, "
+                  f"success {round(row['success_rate'] * args.eval_episodes)}/{args.eval_episodes}, "
+                  f"slid {row['slid_mm']:.0f} mm")
+        return
 
     import gymnasium as gym
     import torch
@@ -129,15 +158,8 @@ def main() -> None:
         action, _ = model.predict(venv.normalize_obs(obs[None, :]), deterministic=True)
         return action[0]
 
-    rng = np.random.default_rng(args.seed)
-    table = {
-        "ppo": evaluate(HapticWall, ppo_policy, args.eval_episodes, 10_000),
-        "zero": evaluate(HapticWall, lambda o: np.zeros(3, np.float32), args.eval_episodes, 10_000),
-        "random": evaluate(HapticWall, lambda o: rng.uniform(-1, 1, 3).astype(np.float32), args.eval_episodes, 10_000),
-        "scripted subject": evaluate(lambda: HapticWall(scripted=True), lambda o: np.zeros(3, np.float32), args.eval_episodes, 10_000),
-        # The tip aimed along the wall at a constant 7 cm/s: the best constant action found.
-        "constant slide": evaluate(HapticWall, lambda o: np.array([0.0, -0.7, 0.0], np.float32), args.eval_episodes, 10_000),
-    }
+    table = {"ppo": evaluate(HapticWall, ppo_policy, args.eval_episodes, 10_000)}
+    table.update(baselines(HapticWall, args))
     summary = {
         "command": "python crates/fulcrum-py/examples/train_ppo.py " + " ".join(
             f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()

@@ -26,6 +26,9 @@ NOT_RUN = {
     "cargo test": "the test command itself: CI runs it (.ci/run)",
     "pip install": "installing the package: tests/python does it into its own venv before this test",
     "rerun ": "opens the viewer (a window); the recordings' contents are tested in tests/rrd",
+    "export FULCRUM=": "sets the binary for the Slurm job scripts below",
+    "crates/fulcrum-cli/slurm/": "submits to a Slurm cluster: tests/slurm/run runs the scripts on a real one (.ci/run)",
+    "sbatch ": "submits to a Slurm cluster: tests/slurm/run runs the scripts on a real one (.ci/run)",
 }
 
 

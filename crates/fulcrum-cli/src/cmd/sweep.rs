@@ -38,8 +38,9 @@ pub struct SweepArgs {
     /// Output folder.
     #[arg(long, default_value = "out/sweep")]
     out: PathBuf,
-    /// Run only the K-th of N disjoint parts (1-based), e.g. `--shard 2/8` for a batch array.
-    #[arg(long, value_name = "K/N")]
+    /// Run only the K-th of N disjoint parts (1-based), e.g. `--shard 2/8`; `--shard slurm`
+    /// takes K and N from a Slurm job array's task (SLURM_ARRAY_TASK_ID, _MIN, _COUNT).
+    #[arg(long, value_name = "K/N|slurm")]
     shard: Option<String>,
     /// Keep the finished runs of an interrupted sweep into the same folder; run the rest.
     #[arg(long)]
@@ -105,7 +106,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
             .into_iter()
             .chain(std::iter::once(spec.scene.as_path())),
     );
-    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    let shard = args.shard.as_deref().map(Shard::from_arg).transpose()?;
     let planned = Instant::now();
     let plan = plan_sweep(&spec)?;
     let owned = plan.runs_of(shard).len();
@@ -151,11 +152,17 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         }
     );
     if interrupted.load(Ordering::SeqCst) {
-        outln!(
-            "interrupted: finished runs are in {}; run again with --resume",
-            outcome.csv.display()
-        );
-        return Ok(());
+        // Not 0: the sweep's CSV is not there yet. A batch scheduler sees the job as failed
+        // (a dependent merge does not start), and the same command with --resume finishes it.
+        return Err(crate::util::Verdict {
+            code: crate::util::EXIT_INTERRUPTED,
+            message: format!(
+                "interrupted: {ran} runs finished now, {} in all, are in {}; run again with --resume",
+                outcome.resumed + ran,
+                outcome.csv.display()
+            ),
+        }
+        .into());
     }
     report_sweep(&outcome.csv, &plan.name, !args.no_plots && shard.is_none())
 }

@@ -5,8 +5,8 @@ use anyhow::{Result, bail};
 use clap::Args;
 use fulcrum_experiments::Shard;
 use fulcrum_experiments::scenario_checks::{
-    Baseline, SceneOutcome, Tally, TestOptions, Tolerance, Verdict as CaseVerdict, find_scenes,
-    junit_xml, report_cases, run_scene_tests, summary_markdown,
+    Baseline, JunitShard, SceneOutcome, Tally, TestOptions, Tolerance, Verdict as CaseVerdict,
+    find_scenes, junit_xml, merge_junit, report_cases, run_scene_tests, summary_markdown,
 };
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -32,8 +32,9 @@ pub struct TestArgs {
     /// amount in the quantity's SI unit (`0.0001`).
     #[arg(long, default_value = "10%", requires = "baseline")]
     tolerance: String,
-    /// Run only the scenes k with k mod N = K − 1 (sorted by path), as `K/N`.
-    #[arg(long)]
+    /// Run only the scenes k with k mod N = K − 1 (sorted by path), as `K/N`; `slurm` takes
+    /// K and N from a Slurm job array's task (SLURM_ARRAY_TASK_ID, _MIN, _COUNT).
+    #[arg(long, value_name = "K/N|slurm")]
     shard: Option<String>,
     /// Worker threads (default: one per core).
     #[arg(long)]
@@ -43,8 +44,68 @@ pub struct TestArgs {
     out: Option<PathBuf>,
 }
 
+#[derive(Args)]
+pub struct TestMergeArgs {
+    /// The shards' JUnit reports (`fulcrum test --shard K/N --junit FILE`, every K once).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// The joined JUnit XML report.
+    #[arg(long)]
+    junit: PathBuf,
+    /// Also write a Markdown table of every case here (for a CI job summary).
+    #[arg(long)]
+    summary_md: Option<PathBuf>,
+}
+
+pub fn test_merge(args: TestMergeArgs) -> Result<()> {
+    fulcrum_experiments::writers::guard_inputs(args.inputs.iter().map(|p| p.as_path()));
+    let merged = merge_junit(&args.inputs)?;
+    fulcrum_experiments::writers::write_atomically(&args.junit, &merged.xml)?;
+    outln!(
+        "{} shards, {} scenes -> {} (JUnit XML)",
+        merged.shards,
+        merged.scenes,
+        args.junit.display()
+    );
+    if let Some(p) = &args.summary_md {
+        fulcrum_experiments::writers::write_atomically(p, merged.markdown.as_bytes())?;
+        outln!("-> {} (Markdown summary)", p.display());
+    }
+    let t = merged.tally;
+    outln!(
+        "{} scenes, {} expectations: {} passed, {} failed, {} errors, {} skipped",
+        merged.scenes,
+        t.total(),
+        t.passed,
+        t.failed,
+        t.errors,
+        t.skipped
+    );
+    if t.errors > 0 {
+        bail!(
+            "{} expectations could not be checked (a scene did not run)",
+            t.errors
+        );
+    }
+    if t.skipped > 0 {
+        return Err(Verdict {
+            code: EXIT_INTERRUPTED,
+            message: format!("interrupted: {} expectations not checked", t.skipped),
+        }
+        .into());
+    }
+    if t.failed > 0 {
+        return Err(Verdict {
+            code: EXIT_EXPECTATION_FAILED,
+            message: format!("{} of {} expectations failed", t.failed, t.total()),
+        }
+        .into());
+    }
+    Ok(())
+}
+
 pub fn test(args: TestArgs) -> Result<()> {
-    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    let shard = args.shard.as_deref().map(Shard::from_arg).transpose()?;
     if args.threads == Some(0) || args.threads.is_some_and(|t| t > 1024) {
         bail!(
             "--threads = {} is invalid: it must be in [1, 1024]",
@@ -154,7 +215,11 @@ pub fn test(args: TestArgs) -> Result<()> {
         }
     }
     if let Some(p) = &args.junit {
-        fulcrum_experiments::writers::write_atomically(p, &junit_xml(&cases, &results))?;
+        let place = shard.map(|shard| JunitShard {
+            shard,
+            scenes: scenes.len(),
+        });
+        fulcrum_experiments::writers::write_atomically(p, &junit_xml(&cases, &results, place))?;
         outln!("-> {} (JUnit XML)", p.display());
     }
     if let Some(p) = &args.summary_md {

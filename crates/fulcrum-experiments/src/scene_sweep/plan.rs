@@ -29,6 +29,11 @@ pub struct SweepPlan {
     pub points: Vec<GridPoint>,
     /// Seed of each seed index.
     pub seeds: Vec<u64>,
+    /// The sweep's identity (`sweep_id` in its CSV): 16 hex digits of a SHA-256 of every
+    /// point's scene, the seeds and the duration, so that `sweep-merge` and `--resume` refuse
+    /// shards of another sweep (another scene, scene seed, --seeds, --duration or --set) even where
+    /// header and size agree. It does not depend on the working directory or the scene's path.
+    pub id: String,
 }
 
 impl SweepPlan {
@@ -157,11 +162,52 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
             scene,
         });
     }
-    let seeds = (0..spec.seeds).map(|k| run_seed(base.seed, k, 0)).collect();
+    let seeds: Vec<u64> = (0..spec.seeds).map(|k| run_seed(base.seed, k, 0)).collect();
+    let id = sweep_id(&points, &seeds, spec.duration, &spec.scene)?;
     Ok(SweepPlan {
         spec: spec.clone(),
         name,
         points,
         seeds,
+        id,
     })
+}
+
+/// See [`SweepPlan::id`].
+fn sweep_id(
+    points: &[GridPoint],
+    seeds: &[u64],
+    duration: Option<f64>,
+    file: &std::path::Path,
+) -> Result<String, ExperimentError> {
+    use sha2::{Digest, Sha256};
+    let mut hash = Sha256::new();
+    for p in points {
+        // The scene as the run uses it (the seed, a u64 TOML cannot hold, is in `seeds`).
+        let scene = Scene {
+            seed: 0,
+            ..p.scene.clone()
+        };
+        let text = toml::to_string(&scene).map_err(|e| {
+            ExperimentError::Scene(
+                fulcrum_sim::scene::SceneError::Parse {
+                    path: file.to_owned(),
+                    message: e.to_string(),
+                }
+                .into(),
+            )
+        })?;
+        hash.update((text.len() as u64).to_le_bytes());
+        hash.update(text.as_bytes());
+        for v in &p.values {
+            hash.update((v.len() as u64).to_le_bytes());
+            hash.update(v.as_bytes());
+        }
+    }
+    for s in seeds {
+        hash.update(s.to_le_bytes());
+    }
+    hash.update(duration.map_or(u64::MAX, f64::to_bits).to_le_bytes());
+    let digest = hash.finalize();
+    Ok(digest[..8].iter().map(|b| format!("{b:02x}")).collect())
 }

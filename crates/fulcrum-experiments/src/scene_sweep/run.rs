@@ -14,8 +14,9 @@ use std::sync::Mutex;
 pub const RUN_END: &str = "simulated_s";
 
 /// The CSV header of a sweep: `run`, the swept parameters, `seed_index`, `seed`, `quantity`,
-/// `estimator`, `mean`, `rms`, `max`, `samples`, and `planned_runs` (the sweep's size: what
-/// `sweep-merge` and `--resume` check completeness against).
+/// `estimator`, `mean`, `rms`, `max`, `samples`, `planned_runs` (the sweep's size: what
+/// `sweep-merge` and `--resume` check completeness against) and `sweep_id` (its identity,
+/// [`SweepPlan::id`]).
 pub fn header(plan: &SweepPlan) -> Vec<String> {
     let mut h = vec!["run".to_string()];
     h.extend(plan.spec.set.iter().map(|p| p.path.clone()));
@@ -27,6 +28,7 @@ pub fn header(plan: &SweepPlan) -> Vec<String> {
             .map(|c| c.to_string()),
     );
     h.push("planned_runs".into());
+    h.push("sweep_id".into());
     h
 }
 
@@ -68,6 +70,7 @@ pub(crate) fn run_lines(
         }
         rec.push_field(&r.samples.to_string());
         rec.push_field(&planned);
+        rec.push_field(&plan.id);
         lines.push(rec);
     }
     if let Some(d) = summary.hand.as_ref().and_then(|h| h.slide_distance) {
@@ -75,7 +78,7 @@ pub(crate) fn run_lines(
         prefix(&mut rec);
         let d = num(d);
         let quantity = fulcrum_sim::expect::Quantity::StopDistance.name();
-        for f in [quantity, "-", &d, &d, &d, "1", &planned] {
+        for f in [quantity, "-", &d, &d, &d, "1", &planned, &plan.id] {
             rec.push_field(f);
         }
         lines.push(rec);
@@ -85,7 +88,7 @@ pub(crate) fn run_lines(
     prefix(&mut rec);
     let sim = num(summary.simulated);
     let steps = summary.steps.to_string();
-    for f in [RUN_END, "-", &sim, &sim, &sim, &steps, &planned] {
+    for f in [RUN_END, "-", &sim, &sim, &sim, &steps, &planned, &plan.id] {
         rec.push_field(f);
     }
     lines.push(rec);
@@ -122,37 +125,52 @@ impl RunBlock {
     }
 }
 
+/// What every row of one sweep's CSV says alike: its size (`planned_runs`) and its identity
+/// (`sweep_id`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct SweepMark {
+    pub planned: usize,
+    pub id: String,
+}
+
 /// Groups a sweep CSV's rows into runs and checks their shape: a run's rows are contiguous (runs
 /// are appended whole), no run appears twice, only the last run may lack its [`RUN_END`] row
-/// (a write cut by an interrupt), and every row names the same `planned_runs`. Returns the
-/// runs in file order and the planned size.
+/// (a write cut by an interrupt), and every row names the same `planned_runs` and `sweep_id`.
+/// Returns the runs in file order and the sweep's mark (none for a file without rows).
 pub(crate) fn run_blocks(
     path: &Path,
     header: &[String],
     rows: Vec<csv::StringRecord>,
-) -> Result<(Vec<RunBlock>, Option<usize>), ExperimentError> {
+) -> Result<(Vec<RunBlock>, Option<SweepMark>), ExperimentError> {
     let col = |name: &str| column(path, header, name);
-    let (q_col, planned_col) = (col("quantity")?, col("planned_runs")?);
-    let mut planned: Option<usize> = None;
+    let (q_col, planned_col, id_col) = (col("quantity")?, col("planned_runs")?, col("sweep_id")?);
+    let mut mark: Option<SweepMark> = None;
     let mut blocks: Vec<RunBlock> = Vec::new();
     let mut seen = BTreeSet::new();
     for r in rows {
         let run = run_of(&r, path)?;
         let line = r.position().map_or(0, |p| p.line());
         let text = r.get(planned_col).unwrap_or("");
-        let n: usize = text.parse().map_err(|_| ExperimentError::NotANumber {
+        let planned: usize = text.parse().map_err(|_| ExperimentError::NotANumber {
             path: path.to_owned(),
             line,
             column: "planned_runs".into(),
             value: text.into(),
         })?;
-        match planned {
-            None => planned = Some(n),
-            Some(p) if p != n => {
+        let row = SweepMark {
+            planned,
+            id: r.get(id_col).unwrap_or("").to_owned(),
+        };
+        match &mark {
+            None => mark = Some(row),
+            Some(m) if *m != row => {
                 return Err(ExperimentError::param(
                     &format!("{}:{line}", path.display()),
-                    format!("planned_runs = {n}"),
-                    &format!("planned_runs = {p} like the rows before it (rows of one sweep)"),
+                    format!("planned_runs = {}, sweep_id = {}", row.planned, row.id),
+                    &format!(
+                        "planned_runs = {}, sweep_id = {} like the rows before it (rows of one sweep)",
+                        m.planned, m.id
+                    ),
                 ));
             }
             Some(_) => {}
@@ -188,7 +206,7 @@ pub(crate) fn run_blocks(
             complete: ends,
         });
     }
-    Ok((blocks, planned))
+    Ok((blocks, mark))
 }
 
 pub(crate) fn csv_bytes(records: &[csv::StringRecord]) -> Vec<u8> {
@@ -319,13 +337,25 @@ pub fn run_scene_sweep(
                     "the header of this sweep (same scene and --set paths)",
                 ));
             }
-            let (blocks, planned) = run_blocks(p, &h, rows)?;
-            if let Some(n) = planned.filter(|&n| n != plan.runs()) {
-                return Err(ExperimentError::param(
-                    &format!("--resume: {}", p.display()),
-                    format!("planned_runs = {n}"),
-                    &format!("{} runs, the size of this sweep", plan.runs()),
-                ));
+            let (blocks, mark) = run_blocks(p, &h, rows)?;
+            if let Some(m) = mark {
+                if m.planned != plan.runs() {
+                    return Err(ExperimentError::param(
+                        &format!("--resume: {}", p.display()),
+                        format!("planned_runs = {}", m.planned),
+                        &format!("{} runs, the size of this sweep", plan.runs()),
+                    ));
+                }
+                if m.id != plan.id {
+                    return Err(ExperimentError::param(
+                        &format!("--resume: {}", p.display()),
+                        format!("sweep_id = {}", m.id),
+                        &format!(
+                            "sweep_id = {}, this sweep's (the same scene, seeds, --duration and --set values)",
+                            plan.id
+                        ),
+                    ));
+                }
             }
             for b in blocks {
                 check_run_matches_plan(plan, &b, &owned, p)?;

@@ -29,6 +29,75 @@ impl Shard {
         Ok(Self { index, count })
     }
 
+    /// The `--shard` flag: `K/N`, or `slurm` for this task of a Slurm job array (see
+    /// [`Shard::from_slurm`], read from the process's environment).
+    pub fn from_arg(text: &str) -> Result<Self, ExperimentError> {
+        if text.trim() == "slurm" {
+            Self::from_slurm(|name| std::env::var(name).ok())
+        } else {
+            Self::parse(text)
+        }
+    }
+
+    /// This task's shard of a Slurm job array, from its environment (`var` looks a variable
+    /// up): the array must be contiguous (`--array=1-8` or `0-7`, a `%` throttle allowed), and
+    /// task `SLURM_ARRAY_TASK_ID` is shard `ID − MIN + 1` of `SLURM_ARRAY_TASK_COUNT`. Anything
+    /// else (not in an array, a step or a list of indices, values that disagree) is refused,
+    /// naming the variable: a shard that ran the wrong runs would only show at the merge.
+    pub fn from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Self, ExperimentError> {
+        let number = |name: &str| -> Result<Option<usize>, ExperimentError> {
+            var(name)
+                .map(|text| {
+                    text.trim().parse::<usize>().map_err(|_| {
+                        ExperimentError::param(
+                            &format!("--shard slurm: {name}"),
+                            &text,
+                            "a whole number (as Slurm sets it)",
+                        )
+                    })
+                })
+                .transpose()
+        };
+        let need = |name: &str| -> Result<usize, ExperimentError> {
+            number(name)?.ok_or_else(|| {
+                ExperimentError::param(
+                    &format!("--shard slurm: {name}"),
+                    "not set",
+                    "set by Slurm in a job array's task (submit with sbatch --array=1-N; outside one, give --shard K/N)",
+                )
+            })
+        };
+        let id = need("SLURM_ARRAY_TASK_ID")?;
+        let count = need("SLURM_ARRAY_TASK_COUNT")?;
+        let min = need("SLURM_ARRAY_TASK_MIN")?;
+        let max = need("SLURM_ARRAY_TASK_MAX")?;
+        if let Some(step) = number("SLURM_ARRAY_TASK_STEP")?.filter(|&s| s != 1) {
+            return Err(ExperimentError::param(
+                "--shard slurm: SLURM_ARRAY_TASK_STEP",
+                step,
+                "1: a contiguous array (--array=1-N), one task per shard",
+            ));
+        }
+        if count == 0 || max < min || max - min + 1 != count {
+            return Err(ExperimentError::param(
+                "--shard slurm: SLURM_ARRAY_TASK_COUNT",
+                format!("{count} (SLURM_ARRAY_TASK_MIN = {min}, SLURM_ARRAY_TASK_MAX = {max})"),
+                "MAX − MIN + 1 tasks: a contiguous array (--array=1-N), one task per shard",
+            ));
+        }
+        if !(min..=max).contains(&id) {
+            return Err(ExperimentError::param(
+                "--shard slurm: SLURM_ARRAY_TASK_ID",
+                id,
+                &format!("in [SLURM_ARRAY_TASK_MIN, SLURM_ARRAY_TASK_MAX] = [{min}, {max}]"),
+            ));
+        }
+        Ok(Self {
+            index: id - min + 1,
+            count,
+        })
+    }
+
     pub(crate) fn owns(&self, run: usize) -> bool {
         run % self.count == self.index - 1
     }
@@ -40,7 +109,7 @@ impl Shard {
 /// sweep, and a missing run. Returns the number of runs.
 pub fn merge_shards(inputs: &[PathBuf], output: &Path) -> Result<usize, ExperimentError> {
     let mut header: Option<Vec<String>> = None;
-    let mut planned: Option<(usize, &Path)> = None;
+    let mut planned: Option<(super::run::SweepMark, &Path)> = None;
     let mut rows: Vec<(usize, csv::StringRecord)> = Vec::new();
     let mut owner: BTreeMap<usize, &Path> = BTreeMap::new();
     for p in inputs {
@@ -56,15 +125,28 @@ pub fn merge_shards(inputs: &[PathBuf], output: &Path) -> Result<usize, Experime
             }
             Some(_) => {}
         }
-        let (blocks, n) = run_blocks(p, &h, recs)?;
-        match (planned, n) {
-            (None, Some(n)) => planned = Some((n, p)),
-            (Some((first, from)), Some(n)) if first != n => {
+        let (blocks, mark) = run_blocks(p, &h, recs)?;
+        match (&planned, mark) {
+            (None, Some(m)) => planned = Some((m, p)),
+            (Some((first, from)), Some(m)) if first.planned != m.planned => {
                 return Err(ExperimentError::param(
                     &p.display().to_string(),
-                    format!("planned_runs = {n}"),
+                    format!("planned_runs = {}", m.planned),
                     &format!(
-                        "planned_runs = {first} as in {} (shards of one sweep)",
+                        "planned_runs = {} as in {} (shards of one sweep)",
+                        first.planned,
+                        from.display()
+                    ),
+                ));
+            }
+            (Some((first, from)), Some(m)) if first.id != m.id => {
+                let run = blocks.first().map_or(0, |b| b.run);
+                return Err(ExperimentError::param(
+                    &p.display().to_string(),
+                    format!("run {run} of sweep_id = {}", m.id),
+                    &format!(
+                        "sweep_id = {} as in {} (shards of one sweep: the same scene, seeds, --duration and --set values)",
+                        first.id,
                         from.display()
                     ),
                 ));
@@ -98,7 +180,7 @@ pub fn merge_shards(inputs: &[PathBuf], output: &Path) -> Result<usize, Experime
             "at least one CSV",
         ));
     };
-    let Some((planned, _)) = planned else {
+    let Some((super::run::SweepMark { planned, .. }, _)) = planned else {
         return Err(ExperimentError::param(
             "sweep-merge",
             "no runs in the inputs",
@@ -130,4 +212,58 @@ pub fn merge_shards(inputs: &[PathBuf], output: &Path) -> Result<usize, Experime
     }
     write_sorted(output, &header, rows)?;
     Ok(planned)
+}
+
+#[cfg(test)]
+mod slurm_tests {
+    use super::Shard;
+
+    fn env<'a>(pairs: &'a [(&'a str, &'a str)]) -> impl Fn(&str) -> Option<String> + 'a {
+        move |name| {
+            pairs
+                .iter()
+                .find(|(k, _)| *k == name)
+                .map(|(_, v)| v.to_string())
+        }
+    }
+
+    fn array(id: &str, min: &str, max: &str, count: &str) -> Result<Shard, String> {
+        let vars = [
+            ("SLURM_ARRAY_TASK_ID", id),
+            ("SLURM_ARRAY_TASK_MIN", min),
+            ("SLURM_ARRAY_TASK_MAX", max),
+            ("SLURM_ARRAY_TASK_COUNT", count),
+        ];
+        Shard::from_slurm(env(&vars)).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn an_array_from_one_or_from_zero_gives_shards_1_to_n() {
+        assert_eq!(array("1", "1", "3", "3"), Ok(Shard { index: 1, count: 3 }));
+        assert_eq!(array("3", "1", "3", "3"), Ok(Shard { index: 3, count: 3 }));
+        assert_eq!(array("0", "0", "7", "8"), Ok(Shard { index: 1, count: 8 }));
+        assert_eq!(array("7", "0", "7", "8"), Ok(Shard { index: 8, count: 8 }));
+    }
+
+    #[test]
+    fn outside_an_array_or_a_gapped_array_is_refused_naming_the_variable() {
+        let e = Shard::from_slurm(|_| None).expect_err("no array");
+        assert!(e.to_string().contains("SLURM_ARRAY_TASK_ID"), "{e}");
+        // --array=1,3,5: three tasks over five indices.
+        let e = array("3", "1", "5", "3").expect_err("a list");
+        assert!(e.contains("SLURM_ARRAY_TASK_COUNT"), "{e}");
+        let e = array("9", "1", "3", "3").expect_err("outside");
+        assert!(e.contains("SLURM_ARRAY_TASK_ID") && e.contains('9'), "{e}");
+        let e = array("x", "1", "3", "3").expect_err("not a number");
+        assert!(e.contains("SLURM_ARRAY_TASK_ID") && e.contains('x'), "{e}");
+        let vars = [
+            ("SLURM_ARRAY_TASK_ID", "1"),
+            ("SLURM_ARRAY_TASK_MIN", "1"),
+            ("SLURM_ARRAY_TASK_MAX", "5"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+            ("SLURM_ARRAY_TASK_STEP", "2"),
+        ];
+        let e = Shard::from_slurm(env(&vars)).expect_err("a step");
+        assert!(e.to_string().contains("SLURM_ARRAY_TASK_STEP"), "{e}");
+    }
 }
