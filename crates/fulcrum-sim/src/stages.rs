@@ -34,7 +34,7 @@ pub enum Stage {
     Sensors,
     /// The fulcrum estimators and tip estimates (`fulcrum-estimation`).
     Estimators,
-    /// The truth after the step and the step's report (`world.rs`).
+    /// The truth after the step and the step's report (`world/step.rs`).
     Report,
 }
 
