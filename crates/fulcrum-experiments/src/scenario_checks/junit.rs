@@ -317,26 +317,170 @@ fn write_merged(suites: Vec<Suite>, shards: usize) -> MergedJunit {
     }
 }
 
+/// An attribute's value, unescaped.
+fn attr(e: &quick_xml::events::BytesStart<'_>, name: &str) -> Option<String> {
+    e.attributes()
+        .flatten()
+        .find(|a| a.key.as_ref() == name.as_bytes())
+        .and_then(|a| a.unescape_value().ok().map(|v| v.into_owned()))
+}
+
+/// A shard report's root: `<testsuites name="fulcrum test" shard="K/N" scenes="M">`, or what
+/// is wrong with it.
+fn shard_root(e: &quick_xml::events::BytesStart<'_>) -> Result<(Shard, usize), String> {
+    if attr(e, "name").as_deref() != Some("fulcrum test") {
+        return Err(format!(
+            "<testsuites name=\"{}\">",
+            attr(e, "name").unwrap_or_default()
+        ));
+    }
+    let shard = attr(e, "shard")
+        .ok_or_else(|| "a report without shard=\"K/N\" (of a run not sharded)".to_string())?;
+    let shard = Shard::parse(&shard).map_err(|_| format!("shard=\"{shard}\""))?;
+    let scenes = attr(e, "scenes")
+        .and_then(|s| s.parse::<usize>().ok())
+        .filter(|&n| n <= MAX_SCENES)
+        .ok_or_else(|| "no scenes=\"M\" (at most 10000) on <testsuites>".to_string())?;
+    Ok((shard, scenes))
+}
+
+/// A text piece of a message: text, CDATA, or a reference (`&lt;`, `&#60;`) resolved.
+fn text_piece(event: &quick_xml::events::Event<'_>) -> String {
+    use quick_xml::events::Event;
+    match event {
+        Event::Text(t) => t.decode().map(|d| d.into_owned()).unwrap_or_default(),
+        Event::CData(t) => t.decode().map(|d| d.into_owned()).unwrap_or_default(),
+        Event::GeneralRef(r) => match r.resolve_char_ref() {
+            Ok(Some(c)) => c.to_string(),
+            _ => r
+                .decode()
+                .ok()
+                .and_then(|name| quick_xml::escape::resolve_predefined_entity(&name))
+                .unwrap_or("")
+                .to_owned(),
+        },
+        _ => String::new(),
+    }
+}
+
+/// Reading one shard's report, event by event: depth 0 the root, 1 a scene's `<testsuite>`, 2 a
+/// `<testcase>`, 3 its verdict or output.
+#[derive(Default)]
+struct ShardReader {
+    root: Option<(Shard, usize)>,
+    suites: Vec<Suite>,
+    /// The suite being read, its events kept to be written again.
+    open: Option<Suite>,
+    /// The case being read: its name, verdict and message.
+    case: Option<(String, Verdict, String)>,
+    depth: usize,
+}
+
+impl ShardReader {
+    /// A start (or empty) element; an error is what makes the file not a shard's report.
+    fn start(&mut self, event: &quick_xml::events::Event<'_>) -> Result<(), String> {
+        use quick_xml::events::Event;
+        let (Event::Start(e) | Event::Empty(e)) = event else {
+            return Ok(());
+        };
+        let tag = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+        match (self.depth, tag.as_str()) {
+            (0, "testsuites") => self.root = Some(shard_root(e)?),
+            (0, other) => return Err(format!("a root element <{other}>")),
+            (1, "testsuite") => {
+                self.open = Some(Suite {
+                    file: attr(e, "file").unwrap_or_default(),
+                    name: attr(e, "name").unwrap_or_default(),
+                    time: attr(e, "time").and_then(|t| t.parse().ok()).unwrap_or(0.0),
+                    events: Vec::new(),
+                    cases: Vec::new(),
+                })
+            }
+            (2, "testcase") => {
+                self.case = Some((
+                    attr(e, "name").unwrap_or_default(),
+                    Verdict::Pass,
+                    String::new(),
+                ))
+            }
+            (3, kind) => {
+                if let Some(c) = self.case.as_mut() {
+                    c.1 = match kind {
+                        "failure" => Verdict::Fail,
+                        "error" => Verdict::Error,
+                        "skipped" => Verdict::Skipped,
+                        _ => c.1,
+                    };
+                    if let Some(m) = attr(e, "message") {
+                        c.2 = m;
+                    }
+                }
+            }
+            _ => {}
+        }
+        self.keep(event);
+        if matches!(event, Event::Start(_)) {
+            self.depth += 1;
+        } else if self.depth == 2 {
+            // An empty <testcase/>: a case without output.
+            self.close_case();
+        }
+        Ok(())
+    }
+
+    /// An end element; true when it closes the root.
+    fn end(&mut self, event: &quick_xml::events::Event<'_>) -> bool {
+        self.depth = self.depth.saturating_sub(1);
+        self.keep(event);
+        match self.depth {
+            2 => self.close_case(),
+            1 => self.suites.extend(self.open.take()),
+            _ => {}
+        }
+        self.depth == 0
+    }
+
+    /// Text: kept, and the message of a passing case (its `<system-out>`, depth 4) grows.
+    fn text(&mut self, event: &quick_xml::events::Event<'_>) {
+        self.keep(event);
+        let depth = self.depth;
+        if let Some(c) = self
+            .case
+            .as_mut()
+            .filter(|c| depth == 4 && c.1 == Verdict::Pass)
+        {
+            c.2.push_str(&text_piece(event));
+        }
+    }
+
+    fn keep(&mut self, event: &quick_xml::events::Event<'_>) {
+        if let Some(s) = self.open.as_mut() {
+            s.events.push(event.clone().into_owned());
+        }
+    }
+
+    fn close_case(&mut self) {
+        if let (Some(s), Some(c)) = (self.open.as_mut(), self.case.take()) {
+            s.cases.push(c);
+        }
+    }
+}
+
 /// Reads one shard's report (see [`merge_junit`]).
 fn read_shard_report(path: &Path) -> Result<ShardReport, ExperimentError> {
     use quick_xml::Reader;
     use quick_xml::events::Event;
     let text = ExperimentError::read_text(path)?;
-    let at = path.display().to_string();
     let not_ours = |value: String| {
         ExperimentError::param(
-            &at,
+            &path.display().to_string(),
             value,
             "the JUnit report of one shard of `fulcrum test --shard K/N --junit FILE`",
         )
     };
     // Text as it is (no trimming): the suites are written again byte for byte.
     let mut reader = Reader::from_str(&text);
-    let mut root: Option<(Shard, usize)> = None;
-    let mut suites: Vec<Suite> = Vec::new();
-    let mut open: Option<Suite> = None;
-    let mut depth = 0usize;
-    let mut case: Option<(String, Verdict, String)> = None;
+    let mut r = ShardReader::default();
     loop {
         let event = reader.read_event().map_err(|e| {
             not_ours(format!(
@@ -346,129 +490,25 @@ fn read_shard_report(path: &Path) -> Result<ShardReport, ExperimentError> {
         })?;
         match &event {
             Event::Eof => break,
-            Event::Start(e) | Event::Empty(e) => {
-                let tag = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-                let attr = |name: &str| -> Option<String> {
-                    e.attributes()
-                        .flatten()
-                        .find(|a| a.key.as_ref() == name.as_bytes())
-                        .and_then(|a| a.unescape_value().ok().map(|v| v.into_owned()))
-                };
-                match (depth, tag.as_str()) {
-                    (0, "testsuites") => {
-                        if attr("name").as_deref() != Some("fulcrum test") {
-                            return Err(not_ours(format!(
-                                "<testsuites name=\"{}\">",
-                                attr("name").unwrap_or_default()
-                            )));
-                        }
-                        let shard = attr("shard").ok_or_else(|| {
-                            not_ours("a report without shard=\"K/N\" (of a run not sharded)".into())
-                        })?;
-                        let shard = Shard::parse(&shard)
-                            .map_err(|_| not_ours(format!("shard=\"{shard}\"")))?;
-                        let scenes = attr("scenes")
-                            .and_then(|s| s.parse::<usize>().ok())
-                            .filter(|&n| n <= MAX_SCENES)
-                            .ok_or_else(|| not_ours("no scenes=\"M\" on <testsuites>".into()))?;
-                        root = Some((shard, scenes));
-                    }
-                    (0, other) => return Err(not_ours(format!("a root element <{other}>"))),
-                    (1, "testsuite") => {
-                        open = Some(Suite {
-                            file: attr("file").unwrap_or_default(),
-                            name: attr("name").unwrap_or_default(),
-                            time: attr("time").and_then(|t| t.parse().ok()).unwrap_or(0.0),
-                            events: Vec::new(),
-                            cases: Vec::new(),
-                        });
-                    }
-                    (2, "testcase") => {
-                        case = Some((
-                            attr("name").unwrap_or_default(),
-                            Verdict::Pass,
-                            String::new(),
-                        ))
-                    }
-                    (3, kind) => {
-                        if let Some(c) = case.as_mut() {
-                            c.1 = match kind {
-                                "failure" => Verdict::Fail,
-                                "error" => Verdict::Error,
-                                "skipped" => Verdict::Skipped,
-                                _ => c.1,
-                            };
-                            if let Some(m) = attr("message") {
-                                c.2 = m;
-                            }
-                        }
-                    }
-                    _ => {}
-                }
-                if let Some(s) = open.as_mut() {
-                    s.events.push(event.clone().into_owned());
-                }
-                if matches!(event, Event::Start(_)) {
-                    depth += 1;
-                } else if depth == 2 {
-                    // An empty <testcase/>: a case without output.
-                    if let (Some(s), Some(c)) = (open.as_mut(), case.take()) {
-                        s.cases.push(c);
-                    }
-                }
-            }
+            Event::Start(_) | Event::Empty(_) => r.start(&event).map_err(not_ours)?,
             Event::End(_) => {
-                depth = depth.saturating_sub(1);
-                if let Some(s) = open.as_mut() {
-                    s.events.push(event.clone().into_owned());
+                if !r.end(&event) {
+                    continue;
                 }
-                if depth == 2
-                    && let (Some(s), Some(c)) = (open.as_mut(), case.take())
-                {
-                    s.cases.push(c);
-                }
-                if depth == 1 {
-                    suites.extend(open.take());
-                }
-                if depth == 0 {
-                    let Some((shard, scenes)) = root else {
-                        return Err(not_ours("no <testsuites>".into()));
-                    };
-                    return Ok(ShardReport {
-                        shard,
-                        scenes,
-                        suites,
-                    });
-                }
-            }
-            Event::Text(_) | Event::GeneralRef(_) | Event::CData(_) => {
-                // A message's text comes in pieces: text, `&lt;`, text.
-                let piece = match &event {
-                    Event::Text(t) => t.decode().map(|d| d.into_owned()).unwrap_or_default(),
-                    Event::CData(t) => t.decode().map(|d| d.into_owned()).unwrap_or_default(),
-                    Event::GeneralRef(r) => match r.resolve_char_ref() {
-                        Ok(Some(c)) => c.to_string(),
-                        _ => r
-                            .decode()
-                            .ok()
-                            .and_then(|name| quick_xml::escape::resolve_predefined_entity(&name))
-                            .unwrap_or("")
-                            .to_owned(),
-                    },
-                    _ => String::new(),
+                let Some((shard, scenes)) = r.root else {
+                    return Err(not_ours("no <testsuites>".into()));
                 };
-                if let Some(s) = open.as_mut() {
-                    s.events.push(event.clone().into_owned());
-                }
-                // The message of a passing case is its <system-out> (depth 4 inside it).
-                if let Some(c) = case.as_mut().filter(|c| depth == 4 && c.1 == Verdict::Pass) {
-                    c.2.push_str(&piece);
-                }
+                return Ok(ShardReport {
+                    shard,
+                    scenes,
+                    suites: r.suites,
+                });
             }
+            Event::Text(_) | Event::GeneralRef(_) | Event::CData(_) => r.text(&event),
             _ => {}
         }
     }
-    Err(not_ours(if root.is_some() {
+    Err(not_ours(if r.root.is_some() {
         "a report that ends before </testsuites> (cut short: a killed job, a full disk?)".into()
     } else {
         "no <testsuites>".into()
