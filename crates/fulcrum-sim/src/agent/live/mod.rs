@@ -2,7 +2,8 @@
 //! teleoperation bridge or a script, and the world's state streamed back to it on the same socket.
 //!
 //! The folder's parts: `protocol.rs` (the wire format, pure), `session.rs` (the sequence and peer
-//! rules, pure: [`Session`]), `transport.rs` (the UDP socket behind [`Link`]), and here the hand: the
+//! rules, pure: [`Session`]), `transport.rs` (the UDP socket behind [`Link`]), `section.rs` (the scene
+//! section, [`LiveSection`]), and here the hand: the
 //! coupling, the staleness and the answers.
 //!
 //! # Commands
@@ -77,6 +78,7 @@
 //! ```
 
 mod protocol;
+mod section;
 mod session;
 mod transport;
 
@@ -84,6 +86,7 @@ pub use protocol::{
     KIND_STATE, MAX_MESSAGE_BYTES, MAX_POSITION_M, PROTOCOL_VERSION, STATE_BYTES, STATE_FIELDS,
     StateMessage, parse_datagram,
 };
+pub use section::LiveSection;
 pub use session::{MAX_SEQ_JUMP, RESYNC_AFTER, Session};
 pub use transport::{Link, UdpLink};
 
