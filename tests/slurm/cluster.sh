@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # A one-node Slurm cluster on localhost, for tests: `source tests/slurm/cluster.sh`, then
 # `cluster_start DIR` (munged, slurmctld and slurmd as root, everything under DIR, ports 16817/8)
 # and `cluster_stop` (stops every daemon it started; DIR is the caller's to remove).

@@ -13,11 +13,23 @@ if [ $# -lt 2 ]; then
 fi
 count=$1 out=$2
 shift 2
-case $count in '' | *[!0-9]* | 0) echo "N = '$count': a whole number of shards ≥ 1" >&2; exit 2 ;; esac
+case $count in '' | *[!0-9]*) echo "N = '$count': a whole number of shards ≥ 1" >&2; exit 2 ;; esac
+count=$((10#$count)) # 02 is 2: the shards' file names say 2
+[ "$count" -ge 1 ] || { echo "N = $count: a whole number of shards ≥ 1" >&2; exit 2; }
+# The shard's flags are this script's: the same flag in the arguments would make every task fail.
+for a in "$@"; do
+    case $a in
+    --shard | --shard=* | --out | --out=* | --resume | --overwrite | --no-plots | --threads | --threads=* | --junit | --junit=*)
+        echo "argument $a: this script sets --shard, --out, --resume, --no-plots, --threads and --junit itself" >&2
+        exit 2
+        ;;
+    esac
+done
+
 mkdir -p "$out"
 # shellcheck disable=SC2086
 array=$(sbatch --parsable ${SBATCH_OPTIONS:-} --array="1-$count" --chdir="$PWD" \
-    --output="$out/test-%A_%a.out" "$here/test.sbatch" "$out" "$@")
+    --output="$out/test-%A_%a.out" "$here/test.sbatch" "$out" "$count" "$@")
 array=${array%%;*}
 # afterany: a shard whose expectation failed (exit 3) still wrote its report.
 # shellcheck disable=SC2086

@@ -434,8 +434,17 @@ fn sharded_junit_reports_join_into_the_one_machine_report() {
     let cut = path("cut.xml");
     let full = std::fs::read_to_string(&shards[1]).expect("report");
     std::fs::write(&cut, &full[..full.len() * 2 / 3]).expect("writes");
+    let other_run = path("other-run.xml");
+    let start = full.find(" run=\"").expect("a run id") + 6;
+    let mut other = full.clone();
+    other.replace_range(start..start + 16, "0000000000000000");
+    std::fs::write(&other_run, other).expect("writes");
     let out = path("refused.xml");
     for (inputs, needles) in [
+        (
+            vec![shards[0].clone(), other_run.clone()],
+            vec!["other-run.xml", "run=\"0000000000000000\""],
+        ),
         (vec![shards[0].clone()], vec!["shard 2/2 missing"]),
         (
             vec![shards[0].clone(), shards[0].clone(), shards[1].clone()],

@@ -6,7 +6,8 @@ use clap::Args;
 use fulcrum_experiments::Shard;
 use fulcrum_experiments::scenario_checks::{
     Baseline, JunitShard, SceneOutcome, Tally, TestOptions, Tolerance, Verdict as CaseVerdict,
-    find_scenes, junit_xml, merge_junit, report_cases, run_scene_tests, summary_markdown,
+    find_scenes, junit_xml, merge_junit, report_cases, run_scene_tests, scenes_id,
+    summary_markdown,
 };
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -59,6 +60,14 @@ pub struct TestMergeArgs {
 
 pub fn test_merge(args: TestMergeArgs) -> Result<()> {
     fulcrum_experiments::writers::guard_inputs(args.inputs.iter().map(|p| p.as_path()));
+    for (option, p) in [
+        ("--junit", Some(&args.junit)),
+        ("--summary-md", args.summary_md.as_ref()),
+    ] {
+        if let Some(p) = p {
+            fulcrum_experiments::writers::writable_file_for(option, p)?;
+        }
+    }
     let merged = merge_junit(&args.inputs)?;
     fulcrum_experiments::writers::write_atomically(&args.junit, &merged.xml)?;
     outln!(
@@ -215,10 +224,14 @@ pub fn test(args: TestArgs) -> Result<()> {
         }
     }
     if let Some(p) = &args.junit {
-        let place = shard.map(|shard| JunitShard {
-            shard,
-            scenes: scenes.len(),
-        });
+        let place = match shard {
+            Some(shard) => Some(JunitShard {
+                shard,
+                scenes: scenes.len(),
+                run: scenes_id(&scenes)?,
+            }),
+            None => None,
+        };
         fulcrum_experiments::writers::write_atomically(p, &junit_xml(&cases, &results, place))?;
         outln!("-> {} (JUnit XML)", p.display());
     }

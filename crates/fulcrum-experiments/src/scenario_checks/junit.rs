@@ -22,12 +22,30 @@ fn attributes<'a>(pairs: &'a [(&'a str, String)]) -> impl Iterator<Item = (&'a s
 /// Where a shard's report belongs: written on its `<testsuites>` as `shard="K/N"` and
 /// `scenes="M"` (the scenes of the whole run, before sharding), so [`merge_junit`] can tell a
 /// missing or repeated shard, or shards of different runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct JunitShard {
     /// This report's shard.
     pub shard: Shard,
     /// Scenes found over all shards.
     pub scenes: usize,
+    /// The run's identity ([`scenes_id`]): shards of another set of scenes are not joined.
+    pub run: String,
+}
+
+/// 16 hex digits of a SHA-256 of the scene files (their contents, in order), written on every
+/// shard's report as `run="…"`.
+pub fn scenes_id(scenes: &[PathBuf]) -> Result<String, ExperimentError> {
+    use sha2::{Digest, Sha256};
+    let mut hash = Sha256::new();
+    for p in scenes {
+        let text = ExperimentError::read_text(p)?;
+        hash.update((text.len() as u64).to_le_bytes());
+        hash.update(text.as_bytes());
+    }
+    Ok(hash.finalize()[..8]
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
 }
 
 /// The JUnit XML report: a `<testsuite>` per scene, a `<testcase>` per expectation (`run` for
@@ -54,9 +72,10 @@ pub fn junit_xml(
             ("skipped", total.skipped.to_string()),
             ("time", format!("{time:.3}")),
         ];
-        if let Some(s) = shard {
+        if let Some(s) = &shard {
             root.push(("shard", format!("{}/{}", s.shard.index, s.shard.count)));
             root.push(("scenes", s.scenes.to_string()));
+            root.push(("run", s.run.clone()));
         }
         w.create_element("testsuites")
             .with_attributes(attributes(&root))
@@ -158,6 +177,7 @@ struct Suite {
 struct ShardReport {
     shard: Shard,
     scenes: usize,
+    run: String,
     suites: Vec<Suite>,
 }
 
@@ -195,6 +215,17 @@ pub fn merge_junit(inputs: &[PathBuf]) -> Result<MergedJunit, ExperimentError> {
                 ),
             ));
         }
+        if r.run != first.run {
+            return Err(ExperimentError::param(
+                &at,
+                format!("run=\"{}\"", r.run),
+                &format!(
+                    "run=\"{}\" as in {} (shards of one run: the same scene files, unchanged)",
+                    first.run,
+                    first_path.display()
+                ),
+            ));
+        }
         if let Some(other) = seen.insert(r.shard.index, p) {
             return Err(ExperimentError::param(
                 &at,
@@ -212,14 +243,24 @@ pub fn merge_junit(inputs: &[PathBuf]) -> Result<MergedJunit, ExperimentError> {
             }
         }
     }
-    let missing: Vec<String> = (1..=count)
-        .filter(|k| !seen.contains_key(k))
-        .map(|k| format!("{k}/{count}"))
-        .collect();
-    if !missing.is_empty() {
+    let missing = count - seen.len();
+    if missing > 0 {
+        let shown: Vec<String> = (1..=count)
+            .filter(|k| !seen.contains_key(k))
+            .take(5)
+            .map(|k| format!("{k}/{count}"))
+            .collect();
         return Err(ExperimentError::param(
             "test-merge",
-            format!("shard {} missing", missing.join(", ")),
+            format!(
+                "shard {}{} missing",
+                shown.join(", "),
+                if missing > 5 {
+                    format!(" and {} more", missing - 5)
+                } else {
+                    String::new()
+                }
+            ),
             &format!("the reports of all {count} shards"),
         ));
     }
@@ -231,7 +272,8 @@ pub fn merge_junit(inputs: &[PathBuf]) -> Result<MergedJunit, ExperimentError> {
         ));
     }
     let mut suites: Vec<Suite> = reports.into_iter().flat_map(|(_, r)| r.suites).collect();
-    suites.sort_by(|a, b| a.file.cmp(&b.file));
+    // As one machine orders them: by path, component by component.
+    suites.sort_by(|a, b| Path::new(&a.file).cmp(Path::new(&b.file)));
     Ok(write_merged(suites, count))
 }
 
@@ -327,7 +369,7 @@ fn attr(e: &quick_xml::events::BytesStart<'_>, name: &str) -> Option<String> {
 
 /// A shard report's root: `<testsuites name="fulcrum test" shard="K/N" scenes="M">`, or what
 /// is wrong with it.
-fn shard_root(e: &quick_xml::events::BytesStart<'_>) -> Result<(Shard, usize), String> {
+fn shard_root(e: &quick_xml::events::BytesStart<'_>) -> Result<(Shard, usize, String), String> {
     if attr(e, "name").as_deref() != Some("fulcrum test") {
         return Err(format!(
             "<testsuites name=\"{}\">",
@@ -340,8 +382,10 @@ fn shard_root(e: &quick_xml::events::BytesStart<'_>) -> Result<(Shard, usize), S
     let scenes = attr(e, "scenes")
         .and_then(|s| s.parse::<usize>().ok())
         .filter(|&n| n <= MAX_SCENES)
-        .ok_or_else(|| "no scenes=\"M\" (at most 10000) on <testsuites>".to_string())?;
-    Ok((shard, scenes))
+        .filter(|&n| n >= 1)
+        .ok_or_else(|| "no scenes=\"M\" (1 to 10000) on <testsuites>".to_string())?;
+    let run = attr(e, "run").ok_or_else(|| "no run=\"…\" on <testsuites>".to_string())?;
+    Ok((shard, scenes, run))
 }
 
 /// A text piece of a message: text, CDATA, or a reference (`&lt;`, `&#60;`) resolved.
@@ -367,7 +411,7 @@ fn text_piece(event: &quick_xml::events::Event<'_>) -> String {
 /// `<testcase>`, 3 its verdict or output.
 #[derive(Default)]
 struct ShardReader {
-    root: Option<(Shard, usize)>,
+    root: Option<(Shard, usize, String)>,
     suites: Vec<Suite>,
     /// The suite being read, its events kept to be written again.
     open: Option<Suite>,
@@ -495,12 +539,13 @@ fn read_shard_report(path: &Path) -> Result<ShardReport, ExperimentError> {
                 if !r.end(&event) {
                     continue;
                 }
-                let Some((shard, scenes)) = r.root else {
+                let Some((shard, scenes, run)) = r.root else {
                     return Err(not_ours("no <testsuites>".into()));
                 };
                 return Ok(ShardReport {
                     shard,
                     scenes,
+                    run,
                     suites: r.suites,
                 });
             }

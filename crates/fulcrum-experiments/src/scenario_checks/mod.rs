@@ -241,5 +241,5 @@ mod junit;
 mod report;
 
 pub use baseline::{BASELINE_COLUMNS, Baseline, Comparison, Tolerance, compare};
-pub use junit::{JunitShard, MergedJunit, junit_xml, merge_junit};
+pub use junit::{JunitShard, MergedJunit, junit_xml, merge_junit, scenes_id};
 pub use report::{ReportCase, Tally, Verdict, report_cases, summary_markdown};

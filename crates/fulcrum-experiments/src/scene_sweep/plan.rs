@@ -30,7 +30,7 @@ pub struct SweepPlan {
     /// Seed of each seed index.
     pub seeds: Vec<u64>,
     /// The sweep's identity (`sweep_id` in its CSV): 16 hex digits of a SHA-256 of every
-    /// point's scene, the seeds and the duration, so that `sweep-merge` and `--resume` refuse
+    /// point's scene and its URDF's contents, the seeds and the duration, so that `sweep-merge` and `--resume` refuse
     /// shards of another sweep (another scene, scene seed, --seeds, --duration or --set) even where
     /// header and size agree. It does not depend on the working directory or the scene's path.
     pub id: String,
@@ -182,6 +182,7 @@ fn sweep_id(
 ) -> Result<String, ExperimentError> {
     use sha2::{Digest, Sha256};
     let mut hash = Sha256::new();
+    let mut urdfs: std::collections::BTreeMap<std::path::PathBuf, String> = Default::default();
     for p in points {
         // The scene as the run uses it (the seed, a u64 TOML cannot hold, is in `seeds`).
         let scene = Scene {
@@ -199,6 +200,15 @@ fn sweep_id(
         })?;
         hash.update((text.len() as u64).to_le_bytes());
         hash.update(text.as_bytes());
+        // The URDF's contents, not its path (read once per file).
+        let urdf = p.scene.urdf_path(file);
+        if !urdfs.contains_key(&urdf) {
+            let contents = ExperimentError::read_text(&urdf)?;
+            urdfs.insert(urdf.clone(), contents);
+        }
+        let contents = &urdfs[&urdf];
+        hash.update((contents.len() as u64).to_le_bytes());
+        hash.update(contents.as_bytes());
         for v in &p.values {
             hash.update((v.len() as u64).to_le_bytes());
             hash.update(v.as_bytes());

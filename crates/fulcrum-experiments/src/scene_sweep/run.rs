@@ -157,6 +157,13 @@ pub(crate) fn run_blocks(
             column: "planned_runs".into(),
             value: text.into(),
         })?;
+        if planned > super::plan::MAX_RUNS {
+            return Err(ExperimentError::param(
+                &format!("{}:{line}", path.display()),
+                format!("planned_runs = {planned}"),
+                "at most 10000000 runs (a sweep's most)",
+            ));
+        }
         let row = SweepMark {
             planned,
             id: r.get(id_col).unwrap_or("").to_owned(),

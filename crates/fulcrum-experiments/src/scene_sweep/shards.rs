@@ -5,6 +5,10 @@ use crate::ExperimentError;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// The most shards of a sweep or a scene test (a sweep has at most
+/// [`super::plan::MAX_RUNS`] runs).
+pub const MAX_SHARDS: usize = 10_000_000;
+
 /// Which part of a sweep this machine runs: the runs `r` with `r mod count == index − 1`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Shard {
@@ -17,13 +21,19 @@ pub struct Shard {
 impl Shard {
     /// Parses `K/N` (1 ≤ K ≤ N).
     pub fn parse(text: &str) -> Result<Self, ExperimentError> {
-        let bad = || ExperimentError::param("--shard", text, "K/N with 1 ≤ K ≤ N, e.g. 2/8");
+        let bad = || {
+            ExperimentError::param(
+                "--shard",
+                text,
+                "K/N with 1 ≤ K ≤ N ≤ 10000000, e.g. 2/8, or slurm (an array task's shard)",
+            )
+        };
         let (k, n) = text.split_once('/').ok_or_else(bad)?;
         let (index, count) = (
             k.trim().parse::<usize>().map_err(|_| bad())?,
             n.trim().parse::<usize>().map_err(|_| bad())?,
         );
-        if index == 0 || index > count {
+        if index == 0 || index > count || count > MAX_SHARDS {
             return Err(bad());
         }
         Ok(Self { index, count })
@@ -47,6 +57,7 @@ impl Shard {
     pub fn from_slurm(var: impl Fn(&str) -> Option<String>) -> Result<Self, ExperimentError> {
         let number = |name: &str| -> Result<Option<usize>, ExperimentError> {
             var(name)
+                .filter(|text| !text.trim().is_empty() || name != "SLURM_ARRAY_TASK_STEP")
                 .map(|text| {
                     text.trim().parse::<usize>().map_err(|_| {
                         ExperimentError::param(
@@ -78,7 +89,7 @@ impl Shard {
                 "1: a contiguous array (--array=1-N), one task per shard",
             ));
         }
-        if count == 0 || max < min || max - min + 1 != count {
+        if count == 0 || max < min || max - min + 1 != count || count > MAX_SHARDS {
             return Err(ExperimentError::param(
                 "--shard slurm: SLURM_ARRAY_TASK_COUNT",
                 format!("{count} (SLURM_ARRAY_TASK_MIN = {min}, SLURM_ARRAY_TASK_MAX = {max})"),

@@ -41,8 +41,10 @@ def shard_command(fulcrum: str, sweep_args: Sequence[str], index: int, count: in
     if not (isinstance(index, int) and 1 <= index <= count):
         raise ValueError(f"shard index = {index!r}: in [1, {count}]")
     for a in sweep_args:
-        if a in ("--shard", "--out", "--resume", "--overwrite") or a.startswith(("--shard=", "--out=")):
-            raise ValueError(f"sweep argument {a!r}: submit_sweep sets --shard, --out and --resume itself")
+        if a in ("--shard", "--out", "--resume", "--overwrite", "--no-plots", "--threads") or a.startswith(
+                ("--shard=", "--out=", "--threads=")):
+            raise ValueError(f"sweep argument {a!r}: submit_sweep sets --shard, --out, --resume, "
+                             "--no-plots and --threads itself")
     return [fulcrum, "sweep", *map(str, sweep_args), "--shard", f"{index}/{count}", "--resume",
             "--no-plots", "--threads", str(threads), "--out", str(out)]
 
@@ -112,11 +114,14 @@ def submit_sweep(sweep_args: Sequence[str], shards: int, out: str | os.PathLike[
 
     ``sweep_args`` are the CLI's (scene or ``--config``, ``--set``, ``--seeds``, ``--duration``);
     ``out`` is shared by the shards (give absolute paths where jobs start elsewhere). ``fulcrum``
-    is the binary (default: ``$FULCRUM_BIN``, else ``fulcrum`` on PATH). ``executor`` defaults to
+    is the binary (default: ``$FULCRUM``, as for the job scripts, or ``$FULCRUM_BIN``, else
+    ``fulcrum`` on PATH). ``executor`` defaults to
     ``submitit.AutoExecutor(folder=out/"submitit")`` with ``slurm_parameters`` (e.g.
     ``slurm_partition``, ``timeout_min``) and one CPU per task; ``only`` resubmits some shards.
     """
-    binary = fulcrum or os.environ.get("FULCRUM_BIN", "fulcrum")
+    binary = fulcrum or os.environ.get("FULCRUM") or os.environ.get("FULCRUM_BIN", "fulcrum")
+    if not (isinstance(shards, int) and shards >= 1):
+        raise ValueError(f"shards = {shards!r}: a whole number ≥ 1")
     out_dir = Path(out).absolute()
     indices = list(range(1, shards + 1)) if only is None else sorted(set(only))
     commands = [shard_command(binary, sweep_args, k, shards, out_dir, threads) for k in indices]
