@@ -13,6 +13,7 @@
 pub mod bench;
 mod error;
 pub mod expect;
+mod fingerprint;
 pub mod fit;
 pub mod haptic;
 pub mod kinematic;

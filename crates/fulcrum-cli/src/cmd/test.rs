@@ -96,7 +96,13 @@ pub fn test_merge(args: TestMergeArgs) -> Result<()> {
             t.errors
         );
     }
-    if t.skipped > 0 {
+    verdict(&t, false)
+}
+
+/// The exit of a report's tally once it could run: 4 when something was not checked
+/// (`interrupted`, or skipped cases), 3 when an expectation failed, else 0.
+fn verdict(t: &Tally, interrupted: bool) -> Result<()> {
+    if t.skipped > 0 || interrupted {
         return Err(Verdict {
             code: EXIT_INTERRUPTED,
             message: format!("interrupted: {} expectations not checked", t.skipped),
@@ -280,19 +286,5 @@ pub fn test(args: TestArgs) -> Result<()> {
             results.len()
         );
     }
-    if t.skipped > 0 || interrupted.load(Ordering::SeqCst) {
-        return Err(Verdict {
-            code: EXIT_INTERRUPTED,
-            message: format!("interrupted: {} scenes not checked", t.skipped),
-        }
-        .into());
-    }
-    if t.failed > 0 {
-        return Err(Verdict {
-            code: EXIT_EXPECTATION_FAILED,
-            message: format!("{} of {} expectations failed", t.failed, t.total()),
-        }
-        .into());
-    }
-    Ok(())
+    verdict(&t, interrupted.load(Ordering::SeqCst))
 }

@@ -35,17 +35,11 @@ pub struct JunitShard {
 /// 16 hex digits of a SHA-256 of the scene files (their contents, in order), written on every
 /// shard's report as `run="…"`.
 pub fn scenes_id(scenes: &[PathBuf]) -> Result<String, ExperimentError> {
-    use sha2::{Digest, Sha256};
-    let mut hash = Sha256::new();
+    let mut hash = crate::fingerprint::Fingerprint::default();
     for p in scenes {
-        let text = ExperimentError::read_text(p)?;
-        hash.update((text.len() as u64).to_le_bytes());
-        hash.update(text.as_bytes());
+        hash.piece(ExperimentError::read_text(p)?.as_bytes());
     }
-    Ok(hash.finalize()[..8]
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect())
+    Ok(hash.hex())
 }
 
 /// The JUnit XML report: a `<testsuite>` per scene, a `<testcase>` per expectation (`run` for

@@ -180,8 +180,8 @@ fn sweep_id(
     duration: Option<f64>,
     file: &std::path::Path,
 ) -> Result<String, ExperimentError> {
-    use sha2::{Digest, Sha256};
-    let mut hash = Sha256::new();
+    let mut hash = crate::fingerprint::Fingerprint::default();
+    // Each URDF's contents, not its path, read once per file.
     let mut urdfs: std::collections::BTreeMap<std::path::PathBuf, String> = Default::default();
     for p in points {
         // The scene as the run uses it (the seed, a u64 TOML cannot hold, is in `seeds`).
@@ -198,26 +198,20 @@ fn sweep_id(
                 .into(),
             )
         })?;
-        hash.update((text.len() as u64).to_le_bytes());
-        hash.update(text.as_bytes());
-        // The URDF's contents, not its path (read once per file).
+        hash.piece(text.as_bytes());
         let urdf = p.scene.urdf_path(file);
         if !urdfs.contains_key(&urdf) {
             let contents = ExperimentError::read_text(&urdf)?;
             urdfs.insert(urdf.clone(), contents);
         }
-        let contents = &urdfs[&urdf];
-        hash.update((contents.len() as u64).to_le_bytes());
-        hash.update(contents.as_bytes());
+        hash.piece(urdfs[&urdf].as_bytes());
         for v in &p.values {
-            hash.update((v.len() as u64).to_le_bytes());
-            hash.update(v.as_bytes());
+            hash.piece(v.as_bytes());
         }
     }
     for s in seeds {
-        hash.update(s.to_le_bytes());
+        hash.piece(&s.to_le_bytes());
     }
-    hash.update(duration.map_or(u64::MAX, f64::to_bits).to_le_bytes());
-    let digest = hash.finalize();
-    Ok(digest[..8].iter().map(|b| format!("{b:02x}")).collect())
+    hash.piece(&duration.map_or(u64::MAX, f64::to_bits).to_le_bytes());
+    Ok(hash.hex())
 }

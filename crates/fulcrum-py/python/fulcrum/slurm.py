@@ -49,15 +49,13 @@ def shard_command(fulcrum: str, sweep_args: Sequence[str], index: int, count: in
             "--no-plots", "--threads", str(threads), "--out", str(out)]
 
 
-def _run_shard(command: list[str]) -> str:
-    """One task: runs the shard; returns its CSV's path, or raises ShardFailed."""
+def _run_shard(command: list[str]) -> None:
+    """One task: runs the shard, or raises ShardFailed (the shard CSVs are found in ``out``)."""
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         tail = "\n".join(done.stderr.strip().splitlines()[-5:])
         shard = command[command.index("--shard") + 1]
         raise ShardFailed(f"shard {shard}: fulcrum sweep exited {done.returncode}: {tail}")
-    match = re.search(r"-> (\S+-shard-\d+-of-\d+\.csv)", done.stdout)
-    return match.group(1) if match else ""
 
 
 @dataclass
