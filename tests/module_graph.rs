@@ -30,9 +30,10 @@ fn modules(src: &Path) -> BTreeMap<String, Vec<PathBuf>> {
                     }
                 }
             }
-            out.insert(name, files);
+            // `name.rs` beside a `name/` folder of its submodules is one module.
+            out.entry(name).or_insert_with(Vec::new).extend(files);
         } else if path.extension().is_some_and(|x| x == "rs") && name != "lib" && name != "main" {
-            out.insert(name, vec![path]);
+            out.entry(name).or_insert_with(Vec::new).push(path);
         }
     }
     out

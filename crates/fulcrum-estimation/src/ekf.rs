@@ -11,6 +11,7 @@ type Vector6 = SVector<f64, 6>;
 type Matrix6 = SMatrix<f64, 6, 6>;
 type Matrix5 = SMatrix<f64, 5, 5>;
 type Matrix5x6 = SMatrix<f64, 5, 6>;
+type Matrix6x5 = SMatrix<f64, 6, 5>;
 
 /// How the covariance is updated after a measurement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -280,6 +281,29 @@ impl FulcrumEkf {
         State { x, p, t: m.t() }
     }
 
+    /// Prediction (eq. 4) of the covariance: `prior` grown by the random-walk noise over `dt`.
+    fn predicted_covariance(&self, prior: &Matrix6, dt: f64) -> Matrix6 {
+        let qp = self.params.wrist_process_std.powi(2) * dt;
+        let qf = self.params.fulcrum_process_std.powi(2) * dt;
+        let mut p = *prior;
+        for k in 0..3 {
+            p[(k, k)] += qp;
+            p[(k + 3, k + 3)] += qf;
+        }
+        p
+    }
+
+    /// The diagonal of the measurement noise R for the measured direction `i_frame` (unit, in
+    /// the angle frame).
+    fn measurement_noise(&self, i_frame: &Vector3<f64>) -> Vector5 {
+        // Measurement noise, eq. 8: σβ = σα / cos α with cos²α~ = i_x² + i_y² for the unit
+        // measured direction (floored so R stays finite at the pole).
+        let sp2 = self.params.wrist_measurement_std.powi(2);
+        let sa2 = self.params.angle_measurement_std.powi(2);
+        let cos2 = (i_frame.x * i_frame.x + i_frame.y * i_frame.y).max(1e-12);
+        Vector5::new(sp2, sp2, sp2, sa2, sa2 / cos2)
+    }
+
     fn recentre_if_needed(&mut self, m: &Measurement) {
         if let AngleFrame::Recentring { .. } = self.params.frame {
             let x_axis = self.frame_from_world.matrix().row(0).transpose();
@@ -309,13 +333,7 @@ impl FulcrumEstimator for FulcrumEkf {
         self.recentre_if_needed(m);
 
         // Prediction (eq. 4): x stays, P grows by the random-walk noise.
-        let qp = self.params.wrist_process_std.powi(2) * dt;
-        let qf = self.params.fulcrum_process_std.powi(2) * dt;
-        let mut p = prior.p;
-        for k in 0..3 {
-            p[(k, k)] += qp;
-            p[(k + 3, k + 3)] += qf;
-        }
+        let p = self.predicted_covariance(&prior.p, dt);
         let x = prior.x;
 
         // d = f − p in the angle frame; J = ∂(α, β)/∂f = −∂(α, β)/∂p (world), so that
@@ -332,29 +350,8 @@ impl FulcrumEstimator for FulcrumEkf {
         let pm = m.p_world();
         let innovation = Vector5::new(pm.x - x[0], pm.y - x[1], pm.z - x[2], alpha_res, beta_res);
 
-        // Measurement noise, eq. 8: σβ = σα / cos α with cos²α~ = i_x² + i_y² for the unit
-        // measured direction (floored so R stays finite at the pole).
-        let sp2 = self.params.wrist_measurement_std.powi(2);
-        let sa2 = self.params.angle_measurement_std.powi(2);
-        let cos2 = (i_frame.x * i_frame.x + i_frame.y * i_frame.y).max(1e-12);
-        let r_diag = Vector5::new(sp2, sp2, sp2, sa2, sa2 / cos2);
-
-        // HP: the wrist rows of P, then J (P_f − P_p).
-        let mut hp = Matrix5x6::zeros();
-        let p_rows = p.fixed_view::<3, 6>(0, 0);
-        hp.fixed_view_mut::<3, 6>(0, 0).copy_from(&p_rows);
-        hp.fixed_view_mut::<2, 6>(3, 0)
-            .copy_from(&(j * (p.fixed_view::<3, 6>(3, 0) - p_rows)));
-        // S = HP Hᵀ + R: columns 0..3 are HP's, columns 3..5 are (HP_f − HP_p) Jᵀ.
-        let mut s = Matrix5::zeros();
-        s.fixed_view_mut::<5, 3>(0, 0)
-            .copy_from(&hp.fixed_view::<5, 3>(0, 0));
-        s.fixed_view_mut::<5, 2>(0, 3).copy_from(
-            &((hp.fixed_view::<5, 3>(0, 3) - hp.fixed_view::<5, 3>(0, 0)) * j.transpose()),
-        );
-        for k in 0..5 {
-            s[(k, k)] += r_diag[k];
-        }
+        let r_diag = self.measurement_noise(&i_frame);
+        let (hp, s) = innovation_covariance(&p, &j, &r_diag);
         let Some(l) = cholesky_lower(&s) else {
             self.frame_from_world = saved_frame;
             return UpdateOutcome::Rejected(Rejection::SingularInnovation);
@@ -373,34 +370,7 @@ impl FulcrumEstimator for FulcrumEkf {
         // B = (I − KH) P = P − K (HP).
         let b = p - k_gain * hp;
         let p_new = match self.params.covariance_update {
-            CovarianceUpdate::Joseph => {
-                // (I − KH) P (I − KH)ᵀ + K R Kᵀ = B − (B Hᵀ) Kᵀ + K R Kᵀ = B + (K R − B Hᵀ) Kᵀ,
-                // the Joseph form for any K, evaluated in this order to use H's structure.
-                let mut kr_minus_bh = k_gain;
-                for c in 0..5 {
-                    kr_minus_bh.column_mut(c).scale_mut(r_diag[c]);
-                }
-                let b_p = b.fixed_view::<6, 3>(0, 0);
-                let bh_angles = (b.fixed_view::<6, 3>(0, 3) - b_p) * j.transpose();
-                let mut bh = SMatrix::<f64, 6, 5>::zeros();
-                bh.fixed_view_mut::<6, 3>(0, 0).copy_from(&b_p);
-                bh.fixed_view_mut::<6, 2>(0, 3).copy_from(&bh_angles);
-                kr_minus_bh -= bh;
-                // The result is symmetric in exact arithmetic: evaluate the upper triangle
-                // only (21 of 36 entries) and mirror it, which also symmetrises.
-                let mut out = Matrix6::zeros();
-                for c in 0..6 {
-                    for r in 0..=c {
-                        let mut v = b[(r, c)];
-                        for k in 0..5 {
-                            v += kr_minus_bh[(r, k)] * k_gain[(c, k)];
-                        }
-                        out[(r, c)] = v;
-                        out[(c, r)] = v;
-                    }
-                }
-                out
-            }
+            CovarianceUpdate::Joseph => joseph_covariance(&b, &k_gain, &j, &r_diag),
             CovarianceUpdate::Standard => (b + b.transpose()) * 0.5,
         };
         if !x_new.iter().all(|v| v.is_finite()) || !p_new.iter().all(|v| v.is_finite()) {
@@ -435,6 +405,67 @@ impl FulcrumEstimator for FulcrumEkf {
         self.recentrings = 0;
         self.last_nis = f64::NAN;
     }
+}
+
+/// `HP` and the innovation covariance `S = HP Hᵀ + R` for `H = [[I, 0], [−J, J]]` (`j` is J,
+/// `r_diag` R's diagonal), using H's structure instead of a dense product.
+fn innovation_covariance(
+    p: &Matrix6,
+    j: &Matrix2x3<f64>,
+    r_diag: &Vector5,
+) -> (Matrix5x6, Matrix5) {
+    // HP: the wrist rows of P, then J (P_f − P_p).
+    let mut hp = Matrix5x6::zeros();
+    let p_rows = p.fixed_view::<3, 6>(0, 0);
+    hp.fixed_view_mut::<3, 6>(0, 0).copy_from(&p_rows);
+    hp.fixed_view_mut::<2, 6>(3, 0)
+        .copy_from(&(j * (p.fixed_view::<3, 6>(3, 0) - p_rows)));
+    // S = HP Hᵀ + R: columns 0..3 are HP's, columns 3..5 are (HP_f − HP_p) Jᵀ.
+    let mut s = Matrix5::zeros();
+    s.fixed_view_mut::<5, 3>(0, 0)
+        .copy_from(&hp.fixed_view::<5, 3>(0, 0));
+    s.fixed_view_mut::<5, 2>(0, 3)
+        .copy_from(&((hp.fixed_view::<5, 3>(0, 3) - hp.fixed_view::<5, 3>(0, 0)) * j.transpose()));
+    for k in 0..5 {
+        s[(k, k)] += r_diag[k];
+    }
+    (hp, s)
+}
+
+/// The Joseph form of the covariance update from `b` = (I − KH) P, the gain `k_gain`, J (`j`)
+/// and R's diagonal (`r_diag`).
+fn joseph_covariance(
+    b: &Matrix6,
+    k_gain: &Matrix6x5,
+    j: &Matrix2x3<f64>,
+    r_diag: &Vector5,
+) -> Matrix6 {
+    // (I − KH) P (I − KH)ᵀ + K R Kᵀ = B − (B Hᵀ) Kᵀ + K R Kᵀ = B + (K R − B Hᵀ) Kᵀ,
+    // the Joseph form for any K, evaluated in this order to use H's structure.
+    let mut kr_minus_bh = *k_gain;
+    for c in 0..5 {
+        kr_minus_bh.column_mut(c).scale_mut(r_diag[c]);
+    }
+    let b_p = b.fixed_view::<6, 3>(0, 0);
+    let bh_angles = (b.fixed_view::<6, 3>(0, 3) - b_p) * j.transpose();
+    let mut bh = SMatrix::<f64, 6, 5>::zeros();
+    bh.fixed_view_mut::<6, 3>(0, 0).copy_from(&b_p);
+    bh.fixed_view_mut::<6, 2>(0, 3).copy_from(&bh_angles);
+    kr_minus_bh -= bh;
+    // The result is symmetric in exact arithmetic: evaluate the upper triangle
+    // only (21 of 36 entries) and mirror it, which also symmetrises.
+    let mut out = Matrix6::zeros();
+    for c in 0..6 {
+        for r in 0..=c {
+            let mut v = b[(r, c)];
+            for k in 0..5 {
+                v += kr_minus_bh[(r, k)] * k_gain[(c, k)];
+            }
+            out[(r, c)] = v;
+            out[(c, r)] = v;
+        }
+    }
+    out
 }
 
 impl FulcrumEkf {

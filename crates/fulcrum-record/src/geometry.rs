@@ -4,7 +4,7 @@
 use crate::{entity_name, p32};
 use fulcrum_sim::fixtures::FixtureRenderer;
 use fulcrum_sim::haptics::VirtualWall;
-use fulcrum_sim::robot::{KinematicChain, read_urdf};
+use fulcrum_sim::robot::{KinematicChain, read_urdf, urdf_rs};
 use rerun::RecordingStream;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -87,80 +87,103 @@ pub(crate) fn log_robot_shapes(
         .map(|l| format!("world/robot/{}", entity_name(&l.name)))
         .collect();
     if let Ok(robot) = read_urdf(&chain.source) {
-        use rerun::external::glam;
         for (path, link) in link_paths.iter().zip(&chain.links) {
             let Some(urdf_link) = robot.links.iter().find(|l| l.name == link.name) else {
                 continue;
             };
             for (k, c) in urdf_link.collision.iter().enumerate() {
-                let [x, y, z] = c.origin.xyz.0;
-                let [r, p, yw] = c.origin.rpy.0;
-                let q = nalgebra::UnitQuaternion::from_euler_angles(r, p, yw);
-                let shape_path = format!("{path}/shape_{k}");
-                use fulcrum_sim::robot::urdf_rs::Geometry;
-                let mut pose = rerun::Transform3D::from_translation_rotation(
-                    [x as f32, y as f32, z as f32],
-                    rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
-                );
-                if let Geometry::Mesh { scale: Some(s), .. } = &c.geometry {
-                    pose = pose.with_scale([s.0[0] as f32, s.0[1] as f32, s.0[2] as f32]);
-                }
-                rec.log_static(shape_path.as_str(), &pose)?;
-                let grey = rerun::Color::from_rgb(170, 170, 180);
-                match &c.geometry {
-                    Geometry::Mesh { filename, .. } => {
-                        // A mesh file rerun reads (glTF/GLB, OBJ, STL); a missing or
-                        // unreadable one is a warning in the recording, not a failed run.
-                        let found = mesh_path(&chain.source, filename);
-                        match found.as_deref().map(rerun::Asset3D::from_file_path) {
-                            Some(Ok(asset)) => rec.log_static(shape_path.as_str(), &asset)?,
-                            other => {
-                                let why = match other {
-                                    Some(Err(e)) => e.to_string(),
-                                    _ => "not found".to_string(),
-                                };
-                                rec.log_static(
-                                    "warnings",
-                                    &rerun::TextLog::new(format!(
-                                        "{}: link `{}`: mesh {filename}: {why}",
-                                        chain.source.display(),
-                                        link.name
-                                    ))
-                                    .with_level(rerun::TextLogLevel::WARN),
-                                )?
-                            }
-                        }
-                    }
-                    Geometry::Box { size } => rec.log_static(
-                        shape_path.as_str(),
-                        &rerun::Boxes3D::from_half_sizes([glam::Vec3::new(
-                            size.0[0] as f32 / 2.0,
-                            size.0[1] as f32 / 2.0,
-                            size.0[2] as f32 / 2.0,
-                        )])
-                        .with_colors([grey]),
-                    )?,
-                    Geometry::Cylinder { radius, length } => rec.log_static(
-                        shape_path.as_str(),
-                        &rerun::Cylinders3D::from_lengths_and_radii(
-                            [*length as f32],
-                            [*radius as f32],
-                        )
-                        .with_colors([grey]),
-                    )?,
-                    Geometry::Sphere { radius } => rec.log_static(
-                        shape_path.as_str(),
-                        &rerun::Points3D::new([[0.0f32; 3]])
-                            .with_radii([*radius as f32])
-                            .with_colors([grey]),
-                    )?,
-                    _ => {}
-                }
+                log_collision_shape(
+                    rec,
+                    &chain.source,
+                    &link.name,
+                    &format!("{path}/shape_{k}"),
+                    c,
+                )?;
             }
         }
     }
 
     Ok(link_paths)
+}
+
+/// One collision shape `c` of the link `link_name` (of the URDF at `urdf`) under `shape_path`:
+/// its pose (with a mesh's scale), then its geometry.
+fn log_collision_shape(
+    rec: &RecordingStream,
+    urdf: &Path,
+    link_name: &str,
+    shape_path: &str,
+    c: &urdf_rs::Collision,
+) -> Result<(), rerun::RecordingStreamError> {
+    use rerun::external::glam;
+    use urdf_rs::Geometry;
+    let [x, y, z] = c.origin.xyz.0;
+    let [r, p, yw] = c.origin.rpy.0;
+    let q = nalgebra::UnitQuaternion::from_euler_angles(r, p, yw);
+    let mut pose = rerun::Transform3D::from_translation_rotation(
+        [x as f32, y as f32, z as f32],
+        rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32]),
+    );
+    if let Geometry::Mesh { scale: Some(s), .. } = &c.geometry {
+        pose = pose.with_scale([s.0[0] as f32, s.0[1] as f32, s.0[2] as f32]);
+    }
+    rec.log_static(shape_path, &pose)?;
+    let grey = rerun::Color::from_rgb(170, 170, 180);
+    match &c.geometry {
+        Geometry::Mesh { filename, .. } => log_mesh(rec, urdf, link_name, shape_path, filename)?,
+        Geometry::Box { size } => rec.log_static(
+            shape_path,
+            &rerun::Boxes3D::from_half_sizes([glam::Vec3::new(
+                size.0[0] as f32 / 2.0,
+                size.0[1] as f32 / 2.0,
+                size.0[2] as f32 / 2.0,
+            )])
+            .with_colors([grey]),
+        )?,
+        Geometry::Cylinder { radius, length } => rec.log_static(
+            shape_path,
+            &rerun::Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32])
+                .with_colors([grey]),
+        )?,
+        Geometry::Sphere { radius } => rec.log_static(
+            shape_path,
+            &rerun::Points3D::new([[0.0f32; 3]])
+                .with_radii([*radius as f32])
+                .with_colors([grey]),
+        )?,
+        _ => {}
+    }
+    Ok(())
+}
+
+/// A mesh file rerun reads (glTF/GLB, OBJ, STL) under `shape_path`; a missing or unreadable one
+/// is a warning in the recording, not a failed run.
+fn log_mesh(
+    rec: &RecordingStream,
+    urdf: &Path,
+    link_name: &str,
+    shape_path: &str,
+    filename: &str,
+) -> Result<(), rerun::RecordingStreamError> {
+    let found = mesh_path(urdf, filename);
+    match found.as_deref().map(rerun::Asset3D::from_file_path) {
+        Some(Ok(asset)) => rec.log_static(shape_path, &asset),
+        other => {
+            let why = match other {
+                Some(Err(e)) => e.to_string(),
+                _ => "not found".to_string(),
+            };
+            rec.log_static(
+                "warnings",
+                &rerun::TextLog::new(format!(
+                    "{}: link `{}`: mesh {filename}: {why}",
+                    urdf.display(),
+                    link_name
+                ))
+                .with_level(rerun::TextLogLevel::WARN),
+            )
+        }
+    }
 }
 
 /// Where a URDF mesh `filename` is on disk: absolute or `file://` paths as they are; relative ones

@@ -7,7 +7,7 @@ use crate::series::{EstimateMarks, SeriesBatch, log_truth_point};
 use crate::{RecordError, RecordOptions, RrdTarget, Sink, entity_name, open, p32, rerun_err};
 use fulcrum_estimation::alt_azimuth;
 use fulcrum_sim::run::{Flow, Observer, RunOutcome};
-use fulcrum_sim::world::{StepReport, World};
+use fulcrum_sim::world::{StepReport, Truth, World};
 use nalgebra::Point3;
 use rerun::RecordingStream;
 use std::collections::VecDeque;
@@ -76,52 +76,15 @@ impl RrdRecorder {
         // Robot shapes from the URDF's collision geometry, each under its link's entity.
         let link_paths = log_robot_shapes(&rec, &world.arm().chain)?;
         // Series and their styles.
-        let mut batch = SeriesBatch::new(options.batch_rows);
-        let mut style =
-            |path: String, label: &str, rec: &RecordingStream| batch.add(rec, path, label);
-        for l in &fulcrum_labels {
-            style(format!("errors/fulcrum/{}", entity_name(l)), l, &rec)?;
-        }
-        for l in &tip_labels {
-            style(format!("errors/tip/{}", entity_name(l)), l, &rec)?;
-        }
-        style("body_wall/force".into(), "body-wall force [N]", &rec)?;
-        style("body_wall/deflection".into(), "deflection [m]", &rec)?;
-        style("ekf/fulcrum_std".into(), "EKF fulcrum std [m]", &rec)?;
-        style("measurement/alpha".into(), "measured α [rad]", &rec)?;
-        style("measurement/beta".into(), "measured β [rad]", &rec)?;
-        style(
-            "instrument/insertion_depth".into(),
-            "insertion depth [m] (≤ 0: out of the body)",
+        let batch = series_styles(
             &rec,
+            world,
+            &fulcrum_labels,
+            &tip_labels,
+            options.batch_rows,
         )?;
         let has_wall = world.virtual_wall().is_some();
         let has_hand = world.has_hand();
-        if has_wall {
-            style("wall/penetration/true".into(), "truth", &rec)?;
-            style(
-                "wall/penetration/estimated".into(),
-                "estimate rendered at",
-                &rec,
-            )?;
-        }
-        if has_hand {
-            style("hand/force".into(), "hand force [N]", &rec)?;
-        }
-        // The fixtures' series come after every other (their number varies by scene).
-        for f in world.fixtures() {
-            let name = entity_name(f.name());
-            style(
-                format!("fixtures/{name}/penetration/true"),
-                &format!("{} truth", f.name()),
-                &rec,
-            )?;
-            style(
-                format!("fixtures/{name}/penetration/estimated"),
-                &format!("{} estimate rendered at", f.name()),
-                &rec,
-            )?;
-        }
         let dt = world.dt();
         let every_3d = ((1.0 / options.rate_3d_hz) / dt).round().max(1.0) as u64;
         let trail_len = ((options.trail_seconds * options.rate_3d_hz).round() as usize).max(2);
@@ -240,115 +203,13 @@ impl RrdRecorder {
                 ),
             )?;
         }
-        let truth = &r.truth;
-        log_truth_point(
-            rec,
-            "world/truth/incision",
-            &truth.incision_world,
-            0.004,
-            [0, 0, 0],
-            Some("incision"),
-        )?;
-        rec.log(
-            "world/truth/instrument",
-            &rerun::LineStrips3D::new([[p32(&truth.wrist_world), p32(&truth.tip_world)]])
-                .with_radii([0.0025])
-                .with_colors([rerun::Color::from_rgb(90, 90, 100)]),
-        )?;
-        if self.trail.len() == self.trail_len {
-            self.trail.pop_front();
-        }
-        self.trail.push_back(truth.tip_world);
-        let trail: Vec<[f32; 3]> = self.trail.iter().map(p32).collect();
-        log_truth_point(
-            rec,
-            "world/truth/tip",
-            &truth.tip_world,
-            0.003,
-            [0, 0, 0],
-            Some("true tip"),
-        )?;
-        rec.log(
-            "world/truth/tip_trail",
-            &rerun::LineStrips3D::new([trail]).with_colors([rerun::Color::from_rgb(60, 60, 60)]),
-        )?;
+        log_truth(rec, &r.truth, &mut self.trail, self.trail_len)?;
         let bank = world.estimators();
         self.fulcrum_marks
             .log(rec, bank.outputs().iter().map(|o| o.fulcrum_world))?;
         self.tip_marks.log(rec, bank.tips().map(|(_, t)| t))?;
-        // The body-wall force, drawn at the incision, 5 cm per newton.
-        let f = r.body_wall_force_world * 0.05;
-        rec.log(
-            "world/forces/body_wall",
-            &rerun::Arrows3D::from_vectors([[f.x as f32, f.y as f32, f.z as f32]])
-                .with_origins([p32(&truth.incision_world)])
-                .with_colors([rerun::Color::from_rgb(220, 50, 50)]),
-        )?;
-        // The hand's force and the wall force the joints render, at the wrist, 5 cm per newton.
-        let arrow = |v: &nalgebra::Vector3<f64>| {
-            let v = v * 0.05;
-            [v.x as f32, v.y as f32, v.z as f32]
-        };
-        if let Some(h) = &r.hand {
-            rec.log(
-                "world/forces/hand",
-                &rerun::Arrows3D::from_vectors([arrow(&h.force_world)])
-                    .with_origins([p32(&truth.wrist_world)])
-                    .with_colors([rerun::Color::from_rgb(40, 120, 220)]),
-            )?;
-        }
-        if let Some(w) = &r.wall {
-            rec.log(
-                "world/forces/virtual_wall",
-                &rerun::Arrows3D::from_vectors([arrow(&w.haptic_force_world)])
-                    .with_origins([p32(&truth.wrist_world)])
-                    .with_colors([rerun::Color::from_rgb(240, 150, 30)]),
-            )?;
-        }
-        // Each fixture: the point of its surface nearest the tip (or shaft) it is rendered at,
-        // and the force its rendering exerts at the wrist.
-        for f in world.fixtures() {
-            let name = entity_name(f.name());
-            if let Some(c) = f.last_contact() {
-                rec.log(
-                    format!("world/fixtures/{name}/nearest"),
-                    &rerun::Points3D::new([p32(&c.surface_world)])
-                        .with_radii([0.002])
-                        .with_colors([rerun::Color::from_rgb(200, 40, 40)]),
-                )?;
-            }
-            // A shaft guard: the point of the estimated shaft deepest in it (or nearest it).
-            if let Some(p) = f.last_shaft_point() {
-                rec.log(
-                    format!("world/fixtures/{name}/shaft_nearest"),
-                    &rerun::Points3D::new([p32(p)])
-                        .with_radii([0.002])
-                        .with_colors([rerun::Color::from_rgb(240, 200, 40)]),
-                )?;
-            }
-            // A collider: the true instrument's contact with it and the force it feels there.
-            if let Some(c) = f.instrument_contact() {
-                rec.log(
-                    format!("world/fixtures/{name}/instrument_contact"),
-                    &rerun::Points3D::new([p32(&c.point_world)])
-                        .with_radii([if c.penetration > 0.0 { 0.003 } else { 0.0015 }])
-                        .with_colors([rerun::Color::from_rgb(250, 110, 0)]),
-                )?;
-                rec.log(
-                    format!("world/forces/contacts/{name}"),
-                    &rerun::Arrows3D::from_vectors([arrow(&c.force_world)])
-                        .with_origins([p32(&c.point_world)])
-                        .with_colors([rerun::Color::from_rgb(250, 110, 0)]),
-                )?;
-            }
-            rec.log(
-                format!("world/forces/fixtures/{name}"),
-                &rerun::Arrows3D::from_vectors([arrow(&f.report().haptic_force_world)])
-                    .with_origins([p32(&truth.wrist_world)])
-                    .with_colors([rerun::Color::from_rgb(200, 60, 160)]),
-            )?;
-        }
-        Ok(())
+        log_forces(rec, r)?;
+        log_fixture_marks(rec, world, &r.truth)
     }
 
     /// Flushes every buffered series and waits until the sink has written them.
@@ -372,6 +233,196 @@ impl RrdRecorder {
     pub fn target(&self) -> &str {
         &self.sink.target
     }
+}
+
+/// The truth in 3D: the incision, the instrument, the true tip and its trail (`trail`, the
+/// latest `trail_len` tips, takes this one).
+fn log_truth(
+    rec: &RecordingStream,
+    truth: &Truth,
+    trail: &mut VecDeque<Point3<f64>>,
+    trail_len: usize,
+) -> Result<(), rerun::RecordingStreamError> {
+    log_truth_point(
+        rec,
+        "world/truth/incision",
+        &truth.incision_world,
+        0.004,
+        [0, 0, 0],
+        Some("incision"),
+    )?;
+    rec.log(
+        "world/truth/instrument",
+        &rerun::LineStrips3D::new([[p32(&truth.wrist_world), p32(&truth.tip_world)]])
+            .with_radii([0.0025])
+            .with_colors([rerun::Color::from_rgb(90, 90, 100)]),
+    )?;
+    if trail.len() == trail_len {
+        trail.pop_front();
+    }
+    trail.push_back(truth.tip_world);
+    let trail: Vec<[f32; 3]> = trail.iter().map(p32).collect();
+    log_truth_point(
+        rec,
+        "world/truth/tip",
+        &truth.tip_world,
+        0.003,
+        [0, 0, 0],
+        Some("true tip"),
+    )?;
+    rec.log(
+        "world/truth/tip_trail",
+        &rerun::LineStrips3D::new([trail]).with_colors([rerun::Color::from_rgb(60, 60, 60)]),
+    )?;
+    Ok(())
+}
+
+/// The forces in 3D: the body wall's at the incision, the hand's and the virtual wall's at the
+/// wrist.
+fn log_forces(rec: &RecordingStream, r: &StepReport) -> Result<(), rerun::RecordingStreamError> {
+    let truth = &r.truth;
+    // The body-wall force, drawn at the incision, 5 cm per newton.
+    let f = r.body_wall_force_world * 0.05;
+    rec.log(
+        "world/forces/body_wall",
+        &rerun::Arrows3D::from_vectors([[f.x as f32, f.y as f32, f.z as f32]])
+            .with_origins([p32(&truth.incision_world)])
+            .with_colors([rerun::Color::from_rgb(220, 50, 50)]),
+    )?;
+    // The hand's force and the wall force the joints render, at the wrist, 5 cm per newton.
+    if let Some(h) = &r.hand {
+        rec.log(
+            "world/forces/hand",
+            &rerun::Arrows3D::from_vectors([arrow(&h.force_world)])
+                .with_origins([p32(&truth.wrist_world)])
+                .with_colors([rerun::Color::from_rgb(40, 120, 220)]),
+        )?;
+    }
+    if let Some(w) = &r.wall {
+        rec.log(
+            "world/forces/virtual_wall",
+            &rerun::Arrows3D::from_vectors([arrow(&w.haptic_force_world)])
+                .with_origins([p32(&truth.wrist_world)])
+                .with_colors([rerun::Color::from_rgb(240, 150, 30)]),
+        )?;
+    }
+    Ok(())
+}
+
+/// Each fixture in 3D: the points it is rendered at and touched at, and its forces.
+fn log_fixture_marks(
+    rec: &RecordingStream,
+    world: &World,
+    truth: &Truth,
+) -> Result<(), rerun::RecordingStreamError> {
+    // Each fixture: the point of its surface nearest the tip (or shaft) it is rendered at,
+    // and the force its rendering exerts at the wrist.
+    for f in world.fixtures() {
+        let name = entity_name(f.name());
+        if let Some(c) = f.last_contact() {
+            rec.log(
+                format!("world/fixtures/{name}/nearest"),
+                &rerun::Points3D::new([p32(&c.surface_world)])
+                    .with_radii([0.002])
+                    .with_colors([rerun::Color::from_rgb(200, 40, 40)]),
+            )?;
+        }
+        // A shaft guard: the point of the estimated shaft deepest in it (or nearest it).
+        if let Some(p) = f.last_shaft_point() {
+            rec.log(
+                format!("world/fixtures/{name}/shaft_nearest"),
+                &rerun::Points3D::new([p32(p)])
+                    .with_radii([0.002])
+                    .with_colors([rerun::Color::from_rgb(240, 200, 40)]),
+            )?;
+        }
+        // A collider: the true instrument's contact with it and the force it feels there.
+        if let Some(c) = f.instrument_contact() {
+            rec.log(
+                format!("world/fixtures/{name}/instrument_contact"),
+                &rerun::Points3D::new([p32(&c.point_world)])
+                    .with_radii([if c.penetration > 0.0 { 0.003 } else { 0.0015 }])
+                    .with_colors([rerun::Color::from_rgb(250, 110, 0)]),
+            )?;
+            rec.log(
+                format!("world/forces/contacts/{name}"),
+                &rerun::Arrows3D::from_vectors([arrow(&c.force_world)])
+                    .with_origins([p32(&c.point_world)])
+                    .with_colors([rerun::Color::from_rgb(250, 110, 0)]),
+            )?;
+        }
+        rec.log(
+            format!("world/forces/fixtures/{name}"),
+            &rerun::Arrows3D::from_vectors([arrow(&f.report().haptic_force_world)])
+                .with_origins([p32(&truth.wrist_world)])
+                .with_colors([rerun::Color::from_rgb(200, 60, 160)]),
+        )?;
+    }
+    Ok(())
+}
+
+/// A force as an arrow, 5 cm per newton.
+fn arrow(v: &nalgebra::Vector3<f64>) -> [f32; 3] {
+    let v = v * 0.05;
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+/// The series' styles, in the order [`RrdRecorder`] pushes their values: the estimates' errors
+/// (fulcrum outputs, then tips), the world's, the wall's and the hand's when the scene has them,
+/// then each fixture's.
+fn series_styles(
+    rec: &RecordingStream,
+    world: &World,
+    fulcrum_labels: &[String],
+    tip_labels: &[String],
+    batch_rows: usize,
+) -> Result<SeriesBatch, rerun::RecordingStreamError> {
+    let mut batch = SeriesBatch::new(batch_rows);
+    let mut style = |path: String, label: &str, rec: &RecordingStream| batch.add(rec, path, label);
+    for l in fulcrum_labels {
+        style(format!("errors/fulcrum/{}", entity_name(l)), l, rec)?;
+    }
+    for l in tip_labels {
+        style(format!("errors/tip/{}", entity_name(l)), l, rec)?;
+    }
+    style("body_wall/force".into(), "body-wall force [N]", rec)?;
+    style("body_wall/deflection".into(), "deflection [m]", rec)?;
+    style("ekf/fulcrum_std".into(), "EKF fulcrum std [m]", rec)?;
+    style("measurement/alpha".into(), "measured α [rad]", rec)?;
+    style("measurement/beta".into(), "measured β [rad]", rec)?;
+    style(
+        "instrument/insertion_depth".into(),
+        "insertion depth [m] (≤ 0: out of the body)",
+        rec,
+    )?;
+    let has_wall = world.virtual_wall().is_some();
+    let has_hand = world.has_hand();
+    if has_wall {
+        style("wall/penetration/true".into(), "truth", rec)?;
+        style(
+            "wall/penetration/estimated".into(),
+            "estimate rendered at",
+            rec,
+        )?;
+    }
+    if has_hand {
+        style("hand/force".into(), "hand force [N]", rec)?;
+    }
+    // The fixtures' series come after every other (their number varies by scene).
+    for f in world.fixtures() {
+        let name = entity_name(f.name());
+        style(
+            format!("fixtures/{name}/penetration/true"),
+            &format!("{} truth", f.name()),
+            rec,
+        )?;
+        style(
+            format!("fixtures/{name}/penetration/estimated"),
+            &format!("{} estimate rendered at", f.name()),
+            rec,
+        )?;
+    }
+    Ok(batch)
 }
 
 /// A recording observes a run: every step recorded, everything flushed when the run ends,

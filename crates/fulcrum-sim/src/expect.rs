@@ -325,11 +325,33 @@ impl Expectation {
 
     /// Checks the table against what the scene offers.
     pub fn validate(&self, offer: &Offer) -> Result<Quantity, ExpectationError> {
-        let err = |field: &'static str, value: String, requirement: String| ExpectationError {
-            field,
-            value,
-            requirement,
-        };
+        self.check_name()?;
+        let quantity = Quantity::parse(&self.quantity).ok_or_else(|| {
+            err(
+                "quantity",
+                format!("{:?}", self.quantity),
+                format!("one of {}", Quantity::NAMES.join(", ")),
+            )
+        })?;
+        self.check_sources(quantity, offer)?;
+        if quantity.source() == Source::Run {
+            self.check_run_scalar(quantity)?;
+        }
+        self.check_needs(quantity, offer)?;
+        self.check_window(offer)?;
+        self.check_bounds()?;
+        if self.relative_to.is_some() && self.relative_to == self.estimator {
+            return Err(err(
+                "relative_to",
+                format!("{:?}", self.relative_to.as_deref().unwrap_or_default()),
+                "another estimator than `estimator` (the ratio would be 1)".into(),
+            ));
+        }
+        Ok(quantity)
+    }
+
+    /// `name`, if set: a non-empty line of at most [`MAX_NAME_LEN`] bytes.
+    fn check_name(&self) -> Result<(), ExpectationError> {
         if let Some(n) = &self.name
             && (n.trim().is_empty() || n.len() > MAX_NAME_LEN || n.contains(['\n', '\r', '\0']))
         {
@@ -346,25 +368,18 @@ impl Expectation {
                 format!("a non-empty line of at most {MAX_NAME_LEN} bytes"),
             ));
         }
-        let quantity = Quantity::parse(&self.quantity).ok_or_else(|| {
-            err(
-                "quantity",
-                format!("{:?}", self.quantity),
-                format!("one of {}", Quantity::NAMES.join(", ")),
-            )
-        })?;
-        let labels = |kind: EstimateKind| match kind {
-            EstimateKind::Fulcrum => &offer.fulcrum_labels,
-            EstimateKind::Tip => &offer.tip_labels,
-            EstimateKind::Fixture => &offer.fixture_names,
-        };
+        Ok(())
+    }
+
+    /// `estimator` and `relative_to`: labels the scene offers for a per-estimate quantity, left
+    /// out for the world's own.
+    fn check_sources(&self, quantity: Quantity, offer: &Offer) -> Result<(), ExpectationError> {
         match quantity.source() {
             Source::Estimate(kind) => {
-                let known = labels(kind);
-                let what = match kind {
-                    EstimateKind::Fulcrum => "fulcrum estimates",
-                    EstimateKind::Tip => "tip estimates",
-                    EstimateKind::Fixture => "fixtures",
+                let (known, what) = match kind {
+                    EstimateKind::Fulcrum => (&offer.fulcrum_labels, "fulcrum estimates"),
+                    EstimateKind::Tip => (&offer.tip_labels, "tip estimates"),
+                    EstimateKind::Fixture => (&offer.fixture_names, "fixtures"),
                 };
                 let check = |field: &'static str, label: &Option<String>| match label {
                     None => Err(err(
@@ -406,24 +421,32 @@ impl Expectation {
                 }
             }
         }
-        if quantity.source() == Source::Run {
-            for (field, v) in [("after", self.after), ("before", self.before)] {
-                if let Some(v) = v {
-                    return Err(err(
-                        field,
-                        v.to_string(),
-                        format!("left out: {} is one value per run", quantity.name()),
-                    ));
-                }
-            }
-            if self.statistic != Statistic::Mean {
+        Ok(())
+    }
+
+    /// A run's scalar takes no window and no statistic.
+    fn check_run_scalar(&self, quantity: Quantity) -> Result<(), ExpectationError> {
+        for (field, v) in [("after", self.after), ("before", self.before)] {
+            if let Some(v) = v {
                 return Err(err(
-                    "statistic",
-                    format!("{:?}", self.statistic.name()),
+                    field,
+                    v.to_string(),
                     format!("left out: {} is one value per run", quantity.name()),
                 ));
             }
         }
+        if self.statistic != Statistic::Mean {
+            return Err(err(
+                "statistic",
+                format!("{:?}", self.statistic.name()),
+                format!("left out: {} is one value per run", quantity.name()),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The scene has the part the quantity needs.
+    fn check_needs(&self, quantity: Quantity, offer: &Offer) -> Result<(), ExpectationError> {
         let (has, part) = match quantity.needs() {
             Needs::Nothing => (true, ""),
             Needs::VirtualWall => (offer.virtual_wall, "a [virtual_wall]"),
@@ -437,6 +460,11 @@ impl Expectation {
                 format!("a quantity of this scene: {} needs {part}", quantity.name()),
             ));
         }
+        Ok(())
+    }
+
+    /// `after` and `before`: finite, ≥ 0, in order, and the window starts before the run ends.
+    fn check_window(&self, offer: &Offer) -> Result<(), ExpectationError> {
         for (field, v) in [("after", self.after), ("before", self.before)] {
             if let Some(v) = v
                 && !(v.is_finite() && v >= 0.0)
@@ -465,6 +493,11 @@ impl Expectation {
                 format!("later than after = {a} s"),
             ));
         }
+        Ok(())
+    }
+
+    /// `below` and `above`: finite, and some value could pass.
+    fn check_bounds(&self) -> Result<(), ExpectationError> {
         for (field, v) in [("below", self.below), ("above", self.above)] {
             if let Some(v) = v
                 && !v.is_finite()
@@ -481,14 +514,16 @@ impl Expectation {
                 format!("greater than above = {a} (no value could pass)"),
             ));
         }
-        if self.relative_to.is_some() && self.relative_to == self.estimator {
-            return Err(err(
-                "relative_to",
-                format!("{:?}", self.relative_to.as_deref().unwrap_or_default()),
-                "another estimator than `estimator` (the ratio would be 1)".into(),
-            ));
-        }
-        Ok(quantity)
+        Ok(())
+    }
+}
+
+/// An [`ExpectationError`] from its parts.
+fn err(field: &'static str, value: String, requirement: String) -> ExpectationError {
+    ExpectationError {
+        field,
+        value,
+        requirement,
     }
 }
 

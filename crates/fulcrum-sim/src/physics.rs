@@ -7,11 +7,10 @@
 //! forces persist across steps and are reset every step.
 
 use crate::body_wall::ImplicitLateral;
-use crate::robot::{KinematicChain, RobotError};
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
-use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
-use std::path::Path;
+
+mod load;
 
 fn v32(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x as f32, v.y as f32, v.z as f32)
@@ -158,134 +157,6 @@ fn take_limits(mb: &mut Multibody) -> Vec<Limit> {
 }
 
 impl PhysicsRobot {
-    /// Loads `urdf` as a multibody whose root is fixed at `options.world_from_root` and matches
-    /// its joints to `chain`.
-    pub fn load(
-        urdf: &Path,
-        chain: &KinematicChain,
-        options: &LoadOptions<'_>,
-    ) -> Result<Self, RobotError> {
-        let structure = |message: String| RobotError::Structure {
-            path: urdf.to_owned(),
-            message,
-        };
-        let urdf_options = UrdfLoaderOptions {
-            // Masses from the URDF inertials; no collision shapes (nothing here collides) keeps
-            // the step cheap.
-            create_colliders_from_collision_shapes: false,
-            create_colliders_from_visual_shapes: false,
-            apply_imported_mass_props: true,
-            make_roots_fixed: true,
-            // rapier put a body to sleep mid-oscillation in a probe: nothing here may sleep.
-            rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
-            shift: options.world_from_root.cast::<f32>().into(),
-            ..UrdfLoaderOptions::default()
-        };
-        let (robot, urdf_robot) =
-            UrdfRobot::from_file(urdf, urdf_options, None).map_err(|e| RobotError::Parse {
-                path: urdf.to_owned(),
-                message: e.to_string(),
-            })?;
-        let joint_names: Vec<String> = robot
-            .joints
-            .iter()
-            .map(|j| urdf_robot.joints[j.urdf_joint_index].name.clone())
-            .collect();
-        let link_names: Vec<String> = robot
-            .links
-            .iter()
-            .map(|l| urdf_robot.links[l.urdf_link_index].name.clone())
-            .collect();
-        let mut world = PhysicsWorld::new();
-        world.gravity = v32(&options.gravity_world);
-        world.integration_parameters.dt = options.dt as f32;
-        // One solver iteration: an explicit body-wall spring is stable there (ARCHITECTURE.md), and
-        // the step costs a third of the default's.
-        world.integration_parameters.num_solver_iterations = 1;
-        // Nothing here has CCD enabled: skip the CCD pass (its per-step activity checks).
-        world.integration_parameters.max_ccd_substeps = 0;
-        let handles = robot.insert_using_multibody_joints(
-            &mut world.bodies,
-            &mut world.colliders,
-            &mut world.multibody_joints,
-            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-        );
-        let link_bodies = chain
-            .links
-            .iter()
-            .map(|l| {
-                link_names
-                    .iter()
-                    .position(|n| *n == l.name)
-                    .map(|i| handles.links[i].body)
-                    .ok_or_else(|| {
-                        structure(format!("link `{}` was not loaded by rapier3d-urdf", l.name))
-                    })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        let root_body = link_bodies[0];
-        let mut slots = Vec::new();
-        for &k in &chain.movable {
-            let name = &chain.joints[k].name;
-            let i = joint_names.iter().position(|n| n == name).ok_or_else(|| {
-                structure(format!("joint `{name}` was not loaded by rapier3d-urdf"))
-            })?;
-            let h = &handles.joints[i];
-            let handle = h.joint.ok_or_else(|| {
-                structure(format!("joint `{name}` could not be a multibody joint"))
-            })?;
-            slots.push(JointSlot {
-                handle,
-                child: h.link2,
-                parent: h.link1,
-                dof: 0,
-                parent_fixed: h.link1 == root_body,
-            });
-        }
-        let any_joint = slots
-            .first()
-            .map(|s| s.handle)
-            .ok_or_else(|| structure("the chain has no movable joint".into()))?;
-        let mut robot = Self {
-            world,
-            trocar: None,
-            slots,
-            link_bodies,
-            any_joint,
-            limits: Vec::new(),
-            every_limit: false,
-        };
-        // The multibody counts its fixed root as free until the first forward kinematics.
-        robot.with_multibody(|mb, bodies| mb.forward_kinematics(bodies, true));
-        for s in 0..robot.slots.len() {
-            let handle = robot.slots[s].handle;
-            let dof = robot
-                .world
-                .multibody_joints
-                .get(handle)
-                .and_then(|(mb, link)| mb.link(link).map(|l| l.assembly_id()))
-                .ok_or_else(|| structure("multibody link vanished".into()))?;
-            robot.slots[s].dof = dof;
-        }
-        robot.set_configuration(options.q0);
-        robot.limits = robot.with_multibody(|mb, _| take_limits(mb));
-        robot.arm_limits();
-        let dofs: Vec<usize> = robot.slots.iter().map(|s| s.dof).collect();
-        robot.with_multibody(|mb, _| {
-            let d = mb.damping_mut();
-            d.fill(0.0);
-            for (&dof, &c) in dofs.iter().zip(options.damping) {
-                d[dof] = c as f32;
-            }
-            let f = mb.frictions_mut();
-            f.fill(0.0);
-            for (&dof, &c) in dofs.iter().zip(options.friction) {
-                f[dof] = c as f32;
-            }
-        });
-        Ok(robot)
-    }
-
     fn with_multibody<R>(&mut self, f: impl FnOnce(&mut Multibody, &mut RigidBodySet) -> R) -> R {
         let (mb, _) = self
             .world

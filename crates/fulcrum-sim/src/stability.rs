@@ -220,6 +220,40 @@ pub fn check_springs(
             });
         }
     }
+    let delayed = push_wrist_springs(scene, wrist, dt, &mut springs);
+    let mut warnings = Vec::new();
+    for s in &springs {
+        match s.check() {
+            Verdict::Stable => {}
+            Verdict::Marginal(w) => warnings.push(format!("{}: {w}", scene_path.display())),
+            Verdict::Unstable {
+                field,
+                value,
+                remedy,
+            } => {
+                return Err(SceneError::Invalid {
+                    path: scene_path.to_owned(),
+                    field,
+                    value,
+                    requirement: remedy,
+                });
+            }
+        }
+    }
+    if let Some(subject) = delayed {
+        check_delayed_spring(scene, scene_path, &subject, &mut warnings)?;
+    }
+    Ok(warnings)
+}
+
+/// Pushes the springs on the wrist point (the controller's and the agent's) onto `springs`,
+/// and gives the scripted subject, whose spring is delayed.
+fn push_wrist_springs(
+    scene: &Scene,
+    wrist: f64,
+    dt: f64,
+    springs: &mut Vec<Spring<'_>>,
+) -> Option<crate::agent::Subject> {
     // Computed once per control step and held over its substeps: only a smaller dt helps.
     let on_wrist = |field, damping_field, stiffness, damping| Spring {
         field,
@@ -270,58 +304,48 @@ pub fn check_springs(
         )),
         None => {}
     }
-    let mut warnings = Vec::new();
-    for s in &springs {
-        match s.check() {
-            Verdict::Stable => {}
-            Verdict::Marginal(w) => warnings.push(format!("{}: {w}", scene_path.display())),
-            Verdict::Unstable {
-                field,
-                value,
-                remedy,
-            } => {
-                return Err(SceneError::Invalid {
-                    path: scene_path.to_owned(),
-                    field,
-                    value,
-                    requirement: remedy,
-                });
-            }
-        }
+    delayed
+}
+
+/// The scripted subject's delayed spring against its passivity bound k·τ < b: refused at
+/// [`DELAY_REFUSED`] times it, a warning in `warnings` from [`MARGINAL`] of it.
+fn check_delayed_spring(
+    scene: &Scene,
+    scene_path: &Path,
+    subject: &crate::agent::Subject,
+    warnings: &mut Vec<String>,
+) -> Result<(), SceneError> {
+    // The subject pulls towards where it saw the handle `reaction_delay` ago: a delayed
+    // spring, passive only while the damping on the wrist drains what the delay leaks,
+    // k·τ < b (the subject's and the controller's damping).
+    let leak = subject.stiffness * subject.reaction_delay;
+    let drain = subject.damping + scene.controller.damping.get();
+    let said = format!(
+        "{} N/m with a reaction delay of {} s leaks as a damping of k·τ = {} N·s/m against {} N·s/m of damping on the wrist (agent.subject.damping + controller.damping)",
+        number_text(subject.stiffness),
+        number_text(subject.reaction_delay),
+        short(leak),
+        short(drain)
+    );
+    // k·τ < b is sufficient, not necessary: past it the subject may still settle (the
+    // haptic experiment's spread of subjects reaches 0.8 of it), so it is refused only well
+    // beyond it, at DELAY_REFUSED times (measured: 1e4 N/m with 30 ms, twelve times, grew to
+    // a 272 N hand force within seconds), and said from MARGINAL of it.
+    if !(leak < DELAY_REFUSED * drain) {
+        return Err(SceneError::Invalid {
+            path: scene_path.to_owned(),
+            field: "agent.subject.stiffness".into(),
+            value: said,
+            requirement: "k·τ below four times the wrist's damping: a delayed spring far beyond k·τ < b pumps energy into the arm (lower the stiffness or the delay, or raise the damping)",
+        });
     }
-    if let Some(subject) = delayed {
-        // The subject pulls towards where it saw the handle `reaction_delay` ago: a delayed
-        // spring, passive only while the damping on the wrist drains what the delay leaks,
-        // k·τ < b (the subject's and the controller's damping).
-        let leak = subject.stiffness * subject.reaction_delay;
-        let drain = subject.damping + scene.controller.damping.get();
-        let said = format!(
-            "{} N/m with a reaction delay of {} s leaks as a damping of k·τ = {} N·s/m against {} N·s/m of damping on the wrist (agent.subject.damping + controller.damping)",
-            number_text(subject.stiffness),
-            number_text(subject.reaction_delay),
-            short(leak),
-            short(drain)
-        );
-        // k·τ < b is sufficient, not necessary: past it the subject may still settle (the
-        // haptic experiment's spread of subjects reaches 0.8 of it), so it is refused only well
-        // beyond it, at DELAY_REFUSED times (measured: 1e4 N/m with 30 ms, twelve times, grew to
-        // a 272 N hand force within seconds), and said from MARGINAL of it.
-        if !(leak < DELAY_REFUSED * drain) {
-            return Err(SceneError::Invalid {
-                path: scene_path.to_owned(),
-                field: "agent.subject.stiffness".into(),
-                value: said,
-                requirement: "k·τ below four times the wrist's damping: a delayed spring far beyond k·τ < b pumps energy into the arm (lower the stiffness or the delay, or raise the damping)",
-            });
-        }
-        if leak > MARGINAL * drain {
-            warnings.push(format!(
-                "{}: agent.subject.stiffness: marginal: {said}",
-                scene_path.display()
-            ));
-        }
+    if leak > MARGINAL * drain {
+        warnings.push(format!(
+            "{}: agent.subject.stiffness: marginal: {said}",
+            scene_path.display()
+        ));
     }
-    Ok(warnings)
+    Ok(())
 }
 
 /// The most triangles a scene's shaft queries may search, over every fixture with a shaft guard

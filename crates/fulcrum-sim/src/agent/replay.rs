@@ -77,56 +77,123 @@ pub const END_PHASE: &str = "end";
 /// the file was written with fewer digits.
 const TIME_EPS: f64 = 1e-9;
 
+/// Where a replay file's columns are, and what its three value columns hold.
+struct Layout {
+    t: usize,
+    xyz: [usize; 3],
+    phase: Option<usize>,
+    mode: Mode,
+}
+
+/// A [`ReplayError::Read`] about `path`.
+fn read_error(path: &Path, e: &dyn std::fmt::Display) -> ReplayError {
+    ReplayError::Read {
+        path: path.to_owned(),
+        message: e.to_string(),
+    }
+}
+
+/// The columns of a replay file's `header`: `t`, the force's or the target's (a target
+/// recording is pulled by `impedance`, required for one) and the optional `phase`.
+fn layout(
+    path: &Path,
+    header: &csv::StringRecord,
+    impedance: Option<Impedance>,
+) -> Result<Layout, ReplayError> {
+    let read = |e: &dyn std::fmt::Display| read_error(path, e);
+    let names: Vec<&str> = header.iter().collect();
+    // Each column at most once (which one would be replayed?).
+    let col =
+        |name: &str| crate::body_wall::record::column_once(&names, name).map_err(|m| read(&m));
+    let columns = |prefix: &str| -> Result<Option<[usize; 3]>, ReplayError> {
+        Ok(
+            match (
+                col(&format!("{prefix}_x"))?,
+                col(&format!("{prefix}_y"))?,
+                col(&format!("{prefix}_z"))?,
+            ) {
+                (Some(x), Some(y), Some(z)) => Some([x, y, z]),
+                _ => None,
+            },
+        )
+    };
+    let no_columns = || ReplayError::Columns {
+        path: path.to_owned(),
+        found: names.join(","),
+    };
+    let t_col = col("t")?.ok_or_else(no_columns)?;
+    let (force, target) = (columns("force")?, columns("target")?);
+    if force.is_some() && target.is_some() {
+        return Err(read(&format!(
+            "both force_x,force_y,force_z and target_x,target_y,target_z (the header has: {}): which one to replay is ambiguous",
+            names.join(",")
+        )));
+    }
+    let (mode, xyz) = if let Some(c) = force {
+        (Mode::Force, c)
+    } else if let Some(c) = target {
+        let imp = impedance.ok_or_else(|| ReplayError::NoImpedance {
+            path: path.to_owned(),
+        })?;
+        (Mode::Target(imp), c)
+    } else {
+        return Err(no_columns());
+    };
+    let phase_col = col("phase")?;
+    Ok(Layout {
+        t: t_col,
+        xyz,
+        phase: phase_col,
+        mode,
+    })
+}
+
+/// The finite number in column `c` of `record` (at `line` of `path`, under `header`).
+fn parse_number(
+    path: &Path,
+    header: &csv::StringRecord,
+    record: &csv::StringRecord,
+    line: u64,
+    c: usize,
+) -> Result<f64, ReplayError> {
+    let text = record.get(c).unwrap_or("");
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(ReplayError::Value {
+            path: path.to_owned(),
+            line,
+            column: header.get(c).unwrap_or("?").to_owned(),
+            value: crate::body_wall::record::shown(text),
+            requirement: "a finite number",
+        }),
+    }
+}
+
+/// The hand's phase of a row, from its `phase` text (external when none is named).
+fn phase_of(text: Option<&str>) -> HandPhase {
+    match text {
+        Some("warmup") => HandPhase::Warmup,
+        Some("approach") => HandPhase::Approach,
+        Some("settle") => HandPhase::Settle,
+        Some("slide") => HandPhase::Slide,
+        _ => HandPhase::External,
+    }
+}
+
 impl ReplayHand {
     /// Reads `path`. A target recording is pulled by `impedance` (required for one).
     pub fn from_csv(path: &Path, impedance: Option<Impedance>) -> Result<Self, ReplayError> {
-        let read = |e: &dyn std::fmt::Display| ReplayError::Read {
-            path: path.to_owned(),
-            message: e.to_string(),
-        };
+        let read = |e: &dyn std::fmt::Display| read_error(path, e);
         let bytes =
             crate::input::read_bytes(path, crate::input::TABLE_CAP).map_err(|e| read(&e))?;
         let mut reader = csv::Reader::from_reader(&bytes[..]);
         let header = reader.headers().map_err(|e| read(&e))?.clone();
-        let names: Vec<&str> = header.iter().collect();
-        // Each column at most once (which one would be replayed?).
-        let col =
-            |name: &str| crate::body_wall::record::column_once(&names, name).map_err(|m| read(&m));
-        let columns = |prefix: &str| -> Result<Option<[usize; 3]>, ReplayError> {
-            Ok(
-                match (
-                    col(&format!("{prefix}_x"))?,
-                    col(&format!("{prefix}_y"))?,
-                    col(&format!("{prefix}_z"))?,
-                ) {
-                    (Some(x), Some(y), Some(z)) => Some([x, y, z]),
-                    _ => None,
-                },
-            )
-        };
-        let no_columns = || ReplayError::Columns {
-            path: path.to_owned(),
-            found: names.join(","),
-        };
-        let t_col = col("t")?.ok_or_else(no_columns)?;
-        let (force, target) = (columns("force")?, columns("target")?);
-        if force.is_some() && target.is_some() {
-            return Err(read(&format!(
-                "both force_x,force_y,force_z and target_x,target_y,target_z (the header has: {}): which one to replay is ambiguous",
-                names.join(",")
-            )));
-        }
-        let (mode, xyz) = if let Some(c) = force {
-            (Mode::Force, c)
-        } else if let Some(c) = target {
-            let imp = impedance.ok_or_else(|| ReplayError::NoImpedance {
-                path: path.to_owned(),
-            })?;
-            (Mode::Target(imp), c)
-        } else {
-            return Err(no_columns());
-        };
-        let phase_col = col("phase")?;
+        let Layout {
+            t: t_col,
+            xyz,
+            phase: phase_col,
+            mode,
+        } = layout(path, &header, impedance)?;
         let (mut times, mut values, mut phases) = (Vec::new(), Vec::new(), Vec::new());
         let mut end: Option<f64> = None;
         for (i, record) in reader.records().enumerate() {
@@ -143,19 +210,7 @@ impl ReplayHand {
                     requirement: "nothing after the row of phase `end` (the end of the run)",
                 });
             }
-            let number = |c: usize| -> Result<f64, ReplayError> {
-                let text = record.get(c).unwrap_or("");
-                match text.trim().parse::<f64>() {
-                    Ok(v) if v.is_finite() => Ok(v),
-                    _ => Err(ReplayError::Value {
-                        path: path.to_owned(),
-                        line,
-                        column: header.get(c).unwrap_or("?").to_owned(),
-                        value: crate::body_wall::record::shown(text),
-                        requirement: "a finite number",
-                    }),
-                }
-            };
+            let number = |c: usize| parse_number(path, &header, &record, line, c);
             let t = number(t_col)?;
             if times.last().is_some_and(|&last| !(t > last)) {
                 return Err(ReplayError::Value {
@@ -176,14 +231,7 @@ impl ReplayHand {
                 number(xyz[1])?,
                 number(xyz[2])?,
             ));
-            let phase = match phase_col.and_then(|c| record.get(c)) {
-                Some("warmup") => HandPhase::Warmup,
-                Some("approach") => HandPhase::Approach,
-                Some("settle") => HandPhase::Settle,
-                Some("slide") => HandPhase::Slide,
-                _ => HandPhase::External,
-            };
-            phases.push(phase);
+            phases.push(phase_of(phase_col.and_then(|c| record.get(c))));
         }
         if times.is_empty() {
             return Err(read(&"no rows"));

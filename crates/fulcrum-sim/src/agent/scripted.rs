@@ -126,6 +126,68 @@ pub struct ScriptedHand {
     surface: Option<Fixture>,
 }
 
+/// The subject's and the gesture's values in range: the tremor band `0 < low <= high`, the
+/// rates and durations that divide > 0, the rest ≥ 0.
+fn check_values(subject: &Subject, gesture: &Gesture) -> Result<(), ParamError> {
+    let [lo, hi] = subject.tremor_band_hz;
+    if !(lo > 0.0 && hi >= lo) {
+        return Err(ParamError::OutOfRange {
+            field: "agent.subject.tremor_band_hz",
+            value: lo,
+            requirement: "0 < low <= high",
+        });
+    }
+    for (field, v) in [
+        ("agent.subject.stiffness", subject.stiffness),
+        ("agent.subject.slide_speed", subject.slide_speed),
+        ("agent.gesture.warmup_period", gesture.warmup_period),
+        ("agent.gesture.approach", gesture.approach),
+        ("agent.gesture.slide_ramp", gesture.slide_ramp),
+    ] {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(ParamError::OutOfRange {
+                field,
+                value: v,
+                requirement: "> 0",
+            });
+        }
+    }
+    for (field, v) in [
+        ("agent.subject.damping", subject.damping),
+        ("agent.subject.reaction_delay", subject.reaction_delay),
+        ("agent.subject.tremor_amplitude", subject.tremor_amplitude),
+        ("agent.subject.press_depth", subject.press_depth),
+        ("agent.gesture.warmup", gesture.warmup),
+        ("agent.gesture.warmup_radius", gesture.warmup_radius),
+        ("agent.gesture.warmup_clearance", gesture.warmup_clearance),
+        ("agent.gesture.settle", gesture.settle),
+        ("agent.gesture.min_outside", gesture.min_outside),
+    ] {
+        if !NonNegative::contains(v) {
+            return Err(ParamError::OutOfRange {
+                field,
+                value: v,
+                requirement: NonNegative::REQUIREMENT,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Each axis's tremor, drawn from `seed`: a frequency in the band `[lo, hi]`, Hz, and a
+/// phase, rad.
+fn draw_tremor([lo, hi]: [f64; 2], seed: u64) -> [(f64, f64); 3] {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x68a4_d5c3_7e1f_0b29);
+    std::array::from_fn(|_| {
+        let f = if hi > lo {
+            rng.random_range(lo..hi)
+        } else {
+            lo
+        };
+        (f, rng.random_range(0.0..TAU))
+    })
+}
+
 impl ScriptedHand {
     /// A subject doing the gesture on `wall` through the incision at `incision_world` (the
     /// wall depth is taken there), with an instrument of `length` m, at control period `dt`;
@@ -158,57 +220,8 @@ impl ScriptedHand {
             requirement: "a direction not along the wall normal",
         })?;
         let side = normal.cross(&slide);
-        let [lo, hi] = subject.tremor_band_hz;
-        if !(lo > 0.0 && hi >= lo) {
-            return Err(ParamError::OutOfRange {
-                field: "agent.subject.tremor_band_hz",
-                value: lo,
-                requirement: "0 < low <= high",
-            });
-        }
-        for (field, v) in [
-            ("agent.subject.stiffness", subject.stiffness),
-            ("agent.subject.slide_speed", subject.slide_speed),
-            ("agent.gesture.warmup_period", gesture.warmup_period),
-            ("agent.gesture.approach", gesture.approach),
-            ("agent.gesture.slide_ramp", gesture.slide_ramp),
-        ] {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(ParamError::OutOfRange {
-                    field,
-                    value: v,
-                    requirement: "> 0",
-                });
-            }
-        }
-        for (field, v) in [
-            ("agent.subject.damping", subject.damping),
-            ("agent.subject.reaction_delay", subject.reaction_delay),
-            ("agent.subject.tremor_amplitude", subject.tremor_amplitude),
-            ("agent.subject.press_depth", subject.press_depth),
-            ("agent.gesture.warmup", gesture.warmup),
-            ("agent.gesture.warmup_radius", gesture.warmup_radius),
-            ("agent.gesture.warmup_clearance", gesture.warmup_clearance),
-            ("agent.gesture.settle", gesture.settle),
-            ("agent.gesture.min_outside", gesture.min_outside),
-        ] {
-            if !NonNegative::contains(v) {
-                return Err(ParamError::OutOfRange {
-                    field,
-                    value: v,
-                    requirement: NonNegative::REQUIREMENT,
-                });
-            }
-        }
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x68a4_d5c3_7e1f_0b29);
-        let tremor = std::array::from_fn(|_| {
-            let f = if hi > lo {
-                rng.random_range(lo..hi)
-            } else {
-                lo
-            };
-            (f, rng.random_range(0.0..TAU))
-        });
+        check_values(&subject, &gesture)?;
+        let tremor = draw_tremor(subject.tremor_band_hz, seed);
         let watch = UnsafeWatch::new(stop, dt)?;
         let delay_steps = (subject.reaction_delay / dt).round() as usize;
         Ok(Self {
