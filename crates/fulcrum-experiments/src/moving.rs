@@ -209,57 +209,16 @@ pub fn run_moving_fulcrum(
     let outcomes: Vec<Result<(u64, RunOutcome), ExperimentError>> = (0..params.seeds)
         .into_par_iter()
         .map(|si| {
-            let seed = run_seed(params.base_seed, 0, si);
-            let mut trace = match out.filter(|o| o.traces.wants(si)) {
-                Some(o) => {
-                    let name = format!("moving-fulcrum_S{si:02}");
-                    let mut run = toml::Table::new();
-                    run.insert("experiment".into(), "moving-fulcrum".into());
-                    run.insert("seed_index".into(), (si as i64).into());
-                    run.insert("seed".into(), seed.to_string().into());
-                    let sidecar = EstimateConfigFile {
-                        estimators: setup.estimators.clone(),
-                        run: Some(run),
-                    };
-                    Some(TraceWriter::for_run(
-                        o,
-                        &name,
-                        &sidecar,
-                        &setup.estimators,
-                        setup.dt,
-                    )?)
-                }
-                None => None,
-            };
-            let outcome = run_kinematic(&setup, seed, &windows, 10, trace.as_mut())?;
+            let run = moving_run(&setup, &windows, params.base_seed, out, si)?;
             progress();
-            Ok((seed, outcome))
+            Ok(run)
         })
         .collect();
     let mut rows = Vec::new();
     let mut first = None;
     for (si, o) in outcomes.into_iter().enumerate() {
         let (seed, outcome) = o?;
-        for (j, label) in outcome.labels.iter().enumerate() {
-            let recovery = outcome
-                .series
-                .t
-                .iter()
-                .zip(&outcome.series.errors[j])
-                .find(|(t, e)| **t >= params.move_window[1] && **e < params.recovered_below)
-                .map_or(f64::NAN, |(t, _)| t - params.move_window[1]);
-            rows.push(MovingRow {
-                experiment: "moving-fulcrum".into(),
-                estimator: label.clone(),
-                seed_index: si,
-                seed,
-                before_mean_error_m: outcome.stats[0][j].mean,
-                hold_max_error_m: outcome.stats[1][j].max,
-                late_hold_mean_error_m: outcome.stats[2][j].mean,
-                end_mean_error_m: outcome.stats[3][j].mean,
-                recovery_time_s: recovery,
-            });
-        }
+        rows.extend(moving_rows(params, si, seed, &outcome));
         if first.is_none() {
             first = Some(outcome);
         }
@@ -268,34 +227,108 @@ pub fn run_moving_fulcrum(
     if let Some(o) = out {
         write_rows(&o.dir.join("summary.csv"), &rows)?;
         if o.plots {
-            let s = &first_run.series;
-            let curves: Vec<(&str, &[f64])> = first_run
-                .labels
-                .iter()
-                .zip(&s.errors)
-                .map(|(l, e)| (l.as_str(), e.as_slice()))
-                .collect();
-            let dmax = nalgebra::Vector3::from(params.displacement).norm();
-            plot_series(
-                &o.dir.join("fig3c.png"),
-                "Fig. 3c: fulcrum error, fulcrum moved during a hold",
-                &s.t,
-                &curves,
-                (0.0, params.duration),
-                0.1,
-            )?;
-            plot_series(
-                &o.dir.join("fig3d.png"),
-                "Fig. 3d: close-up around the fulcrum motion",
-                &s.t,
-                &curves,
-                (
-                    (params.hold[0] - 1.0).max(0.0),
-                    (params.hold[1] + 3.0).min(params.duration),
-                ),
-                dmax * 1.3,
-            )?;
+            plot_moving(o, params, &first_run)?;
         }
     }
     Ok(MovingResult { rows, first_run })
+}
+
+/// The run of seed index `si` (its trace written when `out` asks for it): its seed and outcome.
+fn moving_run(
+    setup: &KinematicSetup,
+    windows: &[Window],
+    base_seed: u64,
+    out: Option<&OutputOptions>,
+    si: usize,
+) -> Result<(u64, RunOutcome), ExperimentError> {
+    let seed = run_seed(base_seed, 0, si);
+    let mut trace = match out.filter(|o| o.traces.wants(si)) {
+        Some(o) => {
+            let name = format!("moving-fulcrum_S{si:02}");
+            let mut run = toml::Table::new();
+            run.insert("experiment".into(), "moving-fulcrum".into());
+            run.insert("seed_index".into(), (si as i64).into());
+            run.insert("seed".into(), seed.to_string().into());
+            let sidecar = EstimateConfigFile {
+                estimators: setup.estimators.clone(),
+                run: Some(run),
+            };
+            Some(TraceWriter::for_run(
+                o,
+                &name,
+                &sidecar,
+                &setup.estimators,
+                setup.dt,
+            )?)
+        }
+        None => None,
+    };
+    let outcome = run_kinematic(setup, seed, windows, 10, trace.as_mut())?;
+    Ok((seed, outcome))
+}
+
+/// A run's row per estimator: the windows' errors and the time to recover after the move.
+fn moving_rows(
+    params: &MovingFulcrumParams,
+    si: usize,
+    seed: u64,
+    outcome: &RunOutcome,
+) -> Vec<MovingRow> {
+    let mut rows = Vec::new();
+    for (j, label) in outcome.labels.iter().enumerate() {
+        let recovery = outcome
+            .series
+            .t
+            .iter()
+            .zip(&outcome.series.errors[j])
+            .find(|(t, e)| **t >= params.move_window[1] && **e < params.recovered_below)
+            .map_or(f64::NAN, |(t, _)| t - params.move_window[1]);
+        rows.push(MovingRow {
+            experiment: "moving-fulcrum".into(),
+            estimator: label.clone(),
+            seed_index: si,
+            seed,
+            before_mean_error_m: outcome.stats[0][j].mean,
+            hold_max_error_m: outcome.stats[1][j].max,
+            late_hold_mean_error_m: outcome.stats[2][j].mean,
+            end_mean_error_m: outcome.stats[3][j].mean,
+            recovery_time_s: recovery,
+        });
+    }
+    rows
+}
+
+/// Fig. 3c (the whole run) and 3d (a close-up around the fulcrum's move) of the first run.
+fn plot_moving(
+    o: &OutputOptions,
+    params: &MovingFulcrumParams,
+    first_run: &RunOutcome,
+) -> Result<(), ExperimentError> {
+    let s = &first_run.series;
+    let curves: Vec<(&str, &[f64])> = first_run
+        .labels
+        .iter()
+        .zip(&s.errors)
+        .map(|(l, e)| (l.as_str(), e.as_slice()))
+        .collect();
+    let dmax = nalgebra::Vector3::from(params.displacement).norm();
+    plot_series(
+        &o.dir.join("fig3c.png"),
+        "Fig. 3c: fulcrum error, fulcrum moved during a hold",
+        &s.t,
+        &curves,
+        (0.0, params.duration),
+        0.1,
+    )?;
+    plot_series(
+        &o.dir.join("fig3d.png"),
+        "Fig. 3d: close-up around the fulcrum motion",
+        &s.t,
+        &curves,
+        (
+            (params.hold[0] - 1.0).max(0.0),
+            (params.hold[1] + 3.0).min(params.duration),
+        ),
+        dmax * 1.3,
+    )
 }

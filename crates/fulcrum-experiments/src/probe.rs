@@ -243,31 +243,8 @@ pub fn probe_wall(
 ) -> Result<ProbeRun, ExperimentError> {
     protocol.validate()?;
     protocol.sampled_by(dt)?;
-    let lateral = direction_world - axis_world.into_inner() * direction_world.dot(&axis_world);
-    let lateral = Unit::try_new(lateral, 1e-9).ok_or_else(|| {
-        ExperimentError::param(
-            "--direction",
-            format!("{direction_world:?}"),
-            "a direction with a part across the instrument axis",
-        )
-    })?;
-    let steps = (protocol.duration() / dt).round().max(1.0);
-    if steps > MAX_PROBE_SAMPLES as f64 {
-        return Err(ExperimentError::param(
-            "duration / dt",
-            format!("{steps:e} samples"),
-            "at most 1e7 samples (shorten --hold, --cycles or --steps)",
-        ));
-    }
-    let work = steps * substeps as f64;
-    if work > MAX_PROBE_STEPS {
-        return Err(ExperimentError::param(
-            "duration / dt × physics_substeps",
-            format!("{work:e} physics steps"),
-            "at most 1e8 physics steps (shorten the protocol, or fewer substeps)",
-        ));
-    }
-    let steps = steps as u64;
+    let lateral = across(axis_world, direction_world)?;
+    let steps = probe_steps(protocol, dt, substeps)?;
     let mut wall = section.build(axis_world);
     let sub_dt = dt / substeps as f64;
     // The wrist 0.25 m above the incision along the axis, moved sideways with the probe.
@@ -313,4 +290,80 @@ pub fn probe_wall(
         samples: out,
         diverged: None,
     })
+}
+
+/// The unit direction of `direction_world` across the axis: an error when it has no part
+/// across it.
+fn across(
+    axis_world: Unit<Vector3<f64>>,
+    direction_world: Vector3<f64>,
+) -> Result<Unit<Vector3<f64>>, ExperimentError> {
+    let lateral = direction_world - axis_world.into_inner() * direction_world.dot(&axis_world);
+    Unit::try_new(lateral, 1e-9).ok_or_else(|| {
+        ExperimentError::param(
+            "--direction",
+            format!("{direction_world:?}"),
+            "a direction with a part across the instrument axis",
+        )
+    })
+}
+
+/// The samples of `protocol` at `dt` (at least one), refused beyond [`MAX_PROBE_SAMPLES`] or
+/// [`MAX_PROBE_STEPS`] physics steps.
+fn probe_steps(protocol: &Protocol, dt: f64, substeps: usize) -> Result<u64, ExperimentError> {
+    let steps = (protocol.duration() / dt).round().max(1.0);
+    if steps > MAX_PROBE_SAMPLES as f64 {
+        return Err(ExperimentError::param(
+            "duration / dt",
+            format!("{steps:e} samples"),
+            "at most 1e7 samples (shorten --hold, --cycles or --steps)",
+        ));
+    }
+    let work = steps * substeps as f64;
+    if work > MAX_PROBE_STEPS {
+        return Err(ExperimentError::param(
+            "duration / dt × physics_substeps",
+            format!("{work:e} physics steps"),
+            "at most 1e8 physics steps (shorten the protocol, or fewer substeps)",
+        ));
+    }
+    Ok(steps as u64)
+}
+
+impl ProbeRun {
+    /// What `fulcrum probe-wall` says of the probe of scene `name` with protocol `tag` lasting
+    /// `duration` s: samples, peak and final force.
+    pub fn summary_line(&self, name: &str, tag: &str, duration: f64) -> String {
+        let peak = self
+            .samples
+            .iter()
+            .map(|s| s.force)
+            .fold(f64::MIN, f64::max);
+        let last = self.samples.last().map_or(0.0, |s| s.force);
+        format!(
+            "{name}: {tag}, {} samples over {duration:.3} s, peak force {peak:.4} N, final {last:.4} N",
+            self.samples.len(),
+        )
+    }
+
+    /// Draws the force against the deflection to `png`, captioned `{name}: body wall, {tag}`.
+    pub fn plot(
+        &self,
+        png: &std::path::Path,
+        name: &str,
+        tag: &str,
+    ) -> Result<(), ExperimentError> {
+        let curve: Vec<(f64, f64)> = self
+            .samples
+            .iter()
+            .map(|s| (s.deflection, s.force))
+            .collect();
+        crate::plot::plot_xy(
+            png,
+            &format!("{name}: body wall, {tag}"),
+            ("deflection [mm]", 1e3),
+            ("force [N]", 1.0),
+            &[(tag, curve)],
+        )
+    }
 }

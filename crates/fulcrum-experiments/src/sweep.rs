@@ -303,51 +303,9 @@ pub fn run_sweep(
     let runs: Vec<Result<Vec<SweepRow>, ExperimentError>> = jobs
         .par_iter()
         .map(|&(li, si)| {
-            let level = params.levels_deg[li];
-            let seed = run_seed(params.base_seed, li, si);
-            let setup = params.setup_for(level, seed);
-            let name = format!("{}_L{li:02}_S{si:02}", params.kind.name());
-            let mut trace = match out.filter(|o| o.traces.wants(si)) {
-                Some(o) => {
-                    let sidecar = EstimateConfigFile {
-                        estimators: setup.estimators.clone(),
-                        run: Some(run_table(params, level, si, seed)),
-                    };
-                    Some(TraceWriter::for_run(
-                        o,
-                        &name,
-                        &sidecar,
-                        &setup.estimators,
-                        setup.dt,
-                    )?)
-                }
-                None => None,
-            };
-            let outcome = run_kinematic(&setup, seed, &window, 0, trace.as_mut())?;
+            let rows = sweep_run(params, out, &window, li, si)?;
             progress();
-            let sigma = params.ekf_sigma_deg(level).unwrap_or(f64::NAN);
-            Ok(outcome
-                .labels
-                .iter()
-                .enumerate()
-                .map(|(j, label)| {
-                    let s = outcome.stats[0][j];
-                    SweepRow {
-                        experiment: params.kind.name().into(),
-                        estimator: label.clone(),
-                        level_deg: level,
-                        seed_index: si,
-                        seed,
-                        ekf_sigma_deg: sigma,
-                        mean_error_m: s.mean,
-                        rms_error_m: s.rms,
-                        max_error_m: s.max,
-                        final_error_m: outcome.final_error[j],
-                        missing_steps: s.missing,
-                        rejected: outcome.rejected[j],
-                    }
-                })
-                .collect())
+            Ok(rows)
         })
         .collect();
     let mut rows = Vec::new();
@@ -360,9 +318,78 @@ pub fn run_sweep(
         .fulcrum_labels()
         .map(str::to_owned)
         .collect();
+    let stats = sweep_stats(params, &labels, &rows);
+    let result = SweepResult {
+        labels,
+        rows,
+        stats,
+    };
+    if let Some(o) = out {
+        write_sweep_outputs(o, params, &result)?;
+    }
+    Ok(result)
+}
+
+/// One run of a sweep, level `li` and seed `si`: a row per estimator (its trace written when
+/// `out` asks for it).
+fn sweep_run(
+    params: &SweepParams,
+    out: Option<&OutputOptions>,
+    window: &[Window],
+    li: usize,
+    si: usize,
+) -> Result<Vec<SweepRow>, ExperimentError> {
+    let level = params.levels_deg[li];
+    let seed = run_seed(params.base_seed, li, si);
+    let setup = params.setup_for(level, seed);
+    let name = format!("{}_L{li:02}_S{si:02}", params.kind.name());
+    let mut trace = match out.filter(|o| o.traces.wants(si)) {
+        Some(o) => {
+            let sidecar = EstimateConfigFile {
+                estimators: setup.estimators.clone(),
+                run: Some(run_table(params, level, si, seed)),
+            };
+            Some(TraceWriter::for_run(
+                o,
+                &name,
+                &sidecar,
+                &setup.estimators,
+                setup.dt,
+            )?)
+        }
+        None => None,
+    };
+    let outcome = run_kinematic(&setup, seed, window, 0, trace.as_mut())?;
+    let sigma = params.ekf_sigma_deg(level).unwrap_or(f64::NAN);
+    Ok(outcome
+        .labels
+        .iter()
+        .enumerate()
+        .map(|(j, label)| {
+            let s = outcome.stats[0][j];
+            SweepRow {
+                experiment: params.kind.name().into(),
+                estimator: label.clone(),
+                level_deg: level,
+                seed_index: si,
+                seed,
+                ekf_sigma_deg: sigma,
+                mean_error_m: s.mean,
+                rms_error_m: s.rms,
+                max_error_m: s.max,
+                final_error_m: outcome.final_error[j],
+                missing_steps: s.missing,
+                rejected: outcome.rejected[j],
+            }
+        })
+        .collect())
+}
+
+/// Per level and estimator (`labels`), the spread over seeds of the runs' mean errors.
+fn sweep_stats(params: &SweepParams, labels: &[String], rows: &[SweepRow]) -> Vec<SweepStat> {
     let mut stats = Vec::new();
     for &level in &params.levels_deg {
-        for label in &labels {
+        for label in labels {
             let s = Spread::of(
                 rows.iter()
                     .filter(|r| r.level_deg == level && &r.estimator == label)
@@ -379,44 +406,46 @@ pub fn run_sweep(
             });
         }
     }
-    let result = SweepResult {
-        labels,
-        rows,
-        stats,
-    };
-    if let Some(o) = out {
-        write_rows(&o.dir.join("summary.csv"), &result.rows)?;
-        write_rows(&o.dir.join("stats.csv"), &result.stats)?;
-        if o.plots {
-            let (file, caption, x_desc) = match params.kind {
-                SweepKind::Noise => (
-                    "fig3a.png",
-                    "Fig. 3a: fulcrum error vs. Gaussian orientation noise",
-                    "Gaussian noise σ [°]",
-                ),
-                SweepKind::Quantization => (
-                    "fig3b.png",
-                    "Fig. 3b: fulcrum error vs. orientation quantization",
-                    "quantization step [°]",
-                ),
-            };
-            let curves: Vec<SweepCurve<'_>> = result
-                .labels
-                .iter()
-                .map(|l| SweepCurve {
-                    label: l,
-                    points: result
-                        .stats
-                        .iter()
-                        .filter(|s| &s.estimator == l)
-                        .map(|s| (s.level_deg, s.mean_error_m, s.std_error_m))
-                        .collect(),
-                })
-                .collect();
-            plot_sweep(&o.dir.join(file), caption, x_desc, &curves)?;
-        }
+    stats
+}
+
+/// `summary.csv`, `stats.csv` and, when asked, the figure (Fig. 3a or 3b).
+fn write_sweep_outputs(
+    o: &OutputOptions,
+    params: &SweepParams,
+    result: &SweepResult,
+) -> Result<(), ExperimentError> {
+    write_rows(&o.dir.join("summary.csv"), &result.rows)?;
+    write_rows(&o.dir.join("stats.csv"), &result.stats)?;
+    if !o.plots {
+        return Ok(());
     }
-    Ok(result)
+    let (file, caption, x_desc) = match params.kind {
+        SweepKind::Noise => (
+            "fig3a.png",
+            "Fig. 3a: fulcrum error vs. Gaussian orientation noise",
+            "Gaussian noise σ [°]",
+        ),
+        SweepKind::Quantization => (
+            "fig3b.png",
+            "Fig. 3b: fulcrum error vs. orientation quantization",
+            "quantization step [°]",
+        ),
+    };
+    let curves: Vec<SweepCurve<'_>> = result
+        .labels
+        .iter()
+        .map(|l| SweepCurve {
+            label: l,
+            points: result
+                .stats
+                .iter()
+                .filter(|s| &s.estimator == l)
+                .map(|s| (s.level_deg, s.mean_error_m, s.std_error_m))
+                .collect(),
+        })
+        .collect();
+    plot_sweep(&o.dir.join(file), caption, x_desc, &curves)
 }
 
 fn run_table(params: &SweepParams, level: f64, seed_index: usize, seed: u64) -> toml::Table {

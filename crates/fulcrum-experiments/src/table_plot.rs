@@ -47,113 +47,21 @@ pub fn plot_table(
     let bytes = ExperimentError::read_table(csv)?;
     let mut reader = csv::Reader::from_reader(&bytes[..]);
     let header = reader.headers().map_err(ExperimentError::csv(csv))?.clone();
-    let column = |name: &str| {
-        let found: Vec<usize> = (0..header.len()).filter(|&k| &header[k] == name).collect();
-        match found[..] {
-            [k] => Ok(k),
-            [] => Err(ExperimentError::MissingColumn {
-                path: csv.to_owned(),
-                column: name.into(),
-                header: header.iter().collect::<Vec<_>>().join(","),
-            }),
-            _ => Err(ExperimentError::Output {
-                path: csv.to_owned(),
-                message: format!(
-                    "the header names `{name}` {} times (columns {}): which one is meant?",
-                    found.len(),
-                    found
-                        .iter()
-                        .map(|k| (k + 1).to_string())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            }),
-        }
-    };
-    let (x, y) = (column(&spec.x)?, column(&spec.y)?);
-    let group = spec.group.as_deref().map(column).transpose()?;
-    let filters = spec
-        .filters
-        .iter()
-        .map(|(c, v)| Ok((column(c)?, v.as_str())))
-        .collect::<Result<Vec<_>, ExperimentError>>()?;
-    // Lines in the order their group first appears (the table's own order).
-    let mut order: Vec<String> = Vec::new();
-    let mut lines: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-    for (k, record) in reader.records().enumerate() {
-        let record = record.map_err(ExperimentError::csv(csv))?;
-        let line = k as u64 + 2;
-        if !filters
+    let column = |name: &str| column_of(csv, &header, name);
+    let columns = Columns {
+        x: column(&spec.x)?,
+        y: column(&spec.y)?,
+        group: spec.group.as_deref().map(column).transpose()?,
+        filters: spec
+            .filters
             .iter()
-            .all(|(c, v)| record.get(*c).is_some_and(|cell| same_value(cell, v)))
-        {
-            continue;
-        }
-        let number = |c: usize, name: &str| {
-            let text = record.get(c).unwrap_or("");
-            text.trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| ExperimentError::NotANumber {
-                    path: csv.to_owned(),
-                    line,
-                    column: name.into(),
-                    value: text.into(),
-                })
-        };
-        let point = (number(x, &spec.x)?, number(y, &spec.y)?);
-        // Drawn times its scale, and the axis spans the values: both must stay finite (an
-        // infinite span hung the plotting backend).
-        for (v, scale, name) in [
-            (point.0, spec.x_scale, &spec.x),
-            (point.1, spec.y_scale, &spec.y),
-        ] {
-            if !(v * scale).is_finite() || (v * scale).abs() > MAX_DRAWN {
-                return Err(ExperimentError::Output {
-                    path: csv.to_owned(),
-                    message: format!(
-                        "line {line}: column `{name}` = {v:e} is beyond what a figure draws (at most {MAX_DRAWN:e} after its scale {scale:e})"
-                    ),
-                });
-            }
-        }
-        let label = group
-            .and_then(|g| record.get(g))
-            .unwrap_or(&spec.y)
-            .to_owned();
-        if !lines.contains_key(&label) {
-            if order.len() == MAX_LINES {
-                return Err(ExperimentError::Output {
-                    path: csv.to_owned(),
-                    message: format!(
-                        "line {line}: column `{}` has more than {MAX_LINES} values: a figure of one line per value would be unreadable (keep fewer rows with --where)",
-                        spec.group.as_deref().unwrap_or("")
-                    ),
-                });
-            }
-            order.push(label.clone());
-        }
-        lines.entry(label).or_default().push(point);
-    }
+            .map(|(c, v)| Ok((column(c)?, v.as_str())))
+            .collect::<Result<Vec<_>, ExperimentError>>()?,
+    };
+    let (order, lines) = read_lines(csv, spec, &columns, &mut reader)?;
     let points: usize = lines.values().map(Vec::len).sum();
     if points == 0 {
-        return Err(ExperimentError::Output {
-            path: csv.to_owned(),
-            message: format!(
-                "no row to draw{}",
-                if spec.filters.is_empty() {
-                    String::new()
-                } else {
-                    let kept: Vec<String> = spec
-                        .filters
-                        .iter()
-                        .map(|(c, v)| format!("{c} = {v}"))
-                        .collect();
-                    format!(" where {}", kept.join(" and "))
-                }
-            ),
-        });
+        return Err(no_row_to_draw(csv, spec));
     }
     let curves: Vec<(&str, Vec<(f64, f64)>)> = order
         .iter()
@@ -172,6 +80,146 @@ pub fn plot_table(
         legend_corner(&curves),
     )?;
     Ok((curves.len(), points))
+}
+
+/// A figure's points, by line label.
+type Lines = BTreeMap<String, Vec<(f64, f64)>>;
+
+/// The columns a plot reads, by index: x, y, the group's, and each filter's with its value.
+struct Columns<'a> {
+    x: usize,
+    y: usize,
+    group: Option<usize>,
+    filters: Vec<(usize, &'a str)>,
+}
+
+/// The index of the one column `name` of `header`: an error when there is none, or more than
+/// one.
+fn column_of(csv: &Path, header: &csv::StringRecord, name: &str) -> Result<usize, ExperimentError> {
+    let found: Vec<usize> = (0..header.len()).filter(|&k| &header[k] == name).collect();
+    match found[..] {
+        [k] => Ok(k),
+        [] => Err(ExperimentError::MissingColumn {
+            path: csv.to_owned(),
+            column: name.into(),
+            header: header.iter().collect::<Vec<_>>().join(","),
+        }),
+        _ => Err(ExperimentError::Output {
+            path: csv.to_owned(),
+            message: format!(
+                "the header names `{name}` {} times (columns {}): which one is meant?",
+                found.len(),
+                found
+                    .iter()
+                    .map(|k| (k + 1).to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        }),
+    }
+}
+
+/// The points of the rows the filters keep, by line label; the labels in the order they first
+/// appear (the table's own order).
+fn read_lines(
+    csv: &Path,
+    spec: &TablePlot,
+    columns: &Columns<'_>,
+    reader: &mut csv::Reader<&[u8]>,
+) -> Result<(Vec<String>, Lines), ExperimentError> {
+    let mut order: Vec<String> = Vec::new();
+    let mut lines: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    for (k, record) in reader.records().enumerate() {
+        let record = record.map_err(ExperimentError::csv(csv))?;
+        let line = k as u64 + 2;
+        if !columns
+            .filters
+            .iter()
+            .all(|(c, v)| record.get(*c).is_some_and(|cell| same_value(cell, v)))
+        {
+            continue;
+        }
+        let point = point_of(csv, spec, columns, &record, line)?;
+        let label = columns
+            .group
+            .and_then(|g| record.get(g))
+            .unwrap_or(&spec.y)
+            .to_owned();
+        if !lines.contains_key(&label) {
+            if order.len() == MAX_LINES {
+                return Err(ExperimentError::Output {
+                    path: csv.to_owned(),
+                    message: format!(
+                        "line {line}: column `{}` has more than {MAX_LINES} values: a figure of one line per value would be unreadable (keep fewer rows with --where)",
+                        spec.group.as_deref().unwrap_or("")
+                    ),
+                });
+            }
+            order.push(label.clone());
+        }
+        lines.entry(label).or_default().push(point);
+    }
+    Ok((order, lines))
+}
+
+/// The point `(x, y)` of a row (at `line` of the file), both numbers a figure can draw.
+fn point_of(
+    csv: &Path,
+    spec: &TablePlot,
+    columns: &Columns<'_>,
+    record: &csv::StringRecord,
+    line: u64,
+) -> Result<(f64, f64), ExperimentError> {
+    let number = |c: usize, name: &str| {
+        let text = record.get(c).unwrap_or("");
+        text.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| ExperimentError::NotANumber {
+                path: csv.to_owned(),
+                line,
+                column: name.into(),
+                value: text.into(),
+            })
+    };
+    let point = (number(columns.x, &spec.x)?, number(columns.y, &spec.y)?);
+    // Drawn times its scale, and the axis spans the values: both must stay finite (an
+    // infinite span hung the plotting backend).
+    for (v, scale, name) in [
+        (point.0, spec.x_scale, &spec.x),
+        (point.1, spec.y_scale, &spec.y),
+    ] {
+        if !(v * scale).is_finite() || (v * scale).abs() > MAX_DRAWN {
+            return Err(ExperimentError::Output {
+                path: csv.to_owned(),
+                message: format!(
+                    "line {line}: column `{name}` = {v:e} is beyond what a figure draws (at most {MAX_DRAWN:e} after its scale {scale:e})"
+                ),
+            });
+        }
+    }
+    Ok(point)
+}
+
+/// No row left to draw (by the filters, when there are some).
+fn no_row_to_draw(csv: &Path, spec: &TablePlot) -> ExperimentError {
+    ExperimentError::Output {
+        path: csv.to_owned(),
+        message: format!(
+            "no row to draw{}",
+            if spec.filters.is_empty() {
+                String::new()
+            } else {
+                let kept: Vec<String> = spec
+                    .filters
+                    .iter()
+                    .map(|(c, v)| format!("{c} = {v}"))
+                    .collect();
+                format!(" where {}", kept.join(" and "))
+            }
+        ),
+    }
 }
 
 /// The upper corner whose third of the x range holds the lower data (the legend covers less).

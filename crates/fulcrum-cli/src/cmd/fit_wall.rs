@@ -2,9 +2,9 @@
 
 use anyhow::Result;
 use clap::Args;
-use fulcrum_experiments::fit::{Candidate, Fit, fit, predict, read_record};
+use fulcrum_experiments::fit::{Candidate, Fit, Sample, fit, read_record};
+use fulcrum_experiments::fit_report::{fit_report, plot_fits, record_notes};
 use rayon::prelude::*;
-use std::fmt::Write as _;
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -40,13 +40,7 @@ fn default_models() -> &'static str {
 }
 
 pub fn fit_wall(args: FitWallArgs) -> Result<()> {
-    let mut candidates = Vec::new();
-    for m in &args.models {
-        let c = Candidate::parse(m)?;
-        if !candidates.contains(&c) {
-            candidates.push(c);
-        }
-    }
+    let candidates = candidates(&args.models)?;
     if args.max_samples < fulcrum_experiments::fit::MIN_SAMPLES {
         anyhow::bail!(
             "--max-samples = {} is invalid: it must be at least {} (the fewest samples a fit takes)",
@@ -62,23 +56,14 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
     } else {
         (read, 1)
     };
-    if stride > 1 {
-        outln!(
-            "{}: {recorded} samples, every {stride}-th sample fitted ({} samples; --max-samples {}): rate-dependent models are integrated at that spacing, approximately where it nears their time constants",
-            args.data.display(),
-            samples.len(),
-            args.max_samples
-        );
-    }
-    let coarse = fulcrum_experiments::fit::COARSE_FIT_SAMPLES;
-    let long = samples.len() > coarse;
-    if long {
-        outln!(
-            "{}: {} samples: each model is fitted on every {}-th sample first, then on every sample from there (at the record's own rate)",
-            args.data.display(),
-            samples.len(),
-            samples.len().div_ceil(coarse)
-        );
+    for line in record_notes(
+        &args.data,
+        recorded,
+        samples.len(),
+        stride,
+        args.max_samples,
+    ) {
+        outln!("{line}");
     }
     fulcrum_experiments::scene_run::prepare_out_dir(&args.out)?;
     // The outputs may not replace the record (`--out` its own folder): checked before the fits.
@@ -86,13 +71,64 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
     for name in ["fit-wall.csv", "fit-wall.toml", "fit-wall.png"] {
         fulcrum_experiments::writers::check_output(&args.out.join(name))?;
     }
+    let (mut fits, failed, elapsed) = fit_all(&candidates, &samples);
+    if fits.is_empty() {
+        for e in &failed {
+            outln!("  not fitted: {e}");
+        }
+        anyhow::bail!(
+            "{}: no model could be fitted (see above); nothing written",
+            args.data.display()
+        );
+    }
+    fits.sort_by(|a, b| a.aic.total_cmp(&b.aic));
+    let report = fit_report(&args.data, samples.len(), &fits, elapsed);
+    for line in &report.table {
+        outln!("{line}");
+    }
+    for e in &failed {
+        outln!("  not fitted: {e}");
+    }
+    let csv_path = args.out.join("fit-wall.csv");
+    fulcrum_experiments::writers::write_atomically(&csv_path, report.csv.as_bytes())?;
+    let toml_path = args.out.join("fit-wall.toml");
+    fulcrum_experiments::writers::write_atomically(&toml_path, report.toml.as_bytes())?;
+    outln!("-> {} (ranking)", csv_path.display());
+    outln!(
+        "-> {} (the best fit's [body_wall], the others as comments)",
+        toml_path.display()
+    );
+    if !args.no_plot {
+        let png = args.out.join("fit-wall.png");
+        plot_fits(&png, &samples, &fits)?;
+        outln!("-> {}", png.display());
+    }
+    Ok(())
+}
+
+/// The models of `--models`, each once, in the order given.
+fn candidates(models: &[String]) -> Result<Vec<Candidate>> {
+    let mut candidates = Vec::new();
+    for m in models {
+        let c = Candidate::parse(m)?;
+        if !candidates.contains(&c) {
+            candidates.push(c);
+        }
+    }
+    Ok(candidates)
+}
+
+/// Fits every candidate in parallel: the fits, the errors of the models that could not be
+/// fitted (in the candidates' order), and the seconds it took. On a long record each model
+/// says when it is done (on stderr: the ranking on stdout stays in one order).
+fn fit_all(candidates: &[Candidate], samples: &[Sample]) -> (Vec<Fit>, Vec<String>, f64) {
+    let long = samples.len() > fulcrum_experiments::fit::COARSE_FIT_SAMPLES;
     let started = std::time::Instant::now();
     let done = std::sync::atomic::AtomicUsize::new(0);
     let results: Vec<Result<Fit, String>> = candidates
         .par_iter()
         .map(|&c| {
-            let result = fit(c, &samples);
-            // Progress on a long record (stderr: the ranking on stdout stays in one order).
+            let result = fit(c, samples);
             if long {
                 let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 errln!(
@@ -107,7 +143,7 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
         })
         .collect();
     let elapsed = started.elapsed().as_secs_f64();
-    let (mut fits, failed): (Vec<Fit>, Vec<String>) =
+    let (fits, failed): (Vec<Fit>, Vec<String>) =
         results
             .into_iter()
             .fold((Vec::new(), Vec::new()), |(mut ok, mut bad), r| {
@@ -117,156 +153,5 @@ pub fn fit_wall(args: FitWallArgs) -> Result<()> {
                 }
                 (ok, bad)
             });
-    if fits.is_empty() {
-        for e in &failed {
-            outln!("  not fitted: {e}");
-        }
-        anyhow::bail!(
-            "{}: no model could be fitted (see above); nothing written",
-            args.data.display()
-        );
-    }
-    fits.sort_by(|a, b| a.aic.total_cmp(&b.aic));
-    let best_aic = fits.first().map_or(0.0, |f| f.aic);
-    outln!(
-        "{}: {} samples, {} models fitted in {:.3} s (Levenberg–Marquardt), ranked by AIC:",
-        args.data.display(),
-        samples.len(),
-        fits.len(),
-        elapsed
-    );
-    outln!(
-        "{:>4}  {:<26} {:>12} {:>12} {:>12} {:>8}  parameters (± standard error)",
-        "rank",
-        "model",
-        "RMS [N]",
-        "AIC",
-        "BIC",
-        "ΔAIC"
-    );
-    let mut csv = String::from("rank,model,parameter,value,std_error,rms_n,aic,bic,converged\n");
-    let mut toml = format!(
-        "# [body_wall] sections fitted to {} ({} samples), best first by AIC.\n# One TOML file: the best usable fit is its [body_wall] (use the file as it is with\n# `fulcrum sweep --set-file body_wall=fit-wall.toml`, or paste the section into a scene);\n# the others follow as comments: uncomment one in place of it to use it instead.\n",
-        args.data.display(),
-        samples.len()
-    );
-    let mut live_section = false;
-    for (rank, f) in fits.iter().enumerate() {
-        let mut shown = Vec::new();
-        for ((name, unit), (p, se)) in f
-            .candidate
-            .parameters()
-            .iter()
-            .zip(f.params.iter().zip(&f.std_errors))
-        {
-            // A standard error the data do not determine is "undetermined", never NaN.
-            let se_text = se.map_or("undetermined".into(), |se| format!("{se:.2e}"));
-            shown.push(format!("{name} = {p:.5e} ± {se_text} {unit}"));
-            let _ = writeln!(
-                csv,
-                "{},{},{name},{p:?},{},{:?},{:?},{:?},{}",
-                rank + 1,
-                f.candidate.name(),
-                se.map_or(String::new(), |se| format!("{se:?}")),
-                f.rms,
-                f.aic,
-                f.bic,
-                f.converged
-            );
-        }
-        outln!(
-            "{:>4}  {:<26} {:>12.5e} {:>12.1} {:>12.1} {:>8.1}  {}{}",
-            rank + 1,
-            f.candidate.name(),
-            f.rms,
-            f.aic,
-            f.bic,
-            f.aic - best_aic,
-            shown.join(", "),
-            if f.converged {
-                ""
-            } else {
-                " (did not converge)"
-            }
-        );
-        // A parameter that ran off to infinity (a nested model's limit: δ₀ → ∞ is no stiffening)
-        // would not pass a scene's checks: said, and the section commented out.
-        let runaway = f
-            .params
-            .iter()
-            .any(|p| !(p.abs() <= fulcrum_sim::scene::MAX_MAGNITUDE));
-        let commented = || -> String { f.toml().lines().map(|l| format!("# {l}\n")).collect() };
-        let section = if runaway {
-            format!(
-                "# a parameter ran off to infinity: the data do not show what this model adds (its\n# limit is a simpler model above); not usable as is:\n{}",
-                commented()
-            )
-        } else if live_section {
-            commented()
-        } else {
-            live_section = true;
-            f.toml()
-        };
-        let _ = writeln!(
-            toml,
-            "\n# {}. {} (RMS {:.4e} N, AIC {:.1})\n{section}",
-            rank + 1,
-            f.candidate.name(),
-            f.rms,
-            f.aic,
-        );
-    }
-    for e in &failed {
-        outln!("  not fitted: {e}");
-    }
-    if fits.is_empty() {
-        anyhow::bail!("{}: no model could be fitted", args.data.display());
-    }
-    let csv_path = args.out.join("fit-wall.csv");
-    fulcrum_experiments::writers::write_atomically(&csv_path, csv.as_bytes())?;
-    let toml_path = args.out.join("fit-wall.toml");
-    fulcrum_experiments::writers::write_atomically(&toml_path, toml.as_bytes())?;
-    outln!("-> {} (ranking)", csv_path.display());
-    outln!(
-        "-> {} (the best fit's [body_wall], the others as comments)",
-        toml_path.display()
-    );
-    if !args.no_plot {
-        let png = args.out.join("fit-wall.png");
-        // At most 2000 points per curve: a plot, not the data.
-        let stride = samples.len().div_ceil(2000).max(1);
-        let mut curves: Vec<(String, Vec<(f64, f64)>)> = vec![(
-            "data".into(),
-            samples
-                .iter()
-                .step_by(stride)
-                .map(|s| (s.deflection, s.force))
-                .collect(),
-        )];
-        for f in &fits {
-            let pred = predict(&f.candidate.model(&f.params), &samples);
-            curves.push((
-                f.candidate.name().into(),
-                samples
-                    .iter()
-                    .zip(&pred)
-                    .step_by(stride)
-                    .map(|(s, p)| (s.deflection, *p))
-                    .collect(),
-            ));
-        }
-        let refs: Vec<(&str, Vec<(f64, f64)>)> = curves
-            .iter()
-            .map(|(l, c)| (l.as_str(), c.clone()))
-            .collect();
-        fulcrum_experiments::plot::plot_xy(
-            &png,
-            "body wall: data and fits",
-            ("deflection [mm]", 1e3),
-            ("force [N]", 1.0),
-            &refs,
-        )?;
-        outln!("-> {}", png.display());
-    }
-    Ok(())
+    (fits, failed, elapsed)
 }

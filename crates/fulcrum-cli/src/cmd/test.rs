@@ -5,9 +5,9 @@ use anyhow::{Result, bail};
 use clap::Args;
 use fulcrum_experiments::Shard;
 use fulcrum_experiments::scenario_checks::{
-    Baseline, JunitShard, SceneOutcome, Tally, TestOptions, Tolerance, Verdict as CaseVerdict,
-    find_scenes, junit_xml, merge_junit, report_cases, run_scene_tests, scenes_id,
-    summary_markdown,
+    Baseline, JunitShard, ReportCase, SceneOutcome, SceneResult, Tally, TestOptions, Tolerance,
+    baseline_lines, find_scenes, junit_xml, merge_junit, report_cases, run_scene_tests,
+    scene_heading, scenes_id, summary_markdown,
 };
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -81,15 +81,7 @@ pub fn test_merge(args: TestMergeArgs) -> Result<()> {
         outln!("-> {} (Markdown summary)", p.display());
     }
     let t = merged.tally;
-    outln!(
-        "{} scenes, {} expectations: {} passed, {} failed, {} errors, {} skipped",
-        merged.scenes,
-        t.total(),
-        t.passed,
-        t.failed,
-        t.errors,
-        t.skipped
-    );
+    outln!("{}", t.describe(merged.scenes));
     if t.errors > 0 {
         bail!(
             "{} expectations could not be checked (a scene did not run)",
@@ -130,6 +122,55 @@ pub fn test(args: TestArgs) -> Result<()> {
     let tolerance = Tolerance::parse(&args.tolerance)?;
     // Read before anything runs: a bad baseline is an error up front, not after the runs.
     let baseline = args.baseline.as_deref().map(Baseline::load).transpose()?;
+    let scenes = scenes_to_test(&args)?;
+    let interrupted = crate::util::interrupt_flag()?;
+    let bar = crate::util::progress(0, "{percent}% of the scenes' steps");
+    let options = TestOptions {
+        threads: args.threads,
+        shard,
+    };
+    let started = std::time::Instant::now();
+    let results = run_scene_tests(
+        &scenes,
+        &options,
+        args.out.as_deref(),
+        &interrupted,
+        |steps| bar.set_length(steps),
+        |done| bar.inc(done),
+    )?;
+    bar.finish_and_clear();
+    let elapsed = started.elapsed().as_secs_f64();
+    let cases = report_cases(&results, baseline.as_ref().map(|b| (b, tolerance)));
+    print_scenes(&results);
+    if let (Some(_), Some(path)) = (&baseline, &args.baseline) {
+        for line in baseline_lines(&cases, path, tolerance) {
+            outln!("{line}");
+        }
+    }
+    write_reports(&args, shard, &scenes, &cases, &results)?;
+    let cut_short = interrupted.load(Ordering::SeqCst)
+        || results
+            .iter()
+            .any(|r| matches!(r.outcome, SceneOutcome::Interrupted));
+    save_baseline(&args, shard, &results, cut_short)?;
+    let t = Tally::of(&cases);
+    outln!("\n{} ({elapsed:.1} s)", t.describe(results.len()));
+    if t.errors > 0 {
+        bail!(
+            "{} of {} scenes could not run (see above)",
+            results
+                .iter()
+                .filter(|r| matches!(r.outcome, SceneOutcome::Error(_)))
+                .count(),
+            results.len()
+        );
+    }
+    verdict(&t, interrupted.load(Ordering::SeqCst))
+}
+
+/// The scenes under `args.paths` (an error when there is none), guarded against the reports,
+/// whose folders are checked writable before the runs.
+fn scenes_to_test(args: &TestArgs) -> Result<Vec<PathBuf>> {
     let scenes = find_scenes(&args.paths)?;
     // No report may replace a scene under test or the baseline being read.
     fulcrum_experiments::writers::guard_inputs(
@@ -158,133 +199,77 @@ pub fn test(args: TestArgs) -> Result<()> {
             fulcrum_experiments::writers::writable_file_for(option, p)?;
         }
     }
-    let interrupted = crate::util::interrupt_flag()?;
-    let bar = crate::util::progress(0, "{percent}% of the scenes' steps");
-    let options = TestOptions {
-        threads: args.threads,
-        shard,
-    };
-    let started = std::time::Instant::now();
-    let results = run_scene_tests(
-        &scenes,
-        &options,
-        args.out.as_deref(),
-        &interrupted,
-        |steps| bar.set_length(steps),
-        |done| bar.inc(done),
-    )?;
-    bar.finish_and_clear();
-    let elapsed = started.elapsed().as_secs_f64();
-    let cases = report_cases(&results, baseline.as_ref().map(|b| (b, tolerance)));
-    for r in &results {
+    Ok(scenes)
+}
+
+/// Each scene's heading and table of checks (an error on stderr).
+fn print_scenes(results: &[SceneResult]) {
+    for r in results {
+        let heading = scene_heading(r);
         match &r.outcome {
             SceneOutcome::Ran(s) => {
-                let failed = s.failed_checks().count();
-                outln!(
-                    "\n{} ({}): {} of {} expectations passed, {:.1} s simulated in {:.2} s",
-                    r.name,
-                    r.path.display(),
-                    s.checks.len() - failed,
-                    s.checks.len(),
-                    s.simulated,
-                    r.wall_clock
-                );
+                outln!("{heading}");
                 crate::util::print_checks(&s.checks);
             }
-            SceneOutcome::Error(e) => errln!("\n{} ({}): ERROR {e}", r.name, r.path.display()),
-            SceneOutcome::Interrupted => {
-                outln!("\n{} ({}): not run (interrupted)", r.name, r.path.display())
-            }
+            SceneOutcome::Error(_) => errln!("{heading}"),
+            SceneOutcome::Interrupted => outln!("{heading}"),
         }
     }
-    if baseline.is_some() {
-        let notes: Vec<_> = cases
-            .iter()
-            .filter(|c| c.comparison.is_some())
-            .filter(|c| {
-                !matches!(
-                    c.comparison,
-                    Some(fulcrum_experiments::scenario_checks::Comparison::Within { .. })
-                )
-            })
-            .collect();
-        outln!(
-            "\nagainst the baseline {} (tolerance {tolerance}):{}",
-            args.baseline
-                .as_deref()
-                .unwrap_or(std::path::Path::new(""))
-                .display(),
-            if notes.is_empty() {
-                " every value within it"
-            } else {
-                ""
-            }
-        );
-        for c in notes {
-            let mark = if c.verdict() == CaseVerdict::Fail {
-                "FAIL"
-            } else {
-                "note"
-            };
-            outln!("{mark:<8} {}: {}", c.scene.name, c.message());
-        }
-    }
+}
+
+/// The JUnit XML and Markdown reports asked for (a shard's JUnit report says which it is).
+fn write_reports(
+    args: &TestArgs,
+    shard: Option<Shard>,
+    scenes: &[PathBuf],
+    cases: &[ReportCase<'_>],
+    results: &[SceneResult],
+) -> Result<()> {
     if let Some(p) = &args.junit {
         let place = match shard {
             Some(shard) => Some(JunitShard {
                 shard,
                 scenes: scenes.len(),
-                run: scenes_id(&scenes)?,
+                run: scenes_id(scenes)?,
             }),
             None => None,
         };
-        fulcrum_experiments::writers::write_atomically(p, &junit_xml(&cases, &results, place))?;
+        fulcrum_experiments::writers::write_atomically(p, &junit_xml(cases, results, place))?;
         outln!("-> {} (JUnit XML)", p.display());
     }
     if let Some(p) = &args.summary_md {
         fulcrum_experiments::writers::write_atomically(
             p,
-            summary_markdown(&cases, &results).as_bytes(),
+            summary_markdown(cases, results).as_bytes(),
         )?;
         outln!("-> {} (Markdown summary)", p.display());
     }
-    let cut_short = interrupted.load(Ordering::SeqCst)
-        || results
-            .iter()
-            .any(|r| matches!(r.outcome, SceneOutcome::Interrupted));
-    if let (Some(p), true) = (&args.save_baseline, cut_short) {
+    Ok(())
+}
+
+/// `--save-baseline`: every checked value, unless the run was `cut_short` (a shard adds its
+/// scenes to the file and keeps the other shards' rows).
+fn save_baseline(
+    args: &TestArgs,
+    shard: Option<Shard>,
+    results: &[SceneResult],
+    cut_short: bool,
+) -> Result<()> {
+    let Some(p) = &args.save_baseline else {
+        return Ok(());
+    };
+    if cut_short {
         outln!(
             "-> {} not written: the run was interrupted (a baseline holds every scene's values)",
             p.display()
         );
-    } else if let Some(p) = &args.save_baseline {
-        // A shard adds its scenes to the file and keeps the other shards' rows.
-        let keep = match (&shard, p.exists()) {
-            (Some(_), true) => Some(Baseline::load(p)?),
-            _ => None,
-        };
-        let n = Baseline::save(p, &results, keep.as_ref())?;
-        outln!("-> {} (baseline, {n} values)", p.display());
+        return Ok(());
     }
-    let t = Tally::of(&cases);
-    outln!(
-        "\n{} scenes, {} expectations: {} passed, {} failed, {} errors, {} skipped ({elapsed:.1} s)",
-        results.len(),
-        t.total(),
-        t.passed,
-        t.failed,
-        t.errors,
-        t.skipped
-    );
-    if t.errors > 0 {
-        bail!(
-            "{} of {} scenes could not run (see above)",
-            results
-                .iter()
-                .filter(|r| matches!(r.outcome, SceneOutcome::Error(_)))
-                .count(),
-            results.len()
-        );
-    }
-    verdict(&t, interrupted.load(Ordering::SeqCst))
+    let keep = match (&shard, p.exists()) {
+        (Some(_), true) => Some(Baseline::load(p)?),
+        _ => None,
+    };
+    let n = Baseline::save(p, results, keep.as_ref())?;
+    outln!("-> {} (baseline, {n} values)", p.display());
+    Ok(())
 }

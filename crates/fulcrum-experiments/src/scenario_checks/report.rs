@@ -153,6 +153,76 @@ impl Tally {
     pub fn total(&self) -> usize {
         self.passed + self.failed + self.errors + self.skipped
     }
+
+    /// The totals of a report over `scenes`: `3 scenes, 12 expectations: 11 passed, 1 failed,
+    /// 0 errors, 0 skipped`.
+    pub fn describe(&self, scenes: usize) -> String {
+        format!(
+            "{scenes} scenes, {} expectations: {} passed, {} failed, {} errors, {} skipped",
+            self.total(),
+            self.passed,
+            self.failed,
+            self.errors,
+            self.skipped
+        )
+    }
+}
+
+/// A scene's heading in the terminal report (after a blank line): its name and file, then how
+/// many of its expectations passed and how long it ran, the error that kept it from running
+/// (a line for stderr), or that it was not run.
+pub fn scene_heading(r: &SceneResult) -> String {
+    match &r.outcome {
+        SceneOutcome::Ran(s) => {
+            let failed = s.failed_checks().count();
+            format!(
+                "\n{} ({}): {} of {} expectations passed, {:.1} s simulated in {:.2} s",
+                r.name,
+                r.path.display(),
+                s.checks.len() - failed,
+                s.checks.len(),
+                s.simulated,
+                r.wall_clock
+            )
+        }
+        SceneOutcome::Error(e) => format!("\n{} ({}): ERROR {e}", r.name, r.path.display()),
+        SceneOutcome::Interrupted => {
+            format!("\n{} ({}): not run (interrupted)", r.name, r.path.display())
+        }
+    }
+}
+
+/// The comparison with the baseline read from `baseline`, line by line: a heading (after a
+/// blank line), then each value that left the tolerance (`FAIL`) or changed otherwise
+/// (`note`); or the heading says every value is within it.
+pub fn baseline_lines(
+    cases: &[ReportCase<'_>],
+    baseline: &Path,
+    tolerance: Tolerance,
+) -> Vec<String> {
+    let notes: Vec<_> = cases
+        .iter()
+        .filter(|c| c.comparison.is_some())
+        .filter(|c| !matches!(c.comparison, Some(Comparison::Within { .. })))
+        .collect();
+    let mut lines = vec![format!(
+        "\nagainst the baseline {} (tolerance {tolerance}):{}",
+        baseline.display(),
+        if notes.is_empty() {
+            " every value within it"
+        } else {
+            ""
+        }
+    )];
+    for c in notes {
+        let mark = if c.verdict() == Verdict::Fail {
+            "FAIL"
+        } else {
+            "note"
+        };
+        lines.push(format!("{mark:<8} {}: {}", c.scene.name, c.message()));
+    }
+    lines
 }
 
 /// The Markdown report (a CI job summary): the totals, then a table of every case.

@@ -138,3 +138,130 @@ pub fn plot_sweep_cells(
     }
     Ok(written)
 }
+
+impl SweepPlan {
+    /// What `fulcrum sweep` says of its plan, checked in `checked_in_s` s: its points, seeds and
+    /// runs, and the `owned` runs of this machine's `shard`.
+    pub fn summary_line(&self, shard: Option<Shard>, owned: usize, checked_in_s: f64) -> String {
+        format!(
+            "{}: {} points × {} seeds = {} runs{} (checked in {:.2} s)",
+            self.name,
+            self.points.len(),
+            self.seeds.len(),
+            self.runs(),
+            shard.map_or(String::new(), |s| format!(
+                ", shard {}/{}: {owned} of them",
+                s.index, s.count
+            )),
+            checked_in_s
+        )
+    }
+}
+
+impl SweepOutcome {
+    /// What `fulcrum sweep` says of the runs it made in `wall_s` s: their rate, the real-time
+    /// factor over all cores, and the runs kept from an interrupted sweep.
+    pub fn summary_line(&self, wall_s: f64) -> String {
+        format!(
+            "{} runs in {:.2} s ({:.2} runs/s, {:.0}× real time over all cores){}",
+            self.ran,
+            wall_s,
+            self.ran as f64 / wall_s,
+            self.simulated / wall_s,
+            if self.resumed > 0 {
+                format!("; {} kept from the interrupted sweep", self.resumed)
+            } else {
+                String::new()
+            }
+        )
+    }
+
+    /// What is said when the sweep was interrupted: the finished runs are kept, `--resume`
+    /// runs the rest.
+    pub fn interrupted_message(&self) -> String {
+        format!(
+            "interrupted: {} runs finished now, {} in all, are in {}; run again with --resume",
+            self.ran,
+            self.resumed + self.ran,
+            self.csv.display()
+        )
+    }
+}
+
+/// The terminal table of a sweep's cells ([`summarise_sweep`]), line by line: per quantity (in
+/// mm, s or N), a row per point and a column per estimator, mean ± std over seeds.
+pub fn sweep_table(params: &[String], cells: &[SweepCell]) -> Vec<String> {
+    let mut quantities: Vec<&str> = Vec::new();
+    for c in cells {
+        if !quantities.contains(&c.quantity.as_str()) {
+            quantities.push(&c.quantity);
+        }
+    }
+    let mut lines = Vec::new();
+    for q in quantities {
+        quantity_table(q, params, cells, &mut lines);
+    }
+    lines
+}
+
+/// One quantity's part of [`sweep_table`]: a heading (after a blank line), the columns, a row
+/// per point.
+fn quantity_table(q: &str, params: &[String], cells: &[SweepCell], lines: &mut Vec<String>) {
+    let (unit, scale) = match q.rsplit('_').next() {
+        Some("m") => ("mm", 1e3),
+        Some("s") => ("s", 1.0),
+        _ => ("N", 1.0),
+    };
+    let mut labels: Vec<&str> = Vec::new();
+    let mut points: Vec<&Vec<String>> = Vec::new();
+    for c in cells.iter().filter(|c| c.quantity == q) {
+        if !labels.contains(&c.estimator.as_str()) {
+            labels.push(&c.estimator);
+        }
+        if !points.contains(&&c.values) {
+            points.push(&c.values);
+        }
+    }
+    lines.push(format!("\n{q} ({unit}, mean ± std over seeds)"));
+    let mut head = format!("{:>28}", params.join(" "));
+    for l in &labels {
+        head.push_str(&format!(" {l:>20}"));
+    }
+    lines.push(head);
+    for v in points {
+        let mut row = format!("{:>28}", v.join(" "));
+        for l in &labels {
+            match cells
+                .iter()
+                .find(|c| c.quantity == q && &c.estimator == l && &c.values == v)
+            {
+                Some(c) => row.push_str(&format!(
+                    " {:>20}",
+                    format!("{:.3} ± {:.3}", c.spread.mean * scale, c.spread.std * scale)
+                )),
+                None => row.push_str(&format!(" {:>20}", "-")),
+            }
+        }
+        lines.push(row);
+    }
+}
+
+/// What is said of a sweep's plots: how many were drawn into `dir`, or, when none could be,
+/// that its parameters' values are not numbers (a figure draws a quantity against a number:
+/// `--set-file body_wall=soft.toml,stiff.toml` has none).
+pub fn plots_line(params: &[String], cells: &[SweepCell], files: &[PathBuf], dir: &Path) -> String {
+    let textual: Vec<&str> = params
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| cells.iter().any(|c| c.values[*k].parse::<f64>().is_err()))
+        .map(|(_, p)| p.as_str())
+        .collect();
+    if files.is_empty() && !textual.is_empty() {
+        format!(
+            "\nno plot: a plot draws a quantity against a numeric parameter, and {} took values that are not numbers (the table above compares them)",
+            textual.join(", ")
+        )
+    } else {
+        format!("\n{} plots -> {}", files.len(), dir.display())
+    }
+}

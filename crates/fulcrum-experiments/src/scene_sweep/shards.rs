@@ -120,7 +120,7 @@ impl Shard {
 /// sweep, and a missing run. Returns the number of runs.
 pub fn merge_shards(inputs: &[PathBuf], output: &Path) -> Result<usize, ExperimentError> {
     let mut header: Option<Vec<String>> = None;
-    let mut planned: Option<(super::run::SweepMark, &Path)> = None;
+    let mut planned: Option<(SweepMark, &Path)> = None;
     let mut rows: Vec<(usize, csv::StringRecord)> = Vec::new();
     let mut owner: BTreeMap<usize, &Path> = BTreeMap::new();
     for p in inputs {
@@ -139,29 +139,7 @@ pub fn merge_shards(inputs: &[PathBuf], output: &Path) -> Result<usize, Experime
         let (blocks, mark) = run_blocks(p, &h, recs)?;
         match (&planned, mark) {
             (None, Some(m)) => planned = Some((m, p)),
-            (Some((first, from)), Some(m)) if first.planned != m.planned => {
-                return Err(ExperimentError::param(
-                    &p.display().to_string(),
-                    format!("planned_runs = {}", m.planned),
-                    &format!(
-                        "planned_runs = {} as in {} (shards of one sweep)",
-                        first.planned,
-                        from.display()
-                    ),
-                ));
-            }
-            (Some((first, from)), Some(m)) if first.id != m.id => {
-                let run = blocks.first().map_or(0, |b| b.run);
-                return Err(ExperimentError::param(
-                    &p.display().to_string(),
-                    format!("run {run} of sweep_id = {}", m.id),
-                    &format!(
-                        "sweep_id = {} as in {} (shards of one sweep: the same scene, seeds, --duration and --set values)",
-                        first.id,
-                        from.display()
-                    ),
-                ));
-            }
+            (Some(first), Some(m)) => same_sweep(first, &m, &blocks, p)?,
             _ => {}
         }
         for b in blocks {
@@ -191,13 +169,55 @@ pub fn merge_shards(inputs: &[PathBuf], output: &Path) -> Result<usize, Experime
             "at least one CSV",
         ));
     };
-    let Some((super::run::SweepMark { planned, .. }, _)) = planned else {
+    let Some((SweepMark { planned, .. }, _)) = planned else {
         return Err(ExperimentError::param(
             "sweep-merge",
             "no runs in the inputs",
             "the shards' finished runs",
         ));
     };
+    every_run(&owner, planned)?;
+    write_sorted(output, &header, rows)?;
+    Ok(planned)
+}
+
+/// A shard's mark `m` (its runs `blocks`, read from `p`) is the first shard's (`first`, read
+/// from its file): the same size and sweep id.
+fn same_sweep(
+    (first, from): &(SweepMark, &Path),
+    m: &SweepMark,
+    blocks: &[RunBlock],
+    p: &Path,
+) -> Result<(), ExperimentError> {
+    if first.planned != m.planned {
+        return Err(ExperimentError::param(
+            &p.display().to_string(),
+            format!("planned_runs = {}", m.planned),
+            &format!(
+                "planned_runs = {} as in {} (shards of one sweep)",
+                first.planned,
+                from.display()
+            ),
+        ));
+    }
+    if first.id != m.id {
+        let run = blocks.first().map_or(0, |b| b.run);
+        return Err(ExperimentError::param(
+            &p.display().to_string(),
+            format!("run {run} of sweep_id = {}", m.id),
+            &format!(
+                "sweep_id = {} as in {} (shards of one sweep: the same scene, seeds, --duration and --set values)",
+                first.id,
+                from.display()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The runs of the shards (`owner`: the file of each) are the sweep's `planned` runs: none
+/// beyond them, none missing.
+fn every_run(owner: &BTreeMap<usize, &Path>, planned: usize) -> Result<(), ExperimentError> {
     if let Some((&run, p)) = owner.iter().find(|(r, _)| **r >= planned) {
         return Err(ExperimentError::param(
             &p.display().to_string(),
@@ -221,8 +241,7 @@ pub fn merge_shards(inputs: &[PathBuf], output: &Path) -> Result<usize, Experime
             ),
         ));
     }
-    write_sorted(output, &header, rows)?;
-    Ok(planned)
+    Ok(())
 }
 
 #[cfg(test)]
