@@ -21,7 +21,7 @@ fn repo_scene(file: &str) -> Scene {
     let scene_path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../scenes")
         .join(file);
-    let mut scene = Scene::load(&scene_path).expect("loads");
+    let mut scene = Scene::load(&scene_path).expect("loads").into_scene();
     scene.robot.urdf = scene_path
         .parent()
         .expect("dir")
@@ -187,9 +187,8 @@ fn replaying_a_live_runs_hand_reproduces_it_byte_for_byte_and_scores_it_alike() 
         realtime: Some(Default::default()),
     };
     let prepared = prepare_scene_read(
-        scene.clone(),
+        scene.clone().compile(&path).expect("valid"),
         &text,
-        &path,
         &options,
         Some(&outputs(tmp.path().join("a"))),
     )

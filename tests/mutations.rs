@@ -120,7 +120,11 @@ fn check(path: &Path, text: &str, leaf: &str) -> Result<bool, String> {
         duration: (leaf != "duration").then_some(0.05),
         realtime: None,
     };
-    match run_scene_value(scene, path, &options, None, |_, _| true) {
+    let ran = scene
+        .compile(path)
+        .map_err(|e| fulcrum_experiments::ExperimentError::Scene(e.into()))
+        .and_then(|scene| run_scene_value(scene, &options, None, |_, _| true));
+    match ran {
         Err(e) => {
             let msg = error_chain(&e);
             // The field as written (`body_wall.lateral.stiffness`), or for a vector its name.

@@ -14,11 +14,11 @@ use std::path::PathBuf;
 
 fn errors(motion: &IncisionMotion, window: (f64, f64)) -> ([f64; 2], [f64; 2]) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/circle.toml");
-    let mut scene = Scene::load(&path).expect("loads");
+    let mut scene = Scene::load(&path).expect("loads").into_scene();
     scene.incision.motion = motion.clone();
     let labels = ["ekf", "dong20"];
     // Physics.
-    let mut world = World::new(&scene, &path).expect("builds");
+    let mut world = World::from_scene(&scene, &path).expect("builds");
     let mut sums = [0.0; 2];
     let mut n = 0.0;
     let steps = (window.1 / scene.dt.get()).round() as u64;

@@ -39,7 +39,9 @@ fn expectation(quantity: &str, estimator: Option<&str>) -> Expectation {
 
 /// The circle scene, 2 s, with `expect` instead of its own expectations.
 fn circle_with(expect: Vec<Expectation>) -> Scene {
-    let mut scene = Scene::load(&scene_path("circle.toml")).expect("loads");
+    let mut scene = Scene::load(&scene_path("circle.toml"))
+        .expect("loads")
+        .into_scene();
     scene.duration = fulcrum_sim::range::SimDuration::of(2.0);
     scene.expect = expect;
     scene
@@ -53,8 +55,7 @@ fn run(scene: Scene, out: Option<&Path>) -> RunSummary {
         record: Default::default(),
     });
     run_scene_value(
-        scene,
-        &scene_path("circle.toml"),
+        scene.compile(&scene_path("circle.toml")).expect("valid"),
         &RunOptions::default(),
         outputs.as_ref(),
         |_, _| true,
@@ -185,13 +186,19 @@ fn checked_values_are_the_summary_rows_and_the_per_step_csv_values() {
 #[test]
 fn the_run_quantities_of_a_hand_scene_are_its_outcome() {
     let path = scene_path("haptic-wall.toml");
-    let mut scene = Scene::load(&path).expect("loads");
+    let mut scene = Scene::load(&path).expect("loads").into_scene();
     scene.expect = vec![
         expectation("stop_time", None),
         expectation("stop_distance", None),
         expectation("invalid_samples", None),
     ];
-    let s = run_scene_value(scene, &path, &RunOptions::default(), None, |_, _| true).expect("runs");
+    let s = run_scene_value(
+        scene.compile(&path).expect("valid"),
+        &RunOptions::default(),
+        None,
+        |_, _| true,
+    )
+    .expect("runs");
     let hand = s.hand.as_ref().expect("a hand");
     let v = |id: &str| check(&s, id).value;
     assert_eq!(v("stop_time_s"), hand.stop_time);
@@ -285,12 +292,21 @@ fn a_changed_duration_or_an_interrupt_leaves_the_expectations_unchecked() {
         realtime: None,
     };
     let path = scene_path("circle.toml");
-    let s = run_scene_value(scene.clone(), &path, &options, None, |_, _| true).expect("runs");
+    let s = run_scene_value(
+        scene.clone().compile(&path).expect("valid"),
+        &options,
+        None,
+        |_, _| true,
+    )
+    .expect("runs");
     assert_eq!(s.unchecked, Some(Unchecked::DurationChanged));
     assert!(s.checks.is_empty());
-    let s = run_scene_value(scene, &path, &RunOptions::default(), None, |done, _| {
-        done < 300
-    })
+    let s = run_scene_value(
+        scene.compile(&path).expect("valid"),
+        &RunOptions::default(),
+        None,
+        |done, _| done < 300,
+    )
     .expect("runs");
     assert_eq!(s.unchecked, Some(Unchecked::CutShort));
     assert!(s.cut_short && s.checks.is_empty());
@@ -307,8 +323,9 @@ fn a_run_stopped_before_its_summary_window_writes_the_summary_header_not_an_empt
         record: Default::default(),
     };
     let s = run_scene_value(
-        circle_with(Vec::new()),
-        &scene_path("circle.toml"),
+        circle_with(Vec::new())
+            .compile(&scene_path("circle.toml"))
+            .expect("valid"),
         &RunOptions::default(),
         Some(&outputs),
         |done, _| done < 300,
@@ -545,7 +562,9 @@ fn more_expectations_than_a_scene_may_hold_are_refused_as_a_count() {
         })
         .collect();
     let e = circle_with(many)
-        .validate_expectations(&scene_path("circle.toml"))
+        .compile(&scene_path("circle.toml"))
+        .expect("valid")
+        .validate_expectations()
         .expect_err("too many");
     assert!(
         e.to_string()
@@ -569,12 +588,96 @@ fn a_sweep_runs_a_scene_whose_expectations_name_an_estimator_it_relabels() {
     let plan = fulcrum_experiments::plan_sweep(&spec).expect("plans");
     assert!(plan.points.iter().all(|p| p.scene.expect.is_empty()));
     // And run alone, the relabelled scene's expectation is an error naming it.
-    let mut scene = Scene::load(&scene_path("circle.toml")).expect("loads");
+    let mut scene = Scene::load(&scene_path("circle.toml"))
+        .expect("loads")
+        .into_scene();
     scene.estimators.dong[0].buffer_len = 50;
     let e = scene
-        .validate_expectations(&scene_path("circle.toml"))
+        .compile(&scene_path("circle.toml"))
+        .expect("valid")
+        .validate_expectations()
         .expect_err("dong20 is gone");
     let msg = e.to_string();
     assert!(msg.contains("expect[1].relative_to = \"dong20\""), "{msg}");
     assert!(msg.contains("dong50"), "{msg}");
+}
+
+/// A scene is checked once per run: `fulcrum run`'s path (read, compile, run with or without
+/// `--duration`) validates it once, and a task's episodes (built from its compiled scene, reset
+/// with new seeds) never again. The count is the calling thread's: these runs build their world
+/// on it.
+#[test]
+fn a_scene_is_validated_once_per_run() {
+    use fulcrum_sim::scene::validations_on_this_thread as validations;
+    let path = scene_path("circle.toml");
+    for duration in [None, Some(0.05)] {
+        let before = validations();
+        let options = RunOptions {
+            duration,
+            realtime: None,
+        };
+        let s = fulcrum_experiments::run_scene(&path, &options, None, |done, _| done < 50)
+            .expect("runs");
+        assert!(s.steps > 0);
+        assert_eq!(validations() - before, 1, "--duration {duration:?}");
+    }
+    let scene = Scene::load(&path).expect("loads");
+    let before = validations();
+    let cfg =
+        fulcrum_experiments::task::TaskConfig::new(fulcrum_experiments::task::TaskKind::Circle);
+    let mut env = fulcrum_experiments::task::TaskEnv::new(&scene, cfg, 7).expect("task");
+    for seed in 0..3 {
+        env.reset(seed).expect("reset");
+    }
+    assert_eq!(validations(), before, "a task checks nothing again");
+    // A scene changed in code is a scene again, compiled anew (once).
+    let mut changed = scene.into_scene();
+    changed.seed = 3;
+    let before = validations();
+    fulcrum_sim::world::World::from_scene(&changed, &path).expect("builds");
+    assert_eq!(validations() - before, 1);
+}
+
+/// The files a scene reads, which no output may replace: the scene file, its URDF and, here, a
+/// fixture's mesh; a replay's recording and a table wall's curve are listed too.
+#[test]
+fn a_compiled_scene_lists_every_file_it_reads() {
+    let organs = scene_path("haptic-organs.toml");
+    let scene = Scene::load(&organs).expect("loads");
+    let names: Vec<String> = scene
+        .inputs()
+        .iter()
+        .map(|p| {
+            p.file_name()
+                .expect("a file")
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    assert_eq!(names[0], "haptic-organs.toml", "{names:?}");
+    assert!(names.iter().any(|n| n.ends_with(".urdf")), "{names:?}");
+    assert!(names.iter().any(|n| n == "liver.obj"), "{names:?}");
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(
+        dir.path().join("curve.csv"),
+        "deflection,force\n0,0\n0.001,1.5\n0.004,9\n",
+    )
+    .expect("curve");
+    let mut s = Scene::load(&scene_path("circle.toml"))
+        .expect("loads")
+        .into_scene();
+    s.robot.urdf = scene.urdf_path(&organs);
+    s.body_wall.lateral = toml::from_str::<fulcrum_sim::scene::BodyWallSection>(
+        "lateral = { kind = \"table\", file = \"curve.csv\", damping = 5.0 }",
+    )
+    .expect("a table wall")
+    .lateral;
+    let at = dir.path().join("table.toml");
+    s.resolve_files(&at).expect("reads the curve");
+    let compiled = s.compile(&at).expect("valid");
+    assert!(
+        compiled.inputs().contains(&dir.path().join("curve.csv")),
+        "{:?}",
+        compiled.inputs()
+    );
 }

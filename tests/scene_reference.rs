@@ -68,7 +68,7 @@ fn every_key_of_the_schema_is_in_the_scene_reference() {
         keys("body_wall", &value, &mut all);
     }
     // A replayed hand: no shipped scene has one.
-    let mut s = Scene::load(&circle).expect("loads");
+    let mut s = Scene::load(&circle).expect("loads").into_scene();
     s.agent = Some(AgentSection::Replay(ReplaySection::new(
         std::path::Path::new("hand.csv"),
     )));

@@ -32,5 +32,9 @@ fuzz_target!(|data: &[u8]| {
         }
     }
     let stats = bank.stats();
-    assert_eq!(stats.accepted + stats.invalid, rows, "every row used or counted");
+    assert_eq!(
+        stats.accepted + stats.invalid,
+        rows,
+        "every row used or counted"
+    );
 });

@@ -18,15 +18,15 @@ fuzz_target!(|data: &[u8]| {
     let Ok(scene) = Scene::parse(text, &path) else {
         return;
     };
-    if scene.validate(&path).is_err() {
+    let Ok(scene) = scene.compile(&path) else {
         return;
-    }
+    };
     // The [[expect]] tables against the scene's estimators and parts.
-    let _ = scene.validate_expectations(&path);
+    let _ = scene.validate_expectations();
     if matches!(scene.agent, Some(fulcrum_sim::scene::AgentSection::Live(_))) {
         return;
     }
-    if let Ok(mut world) = World::new(&scene, &path) {
+    if let Ok(mut world) = World::new(&scene) {
         // A few steps: the divergence guard's report check, the controller, the wall.
         for _ in 0..3 {
             let r = world.step();

@@ -41,5 +41,8 @@ fuzz_target!(|data: &[u8]| {
         .collect();
     let since = accepted.iter().position(|a| *a).unwrap_or(accepted.len());
     assert!(since < RESYNC_AFTER as usize, "{accepted:?} {stats:?}");
-    assert!(accepted[since..].iter().all(|a| *a), "{accepted:?} {stats:?}");
+    assert!(
+        accepted[since..].iter().all(|a| *a),
+        "{accepted:?} {stats:?}"
+    );
 });

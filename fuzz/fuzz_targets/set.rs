@@ -13,7 +13,10 @@ use std::sync::OnceLock;
 fn base() -> &'static (Scene, PathBuf) {
     static BASE: OnceLock<(Scene, PathBuf)> = OnceLock::new();
     BASE.get_or_init(|| {
-        let path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/circle.toml"));
+        let path = PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenes/circle.toml"
+        ));
         let scene = Scene::load(&path).unwrap_or_else(|e| panic!("circle.toml loads: {e}"));
         (scene, path)
     })
@@ -36,9 +39,10 @@ fuzz_target!(|data: &[u8]| {
         for v in values.iter().take(4) {
             if let Ok(changed) = scene.with_values(&[(p.as_str(), v)], path) {
                 // A valid scene serialises and reads back to the same scene.
-                let text = toml::to_string(&changed).unwrap_or_else(|e| panic!("serialises: {e}"));
+                let text =
+                    toml::to_string(changed.scene()).unwrap_or_else(|e| panic!("serialises: {e}"));
                 let back = Scene::parse(&text, path).unwrap_or_else(|e| panic!("reads back: {e}"));
-                assert!(back.validate(path).is_ok(), "a valid scene stays valid");
+                assert!(back.compile(path).is_ok(), "a valid scene stays valid");
             }
         }
     }

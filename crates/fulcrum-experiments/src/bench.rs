@@ -11,8 +11,8 @@ use fulcrum_estimation::{
 };
 use fulcrum_record::{RecordOptions, RrdTarget};
 use fulcrum_sim::WristCircle;
-use fulcrum_sim::run::{Observer, Runner};
-use fulcrum_sim::scene::Scene;
+use fulcrum_sim::run::{Flow, Observer, Runner};
+use fulcrum_sim::scene::{CompiledScene, Scene};
 use fulcrum_sim::world::World;
 use nalgebra::Point3;
 use std::hint::black_box;
@@ -216,7 +216,7 @@ pub fn run_bench(
 
     stage("physics step of the default scene");
     let scene = Scene::load(&o.scene).map_err(|e| ExperimentError::Scene(e.into()))?;
-    let mut world = World::new(&scene, &o.scene).map_err(ExperimentError::Scene)?;
+    let mut world = World::new(&scene).map_err(ExperimentError::Scene)?;
     // Through the one driver, without observers: 2 s to converge, then rounds of 20 000 steps
     // (long enough that the median over rounds is stable to about 1 %).
     let steps = |world: &mut World, n: u64| -> Result<f64, ExperimentError> {
@@ -249,7 +249,6 @@ pub fn run_bench(
             .map(|_| {
                 let s = run_scene_value(
                     scene.clone(),
-                    &o.scene,
                     &RunOptions {
                         duration: Some(o.scene_seconds),
                         realtime: None,
@@ -321,6 +320,42 @@ fn ran_to_the_end(outcome: &fulcrum_sim::run::RunOutcome) -> Result<(), Experime
     Ok(())
 }
 
+/// A shaft's (top, bottom) points, world frame, m.
+type Segment = (Point3<f64>, Point3<f64>);
+
+/// The true tip's path and the shaft's (top, bottom) below the incision on every step of the
+/// scene's run, through the one driver (its end rules: the hand's stop, a divergence, the
+/// instrument out).
+fn tip_and_shaft_paths(
+    world: &mut World,
+    duration: f64,
+) -> Result<(Vec<Point3<f64>>, Vec<Segment>), ExperimentError> {
+    struct Paths {
+        length: f64,
+        tips: Vec<Point3<f64>>,
+        shafts: Vec<Segment>,
+    }
+    impl Observer<ExperimentError> for Paths {
+        fn step(
+            &mut self,
+            r: &fulcrum_sim::world::StepReport,
+            _: &World,
+        ) -> Result<Flow, ExperimentError> {
+            self.tips.push(r.truth.tip_world);
+            self.shafts.push(r.truth.shaft_below_incision(self.length));
+            Ok(Flow::Continue)
+        }
+    }
+    let mut paths = Paths {
+        length: world.arm().instrument_length,
+        tips: Vec::new(),
+        shafts: Vec::new(),
+    };
+    let outcome = Runner::for_duration(world, duration).run(world, &mut [&mut paths])?;
+    crate::error::check_diverged("the benchmark scene", &outcome, world.dt())?;
+    Ok((paths.tips, paths.shafts))
+}
+
 /// The fixtures' cost: one query of the largest mesh of the fixtures' scene (a tip sliding
 /// over it, near its surface: the 1 kHz loop's case), and the step of the whole haptic trial
 /// with the scene's fixtures against the same trial with the wall alone.
@@ -328,7 +363,7 @@ fn fixtures(
     o: &BenchOptions,
     stage: &mut impl FnMut(&str),
 ) -> Result<Vec<Timing>, ExperimentError> {
-    let load = |path: &Path| -> Result<Scene, ExperimentError> {
+    let load = |path: &Path| -> Result<CompiledScene, ExperimentError> {
         Scene::load(path).map_err(|e| ExperimentError::Scene(e.into()))
     };
     let scene = load(&o.fixture_scene)?;
@@ -380,20 +415,8 @@ fn fixtures(
                     .is_some_and(|m| m.triangle_count() == triangles)
             })
             .unwrap_or_default();
-        let mut world = World::new(&scene, &o.fixture_scene).map_err(ExperimentError::Scene)?;
-        let mut path = Vec::new();
-        let mut shafts = Vec::new();
-        let length = scene.robot.instrument_length.get();
-        loop {
-            let r = world.step();
-            path.push(r.truth.tip_world);
-            shafts.push(r.truth.shaft_below_incision(length));
-            if r.hand.is_some_and(|h| h.stop.is_some())
-                || path.len() as f64 * world.dt() >= scene.duration.get()
-            {
-                break;
-            }
-        }
+        let mut world = World::new(&scene).map_err(ExperimentError::Scene)?;
+        let (path, shafts) = tip_and_shaft_paths(&mut world, scene.duration.get())?;
         let placed = world.fixtures()[index].fixture().clone();
         let (mut k, mut near) = (0, None);
         let v = per_call(o.rounds, path.len().max(200_000), || {
@@ -427,8 +450,8 @@ fn fixtures(
     // Each round runs the whole trial of each scene (to its hand's stop), in turn.
     let wall = load(&o.wall_scene)?;
     stage("physics step, fixtures against the wall alone");
-    let trial = |scene: &Scene, path: &Path| -> Result<f64, ExperimentError> {
-        let mut world = World::new(scene, path).map_err(ExperimentError::Scene)?;
+    let trial = |scene: &CompiledScene| -> Result<f64, ExperimentError> {
+        let mut world = World::new(scene).map_err(ExperimentError::Scene)?;
         let none: &mut [&mut dyn Observer<ExperimentError>] = &mut [];
         let outcome = Runner::for_duration(&world, scene.duration.get()).run(&mut world, none)?;
         crate::error::check_diverged("the benchmark scene", &outcome, world.dt())?;
@@ -436,8 +459,8 @@ fn fixtures(
     };
     let (mut with, mut without) = (Vec::new(), Vec::new());
     for _ in 0..o.rounds {
-        with.push(trial(&scene, &o.fixture_scene)?);
-        without.push(trial(&wall, &o.wall_scene)?);
+        with.push(trial(&scene)?);
+        without.push(trial(&wall)?);
     }
     let ratio: Vec<f64> = with.iter().zip(&without).map(|(a, b)| a / b).collect();
     let label = |s: &Scene, p: &Path| s.name_or(p);

@@ -7,7 +7,7 @@ pub use crate::summary::{HandOutcome, RunSummary, SummaryRow, SummaryWindow, Unc
 pub use crate::writers::prepare_out_dir;
 use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
 use fulcrum_sim::run::{Observer, OnStep, Runner};
-use fulcrum_sim::scene::Scene;
+use fulcrum_sim::scene::{CompiledScene, SimDuration};
 use fulcrum_sim::world::World;
 use std::path::{Path, PathBuf};
 
@@ -48,52 +48,39 @@ pub fn run_scene(
     outputs: Option<&RunOutputs>,
     on_step: impl FnMut(u64, u64) -> bool,
 ) -> Result<RunSummary, ExperimentError> {
-    let (scene, text) = Scene::read(scene_path).map_err(|e| ExperimentError::Scene(e.into()))?;
-    run_scene_read(scene, &text, scene_path, options, outputs, on_step)
+    let (scene, text) =
+        CompiledScene::read(scene_path).map_err(|e| ExperimentError::Scene(e.into()))?;
+    run_scene_read(scene, &text, options, outputs, on_step)
 }
 
-/// [`run_scene`] on a scene read with [`Scene::read`] (`text` is the file's, logged in the
-/// recording): the file is not read again.
+/// [`run_scene`] on a scene read with [`CompiledScene::read`] (`text` is the file's, logged in
+/// the recording): the file is not read again, nor the scene checked again.
 pub fn run_scene_read(
-    scene: Scene,
+    scene: CompiledScene,
     text: &str,
-    scene_path: &Path,
     options: &RunOptions,
     outputs: Option<&RunOutputs>,
     on_step: impl FnMut(u64, u64) -> bool,
 ) -> Result<RunSummary, ExperimentError> {
-    run(scene, Some(text), scene_path, options, outputs, on_step)
+    prepare(scene, Some(text), options, outputs)?.run(on_step)
 }
 
-/// [`run_scene`] on a scene already in memory (e.g. one point of a sweep); `scene_path` is where
+/// [`run_scene`] on a scene already in memory (e.g. one point of a sweep); its path is where
 /// its relative paths (URDF, recordings) are resolved from, and the text logged in a recording.
 pub fn run_scene_value(
-    scene: Scene,
-    scene_path: &Path,
+    scene: CompiledScene,
     options: &RunOptions,
     outputs: Option<&RunOutputs>,
     on_step: impl FnMut(u64, u64) -> bool,
 ) -> Result<RunSummary, ExperimentError> {
-    run(scene, None, scene_path, options, outputs, on_step)
-}
-
-/// The run; `text`: the scene file's text if already read (else read when a recording logs it).
-fn run(
-    scene: Scene,
-    text: Option<&str>,
-    scene_path: &Path,
-    options: &RunOptions,
-    outputs: Option<&RunOutputs>,
-    on_step: impl FnMut(u64, u64) -> bool,
-) -> Result<RunSummary, ExperimentError> {
-    prepare(scene, text, scene_path, options, outputs)?.run(on_step)
+    prepare(scene, None, options, outputs)?.run(on_step)
 }
 
 /// A scene run made ready: its world built (a live hand's socket bound), its files open, not a
 /// step run. [`prepare_scene_read`] makes one; [`PreparedRun::run`] runs it. Between the two, a
 /// caller can say what the world is (e.g. the port a live hand listens on).
 pub struct PreparedRun {
-    scene: Scene,
+    scene: CompiledScene,
     name: String,
     world: World,
     csv: Option<StepCsv>,
@@ -107,36 +94,38 @@ pub struct PreparedRun {
 /// [`run_scene_read`] up to its first step: the scene checked, the world built, the outputs
 /// opened.
 pub fn prepare_scene_read(
-    scene: Scene,
+    scene: CompiledScene,
     text: &str,
-    scene_path: &Path,
     options: &RunOptions,
     outputs: Option<&RunOutputs>,
 ) -> Result<PreparedRun, ExperimentError> {
-    prepare(scene, Some(text), scene_path, options, outputs)
+    prepare(scene, Some(text), options, outputs)
 }
 
 fn prepare(
-    mut scene: Scene,
+    mut scene: CompiledScene,
     text: Option<&str>,
-    scene_path: &Path,
     options: &RunOptions,
     outputs: Option<&RunOutputs>,
 ) -> Result<PreparedRun, ExperimentError> {
+    let scene_path = &scene.path().to_owned();
     let written_duration = scene.duration.get();
     if let Some(d) = options.duration {
-        scene.duration = fulcrum_sim::scene::SimDuration::new(d)
+        let d = SimDuration::new(d)
             .map_err(|e| ExperimentError::param("--duration", e.value, e.requirement))?;
+        scene = scene
+            .with_duration(d)
+            .map_err(|e| ExperimentError::Scene(e.into()))?;
     }
     // Expectations hold for the scene as written (its duration, hence its windows).
     let duration_changed = options.duration.is_some_and(|d| d != written_duration);
     if !duration_changed {
         scene
-            .validate_expectations(scene_path)
+            .validate_expectations()
             .map_err(|e| ExperimentError::Scene(e.into()))?;
     }
     let name = scene.name_or(scene_path);
-    let world = World::new(&scene, scene_path).map_err(ExperimentError::Scene)?;
+    let world = World::new(&scene).map_err(ExperimentError::Scene)?;
     let mut csv = None;
     let mut hand_csv = None;
     if let Some(o) = outputs {

@@ -1,7 +1,7 @@
 //! `fulcrum.Scene`: a validated scene file, changed by dotted paths.
 
 use crate::errors::{scene_error, scene_only_error};
-use fulcrum_sim::scene::{Scene, SceneError};
+use fulcrum_sim::scene::{CompiledScene, Scene, SceneError};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyFloat, PyInt, PyString};
@@ -12,7 +12,7 @@ use std::path::PathBuf;
 #[pyclass(name = "Scene", module = "fulcrum", from_py_object)]
 #[derive(Clone)]
 pub struct PyScene {
-    pub(crate) scene: Scene,
+    pub(crate) scene: CompiledScene,
     pub(crate) path: PathBuf,
 }
 
@@ -74,9 +74,7 @@ impl PyScene {
         scene
             .resolve_files(&path)
             .map_err(|e| scene_only_error(py, &e))?;
-        scene
-            .validate(&path)
-            .map_err(|e| scene_only_error(py, &e))?;
+        let scene = scene.compile(&path).map_err(|e| scene_only_error(py, &e))?;
         Ok(Self { scene, path })
     }
 
@@ -107,7 +105,7 @@ impl PyScene {
 
     /// The value at a dotted path (as the TOML holds it: bool, int, float or str).
     fn get(&self, py: Python<'_>, path: &str) -> PyResult<Py<PyAny>> {
-        let tree = toml::Value::try_from(&self.scene)
+        let tree = toml::Value::try_from(self.scene.scene())
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         let mut node = &tree;
         for part in path.split('.') {
@@ -134,7 +132,7 @@ impl PyScene {
 
     /// The scene as TOML text (what `Scene.from_toml` reads back to the same scene).
     fn to_toml(&self) -> PyResult<String> {
-        toml::to_string(&self.scene)
+        toml::to_string(self.scene.scene())
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
     }
 

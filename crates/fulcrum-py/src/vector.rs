@@ -357,7 +357,7 @@ impl PyEnvCore {
         let seed = seed.unwrap_or(scene.scene.seed);
         let (sc, path) = (&scene.scene, &scene.path);
         let env = py
-            .detach(|| TaskEnv::new(sc, path, cfg, seed))
+            .detach(|| TaskEnv::new(sc, cfg, seed))
             .map_err(|e| task_error(py, &e, path))?;
         Ok(Self {
             state: Mutex::new(EnvState {
@@ -614,13 +614,13 @@ impl PyVectorCore {
         let (sc, path) = (&scene.scene, &scene.path);
         // The first world checks the scene and the arguments before the others are built.
         let first = py
-            .detach(|| TaskEnv::new(sc, path, cfg.clone(), derive_seed(base_seed, 0, 0)))
+            .detach(|| TaskEnv::new(sc, cfg.clone(), derive_seed(base_seed, 0, 0)))
             .map_err(|e| task_error(py, &e, path))?;
         let rest = py
             .detach(|| {
                 (1..num_envs)
                     .into_par_iter()
-                    .map(|i| TaskEnv::new(sc, path, cfg.clone(), derive_seed(base_seed, i, 0)))
+                    .map(|i| TaskEnv::new(sc, cfg.clone(), derive_seed(base_seed, i, 0)))
                     .collect::<Result<Vec<_>, _>>()
             })
             .map_err(|e| task_error(py, &e, path))?;

@@ -8,14 +8,14 @@ use fulcrum_experiments::observers::StepColumns;
 use fulcrum_experiments::writers::Column;
 use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
 use fulcrum_sim::run::{Flow, Observer, RunOutcome, Runner, StopCause};
-use fulcrum_sim::scene::Scene;
+use fulcrum_sim::scene::CompiledScene;
 use fulcrum_sim::world::{StepInput, StepReport, WallReport, World};
 use nalgebra::{Point3, Vector3};
 use numpy::PyArray1;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
@@ -28,7 +28,7 @@ pub(crate) const MAX_INPUT_POSITION: f64 = 1e3;
 /// A world and what it was built from (to build it again on `reset`).
 pub(crate) struct WorldState {
     pub world: World,
-    pub scene: Scene,
+    pub scene: CompiledScene,
     pub path: PathBuf,
     pub seed: u64,
     body_wall: Option<Py<PyAny>>,
@@ -46,16 +46,15 @@ pub(crate) struct WorldState {
 impl WorldState {
     pub(crate) fn build(
         py: Python<'_>,
-        scene: &Scene,
-        path: &Path,
+        scene: &CompiledScene,
         seed: u64,
         body_wall: Option<Py<PyAny>>,
         hand: Option<Py<PyAny>>,
     ) -> PyResult<Self> {
-        let mut scene = scene.clone();
-        scene.seed = seed;
+        let scene = scene.clone().with_seed(seed);
+        let path = scene.path();
         let errors = ErrorSlot::default();
-        let mut builder = World::builder(&scene, path);
+        let mut builder = World::builder(&scene);
         if let Some(b) = &body_wall {
             builder = builder.body_wall(Box::new(PyBodyWall::new(b.clone_ref(py), errors.clone())));
         }
@@ -76,8 +75,8 @@ impl WorldState {
             .collect();
         Ok(Self {
             world,
-            scene,
             path: path.to_owned(),
+            scene,
             seed,
             body_wall,
             hand,
@@ -98,7 +97,7 @@ impl WorldState {
                 obj.call_method0("reset")?;
             }
         }
-        *self = Self::build(py, &self.scene, &self.path, seed, body_wall, hand)?;
+        *self = Self::build(py, &self.scene, seed, body_wall, hand)?;
         Ok(())
     }
 
@@ -457,7 +456,7 @@ impl PyWorld {
             }
         }
         let seed = seed.unwrap_or(scene.scene.seed);
-        let state = WorldState::build(py, &scene.scene, &scene.path, seed, body_wall, hand)?;
+        let state = WorldState::build(py, &scene.scene, seed, body_wall, hand)?;
         Ok(Self {
             state: Mutex::new(state),
         })
@@ -513,7 +512,7 @@ impl PyWorld {
                         ))
                     })?;
                 }
-                let text = toml::to_string(&state.scene).map_err(|e| runtime(&e))?;
+                let text = toml::to_string(state.scene.scene()).map_err(|e| runtime(&e))?;
                 Some(
                     RrdRecorder::new(
                         &RrdTarget::File(path.clone()),

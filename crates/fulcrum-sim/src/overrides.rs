@@ -5,7 +5,7 @@
 //! the changed scene is validated whole, so an override is refused with the same message as the
 //! same value written in the file.
 
-use crate::scene::{Scene, SceneError};
+use crate::scene::{CompiledScene, Scene, SceneError};
 use std::path::Path;
 
 pub use crate::error::OverrideError;
@@ -135,7 +135,18 @@ pub fn set_path(
             _ => return Err(not_found(&walked, None)),
         };
     }
-    let typed = match (&*node, value) {
+    *node = typed_like(node, value, path)?;
+    Ok(())
+}
+
+/// `value` as the scene's value `old` at `path` has it: the same type (an integer widens to a
+/// float), or an error naming the path and the type it must have.
+fn typed_like(
+    old: &toml::Value,
+    value: &toml::Value,
+    path: &str,
+) -> Result<toml::Value, OverrideError> {
+    Ok(match (old, value) {
         (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(*i as f64),
         (toml::Value::Integer(_), toml::Value::Integer(_))
         | (toml::Value::Float(_), toml::Value::Float(_))
@@ -164,20 +175,18 @@ pub fn set_path(
                 .into(),
             });
         }
-    };
-    *node = typed;
-    Ok(())
+    })
 }
 
 impl Scene {
-    /// This scene with the values at dotted paths replaced, validated whole (`file` is the scene
+    /// This scene with the values at dotted paths replaced, compiled whole (`file` is the scene
     /// file, for messages and relative paths). The same paths and checks as `fulcrum sweep
     /// --set`.
     pub fn with_values(
         &self,
         values: &[(&str, &toml::Value)],
         file: &Path,
-    ) -> Result<Scene, SceneError> {
+    ) -> Result<CompiledScene, SceneError> {
         let mut tree = toml::Value::try_from(self).map_err(|e| SceneError::Parse {
             path: file.to_owned(),
             message: e.to_string(),
@@ -204,8 +213,7 @@ impl Scene {
             other => other,
         })?;
         scene.resolve_files(file)?;
-        scene.validate(file)?;
-        Ok(scene)
+        scene.compile(file)
     }
 }
 

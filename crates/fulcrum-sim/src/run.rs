@@ -80,6 +80,38 @@ pub enum StopCause {
 }
 
 impl StopCause {
+    /// A step that diverged ([`StepReport::divergence`]): the run ends there, the step not
+    /// observed.
+    pub fn diverged(report: &StepReport) -> Option<StopCause> {
+        report.divergence().map(|quantity| StopCause::Diverged {
+            step: report.step,
+            t: report.t,
+            quantity,
+        })
+    }
+
+    /// The rules that end a run after an observed step, in this order: the instrument out of
+    /// the body (unless the scene allows re-insertion), the wrist inside it, the hand's stop.
+    /// Every loop over [`World::step`] ends by them ([`Runner`]; a task scores the same
+    /// predicates, [`crate::world::through_incision`] and [`crate::world::wrist_inside_body`]).
+    pub fn after_step(report: &StepReport, world: &World) -> Option<StopCause> {
+        if !report.inserted && !world.allows_reinsertion() {
+            Some(StopCause::InstrumentOut {
+                step: report.step,
+                t: report.t,
+                insertion_depth: report.insertion_depth,
+            })
+        } else if crate::world::wrist_inside_body(report.wrist_above_skin) {
+            Some(StopCause::InsideBody {
+                step: report.step,
+                t: report.t,
+                wrist_above_skin: report.wrist_above_skin,
+            })
+        } else {
+            report.hand.and_then(|h| h.stop).map(StopCause::Hand)
+        }
+    }
+
     /// Why a run ended before its duration, in words (`None` for [`StopCause::Completed`]).
     pub fn early_end(&self) -> Option<String> {
         match self {
@@ -251,6 +283,28 @@ impl<'a> Runner<'a> {
         self.steps
     }
 
+    /// A hand that waits for its person holds the run before its first step (no hand-less
+    /// steps, and the paced clock starts after): the observers may end the wait, as may the
+    /// interrupt. `Some`: why the run ends before its first step.
+    fn wait_for_hand<E>(
+        &self,
+        world: &mut World,
+        observers: &mut [&mut dyn Observer<E>],
+    ) -> Result<Option<StopCause>, E> {
+        while world.hand_waiting() {
+            if self.interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                return Ok(Some(StopCause::Interrupted));
+            }
+            for o in observers.iter_mut() {
+                if o.waiting(world)? == Flow::Stop {
+                    return Ok(Some(StopCause::Observer));
+                }
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        Ok(None)
+    }
+
     /// Runs `world`, calling every observer after each step, and finishes every observer at
     /// the end, however the run ended. The first observer error ends the run and is returned
     /// (after the others were finished, so what ran before is kept).
@@ -277,28 +331,15 @@ impl<'a> Runner<'a> {
         if first_error.is_some() {
             stop = StopCause::Failed;
         }
-        // A hand that waits for its person holds the run before its first step (no hand-less
-        // steps, and the paced clock starts after): the observers may end the wait.
-        'wait: while first_error.is_none() && world.hand_waiting() {
-            if self.interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
-                stop = StopCause::Interrupted;
-                break;
-            }
-            for o in observers.iter_mut() {
-                match o.waiting(world) {
-                    Ok(Flow::Continue) => {}
-                    Ok(Flow::Stop) => {
-                        stop = StopCause::Observer;
-                        break 'wait;
-                    }
-                    Err(e) => {
-                        first_error = Some(e);
-                        stop = StopCause::Failed;
-                        break 'wait;
-                    }
+        if first_error.is_none() {
+            match self.wait_for_hand(world, observers) {
+                Ok(None) => {}
+                Ok(Some(cause)) => stop = cause,
+                Err(e) => {
+                    first_error = Some(e);
+                    stop = StopCause::Failed;
                 }
             }
-            std::thread::sleep(Duration::from_millis(1));
         }
         // The loop's wall clock: a wait for the hand is not the run's time.
         let started = Instant::now();
@@ -316,12 +357,8 @@ impl<'a> Runner<'a> {
                 p.step_starts();
             }
             let report = world.step();
-            if let Some(quantity) = report.divergence() {
-                stop = StopCause::Diverged {
-                    step: report.step,
-                    t: report.t,
-                    quantity,
-                };
+            if let Some(diverged) = StopCause::diverged(&report) {
+                stop = diverged;
                 break;
             }
             done += 1;
@@ -343,24 +380,8 @@ impl<'a> Runner<'a> {
             if let Some(p) = pacer.as_mut() {
                 p.wait_for(done);
             }
-            if !report.inserted && !world.allows_reinsertion() {
-                stop = StopCause::InstrumentOut {
-                    step: report.step,
-                    t: report.t,
-                    insertion_depth: report.insertion_depth,
-                };
-                break;
-            }
-            if crate::world::wrist_inside_body(report.wrist_above_skin) {
-                stop = StopCause::InsideBody {
-                    step: report.step,
-                    t: report.t,
-                    wrist_above_skin: report.wrist_above_skin,
-                };
-                break;
-            }
-            if let Some(reason) = report.hand.and_then(|h| h.stop) {
-                stop = StopCause::Hand(reason);
+            if let Some(end) = StopCause::after_step(&report, world) {
+                stop = end;
                 break;
             }
             if flow == Flow::Stop {

@@ -189,13 +189,14 @@ fn every_scene_in_scenes_parses_and_runs_briefly() {
         let path = entry.expect("entry").path();
         if path.extension().is_some_and(|e| e == "toml") {
             let mut scene = fulcrum_sim::scene::Scene::load(&path)
-                .unwrap_or_else(|e| panic!("{}: {}", path.display(), message(&e)));
+                .unwrap_or_else(|e| panic!("{}: {}", path.display(), message(&e)))
+                .into_scene();
             // A live scene listens on a port of its own choosing here (its fixed one may be in
             // use).
             if let Some(fulcrum_sim::scene::AgentSection::Live(live)) = &mut scene.agent {
                 live.address = "127.0.0.1:0".into();
             }
-            let mut world = World::new(&scene, &path)
+            let mut world = World::from_scene(&scene, &path)
                 .unwrap_or_else(|e| panic!("{}: {}", path.display(), message(&e)));
             for _ in 0..500 {
                 let r = world.step();

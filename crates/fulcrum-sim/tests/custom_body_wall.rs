@@ -71,7 +71,7 @@ fn free_play_drives_a_whole_run_through_the_world_builder() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenes/circle.toml");
     let scene = Scene::load(&path).expect("loads");
     let run = |gap: f64| {
-        let mut world = World::builder(&scene, &path)
+        let mut world = World::builder(&scene)
             .body_wall(Box::new(FreePlay {
                 stiffness: 2000.0,
                 gap,
@@ -137,7 +137,7 @@ fn free_play_run_matches_its_golden_file() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let path = root.join("../../scenes/circle.toml");
     let scene = Scene::load(&path).expect("loads");
-    let mut world = World::builder(&scene, &path)
+    let mut world = World::builder(&scene)
         .body_wall(Box::new(FreePlay {
             stiffness: 2000.0,
             gap: 0.0001,

@@ -44,11 +44,11 @@ fn a_half_space_fixture_renders_as_the_virtual_wall() {
     // ulp, so 6 s of the loop (the warm-up and the start of the slide) stay within 1e-9 m.
     let path = scene_path("haptic-rigid.toml");
     let wall = Scene::load(&path).expect("loads");
-    let mut fixture = wall.clone();
+    let mut fixture = wall.scene().clone();
     fixture.virtual_wall.as_mut().expect("a wall").stiffness = NonNegative::of(0.0);
     fixture.fixtures = vec![half_space_below_the_incision(0.075)];
-    let mut a = World::new(&wall, &path).expect("world");
-    let mut b = World::new(&fixture, &path).expect("world");
+    let mut a = World::from_scene(&wall, &path).expect("world");
+    let mut b = World::from_scene(&fixture, &path).expect("world");
     let mut touched = 0;
     for _ in 0..6000 {
         let (ra, rb) = (a.step(), b.step());
@@ -79,7 +79,7 @@ fn a_rendered_fixture_gains_no_more_energy_than_a_sampled_spring_must() {
     // 5 N·s/m wrist damping dissipates (0.39 J against at most 0.8 mJ: bound 1 %).
     let path = scene_path("haptic-organs.toml");
     let scene = Scene::load(&path).expect("loads");
-    let mut world = World::new(&scene, &path).expect("world");
+    let mut world = World::from_scene(&scene, &path).expect("world");
     let (dt, damping) = (world.dt(), scene.controller.damping.get());
     let n = world.fixtures().len();
     let mut work = vec![0.0; n];
@@ -140,9 +140,12 @@ fn bad_fixture_tables_are_named_with_their_field() {
     let path = scene_path("haptic-organs.toml");
     let scene = Scene::load(&path).expect("loads");
     let error = |change: &dyn Fn(&mut Scene)| {
-        let mut s = scene.clone();
+        let mut s = scene.scene().clone();
         change(&mut s);
-        World::new(&s, &path).err().expect("refused").to_string()
+        World::from_scene(&s, &path)
+            .err()
+            .expect("refused")
+            .to_string()
     };
     let e = error(&|s| s.fixtures[1].name = "organ".into());
     assert!(
@@ -223,7 +226,7 @@ fn fixture_tables_parse_with_their_defaults_and_refuse_unknown_keys() {
     assert!(e.contains("torus"), "{e}");
     let wrong = text.replace("rpy_deg = [0.0, 90.0, 0.0]", "rpy_deg = [0.0, nan, 0.0]");
     let e = Scene::parse(&wrong, &path)
-        .and_then(|s| s.validate(&path))
+        .and_then(|s| s.compile(&path))
         .expect_err("a NaN angle")
         .to_string();
     assert!(e.contains("rpy_deg"), "{e}");
@@ -233,13 +236,14 @@ fn fixture_tables_parse_with_their_defaults_and_refuse_unknown_keys() {
 fn a_gesture_follows_a_fixture_the_scene_names() {
     let path = scene_path("haptic-ball.toml");
     let scene = Scene::load(&path).expect("loads");
-    let mut bad = scene.clone();
+    let mut bad = scene.scene().clone();
     let Some(fulcrum_sim::scene::AgentSection::Scripted(s)) = &mut bad.agent else {
         panic!("a scripted hand")
     };
     s.gesture.surface = Some("liver".into());
     let e = bad
-        .validate(&path)
+        .clone()
+        .compile(&path)
         .expect_err("no such fixture")
         .to_string();
     assert!(
@@ -247,7 +251,7 @@ fn a_gesture_follows_a_fixture_the_scene_names() {
         "{e}"
     );
     bad.fixtures.clear();
-    let e = bad.validate(&path).expect_err("no fixture").to_string();
+    let e = bad.compile(&path).expect_err("no fixture").to_string();
     assert!(e.contains("has none"), "{e}");
 }
 
@@ -259,7 +263,7 @@ fn a_shaft_guard_below_a_plane_is_the_tip_guard_deeper_by_the_radius() {
     // true (incision to true tip), on every step of the slide. Both at zero stiffness, so the
     // two fixtures change nothing and are compared on one run.
     let path = scene_path("haptic-rigid.toml");
-    let mut scene = Scene::load(&path).expect("loads");
+    let mut scene = Scene::load(&path).expect("loads").into_scene();
     let r = scene.robot.instrument_radius.get();
     let mut tip = half_space_below_the_incision(0.075);
     tip.stiffness = NonNegative::of(0.0);
@@ -269,7 +273,7 @@ fn a_shaft_guard_below_a_plane_is_the_tip_guard_deeper_by_the_radius() {
         ..tip.clone()
     };
     scene.fixtures = vec![tip, shaft];
-    let mut world = World::new(&scene, &path).expect("world");
+    let mut world = World::from_scene(&scene, &path).expect("world");
     let mut compared = 0;
     for _ in 0..6000 {
         world.step();
@@ -302,7 +306,7 @@ fn a_shaft_guard_pushes_where_the_shaft_touches_through_its_lever() {
     // depth of the contact, not at the tip. The wrist force is that of a force at the contact's
     // distance from the wrist: compared with the lever rule applied by hand.
     let path = scene_path("haptic-rigid.toml");
-    let mut scene = Scene::load(&path).expect("loads");
+    let mut scene = Scene::load(&path).expect("loads").into_scene();
     // The wall at zero stiffness (the hand's gesture needs one), the vessel alone renders.
     scene.virtual_wall.as_mut().expect("a wall").stiffness = NonNegative::of(0.0);
     let mut vessel = half_space_below_the_incision(0.0);
@@ -315,14 +319,14 @@ fn a_shaft_guard_pushes_where_the_shaft_touches_through_its_lever() {
         radius: 0.004,
     };
     vessel.rpy_deg = [90.0, 0.0, 0.0];
-    let mut world = World::new(&scene, &path).expect("world");
+    let mut world = World::from_scene(&scene, &path).expect("world");
     world.step();
     let t = *world.truth();
     let below = t.incision_world + t.dir_world.into_inner() * 0.04;
     let side = t.dir_world.cross(&nalgebra::Vector3::y()).normalize();
     vessel.position = (below - t.incision_world + side * 0.0035).into();
     scene.fixtures = vec![vessel];
-    let mut world = World::new(&scene, &path).expect("world");
+    let mut world = World::from_scene(&scene, &path).expect("world");
     let mut felt = 0;
     // What the render of a step sees: the wrist measured and the fulcrum estimated by the last.
     let mut before = None;
@@ -381,7 +385,7 @@ fn a_collider_pushes_the_true_instrument_and_gains_no_energy() {
     // peak is the start value; an explicit penalty held over a 1 ms substep could gain a
     // little, f32 physics slack 1e-6 of E0).
     let path = scene_path("circle.toml");
-    let mut s = Scene::load(&path).expect("loads");
+    let mut s = Scene::load(&path).expect("loads").into_scene();
     let circle = s.controller.target.take().expect("a target");
     s.controller.target = Some(fulcrum_sim::motion::WristCircle {
         holds: vec![[0.0, 1e9]],
@@ -392,7 +396,7 @@ fn a_collider_pushes_the_true_instrument_and_gains_no_energy() {
     s.controller.damping = NonNegative::of(0.0);
     s.controller.gravity_compensation = false;
     s.body_wall.axial_friction = None;
-    let world = World::new(&s, &path).expect("world");
+    let world = World::from_scene(&s, &path).expect("world");
     let t = *world.truth();
     let r = s.robot.instrument_radius.get();
     let radius = 0.02;
@@ -410,7 +414,7 @@ fn a_collider_pushes_the_true_instrument_and_gains_no_energy() {
         damping: NonNegative::of(0.0),
     });
     s.fixtures = vec![ball];
-    let mut world = World::new(&s, &path).expect("world");
+    let mut world = World::from_scene(&s, &path).expect("world");
     let e0 = world.energy();
     assert!(
         (e0 - 0.5 * 2000.0 * 0.001f64.powi(2)).abs() < 1e-4,

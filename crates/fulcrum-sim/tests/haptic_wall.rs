@@ -16,7 +16,7 @@ fn scene_path(name: &str) -> PathBuf {
 #[test]
 fn wall_force_lever_and_joint_torques_match_a_hand_computation() {
     let path = scene_path("haptic-wall.toml");
-    let mut scene = Scene::load(&path).expect("loads");
+    let mut scene = Scene::load(&path).expect("loads").into_scene();
     // The wall alone: no hand, no damping, no gravity compensation, noiseless sensors; the
     // wrist placed so that the tilted instrument's tip is ≈ 4.9 mm inside the wall.
     scene.agent = None;
@@ -24,7 +24,7 @@ fn wall_force_lever_and_joint_torques_match_a_hand_computation() {
     scene.controller.gravity_compensation = false;
     scene.sensors.wrist_noise_std_deg = NonNegative::of(0.0);
     scene.start.wrist_world = Some([0.0, -0.1, 0.3]);
-    let mut world = World::new(&scene, &path).expect("world");
+    let mut world = World::from_scene(&scene, &path).expect("world");
     let r1 = world.step();
     assert_eq!(
         r1.torques, [0.0; 3],
@@ -93,9 +93,9 @@ fn wall_force_lever_and_joint_torques_match_a_hand_computation() {
 #[test]
 fn scene_errors_name_the_wall_fields() {
     let path = scene_path("haptic-wall.toml");
-    let mut scene = Scene::load(&path).expect("loads");
+    let mut scene = Scene::load(&path).expect("loads").into_scene();
     scene.virtual_wall.as_mut().expect("wall").tip = "kalman".into();
-    let e = World::new(&scene, &path)
+    let e = World::from_scene(&scene, &path)
         .err()
         .expect("unknown tip")
         .to_string();
@@ -103,19 +103,19 @@ fn scene_errors_name_the_wall_fields() {
         e.contains("virtual_wall.tip") && e.contains("kalman"),
         "{e}"
     );
-    let mut scene = Scene::load(&path).expect("loads");
+    let mut scene = Scene::load(&path).expect("loads").into_scene();
     scene.virtual_wall = None;
-    let e = World::new(&scene, &path)
+    let e = World::from_scene(&scene, &path)
         .err()
         .expect("no wall")
         .to_string();
     assert!(e.contains("agent.kind"), "{e}");
     // The subject's values are checked once, where the hand is built, with the field's name.
-    let mut scene = Scene::load(&path).expect("loads");
+    let mut scene = Scene::load(&path).expect("loads").into_scene();
     if let Some(AgentSection::Scripted(scripted)) = scene.agent.as_mut() {
         scripted.subject.stiffness = 0.0;
     }
-    let e = World::new(&scene, &path)
+    let e = World::from_scene(&scene, &path)
         .err()
         .expect("no stiffness")
         .to_string();

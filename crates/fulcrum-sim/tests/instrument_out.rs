@@ -16,7 +16,7 @@ fn repo() -> PathBuf {
 /// `scenes/<name>.toml` with the URDF made absolute and `edit` applied, written into `dir`.
 fn scene(dir: &Path, name: &str, edit: impl Fn(&mut Scene)) -> PathBuf {
     let path = repo().join(format!("scenes/{name}.toml"));
-    let mut s = Scene::load(&path).expect("loads");
+    let mut s = Scene::load(&path).expect("loads").into_scene();
     s.robot.urdf = repo().join("urdf/achilles.urdf");
     edit(&mut s);
     let out = dir.join(format!("{name}.toml"));
@@ -232,7 +232,7 @@ fn turned_over_through_the_incision_the_run_stops_as_the_wrist_enters_the_body()
         end_deg: 130.0,
         seconds: 4.0,
     };
-    let mut world = World::builder(&scene, &p)
+    let mut world = World::builder(&scene)
         .hand(Box::new(hand))
         .build()
         .expect("builds");

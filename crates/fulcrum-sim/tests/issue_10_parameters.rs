@@ -9,14 +9,14 @@ use std::path::PathBuf;
 
 fn circle() -> (Scene, PathBuf) {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenes/circle.toml");
-    (Scene::load(&p).expect("loads"), p)
+    (Scene::load(&p).expect("loads").into_scene(), p)
 }
 
 #[test]
 fn a_duration_shorter_than_one_step_is_refused() {
     let (mut s, p) = circle();
     s.duration = fulcrum_sim::range::SimDuration::of(1e-4);
-    let e = s.validate(&p).expect_err("no step").to_string();
+    let e = s.clone().compile(&p).expect_err("no step").to_string();
     assert!(
         e.contains("duration = 0.0001 s (dt = 0.001 s)") && e.contains("at least one step"),
         "{e}"
@@ -27,7 +27,7 @@ fn a_duration_shorter_than_one_step_is_refused() {
 fn the_tips_use_the_robots_instrument_length() {
     let (mut s, p) = circle();
     s.robot.instrument_length = fulcrum_sim::range::Positive::of(0.3);
-    let mut world = World::new(&s, &p).expect("builds");
+    let mut world = World::from_scene(&s, &p).expect("builds");
     assert_eq!(world.estimators().instrument_length(), 0.3);
     let r = world.step();
     // The raw tip is the measured wrist plus 0.3 m along the measured direction.
@@ -47,7 +47,7 @@ fn the_tips_use_the_robots_instrument_length() {
 fn a_different_estimator_length_in_a_scene_is_an_error_naming_both_fields() {
     let (mut s, p) = circle();
     s.estimators.instrument_length = Some(0.35);
-    let err = error_chain(&World::new(&s, &p).err().expect("refused"));
+    let err = error_chain(&World::from_scene(&s, &p).err().expect("refused"));
     for needle in [
         "circle.toml",
         "estimators.instrument_length",
@@ -58,5 +58,5 @@ fn a_different_estimator_length_in_a_scene_is_an_error_naming_both_fields() {
     }
     // The same length is accepted (it says nothing new).
     s.estimators.instrument_length = Some(0.4);
-    World::new(&s, &p).expect("the same length builds");
+    World::from_scene(&s, &p).expect("the same length builds");
 }

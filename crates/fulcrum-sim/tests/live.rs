@@ -4,7 +4,7 @@
 
 use fulcrum_sim::agent::live::{MAX_READS_PER_STEP, PROTOCOL_VERSION, STATE_BYTES};
 use fulcrum_sim::agent::{
-    HandAgent as _, HandFeedback, HandPhase, Impedance, LiveHand, Perception, StopReason,
+    Device, HandAgent as _, HandFeedback, HandPhase, Impedance, LiveHand, Perception, StopReason,
 };
 use fulcrum_sim::range::Timeout;
 use fulcrum_sim::scene::{AgentSection, LiveSection, Scene};
@@ -101,7 +101,7 @@ fn haptic_wall_and_a_free_port() -> (u16, PathBuf, Scene) {
         .expect("port")
         .port();
     let path = scene_path("haptic-wall.toml");
-    let scene = Scene::load(&path).expect("loads");
+    let scene = Scene::load(&path).expect("loads").into_scene();
     (port, path, scene)
 }
 
@@ -305,7 +305,7 @@ fn a_device_held_still_against_the_wall_through_the_coupling_gains_no_energy() {
         coupling_damping: fulcrum_sim::range::NonNegative::of(2.0),
         ..LiveSection::default()
     }));
-    let mut world = World::new(&scene, &path).expect("world");
+    let mut world = World::from_scene(&scene, &path).expect("world");
     let wall = *world.virtual_wall().expect("a wall");
     let device = UdpSocket::bind("127.0.0.1:0").expect("bind");
     let handle0 = world.truth().wrist_world;
@@ -406,14 +406,14 @@ fn a_live_scene_runs_until_the_stream_goes_quiet() {
         .expect("port")
         .port();
     let path = scene_path("haptic-wall.toml");
-    let mut scene = Scene::load(&path).expect("loads");
+    let mut scene = Scene::load(&path).expect("loads").into_scene();
     scene.agent = Some(AgentSection::Live(LiveSection {
         address: format!("127.0.0.1:{port}"),
         stale_after: Timeout::of(0.2),
         wait_first: Timeout::of(5.0),
         ..LiveSection::default()
     }));
-    let mut world = World::new(&scene, &path).expect("world");
+    let mut world = World::from_scene(&scene, &path).expect("world");
     let sender = std::thread::spawn(move || {
         let s = UdpSocket::bind("127.0.0.1:0").expect("bind");
         for seq in 1..=100u64 {
@@ -634,13 +634,13 @@ fn a_live_hand_waits_for_its_first_command_and_says_its_bound_port() {
     );
     // A scene on port 0: the world says the port it got.
     let path = scene_path("haptic-wall.toml");
-    let mut scene = Scene::load(&path).expect("loads");
+    let mut scene = Scene::load(&path).expect("loads").into_scene();
     scene.agent = Some(AgentSection::Live(LiveSection {
         address: "127.0.0.1:0".into(),
         wait_first: Timeout::of(0.05),
         ..LiveSection::default()
     }));
-    let mut world = World::new(&scene, &path).expect("world");
+    let mut world = World::from_scene(&scene, &path).expect("world");
     let a = world.live_address().expect("a live hand");
     assert!(a.ip().is_loopback() && a.port() != 0, "{a}");
     // Nobody comes: the wait ends after wait_first, and the first step lets go as stale.
@@ -680,13 +680,13 @@ impl fulcrum_sim::run::Observer<()> for Watcher {
 #[test]
 fn the_runner_holds_the_first_step_until_the_person_takes_the_handle() {
     let path = scene_path("haptic-wall.toml");
-    let mut scene = Scene::load(&path).expect("loads");
+    let mut scene = Scene::load(&path).expect("loads").into_scene();
     scene.agent = Some(AgentSection::Live(LiveSection {
         address: "127.0.0.1:0".into(),
         wait_first: Timeout::of(10.0),
         ..LiveSection::default()
     }));
-    let mut world = World::new(&scene, &path).expect("world");
+    let mut world = World::from_scene(&scene, &path).expect("world");
     let address = world.live_address().expect("bound");
     let sender = std::thread::spawn(move || {
         let s = UdpSocket::bind("127.0.0.1:0").expect("bind");
@@ -788,7 +788,7 @@ fn a_device_whose_velocity_lies_cannot_pump_energy_through_the_coupling() {
         ..LiveSection::default()
     }));
     scene.start.wrist_world = Some([0.0, 0.0, 0.3]);
-    let mut world = World::new(&scene, &path).expect("world");
+    let mut world = World::from_scene(&scene, &path).expect("world");
     let device = UdpSocket::bind("127.0.0.1:0").expect("bind");
     let handle0 = world.truth().wrist_world;
     // ±2 cm sideways at 2 Hz: at most 0.25 m/s; the device says 20 times that.

@@ -286,7 +286,7 @@ fn a_scene_made_from_text_must_read_its_mesh_files() {
         "shape = { kind = \"trimesh\", file = \"../assets/meshes/liver.obj\" }",
     );
     let scene = Scene::parse(&text, &path).expect("parses");
-    let e = fulcrum_sim::world::World::new(&scene, &path)
+    let e = fulcrum_sim::world::World::from_scene(&scene, &path)
         .err()
         .expect("not read")
         .to_string();
@@ -296,7 +296,7 @@ fn a_scene_made_from_text_must_read_its_mesh_files() {
     );
     let mut scene = scene;
     scene.resolve_files(&path).expect("the liver reads");
-    assert!(fulcrum_sim::world::World::new(&scene, &path).is_ok());
+    assert!(fulcrum_sim::world::World::from_scene(&scene, &path).is_ok());
 }
 
 #[test]

@@ -131,7 +131,7 @@ impl fulcrum_sim::body_wall::BodyWall for Poisoned {
 fn a_diverging_world_ends_the_run_naming_the_step_and_the_observers_never_see_nan() {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenes/circle.toml");
     let scene = fulcrum_sim::scene::Scene::load(&p).expect("loads");
-    let mut world = World::builder(&scene, &p)
+    let mut world = World::builder(&scene)
         .body_wall(Box::new(Poisoned {
             calls: std::sync::atomic::AtomicU32::new(0),
         }))

@@ -19,7 +19,7 @@ fn scene_path(name: &str) -> PathBuf {
 
 fn circle() -> (Scene, PathBuf) {
     let p = scene_path("circle.toml");
-    (Scene::load(&p).expect("loads"), p)
+    (Scene::load(&p).expect("loads").into_scene(), p)
 }
 
 /// The wrist held still at the circle's start point.
@@ -53,7 +53,7 @@ fn static_pivot_the_wall_balances_the_instruments_weight_about_the_passive_wrist
         stiffness: k,
         damping: 5.0,
     });
-    let mut world = World::new(&s, &p).expect("builds");
+    let mut world = World::from_scene(&s, &p).expect("builds");
     let mut r = world.step();
     for _ in 0..2000 {
         r = world.step();
@@ -117,7 +117,7 @@ fn energy_only_decays_with(
         displacement: [0.0, 0.003, 0.0],
         t_start: 1e-9,
     };
-    let mut world = World::new(&s, &p).expect("builds");
+    let mut world = World::from_scene(&s, &p).expect("builds");
     world.step();
     let e0 = world.energy();
     let mut prev = e0;
@@ -236,7 +236,7 @@ fn energy_only_decays_with_the_nonlinear_and_viscoelastic_walls() {
 #[test]
 fn estimators_converge_on_the_incision_in_the_loop() {
     let (s, p) = circle();
-    let mut world = World::new(&s, &p).expect("builds");
+    let mut world = World::from_scene(&s, &p).expect("builds");
     for _ in 0..6000 {
         world.step();
     }
@@ -260,7 +260,7 @@ fn estimators_converge_on_the_incision_in_the_loop() {
 #[test]
 fn trocar_joint_holds_the_shaft_line_at_the_incision() {
     let (s, p) = circle();
-    let mut world = World::new(&s, &p).expect("builds");
+    let mut world = World::from_scene(&s, &p).expect("builds");
     for _ in 0..50 {
         let r = world.step();
         let (at_incision, on_shaft) = world.trocar_frames_world().expect("trocar");
@@ -287,7 +287,7 @@ fn an_anisotropic_walls_stiff_axis_is_the_trocar_joints_y() {
         axis: [0.0, 1.0, 0.0],
         ratio: 4.0,
     });
-    let mut world = World::new(&s, &p).expect("builds");
+    let mut world = World::from_scene(&s, &p).expect("builds");
     let a = Vector3::y();
     let (mut along, mut across) = (0.0f64, 0.0f64);
     for k in 0..2000 {
@@ -315,7 +315,7 @@ fn an_anisotropic_walls_stiff_axis_is_the_trocar_joints_y() {
 #[test]
 fn ten_simulated_minutes_without_nan_or_drift() {
     let (s, p) = circle();
-    let mut world = World::new(&s, &p).expect("builds");
+    let mut world = World::from_scene(&s, &p).expect("builds");
     let steps = 600_000;
     let mut early = (0.0, 0u32);
     let mut late = (0.0, 0u32);

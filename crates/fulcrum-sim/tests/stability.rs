@@ -121,7 +121,7 @@ fn a_run_that_blows_up_with_finite_numbers_stops_as_diverged() {
     let dir = tempfile::tempdir().expect("tmp");
     let p = scene_with(dir.path(), "circle", |t| t);
     let scene = Scene::load(&p).expect("loads");
-    let mut world = World::builder(&scene, &p)
+    let mut world = World::builder(&scene)
         .body_wall(Box::new(Runaway))
         .build()
         .expect("builds");

@@ -136,7 +136,7 @@ fn a_linear_table_runs_as_the_linear_wall() {
     );
     let run = |p: &Path| {
         let scene = Scene::load(p).expect("loads");
-        let mut world = World::new(&scene, p).expect("builds");
+        let mut world = World::from_scene(&scene, p).expect("builds");
         (0..1500).map(|_| world.step().truth.tip_world).last()
     };
     let tip_table = run(&table).expect("tip");
@@ -157,5 +157,5 @@ fn a_linear_table_runs_as_the_linear_wall() {
     let changed = scene
         .with_values(&[("body_wall.lateral.damping", &v)], &table)
         .expect("a changed table scene");
-    World::new(&changed, &table).expect("builds");
+    World::from_scene(&changed, &table).expect("builds");
 }

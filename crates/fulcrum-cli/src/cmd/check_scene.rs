@@ -30,9 +30,9 @@ impl HandAgent for NotListening {
 
 pub fn check_scene(args: CheckSceneArgs) -> Result<()> {
     let scene = Scene::load(&args.scene)?;
-    scene.validate_expectations(&args.scene)?;
+    scene.validate_expectations()?;
     let live = matches!(scene.agent, Some(AgentSection::Live(_)));
-    let mut builder = World::builder(&scene, &args.scene);
+    let mut builder = World::builder(&scene);
     if live {
         // The live section itself (address, timeouts, max force) is checked by `Scene::load`.
         builder = builder.hand(Box::new(NotListening));

@@ -69,19 +69,61 @@ pub struct ProbeWallArgs {
 pub fn probe(args: ProbeWallArgs) -> Result<()> {
     let scene = Scene::load(&args.scene)?;
     fulcrum_experiments::writers::guard_inputs([args.scene.as_path()]);
-    let vector = |flag: &str, v: &[f64]| -> Result<Vector3<f64>> {
-        let &[x, y, z] = v else {
-            bail!("{flag} = {v:?} is invalid: it must be three numbers x,y,z");
-        };
-        let v = Vector3::new(x, y, z);
-        if !(v.iter().all(|x| x.is_finite()) && v.norm() > 1e-9 && v.norm() < 1e9) {
-            bail!("{flag} = {v:?} is invalid: it must be a finite non-zero vector");
-        }
-        Ok(v)
-    };
     let axis = Unit::new_normalize(vector("--axis", &args.axis)?);
     let direction = vector("--direction", &args.direction)?;
-    let (protocol, tag) = match args.protocol {
+    let (protocol, tag) = protocol(&args);
+    fulcrum_experiments::scene_run::prepare_out_dir(&args.out)?;
+    let probe = probe_wall(
+        &scene.body_wall,
+        &protocol,
+        scene.dt.get(),
+        scene.physics_substeps.get(),
+        axis,
+        direction,
+    )?;
+    let name = scene.name_or(&args.scene);
+    let csv = args.out.join(format!("{name}-probe-{tag}.csv"));
+    // The samples before a divergence are kept, as a run keeps its steps.
+    fulcrum_experiments::writers::write_table(
+        &csv,
+        fulcrum_experiments::probe::ProbeSample::HEADER,
+        &probe.samples,
+    )?;
+    if let Some((step, t)) = probe.diverged {
+        return Err(fulcrum_experiments::ExperimentError::Diverged {
+            scene: args.scene.display().to_string(),
+            step,
+            t,
+            quantity: "the body wall's force (beyond 1e9 N)",
+            dt: scene.dt.get(),
+        }
+        .into());
+    }
+    outln!("{}", probe.summary_line(&name, tag, protocol.duration()));
+    outln!("-> {}", csv.display());
+    if !args.no_plot {
+        let png = csv.with_extension("png");
+        probe.plot(&png, &name, tag)?;
+        outln!("-> {}", png.display());
+    }
+    Ok(())
+}
+
+/// `--axis`, `--direction`: three numbers, a finite non-zero vector.
+fn vector(flag: &str, v: &[f64]) -> Result<Vector3<f64>> {
+    let &[x, y, z] = v else {
+        bail!("{flag} = {v:?} is invalid: it must be three numbers x,y,z");
+    };
+    let v = Vector3::new(x, y, z);
+    if !(v.iter().all(|x| x.is_finite()) && v.norm() > 1e-9 && v.norm() < 1e9) {
+        bail!("{flag} = {v:?} is invalid: it must be a finite non-zero vector");
+    }
+    Ok(v)
+}
+
+/// The protocol of `--protocol` with its flags, and its name in the output files.
+fn protocol(args: &ProbeWallArgs) -> (Protocol, &'static str) {
+    match args.protocol {
         ProtocolKind::RampHold => (
             Protocol::RampHold {
                 amplitude: args.amplitude,
@@ -107,54 +149,5 @@ pub fn probe(args: ProbeWallArgs) -> Result<()> {
             },
             "steps",
         ),
-    };
-    fulcrum_experiments::scene_run::prepare_out_dir(&args.out)?;
-    let probe = probe_wall(
-        &scene.body_wall,
-        &protocol,
-        scene.dt.get(),
-        scene.physics_substeps.get(),
-        axis,
-        direction,
-    )?;
-    let samples = probe.samples;
-    let name = scene.name_or(&args.scene);
-    let csv = args.out.join(format!("{name}-probe-{tag}.csv"));
-    // The samples before a divergence are kept, as a run keeps its steps.
-    fulcrum_experiments::writers::write_table(
-        &csv,
-        fulcrum_experiments::probe::ProbeSample::HEADER,
-        &samples,
-    )?;
-    if let Some((step, t)) = probe.diverged {
-        return Err(fulcrum_experiments::ExperimentError::Diverged {
-            scene: args.scene.display().to_string(),
-            step,
-            t,
-            quantity: "the body wall's force (beyond 1e9 N)",
-            dt: scene.dt.get(),
-        }
-        .into());
     }
-    let peak = samples.iter().map(|s| s.force).fold(f64::MIN, f64::max);
-    let last = samples.last().map_or(0.0, |s| s.force);
-    outln!(
-        "{name}: {tag}, {} samples over {:.3} s, peak force {peak:.4} N, final {last:.4} N",
-        samples.len(),
-        protocol.duration()
-    );
-    outln!("-> {}", csv.display());
-    if !args.no_plot {
-        let png = csv.with_extension("png");
-        let curve: Vec<(f64, f64)> = samples.iter().map(|s| (s.deflection, s.force)).collect();
-        fulcrum_experiments::plot::plot_xy(
-            &png,
-            &format!("{name}: body wall, {tag}"),
-            ("deflection [mm]", 1e3),
-            ("force [N]", 1.0),
-            &[(tag, curve)],
-        )?;
-        outln!("-> {}", png.display());
-    }
-    Ok(())
 }

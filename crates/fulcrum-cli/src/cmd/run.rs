@@ -2,7 +2,8 @@
 
 use anyhow::{Result, bail};
 use clap::Args;
-use fulcrum_experiments::{RunOptions, RunOutputs, SummaryWindow, prepare_scene_read};
+use fulcrum_experiments::run_report::run_report;
+use fulcrum_experiments::{RunOptions, RunOutputs, prepare_scene_read};
 use fulcrum_record::{RecordOptions, RrdTarget, rrd_path};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -89,25 +90,12 @@ pub fn run(args: RunArgs) -> Result<()> {
         );
     }
     // The scene file is read once: the run and its recording use this copy.
-    let (scene, text) = fulcrum_sim::scene::Scene::read(&args.scene)?;
+    let (scene, text) = fulcrum_sim::scene::CompiledScene::read(&args.scene)?;
     let scene_name = scene.name_or(&args.scene);
-    // No output may replace the scene, its URDF or a replayed hand's recording (a replay of
-    // `out/<name>-hand.csv` into `out` would truncate it before reading it).
-    let replayed = match &scene.agent {
-        Some(fulcrum_sim::scene::AgentSection::Replay(r)) => Some(
-            args.scene
-                .parent()
-                .unwrap_or(std::path::Path::new("."))
-                .join(&r.file),
-        ),
-        _ => None,
-    };
-    fulcrum_experiments::writers::guard_inputs(
-        [args.scene.clone(), scene.urdf_path(&args.scene)]
-            .iter()
-            .chain(replayed.as_ref())
-            .map(|p| p.as_path()),
-    );
+    // No output may replace a file the scene reads: the scene, its URDF, a replayed hand's
+    // recording (a replay of `out/<name>-hand.csv` into `out` would truncate it before reading
+    // it), a table wall's curve, a mesh.
+    fulcrum_experiments::writers::guard_inputs(scene.inputs().iter().map(|p| p.as_path()));
     let rrd = if args.no_rrd {
         None
     } else if args.spawn {
@@ -145,30 +133,12 @@ pub fn run(args: RunArgs) -> Result<()> {
     // Asked once the scene is checked, before the files and the socket are opened (the memory
     // they take is locked with the rest).
     options.realtime = args.realtime.then(|| pace(&args));
-    let prepared = prepare_scene_read(scene, &text, &args.scene, &options, Some(&outputs))?;
+    let prepared = prepare_scene_read(scene, &text, &options, Some(&outputs))?;
     for w in prepared.world().warnings() {
         errln!("warning: {w}");
     }
     if let Some(live) = &live {
-        // Said once the socket is bound: the port a device must use (port 0 resolved).
-        let address = prepared
-            .world()
-            .live_address()
-            .map_or_else(|| live.address.clone(), |a| a.to_string());
-        outln!(
-            "live hand on udp {address}{}{}; waiting up to {} s for its first command (agent.wait_first)",
-            if live.allow_remote {
-                " (agent.allow_remote: peers from the network are accepted)"
-            } else {
-                ""
-            },
-            if args.realtime {
-                ""
-            } else {
-                "; without --realtime the loop runs as fast as it can"
-            },
-            live.wait_first.get()
-        );
+        say_live_address(live, &prepared, args.realtime);
     }
     let summary = prepared.run(|done, total| {
         if done % 100 == 0 {
@@ -178,141 +148,42 @@ pub fn run(args: RunArgs) -> Result<()> {
         !interrupted.load(Ordering::SeqCst)
     })?;
     bar.finish_and_clear();
-    if summary.steps == 0 {
-        outln!("{}: no step ran", summary.scene);
-    } else {
-        outln!(
-            "{}: {:.1} s simulated in {:.2} s ({:.0}× real time, {:.1} µs per step), {} samples lost",
-            summary.scene,
-            summary.simulated,
-            summary.wall_clock,
-            summary.real_time_factor(),
-            summary.wall_clock / summary.steps as f64 * 1e6,
-            summary.invalid_samples
-        );
-    }
-    if let Some(h) = &summary.hand {
-        match (&h.stop, h.stop_time) {
-            (Some(s), Some(t)) => outln!("hand let go at {t:.3} s: {}", describe_stop(s)),
-            _ if summary.cut_short && h.live.as_ref().is_some_and(|l| l.accepted == 0) => {
-                outln!("the run was interrupted before anyone took the handle")
-            }
-            _ if summary.cut_short => outln!(
-                "the run was interrupted at {:.3} s with the hand still at work",
-                summary.simulated
-            ),
-            _ => outln!("the hand was still at work when the run ended"),
-        }
-        if let Some(d) = h.slide_distance {
-            outln!("tip travelled {:.1} mm over the wall", d * 1e3);
-        } else if h.live.is_some() && summary.rows.iter().any(|r| r.quantity.starts_with("wall_")) {
-            outln!("the tip never reached the wall");
-        }
-        if let Some(l) = &h.live {
-            outln!(
-                "live stream: {} datagrams, {} accepted, {} dropped ({} malformed, {} non-finite, {} out of order), {} resyncs, {} lost in transit, {} from another peer (ignored), {} handovers, {} commands clamped, {} device velocities not believed",
-                l.received,
-                l.accepted,
-                l.dropped(),
-                l.malformed,
-                l.non_finite,
-                l.out_of_order,
-                l.resyncs,
-                l.lost,
-                l.foreign,
-                l.handovers,
-                l.clamped,
-                l.implausible_velocity
-            );
-            if l.accepted == 0 {
-                outln!(
-                    "live stream: no command was accepted: nobody held the handle{}",
-                    if summary.cut_short {
-                        " before the interrupt"
-                    } else {
-                        " within agent.wait_first"
-                    }
-                );
-            } else {
-                let [p50, p99, max] = l.command_age_s.map(|s| s * 1e3);
-                outln!(
-                    "live stream: {} state replies ({} refused by the socket); command age p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms; {} steps without a new command",
-                    l.replies,
-                    l.reply_errors,
-                    l.repeated
-                );
-            }
-        }
-    }
-    if let Some(r) = &summary.realtime {
-        let [p50, p99, max] = r.period_s.map(|s| s * 1e3);
-        outln!(
-            "real time ({}): loop period p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms; {} deadline misses (worst {:.3} ms late)",
-            r.scheduling.describe(),
-            r.deadline_misses,
-            r.worst_lateness_s * 1e3
-        );
-    }
-    if let Some((t, depth)) = summary.instrument_out {
-        outln!(
-            "the instrument left the body at {t:.3} s ({}): the run ends there (a scene allows re-insertion with incision.reinsertion_radius)",
-            if depth <= 0.0 {
-                format!("its tip {:.1} mm above the incision", -depth * 1e3)
-            } else {
-                format!("pushed in {:.1} mm, beyond its length", depth * 1e3)
-            }
-        );
-    }
-    if let Some((t, above)) = summary.inside_body {
-        outln!(
-            "the wrist entered the body at {t:.3} s ({:.1} mm below the skin: the instrument turned over through the incision): the run ends there",
-            -above * 1e3
-        );
-    }
-    outln!(
-        "{}, mm or N:",
-        match summary.window {
-            SummaryWindow::SecondHalf => "second half of the run (after convergence)",
-            SummaryWindow::HandTask => "during the hand's task (after convergence)",
-            SummaryWindow::FromFirstTouch => "from the tip's first touch of the wall",
-            SummaryWindow::EveryStep => "every step of the hand (no virtual wall to touch)",
-        }
-    );
-    outln!(
-        "{:>29} {:>16} {:>10} {:>10} {:>10}",
-        "quantity",
-        "estimator",
-        "mean",
-        "rms",
-        "max"
-    );
-    for r in &summary.rows {
-        let scale = if r.quantity.ends_with("_m") { 1e3 } else { 1.0 };
-        outln!(
-            "{:>29} {:>16} {:>10.3} {:>10.3} {:>10.3}",
-            r.quantity.trim_end_matches("_m").trim_end_matches("_n"),
-            r.estimator,
-            r.mean * scale,
-            r.rms * scale,
-            r.max * scale
-        );
-    }
-    if summary.rows.is_empty() {
-        outln!("(no step reached the summary's window: the summary CSV holds its header only)");
-    }
-    if interrupted.load(Ordering::SeqCst) {
-        outln!(
-            "interrupted after {} steps: the files hold every finished step",
-            summary.steps
-        );
-    }
-    match &rrd {
-        Some(RrdTarget::File(p)) => {
-            outln!("-> {} (recording {})", args.out.display(), p.display())
-        }
-        _ => outln!("-> {}", args.out.display()),
+    let recording = match &rrd {
+        Some(RrdTarget::File(p)) => Some(p.as_path()),
+        _ => None,
+    };
+    let stopped = interrupted.load(Ordering::SeqCst);
+    for line in run_report(&summary, stopped, &args.out, recording) {
+        outln!("{line}");
     }
     verdict(&summary)
+}
+
+/// Said once the socket is bound: the address a device must use (port 0 resolved).
+fn say_live_address(
+    live: &fulcrum_sim::scene::LiveSection,
+    prepared: &fulcrum_experiments::scene_run::PreparedRun,
+    realtime: bool,
+) {
+    // Said once the socket is bound: the port a device must use (port 0 resolved).
+    let address = prepared
+        .world()
+        .live_address()
+        .map_or_else(|| live.address.clone(), |a| a.to_string());
+    outln!(
+        "live hand on udp {address}{}{}; waiting up to {} s for its first command (agent.wait_first)",
+        if live.allow_remote {
+            " (agent.allow_remote: peers from the network are accepted)"
+        } else {
+            ""
+        },
+        if realtime {
+            ""
+        } else {
+            "; without --realtime the loop runs as fast as it can"
+        },
+        live.wait_first.get()
+    );
 }
 
 /// The expectations' table and verdict: `Ok` when every one passed (or there are none).
@@ -351,18 +222,4 @@ fn verdict(summary: &fulcrum_experiments::RunSummary) -> Result<()> {
     }
     outln!("all {} expectations passed", summary.checks.len());
     Ok(())
-}
-
-pub fn describe_stop(s: &fulcrum_sim::agent::StopReason) -> String {
-    match s {
-        fulcrum_sim::agent::StopReason::Unsafe { value, threshold } => {
-            format!("unsafe contact (vibration {value:.3} above {threshold:.3})")
-        }
-        fulcrum_sim::agent::StopReason::TooFast { speed, limit } => {
-            format!(
-                "too fast (the handle at {speed:.3} m/s, above agent.max_handle_speed = {limit:.3} m/s)"
-            )
-        }
-        other => other.name().to_string(),
-    }
 }

@@ -3,6 +3,7 @@
 use crate::util::progress_bar;
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use fulcrum_experiments::scene_sweep::{plots_line, sweep_table};
 use fulcrum_experiments::{
     Shard, SweepRun, SweepSpec, SweptParameter, merge_shards, plan_sweep, plot_sweep_cells,
     run_scene_sweep, summarise_sweep,
@@ -77,28 +78,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
             .build_global()
             .context("--threads")?;
     }
-    let mut spec = match (&args.config, &args.scene) {
-        (Some(c), _) => SweepSpec::from_file(c)?,
-        (None, Some(s)) => SweepSpec {
-            scene: s.clone(),
-            seeds: 1,
-            duration: None,
-            set: Vec::new(),
-        },
-        (None, None) => bail!("give a scene or --config"),
-    };
-    for s in &args.set {
-        spec.set.push(SweptParameter::parse(s)?);
-    }
-    for s in &args.set_file {
-        spec.set.push(SweptParameter::parse_files(s)?);
-    }
-    if let Some(n) = args.seeds {
-        spec.seeds = n;
-    }
-    if args.duration.is_some() {
-        spec.duration = args.duration;
-    }
+    let spec = spec_of(&args)?;
     // No output of the sweep may replace its scene or its configuration.
     fulcrum_experiments::writers::guard_inputs(
         args.config
@@ -109,18 +89,18 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     let shard = args.shard.as_deref().map(Shard::from_arg).transpose()?;
     let planned = Instant::now();
     let plan = plan_sweep(&spec)?;
+    // Nor a file a point reads (its URDF, a table wall's curve, a mesh: `--set-file`'s too).
+    let read: std::collections::BTreeSet<&std::path::Path> = plan
+        .points
+        .iter()
+        .flat_map(|p| p.scene.inputs())
+        .map(|p| p.as_path())
+        .collect();
+    fulcrum_experiments::writers::guard_inputs(read);
     let owned = plan.runs_of(shard).len();
     outln!(
-        "{}: {} points × {} seeds = {} runs{} (checked in {:.2} s)",
-        plan.name,
-        plan.points.len(),
-        plan.seeds.len(),
-        plan.runs(),
-        shard.map_or(String::new(), |s| format!(
-            ", shard {}/{}: {owned} of them",
-            s.index, s.count
-        )),
-        planned.elapsed().as_secs_f64()
+        "{}",
+        plan.summary_line(shard, owned, planned.elapsed().as_secs_f64())
     );
     let interrupted = crate::util::interrupt_flag()?;
     let bar = progress_bar(owned);
@@ -137,30 +117,13 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         || interrupted.load(Ordering::SeqCst),
     )?;
     bar.finish_and_clear();
-    let wall = started.elapsed().as_secs_f64();
-    let ran = outcome.ran;
-    outln!(
-        "{} runs in {:.2} s ({:.2} runs/s, {:.0}× real time over all cores){}",
-        ran,
-        wall,
-        ran as f64 / wall,
-        outcome.simulated / wall,
-        if outcome.resumed > 0 {
-            format!("; {} kept from the interrupted sweep", outcome.resumed)
-        } else {
-            String::new()
-        }
-    );
+    outln!("{}", outcome.summary_line(started.elapsed().as_secs_f64()));
     if interrupted.load(Ordering::SeqCst) {
         // Not 0: the sweep's CSV is not there yet. A batch scheduler sees the job as failed
         // (a dependent merge does not start), and the same command with --resume finishes it.
         return Err(crate::util::Verdict {
             code: crate::util::EXIT_INTERRUPTED,
-            message: format!(
-                "interrupted: {ran} runs finished now, {} in all, are in {}; run again with --resume",
-                outcome.resumed + ran,
-                outcome.csv.display()
-            ),
+            message: outcome.interrupted_message(),
         }
         .into());
     }
@@ -186,71 +149,42 @@ pub fn sweep_merge(args: SweepMergeArgs) -> Result<()> {
 /// plots.
 pub fn report_sweep(csv: &std::path::Path, name: &str, plots: bool) -> Result<()> {
     let (params, cells) = summarise_sweep(csv)?;
-    let mut quantities: Vec<&str> = Vec::new();
-    for c in &cells {
-        if !quantities.contains(&c.quantity.as_str()) {
-            quantities.push(&c.quantity);
-        }
-    }
-    for q in quantities {
-        let (unit, scale) = match q.rsplit('_').next() {
-            Some("m") => ("mm", 1e3),
-            Some("s") => ("s", 1.0),
-            _ => ("N", 1.0),
-        };
-        let mut labels: Vec<&str> = Vec::new();
-        let mut points: Vec<&Vec<String>> = Vec::new();
-        for c in cells.iter().filter(|c| c.quantity == q) {
-            if !labels.contains(&c.estimator.as_str()) {
-                labels.push(&c.estimator);
-            }
-            if !points.contains(&&c.values) {
-                points.push(&c.values);
-            }
-        }
-        outln!("\n{q} ({unit}, mean ± std over seeds)");
-        out!("{:>28}", params.join(" "));
-        for l in &labels {
-            out!(" {l:>20}");
-        }
-        outln!();
-        for v in points {
-            out!("{:>28}", v.join(" "));
-            for l in &labels {
-                match cells
-                    .iter()
-                    .find(|c| c.quantity == q && &c.estimator == l && &c.values == v)
-                {
-                    Some(c) => out!(
-                        " {:>20}",
-                        format!("{:.3} ± {:.3}", c.spread.mean * scale, c.spread.std * scale)
-                    ),
-                    None => out!(" {:>20}", "-"),
-                }
-            }
-            outln!();
-        }
+    for line in sweep_table(&params, &cells) {
+        outln!("{line}");
     }
     if plots {
         let dir = csv.parent().unwrap_or_else(|| std::path::Path::new("."));
         let files = plot_sweep_cells(dir, name, &params, &cells)?;
-        // A figure draws a quantity against a number: a parameter whose values are not numbers
-        // (`--set-file body_wall=soft.toml,stiff.toml`) has none, and says why.
-        let textual: Vec<&str> = params
-            .iter()
-            .enumerate()
-            .filter(|(k, _)| cells.iter().any(|c| c.values[*k].parse::<f64>().is_err()))
-            .map(|(_, p)| p.as_str())
-            .collect();
-        if files.is_empty() && !textual.is_empty() {
-            outln!(
-                "\nno plot: a plot draws a quantity against a numeric parameter, and {} took values that are not numbers (the table above compares them)",
-                textual.join(", ")
-            );
-        } else {
-            outln!("\n{} plots -> {}", files.len(), dir.display());
-        }
+        outln!("{}", plots_line(&params, &cells, &files, dir));
     }
     outln!("-> {}", csv.display());
     Ok(())
+}
+
+/// The sweep of the flags: a `--config` file's or the scene's, with the flags' parameters,
+/// seeds and duration.
+fn spec_of(args: &SweepArgs) -> Result<SweepSpec> {
+    let mut spec = match (&args.config, &args.scene) {
+        (Some(c), _) => SweepSpec::from_file(c)?,
+        (None, Some(s)) => SweepSpec {
+            scene: s.clone(),
+            seeds: 1,
+            duration: None,
+            set: Vec::new(),
+        },
+        (None, None) => bail!("give a scene or --config"),
+    };
+    for s in &args.set {
+        spec.set.push(SweptParameter::parse(s)?);
+    }
+    for s in &args.set_file {
+        spec.set.push(SweptParameter::parse_files(s)?);
+    }
+    if let Some(n) = args.seeds {
+        spec.seeds = n;
+    }
+    if args.duration.is_some() {
+        spec.duration = args.duration;
+    }
+    Ok(spec)
 }

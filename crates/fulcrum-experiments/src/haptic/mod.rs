@@ -33,11 +33,13 @@ pub fn run_haptic_wall(
     let results: Vec<(TrialRow, Vec<ProfileRow>)> = plan
         .par_iter()
         .map(|trial| {
-            let s = trial_scene(&scene, trial, &subjects[trial.subject]);
+            let s = trial_scene(&scene, trial, &subjects[trial.subject])
+                .compile(&params.scene)
+                .map_err(|e| ExperimentError::Scene(e.into()))?;
             let rrd = out
                 .filter(|o| o.rrd && o.traces.wants(trial.subject))
                 .map(|o| o.runs_dir().join(format!("{}.rrd", trial_name(trial))));
-            let r = run_trial(&s, &params.scene, trial, params.bin, rrd);
+            let r = run_trial(&s, trial, params.bin, rrd);
             progress();
             r
         })

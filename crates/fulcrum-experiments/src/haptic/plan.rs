@@ -4,7 +4,7 @@ use crate::ExperimentError;
 use crate::stats::run_seed;
 use fulcrum_estimation::{FILTERED_TIP, RAW_TIP, REFINED_SUFFIX};
 use fulcrum_sim::agent::{StopCriterion, Subject};
-use fulcrum_sim::scene::{AgentSection, Scene};
+use fulcrum_sim::scene::{AgentSection, CompiledScene, Scene};
 use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -154,7 +154,7 @@ pub fn trial_plan(params: &HapticParams) -> Vec<Trial> {
 
 impl HapticParams {
     /// Checks the design and reads the base scene (which must have a scripted hand and a wall).
-    pub fn base_scene(&self) -> Result<(Scene, Subject, StopCriterion), ExperimentError> {
+    pub fn base_scene(&self) -> Result<(CompiledScene, Subject, StopCriterion), ExperimentError> {
         if self.subjects == 0 {
             return Err(ExperimentError::param("--subjects", 0, "≥ 1"));
         }

@@ -6,10 +6,10 @@ use crate::observers::SlideTracker;
 use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
 use fulcrum_sim::agent::StopReason;
 use fulcrum_sim::run::{Flow, Observer, Runner};
-use fulcrum_sim::scene::Scene;
+use fulcrum_sim::scene::CompiledScene;
 use fulcrum_sim::world::{StepReport, World};
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// What one trial gave.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -87,29 +87,13 @@ impl Observer<ExperimentError> for TrialObserver {
 }
 
 pub(crate) fn run_trial(
-    scene: &Scene,
-    scene_path: &Path,
+    scene: &CompiledScene,
     trial: &Trial,
     bin: f64,
     rrd: Option<PathBuf>,
 ) -> Result<(TrialRow, Vec<ProfileRow>), ExperimentError> {
-    let mut world = World::new(scene, scene_path).map_err(ExperimentError::Scene)?;
-    let mut recorder = match rrd {
-        Some(path) => {
-            let text = toml::to_string(scene).map_err(|e| ExperimentError::Toml {
-                path: path.clone(),
-                message: e.to_string(),
-            })?;
-            Some(RrdRecorder::new(
-                &RrdTarget::File(path),
-                &trial_name(trial),
-                &text,
-                &world,
-                RecordOptions::default(),
-            )?)
-        }
-        None => None,
-    };
+    let mut world = World::new(scene).map_err(ExperimentError::Scene)?;
+    let mut recorder = trial_recorder(scene, trial, &world, rrd)?;
     let normal = world
         .virtual_wall()
         .map(|w| w.normal_world)
@@ -131,44 +115,75 @@ pub(crate) fn run_trial(
         Runner::for_duration(&world, scene.duration.get()).run(&mut world, &mut observers)?;
     crate::error::check_diverged(&trial_name(trial), &outcome, scene.dt.get())?;
     let stop = outcome.hand_stop().map(|(r, _)| r);
-    let TrialObserver {
-        tracker,
-        sum,
-        max,
-        n,
-        slide_steps,
-        bins,
-        ..
-    } = trial_obs;
-    let profile = bins
-        .iter()
-        .enumerate()
-        .filter(|(_, (_, c))| *c > 0)
-        .map(|(k, (s, c))| ProfileRow {
+    Ok(trial_obs.rows(trial, stop, scene.dt.get()))
+}
+
+/// The recorder of a trial's run into `rrd`, when given.
+fn trial_recorder(
+    scene: &CompiledScene,
+    trial: &Trial,
+    world: &World,
+    rrd: Option<PathBuf>,
+) -> Result<Option<RrdRecorder>, ExperimentError> {
+    let Some(path) = rrd else {
+        return Ok(None);
+    };
+    let text = toml::to_string(scene.scene()).map_err(|e| ExperimentError::Toml {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    Ok(Some(RrdRecorder::new(
+        &RrdTarget::File(path),
+        &trial_name(trial),
+        &text,
+        world,
+        RecordOptions::default(),
+    )?))
+}
+
+impl TrialObserver {
+    /// The trial's row and its penetration profile (`stop`: why the hand let go; `dt`: the
+    /// control period, s).
+    fn rows(self, trial: &Trial, stop: Option<StopReason>, dt: f64) -> (TrialRow, Vec<ProfileRow>) {
+        let TrialObserver {
+            tracker,
+            bin,
+            sum,
+            max,
+            n,
+            slide_steps,
+            bins,
+        } = self;
+        let profile = bins
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, c))| *c > 0)
+            .map(|(k, (s, c))| ProfileRow {
+                subject: trial.subject,
+                repetition: trial.repetition,
+                tip: trial.tip.clone(),
+                distance_m: (k as f64 + 0.5) * bin,
+                penetration_m: s / *c as f64,
+            })
+            .collect();
+        let row = TrialRow {
+            order: trial.order,
             subject: trial.subject,
             repetition: trial.repetition,
             tip: trial.tip.clone(),
-            distance_m: (k as f64 + 0.5) * bin,
-            penetration_m: s / *c as f64,
-        })
-        .collect();
-    let row = TrialRow {
-        order: trial.order,
-        subject: trial.subject,
-        repetition: trial.repetition,
-        tip: trial.tip.clone(),
-        seed: trial.seed,
-        stop: stop.map_or("timeout", |s| s.name()).to_string(),
-        stop_vibration: match stop {
-            Some(StopReason::Unsafe { value, .. }) => value,
-            _ => f64::NAN,
-        },
-        slide_time_s: slide_steps as f64 * scene.dt.get(),
-        distance_m: tracker.distance().unwrap_or(0.0),
-        penetration_mean_m: if n > 0 { sum / n as f64 } else { f64::NAN },
-        penetration_max_m: if n > 0 { max } else { f64::NAN },
-    };
-    Ok((row, profile))
+            seed: trial.seed,
+            stop: stop.map_or("timeout", |s| s.name()).to_string(),
+            stop_vibration: match stop {
+                Some(StopReason::Unsafe { value, .. }) => value,
+                _ => f64::NAN,
+            },
+            slide_time_s: slide_steps as f64 * dt,
+            distance_m: tracker.distance().unwrap_or(0.0),
+            penetration_mean_m: if n > 0 { sum / n as f64 } else { f64::NAN },
+            penetration_max_m: if n > 0 { max } else { f64::NAN },
+        };
+        (row, profile)
+    }
 }
 
 /// File name of a trial's recording (without extension).

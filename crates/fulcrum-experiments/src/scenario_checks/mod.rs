@@ -9,7 +9,7 @@ use crate::ExperimentError;
 use crate::scene_run::{RunOptions, RunOutputs, RunSummary, run_scene_value};
 use crate::scene_sweep::Shard;
 use crate::summary::{Check, Status};
-use fulcrum_sim::scene::Scene;
+use fulcrum_sim::scene::{CompiledScene, Scene};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -151,22 +151,19 @@ pub fn run_scene_tests(
         .filter(|(k, _)| options.shard.is_none_or(|s| s.owns(*k)))
         .map(|(_, p)| p)
         .collect();
-    let loaded: Vec<(&PathBuf, Result<Scene, String>)> = chosen
+    let loaded: Vec<(&PathBuf, Result<CompiledScene, String>)> = chosen
         .iter()
         .map(|p| (*p, Scene::load(p).map_err(|e| fulcrum_sim::error_chain(&e))))
         .collect();
-    // Names key the reports and the baselines: two scenes of one name would mix them up.
-    let mut names: BTreeMap<String, &Path> = BTreeMap::new();
-    for (p, s) in &loaded {
-        let name = scene_name(p, s.as_ref().ok());
-        if let Some(first) = names.insert(name.clone(), p) {
-            return Err(ExperimentError::param(
-                &p.display().to_string(),
-                format!("name {name:?}, as {}", first.display()),
-                "a name of its own: set `name = \"…\"` in one of them (reports and baselines are keyed by it)",
-            ));
-        }
-    }
+    // No report may replace a file a scene reads (its URDF, a recording, a curve, a mesh).
+    crate::writers::guard_inputs(
+        loaded
+            .iter()
+            .filter_map(|(_, s)| s.as_ref().ok())
+            .flat_map(|s| s.inputs())
+            .map(|p| p.as_path()),
+    );
+    unique_names(&loaded)?;
     let steps: u64 = loaded
         .iter()
         .filter_map(|(_, s)| s.as_ref().ok())
@@ -176,58 +173,89 @@ pub fn run_scene_tests(
     if let Some(o) = out {
         crate::scene_run::prepare_out_dir(o)?;
     }
-    let run_one = |(path, scene): &(&PathBuf, Result<Scene, String>)| -> SceneResult {
-        let name = scene_name(path, scene.as_ref().ok());
-        let started = std::time::Instant::now();
-        let outcome = match scene {
-            Err(e) => SceneOutcome::Error(e.clone()),
-            Ok(_) if interrupt.load(Ordering::SeqCst) => SceneOutcome::Interrupted,
-            Ok(scene) => {
-                let outputs = out.map(|o| RunOutputs {
-                    dir: o.join(&name),
-                    csv: true,
-                    rrd: Some(fulcrum_record::RrdTarget::File(fulcrum_record::rrd_path(
-                        &o.join(&name),
-                        &name,
-                    ))),
-                    record: fulcrum_record::RecordOptions::default(),
-                });
-                let mut last = 0;
-                let ran = run_scene_value(
-                    scene.clone(),
-                    path,
-                    &RunOptions::default(),
-                    outputs.as_ref(),
-                    |done, _| {
-                        if done % 100 == 0 {
-                            on_step(done - last);
-                            last = done;
-                        }
-                        !interrupt.load(Ordering::SeqCst)
-                    },
-                );
-                match ran {
-                    Ok(s) if s.cut_short => SceneOutcome::Interrupted,
-                    Ok(s) => SceneOutcome::Ran(Box::new(s)),
-                    Err(e) => SceneOutcome::Error(fulcrum_sim::error_chain(&e)),
-                }
-            }
-        };
-        SceneResult {
-            path: (*path).clone(),
-            name,
-            outcome,
-            wall_clock: started.elapsed().as_secs_f64(),
-        }
-    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.threads.unwrap_or(0))
         .build()
         .map_err(|e| ExperimentError::param("--threads", e, "a thread count the system allows"))?;
-    Ok(pool.install(|| loaded.par_iter().map(run_one).collect()))
+    Ok(pool.install(|| {
+        loaded
+            .par_iter()
+            .map(|(path, scene)| test_scene(path, scene, out, interrupt, &on_step))
+            .collect()
+    }))
 }
 
-fn scene_name(path: &Path, scene: Option<&Scene>) -> String {
+/// Names key the reports and the baselines: two scenes of one name would mix them up.
+fn unique_names(
+    loaded: &[(&PathBuf, Result<CompiledScene, String>)],
+) -> Result<(), ExperimentError> {
+    let mut names: BTreeMap<String, &Path> = BTreeMap::new();
+    for (p, s) in loaded {
+        let name = scene_name(p, s.as_ref().ok());
+        if let Some(first) = names.insert(name.clone(), p) {
+            return Err(ExperimentError::param(
+                &p.display().to_string(),
+                format!("name {name:?}, as {}", first.display()),
+                "a name of its own: set `name = \"…\"` in one of them (reports and baselines are keyed by it)",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// One scene's test: its run (unless it did not load, or `interrupt` is raised), its files in
+/// `out/<name>/` when `out` is given.
+fn test_scene(
+    path: &Path,
+    scene: &Result<CompiledScene, String>,
+    out: Option<&Path>,
+    interrupt: &AtomicBool,
+    on_step: &(impl Fn(u64) + Sync),
+) -> SceneResult {
+    let name = scene_name(path, scene.as_ref().ok());
+    let started = std::time::Instant::now();
+    let outcome = match scene {
+        Err(e) => SceneOutcome::Error(e.clone()),
+        Ok(_) if interrupt.load(Ordering::SeqCst) => SceneOutcome::Interrupted,
+        Ok(scene) => {
+            let outputs = out.map(|o| RunOutputs {
+                dir: o.join(&name),
+                csv: true,
+                rrd: Some(fulcrum_record::RrdTarget::File(fulcrum_record::rrd_path(
+                    &o.join(&name),
+                    &name,
+                ))),
+                record: fulcrum_record::RecordOptions::default(),
+            });
+            let mut last = 0;
+            let ran = run_scene_value(
+                scene.clone(),
+                &RunOptions::default(),
+                outputs.as_ref(),
+                |done, _| {
+                    if done % 100 == 0 {
+                        on_step(done - last);
+                        last = done;
+                    }
+                    !interrupt.load(Ordering::SeqCst)
+                },
+            );
+            match ran {
+                Ok(s) if s.cut_short => SceneOutcome::Interrupted,
+                Ok(s) => SceneOutcome::Ran(Box::new(s)),
+                Err(e) => SceneOutcome::Error(fulcrum_sim::error_chain(&e)),
+            }
+        }
+    };
+    SceneResult {
+        path: path.to_path_buf(),
+        name,
+        outcome,
+        wall_clock: started.elapsed().as_secs_f64(),
+    }
+}
+
+fn scene_name(path: &Path, scene: Option<&CompiledScene>) -> String {
     match scene {
         Some(s) => s.name_or(path),
         None => path
@@ -238,8 +266,12 @@ fn scene_name(path: &Path, scene: Option<&Scene>) -> String {
 
 mod baseline;
 mod junit;
+mod merge;
 mod report;
 
 pub use baseline::{BASELINE_COLUMNS, Baseline, Comparison, Tolerance, compare};
-pub use junit::{JunitShard, MergedJunit, junit_xml, merge_junit, scenes_id};
-pub use report::{ReportCase, Tally, Verdict, report_cases, summary_markdown};
+pub use junit::{JunitShard, junit_xml, scenes_id};
+pub use merge::{MergedJunit, merge_junit};
+pub use report::{
+    ReportCase, Tally, Verdict, baseline_lines, report_cases, scene_heading, summary_markdown,
+};

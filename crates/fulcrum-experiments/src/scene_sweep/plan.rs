@@ -3,7 +3,7 @@
 use super::*;
 use crate::ExperimentError;
 use crate::stats::run_seed;
-use fulcrum_sim::scene::Scene;
+use fulcrum_sim::scene::{CompiledScene, Scene};
 use fulcrum_sim::world::World;
 use std::collections::BTreeSet;
 
@@ -15,7 +15,7 @@ pub struct GridPoint {
     /// The values of the swept parameters, as text.
     pub values: Vec<String>,
     /// The scene at this point.
-    pub scene: Scene,
+    pub scene: CompiledScene,
 }
 
 /// A checked sweep.
@@ -69,6 +69,37 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
         fulcrum_sim::scene::SimDuration::new(d)
             .map_err(|e| ExperimentError::param("--duration", e.value, e.requirement))?;
     }
+    check_set(spec)?;
+    let base = Scene::load(&spec.scene).map_err(|e| ExperimentError::Scene(e.into()))?;
+    let name = base.name_or(&spec.scene);
+    let sizes: Vec<usize> = spec.set.iter().map(|p| p.values.len()).collect();
+    let count: usize = sizes.iter().product();
+    // Every point is built (URDF included) before anything runs: bound the grid first.
+    if count.saturating_mul(spec.seeds) > MAX_RUNS {
+        return Err(ExperimentError::param(
+            "--set × --seeds",
+            format!("{count} points × {} seeds", spec.seeds),
+            "at most 10000000 runs",
+        ));
+    }
+    let mut points = Vec::with_capacity(count);
+    for index in 0..count {
+        points.push(grid_point(&base, spec, &sizes, index)?);
+    }
+    let seeds: Vec<u64> = (0..spec.seeds).map(|k| run_seed(base.seed, k, 0)).collect();
+    let id = sweep_id(&points, &seeds, spec.duration, &spec.scene)?;
+    Ok(SweepPlan {
+        spec: spec.clone(),
+        name,
+        points,
+        seeds,
+        id,
+    })
+}
+
+/// The checks of the swept parameters: each with values, given once, not inside another swept
+/// path, its values distinct.
+fn check_set(spec: &SweepSpec) -> Result<(), ExperimentError> {
     let mut names = BTreeSet::new();
     for p in &spec.set {
         if p.values.is_empty() {
@@ -103,73 +134,64 @@ pub fn plan_sweep(spec: &SweepSpec) -> Result<SweepPlan, ExperimentError> {
                 ),
             ));
         }
-        // A value given twice would make two points of one: their runs pooled as extra seeds.
-        // Numbers compare as numbers (200, 200.0 and 2e2 are one value).
-        let mut seen = BTreeSet::new();
-        for (k, v) in p.values.iter().enumerate() {
-            let key = match v {
-                toml::Value::Integer(i) => format!("{:e}", *i as f64),
-                toml::Value::Float(f) => format!("{f:e}"),
-                other => other.to_string(),
-            };
-            if !seen.insert(key) {
-                return Err(ExperimentError::param(
-                    flag,
-                    format!("{}={}", p.path, p.label(k)),
-                    "distinct values (this one is given twice)",
-                ));
-            }
+        distinct_values(p, flag)?;
+    }
+    Ok(())
+}
+
+/// A value given twice would make two points of one: their runs pooled as extra seeds.
+/// Numbers compare as numbers (200, 200.0 and 2e2 are one value).
+fn distinct_values(p: &SweptParameter, flag: &str) -> Result<(), ExperimentError> {
+    let mut seen = BTreeSet::new();
+    for (k, v) in p.values.iter().enumerate() {
+        let key = match v {
+            toml::Value::Integer(i) => format!("{:e}", *i as f64),
+            toml::Value::Float(f) => format!("{f:e}"),
+            other => other.to_string(),
+        };
+        if !seen.insert(key) {
+            return Err(ExperimentError::param(
+                flag,
+                format!("{}={}", p.path, p.label(k)),
+                "distinct values (this one is given twice)",
+            ));
         }
     }
-    let base = Scene::load(&spec.scene).map_err(|e| ExperimentError::Scene(e.into()))?;
-    let name = base.name_or(&spec.scene);
-    let sizes: Vec<usize> = spec.set.iter().map(|p| p.values.len()).collect();
-    let count: usize = sizes.iter().product();
-    // Every point is built (URDF included) before anything runs: bound the grid first.
-    if count.saturating_mul(spec.seeds) > MAX_RUNS {
-        return Err(ExperimentError::param(
-            "--set × --seeds",
-            format!("{count} points × {} seeds", spec.seeds),
-            "at most 10000000 runs",
-        ));
+    Ok(())
+}
+
+/// Point `index` of the grid (`sizes`: the values of each parameter), built and checked.
+fn grid_point(
+    base: &CompiledScene,
+    spec: &SweepSpec,
+    sizes: &[usize],
+    index: usize,
+) -> Result<GridPoint, ExperimentError> {
+    // Mixed-radix digits, the last parameter fastest.
+    let mut rest = index;
+    let mut digits = vec![0; sizes.len()];
+    for (d, &n) in digits.iter_mut().zip(sizes).rev() {
+        *d = rest % n;
+        rest /= n;
     }
-    let mut points = Vec::with_capacity(count);
-    for index in 0..count {
-        // Mixed-radix digits, the last parameter fastest.
-        let mut rest = index;
-        let mut digits = vec![0; sizes.len()];
-        for (d, &n) in digits.iter_mut().zip(&sizes).rev() {
-            *d = rest % n;
-            rest /= n;
-        }
-        let mut texts = Vec::with_capacity(sizes.len());
-        let mut values = Vec::with_capacity(sizes.len());
-        for (p, &d) in spec.set.iter().zip(&digits) {
-            values.push((p.path.as_str(), &p.values[d]));
-            texts.push(p.label(d));
-        }
-        let mut scene = base
-            .with_values(&values, &spec.scene)
-            .map_err(|e| ExperimentError::Scene(e.into()))?;
-        // A sweep reports every point's numbers; the scene's [[expect]] tables were written for
-        // its own run (and may name an estimator a point relabels, `dong20` → `dong50`).
-        scene.expect.clear();
-        // The URDF-dependent checks too (joint names, estimator labels, the hand).
-        World::new(&scene, &spec.scene).map_err(ExperimentError::Scene)?;
-        points.push(GridPoint {
-            index,
-            values: texts,
-            scene,
-        });
+    let mut texts = Vec::with_capacity(sizes.len());
+    let mut values = Vec::with_capacity(sizes.len());
+    for (p, &d) in spec.set.iter().zip(&digits) {
+        values.push((p.path.as_str(), &p.values[d]));
+        texts.push(p.label(d));
     }
-    let seeds: Vec<u64> = (0..spec.seeds).map(|k| run_seed(base.seed, k, 0)).collect();
-    let id = sweep_id(&points, &seeds, spec.duration, &spec.scene)?;
-    Ok(SweepPlan {
-        spec: spec.clone(),
-        name,
-        points,
-        seeds,
-        id,
+    // A sweep reports every point's numbers; the scene's [[expect]] tables were written for
+    // its own run (and may name an estimator a point relabels, `dong20` → `dong50`).
+    let scene = base
+        .with_values(&values, &spec.scene)
+        .map_err(|e| ExperimentError::Scene(e.into()))?
+        .without_expectations();
+    // The URDF-dependent checks too (joint names, estimator labels, the hand).
+    World::new(&scene).map_err(ExperimentError::Scene)?;
+    Ok(GridPoint {
+        index,
+        values: texts,
+        scene,
     })
 }
 
@@ -187,7 +209,7 @@ fn sweep_id(
         // The scene as the run uses it (the seed, a u64 TOML cannot hold, is in `seeds`).
         let scene = Scene {
             seed: 0,
-            ..p.scene.clone()
+            ..p.scene.scene().clone()
         };
         let text = toml::to_string(&scene).map_err(|e| {
             ExperimentError::Scene(

@@ -321,7 +321,6 @@ pub fn run_scene_sweep(
     let final_path = how.out.join(format!("{name}.csv"));
     let partial_path = how.out.join(format!("{name}.partial.csv"));
     let header = header(plan);
-    let mut kept: Vec<(usize, csv::StringRecord)> = Vec::new();
     if !how.resume && !how.overwrite && partial_path.exists() {
         return Err(ExperimentError::param(
             "--out",
@@ -329,55 +328,11 @@ pub fn run_scene_sweep(
             "a folder without an interrupted sweep's partial file: give --resume to keep its finished runs, or --overwrite to start afresh",
         ));
     }
-    if how.resume {
-        let owned: BTreeSet<usize> = plan.runs_of(how.shard).into_iter().collect();
-        let mut taken = BTreeSet::new();
-        for p in [&final_path, &partial_path] {
-            if !p.exists() {
-                continue;
-            }
-            let (h, rows) = read_rows(p)?;
-            if h != header {
-                return Err(ExperimentError::param(
-                    &format!("--resume: {}", p.display()),
-                    h.join(","),
-                    "the header of this sweep (same scene and --set paths)",
-                ));
-            }
-            let (blocks, mark) = run_blocks(p, &h, rows)?;
-            if let Some(m) = mark {
-                if m.planned != plan.runs() {
-                    return Err(ExperimentError::param(
-                        &format!("--resume: {}", p.display()),
-                        format!("planned_runs = {}", m.planned),
-                        &format!("{} runs, the size of this sweep", plan.runs()),
-                    ));
-                }
-                if m.id != plan.id {
-                    return Err(ExperimentError::param(
-                        &format!("--resume: {}", p.display()),
-                        format!("sweep_id = {}", m.id),
-                        &format!(
-                            "sweep_id = {}, this sweep's (the same scene, seeds, --duration and --set values)",
-                            plan.id
-                        ),
-                    ));
-                }
-            }
-            for b in blocks {
-                check_run_matches_plan(plan, &b, &owned, p)?;
-                // Only the partial file's last run can be cut (the one being appended when the
-                // sweep was stopped): it is dropped and runs again.
-                if !b.complete {
-                    continue;
-                }
-                // A run already kept from the finished file is not taken twice.
-                if taken.insert(b.run) {
-                    kept.extend(b.rows.into_iter().map(|r| (b.run, r)));
-                }
-            }
-        }
-    }
+    let kept = if how.resume {
+        resumed_runs(plan, how.shard, &header, [&final_path, &partial_path])?
+    } else {
+        Vec::new()
+    };
     let done: BTreeSet<usize> = kept.iter().map(|(r, _)| *r).collect();
     let owned = plan.runs_of(how.shard);
     let todo: Vec<usize> = owned
@@ -385,50 +340,10 @@ pub fn run_scene_sweep(
         .copied()
         .filter(|r| !done.contains(r))
         .collect();
-    // The partial file starts with what was kept, then grows run by run.
-    {
-        let mut f = crate::writers::create_output(&partial_path)?;
-        let mut all = vec![csv::StringRecord::from(header.clone())];
-        all.extend(kept.iter().map(|(_, r)| r.clone()));
-        f.write_all(&csv_bytes(&all))
-            .map_err(ExperimentError::io(&partial_path))?;
-    }
-    let sink = Mutex::new(
-        std::fs::OpenOptions::new()
-            .append(true)
-            .open(&partial_path)
-            .map_err(ExperimentError::io(&partial_path))?,
-    );
-    let options = RunOptions {
-        duration: plan.spec.duration,
-        realtime: None,
-    };
-    let seeds = plan.seeds.len();
+    let sink = start_partial(&partial_path, &header, &kept)?;
     let results: Vec<Result<Option<FinishedRun>, ExperimentError>> = todo
         .par_iter()
-        .map(|&run| {
-            if stop() {
-                return Ok(None);
-            }
-            let mut scene = plan.points[run / seeds].scene.clone();
-            scene.seed = plan.seeds[run % seeds];
-            // The interrupt is honoured within a run, step by step; a run it cut short (or
-            // that ended after it) is not a finished run: it is not written, and reruns on
-            // `--resume`.
-            let summary = run_scene_value(scene, &plan.spec.scene, &options, None, |_, _| !stop())?;
-            if stop() {
-                return Ok(None);
-            }
-            let lines = run_lines(plan, run, &summary);
-            {
-                let mut f = sink.lock().unwrap_or_else(|p| p.into_inner());
-                f.write_all(&csv_bytes(&lines))
-                    .and_then(|_| f.flush())
-                    .map_err(ExperimentError::io(&partial_path))?;
-            }
-            progress();
-            Ok(Some((run, lines, summary.simulated)))
-        })
+        .map(|&run| sweep_one(plan, run, &sink, &partial_path, &progress, &stop))
         .collect();
     let mut simulated = 0.0;
     let mut rows = kept;
@@ -440,25 +355,153 @@ pub fn run_scene_sweep(
             rows.extend(lines.into_iter().map(|l| (run, l)));
         }
     }
-    if done.len() + ran < owned.len() {
-        // Interrupted: the partial file holds every finished run; `--resume` continues.
-        return Ok(SweepOutcome {
-            csv: partial_path,
-            runs: owned.len(),
-            resumed: done.len(),
-            ran,
-            simulated,
-        });
+    let interrupted = done.len() + ran < owned.len();
+    if !interrupted {
+        write_sorted(&final_path, &header, rows)?;
+        std::fs::remove_file(&partial_path).map_err(ExperimentError::io(&partial_path))?;
     }
-    write_sorted(&final_path, &header, rows)?;
-    std::fs::remove_file(&partial_path).map_err(ExperimentError::io(&partial_path))?;
     Ok(SweepOutcome {
-        csv: final_path,
+        // Interrupted: the partial file holds every finished run; `--resume` continues.
+        csv: if interrupted {
+            partial_path
+        } else {
+            final_path
+        },
         runs: owned.len(),
         resumed: done.len(),
         ran,
         simulated,
     })
+}
+
+/// `--resume`: the finished runs of `files` (the finished file, then the partial one) that
+/// belong to this sweep and `shard`, each once; the run a stop cut short is dropped.
+fn resumed_runs(
+    plan: &SweepPlan,
+    shard: Option<Shard>,
+    header: &[String],
+    files: [&Path; 2],
+) -> Result<Vec<(usize, csv::StringRecord)>, ExperimentError> {
+    let owned: BTreeSet<usize> = plan.runs_of(shard).into_iter().collect();
+    let mut taken = BTreeSet::new();
+    let mut kept = Vec::new();
+    for p in files {
+        if !p.exists() {
+            continue;
+        }
+        let (h, rows) = read_rows(p)?;
+        if h != header {
+            return Err(ExperimentError::param(
+                &format!("--resume: {}", p.display()),
+                h.join(","),
+                "the header of this sweep (same scene and --set paths)",
+            ));
+        }
+        let (blocks, mark) = run_blocks(p, &h, rows)?;
+        if let Some(m) = mark {
+            check_mark_matches_plan(plan, &m, p)?;
+        }
+        for b in blocks {
+            check_run_matches_plan(plan, &b, &owned, p)?;
+            // Only the partial file's last run can be cut (the one being appended when the
+            // sweep was stopped): it is dropped and runs again.
+            if !b.complete {
+                continue;
+            }
+            // A run already kept from the finished file is not taken twice.
+            if taken.insert(b.run) {
+                kept.extend(b.rows.into_iter().map(|r| (b.run, r)));
+            }
+        }
+    }
+    Ok(kept)
+}
+
+/// A resumed file's `planned_runs` and `sweep_id` are this plan's.
+fn check_mark_matches_plan(
+    plan: &SweepPlan,
+    m: &SweepMark,
+    path: &Path,
+) -> Result<(), ExperimentError> {
+    if m.planned != plan.runs() {
+        return Err(ExperimentError::param(
+            &format!("--resume: {}", path.display()),
+            format!("planned_runs = {}", m.planned),
+            &format!("{} runs, the size of this sweep", plan.runs()),
+        ));
+    }
+    if m.id != plan.id {
+        return Err(ExperimentError::param(
+            &format!("--resume: {}", path.display()),
+            format!("sweep_id = {}", m.id),
+            &format!(
+                "sweep_id = {}, this sweep's (the same scene, seeds, --duration and --set values)",
+                plan.id
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Starts the partial file with the header and the `kept` runs; it then grows run by run,
+/// through the sink returned.
+fn start_partial(
+    partial_path: &Path,
+    header: &[String],
+    kept: &[(usize, csv::StringRecord)],
+) -> Result<Mutex<std::fs::File>, ExperimentError> {
+    {
+        let mut f = crate::writers::create_output(partial_path)?;
+        let mut all = vec![csv::StringRecord::from(header.to_vec())];
+        all.extend(kept.iter().map(|(_, r)| r.clone()));
+        f.write_all(&csv_bytes(&all))
+            .map_err(ExperimentError::io(partial_path))?;
+    }
+    Ok(Mutex::new(
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(partial_path)
+            .map_err(ExperimentError::io(partial_path))?,
+    ))
+}
+
+/// One run of the sweep, appended to the partial file (`sink`) once finished; `None` when
+/// `stop` was raised before or during it.
+fn sweep_one(
+    plan: &SweepPlan,
+    run: usize,
+    sink: &Mutex<std::fs::File>,
+    partial_path: &Path,
+    progress: &(impl Fn() + Sync),
+    stop: &(impl Fn() -> bool + Sync),
+) -> Result<Option<FinishedRun>, ExperimentError> {
+    if stop() {
+        return Ok(None);
+    }
+    let options = RunOptions {
+        duration: plan.spec.duration,
+        realtime: None,
+    };
+    let seeds = plan.seeds.len();
+    let scene = plan.points[run / seeds]
+        .scene
+        .clone()
+        .with_seed(plan.seeds[run % seeds]);
+    // The interrupt is honoured within a run, step by step; a run it cut short (or that ended
+    // after it) is not a finished run: it is not written, and reruns on `--resume`.
+    let summary = run_scene_value(scene, &options, None, |_, _| !stop())?;
+    if stop() {
+        return Ok(None);
+    }
+    let lines = run_lines(plan, run, &summary);
+    {
+        let mut f = sink.lock().unwrap_or_else(|p| p.into_inner());
+        f.write_all(&csv_bytes(&lines))
+            .and_then(|_| f.flush())
+            .map_err(ExperimentError::io(partial_path))?;
+    }
+    progress();
+    Ok(Some((run, lines, summary.simulated)))
 }
 
 /// A kept run must be one this machine owns in this plan, with this plan's parameter values

@@ -21,7 +21,7 @@ pub use score::{
 
 use fulcrum_record::{RecordError, RecordOptions, RrdRecorder, RrdTarget};
 use fulcrum_sim::agent::{HandPhase, Impedance, StopCriterion, StopReason, Subject};
-use fulcrum_sim::scene::{AgentSection, Scene};
+use fulcrum_sim::scene::{AgentSection, CompiledScene};
 use fulcrum_sim::world::{StepInput, StepReport, World, WorldError};
 use nalgebra::{Point3, Vector3};
 use std::path::{Path, PathBuf};
@@ -213,7 +213,7 @@ pub const MAX_PHYSICS_STEPS_PER_ACTION: u64 = 1000;
 
 /// One task environment: a world, its episode and the task's settings.
 pub struct TaskEnv {
-    scene: Scene,
+    scene: CompiledScene,
     path: PathBuf,
     cfg: TaskConfig,
     world: World,
@@ -229,11 +229,11 @@ pub struct TaskEnv {
 }
 
 impl TaskEnv {
-    /// The task on `scene` (its file `path`), its first episode with `seed`.
-    pub fn new(scene: &Scene, path: &Path, cfg: TaskConfig, seed: u64) -> Result<Self, TaskError> {
-        let mut scene = scene.clone();
-        scene.seed = seed;
-        let world = World::new(&scene, path)?;
+    /// The task on `scene`, its first episode with `seed`.
+    pub fn new(scene: &CompiledScene, cfg: TaskConfig, seed: u64) -> Result<Self, TaskError> {
+        let scene = scene.clone().with_seed(seed);
+        let path = scene.path().to_owned();
+        let world = World::new(&scene)?;
         let dt = world.dt();
         // An env step costs `per_action` physics steps: bounded, so that no argument makes one
         // `step()` a day's work (1e-9 Hz was 1e12 physics steps).
@@ -338,7 +338,7 @@ impl TaskEnv {
         let episode = Self::placeholder(&world, &cfg, criterion)?;
         let mut env = Self {
             scene,
-            path: path.to_owned(),
+            path,
             cfg,
             world,
             episode,
@@ -397,8 +397,8 @@ impl TaskEnv {
     /// for bit).
     pub fn reset(&mut self, seed: u64) -> Result<(), TaskError> {
         self.finish_recording()?;
-        self.scene.seed = seed;
-        self.world = World::new(&self.scene, &self.path)?;
+        self.scene.set_seed(seed);
+        self.world = World::new(&self.scene)?;
         self.start_episode(true)
     }
 
@@ -409,7 +409,7 @@ impl TaskEnv {
         if let Some(dir) = self.cfg.record.clone().filter(|_| record) {
             let file = self.new_recording_file(&dir)?;
             let name = self.scene.name_or(&self.path);
-            let text = toml::to_string(&self.scene).unwrap_or_default();
+            let text = toml::to_string(self.scene.scene()).unwrap_or_default();
             self.episode.recorder = Some(RrdRecorder::new(
                 &RrdTarget::File(file),
                 &name,

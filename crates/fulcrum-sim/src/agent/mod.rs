@@ -118,6 +118,8 @@ pub struct HandContext<'a> {
     pub dt: f64,
     /// The scene's seed.
     pub seed: u64,
+    /// The live hand's address, parsed when the scene was compiled.
+    pub live_address: Option<std::net::SocketAddr>,
 }
 
 /// Why a hand could not be built.
@@ -260,10 +262,10 @@ impl AgentSection {
                     address: live.address.clone(),
                     message,
                 };
-                let addr = live
-                    .address
-                    .parse()
-                    .map_err(|e: std::net::AddrParseError| live_err(e.to_string()))?;
+                // Parsed (and checked) when the scene was compiled.
+                let addr = ctx
+                    .live_address
+                    .ok_or_else(|| live_err("not an IP address and port".into()))?;
                 // Checked before the socket is bound: a bad field is the scene's error.
                 let watch = if live.unsafe_stop {
                     Some(UnsafeWatch::new(live.stop, ctx.dt).map_err(invalid)?)
@@ -476,6 +478,27 @@ impl StopLatch {
     }
 }
 
+/// A device a hand is driven by (a live hand's socket and the person at its other end): the
+/// capability a [`HandAgent`] may have ([`HandAgent::device`]).
+pub trait Device {
+    /// What the stream delivered and dropped.
+    fn stats(&self) -> LiveStats;
+
+    /// Does the device want [`Device::feedback`] after each step?
+    fn wants_feedback(&self) -> bool;
+
+    /// The world after the step the hand acted in (called only when it wants it).
+    fn feedback(&mut self, state: &HandFeedback);
+
+    /// Before the run's first step: is it still waiting for someone to take the handle (a live
+    /// hand before its first command, within `wait_first`)? Polled by [`crate::run::Runner`] so
+    /// a trial's time starts when its person does.
+    fn waiting(&mut self) -> bool;
+
+    /// The address it listens on (after binding: a port 0 is resolved).
+    fn local_addr(&self) -> Option<std::net::SocketAddr>;
+}
+
 /// A comanipulating hand.
 pub trait HandAgent: Send {
     /// The force on the handle for the step starting at `p.t`. Called once per control step.
@@ -486,28 +509,15 @@ pub trait HandAgent: Send {
         None
     }
 
-    /// What a live stream delivered and dropped, for hands driven by one.
-    fn live_stats(&self) -> Option<LiveStats> {
+    /// The device behind the hand, if it has one (a live hand's socket): what the loop asks of
+    /// it besides acting. A hand without one (scripted, replayed, written in Python) has
+    /// nothing more to do.
+    fn device(&self) -> Option<&dyn Device> {
         None
     }
 
-    /// Does the hand want [`HandAgent::feedback`] after each step (a device to answer)?
-    fn wants_feedback(&self) -> bool {
-        false
-    }
-
-    /// The world after the step the hand acted in (called only when it wants it).
-    fn feedback(&mut self, _state: &HandFeedback) {}
-
-    /// Before the run's first step: is the hand still waiting for someone to take the handle
-    /// (a live hand before its first command, within `wait_first`)? Polled by
-    /// [`crate::run::Runner`] so a trial's time starts when its person does.
-    fn waiting(&mut self) -> bool {
-        false
-    }
-
-    /// The address a hand listens on (a live hand, after binding: a port 0 is resolved).
-    fn local_addr(&self) -> Option<std::net::SocketAddr> {
+    /// [`HandAgent::device`], to wait on it and answer it.
+    fn device_mut(&mut self) -> Option<&mut dyn Device> {
         None
     }
 

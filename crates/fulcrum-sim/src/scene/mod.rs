@@ -22,6 +22,10 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+mod compiled;
+mod validate;
+pub use compiled::{CompiledScene, validations_on_this_thread};
+
 /// A scene, as written in TOML.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -180,29 +184,14 @@ fn default_skin_normal() -> [f64; 3] {
 }
 
 impl Scene {
-    /// Reads and validates a scene file.
-    pub fn load(path: &Path) -> Result<Self, SceneError> {
-        Self::read(path).map(|(scene, _)| scene)
-    }
-
-    /// [`Scene::load`], with the file's text as read (what a recording logs): a run reads its
-    /// scene file once.
-    pub fn read(path: &Path) -> Result<(Self, String), SceneError> {
-        let text = crate::input::read_text(path, crate::input::TEXT_CAP).map_err(|message| {
-            SceneError::Read {
-                path: path.to_owned(),
-                message,
-            }
-        })?;
-        let mut scene = Scene::parse(&text, path)?;
-        scene.resolve_files(path)?;
-        scene.validate(path)?;
-        Ok((scene, text))
+    /// Reads and compiles a scene file ([`CompiledScene::read`] also gives its text).
+    pub fn load(path: &Path) -> Result<CompiledScene, SceneError> {
+        CompiledScene::read(path).map(|(scene, _)| scene)
     }
 
     /// A scene from its TOML text, not yet validated as a whole (`path` is the file, for
     /// messages). A value out of its field's range is a [`SceneError::Invalid`] naming the dotted
-    /// field, as [`Scene::validate`]'s are.
+    /// field, as [`Scene::compile`]'s are.
     pub fn parse(text: &str, path: &Path) -> Result<Self, SceneError> {
         crate::range::parse_toml(text).map_err(|e| match e {
             TomlError::Syntax(message) => SceneError::Parse {
@@ -248,228 +237,6 @@ impl Scene {
             .parent()
             .unwrap_or_else(|| Path::new("."))
             .join(&self.robot.urdf)
-    }
-
-    /// Checks every value (the URDF-dependent checks happen when the world is built).
-    pub fn validate(&self, path: &Path) -> Result<(), SceneError> {
-        let fields = Fields::new(path);
-        // Every number of the scene, wherever it is: finite and of a magnitude no physical
-        // quantity here reaches (1e300 m, 2^62 slots), with the field as written.
-        // (The seed may be any u64, which TOML's i64 cannot hold: it is not checked here.)
-        let unseeded = Scene {
-            seed: 0,
-            ..self.clone()
-        };
-        let tree = toml::Value::try_from(&unseeded).map_err(|e| SceneError::Parse {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
-        check_numbers(&tree, "", path)?;
-        if let Some(name) = &self.name {
-            // Output files are named after it, inside --out: a path would write elsewhere.
-            let plain = !name.is_empty()
-                && name != "."
-                && name != ".."
-                && !name.contains(['/', '\\', '\0'])
-                && name.len() <= 200;
-            if !plain {
-                return Err(SceneError::Invalid {
-                    path: path.to_owned(),
-                    field: "name".into(),
-                    value: format!("{name:?}"),
-                    requirement: "a file name (no `/`, `\\`, `..`; at most 200 bytes), not a path",
-                });
-            }
-        }
-        // dt, duration, substeps, lengths and limits are range types, checked as they are read;
-        // what is left are the checks across fields.
-        let steps = self.duration.get() / self.dt.get();
-        if steps < 1.0 {
-            return Err(SceneError::Invalid {
-                path: path.to_owned(),
-                field: "duration".into(),
-                value: format!(
-                    "{} s (dt = {} s)",
-                    number_text(self.duration.get()),
-                    number_text(self.dt.get())
-                ),
-                requirement: "at least one step: duration ≥ dt",
-            });
-        }
-        if steps > MAX_STEPS {
-            return Err(SceneError::Invalid {
-                path: path.to_owned(),
-                field: "duration / dt".into(),
-                value: format!("{} steps", number_text(steps)),
-                requirement: "at most 1e10 steps",
-            });
-        }
-        let g = Vector3::from(self.gravity).norm();
-        fields.within("gravity", g, 0.0, 100.0, "a vector of at most 100 m/s²")?;
-        fields.within(
-            "robot.instrument_radius",
-            self.robot.instrument_radius.get(),
-            0.0,
-            0.05,
-            "a shaft radius of at most 0.05 m",
-        )?;
-        if Vector3::from(self.robot.instrument_axis).norm() == 0.0 {
-            return Err(fields.bad("robot.instrument_axis", 0.0, "a non-zero vector"));
-        }
-        if let Some(l) = &self.robot.torque_limits
-            && l.len() != self.robot.actuated.len()
-        {
-            return Err(fields.bad(
-                "robot.torque_limits",
-                l.len() as f64,
-                "one per actuated joint",
-            ));
-        }
-        for (field, values) in [
-            ("robot.wrist_damping", &self.robot.wrist_damping),
-            ("robot.wrist_friction", &self.robot.wrist_friction),
-        ] {
-            if let Some(d) = values
-                && d.len() != self.robot.wrist.len()
-            {
-                return Err(fields.bad(field, d.len() as f64, "one per wrist joint"));
-            }
-        }
-        let n = Vector3::from(self.incision.skin_normal);
-        if !(n.norm() > 0.0) || !n.iter().all(|v| v.is_finite()) {
-            return Err(fields.bad("incision.skin_normal", n.norm(), "a finite non-zero vector"));
-        }
-        self.incision.motion.validate().map_err(|e| match e {
-            // Named as a field of the motion's table, said once.
-            crate::motion::MotionError::Invalid {
-                field,
-                value,
-                requirement,
-            } => SceneError::Invalid {
-                path: path.to_owned(),
-                field: format!("incision.motion.{field}"),
-                value: number_text(value),
-                requirement,
-            },
-        })?;
-        self.body_wall
-            .validate()
-            .map_err(|(field, e)| SceneError::Invalid {
-                path: path.to_owned(),
-                field,
-                value: number_text(e.value),
-                requirement: e.requirement,
-            })?;
-        self.controller.validate(&fields)?;
-        if let Some(w) = &self.start.wrist_world
-            && !w.iter().all(|v| v.is_finite())
-        {
-            return Err(fields.invalid("start.wrist_world", format!("{w:?}"), "finite"));
-        }
-        if let Some(w) = &self.virtual_wall {
-            w.validate(&fields)?;
-        }
-        if self.fixtures.len() > crate::fixtures::MAX_FIXTURES {
-            return Err(fields.invalid(
-                "fixtures",
-                format!("{} tables", self.fixtures.len()),
-                "at most 16 tables",
-            ));
-        }
-        let mut names = BTreeMap::new();
-        for (k, f) in self.fixtures.iter().enumerate() {
-            f.validate(path, k)?;
-            if let Some(first) = names.insert(f.name.as_str(), k) {
-                return Err(fields.invalid(
-                    &format!("fixtures[{k}].name"),
-                    format!("{:?} (as fixtures[{first}])", f.name),
-                    "unique among the fixtures",
-                ));
-            }
-        }
-        if let Some(agent) = &self.agent {
-            if matches!(agent, AgentSection::Scripted(_)) && self.virtual_wall.is_none() {
-                return Err(fields.invalid(
-                    "agent.kind",
-                    "\"scripted\"".into(),
-                    "used with a [virtual_wall] (the gesture slides over it)",
-                ));
-            }
-            if let AgentSection::Scripted(s) = agent
-                && let Some(name) = &s.gesture.surface
-                && !self.fixtures.iter().any(|f| &f.name == name)
-            {
-                let names: Vec<String> = self
-                    .fixtures
-                    .iter()
-                    .map(|f| format!("{:?}", f.name))
-                    .collect();
-                let known = if names.is_empty() {
-                    "the scene has none".to_string()
-                } else {
-                    format!("the scene's are {}", names.join(", "))
-                };
-                return Err(fields.invalid(
-                    "agent.gesture.surface",
-                    format!("{name:?} ({known})"),
-                    "the name of one of the scene's [[fixtures]]",
-                ));
-            }
-            agent.validate(&fields, self.dt.get())?;
-        }
-        self.build_estimators(path)?;
-        Ok(())
-    }
-
-    /// Checks `[[expect]]` against the scene's estimators and parts (names unique). Not part of
-    /// [`Scene::validate`]: expectations are about the scene's own run, and a scene changed for
-    /// another run (a sweep's point relabelling an estimator, a test removing the hand) is still
-    /// a valid world. Whatever checks them (`fulcrum run`, `fulcrum test`, `check-scene`) calls
-    /// this before it runs.
-    pub fn validate_expectations(&self, path: &Path) -> Result<(), SceneError> {
-        let bank = self.build_estimators(path)?;
-        let invalid = |index: usize, field: &'static str, value: String, requirement: String| {
-            SceneError::Expectation {
-                path: path.to_owned(),
-                index,
-                field,
-                value,
-                requirement,
-            }
-        };
-        if self.expect.len() > crate::expect::MAX_EXPECTATIONS {
-            return Err(SceneError::Invalid {
-                path: path.to_owned(),
-                field: "expect".into(),
-                value: format!("{} tables", self.expect.len()),
-                requirement: "at most 1000 tables",
-            });
-        }
-        let offer = crate::expect::Offer {
-            fulcrum_labels: bank.fulcrum_labels().map(String::from).collect(),
-            tip_labels: bank.tip_labels().map(String::from).collect(),
-            fixture_names: self.fixtures.iter().map(|f| f.name.clone()).collect(),
-            virtual_wall: self.virtual_wall.is_some(),
-            hand: self.agent.is_some(),
-            target: self.controller.target.is_some(),
-            duration: self.duration.get(),
-        };
-        let mut ids = std::collections::BTreeMap::new();
-        for (k, e) in self.expect.iter().enumerate() {
-            e.validate(&offer)
-                .map_err(|x| invalid(k, x.field, x.value, x.requirement))?;
-            if let Some(first) = ids.insert(e.id(), k) {
-                return Err(invalid(
-                    k,
-                    "name",
-                    format!("{:?}", e.id()),
-                    format!(
-                        "unique in the scene (expect[{first}] has the same name): give one a `name`"
-                    ),
-                ));
-            }
-        }
-        Ok(())
     }
 
     /// The estimator bank of `[estimators]`, its tips at the robot's instrument length. An
@@ -535,35 +302,3 @@ fn field_error(path: &Path, e: FieldError, line: Option<usize>) -> SceneError {
 pub const MAX_STEPS: f64 = 1e10;
 /// The most physics substeps per control step.
 pub const MAX_SUBSTEPS: usize = Substeps::MAX;
-
-/// Every number under `value` (at dotted path `at`): finite and at most [`MAX_MAGNITUDE`]; the
-/// seed may be any 64-bit value.
-fn check_numbers(value: &toml::Value, at: &str, path: &Path) -> Result<(), SceneError> {
-    let bad = |v: String| SceneError::Invalid {
-        path: path.to_owned(),
-        field: at.to_owned(),
-        value: v,
-        requirement: "finite and at most 1e9 in magnitude",
-    };
-    match value {
-        toml::Value::Float(f) if !(f.is_finite() && f.abs() <= MAX_MAGNITUDE) => {
-            Err(bad(number_text(*f)))
-        }
-        toml::Value::Integer(i) if at != "seed" && (*i as f64).abs() > MAX_MAGNITUDE => {
-            Err(bad(i.to_string()))
-        }
-        toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| {
-            let child = if at.is_empty() {
-                k.clone()
-            } else {
-                format!("{at}.{k}")
-            };
-            check_numbers(v, &child, path)
-        }),
-        toml::Value::Array(a) => a
-            .iter()
-            .enumerate()
-            .try_for_each(|(k, v)| check_numbers(v, &format!("{at}[{k}]"), path)),
-        _ => Ok(()),
-    }
-}

@@ -5,8 +5,7 @@ use super::*;
 
 /// Builds a [`World`] from a scene, optionally with parts the scene schema does not describe.
 pub struct WorldBuilder<'a> {
-    scene: &'a Scene,
-    scene_path: &'a Path,
+    scene: &'a CompiledScene,
     body_wall: Option<Box<dyn BodyWall>>,
     hand: Option<Box<dyn HandAgent>>,
 }
@@ -31,7 +30,7 @@ impl<'a> WorldBuilder<'a> {
 
     /// Builds the world.
     pub fn build(self) -> Result<World, WorldError> {
-        World::build(self.scene, self.scene_path, self.body_wall, self.hand)
+        World::build(self.scene, self.body_wall, self.hand)
     }
 }
 
@@ -277,34 +276,38 @@ fn scene_physics(
 }
 
 impl World {
-    /// Builds the world of the scene at `scene_path`.
+    /// Builds the world of the scene file at `scene_path`.
     pub fn from_file(scene_path: &Path) -> Result<Self, WorldError> {
-        let scene = Scene::load(scene_path)?;
-        Self::new(&scene, scene_path)
+        Self::new(&Scene::load(scene_path)?)
     }
 
-    /// Builds the world of `scene` (paths resolved against `scene_path`'s folder).
-    pub fn new(scene: &Scene, scene_path: &Path) -> Result<Self, WorldError> {
-        Self::build(scene, scene_path, None, None)
+    /// Builds the world of a compiled scene (checked once, when it was compiled: nothing is
+    /// checked again here but what needs the URDF).
+    pub fn new(scene: &CompiledScene) -> Result<Self, WorldError> {
+        Self::build(scene, None, None)
+    }
+
+    /// Compiles `scene` (a scene changed in code; its paths resolved against `scene_path`'s
+    /// folder) and builds its world: one check, as [`World::new`] of its compiled form.
+    pub fn from_scene(scene: &Scene, scene_path: &Path) -> Result<Self, WorldError> {
+        Self::new(&scene.clone().compile(scene_path)?)
     }
 
     /// A builder for the world of `scene`, to replace parts of it (e.g. the body wall).
-    pub fn builder<'a>(scene: &'a Scene, scene_path: &'a Path) -> WorldBuilder<'a> {
+    pub fn builder(scene: &CompiledScene) -> WorldBuilder<'_> {
         WorldBuilder {
             scene,
-            scene_path,
             body_wall: None,
             hand: None,
         }
     }
 
     fn build(
-        scene: &Scene,
-        scene_path: &Path,
+        compiled: &CompiledScene,
         body_wall: Option<Box<dyn BodyWall>>,
         hand: Option<Box<dyn HandAgent>>,
     ) -> Result<Self, WorldError> {
-        scene.validate(scene_path)?;
+        let (scene, scene_path): (&Scene, &Path) = (compiled, compiled.path());
         let (arm, urdf) = scene_arm(scene, scene_path)?;
         let torque_limits = match &scene.robot.torque_limits {
             Some(l) => l.iter().map(|v| v.get()).collect(),
@@ -373,6 +376,7 @@ impl World {
                 instrument_length: arm.instrument_length,
                 dt: scene.dt.get(),
                 seed: scene.seed,
+                live_address: compiled.live_address(),
             })?),
             (None, None) => None,
         };

@@ -17,7 +17,7 @@ use crate::haptics::{VirtualWall, WallRenderer};
 use crate::motion::IncisionMotion;
 use crate::physics::{LoadOptions, PhysicsRobot};
 use crate::robot::{KinematicChain, RobotError, read_urdf};
-use crate::scene::{Scene, SceneError};
+use crate::scene::{CompiledScene, Scene, SceneError};
 use crate::sensors::JointSensors;
 use crate::stages::{Stage, StageClock, StageTimes};
 use fulcrum_estimation::{EstimatorBank, Sample};
@@ -425,12 +425,15 @@ impl World {
 
     /// What the live hand's stream delivered, for scenes with a live hand.
     pub fn live_stats(&self) -> Option<LiveStats> {
-        self.hand.as_ref().and_then(|a| a.live_stats())
+        self.hand
+            .as_ref()
+            .and_then(|a| a.device())
+            .map(|d| d.stats())
     }
 
     /// The address the live hand listens on (port 0 resolved to the bound port).
     pub fn live_address(&self) -> Option<std::net::SocketAddr> {
-        self.hand.as_ref().and_then(|a| a.local_addr())
+        self.hand.as_ref().and_then(|a| a.device()?.local_addr())
     }
 
     /// Is the hand's task over before the next step ([`HandAgent::finished_before`])?
@@ -442,7 +445,10 @@ impl World {
     /// Before the first step: is the hand still waiting for someone to take the handle
     /// ([`HandAgent::waiting`])? Polling it reads what has arrived.
     pub fn hand_waiting(&mut self) -> bool {
-        self.hand.as_mut().is_some_and(|a| a.waiting())
+        self.hand
+            .as_mut()
+            .and_then(|a| a.device_mut())
+            .is_some_and(|d| d.waiting())
     }
 
     /// The joint positions the controller last measured (`q` order), rad.

@@ -55,12 +55,16 @@ impl World {
         for f in &mut self.fixtures {
             f.finish(&self.truth.tip_world, &shaft);
         }
-        if self.hand.as_ref().is_some_and(|h| h.wants_feedback())
-            && let Some(h) = &hand
+        if let Some(h) = &hand
+            && self
+                .hand
+                .as_ref()
+                .and_then(|a| a.device())
+                .is_some_and(|d| d.wants_feedback())
         {
             let state = self.feedback(t1, h, wall.as_ref());
-            if let Some(agent) = self.hand.as_mut() {
-                agent.feedback(&state);
+            if let Some(device) = self.hand.as_mut().and_then(|a| a.device_mut()) {
+                device.feedback(&state);
             }
         }
         let report = StepReport {

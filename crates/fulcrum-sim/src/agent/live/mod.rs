@@ -91,8 +91,8 @@ pub use session::{MAX_SEQ_JUMP, RESYNC_AFTER, Session};
 pub use transport::{Link, UdpLink};
 
 use super::{
-    HandAction, HandAgent, HandFeedback, HandPhase, Impedance, Perception, StopLatch, StopReason,
-    UnsafeWatch,
+    Device, HandAction, HandAgent, HandFeedback, HandPhase, Impedance, Perception, StopLatch,
+    StopReason, UnsafeWatch,
 };
 use crate::histogram::Histogram;
 use nalgebra::{Point3, Vector3};
@@ -485,8 +485,18 @@ impl HandAgent for LiveHand {
         }
     }
 
-    fn live_stats(&self) -> Option<LiveStats> {
-        Some(self.stats())
+    fn device(&self) -> Option<&dyn Device> {
+        Some(self)
+    }
+
+    fn device_mut(&mut self) -> Option<&mut dyn Device> {
+        Some(self)
+    }
+}
+
+impl Device for LiveHand {
+    fn stats(&self) -> LiveStats {
+        LiveHand::stats(self)
     }
 
     fn waiting(&mut self) -> bool {
