@@ -47,7 +47,7 @@ fn errors(motion: &IncisionMotion, window: (f64, f64)) -> ([f64; 2], [f64; 2]) {
         },
         estimators: scene.estimators.clone(),
         duration: window.1,
-        dt: scene.dt.get(),
+        dt: scene.dt,
     };
     let out = run_kinematic(
         &setup,

@@ -32,7 +32,7 @@ fn replay_of_a_trace_with_dropouts_reproduces_every_estimate_exactly() {
         },
         estimators: estimators.clone(),
         duration: 4.0,
-        dt: 1e-3,
+        dt: fulcrum_sim::range::TimeStep::of(1e-3),
     };
     let trace_path = dir.path().join("trace.csv");
     let bank = estimators.build().expect("builds");

@@ -26,8 +26,8 @@ pub struct KinematicSetup {
     pub estimators: EstimatorsConfig,
     /// Simulated time, s.
     pub duration: f64,
-    /// Step, s.
-    pub dt: f64,
+    /// Step, s (the scene's type: in [1e-6, 0.1] s).
+    pub dt: fulcrum_sim::range::TimeStep,
 }
 
 /// A named time window over which errors are summarised.
@@ -89,9 +89,6 @@ pub fn run_kinematic(
 ) -> Result<RunOutcome, ExperimentError> {
     setup.wrist.validate()?;
     setup.incision.validate()?;
-    if !(setup.dt > 0.0) {
-        return Err(ExperimentError::param("dt", setup.dt, "> 0 s"));
-    }
     if !(setup.duration > 0.0) {
         return Err(ExperimentError::param("duration", setup.duration, "> 0 s"));
     }
@@ -104,11 +101,12 @@ pub fn run_kinematic(
         errors: vec![Vec::new(); n_out],
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let steps = (setup.duration / setup.dt).round() as u64;
+    let dt = setup.dt.get();
+    let steps = fulcrum_sim::run::steps_in(setup.duration, dt);
     let mut errors = vec![None; n_out];
     for k in 0..=steps {
         // Time from the step count, never accumulated.
-        let t = k as f64 * setup.dt;
+        let t = k as f64 * dt;
         let p = setup.wrist.position_world(t);
         let f = setup.incision.position_world(t);
         let dir_true = Unit::new_normalize(f - p);

@@ -23,8 +23,8 @@ pub struct MovingFulcrumParams {
     pub base_seed: u64,
     /// Simulated time, s.
     pub duration: f64,
-    /// Step, s.
-    pub dt: f64,
+    /// Step, s (the scene's type: in [1e-6, 0.1] s).
+    pub dt: fulcrum_sim::range::TimeStep,
     /// Isotropic orientation noise σ, degrees.
     pub noise_std_deg: f64,
     /// The wrist is held still over `[hold[0], hold[1]]`, s.
@@ -63,7 +63,7 @@ impl Default for MovingFulcrumParams {
             seeds: 5,
             base_seed: 2018,
             duration: 20.0,
-            dt: 1e-3,
+            dt: fulcrum_sim::range::TimeStep::of(1e-3),
             noise_std_deg: 0.2,
             hold: [10.0, 13.0],
             move_window: [10.5, 12.5],
@@ -258,7 +258,7 @@ fn moving_run(
                 &name,
                 &sidecar,
                 &setup.estimators,
-                setup.dt,
+                setup.dt.get(),
             )?)
         }
         None => None,

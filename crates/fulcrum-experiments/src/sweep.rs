@@ -49,8 +49,8 @@ pub struct SweepParams {
     pub base_seed: u64,
     /// Simulated time per run, s.
     pub duration: f64,
-    /// Step, s.
-    pub dt: f64,
+    /// Step, s (the scene's type: in [1e-6, 0.1] s).
+    pub dt: fulcrum_sim::range::TimeStep,
     /// Errors are summarised from here to the end, s (every buffer is full by then).
     pub window_start: f64,
     /// Wrist circle.
@@ -104,7 +104,7 @@ impl SweepParams {
             seeds: 5,
             base_seed: 2018,
             duration: 6.0,
-            dt: 1e-3,
+            dt: fulcrum_sim::range::TimeStep::of(1e-3),
             window_start: 4.0,
             wrist: WristCircle::default(),
             fulcrum: [0.0; 3],
@@ -137,9 +137,6 @@ impl SweepParams {
         }
         if self.seeds == 0 {
             return Err(ExperimentError::param("--seeds", 0, "≥ 1"));
-        }
-        if !(self.dt > 0.0) {
-            return Err(ExperimentError::param("dt", self.dt, "> 0 s"));
         }
         if !(self.window_start >= 0.0 && self.window_start < self.duration) {
             return Err(ExperimentError::param(
@@ -354,7 +351,7 @@ fn sweep_run(
                 &name,
                 &sidecar,
                 &setup.estimators,
-                setup.dt,
+                setup.dt.get(),
             )?)
         }
         None => None,

@@ -1,4 +1,6 @@
-//! The one driver: [`Runner::run`] is the only loop over [`World::step`]. It owns when a run
+//! The one driver: [`Runner::run`] is the loop over [`World::step`] (the end rules of a step,
+//! [`StopCause::diverged`] and [`StopCause::after_step`], are beside it for a loop that steps
+//! a world otherwise: the Gymnasium task's). It owns when a run
 //! stops (its duration, the hand letting go, an interrupt, an observer asking) and the end of
 //! the run, where every observer is finished (files flushed, recordings closed) whatever ended
 //! it — an error included.
@@ -20,6 +22,12 @@ use crate::agent::StopReason;
 use crate::world::{StepReport, World};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+
+/// The number of control steps in `duration` s at `dt` s: the nearest whole number, the one
+/// rounding every loop and plan uses.
+pub fn steps_in(duration: f64, dt: f64) -> u64 {
+    (duration / dt).round() as u64
+}
 
 /// What an observer wants after a step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -245,7 +253,7 @@ pub struct Runner<'a> {
 impl<'a> Runner<'a> {
     /// A run of `duration` s of `world`'s control period (`round(duration / dt)` steps).
     pub fn for_duration(world: &World, duration: f64) -> Self {
-        Self::for_steps((duration / world.dt()).round() as u64)
+        Self::for_steps(steps_in(duration, world.dt()))
     }
 
     /// A run of `steps` steps.

@@ -167,7 +167,7 @@ pub fn run_scene_tests(
     let steps: u64 = loaded
         .iter()
         .filter_map(|(_, s)| s.as_ref().ok())
-        .map(|s| (s.duration.get() / s.dt.get()).round() as u64)
+        .map(|s| fulcrum_sim::run::steps_in(s.duration.get(), s.dt.get()))
         .sum();
     planned(steps);
     if let Some(o) = out {

@@ -436,7 +436,7 @@ impl TaskEnv {
 
     /// Runs the scene's scripted subject up to the start of its slide.
     fn warm_start(&mut self) -> Result<(), TaskError> {
-        let limit = (self.scene.duration.get() / self.world.dt()).ceil() as u64;
+        let limit = fulcrum_sim::run::steps_in(self.scene.duration.get(), self.world.dt());
         for _ in 0..limit {
             let report = self.world.step_with(&StepInput::default());
             self.record(&report)?;

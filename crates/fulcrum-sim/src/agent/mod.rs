@@ -325,7 +325,7 @@ pub struct Perception {
     pub tip_world: Point3<f64>,
 }
 
-/// The world after a step, as a hand with a device is told it ([`HandAgent::feedback`]).
+/// The world after a step, as a hand with a device is told it ([`Device::feedback`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HandFeedback {
     /// Time at the end of the step, s.

@@ -443,7 +443,7 @@ impl World {
     }
 
     /// Before the first step: is the hand still waiting for someone to take the handle
-    /// ([`HandAgent::waiting`])? Polling it reads what has arrived.
+    /// ([`Device::waiting`](crate::agent::Device::waiting))? Polling it reads what has arrived.
     pub fn hand_waiting(&mut self) -> bool {
         self.hand
             .as_mut()
