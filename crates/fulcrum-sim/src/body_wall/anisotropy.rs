@@ -117,3 +117,207 @@ impl BodyWall for Anisotropic {
         self.inner.reset();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{ExponentialStiffening, LinearSpringDamper, StandardLinearSolid};
+    use super::*;
+    use nalgebra::Point3;
+    use proptest::prelude::*;
+
+    /// A shaft along `dir` whose crossing point is `offset` (⟂ to `dir`) from the incision at the
+    /// origin, 0.2 m below the wrist, the crossing moving with `v`.
+    fn shaft(dir: Vector3<f64>, offset: Vector3<f64>, v: Vector3<f64>) -> ShaftState {
+        let dir = Unit::new_normalize(dir);
+        ShaftState {
+            incision_world: Point3::origin(),
+            incision_velocity_world: Vector3::zeros(),
+            wrist_world: Point3::from(offset) - dir.into_inner() * 0.2,
+            dir_world: dir,
+            crossing_velocity_world: v,
+            angular_velocity_world: Vector3::zeros(),
+        }
+    }
+
+    const K: f64 = 2000.0;
+    const C: f64 = 4.0;
+
+    fn linear() -> Box<dyn BodyWall> {
+        Box::new(LinearSpringDamper {
+            stiffness: K,
+            damping: C,
+        })
+    }
+
+    /// The inclined shaft of these tests, and the world x axis projected into its wall plane:
+    /// x − (x·i) i = (0.64, 0, 0.48), i.e. â = (0.8, 0, 0.6); y is across it.
+    const DIR: Vector3<f64> = Vector3::new(0.6, 0.0, -0.8);
+    const A_HAT: Vector3<f64> = Vector3::new(0.8, 0.0, 0.6);
+
+    /// `k (I + (r − 1) â âᵀ)` and the damper alike: `r k`, `r c` along the axis projected ⟂ to
+    /// the shaft, `k`, `c` across it, on an inclined shaft.
+    #[test]
+    fn stiffer_by_the_ratio_along_the_axis_and_unchanged_across() {
+        let r = 3.0;
+        let m = AnisotropySection {
+            axis: [2.0, 0.0, 0.0],
+            ratio: r,
+        }
+        .build(linear());
+        let y = Vector3::y();
+        for (delta, v, expected) in [
+            (A_HAT * 0.001, Vector3::zeros(), -A_HAT * (r * K * 0.001)),
+            (y * 0.001, Vector3::zeros(), -y * (K * 0.001)),
+            (Vector3::zeros(), A_HAT * 0.1, -A_HAT * (r * C * 0.1)),
+            (Vector3::zeros(), y * 0.1, -y * (C * 0.1)),
+            // Sliding along the shaft is not lateral.
+            (Vector3::zeros(), DIR * 0.1, Vector3::zeros()),
+        ] {
+            let w = m.wrench(&shaft(DIR, delta, v), 1e-3);
+            // Rounding: the deflection is recomputed from points 0.2 m away (~1e-17 m).
+            assert!(
+                (w.force_world - expected).norm() < 1e-10,
+                "{w:?} vs {expected:?}"
+            );
+            assert_eq!(w.torque_world, Vector3::zeros());
+        }
+        // Below 1: softer along the axis.
+        let soft = AnisotropySection {
+            axis: [1.0, 0.0, 0.0],
+            ratio: 0.25,
+        }
+        .build(linear());
+        let f = soft.wrench(&shaft(DIR, A_HAT * 0.002, Vector3::zeros()), 1e-3);
+        assert!((f.force_world + A_HAT * (0.25 * K * 0.002)).norm() < 1e-10);
+    }
+
+    /// A nonlinear inner model sees `S δ`, `S = I + (√r − 1) â âᵀ`, and the force is
+    /// `S F(S δ)`: along â at `x = δ₀ ln 2 / √r` the exponential wall sees δ₀ ln 2, where its
+    /// force is `k δ₀`, so `|F| = √r k δ₀`, and the energy is its `k δ₀² (1 − ln 2)`. The force
+    /// stays the gradient of the energy (central differences, h = 1e-8 m: truncation
+    /// ~(h/δ₀)², rounding ~1e-8 relative).
+    #[test]
+    fn a_nonlinear_model_is_mapped_and_stays_conservative() {
+        let (k, l, r) = (3000.0, 0.004, 4.0);
+        let m = AnisotropySection {
+            axis: [1.0, 0.0, 0.0],
+            ratio: r,
+        }
+        .build(Box::new(ExponentialStiffening {
+            stiffness: k,
+            length: l,
+            damping: 0.0,
+        }));
+        let x = l * 2f64.ln() / r.sqrt();
+        let s = shaft(DIR, A_HAT * x, Vector3::zeros());
+        let f = m.wrench(&s, 1e-3).force_world;
+        assert!(
+            (f + A_HAT * (r.sqrt() * k * l)).norm() < 1e-10 * k * l,
+            "{f:?}"
+        );
+        let e = m.stored_energy(&s);
+        let expected = k * l * l * (1.0 - 2f64.ln());
+        assert!((e - expected).abs() < 1e-10 * expected, "{e}");
+        let d = A_HAT * 0.003 + Vector3::y() * 0.002;
+        let energy = |d: Vector3<f64>| m.stored_energy(&shaft(DIR, d, Vector3::zeros()));
+        let f = m.wrench(&shaft(DIR, d, Vector3::zeros()), 1e-3).force_world;
+        let h = 1e-8;
+        for a in [A_HAT, Vector3::y()] {
+            let de = (energy(d + a * h) - energy(d - a * h)) / (2.0 * h);
+            assert!(
+                (de + f.dot(&a)).abs() < 1e-6 * f.norm(),
+                "{de} vs {}",
+                f.dot(&a)
+            );
+        }
+    }
+
+    /// The declared implicit spring is the inner one with the axis and ratio; its force is the
+    /// wrench (a linear inner model is all implicit), and its `K = k (I + (r − 1) â âᵀ)` is the
+    /// wrench's Jacobian in δ on the inclined shaft (central differences on a linear map).
+    #[test]
+    fn implicit_lateral_is_the_anisotropic_tangent() {
+        let r = 2.5;
+        let m = AnisotropySection {
+            axis: [1.0, 0.0, 0.0],
+            ratio: r,
+        }
+        .build(linear());
+        let i = m.implicit_lateral(1e-3);
+        assert_eq!((i.stiffness, i.damping), (K, C));
+        let axis = i.stiff_axis.expect("an axis");
+        assert!((axis.ratio - r).abs() < 1e-15);
+        let s = shaft(
+            DIR,
+            A_HAT * 0.001 - Vector3::y() * 0.002,
+            Vector3::new(0.05, 0.02, 0.1),
+        );
+        assert!((i.force(&s) - m.wrench(&s, 1e-3).force_world).norm() < 1e-10);
+        let d = A_HAT * 0.001 + Vector3::y() * 0.0005;
+        let f = |d: Vector3<f64>| m.wrench(&shaft(DIR, d, Vector3::zeros()), 1e-3).force_world;
+        let h = 1e-6;
+        for a in [A_HAT, Vector3::y()] {
+            let column = -(f(d + a * h) - f(d - a * h)) / (2.0 * h);
+            let expected = a * K + A_HAT * ((r - 1.0) * K * A_HAT.dot(&a));
+            assert!(
+                (column - expected).norm() < 1e-6,
+                "{column:?} vs {expected:?}"
+            );
+        }
+    }
+
+    /// State goes through the map: a standard linear solid stepped along â responds with
+    /// `r (k∞ + k₁) x` at once (inner sees √r x and √r v; the step is a ramp over h = 10 µs,
+    /// short by h/(2τ) = 2.5e-5 relative on the Maxwell arm), and `reset` relaxes it (no force
+    /// at rest, and the same step gives the same response again).
+    #[test]
+    fn advance_and_reset_reach_the_inner_model() {
+        let (k_inf, k1, tau, r) = (500.0, 1500.0, 0.2, 2.0);
+        let mut m = AnisotropySection {
+            axis: [1.0, 0.0, 0.0],
+            ratio: r,
+        }
+        .build(Box::new(StandardLinearSolid::new(k_inf, k1, tau)));
+        let (x, h) = (0.001, 1e-5);
+        let held = shaft(DIR, A_HAT * x, Vector3::zeros());
+        let still = shaft(DIR, Vector3::zeros(), Vector3::zeros());
+        for _ in 0..2 {
+            m.advance(&shaft(DIR, A_HAT * x, A_HAT * (x / h)), h);
+            let f = m.wrench(&held, 0.0).force_world;
+            let expected = r * (k_inf + k1) * x;
+            assert!(
+                (f + A_HAT * expected).norm() < h / tau * r * k1 * x,
+                "{f:?} vs {expected}"
+            );
+            m.reset();
+            assert_eq!(m.wrench(&still, 0.0).force_world, Vector3::zeros());
+        }
+    }
+
+    proptest! {
+        /// Whatever the axis, the ratio (in its range) and the deflection, a linear wall stays
+        /// passive and closed-form: `F·δ = −k (|δ|² + (r − 1) (â·δ)²) < 0`, â the axis in the
+        /// wall plane (a vertical shaft: the axis's xy part); ratio 1 is the inner model.
+        #[test]
+        fn the_force_opposes_the_deflection(
+            ax in -1.0f64..1.0, ay in -1.0f64..1.0, az in -1.0f64..1.0,
+            log_r in -2.0f64..2.0, dx in -0.01f64..0.01, dy in -0.01f64..0.01,
+        ) {
+            let a_plane = Vector3::new(ax, ay, 0.0);
+            prop_assume!(a_plane.norm() > 1e-3);
+            let r = 10f64.powf(log_r);
+            let a = AnisotropySection { axis: [ax, ay, az], ratio: r };
+            prop_assert_eq!(a.validate(), Ok(()));
+            let m = a.build(linear());
+            let d = Vector3::new(dx, dy, 0.0);
+            let s = shaft(-Vector3::z(), d, Vector3::zeros());
+            let f = m.wrench(&s, 1e-3).force_world;
+            let along = d.dot(&a_plane.normalize());
+            let expected = -K * (d.norm_squared() + (r - 1.0) * along * along);
+            prop_assert!(f.dot(&d) <= 0.0);
+            prop_assert!((f.dot(&d) - expected).abs() <= 1e-9 * (1e-12 + expected.abs()));
+            let iso = AnisotropySection { axis: [ax, ay, az], ratio: 1.0 }.build(linear());
+            prop_assert!((iso.wrench(&s, 1e-3).force_world + d * K).norm() <= 1e-10);
+        }
+    }
+}

@@ -118,3 +118,154 @@ impl BodyWall for HuntCrossley {
         self.last_deflection = 0.0;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Point3, Unit};
+    use proptest::prelude::*;
+
+    /// A vertical shaft whose crossing point is `offset` (in the xy plane) from the incision, the
+    /// crossing moving with `v`.
+    fn shaft(offset: Vector3<f64>, v: Vector3<f64>) -> ShaftState {
+        ShaftState {
+            incision_world: Point3::origin(),
+            incision_velocity_world: Vector3::zeros(),
+            wrist_world: Point3::from(offset) + Vector3::new(0.0, 0.0, 0.2),
+            dir_world: Unit::new_normalize(-Vector3::z()),
+            crossing_velocity_world: v,
+            angular_velocity_world: Vector3::zeros(),
+        }
+    }
+
+    /// `F = k δⁿ + λ δⁿ δ̇` against δ, `δ̇ = v⊥·δ̂`: with n = 2, k = 1e5, λ = 2e4 and a rate of
+    /// 0.05 m/s, `|F| = δ² (1e5 + 1e3)`; motion across δ̂ (and along the shaft) does not count.
+    #[test]
+    fn force_at_known_deflections_is_the_closed_form() {
+        let m = HuntCrossley::new(1e5, 2.0, 2e4);
+        let dir = Vector3::new(0.6, 0.8, 0.0);
+        let across = Vector3::new(-0.8, 0.6, 0.0);
+        let v = dir * 0.05 + across * 0.3 + Vector3::z() * 0.2;
+        for (x, magnitude) in [(0.001, 0.101), (0.002, 0.404), (0.003, 0.909)] {
+            let f = m.wrench(&shaft(dir * x, v), 1e-3).force_world;
+            assert!((f + dir * magnitude).norm() < 1e-12, "{x}: {f:?}");
+        }
+        // n = 1: a linear spring with deflection-proportional damping, k x + λ x ẋ.
+        let m = HuntCrossley::new(2000.0, 1.0, 5e4);
+        let f = m.wrench(&shaft(dir * 0.002, v), 1e-3).force_world;
+        let magnitude = 2000.0 * 0.002 + 5e4 * 0.002 * 0.05;
+        assert!((f + dir * magnitude).norm() < 1e-12, "{f:?}");
+    }
+
+    /// Zero at zero deflection whatever the velocity, and zero at rest.
+    #[test]
+    fn no_deflection_no_force() {
+        let m = HuntCrossley::new(1e5, 1.5, 2e4);
+        for v in [Vector3::zeros(), Vector3::new(0.3, -0.2, 0.1)] {
+            assert_eq!(
+                m.wrench(&shaft(Vector3::zeros(), v), 1e-3).force_world,
+                Vector3::zeros()
+            );
+        }
+        assert!(
+            m.stored_energy(&shaft(Vector3::zeros(), Vector3::zeros()))
+                .abs()
+                < 1e-18
+        );
+        // Unloading at exactly δ̇ = −k/λ the two terms cancel: 0, and no pull beyond.
+        let d = Vector3::new(0.002, 0.0, 0.0);
+        for rate in [-5.0, -6.0] {
+            let f = m
+                .wrench(&shaft(d, Vector3::new(rate, 0.0, 0.0)), 1e-3)
+                .force_world;
+            assert!(f.norm() < 1e-12, "{rate}: {f:?}");
+        }
+    }
+
+    /// `E = k δⁿ⁺¹/(n + 1)`, whose derivative is the elastic force `k δⁿ` (n = 3; central
+    /// differences with h = 1e-8 m at 4 mm: truncation ~(h/δ)², rounding ~1e-9 relative).
+    #[test]
+    fn energy_is_the_integral_of_the_elastic_force() {
+        let m = HuntCrossley::new(4e7, 3.0, 0.0);
+        let x: f64 = 0.004;
+        let e = |x: f64| m.stored_energy(&shaft(Vector3::new(0.0, x, 0.0), Vector3::zeros()));
+        assert!((e(x) - 4e7 * x.powi(4) / 4.0).abs() < 1e-15);
+        let h = 1e-8;
+        let de = (e(x + h) - e(x - h)) / (2.0 * h);
+        let elastic = 4e7 * x.powi(3);
+        assert!((de - elastic).abs() < 1e-6 * elastic, "{de} vs {elastic}");
+    }
+
+    /// After a step at δ the declared tangent is the wrench's: radially ∂|F|/∂δ = n k δⁿ⁻¹ at
+    /// δ̇ = 0 and ∂|F|/∂δ̇ = λ δⁿ (central differences: h = 1e-8 m at 3 mm, rate step 1e-4 m/s
+    /// on a force linear in the rate).
+    #[test]
+    fn implicit_lateral_is_the_tangent_at_the_last_deflection() {
+        let mut m = HuntCrossley::new(2e5, 2.5, 3e4);
+        let x = 0.003;
+        let at = |x: f64, rate: f64| {
+            -m.wrench(
+                &shaft(Vector3::new(x, 0.0, 0.0), Vector3::new(rate, 0.0, 0.0)),
+                1e-3,
+            )
+            .force_world
+            .x
+        };
+        let h = 1e-8;
+        let k_fd = (at(x + h, 0.0) - at(x - h, 0.0)) / (2.0 * h);
+        let c_fd = (at(x, 1e-4) - at(x, -1e-4)) / 2e-4;
+        m.advance(&shaft(Vector3::new(x, 0.0, 0.0), Vector3::zeros()), 1e-3);
+        let i = m.implicit_lateral(1e-3);
+        let k_closed = 2.5 * 2e5 * x.powf(1.5);
+        let c_closed = 3e4 * x.powf(2.5);
+        assert!((i.stiffness - k_closed).abs() < 1e-12 * k_closed);
+        assert!((i.damping - c_closed).abs() < 1e-12 * c_closed);
+        assert!((k_fd - i.stiffness).abs() < 1e-6 * i.stiffness, "{k_fd}");
+        assert!((c_fd - i.damping).abs() < 1e-8 * i.damping, "{c_fd}");
+        assert_eq!(i.stiff_axis, None);
+    }
+
+    /// `reset` forgets the last deflection: the declared tangent is a fresh model's again
+    /// (0 for n > 1, `k` for n = 1).
+    #[test]
+    fn reset_forgets_the_last_deflection() {
+        for (n, k0) in [(2.0, 0.0), (1.0, 7000.0)] {
+            let fresh = HuntCrossley::new(7000.0, n, 100.0);
+            let mut m = fresh;
+            m.advance(
+                &shaft(Vector3::new(0.004, 0.0, 0.0), Vector3::zeros()),
+                1e-3,
+            );
+            assert!(m.implicit_lateral(1e-3).damping > 0.0);
+            m.reset();
+            assert_eq!(m, fresh);
+            let i = m.implicit_lateral(1e-3);
+            assert!(
+                (i.stiffness - k0).abs() < 1e-12 && i.damping.abs() < 1e-18,
+                "{i:?}"
+            );
+        }
+    }
+
+    proptest! {
+        /// Never pulls: whatever the deflection and velocity, the force is along −δ̂ (F·δ ≤ 0,
+        /// F × δ = 0), and its magnitude is `max(0, k δⁿ + λ δⁿ δ̇)`.
+        #[test]
+        fn the_force_never_pulls(
+            k in 0.0f64..1e6, n in 1.0f64..4.0, lambda in 0.0f64..1e5,
+            dx in -0.01f64..0.01, dy in -0.01f64..0.01,
+            vx in -2.0f64..2.0, vy in -2.0f64..2.0,
+        ) {
+            let m = HuntCrossley::new(k, n, lambda);
+            let (d, v) = (Vector3::new(dx, dy, 0.0), Vector3::new(vx, vy, 0.0));
+            let x = d.norm();
+            prop_assume!(x > 0.0);
+            let f = m.wrench(&shaft(d, v), 1e-3).force_world;
+            prop_assert!(f.dot(&d) <= 0.0);
+            prop_assert!(f.cross(&d).norm() <= 1e-12 * f.norm() * x);
+            let rate = v.dot(&d) / x;
+            let expected = (k * x.powf(n) + lambda * x.powf(n) * rate).max(0.0);
+            prop_assert!((f.norm() - expected).abs() <= 1e-12 * (1.0 + expected));
+        }
+    }
+}

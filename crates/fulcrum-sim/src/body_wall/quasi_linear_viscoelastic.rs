@@ -267,3 +267,260 @@ impl BodyWall for QuasiLinearViscoelastic {
         self.state = QlvState::default();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::StandardLinearSolid;
+    use super::*;
+    use nalgebra::{Point3, Unit};
+    use proptest::prelude::*;
+
+    /// A vertical shaft whose crossing point is `offset` (in the xy plane) from the incision, the
+    /// crossing moving with `v`.
+    fn shaft(offset: Vector3<f64>, v: Vector3<f64>) -> ShaftState {
+        ShaftState {
+            incision_world: Point3::origin(),
+            incision_velocity_world: Vector3::zeros(),
+            wrist_world: Point3::from(offset) + Vector3::new(0.0, 0.0, 0.2),
+            dir_world: Unit::new_normalize(-Vector3::z()),
+            crossing_velocity_world: v,
+            angular_velocity_world: Vector3::zeros(),
+        }
+    }
+
+    fn at(d: Vector3<f64>) -> ShaftState {
+        shaft(d, Vector3::zeros())
+    }
+
+    /// The force now, after the last `advance` (no step ahead).
+    fn now(m: &QuasiLinearViscoelastic, s: &ShaftState) -> Vector3<f64> {
+        m.wrench(s, 0.0).force_world
+    }
+
+    /// Applies a step to `d` from rest (a ramp over one step of `h`, the model's own assumption
+    /// of `Fₑ` linear in time over a step), then holds it for `n` steps of `dt`, checking the
+    /// force after each held step against `Fₑ(|d|) G(t)`, `G(t) = g∞ + Σ gᵢ e^{−t/τᵢ}`, t from
+    /// the ramp's end. After the ramp each term holds `gᵢ Fₑ (τᵢ/h)(1 − e^{−h/τᵢ})`, short of
+    /// `gᵢ Fₑ` by h/(2τᵢ); the held decay is exact, so the tolerance is `Fₑ Σ gᵢ h/τᵢ`.
+    /// Returns the force magnitude after each held step.
+    fn step_and_hold(
+        m: &mut QuasiLinearViscoelastic,
+        d: Vector3<f64>,
+        fe: f64,
+        h: f64,
+        dt: f64,
+        n: usize,
+    ) -> Vec<f64> {
+        let relax = |t: f64| {
+            m.g_infinity
+                + m.prony
+                    .iter()
+                    .map(|[g, tau]| g * (-t / tau).exp())
+                    .sum::<f64>()
+        };
+        let tol = fe * m.prony.iter().map(|[g, tau]| g * h / tau).sum::<f64>();
+        let expected: Vec<f64> = (0..=n).map(|k| fe * relax(k as f64 * dt)).collect();
+        m.advance(&shaft(d, d / h), h);
+        let mut out = Vec::new();
+        for (k, want) in expected.into_iter().enumerate() {
+            if k > 0 {
+                m.advance(&at(d), dt);
+            }
+            let f = now(m, &at(d));
+            // Along −δ̂.
+            assert!((f + d.normalize() * f.norm()).norm() < 1e-12 * fe, "{f:?}");
+            assert!(
+                (f.norm() - want).abs() < tol,
+                "t = {}: {} vs {want}",
+                k as f64 * dt,
+                f.norm()
+            );
+            out.push(f.norm());
+        }
+        out
+    }
+
+    /// Step response, linear response: `F(t) = k x G(t)` — `k x` at once (G(0) = 1), relaxing
+    /// to `g∞ k x` (here within e^{−10} of the slow term after 5 s).
+    #[test]
+    fn linear_step_response_is_k_x_times_the_relaxation_function() {
+        let (k, g_inf) = (3000.0, 0.4);
+        let mut m = QuasiLinearViscoelastic::new(
+            ElasticResponse::Linear,
+            k,
+            None,
+            g_inf,
+            vec![[0.4, 0.05], [0.2, 0.5]],
+        );
+        assert_eq!(m.validate(), Ok(()));
+        let x = 0.002;
+        let f = step_and_hold(&mut m, Vector3::new(x, 0.0, 0.0), k * x, 1e-6, 1e-3, 5000);
+        assert!((f[0] - k * x).abs() < 1e-4 * k * x, "{}", f[0]);
+        let relaxed = f[f.len() - 1];
+        assert!(relaxed > g_inf * k * x && relaxed < g_inf * k * x + 0.2 * k * x * 5e-5);
+    }
+
+    /// One Prony term: the time constant read off the held decay `F − g∞ k x ∝ e^{−t/τ}` is τ
+    /// (the held update is exact, so to rounding).
+    #[test]
+    fn one_term_relaxes_with_its_time_constant() {
+        let (k, g_inf, tau) = (1000.0, 0.3, 0.12);
+        let mut m =
+            QuasiLinearViscoelastic::new(ElasticResponse::Linear, k, None, g_inf, vec![[0.7, tau]]);
+        let x = 0.003;
+        let f = step_and_hold(&mut m, Vector3::new(0.0, -x, 0.0), k * x, 1e-6, 1e-3, 600);
+        let (m1, m2) = (f[100] - g_inf * k * x, f[500] - g_inf * k * x);
+        let read = 0.4 / (m1 / m2).ln();
+        assert!((read - tau).abs() < 1e-8 * tau, "{read}");
+    }
+
+    /// Exponential response: QLV is separable, `F(t) = Fₑ(x) G(t)` with
+    /// `Fₑ = k δ₀ (e^{x/δ₀} − 1)`; at x = δ₀ ln 3 that is `2 k δ₀`, in an oblique direction.
+    #[test]
+    fn exponential_step_response_is_separable() {
+        let (k, l) = (1500.0, 0.01);
+        let mut m = QuasiLinearViscoelastic::new(
+            ElasticResponse::Exponential,
+            k,
+            Some(l),
+            0.4,
+            vec![[0.4, 0.05], [0.2, 2.0]],
+        );
+        assert_eq!(m.validate(), Ok(()));
+        assert!((m.elastic_magnitude(l * 3f64.ln()) - 2.0 * k * l).abs() < 1e-12);
+        let d = Vector3::new(0.6, 0.8, 0.0) * (l * 3f64.ln());
+        let f = step_and_hold(&mut m, d, 2.0 * k * l, 1e-6, 1e-3, 400);
+        assert!((f[0] - 2.0 * k * l).abs() < 1e-4 * k * l);
+    }
+
+    /// Relaxed and at rest: no force, no energy.
+    #[test]
+    fn relaxed_at_rest_gives_no_force() {
+        let m = QuasiLinearViscoelastic::new(
+            ElasticResponse::Exponential,
+            1500.0,
+            Some(0.01),
+            0.5,
+            vec![[0.5, 0.1]],
+        );
+        let still = at(Vector3::zeros());
+        assert_eq!(m.wrench(&still, 1e-3).force_world, Vector3::zeros());
+        assert!(m.stored_energy(&still).abs() < 1e-18);
+    }
+
+    /// The declared tangent is the wrench's over the step, at the last deflection:
+    /// radially ∂|F|/∂δ = `kₜ(x) (g∞ + Σ gᵢ (τᵢ/Δ)(1 − e^{−Δ/τᵢ}))` with the exponential
+    /// response's `kₜ = k e^{x/δ₀}` (central differences, h = 1e-8 m at 6 mm against δ₀ = 1 cm:
+    /// truncation ~(h/δ₀)², rounding ~1e-8 relative); the wrench does not depend on the
+    /// velocity (∂F/∂v = 0), and none is declared.
+    #[test]
+    fn implicit_lateral_is_the_tangent_over_the_step() {
+        let (k, l, g_inf) = (1500.0, 0.01, 0.4);
+        let prony = [[0.4, 0.05], [0.2, 2.0]];
+        let mut m = QuasiLinearViscoelastic::new(
+            ElasticResponse::Exponential,
+            k,
+            Some(l),
+            g_inf,
+            prony.to_vec(),
+        );
+        let x = 0.006;
+        // Loaded over a few steps, so the memory is not zero.
+        for step in 1..=6 {
+            m.advance(&at(Vector3::new(x * step as f64 / 6.0, 0.0, 0.0)), 1e-3);
+        }
+        let dt = 1e-3;
+        let i = m.implicit_lateral(dt);
+        let gains: f64 = prony
+            .iter()
+            .map(|[g, tau]| g * tau / dt * (1.0 - (-dt / tau).exp()))
+            .sum();
+        let closed = k * (x / l).exp() * (g_inf + gains);
+        assert!(
+            (i.stiffness - closed).abs() < 1e-12 * closed,
+            "{}",
+            i.stiffness
+        );
+        assert!(i.damping.abs() < 1e-18 && i.stiff_axis.is_none());
+        let f = |x: f64, v: f64| {
+            -m.wrench(
+                &shaft(Vector3::new(x, 0.0, 0.0), Vector3::new(v, 0.0, 0.0)),
+                dt,
+            )
+            .force_world
+            .x
+        };
+        let h = 1e-8;
+        let k_fd = (f(x + h, 0.0) - f(x - h, 0.0)) / (2.0 * h);
+        assert!((k_fd - i.stiffness).abs() < 1e-5 * i.stiffness, "{k_fd}");
+        assert!((f(x, 0.3) - f(x, -0.3)).abs() < 1e-15);
+    }
+
+    /// `reset` forgets the history: a wall relaxed at δ (held 3τ: `F ≈ (g∞ + g₁ e^{−3}) k δ`)
+    /// becomes a fresh one, which meets δ with the instantaneous `k δ` again.
+    #[test]
+    fn reset_forgets_the_history() {
+        let (k, x) = (2000.0, 0.003);
+        let fresh =
+            QuasiLinearViscoelastic::new(ElasticResponse::Linear, k, None, 0.5, vec![[0.5, 0.1]]);
+        let mut m = fresh.clone();
+        let d = at(Vector3::new(x, 0.0, 0.0));
+        for _ in 0..300 {
+            m.advance(&d, 1e-3);
+        }
+        let relaxed = now(&m, &d).norm();
+        assert!(relaxed < (0.5 + 0.5 * (-2.9f64).exp()) * k * x, "{relaxed}");
+        m.reset();
+        assert_eq!(m, fresh);
+        assert!((now(&m, &d).norm() - k * x).abs() < 1e-12);
+        assert_eq!(now(&m, &at(Vector3::zeros())), Vector3::zeros());
+    }
+
+    proptest! {
+        /// From rest, a deflection meets `Fₑ(|δ|) (g∞ + Σ gᵢ (τᵢ/Δ)(1 − e^{−Δ/τᵢ}))` over the
+        /// coming step, straight back against δ.
+        #[test]
+        fn the_force_opposes_the_deflection(
+            k in 1.0f64..1e4, l in 1e-3f64..0.02, g_inf in 0.0f64..1.0, tau in 1e-3f64..2.0,
+            dt in 1e-4f64..1e-2, dx in -0.02f64..0.02, dy in -0.02f64..0.02,
+        ) {
+            let m = QuasiLinearViscoelastic::new(
+                ElasticResponse::Exponential, k, Some(l), g_inf, vec![[1.0 - g_inf, tau]]);
+            let d = Vector3::new(dx, dy, 0.0);
+            let x = d.norm();
+            prop_assume!(x > 1e-9);
+            let f = m.wrench(&at(d), dt).force_world;
+            let fe = k * l * (x / l).exp_m1();
+            let expected = fe * (g_inf + (1.0 - g_inf) * tau / dt * (1.0 - (-dt / tau).exp()));
+            prop_assert!(f.dot(&d) < 0.0);
+            prop_assert!(f.cross(&d).norm() <= 1e-12 * f.norm() * x);
+            prop_assert!((f.norm() - expected).abs() <= 1e-9 * expected);
+        }
+
+        /// With a linear response and one term this is the standard linear solid with
+        /// `k∞ = g∞ k`, `k₁ = g₁ k` and the same τ (both exact for a deflection linear in time
+        /// over each step): on a random piecewise-linear path the two agree to rounding.
+        #[test]
+        fn one_linear_term_is_the_standard_linear_solid(
+            k in 1.0f64..1e4, g_inf in 0.0f64..1.0, tau in 1e-3f64..2.0,
+            steps in proptest::collection::vec(
+                (1e-4f64..0.02, -0.2f64..0.2, -0.2f64..0.2), 1..30),
+        ) {
+            let mut qlv = QuasiLinearViscoelastic::new(
+                ElasticResponse::Linear, k, None, g_inf, vec![[1.0 - g_inf, tau]]);
+            let mut sls = StandardLinearSolid::new(g_inf * k, (1.0 - g_inf) * k, tau);
+            let mut d = Vector3::zeros();
+            for (h, vx, vy) in steps {
+                let v = Vector3::new(vx, vy, 0.0);
+                d += v * h;
+                let s = shaft(d, v);
+                qlv.advance(&s, h);
+                sls.advance(&s, h);
+                let (a, b) = (now(&qlv, &s), sls.wrench(&s, 0.0).force_world);
+                prop_assert!((a - b).norm() <= 1e-9 * (1.0 + k * d.norm()), "{a:?} vs {b:?}");
+                let (ea, eb) = (qlv.stored_energy(&s), sls.stored_energy(&s));
+                prop_assert!((ea - eb).abs() <= 1e-9 * (1e-12 + ea.abs()), "{ea} vs {eb}");
+            }
+        }
+    }
+}
