@@ -17,7 +17,9 @@ fn base() -> &'static (Scene, PathBuf) {
             env!("CARGO_MANIFEST_DIR"),
             "/../scenes/circle.toml"
         ));
-        let scene = Scene::load(&path).unwrap_or_else(|e| panic!("circle.toml loads: {e}"));
+        let scene = Scene::load(&path)
+            .unwrap_or_else(|e| panic!("circle.toml loads: {e}"))
+            .into_scene();
         (scene, path)
     })
 }

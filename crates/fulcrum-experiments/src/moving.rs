@@ -137,7 +137,7 @@ impl MovingFulcrumParams {
                 noise_std: self.noise_std_deg.to_radians(),
                 ..DirectionSensor::default()
             },
-            estimators,
+            estimators: estimators.sampled_every(self.dt.get()),
             duration: self.duration,
             dt: self.dt,
         }

@@ -228,6 +228,40 @@ impl<E> Observer<E> for StepColumns {
     }
 }
 
+/// The passivity observer on a live hand's coupling, per step (`<scene>-coupling.csv`): the power
+/// from the device into the simulation, the observed energy (negative: the coupling active) and
+/// what the passivity controller dissipated (see `fulcrum_sim::agent::live::Passivity`).
+pub struct CouplingCsv {
+    writer: RowWriter,
+}
+
+impl CouplingCsv {
+    /// Creates `path`.
+    pub fn create(path: &Path) -> Result<Self, ExperimentError> {
+        Ok(Self {
+            writer: RowWriter::create(path, &["t", "power_w", "energy_j", "dissipated_j"])?,
+        })
+    }
+}
+
+impl Observer<ExperimentError> for CouplingCsv {
+    fn step(&mut self, r: &StepReport, world: &World) -> Result<Flow, ExperimentError> {
+        if let Some(c) = world.coupling_step() {
+            let w = &mut self.writer;
+            w.number(r.t);
+            w.number(c.power_w);
+            w.number(c.energy_j);
+            w.number(c.dissipated_j);
+            w.end_row()?;
+        }
+        Ok(Flow::Continue)
+    }
+
+    fn finish(&mut self, _outcome: &RunOutcome, _world: &World) -> Result<(), ExperimentError> {
+        self.writer.flush()
+    }
+}
+
 /// The hand's force per step (`<scene>-hand.csv`), which a replayed hand reproduces exactly.
 pub struct HandCsv {
     writer: RowWriter,

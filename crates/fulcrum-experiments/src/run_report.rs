@@ -129,6 +129,19 @@ fn live_lines(l: &LiveStats, cut_short: bool, lines: &mut Vec<String>) {
             "live stream: {} state replies ({} refused by the socket); command age p50 {p50:.3} ms, p99 {p99:.3} ms, max {max:.3} ms; {} steps without a new command",
             l.replies, l.reply_errors, l.repeated
         ));
+        let p = &l.passivity;
+        lines.push(format!(
+            "coupling (passivity observer): {:.4} J from the device into the simulation at the end, least {:.4} J, largest {:.4} J; active (observed energy negative) on {} steps{}",
+            p.energy_j,
+            p.min_energy_j,
+            p.max_energy_j,
+            p.active_steps,
+            if p.dissipated_j > 0.0 {
+                format!("; the passivity controller dissipated {:.4} J", p.dissipated_j)
+            } else {
+                String::new()
+            }
+        ));
     }
 }
 

@@ -2,7 +2,7 @@
 
 use crate::ExperimentError;
 use crate::expect::ExpectObserver;
-use crate::observers::{HandCsv, StepCsv, SummaryObserver};
+use crate::observers::{CouplingCsv, HandCsv, StepCsv, SummaryObserver};
 pub use crate::summary::{HandOutcome, RunSummary, SummaryRow, SummaryWindow, Unchecked};
 pub use crate::writers::prepare_out_dir;
 use fulcrum_record::{RecordOptions, RrdRecorder, RrdTarget};
@@ -85,6 +85,7 @@ pub struct PreparedRun {
     world: World,
     csv: Option<StepCsv>,
     hand_csv: Option<HandCsv>,
+    coupling_csv: Option<CouplingCsv>,
     recorder: Option<RrdRecorder>,
     summary_path: Option<PathBuf>,
     duration_changed: bool,
@@ -128,6 +129,7 @@ fn prepare(
     let world = World::new(&scene).map_err(ExperimentError::Scene)?;
     let mut csv = None;
     let mut hand_csv = None;
+    let mut coupling_csv = None;
     if let Some(o) = outputs {
         prepare_out_dir(&o.dir)?;
         if o.csv {
@@ -135,6 +137,10 @@ fn prepare(
         }
         if world.has_hand() {
             hand_csv = Some(HandCsv::create(&o.dir.join(format!("{name}-hand.csv")))?);
+        }
+        if o.csv && world.coupling_step().is_some() {
+            let path = o.dir.join(format!("{name}-coupling.csv"));
+            coupling_csv = Some(CouplingCsv::create(&path)?);
         }
     }
     let recorder = match outputs.and_then(|o| o.rrd.as_ref().map(|t| (o, t))) {
@@ -154,6 +160,7 @@ fn prepare(
         world,
         csv,
         hand_csv,
+        coupling_csv,
         recorder,
         duration_changed,
         realtime: options.realtime,
@@ -187,6 +194,9 @@ impl PreparedRun {
             observers.push(o);
         }
         if let Some(o) = self.hand_csv.as_mut() {
+            observers.push(o);
+        }
+        if let Some(o) = self.coupling_csv.as_mut() {
             observers.push(o);
         }
         if let Some(o) = self.recorder.as_mut() {

@@ -207,7 +207,7 @@ impl SweepParams {
             wrist,
             incision: IncisionMotion::fixed(Point3::from(self.fulcrum)),
             sensor: self.sensor_for(level_deg),
-            estimators: self.estimators_for(level_deg),
+            estimators: self.estimators_for(level_deg).sampled_every(self.dt.get()),
             duration: self.duration,
             dt: self.dt,
         }

@@ -91,6 +91,20 @@ def test_a_bad_seconds_is_a_usage_error_before_the_trial(value):
     assert_usage_error("--seconds", value, done, elapsed)
 
 
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf", "-1", "-0.001", "abc", "1e400", "1001"])
+def test_a_negative_or_absurd_delay_is_a_usage_error_before_the_trial(value):
+    done, elapsed = person(f"--delay-ms={value}", "--address", f"127.0.0.1:{a_port_nobody_listens_on()}")
+    assert_usage_error("--delay-ms", value, done, elapsed)
+
+
+def test_run_person_refuses_a_delay_out_of_range():
+    from fulcrum.live import run_person
+
+    for bad in (-1e-3, 2.0, float("nan")):
+        with pytest.raises(ValueError, match="delay"):
+            run_person(("127.0.0.1", a_port_nobody_listens_on()), 1.0, delay=bad)
+
+
 @pytest.mark.parametrize("value", BAD_NUMBERS + ["1e-300", "1e6"])
 def test_a_bad_rate_is_a_usage_error_before_the_trial(value):
     done, elapsed = person(f"--rate-hz={value}", "--address", f"127.0.0.1:{a_port_nobody_listens_on()}")

@@ -22,8 +22,11 @@ pub struct EstimatorsConfig {
     /// different value is an error naming both fields).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub instrument_length: Option<f64>,
-    /// Sample rate of the stream, Hz, used by the direction filter (default: 1000).
-    pub sample_rate_hz: f64,
+    /// Sample rate of the stream, Hz, used by the direction filter (default: 1000). In a scene
+    /// the stream is sampled every step: the rate is `1/dt`; leave this out there (a different
+    /// value is an error naming both fields).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sample_rate_hz: Option<f64>,
     /// Cut-off of the filtered-direction tip, Hz (default: 10).
     pub filter_cutoff_hz: f64,
     /// Correction gain γ of the refinement, per sample (default: 0.01).
@@ -36,11 +39,14 @@ pub struct EstimatorsConfig {
     pub ortmaier: Vec<OrtmaierConfig>,
 }
 
+/// The sample rate of a stream that does not say its own, Hz (the paper's 1 kHz).
+pub const DEFAULT_SAMPLE_RATE_HZ: f64 = 1000.0;
+
 impl Default for EstimatorsConfig {
     fn default() -> Self {
         Self {
             instrument_length: None,
-            sample_rate_hz: 1000.0,
+            sample_rate_hz: None,
             filter_cutoff_hz: FilteredDirection::PAPER_CUTOFF_HZ,
             refine_gain: FulcrumRefinement::DEFAULT_GAIN,
             ekf: Some(EkfConfig::default()),
@@ -352,16 +358,38 @@ impl EstimatorsConfig {
         self.build_for_length(self.instrument_length())
     }
 
+    /// This configuration for a stream sampled every `dt` s: `sample_rate_hz` is `1/dt` unless
+    /// it says its own (what a run writes beside its trace, for `fulcrum estimate`).
+    pub fn sampled_every(mut self, dt: f64) -> Self {
+        self.sample_rate_hz.get_or_insert(1.0 / dt);
+        self
+    }
+
+    /// The stream's sample rate, Hz: `sample_rate_hz`, by default 1000.
+    pub fn sample_rate(&self) -> f64 {
+        self.sample_rate_hz.unwrap_or(DEFAULT_SAMPLE_RATE_HZ)
+    }
+
     /// [`EstimatorsConfig::build`] for an instrument of `instrument_length` m (a scene's robot).
     pub fn build_for_length(
         &self,
         instrument_length: f64,
     ) -> Result<EstimatorBank, EstimatorConfigError> {
+        self.build_for(instrument_length, self.sample_rate())
+    }
+
+    /// [`EstimatorsConfig::build`] for an instrument of `instrument_length` m and a stream at
+    /// `sample_rate_hz` (a scene's: `1/dt`).
+    pub fn build_for(
+        &self,
+        instrument_length: f64,
+        sample_rate_hz: f64,
+    ) -> Result<EstimatorBank, EstimatorConfigError> {
         let top = |source: BankError| EstimatorConfigError {
             section: "estimators".into(),
             source,
         };
-        let filter = FilteredDirection::new(self.filter_cutoff_hz, self.sample_rate_hz)
+        let filter = FilteredDirection::new(self.filter_cutoff_hz, sample_rate_hz)
             .map_err(|e| top(e.into()))?;
         let mut bank = EstimatorBank::new(instrument_length, filter).map_err(top)?;
         let gain = |refine: bool| refine.then_some(self.refine_gain);

@@ -26,6 +26,7 @@ Units are SI, world frame. The protocol (text and binary) is the one of the READ
 from __future__ import annotations
 
 import argparse
+import collections
 import csv
 import ipaddress
 import math
@@ -299,21 +300,55 @@ def coupling_force(stiffness, damping, device, device_velocity, handle, handle_v
 WORLD_SILENT_S = 0.5
 
 
-def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, person=None, goal=None):
+#: The largest damping the person's passivity controller adds, N·s/m (as the world's).
+MAX_PASSIVITY_DAMPING = 1000.0
+
+#: The most round-trip delay a virtual person is given, s (``--delay-ms``).
+MAX_DELAY_S = 1.0
+
+
+def run_person(
+    address,
+    seconds,
+    rate_hz=1000.0,
+    binary=True,
+    wait_first=10.0,
+    person=None,
+    goal=None,
+    delay=0.0,
+    account=None,
+    passivity_controller=False,
+):
     """Closes the loop with a live scene for ``seconds`` of its time: the person's device
     position out as each state of the last one comes back (paced by the world; after 1/``rate_hz``
     s without it, the next goes anyway), the displayed force in. Returns the states received as rows:
     seq, t, the felt force, the handle, and the round trip (s) from sending the command of that
     seq to receiving its state (NaN for a later state of a command already answered). Starts at
     the handle of the first state: until the world answers, the person sends a zero force.
+    ``delay`` s (at most ``MAX_DELAY_S``): the person feels each state's force that much later
+    than it arrives, a round-trip delay of the device's link lumped on the way back (a
+    teleoperation link, a slow device driver); 0 feels it as it comes. ``account``, a dict if
+    given: the passivity observer at the device's side of the link (Hannaford & Ryu 2002), filled
+    as the trial goes: ``energy_j`` the energy the person's device put into the link and the world
+    (``−felt · velocity`` summed over its steps; negative: they gave back more than they took,
+    the delay or the world active), ``min_energy_j`` its least value, ``active_steps`` the steps it
+    was negative, ``dissipated_j`` what the controller took out. ``passivity_controller``: on a
+    step where that energy is negative, the device displays besides the damping that dissipates
+    the excess (``α = −E / (T |v|²)``, at most ``MAX_PASSIVITY_DAMPING`` N·s/m). The world's own observer (the run's ``coupling`` line) sees only its coupling,
+    not a delay on this side.
 
     A trial that fails (the world silent: TimeoutError; a socket error; Ctrl-C) raises with the
     rows received so far as the exception's ``rows``.
     """
+    if not (0.0 <= delay <= MAX_DELAY_S):
+        raise ValueError(f"delay = {delay!r} s is invalid: it must be in [0, {MAX_DELAY_S:g}] s")
     client = LiveClient(address, binary=binary)
     rows = []
     try:
-        _close_the_loop(client, address, seconds, 1.0 / rate_hz, wait_first, person, goal, rows)
+        _close_the_loop(
+            client, address, seconds, 1.0 / rate_hz, wait_first, person, goal, rows, delay, account,
+            passivity_controller,
+        )
     except BaseException as e:
         e.rows = rows
         raise
@@ -322,8 +357,16 @@ def run_person(address, seconds, rate_hz=1000.0, binary=True, wait_first=10.0, p
     return rows
 
 
-def _close_the_loop(client, address, seconds, period, wait_first, person, goal, rows) -> None:
+def _close_the_loop(
+    client, address, seconds, period, wait_first, person, goal, rows, delay=0.0, account=None,
+    passivity_controller=False,
+) -> None:
     """``run_person``'s trial, appending to ``rows`` as the states come."""
+    account = {} if account is None else account
+    account.update(energy_j=0.0, min_energy_j=0.0, active_steps=0, dissipated_j=0.0)
+    damping = (0.0, 0.0, 0.0)
+    # The forces received and when, until they are ``delay`` old (felt then).
+    arriving: collections.deque = collections.deque()
     first = None
     deadline = time.monotonic() + wait_first
     # Introduce the device: a zero force until the world answers with its handle.
@@ -342,7 +385,22 @@ def _close_the_loop(client, address, seconds, period, wait_first, person, goal, 
     next_due = time.monotonic()
     heard = next_due
     while state.stop is None and state.t - t0 < seconds:
-        person.step(period, goal(state.t - t0), felt)
+        shown = tuple(f + d for f, d in zip(felt, damping))
+        person.step(period, goal(state.t - t0), shown)
+        # The device displays `shown` on the hand; the hand pushes back with −shown.
+        v = person.velocity
+        energy = account["energy_j"] - sum(f * u for f, u in zip(shown, v)) * period
+        damping = (0.0, 0.0, 0.0)
+        if energy < 0.0:
+            account["active_steps"] += 1
+            v2 = sum(u * u for u in v)
+            if passivity_controller and v2 > 0.0:
+                alpha = min(-energy / (period * v2), MAX_PASSIVITY_DAMPING)
+                damping = tuple(-alpha * u for u in v)
+                energy += alpha * v2 * period
+                account["dissipated_j"] += alpha * v2 * period
+        account["energy_j"] = energy
+        account["min_energy_j"] = min(account["min_energy_j"], energy)
         client.send_position(person.position, person.velocity)
         sent[client.seq] = time.monotonic()
         next_due = max(next_due + period, time.monotonic())
@@ -360,9 +418,14 @@ def _close_the_loop(client, address, seconds, period, wait_first, person, goal, 
                     del sent[k]
                 state = s
                 heard = now
-                felt = s.force
+                if delay > 0.0:
+                    arriving.append((now, s.force))
+                else:
+                    felt = s.force
                 rows.append((s.seq, s.t, *s.force, *s.handle, rtt))
                 answered |= s.seq == client.seq
+            while arriving and time.monotonic() - arriving[0][0] >= delay:
+                felt = arriving.popleft()[1]
             left = next_due - time.monotonic()
             if answered or left <= 0.0:
                 break
@@ -432,6 +495,17 @@ def main(argv=None) -> int:
     )
     person.add_argument("--text", action="store_true", help="the text protocol (default: binary)")
     person.add_argument(
+        "--delay-ms",
+        type=_number_in(0.0, MAX_DELAY_S * 1e3, "ms", low_included=True),
+        default=0.0,
+        help=f"a round-trip delay, ms: the person feels each state's force this much later, in [0, {MAX_DELAY_S * 1e3:g}]",
+    )
+    person.add_argument(
+        "--passivity-controller",
+        action="store_true",
+        help="damp the device when its side's passivity observer finds the link and the world active",
+    )
+    person.add_argument(
         "--rt-priority",
         type=_whole_in(1, 99),
         default=50,
@@ -454,8 +528,17 @@ def main(argv=None) -> int:
         print(f"warning: real time: not granted: {r}: the person runs without it", file=sys.stderr)
     print(f"real time: {scheduling}")
     failure, code = None, 1
+    account: dict = {}
     try:
-        rows = run_person(args.address, args.seconds, args.rate_hz, binary=not args.text)
+        rows = run_person(
+            args.address,
+            args.seconds,
+            args.rate_hz,
+            binary=not args.text,
+            delay=args.delay_ms * 1e-3,
+            account=account,
+            passivity_controller=args.passivity_controller,
+        )
     except OSError as e:  # TimeoutError included: the world silent, or never there
         rows, failure = getattr(e, "rows", []), str(e)
     except KeyboardInterrupt as e:
@@ -490,6 +573,13 @@ def main(argv=None) -> int:
         f"{len(rows)} states received over {rows[-1][1] - rows[0][1]:.3f} s; round trip (a command to "
         f"its state) p50 {quantile(0.5):.3f} ms, p99 {quantile(0.99):.3f} ms over {len(trips)} states"
     )
+    if account:
+        print(
+            f"device side (passivity observer): {account['energy_j']:.4f} J from the person into the link and "
+            f"the world, least {account['min_energy_j']:.4f} J; active (observed energy negative) on "
+            f"{account['active_steps']} steps"
+            + (f"; the passivity controller dissipated {account['dissipated_j']:.4f} J" if args.passivity_controller else "")
+        )
     return 0 if failure is None else code
 
 

@@ -288,7 +288,8 @@ impl AgentSection {
                     damping: live.coupling_damping.get(),
                 })
                 .with_max_handle_speed(live.max_handle_speed.get())
-                .with_reply_every(u64::from(live.reply_every));
+                .with_reply_every(u64::from(live.reply_every))
+                .with_passivity(ctx.dt, live.passivity_controller);
                 if let Some(w) = watch {
                     hand = hand.with_unsafe_stop(w);
                 }
@@ -483,6 +484,9 @@ impl StopLatch {
 pub trait Device {
     /// What the stream delivered and dropped.
     fn stats(&self) -> LiveStats;
+
+    /// The last step of the passivity observer on its coupling.
+    fn coupling(&self) -> live::CouplingStep;
 
     /// Does the device want [`Device::feedback`] after each step?
     fn wants_feedback(&self) -> bool;

@@ -431,6 +431,14 @@ impl World {
             .map(|d| d.stats())
     }
 
+    /// The passivity observer's last step on the hand's coupling, for a hand with a device.
+    pub fn coupling_step(&self) -> Option<crate::agent::live::CouplingStep> {
+        self.hand
+            .as_ref()
+            .and_then(|a| a.device())
+            .map(|d| d.coupling())
+    }
+
     /// The address the live hand listens on (port 0 resolved to the bound port).
     pub fn live_address(&self) -> Option<std::net::SocketAddr> {
         self.hand.as_ref().and_then(|a| a.device()?.local_addr())

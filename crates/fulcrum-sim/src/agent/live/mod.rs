@@ -77,11 +77,13 @@
 //! echo "1 force 0 0 -1.5" | nc -u -w0 127.0.0.1 7070
 //! ```
 
+mod passivity;
 mod protocol;
 mod section;
 mod session;
 mod transport;
 
+pub use passivity::{CouplingStep, MAX_PASSIVITY_DAMPING, Passivity, PassivityStats};
 pub use protocol::{
     KIND_STATE, MAX_MESSAGE_BYTES, MAX_POSITION_M, PROTOCOL_VERSION, STATE_BYTES, STATE_FIELDS,
     StateMessage, parse_datagram,
@@ -140,6 +142,8 @@ pub struct LiveStats {
     /// Steps that acted on a command: their command's age (from its arrival to the step) p50,
     /// p99 and largest, s.
     pub command_age_s: [f64; 3],
+    /// The passivity observer on the virtual coupling (and its controller, when on).
+    pub passivity: PassivityStats,
 }
 
 /// Default largest force a live hand applies, N (a firm push on a laparoscopic handle is
@@ -214,6 +218,8 @@ pub struct LiveHand {
     watch: Option<UnsafeWatch>,
     /// When the robot first rendered a force at the handle, s of simulated time.
     contact_since: Option<f64>,
+    /// The passivity observer (and controller) on the coupling of `position` commands.
+    passivity: Passivity,
 }
 
 impl LiveHand {
@@ -265,7 +271,16 @@ impl LiveHand {
             clamped_now: false,
             watch: None,
             contact_since: None,
+            passivity: Passivity::new(1e-3, false),
         }
+    }
+
+    /// Observes the coupling's energy at control period `period` s (default 1 ms; the scene's
+    /// `dt`), and with `controller` adds the damping that keeps it passive (see
+    /// [`Passivity`]).
+    pub fn with_passivity(mut self, period: f64, controller: bool) -> Self {
+        self.passivity = Passivity::new(period, controller);
+        self
     }
 
     /// Clamps every force to `max_force` N (default: [`DEFAULT_MAX_FORCE`]).
@@ -316,6 +331,7 @@ impl LiveHand {
     pub fn stats(&self) -> LiveStats {
         LiveStats {
             command_age_s: self.ages.summary(),
+            passivity: self.passivity.stats(),
             ..self.stats
         }
     }
@@ -396,6 +412,17 @@ impl LiveHand {
     }
 }
 
+/// `force` scaled down to at most `max` N in magnitude (what a device is asked to display).
+fn limited(force: Vector3<f64>, max: f64) -> Vector3<f64> {
+    let scale = force.amax();
+    if scale > 0.0 && scale * (force / scale).norm() > max {
+        let unit = force / scale;
+        unit * (max / unit.norm())
+    } else {
+        force
+    }
+}
+
 /// The default virtual coupling of a `position` stream: 1000 N/m and 10 N·s/m (passive at 1 kHz
 /// for any damping above `k T / 2` = 0.5 N·s/m).
 pub const DEFAULT_COUPLING: Impedance = Impedance {
@@ -443,6 +470,9 @@ impl HandAgent for LiveHand {
             self.ages.push(now.duration_since(t).as_secs_f64());
         }
         self.fresh = false;
+        if !matches!(self.command, Command::Position(..)) {
+            self.passivity.idle();
+        }
         let (force, device) = match self.command {
             Command::Idle => (Vector3::zeros(), None),
             Command::Force(f) => (self.clamp(f), None),
@@ -463,7 +493,13 @@ impl HandAgent for LiveHand {
                     &p.handle_velocity_world,
                 );
                 let f = self.clamp(f);
-                (f, Some(-f))
+                // The device's velocity as believed, else as its positions show it.
+                let v = v.or(self.positions_velocity).unwrap_or_else(Vector3::zeros);
+                let display = match self.passivity.step(&f, &v) {
+                    Some(damping) => limited(-f + damping, self.max_force),
+                    None => -f,
+                };
+                (f, Some(display))
             }
             Command::Release => {
                 self.device_force = None;
@@ -497,6 +533,10 @@ impl HandAgent for LiveHand {
 impl Device for LiveHand {
     fn stats(&self) -> LiveStats {
         LiveHand::stats(self)
+    }
+
+    fn coupling(&self) -> CouplingStep {
+        self.passivity.last()
     }
 
     fn waiting(&mut self) -> bool {

@@ -52,6 +52,12 @@ pub struct LiveSection {
     /// counts from the first step the robot renders a force at the handle).
     #[serde(default)]
     pub stop: StopCriterion,
+    /// The passivity controller on the virtual coupling (default: false): on a step where the
+    /// passivity observer sees the coupling active (the energy the device put in negative), the
+    /// device displays the damping that dissipates the excess (Hannaford & Ryu 2002). The
+    /// observer runs either way.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub passivity_controller: bool,
 }
 
 fn default_true() -> bool {
@@ -74,6 +80,7 @@ impl Default for LiveSection {
             allow_remote: false,
             unsafe_stop: true,
             stop: StopCriterion::default(),
+            passivity_controller: false,
         }
     }
 }
