@@ -410,12 +410,14 @@ impl BodyWall for CompositeBodyWall {
     }
 }
 
+/// What the models' tests share.
 #[cfg(test)]
-mod tests {
-    use super::*;
+pub(crate) mod test_support {
+    use super::ShaftState;
+    use nalgebra::{Point3, Vector3};
 
     /// A vertical shaft through a point `offset` beside the incision, moving with `v`.
-    fn shaft(offset: Vector3<f64>, v: Vector3<f64>) -> ShaftState {
+    pub(crate) fn shaft(offset: Vector3<f64>, v: Vector3<f64>) -> ShaftState {
         ShaftState {
             incision_world: Point3::origin(),
             incision_velocity_world: Vector3::zeros(),
@@ -425,6 +427,12 @@ mod tests {
             angular_velocity_world: Vector3::zeros(),
         }
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_support::shaft;
+    use super::*;
 
     #[test]
     fn geometry_of_the_crossing() {

@@ -272,21 +272,8 @@ impl BodyWall for QuasiLinearViscoelastic {
 mod tests {
     use super::super::StandardLinearSolid;
     use super::*;
-    use nalgebra::{Point3, Unit};
+    use crate::body_wall::test_support::shaft;
     use proptest::prelude::*;
-
-    /// A vertical shaft whose crossing point is `offset` (in the xy plane) from the incision, the
-    /// crossing moving with `v`.
-    fn shaft(offset: Vector3<f64>, v: Vector3<f64>) -> ShaftState {
-        ShaftState {
-            incision_world: Point3::origin(),
-            incision_velocity_world: Vector3::zeros(),
-            wrist_world: Point3::from(offset) + Vector3::new(0.0, 0.0, 0.2),
-            dir_world: Unit::new_normalize(-Vector3::z()),
-            crossing_velocity_world: v,
-            angular_velocity_world: Vector3::zeros(),
-        }
-    }
 
     fn at(d: Vector3<f64>) -> ShaftState {
         shaft(d, Vector3::zeros())
