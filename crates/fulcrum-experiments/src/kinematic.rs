@@ -92,7 +92,21 @@ pub fn run_kinematic(
     if !(setup.duration > 0.0) {
         return Err(ExperimentError::param("duration", setup.duration, "> 0 s"));
     }
-    let mut bank = setup.estimators.build()?;
+    // One sample a step: a rate the configuration gives must be 1/dt (a file written for a
+    // 1 kHz run, read for another dt, would filter as if at 1 kHz).
+    let rate = 1.0 / setup.dt.get();
+    if let Some(r) = setup.estimators.sample_rate_hz
+        && (r - rate).abs() > 1e-9 * rate
+    {
+        return Err(ExperimentError::param(
+            "estimators.sample_rate_hz",
+            format!("{r} Hz (1/dt = {rate} Hz)"),
+            "left out, or equal to 1/dt: the estimators get one sample a step",
+        ));
+    }
+    let mut bank = setup
+        .estimators
+        .build_for(setup.estimators.instrument_length(), rate)?;
     let labels: Vec<String> = bank.fulcrum_labels().map(str::to_owned).collect();
     let n_out = labels.len();
     let mut acc = vec![vec![Accumulator::default(); n_out]; windows.len()];

@@ -1,6 +1,7 @@
-//! The one driver: [`Runner::run`] is the loop over [`World::step`] (the end rules of a step,
-//! [`StopCause::diverged`] and [`StopCause::after_step`], are beside it for a loop that steps
-//! a world otherwise: the Gymnasium task's). It owns when a run
+//! The one driver: [`Runner::run`] is the loop over [`World::step`] (the end rules of a step are
+//! [`StopCause::diverged`] and [`StopCause::after_step`]; the Gymnasium task, which steps its
+//! world an env step at a time, scores the same predicates, and its warm start checks only a
+//! divergence and the subject's stop). It owns when a run
 //! stops (its duration, the hand letting go, an interrupt, an observer asking) and the end of
 //! the run, where every observer is finished (files flushed, recordings closed) whatever ended
 //! it — an error included.
@@ -100,8 +101,8 @@ impl StopCause {
 
     /// The rules that end a run after an observed step, in this order: the instrument out of
     /// the body (unless the scene allows re-insertion), the wrist inside it, the hand's stop.
-    /// Every loop over [`World::step`] ends by them ([`Runner`]; a task scores the same
-    /// predicates, [`crate::world::through_incision`] and [`crate::world::wrist_inside_body`]).
+    /// [`Runner`] ends by them; a task scores the same predicates
+    /// ([`crate::world::through_incision`], [`crate::world::wrist_inside_body`]).
     pub fn after_step(report: &StepReport, world: &World) -> Option<StopCause> {
         if !report.inserted && !world.allows_reinsertion() {
             Some(StopCause::InstrumentOut {

@@ -68,7 +68,7 @@ pub struct ProbeWallArgs {
 
 pub fn probe(args: ProbeWallArgs) -> Result<()> {
     let scene = Scene::load(&args.scene)?;
-    fulcrum_experiments::writers::guard_inputs([args.scene.as_path()]);
+    fulcrum_experiments::writers::guard_inputs(scene.inputs().iter().map(|p| p.as_path()));
     let axis = Unit::new_normalize(vector("--axis", &args.axis)?);
     let direction = vector("--direction", &args.direction)?;
     let (protocol, tag) = protocol(&args);

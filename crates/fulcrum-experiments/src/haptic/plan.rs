@@ -183,8 +183,11 @@ impl HapticParams {
             ));
         };
         let (subject, stop) = (scripted.subject, scripted.stop);
-        // Every tip label must name a tip of the scene's bank: check by building one world.
-        let bank = scene.estimators.build()?;
+        // Every tip label must name a tip of the scene's bank (built as the scene's worlds build
+        // it: at its instrument length and its 1/dt).
+        let bank = scene
+            .build_estimators(scene.path())
+            .map_err(|e| ExperimentError::Scene(e.into()))?;
         for t in &self.tips {
             if bank.tip_selector(t).is_none() {
                 return Err(ExperimentError::param(

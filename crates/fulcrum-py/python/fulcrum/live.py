@@ -322,7 +322,7 @@ def run_person(
     """Closes the loop with a live scene for ``seconds`` of its time: the person's device
     position out as each state of the last one comes back (paced by the world; after 1/``rate_hz``
     s without it, the next goes anyway), the displayed force in. Returns the states received as rows:
-    seq, t, the felt force, the handle, and the round trip (s) from sending the command of that
+    seq, t, the force as it arrived (felt ``delay`` s later), the handle, and the round trip (s) from sending the command of that
     seq to receiving its state (NaN for a later state of a command already answered). Starts at
     the handle of the first state: until the world answers, the person sends a zero force.
     ``delay`` s (at most ``MAX_DELAY_S``): the person feels each state's force that much later
@@ -330,7 +330,7 @@ def run_person(
     teleoperation link, a slow device driver); 0 feels it as it comes. ``account``, a dict if
     given: the passivity observer at the device's side of the link (Hannaford & Ryu 2002), filled
     as the trial goes: ``energy_j`` the energy the person's device put into the link and the world
-    (``−felt · velocity`` summed over its steps; negative: they gave back more than they took,
+    (``−felt · velocity · T`` summed over its steps, plus what the controller dissipated; negative: they gave back more than they took,
     the delay or the world active), ``min_energy_j`` its least value, ``active_steps`` the steps it
     was negative, ``dissipated_j`` what the controller took out. ``passivity_controller``: on a
     step where that energy is negative, the device displays besides the damping that dissipates
@@ -387,9 +387,10 @@ def _close_the_loop(
     while state.stop is None and state.t - t0 < seconds:
         shown = tuple(f + d for f, d in zip(felt, damping))
         person.step(period, goal(state.t - t0), shown)
-        # The device displays `shown` on the hand; the hand pushes back with −shown.
+        # The link and the world push the hand with `felt`, the hand pushes back with −felt: the
+        # observed one-port is theirs (the controller's own damping is booked once, below).
         v = person.velocity
-        energy = account["energy_j"] - sum(f * u for f, u in zip(shown, v)) * period
+        energy = account["energy_j"] - sum(f * u for f, u in zip(felt, v)) * period
         damping = (0.0, 0.0, 0.0)
         if energy < 0.0:
             account["active_steps"] += 1

@@ -432,6 +432,9 @@ pub const DEFAULT_COUPLING: Impedance = Impedance {
 
 impl HandAgent for LiveHand {
     fn act(&mut self, p: &Perception) -> HandAction {
+        // No power flows through the coupling on a step it does not act (a stop, another
+        // command); a position command's step books its own.
+        self.passivity.idle();
         if self.stopped.reason().is_some() {
             return HandAction::idle();
         }
@@ -470,9 +473,6 @@ impl HandAgent for LiveHand {
             self.ages.push(now.duration_since(t).as_secs_f64());
         }
         self.fresh = false;
-        if !matches!(self.command, Command::Position(..)) {
-            self.passivity.idle();
-        }
         let (force, device) = match self.command {
             Command::Idle => (Vector3::zeros(), None),
             Command::Force(f) => (self.clamp(f), None),
@@ -496,7 +496,12 @@ impl HandAgent for LiveHand {
                 // The device's velocity as believed, else as its positions show it.
                 let v = v.or(self.positions_velocity).unwrap_or_else(Vector3::zeros);
                 let display = match self.passivity.step(&f, &v) {
-                    Some(damping) => limited(-f + damping, self.max_force),
+                    Some(damping) => {
+                        // What the display's force limit leaves of it is what is booked.
+                        let shown = limited(-f + damping, self.max_force);
+                        self.passivity.displayed(&(shown + f), &v);
+                        shown
+                    }
                     None => -f,
                 };
                 (f, Some(display))

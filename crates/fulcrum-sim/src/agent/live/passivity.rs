@@ -86,8 +86,9 @@ impl Passivity {
     }
 
     /// A step of the coupling: it pulls the robot with `force` N while the device's handle moves
-    /// at `velocity` m/s. Returns the damping force to add to what the device displays, N
-    /// (`None` without the controller, or while the coupling is passive).
+    /// at `velocity` m/s. Returns the damping force the controller asks the device to display
+    /// besides, N (`None` without the controller, or while the coupling is passive); what the
+    /// device is then given is booked with [`Passivity::displayed`].
     pub fn step(&mut self, force: &Vector3<f64>, velocity: &Vector3<f64>) -> Option<Vector3<f64>> {
         self.power_w = force.dot(velocity);
         self.energy_j += self.power_w * self.period;
@@ -98,14 +99,21 @@ impl Passivity {
             if self.controller && v2 > 0.0 {
                 let alpha = (-self.energy_j / (self.period * v2)).min(MAX_PASSIVITY_DAMPING);
                 extra = Some(-alpha * velocity);
-                let dissipated = alpha * v2 * self.period;
-                self.energy_j += dissipated;
-                self.dissipated_j += dissipated;
             }
         }
         self.min_energy_j = self.min_energy_j.min(self.energy_j);
         self.max_energy_j = self.max_energy_j.max(self.energy_j);
         extra
+    }
+
+    /// The damping the device was actually given on this step (the controller's request after
+    /// the display's force limit), with the handle at `velocity`: the energy it dissipates is
+    /// booked, once.
+    pub fn displayed(&mut self, damping: &Vector3<f64>, velocity: &Vector3<f64>) {
+        let dissipated = -damping.dot(velocity) * self.period;
+        self.energy_j += dissipated;
+        self.dissipated_j += dissipated;
+        self.max_energy_j = self.max_energy_j.max(self.energy_j);
     }
 
     /// A step without the coupling (no `position` command acting): no power flows through it.
@@ -179,6 +187,7 @@ mod tests {
             let extra = closed.step(&f, &v).expect("active: damped");
             // The added force opposes the handle's motion (a damper).
             assert!(extra.dot(&v) <= 0.0);
+            closed.displayed(&extra, &v);
             assert!(closed.stats().energy_j.abs() < 1e-15, "step {k}");
         }
         assert_eq!(open.stats().active_steps, 500);
