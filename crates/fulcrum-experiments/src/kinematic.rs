@@ -92,18 +92,12 @@ pub fn run_kinematic(
     if !(setup.duration > 0.0) {
         return Err(ExperimentError::param("duration", setup.duration, "> 0 s"));
     }
-    // One sample a step: a rate the configuration gives must be 1/dt (a file written for a
-    // 1 kHz run, read for another dt, would filter as if at 1 kHz).
-    let rate = 1.0 / setup.dt.get();
-    if let Some(r) = setup.estimators.sample_rate_hz
-        && (r - rate).abs() > 1e-9 * rate
-    {
-        return Err(ExperimentError::param(
-            "estimators.sample_rate_hz",
-            format!("{r} Hz (1/dt = {rate} Hz)"),
-            "left out, or equal to 1/dt: the estimators get one sample a step",
-        ));
-    }
+    let rate = setup
+        .estimators
+        .rate_for_step(setup.dt.get())
+        .map_err(|(value, requirement)| {
+            ExperimentError::param("estimators.sample_rate_hz", value, requirement)
+        })?;
     let mut bank = setup
         .estimators
         .build_for(setup.estimators.instrument_length(), rate)?;

@@ -365,6 +365,24 @@ impl EstimatorsConfig {
         self
     }
 
+    /// The sample rate of a stream sampled every `dt` s, `1/dt`; `Err` with the value and its
+    /// words when `sample_rate_hz` gives another (the estimators get one sample a step: a rate
+    /// written for a 1 kHz stream would filter another as if at 1 kHz).
+    pub fn rate_for_step(&self, dt: f64) -> Result<f64, (String, &'static str)> {
+        let rate = 1.0 / dt;
+        match self.sample_rate_hz {
+            Some(r) if (r - rate).abs() > 1e-9 * rate => Err((
+                format!(
+                    "{} Hz (1/dt = {} Hz)",
+                    crate::range::number_text(r),
+                    crate::range::number_text(rate)
+                ),
+                "left out, or equal to 1/dt: the estimators get one sample a step",
+            )),
+            _ => Ok(rate),
+        }
+    }
+
     /// The stream's sample rate, Hz: `sample_rate_hz`, by default 1000.
     pub fn sample_rate(&self) -> f64 {
         self.sample_rate_hz.unwrap_or(DEFAULT_SAMPLE_RATE_HZ)
@@ -485,5 +503,23 @@ mod tests {
             .expect_err("unknown key")
             .to_string();
         assert!(err.contains("bogus"), "{err}");
+    }
+
+    /// A stream sampled every step: left out, the rate is 1/dt (4 kHz for 0.25 ms); given, it
+    /// must be that rate, else it is refused with both numbers (a 1 kHz file read for another dt).
+    #[test]
+    fn the_sample_rate_is_the_step_rate() {
+        let mut c = EstimatorsConfig::default();
+        assert_eq!(c.rate_for_step(0.00025), Ok(4000.0));
+        assert_eq!(c.rate_for_step(0.001), Ok(1000.0));
+        c.sample_rate_hz = Some(1000.0);
+        assert_eq!(c.rate_for_step(0.001), Ok(1000.0));
+        let (value, _) = c
+            .rate_for_step(0.00025)
+            .expect_err("1 kHz for a 4 kHz stream");
+        assert!(
+            value.contains("1000 Hz") && value.contains("4000 Hz"),
+            "{value}"
+        );
     }
 }

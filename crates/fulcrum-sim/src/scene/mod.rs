@@ -257,17 +257,15 @@ impl Scene {
                 requirement: "left out in a scene, or equal to robot.instrument_length: the tips use the robot's instrument",
             });
         }
-        let rate = 1.0 / self.dt.get();
-        if let Some(r) = self.estimators.sample_rate_hz
-            && (r - rate).abs() > 1e-9 * rate
-        {
-            return Err(SceneError::Invalid {
-                path: path.to_owned(),
-                field: "estimators.sample_rate_hz".into(),
-                value: format!("{} Hz (1/dt = {} Hz)", number_text(r), number_text(rate)),
-                requirement: "left out in a scene, or equal to 1/dt: the estimators get one sample a step",
-            });
-        }
+        let rate =
+            self.estimators
+                .rate_for_step(self.dt.get())
+                .map_err(|(value, requirement)| SceneError::Invalid {
+                    path: path.to_owned(),
+                    field: "estimators.sample_rate_hz".into(),
+                    value,
+                    requirement,
+                })?;
         self.estimators
             .build_for(length, rate)
             .map_err(|e| match &e.source {

@@ -396,31 +396,29 @@ impl LiveHand {
         };
     }
 
+    /// `force` limited to `max_force`, the clamp counted once per command.
     fn clamp(&mut self, force: Vector3<f64>) -> Vector3<f64> {
-        // Scaled by the largest component first: |(1e308, 0, 0)| squared would overflow.
-        let scale = force.amax();
-        if scale > 0.0 && scale * (force / scale).norm() > self.max_force {
-            if !self.clamped_now {
-                self.stats.clamped += 1;
-                self.clamped_now = true;
+        match scaled_to(force, self.max_force) {
+            Some(f) => {
+                if !self.clamped_now {
+                    self.stats.clamped += 1;
+                    self.clamped_now = true;
+                }
+                f
             }
-            let unit = force / scale;
-            unit * (self.max_force / unit.norm())
-        } else {
-            force
+            None => force,
         }
     }
 }
 
-/// `force` scaled down to at most `max` N in magnitude (what a device is asked to display).
-fn limited(force: Vector3<f64>, max: f64) -> Vector3<f64> {
+/// `force` scaled down to `max` N in magnitude if it is larger (`None`: it is not). Scaled by
+/// the largest component first: |(1e308, 0, 0)| squared would overflow.
+fn scaled_to(force: Vector3<f64>, max: f64) -> Option<Vector3<f64>> {
     let scale = force.amax();
-    if scale > 0.0 && scale * (force / scale).norm() > max {
+    (scale > 0.0 && scale * (force / scale).norm() > max).then(|| {
         let unit = force / scale;
         unit * (max / unit.norm())
-    } else {
-        force
-    }
+    })
 }
 
 /// The default virtual coupling of a `position` stream: 1000 N/m and 10 N·s/m (passive at 1 kHz
@@ -498,7 +496,8 @@ impl HandAgent for LiveHand {
                 let display = match self.passivity.step(&f, &v) {
                     Some(damping) => {
                         // What the display's force limit leaves of it is what is booked.
-                        let shown = limited(-f + damping, self.max_force);
+                        let wanted = -f + damping;
+                        let shown = scaled_to(wanted, self.max_force).unwrap_or(wanted);
                         self.passivity.displayed(&(shown + f), &v);
                         shown
                     }
