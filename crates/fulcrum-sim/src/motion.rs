@@ -81,6 +81,20 @@ impl IncisionMotion {
         Self::Fixed { at: at.into() }
     }
 
+    /// The same motion moved by `by`, m (every position of it).
+    pub fn shifted(&self, by: &Vector3<f64>) -> Self {
+        let add = |p: &[f64; 3]| -> [f64; 3] { (Point3::from(*p) + by).into() };
+        let mut m = self.clone();
+        match &mut m {
+            Self::Fixed { at }
+            | Self::Step { at, .. }
+            | Self::Ramp { at, .. }
+            | Self::Breathing { at, .. } => *at = add(at),
+            Self::Waypoints { positions, .. } => positions.iter_mut().for_each(|p| *p = add(p)),
+        }
+        m
+    }
+
     /// Checks the parameters.
     pub fn validate(&self) -> Result<(), MotionError> {
         let bad = |field, value, requirement| {

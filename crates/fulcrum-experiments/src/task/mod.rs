@@ -13,15 +13,21 @@
 //!   impedance controller) so that the chosen fulcrum estimate converges; the reward is the
 //!   error it loses.
 
+mod observation;
+pub mod randomize;
 pub mod score;
 
+pub use observation::ObservationUnits;
+pub use randomize::{Ranges, Setting};
+
 pub use score::{
-    CircleRewards, CircleScore, Ending, HapticRewards, HapticScore, Terms, TrueStep, withdrawn,
+    CircleRewards, CircleScore, Ending, HapticRewards, HapticScore, Terms, Tissue, TrueStep,
+    withdrawn,
 };
 
 use fulcrum_record::{RecordError, RecordOptions, RrdRecorder, RrdTarget};
 use fulcrum_sim::agent::{HandPhase, Impedance, StopCriterion, StopReason, Subject};
-use fulcrum_sim::scene::{AgentSection, CompiledScene};
+use fulcrum_sim::scene::{AgentSection, CompiledScene, Scene};
 use fulcrum_sim::world::{StepInput, StepReport, World, WorldError};
 use nalgebra::{Point3, Vector3};
 use std::path::{Path, PathBuf};
@@ -58,7 +64,7 @@ pub struct TaskConfig {
     /// Env steps per second (default: 50); must divide the scene's physics rate.
     pub control_hz: f64,
     /// Env steps of an episode before truncation (default: HapticWall 1000, FulcrumCircle
-    /// 500: 20 s and 10 s at 50 Hz).
+    /// 500, randomized 150: 20 s, 10 s and 3 s at 50 Hz).
     pub max_episode_steps: Option<u64>,
     /// HapticWall: what the action commands (default: [`ActionMode::Tip`]).
     pub action: ActionMode,
@@ -83,6 +89,15 @@ pub struct TaskConfig {
     pub circle: CircleRewards,
     /// Record every episode as `<folder>/<scene>-episode-<k>.rrd`.
     pub record: Option<PathBuf>,
+    /// Draw each episode's setting from these ranges ([`randomize`]; default: none, the
+    /// scene as written).
+    pub randomize: Option<Ranges>,
+    /// The observation's units (default: SI).
+    pub observation: ObservationUnits,
+    /// The response time of the hand (HapticWall) or of the wrist target (FulcrumCircle) to
+    /// the action: a first-order lag of this time constant, s (default: 0, none; the `-v2`
+    /// tasks 0.2 s, a hand's bandwidth of ~1 Hz).
+    pub response_time: f64,
 }
 
 impl TaskConfig {
@@ -102,6 +117,9 @@ impl TaskConfig {
             haptic: HapticRewards::default(),
             circle: CircleRewards::default(),
             record: None,
+            randomize: None,
+            observation: ObservationUnits::Si,
+            response_time: 0.0,
         }
     }
 }
@@ -181,29 +199,14 @@ struct Episode {
     tip_aim: Point3<f64>,
     /// The action held over the current env step, scaled (N, m/s or m).
     command: Vector3<f64>,
+    /// What the hand (or the wrist target) does this physics step: the command after the
+    /// response time's first-order lag (the command itself without one).
+    response: Vector3<f64>,
     hand_force: Vector3<f64>,
     last: Option<StepReport>,
     terms: Terms,
     ending: Option<Ending>,
     recorder: Option<RrdRecorder>,
-}
-
-/// The observation's groups, in order, each with its bounds (values are clipped to them).
-fn layout(kind: TaskKind, fulcra: usize, tips: usize, max_offset: f64) -> Vec<(usize, f32)> {
-    let mut g = vec![
-        (3, 2.0),
-        (3, 1.0),
-        (3 * fulcra, 2.0),
-        (3 * tips, 2.0),
-        (1 + fulcra + tips, 1.0),
-    ];
-    match kind {
-        // Felt handle force, handle velocity, estimated penetration, set point − handle.
-        TaskKind::HapticWall => g.extend([(3, 1000.0), (3, 10.0), (1, 1.0), (3, 1.0)]),
-        // The wrist target's offset from the start.
-        TaskKind::Circle => g.push((3, max_offset as f32)),
-    }
-    g
 }
 
 /// The most physics steps one env step may take (Gymnasium's frame skip): with a 1 kHz scene,
@@ -214,6 +217,10 @@ pub const MAX_PHYSICS_STEPS_PER_ACTION: u64 = 1000;
 /// One task environment: a world, its episode and the task's settings.
 pub struct TaskEnv {
     scene: CompiledScene,
+    /// The scene as written, each episode's drawn from it (randomized tasks).
+    base: Option<Scene>,
+    setting: Option<Setting>,
+    scales: Vec<f64>,
     path: PathBuf,
     cfg: TaskConfig,
     world: World,
@@ -231,57 +238,19 @@ pub struct TaskEnv {
 impl TaskEnv {
     /// The task on `scene`, its first episode with `seed`.
     pub fn new(scene: &CompiledScene, cfg: TaskConfig, seed: u64) -> Result<Self, TaskError> {
-        let scene = scene.clone().with_seed(seed);
+        let mut cfg = cfg;
+        if let Some(r) = cfg.randomize.as_mut() {
+            r.check().map_err(|message| TaskError::Argument {
+                field: "randomize",
+                value: message,
+                requirement: "within the limits it names".into(),
+            })?;
+        }
+        let base = cfg.randomize.map(|_| scene.scene().clone());
+        let (scene, setting) = Self::episode_scene(scene, base.as_ref(), &cfg, seed)?;
         let path = scene.path().to_owned();
         let world = World::new(&scene)?;
-        let dt = world.dt();
-        // An env step costs `per_action` physics steps: bounded, so that no argument makes one
-        // `step()` a day's work (1e-9 Hz was 1e12 physics steps).
-        let slowest = 1.0 / (dt * MAX_PHYSICS_STEPS_PER_ACTION as f64);
-        if !(cfg.control_hz >= slowest * (1.0 - 1e-9) && cfg.control_hz <= 1.0 / dt * (1.0 + 1e-9))
-        {
-            return Err(argument(
-                "control_hz",
-                cfg.control_hz,
-                &format!(
-                    "in [{}, {}] Hz (the scene's physics rate, and at most \
-                     {MAX_PHYSICS_STEPS_PER_ACTION} physics steps per env step)",
-                    fulcrum_sim::range::number_text(slowest),
-                    fulcrum_sim::range::number_text(1.0 / dt)
-                ),
-            ));
-        }
-        let ratio = 1.0 / (dt * cfg.control_hz);
-        let per_action = ratio.round();
-        if (ratio - per_action).abs() > 1e-6 * ratio {
-            return Err(argument(
-                "control_hz",
-                cfg.control_hz,
-                &format!(
-                    "a divisor of the scene's physics rate, {} Hz (a whole number of physics \
-                     steps per env step)",
-                    1.0 / dt
-                ),
-            ));
-        }
-        let per_action = per_action as u64;
-        let max_steps = match cfg.max_episode_steps {
-            Some(n) if (1..=100_000_000).contains(&n) => n,
-            Some(n) => return Err(argument("max_episode_steps", n as f64, "in [1, 1e8]")),
-            None => match cfg.kind {
-                TaskKind::HapticWall => (20.0 * cfg.control_hz).round().max(1.0) as u64,
-                TaskKind::Circle => (10.0 * cfg.control_hz).round().max(1.0) as u64,
-            },
-        };
-        for (field, v, hi) in [
-            ("max_speed", cfg.max_speed, 10.0),
-            ("max_force", cfg.max_force, 1000.0),
-            ("max_offset", cfg.max_offset, 1.0),
-        ] {
-            if !(v > 0.0 && v <= hi) {
-                return Err(argument(field, v, &format!("in (0, {hi}]")));
-            }
-        }
+        let (per_action, max_steps) = Self::steps(&cfg, world.dt())?;
         let labels: Vec<String> = world
             .estimators()
             .fulcrum_labels()
@@ -325,9 +294,17 @@ impl TaskEnv {
         };
         let f = labels.len();
         let t = world.estimators().tip_labels().count();
-        let bounds = layout(cfg.kind, f, t, cfg.max_offset)
+        let groups = observation::layout(cfg.kind, f, t, cfg.max_offset, cfg.observation);
+        let each = |v: fn(&observation::Group) -> f64| -> Vec<f64> {
+            groups
+                .iter()
+                .flat_map(|g| std::iter::repeat_n(v(g), g.len))
+                .collect()
+        };
+        let scales = each(|g| g.scale);
+        let bounds = each(|g| g.bound * g.scale)
             .into_iter()
-            .flat_map(|(n, b)| std::iter::repeat_n(b, n))
+            .map(|b| b as f32)
             .collect();
         if let Some(dir) = &cfg.record {
             std::fs::create_dir_all(dir).map_err(|e| TaskError::Folder {
@@ -338,6 +315,9 @@ impl TaskEnv {
         let episode = Self::placeholder(&world, &cfg, criterion)?;
         let mut env = Self {
             scene,
+            base,
+            setting,
+            scales,
             path,
             cfg,
             world,
@@ -353,6 +333,66 @@ impl TaskEnv {
         };
         env.start_episode(false)?;
         Ok(env)
+    }
+
+    /// Physics steps per env step and env steps per episode, from the arguments (checked:
+    /// `control_hz`, `max_episode_steps`, the scales and the response time).
+    fn steps(cfg: &TaskConfig, dt: f64) -> Result<(u64, u64), TaskError> {
+        // An env step costs `per_action` physics steps: bounded, so that no argument makes one
+        // `step()` a day's work (1e-9 Hz was 1e12 physics steps).
+        let slowest = 1.0 / (dt * MAX_PHYSICS_STEPS_PER_ACTION as f64);
+        if !(cfg.control_hz >= slowest * (1.0 - 1e-9) && cfg.control_hz <= 1.0 / dt * (1.0 + 1e-9))
+        {
+            return Err(argument(
+                "control_hz",
+                cfg.control_hz,
+                &format!(
+                    "in [{}, {}] Hz (the scene's physics rate, and at most \
+                     {MAX_PHYSICS_STEPS_PER_ACTION} physics steps per env step)",
+                    fulcrum_sim::range::number_text(slowest),
+                    fulcrum_sim::range::number_text(1.0 / dt)
+                ),
+            ));
+        }
+        let ratio = 1.0 / (dt * cfg.control_hz);
+        let per_action = ratio.round();
+        if (ratio - per_action).abs() > 1e-6 * ratio {
+            return Err(argument(
+                "control_hz",
+                cfg.control_hz,
+                &format!(
+                    "a divisor of the scene's physics rate, {} Hz (a whole number of physics \
+                     steps per env step)",
+                    1.0 / dt
+                ),
+            ));
+        }
+        let per_action = per_action as u64;
+        let max_steps = match cfg.max_episode_steps {
+            Some(n) if (1..=100_000_000).contains(&n) => n,
+            Some(n) => return Err(argument("max_episode_steps", n as f64, "in [1, 1e8]")),
+            None => match cfg.kind {
+                TaskKind::HapticWall => (20.0 * cfg.control_hz).round().max(1.0) as u64,
+                // Randomized, a budget: the estimate must converge within 3 s.
+                TaskKind::Circle if cfg.randomize.is_some() => {
+                    (3.0 * cfg.control_hz).round().max(1.0) as u64
+                }
+                TaskKind::Circle => (10.0 * cfg.control_hz).round().max(1.0) as u64,
+            },
+        };
+        for (field, v, hi) in [
+            ("max_speed", cfg.max_speed, 10.0),
+            ("max_force", cfg.max_force, 1000.0),
+            ("max_offset", cfg.max_offset, 1.0),
+        ] {
+            if !(v > 0.0 && v <= hi) {
+                return Err(argument(field, v, &format!("in (0, {hi}]")));
+            }
+        }
+        if !(0.0..=10.0).contains(&cfg.response_time) {
+            return Err(argument("response_time", cfg.response_time, "in [0, 10] s"));
+        }
+        Ok((per_action, max_steps))
     }
 
     fn placeholder(
@@ -385,6 +425,7 @@ impl TaskEnv {
             set_point: wrist,
             tip_aim: world.truth().tip_world,
             command: Vector3::zeros(),
+            response: Vector3::zeros(),
             hand_force: Vector3::zeros(),
             last: None,
             terms: Terms::default(),
@@ -397,9 +438,39 @@ impl TaskEnv {
     /// for bit).
     pub fn reset(&mut self, seed: u64) -> Result<(), TaskError> {
         self.finish_recording()?;
-        self.scene.set_seed(seed);
+        if self.base.is_some() {
+            let (scene, setting) =
+                Self::episode_scene(&self.scene, self.base.as_ref(), &self.cfg, seed)?;
+            self.scene = scene;
+            self.setting = setting;
+        } else {
+            self.scene.set_seed(seed);
+        }
         self.world = World::new(&self.scene)?;
         self.start_episode(true)
+    }
+
+    /// The scene of an episode with `seed`: `scene` itself, or (randomized) `base` with the
+    /// setting drawn from `seed`, compiled (every value checked again).
+    fn episode_scene(
+        scene: &CompiledScene,
+        base: Option<&Scene>,
+        cfg: &TaskConfig,
+        seed: u64,
+    ) -> Result<(CompiledScene, Option<Setting>), TaskError> {
+        let (Some(base), Some(ranges)) = (base, cfg.randomize.as_ref()) else {
+            return Ok((scene.clone().with_seed(seed), None));
+        };
+        let (drawn, setting) = randomize::apply(base, cfg.kind, ranges, seed);
+        let compiled = drawn
+            .compile(scene.path())
+            .map_err(|e| TaskError::World(e.into()))?;
+        Ok((compiled.with_seed(seed), Some(setting)))
+    }
+
+    /// What this episode drew (randomized tasks; `None`: the scene as written).
+    pub fn setting(&self) -> Option<&Setting> {
+        self.setting.as_ref()
     }
 
     /// Starts an episode on the world just built; `record`: with its recording (the episodes
@@ -429,7 +500,20 @@ impl TaskEnv {
         ep.start_wrist = self.world.truth().wrist_world;
         if let Score::Circle(_) = ep.score {
             let e = self.estimate_error();
-            self.episode.score = Score::Circle(CircleScore::new(self.cfg.circle, e));
+            let mut score = CircleScore::new(self.cfg.circle, e);
+            if let Some(clearance) = self
+                .setting
+                .map(|s| s.tissue_clearance)
+                .filter(|c| c.is_finite())
+            {
+                // The tissue lies `clearance` below where the tip starts.
+                let truth = self.world.truth();
+                let up =
+                    nalgebra::Unit::new_normalize(Vector3::from(self.scene.incision.skin_normal));
+                let depth = (truth.incision_world - truth.tip_world).dot(&up) + clearance;
+                score = score.with_tissue(Tissue { up, depth });
+            }
+            self.episode.score = Score::Circle(score);
         }
         Ok(())
     }
@@ -590,16 +674,16 @@ impl TaskEnv {
             }
         };
         let (target, target_velocity) = match self.cfg.action {
-            ActionMode::Force => return self.episode.command,
+            ActionMode::Force => return self.episode.response,
             ActionMode::Hand => {
                 let ep = &mut self.episode;
-                ep.set_point = leash(ep.set_point + ep.command * dt);
-                (ep.set_point, ep.command)
+                ep.set_point = leash(ep.set_point + ep.response * dt);
+                (ep.set_point, ep.response)
             }
             ActionMode::Tip => {
                 // The aim moves; the handle's target follows it through the incision. An aim
                 // the hand cannot reach is pulled back to what the leashed handle reaches.
-                let aim = self.episode.tip_aim + self.episode.command * dt;
+                let aim = self.episode.tip_aim + self.episode.response * dt;
                 let wanted = self.handle_for(&aim);
                 let target = leash(wanted);
                 self.episode.tip_aim = if target == wanted {
@@ -620,7 +704,20 @@ impl TaskEnv {
         }
     }
 
+    /// What the hand (or the wrist target) does this physics step: the command through the
+    /// response time's first-order lag (backward Euler: stable for any step), or the command.
+    fn respond(&mut self) {
+        let ep = &mut self.episode;
+        ep.response = if self.cfg.response_time > 0.0 {
+            let dt = self.world.dt();
+            ep.response + (ep.command - ep.response) * (dt / (self.cfg.response_time + dt))
+        } else {
+            ep.command
+        };
+    }
+
     fn physics_step(&mut self) -> Result<(Terms, Option<Ending>), TaskError> {
+        self.respond();
         let input = match self.cfg.kind {
             TaskKind::HapticWall if self.cfg.scripted => StepInput::default(),
             TaskKind::HapticWall => {
@@ -632,7 +729,7 @@ impl TaskEnv {
             }
             TaskKind::Circle => StepInput {
                 hand_force_world: None,
-                wrist_target_world: Some(self.episode.start_wrist + self.episode.command),
+                wrist_target_world: Some(self.episode.start_wrist + self.episode.response),
             },
         };
         let report = self.world.step_with(&input);
@@ -678,15 +775,7 @@ impl TaskEnv {
                 if ending.is_none()
                     && let Some(stop) = scripted_stop
                 {
-                    let e = match stop {
-                        StopReason::FullyInserted
-                            if score.contact_share() >= self.cfg.haptic.contact_share =>
-                        {
-                            Ending::Success
-                        }
-                        StopReason::FullyInserted => Ending::OutOfContact,
-                        _ => Ending::Unsafe,
-                    };
+                    let e = scripted_ending(stop, score.contact_share(), &self.cfg.haptic);
                     terms.ending = if e.is_success() {
                         self.cfg.haptic.success
                     } else {
@@ -698,24 +787,6 @@ impl TaskEnv {
             }
             Score::Circle(score) => score.step(&s, error),
         })
-    }
-
-    /// The observation's length.
-    pub fn dim(&self) -> usize {
-        self.bounds.len()
-    }
-
-    /// The observation's bounds (symmetric: `[−b, b]` per value; the mask is in [0, 1]).
-    pub fn bounds(&self) -> &[f32] {
-        &self.bounds
-    }
-
-    /// The mask's range in the observation (its values are 0 or 1).
-    pub fn mask_range(&self) -> std::ops::Range<usize> {
-        let f = self.labels.len();
-        let t = self.world.estimators().tip_labels().count();
-        let start = 6 + 3 * f + 3 * t;
-        start..start + 1 + f + t
     }
 
     /// Labels of the fulcrum estimates in the observation.
@@ -746,79 +817,6 @@ impl TaskEnv {
     /// Physics steps per env step.
     pub fn physics_steps_per_action(&self) -> u64 {
         self.per_action
-    }
-
-    /// Writes the observation (float32, clipped to [`TaskEnv::bounds`]) into `out`, of length
-    /// [`TaskEnv::dim`] (no allocation: it runs once per env step).
-    pub fn observe(&self, out: &mut [f32]) {
-        let bank = self.world.estimators();
-        let ep = &self.episode;
-        let mask = self.mask_range();
-        let mut set = |k: usize, x: f64| {
-            let b = self.bounds[k];
-            let lo = if mask.contains(&k) { 0.0 } else { -b };
-            out[k] = if x.is_finite() {
-                (x as f32).clamp(lo, b)
-            } else {
-                0.0
-            };
-        };
-        let sample = ep.last.as_ref().map(|r| r.sample);
-        let valid = sample.is_some_and(|s| {
-            s.p_world
-                .iter()
-                .chain(s.dir_world.iter())
-                .all(|x| x.is_finite())
-        });
-        match (valid, sample) {
-            (true, Some(s)) => {
-                for (k, &x) in s.p_world.iter().chain(s.dir_world.iter()).enumerate() {
-                    set(k, x);
-                }
-            }
-            // Before the first sample or on a lost one: zeros, and 0 in the mask.
-            _ => (0..6).for_each(|k| set(k, 0.0)),
-        }
-        set(mask.start, f64::from(u8::from(valid)));
-        // Each estimate's values and its flag in the mask, in one pass over the bank (the tips
-        // are computed as they are read).
-        let points = bank
-            .outputs()
-            .iter()
-            .map(|o| o.fulcrum_world)
-            .chain(bank.tips().map(|(_, t)| t));
-        for (g, p) in points.enumerate() {
-            let v = p.map_or([0.0; 3], |q| [q.x, q.y, q.z]);
-            for (c, x) in v.into_iter().enumerate() {
-                set(6 + 3 * g + c, x);
-            }
-            set(mask.start + 1 + g, f64::from(u8::from(p.is_some())));
-        }
-        let mut k = mask.end;
-        let mut put = |x: f64| {
-            set(k, x);
-            k += 1;
-        };
-        match self.cfg.kind {
-            TaskKind::HapticWall => {
-                let wall = ep.last.as_ref().and_then(|r| r.wall);
-                let wrist = self.world.truth().wrist_world;
-                let felt = wall.map_or_else(Vector3::zeros, |w| w.haptic_force_world);
-                felt.iter().for_each(|&x| put(x));
-                self.world
-                    .handle_velocity_world()
-                    .iter()
-                    .for_each(|&x| put(x));
-                put(wall.and_then(|w| w.estimated_penetration).unwrap_or(0.0));
-                let off = match self.cfg.action {
-                    ActionMode::Hand | ActionMode::Tip => ep.set_point - wrist,
-                    ActionMode::Force => Vector3::zeros(),
-                };
-                off.iter().for_each(|&x| put(x));
-            }
-            TaskKind::Circle => ep.command.iter().for_each(|&x| put(x)),
-        }
-        debug_assert_eq!(k, out.len());
     }
 
     /// What `info` holds after the last step.
@@ -861,6 +859,15 @@ impl TaskEnv {
                 Score::Circle(s) => ep.ending.is_none() && s.succeeded(),
             },
         }
+    }
+}
+
+/// How the scripted baseline's episode ends where its subject stops.
+fn scripted_ending(stop: StopReason, contact_share: f64, rewards: &HapticRewards) -> Ending {
+    match stop {
+        StopReason::FullyInserted if contact_share >= rewards.contact_share => Ending::Success,
+        StopReason::FullyInserted => Ending::OutOfContact,
+        _ => Ending::Unsafe,
     }
 }
 

@@ -25,6 +25,8 @@ pub enum Ending {
     Unsafe,
     /// The simulation diverged.
     Diverged,
+    /// FulcrumCircle (randomized): the tip reached the tissue below it.
+    Tissue,
 }
 
 impl Ending {
@@ -38,6 +40,7 @@ impl Ending {
             Self::Breakthrough => "breakthrough",
             Self::Unsafe => "unsafe",
             Self::Diverged => "diverged",
+            Self::Tissue => "tissue",
         }
     }
 
@@ -47,7 +50,7 @@ impl Ending {
     }
 
     /// Every ending, in a fixed order (for tables and tests).
-    pub const ALL: [Ending; 7] = [
+    pub const ALL: [Ending; 8] = [
         Self::Success,
         Self::OutOfContact,
         Self::Withdrawn,
@@ -55,6 +58,7 @@ impl Ending {
         Self::Breakthrough,
         Self::Unsafe,
         Self::Diverged,
+        Self::Tissue,
     ];
 }
 
@@ -378,6 +382,18 @@ impl Default for CircleRewards {
 pub struct CircleScore {
     rewards: CircleRewards,
     error: Option<f64>,
+    tissue: Option<Tissue>,
+}
+
+/// The tissue below the instrument (FulcrumCircle, randomized): a plane `depth` below the
+/// incision along the skin's inward normal, moving with the incision; the tip reaching it ends
+/// the episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tissue {
+    /// The skin's outward normal, world frame.
+    pub up: Unit<Vector3<f64>>,
+    /// Depth of the tissue below the incision, m.
+    pub depth: f64,
 }
 
 impl CircleScore {
@@ -385,7 +401,17 @@ impl CircleScore {
     /// estimate yet).
     pub fn new(rewards: CircleRewards, start_error: Option<f64>) -> Self {
         let error = start_error.map(|e| e.min(rewards.error_cap));
-        Self { rewards, error }
+        Self {
+            rewards,
+            error,
+            tissue: None,
+        }
+    }
+
+    /// The same score with tissue below the instrument.
+    pub fn with_tissue(mut self, tissue: Tissue) -> Self {
+        self.tissue = Some(tissue);
+        self
     }
 
     /// The estimate's error after the last step, m (capped; the cap before the first
@@ -413,7 +439,10 @@ impl CircleScore {
                 self.error = Some(e);
             }
         }
-        let ending = left_the_body(s);
+        let touched = self
+            .tissue
+            .is_some_and(|t| (s.incision_world - s.tip_world).dot(&t.up) >= t.depth);
+        let ending = left_the_body(s).or(touched.then_some(Ending::Tissue));
         if ending.is_some() {
             terms.ending = r.failure;
         }
@@ -700,5 +729,34 @@ mod tests {
         let mut upright = s;
         upright.wrist_above_skin = 1e-4;
         assert_eq!(score().step(&upright).1, None);
+    }
+
+    #[test]
+    fn the_tip_reaching_the_tissue_ends_the_circle_as_a_failure() {
+        // The tissue 0.12 m below the incision (along the skin's normal, +z).
+        let tissue = Tissue {
+            up: Vector3::z_axis(),
+            depth: 0.12,
+        };
+        let mut c = CircleScore::new(CircleRewards::default(), Some(0.05)).with_tissue(tissue);
+        let above = at(0, Point3::new(0.02, 0.0, -0.119), Vector3::zeros());
+        assert_eq!(c.step(&above, Some(0.04)).1, None);
+        let (t, e) = c.step(
+            &at(1, Point3::new(0.02, 0.0, -0.12), Vector3::zeros()),
+            Some(0.001),
+        );
+        assert_eq!(e, Some(Ending::Tissue));
+        assert_eq!(t.ending, CircleRewards::default().failure);
+        assert_eq!(Ending::Tissue.name(), "tissue");
+        assert!(!Ending::Tissue.is_success());
+        // The tissue moves with the incision (a breathing one): 1 cm lower, 1 cm deeper is fine.
+        let mut moved = at(2, Point3::new(0.0, 0.0, -0.125), Vector3::zeros());
+        moved.incision_world = Point3::new(0.0, 0.0, -0.01);
+        let mut c = CircleScore::new(CircleRewards::default(), Some(0.05)).with_tissue(tissue);
+        assert_eq!(c.step(&moved, Some(0.04)).1, None);
+        // Without tissue (the -v1 task) the same depth goes on.
+        let mut free = CircleScore::new(CircleRewards::default(), Some(0.05));
+        let deep = at(3, Point3::new(0.0, 0.0, -0.2), Vector3::zeros());
+        assert_eq!(free.step(&deep, Some(0.04)).1, None);
     }
 }

@@ -1,0 +1,164 @@
+//! The task's observation: its groups, their bounds and, for a task with scaled observations,
+//! each group's unit (so that the values a policy reads are of order 1 without a normalising
+//! wrapper: SB3's defaults learn from them).
+
+use super::{ActionMode, TaskEnv, TaskKind};
+use nalgebra::Vector3;
+
+/// The units a task's observation is written in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObservationUnits {
+    /// SI: m, N, m/s (the `-v1` tasks).
+    Si,
+    /// Each group in the unit of its typical size: positions in dm, the felt force in N, the
+    /// handle's velocity in dm/s, the estimated penetration in mm, the set point's offset in
+    /// cm, the wrist target's offset in units of `max_offset` (the `-v2` tasks).
+    Scaled,
+}
+
+impl ObservationUnits {
+    /// The name Python gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Si => "si",
+            Self::Scaled => "scaled",
+        }
+    }
+}
+
+/// One group of the observation: its length, its bound in SI (values are clipped to it) and
+/// the factor from SI to the unit it is written in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Group {
+    pub(super) len: usize,
+    pub(super) bound: f64,
+    pub(super) scale: f64,
+}
+
+/// The observation's groups, in order.
+pub(super) fn layout(
+    kind: TaskKind,
+    fulcra: usize,
+    tips: usize,
+    max_offset: f64,
+    units: ObservationUnits,
+) -> Vec<Group> {
+    let scaled = units == ObservationUnits::Scaled;
+    let unit = |si: f64| if scaled { 1.0 / si } else { 1.0 };
+    let g = |len: usize, bound: f64, scale: f64| Group { len, bound, scale };
+    let mut groups = vec![
+        g(3, 2.0, unit(0.1)),
+        g(3, 1.0, 1.0),
+        g(3 * fulcra, 2.0, unit(0.1)),
+        g(3 * tips, 2.0, unit(0.1)),
+        g(1 + fulcra + tips, 1.0, 1.0),
+    ];
+    match kind {
+        // Felt handle force, handle velocity, estimated penetration, set point − handle.
+        TaskKind::HapticWall => groups.extend([
+            g(3, 1000.0, 1.0),
+            g(3, 10.0, unit(0.1)),
+            g(1, 1.0, unit(0.001)),
+            g(3, 1.0, unit(0.01)),
+        ]),
+        // The wrist target's offset from the start.
+        TaskKind::Circle => groups.push(g(3, max_offset, unit(max_offset))),
+    }
+    groups
+}
+
+impl TaskEnv {
+    /// The observation's length.
+    pub fn dim(&self) -> usize {
+        self.bounds.len()
+    }
+
+    /// The observation's bounds, in its units (symmetric: `[−b, b]` per value; the mask is in
+    /// [0, 1]).
+    pub fn bounds(&self) -> &[f32] {
+        &self.bounds
+    }
+
+    /// The mask's range in the observation (its values are 0 or 1).
+    pub fn mask_range(&self) -> std::ops::Range<usize> {
+        let f = self.labels.len();
+        let t = self.world.estimators().tip_labels().count();
+        let start = 6 + 3 * f + 3 * t;
+        start..start + 1 + f + t
+    }
+
+    /// Writes the observation (float32, in its units, clipped to [`TaskEnv::bounds`]) into
+    /// `out`, of length [`TaskEnv::dim`] (no allocation: it runs once per env step).
+    pub fn observe(&self, out: &mut [f32]) {
+        let bank = self.world.estimators();
+        let ep = &self.episode;
+        let mask = self.mask_range();
+        let mut set = |k: usize, x: f64| {
+            let b = self.bounds[k];
+            let lo = if mask.contains(&k) { 0.0 } else { -b };
+            let x = x * self.scales[k];
+            out[k] = if x.is_finite() {
+                (x as f32).clamp(lo, b)
+            } else {
+                0.0
+            };
+        };
+        let sample = ep.last.as_ref().map(|r| r.sample);
+        let valid = sample.is_some_and(|s| {
+            s.p_world
+                .iter()
+                .chain(s.dir_world.iter())
+                .all(|x| x.is_finite())
+        });
+        match (valid, sample) {
+            (true, Some(s)) => {
+                for (k, &x) in s.p_world.iter().chain(s.dir_world.iter()).enumerate() {
+                    set(k, x);
+                }
+            }
+            // Before the first sample or on a lost one: zeros, and 0 in the mask.
+            _ => (0..6).for_each(|k| set(k, 0.0)),
+        }
+        set(mask.start, f64::from(u8::from(valid)));
+        // Each estimate's values and its flag in the mask, in one pass over the bank (the tips
+        // are computed as they are read).
+        let points = bank
+            .outputs()
+            .iter()
+            .map(|o| o.fulcrum_world)
+            .chain(bank.tips().map(|(_, t)| t));
+        for (g, p) in points.enumerate() {
+            let v = p.map_or([0.0; 3], |q| [q.x, q.y, q.z]);
+            for (c, x) in v.into_iter().enumerate() {
+                set(6 + 3 * g + c, x);
+            }
+            set(mask.start + 1 + g, f64::from(u8::from(p.is_some())));
+        }
+        let mut k = mask.end;
+        let mut put = |x: f64| {
+            set(k, x);
+            k += 1;
+        };
+        match self.cfg.kind {
+            TaskKind::HapticWall => {
+                let wall = ep.last.as_ref().and_then(|r| r.wall);
+                let wrist = self.world.truth().wrist_world;
+                let felt = wall.map_or_else(Vector3::zeros, |w| w.haptic_force_world);
+                felt.iter().for_each(|&x| put(x));
+                self.world
+                    .handle_velocity_world()
+                    .iter()
+                    .for_each(|&x| put(x));
+                put(wall.and_then(|w| w.estimated_penetration).unwrap_or(0.0));
+                let off = match self.cfg.action {
+                    ActionMode::Hand | ActionMode::Tip => ep.set_point - wrist,
+                    ActionMode::Force => Vector3::zeros(),
+                };
+                off.iter().for_each(|&x| put(x));
+            }
+            // The wrist target's offset (the command as the response time has it).
+            TaskKind::Circle => ep.response.iter().for_each(|&x| put(x)),
+        }
+        debug_assert_eq!(k, out.len());
+    }
+}
