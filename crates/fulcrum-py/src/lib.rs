@@ -18,6 +18,7 @@ mod errors;
 mod estimators;
 mod models;
 mod scene;
+mod task_args;
 mod vector;
 mod world;
 

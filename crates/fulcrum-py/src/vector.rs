@@ -5,10 +5,9 @@
 
 use crate::errors::{bad_argument, runtime, world_error};
 use crate::scene::PyScene;
+use crate::task_args::config;
 use fulcrum_experiments::spin_pool::SpinPool;
-use fulcrum_experiments::task::{
-    ActionMode, Ending, StepOutcome, TaskConfig, TaskEnv, TaskError, TaskInfo, TaskKind, Terms,
-};
+use fulcrum_experiments::task::{Ending, StepOutcome, TaskEnv, TaskError, TaskInfo, Terms};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -27,145 +26,6 @@ fn task_error(py: Python<'_>, e: &TaskError, scene: &Path) -> PyErr {
         TaskError::Folder { .. } => pyo3::exceptions::PyOSError::new_err(e.to_string()),
         _ => runtime(e),
     }
-}
-
-/// The task's settings from the Python environments' keyword arguments.
-#[allow(clippy::too_many_arguments)]
-fn config(
-    task: &str,
-    control_hz: Option<f64>,
-    max_episode_steps: Option<u64>,
-    action: Option<&str>,
-    max_speed: Option<f64>,
-    max_force: Option<f64>,
-    max_offset: Option<f64>,
-    estimator: Option<String>,
-    warm_start: Option<bool>,
-    scripted: Option<bool>,
-    rewards: Option<&Bound<'_, PyDict>>,
-    record: Option<PathBuf>,
-) -> PyResult<TaskConfig> {
-    let kind = match task {
-        "haptic-wall" => TaskKind::HapticWall,
-        "circle" => TaskKind::Circle,
-        other => {
-            return Err(bad_argument(
-                "task",
-                format!("{other:?}"),
-                "haptic-wall or circle",
-            ));
-        }
-    };
-    // Every default is TaskConfig's (Rust): Python passes what it was given, None for the rest.
-    let mut cfg = TaskConfig::new(kind);
-    cfg.action = match action {
-        None => cfg.action,
-        Some("tip") => ActionMode::Tip,
-        Some("hand") => ActionMode::Hand,
-        Some("force") => ActionMode::Force,
-        Some(other) => {
-            return Err(bad_argument(
-                "action",
-                format!("{other:?}"),
-                "\"tip\" (the velocity of the tip the hand aims at), \"hand\" (the hand's \
-                 set-point velocity) or \"force\" (the force on the handle)",
-            ));
-        }
-    };
-    cfg.control_hz = control_hz.unwrap_or(cfg.control_hz);
-    cfg.max_episode_steps = max_episode_steps;
-    cfg.max_speed = max_speed.unwrap_or(cfg.max_speed);
-    cfg.max_force = max_force.unwrap_or(cfg.max_force);
-    cfg.max_offset = max_offset.unwrap_or(cfg.max_offset);
-    cfg.estimator = estimator;
-    cfg.warm_start = warm_start.unwrap_or(cfg.warm_start);
-    cfg.scripted = scripted.unwrap_or(cfg.scripted);
-    cfg.record = record;
-    if let Some(r) = rewards {
-        for (k, v) in r.iter() {
-            let key: String = k.extract()?;
-            let value: f64 = v.extract().map_err(|_| {
-                pyo3::exceptions::PyTypeError::new_err(format!(
-                    "rewards[{key:?}] must be a number, not {}",
-                    v.get_type()
-                        .name()
-                        .map_or_else(|_| "?".into(), |n| n.to_string())
-                ))
-            })?;
-            set_reward(&mut cfg, &key, value)?;
-        }
-    }
-    Ok(cfg)
-}
-
-/// The reward weights a user may set, by name (the README's table).
-pub(crate) const REWARD_KEYS: [&str; 12] = [
-    "progress_per_m",
-    "contact_low",
-    "contact_high",
-    "penetration_per_m_s",
-    "vibration_free",
-    "vibration_per_n_s",
-    "force_free",
-    "force_per_n_s",
-    "breakthrough",
-    "contact_share",
-    "success",
-    "failure",
-];
-
-fn set_reward(cfg: &mut TaskConfig, key: &str, v: f64) -> PyResult<()> {
-    // Lengths (m) and the share have physical ranges; weights are bounded.
-    let (lo, hi, what) = match key {
-        "contact_low" | "contact_high" => (-0.1, 0.1, "in [-0.1, 0.1] m"),
-        "breakthrough" | "error_cap" | "success_error" => (1e-6, 1.0, "in [1e-6, 1] m"),
-        "contact_share" => (0.0, 1.0, "in [0, 1]"),
-        _ => (-1e6, 1e6, "finite, within ±1e6"),
-    };
-    if !(lo..=hi).contains(&v) {
-        return Err(bad_argument(
-            &format!("rewards[{key:?}]"),
-            fulcrum_sim::scene::number_text(v),
-            what,
-        ));
-    }
-    let h = &mut cfg.haptic;
-    let c = &mut cfg.circle;
-    match (cfg.kind, key) {
-        (TaskKind::HapticWall, "progress_per_m") => h.progress_per_m = v,
-        (TaskKind::HapticWall, "contact_low") => h.contact_band[0] = v,
-        (TaskKind::HapticWall, "contact_high") => h.contact_band[1] = v,
-        (TaskKind::HapticWall, "penetration_per_m_s") => h.penetration_per_m_s = v,
-        (TaskKind::HapticWall, "vibration_free") => h.vibration_free = v,
-        (TaskKind::HapticWall, "vibration_per_n_s") => h.vibration_per_n_s = v,
-        (TaskKind::HapticWall, "force_free") => h.force_free = v,
-        (TaskKind::HapticWall, "force_per_n_s") => h.force_per_n_s = v,
-        (TaskKind::HapticWall, "breakthrough") => h.breakthrough = v,
-        (TaskKind::HapticWall, "contact_share") => h.contact_share = v,
-        (TaskKind::HapticWall, "success") => h.success = v,
-        (TaskKind::HapticWall, "failure") => h.failure = v,
-        (TaskKind::Circle, "progress_per_m") => c.progress_per_m = v,
-        (TaskKind::Circle, "error_cap") => c.error_cap = v,
-        (TaskKind::Circle, "failure") => c.failure = v,
-        (TaskKind::Circle, "success_error") => c.success_error = v,
-        _ => {
-            let keys = match cfg.kind {
-                TaskKind::HapticWall => REWARD_KEYS.join(", "),
-                TaskKind::Circle => "progress_per_m, error_cap, failure, success_error".into(),
-            };
-            return Err(PyValueError::new_err(format!(
-                "rewards[{key:?}] = {v} is invalid: the keys are {keys}"
-            )));
-        }
-    }
-    if cfg.haptic.contact_band[0] >= cfg.haptic.contact_band[1] {
-        return Err(bad_argument(
-            "rewards[\"contact_low\"]",
-            cfg.haptic.contact_band[0],
-            "below contact_high",
-        ));
-    }
-    Ok(())
 }
 
 /// The numbers of `info`, in [`INFO_SCALARS`] then [`INFO_VECTORS`] order (3 each).
@@ -321,7 +181,8 @@ impl PyEnvCore {
     #[new]
     #[pyo3(signature = (scene, task, seed = None, control_hz = None, max_episode_steps = None,
         action = None, max_speed = None, max_force = None, max_offset = None, estimator = None,
-        warm_start = None, scripted = None, rewards = None, record = None))]
+        warm_start = None, scripted = None, rewards = None, record = None, randomize = None,
+        observation = None, response_time = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -339,6 +200,9 @@ impl PyEnvCore {
         scripted: Option<bool>,
         rewards: Option<&Bound<'_, PyDict>>,
         record: Option<PathBuf>,
+        randomize: Option<&Bound<'_, PyAny>>,
+        observation: Option<&str>,
+        response_time: Option<f64>,
     ) -> PyResult<Self> {
         let cfg = config(
             task,
@@ -353,6 +217,9 @@ impl PyEnvCore {
             scripted,
             rewards,
             record,
+            randomize,
+            observation,
+            response_time,
         )?;
         let seed = seed.unwrap_or(scene.scene.seed);
         let (sc, path) = (&scene.scene, &scene.path);
@@ -371,6 +238,22 @@ impl PyEnvCore {
     /// dim, bounds, mask (start, end), labels, max_steps, physics_steps_per_action.
     fn describe<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         describe(py, &self.lock()?.env)
+    }
+
+    /// What this episode drew (a randomized task: SI values by name), or None.
+    fn setting<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let guard = self.lock()?;
+        let Some(s) = guard.env.setting() else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        for (name, v) in fulcrum_experiments::task::Setting::NAMES
+            .iter()
+            .zip(s.values())
+        {
+            d.set_item(name, v)?;
+        }
+        Ok(Some(d))
     }
 
     /// Builds the world again with `seed`; returns (observation, info).
@@ -510,6 +393,23 @@ struct Slot {
     info: [f64; INFO_LEN],
 }
 
+impl Slot {
+    /// A world's slot with its first observation and info.
+    fn new(env: TaskEnv) -> Self {
+        let mut obs = vec![0.0; env.dim()];
+        env.observe(&mut obs);
+        let mut info = [0.0; INFO_LEN];
+        info_row(&env.info(), &mut info);
+        Self {
+            env,
+            order: Order::Step([0.0; 3]),
+            outcome: None,
+            obs,
+            info,
+        }
+    }
+}
+
 /// The threads of a vector env from its `parallel` argument: `True` (or none) one per core,
 /// `False` the calling thread alone, a number that many (the pool caps them at one per world).
 fn threads_of(parallel: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
@@ -572,7 +472,8 @@ impl PyVectorCore {
     #[new]
     #[pyo3(signature = (scene, task, num_envs, seed = None, parallel = None, control_hz = None,
         max_episode_steps = None, action = None, max_speed = None, max_force = None,
-        max_offset = None, estimator = None, warm_start = None, scripted = None, rewards = None))]
+        max_offset = None, estimator = None, warm_start = None, scripted = None, rewards = None,
+        randomize = None, observation = None, response_time = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -591,6 +492,9 @@ impl PyVectorCore {
         warm_start: Option<bool>,
         scripted: Option<bool>,
         rewards: Option<&Bound<'_, PyDict>>,
+        randomize: Option<&Bound<'_, PyAny>>,
+        observation: Option<&str>,
+        response_time: Option<f64>,
     ) -> PyResult<Self> {
         if !(1..=4096).contains(&num_envs) {
             return Err(bad_argument("num_envs", num_envs, "in [1, 4096]"));
@@ -609,6 +513,9 @@ impl PyVectorCore {
             scripted,
             rewards,
             None,
+            randomize,
+            observation,
+            response_time,
         )?;
         let base_seed = seed.unwrap_or(scene.scene.seed);
         let (sc, path) = (&scene.scene, &scene.path);
@@ -625,22 +532,7 @@ impl PyVectorCore {
             })
             .map_err(|e| task_error(py, &e, path))?;
         let dim = first.dim();
-        let slots = std::iter::once(first)
-            .chain(rest)
-            .map(|env| {
-                let mut obs = vec![0.0; dim];
-                env.observe(&mut obs);
-                let mut info = [0.0; INFO_LEN];
-                info_row(&env.info(), &mut info);
-                Slot {
-                    env,
-                    order: Order::Step([0.0; 3]),
-                    outcome: None,
-                    obs,
-                    info,
-                }
-            })
-            .collect();
+        let slots = std::iter::once(first).chain(rest).map(Slot::new).collect();
         Ok(Self {
             state: Mutex::new(VectorState {
                 pool: SpinPool::new(slots, carry_out, threads).map_err(|e| runtime(&e))?,

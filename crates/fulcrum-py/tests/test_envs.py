@@ -20,6 +20,16 @@ from fulcrum.envs import FulcrumCircle, FulcrumCircleVector, HapticWall, HapticW
 from conftest import SCENES
 
 IDS = ["fulcrum/HapticWall-v1", "fulcrum/FulcrumCircle-v1"]
+V2 = ["fulcrum/HapticWall-v2", "fulcrum/HapticWallHand-v2", "fulcrum/FulcrumCircle-v2"]
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_a_fixed_task_is_kept_and_gymnasium_says_its_randomized_version_exists(env_id):
+    """The -v1 tasks are the scenes as written, kept for comparison; Gymnasium's registry tells
+    whoever makes one that -v2 (the benchmark's task) exists."""
+    with pytest.warns(DeprecationWarning, match="upgrading to version `v2`"):
+        env = gym.make(env_id)
+    assert env.unwrapped.setting is None
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -558,10 +568,11 @@ def test_stable_baselines3_subproc_vec_env_with_a_scene_in_env_kwargs():
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    for env_id in IDS:
+    for env_id in IDS + V2:
+        env = gym.make(env_id).unwrapped  # (a -v1 id: the registry's note that -v2 exists)
         with warnings.catch_warnings():
             warnings.simplefilter("error")
-            sb3_check_env(gym.make(env_id).unwrapped)
+            sb3_check_env(env)
     scene = fulcrum.Scene.load(SCENES / "haptic-wall.toml")
     scene.set("virtual_wall.stiffness", 1500.0)
     venv = make_vec_env("fulcrum/HapticWall-v1", n_envs=2, vec_env_cls=SubprocVecEnv,

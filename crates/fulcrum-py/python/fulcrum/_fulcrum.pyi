@@ -205,9 +205,12 @@ class _EnvCore:
         max_offset: float | None = None, estimator: str | None = None,
         warm_start: bool | None = None, scripted: bool | None = None,
         rewards: dict[str, float] | None = None, record: str | None = None,
+        randomize: bool | dict[str, Any] | None = None, observation: str | None = None,
+        response_time: float | None = None,
     ) -> None:
         """None: the task's default, which lives in Rust (``TaskConfig``) alone."""
     def describe(self) -> dict[str, Any]: ...
+    def setting(self) -> dict[str, float] | None: ...
     def reset(self, seed: int) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
     def step(
         self, action: npt.ArrayLike
@@ -226,6 +229,8 @@ class _VectorCore:
         max_offset: float | None = None, estimator: str | None = None,
         warm_start: bool | None = None, scripted: bool | None = None,
         rewards: dict[str, float] | None = None,
+        randomize: bool | dict[str, Any] | None = None, observation: str | None = None,
+        response_time: float | None = None,
     ) -> None: ...
     threads: int
     def describe(self) -> dict[str, Any]: ...

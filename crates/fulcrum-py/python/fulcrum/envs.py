@@ -67,7 +67,24 @@ key Stable-Baselines3's ``Monitor`` reads at an episode's end). Through ``gym.ma
     diverges; truncated at ``max_episode_steps`` (default 500: 10 s at 50 Hz); a success if the
     error is then at most 2 mm (``rewards={"success_error": ...}``).
 
-Observation (float32, world frame, SI): the measured wrist ``p~`` (3), the measured direction
+``fulcrum/HapticWall-v2``, ``fulcrum/HapticWallHand-v2``, ``fulcrum/FulcrumCircle-v2``
+    The same tasks in the setting a surgeon meets (``randomize=True``): each episode draws from
+    its seed the wall's depth (6-9 cm) and tilt (5-20 degrees, at a random heading), the
+    incision's place (within 2 cm), the instrument's length (36-44 cm), the body wall's stiffness
+    (1000-4000 N/m) and the start (the warm-up's phase); for FulcrumCircle the wrist's start (0-8
+    cm off, 22-28 cm above the incision), a breathing incision (0-2 mm, 3-5 s), the
+    potentiometers' noise (0.1-0.3 degrees) and tissue 1-3 cm below the tip's start, which the
+    tip must not reach (``tissue``, -10): the estimate must converge within 3 s (150 env steps)
+    without plunging the tip. ``env.unwrapped.setting`` is what the episode drew;
+    ``randomize={"wall_tilt_deg": [0, 10], ...}`` changes ranges (``fulcrum.envs.TASKS`` lists
+    the registered arguments). Observations are in scaled units (``observation="scaled"``:
+    positions in dm, velocities in dm/s, the estimated penetration in mm, the set point's
+    offset in cm), and the hand answers the action with a response time of 0.2 s
+    (``response_time``: a first-order lag, a hand's bandwidth of ~1 Hz) in the HapticWall tasks.
+    ``HapticWallHand-v2`` is ``action="hand"``: the agent moves the handle and inverts the
+    fulcrum itself, the paper's real problem. The ``-v1`` tasks are the scenes as written.
+
+Observation (float32, world frame, SI; ``observation="scaled"``: in the units above): the measured wrist ``p~`` (3), the measured direction
 ``i~`` (3), each fulcrum estimate (3 each, in the scene's estimator order, e.g. ``ekf``,
 ``ekf+refined``, ``dong``, ``dong+refined``: ``env.unwrapped.estimator_labels``), each tip
 estimate (3 each: ``raw``, ``filtered``, then one through each fulcrum estimate), a validity
@@ -122,10 +139,10 @@ def _scene(scene: Any, default: str) -> Any:
     return _fulcrum.Scene.load(scene)
 
 
-_NUMBERS = ("control_hz", "max_speed", "max_force", "max_offset")
+_NUMBERS = ("control_hz", "max_speed", "max_force", "max_offset", "response_time")
 _INTEGERS = ("max_episode_steps", "num_envs", "seed")
 _FLAGS = ("warm_start", "scripted")
-_TEXTS = ("action", "estimator")
+_TEXTS = ("action", "estimator", "observation")
 
 
 def _checked(kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -146,6 +163,8 @@ def _checked(kwargs: dict[str, Any]) -> dict[str, Any]:
             raise TypeError(f"{name} must be True or False, not {kind} ({v!r})")
         if name in _TEXTS and not isinstance(v, str):
             raise TypeError(f"{name} must be a str, not {kind} ({v!r})")
+        if name == "randomize" and not isinstance(v, (bool, np.bool_, dict)):
+            raise TypeError(f"randomize must be True, False or a dict of ranges, not {kind} ({v!r})")
         if name == "rewards" and not isinstance(v, dict):
             raise TypeError(f"rewards must be a dict of names to numbers, not {kind}")
         if name == "record" and not isinstance(v, (str, os.PathLike)):
@@ -277,6 +296,13 @@ class _TaskEnv(gym.Env):
     def _wall_z(self) -> float | None:
         return None
 
+    @property
+    def setting(self) -> dict[str, float] | None:
+        """What this episode drew (a randomized task; SI values by name: ``wall_depth``,
+        ``wall_tilt`` (rad), ``incision_x/y/z``, ``instrument_length``, ``body_wall_stiffness``,
+        ``breathing_amplitude``, ``tissue_clearance``), or None."""
+        return self._core.setting()
+
     def close(self) -> None:
         self._core.close()
 
@@ -313,6 +339,9 @@ class HapticWall(_TaskEnv):
         warm_start: bool | None = None,
         scripted: bool | None = None,
         rewards: dict[str, float] | None = None,
+        randomize: bool | dict[str, Any] | None = None,
+        observation: str | None = None,
+        response_time: float | None = None,
         render_mode: str | None = None,
         record: Any = None,
         _outer_time_limit: bool = False,
@@ -322,6 +351,9 @@ class HapticWall(_TaskEnv):
             render_mode=render_mode,
             record=record,
             _outer_time_limit=_outer_time_limit,
+            randomize=randomize,
+            observation=observation,
+            response_time=response_time,
             control_hz=control_hz,
             max_episode_steps=max_episode_steps,
             action=action,
@@ -333,7 +365,9 @@ class HapticWall(_TaskEnv):
         )
 
     def _wall_z(self) -> float | None:
-        depth = self.scene.get("virtual_wall.depth_below_incision")
+        # (A randomized wall is drawn where the episode's setting puts it, level.)
+        setting = self.setting
+        depth = setting["wall_depth"] if setting else self.scene.get("virtual_wall.depth_below_incision")
         return float(self._last[4]["true_fulcrum"][2]) - float(depth) if self._last else None
 
 
@@ -357,6 +391,9 @@ class FulcrumCircle(_TaskEnv):
         max_offset: float | None = None,
         estimator: str | None = None,
         rewards: dict[str, float] | None = None,
+        randomize: bool | dict[str, Any] | None = None,
+        observation: str | None = None,
+        response_time: float | None = None,
         render_mode: str | None = None,
         record: Any = None,
         _outer_time_limit: bool = False,
@@ -366,6 +403,9 @@ class FulcrumCircle(_TaskEnv):
             render_mode=render_mode,
             record=record,
             _outer_time_limit=_outer_time_limit,
+            randomize=randomize,
+            observation=observation,
+            response_time=response_time,
             control_hz=control_hz,
             max_episode_steps=max_episode_steps,
             max_offset=max_offset,
@@ -482,6 +522,9 @@ class HapticWallVector(_TaskVectorEnv):
         warm_start: bool | None = None,
         scripted: bool | None = None,
         rewards: dict[str, float] | None = None,
+        randomize: bool | dict[str, Any] | None = None,
+        observation: str | None = None,
+        response_time: float | None = None,
         _outer_time_limit: bool = False,
     ) -> None:
         # (_outer_time_limit is the single env's; the vector env ends its episodes itself.)
@@ -490,6 +533,9 @@ class HapticWallVector(_TaskVectorEnv):
             scene,
             seed,
             parallel,
+            randomize=randomize,
+            observation=observation,
+            response_time=response_time,
             control_hz=control_hz,
             max_episode_steps=max_episode_steps,
             action=action,
@@ -520,6 +566,9 @@ class FulcrumCircleVector(_TaskVectorEnv):
         max_offset: float | None = None,
         estimator: str | None = None,
         rewards: dict[str, float] | None = None,
+        randomize: bool | dict[str, Any] | None = None,
+        observation: str | None = None,
+        response_time: float | None = None,
         _outer_time_limit: bool = False,
     ) -> None:
         # (_outer_time_limit is the single env's; the vector env ends its episodes itself.)
@@ -528,6 +577,9 @@ class FulcrumCircleVector(_TaskVectorEnv):
             scene,
             seed,
             parallel,
+            randomize=randomize,
+            observation=observation,
+            response_time=response_time,
             control_hz=control_hz,
             max_episode_steps=max_episode_steps,
             max_offset=max_offset,
@@ -536,15 +588,27 @@ class FulcrumCircleVector(_TaskVectorEnv):
         )
 
 
+#: The registered tasks: id, env class, vector class, episode length (env steps), keyword
+#: arguments. The ``-v1`` tasks are the scenes as written (kept for comparison); the ``-v2``
+#: tasks draw each episode's setting and observe in scaled units.
+TASKS = [
+    ("fulcrum/HapticWall-v1", "HapticWall", "HapticWallVector", 1000, {}),
+    ("fulcrum/FulcrumCircle-v1", "FulcrumCircle", "FulcrumCircleVector", 500, {}),
+    ("fulcrum/HapticWall-v2", "HapticWall", "HapticWallVector", 1000,
+     {"randomize": True, "observation": "scaled", "response_time": 0.2}),
+    ("fulcrum/HapticWallHand-v2", "HapticWall", "HapticWallVector", 1000,
+     {"randomize": True, "observation": "scaled", "response_time": 0.2, "action": "hand"}),
+    ("fulcrum/FulcrumCircle-v2", "FulcrumCircle", "FulcrumCircleVector", 150,
+     {"randomize": True, "observation": "scaled"}),
+]
+
+
 def register() -> None:
-    """Registers ``fulcrum/HapticWall-v1`` and ``fulcrum/FulcrumCircle-v1`` (done on import)."""
+    """Registers :data:`TASKS` (done on import)."""
     # Through gym.make, Gymnasium's TimeLimit ends the episodes (``max_episode_steps``, in env
     # steps whatever ``control_hz``; ``gym.make(id, max_episode_steps=n)`` changes it); built
     # directly, or as a vector env, the env ends them itself.
-    for env_id, single, vector, steps in [
-        ("fulcrum/HapticWall-v1", "HapticWall", "HapticWallVector", 1000),
-        ("fulcrum/FulcrumCircle-v1", "FulcrumCircle", "FulcrumCircleVector", 500),
-    ]:
+    for env_id, single, vector, steps, kwargs in TASKS:
         if env_id in gym.registry:
             continue
         gym.register(
@@ -552,6 +616,6 @@ def register() -> None:
             entry_point=f"fulcrum.envs:{single}",
             vector_entry_point=f"fulcrum.envs:{vector}",
             max_episode_steps=steps,
-            kwargs={"_outer_time_limit": True},
+            kwargs={"_outer_time_limit": True, **kwargs},
             disable_env_checker=False,
         )

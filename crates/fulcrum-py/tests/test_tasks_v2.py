@@ -1,0 +1,166 @@
+"""The randomized tasks (``-v2``): each episode draws its setting from its seed (the same seed,
+the same setting and episode, bit for bit), the drawn setting is the world's, their arguments
+are checked, ``is_success`` is the same through ``gym.make``, built directly and vectorised,
+and what needs no learner does not solve them: the random policy fails FulcrumCircle-v2 (the
+tissue below), and one constant action does not fit the walls of HapticWall-v2."""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import fulcrum  # noqa: F401  (registers the tasks)
+from fulcrum import baselines
+from fulcrum.envs import TASKS, FulcrumCircle, FulcrumCircleVector, HapticWall
+
+V2 = [t[0] for t in TASKS if t[0].endswith("-v2")]
+
+
+@pytest.mark.parametrize("env_id", V2)
+def test_gymnasium_env_checker_passes_without_warnings(env_id):
+    env = gym.make(env_id)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+
+
+@pytest.mark.parametrize("env_id", V2)
+def test_the_same_seed_draws_the_same_episode_and_another_seed_another(env_id):
+    def run(env, seed):
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(0)
+        out = [obs]
+        for _ in range(30):
+            obs, r, te, tr, info = env.step(rng.uniform(-0.3, 0.3, 3).astype(np.float32))
+            out.append(np.append(obs, r))
+            if te or tr:
+                break
+        return np.concatenate(out), dict(env.unwrapped.setting)
+
+    a, sa = run(gym.make(env_id), 5)
+    b, sb = run(gym.make(env_id), 5)
+    assert a.tobytes() == b.tobytes() and sa == sb
+    # A pickled env (SubprocVecEnv, Ray) draws the same.
+    c, sc = run(pickle.loads(pickle.dumps(gym.make(env_id).unwrapped)), 5)
+    assert c.tobytes() == a.tobytes() and sc == sa
+    _, other = run(gym.make(env_id), 6)
+    assert other != sa
+
+
+def test_the_drawn_setting_is_the_worlds():
+    env = HapticWall(randomize=True)
+    depths, tilts = set(), set()
+    for seed in range(6):
+        _, info = env.reset(seed=seed)
+        s = env.setting
+        # The wall is where the setting puts it: the start's tip is in soft contact with it,
+        # `wall_depth` below the incision along the tilted normal.
+        assert s["incision_x"] == pytest.approx(info["true_fulcrum"][0], abs=1e-9)
+        assert s["incision_y"] == pytest.approx(info["true_fulcrum"][1], abs=1e-9)
+        assert np.hypot(s["incision_x"], s["incision_y"]) <= 0.02 + 1e-12
+        assert 5.0 <= np.degrees(s["wall_tilt"]) <= 20.0
+        assert 0.06 <= s["wall_depth"] <= 0.09 and 0.36 <= s["instrument_length"] <= 0.44
+        assert 0.0 <= info["penetration"] <= 0.003, (seed, info["penetration"])
+        # The instrument is as long as drawn: the wrist is that far from the tip.
+        assert np.linalg.norm(info["true_tip"] - info["true_wrist"]) == pytest.approx(s["instrument_length"], abs=1e-6)
+        depths.add(s["wall_depth"])
+        tilts.add(s["wall_tilt"])
+    assert len(depths) == 6 and len(tilts) == 6
+    assert HapticWall().setting is None  # the scene as written
+
+
+def test_randomize_and_response_time_arguments_are_checked():
+    with pytest.raises(ValueError, match=r'randomize\["wall_tilt_deg"\] = \[0, 45\] is invalid'):
+        HapticWall(randomize={"wall_tilt_deg": [0, 45]})
+    with pytest.raises(ValueError, match="the keys are wall_depth, wall_tilt_deg"):
+        HapticWall(randomize={"tilt": [0, 1]})
+    with pytest.raises(TypeError, match=r'randomize\["wall_depth"\] must be a pair of numbers'):
+        HapticWall(randomize={"wall_depth": 0.07})
+    with pytest.raises(TypeError, match="randomize must be True, False or a dict"):
+        HapticWall(randomize="yes")
+    with pytest.raises(ValueError, match="response_time = -1 is invalid"):
+        HapticWall(response_time=-1.0)
+    with pytest.raises(ValueError, match="observation = \"metric\" is invalid"):
+        HapticWall(observation="metric")
+    # A range of one value fixes it.
+    env = HapticWall(randomize={"wall_tilt_deg": [0, 0], "wall_depth": [0.07, 0.07]})
+    env.reset(seed=3)
+    assert env.setting["wall_tilt"] == 0.0 and env.setting["wall_depth"] == 0.07
+
+
+def test_scaled_observations_are_the_si_ones_in_their_units():
+    si = HapticWall(randomize=True)
+    scaled = HapticWall(randomize=True, observation="scaled")
+    a, _ = si.reset(seed=2)
+    b, _ = scaled.reset(seed=2)
+    start = si._mask[1]
+    units = np.ones_like(a)
+    units[:6] = [10, 10, 10, 1, 1, 1]  # the wrist in dm, the direction as it is
+    units[6:si._mask[0]] = 10  # the estimates in dm
+    units[start + 3 : start + 6] = 10  # the handle's velocity in dm/s
+    units[start + 6] = 1000  # the estimated penetration in mm
+    units[start + 7 : start + 10] = 100  # the set point's offset in cm
+    np.testing.assert_allclose(b, a * units, rtol=1e-6, atol=1e-6)
+    assert scaled.observation_space.contains(b)
+
+
+def test_circle_v2_success_is_the_same_through_gym_make_built_directly_and_vectorised():
+    """The verdict of an episode is the state's, whoever builds or truncates the env."""
+    policy = baselines.circle()
+    made = gym.make("fulcrum/FulcrumCircle-v2")
+    direct = FulcrumCircle(randomize=True, observation="scaled")
+    seed = 11
+    runs = {}
+    for name, env in (("gym.make", made), ("direct", direct)):
+        obs, _ = env.reset(seed=seed)
+        verdicts = []
+        for k in range(10_000):
+            obs, _, te, tr, info = env.step(policy(obs[None, :], k)[0])
+            verdicts.append((info["is_success"], info["error"], info["ending"]))
+            if te or tr:
+                break
+        assert k + 1 == 150 and tr and not te, (name, k, te, tr)
+        runs[name] = verdicts
+    assert runs["gym.make"] == runs["direct"]
+    assert runs["direct"][-1][0] is True, runs["direct"][-1]
+    # The vector env: world 0 of a vector seeded `base` is the single env with seed
+    # splitmix(base) (test_envs.py's _splitmix); its verdicts are the same on every step.
+    from test_envs import _splitmix
+
+    base = 3
+    single = FulcrumCircle(randomize=True, observation="scaled")
+    obs, _ = single.reset(seed=_splitmix(base))
+    expected = []
+    for k in range(150):
+        obs, _, te, tr, info = single.step(policy(obs[None, :], k)[0])
+        expected.append((info["is_success"], info["error"]))
+    venv = gym.make_vec("fulcrum/FulcrumCircle-v2", num_envs=2, vectorization_mode="vector_entry_point")
+    assert isinstance(venv.unwrapped, FulcrumCircleVector)
+    obs, _ = venv.reset(seed=base)
+    for k in range(150):
+        obs, _, te, tr, infos = venv.step(policy(obs, k))
+        assert (bool(infos["is_success"][0]), float(infos["error"][0])) == expected[k], k
+    assert tr.all() and not te.any()
+
+
+def test_random_motion_fails_fulcrum_circle_v2():
+    """The random policy converges the estimate fast, but its wrist target jumps up to 10 cm
+    along the shaft every 20 ms and the tip reaches the tissue 1-3 cm below it: at most 20 % may
+    succeed (measured: 0 of 50, every one ended by the tissue)."""
+    result = baselines.evaluate("fulcrum/FulcrumCircle-v2", baselines.random_policy(0), 30)
+    assert np.mean(result.successes) <= 0.2, result.summary()
+    assert result.endings.count("tissue") >= 24, result.endings
+
+
+def test_no_single_constant_fits_every_wall_of_haptic_wall_v2():
+    """The fixed task's best constant (the tip aimed along the wall at 7 cm/s) succeeded on
+    9/10 held-out seeds of HapticWall-v1; on the tilted walls of -v2 it must succeed rarely
+    (measured: 12 % of 50; the best of a 72-action grid, 16 %). 20 episodes: the bound 0.35
+    is 3 standard errors of a 16 % rate above it."""
+    result = baselines.evaluate("fulcrum/HapticWall-v2", baselines.constant([0.0, -0.7, 0.0]), 20)
+    assert np.mean(result.successes) <= 0.35, result.summary()
