@@ -5,7 +5,7 @@ use crate::errors::bad_argument;
 use fulcrum_experiments::task::{ActionMode, ObservationUnits, Ranges, TaskConfig, TaskKind};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict};
+use pyo3::types::PyDict;
 use std::path::PathBuf;
 
 /// The task's settings from the Python environments' keyword arguments.
@@ -110,8 +110,11 @@ fn extras(
 /// `randomize`: False (the scene as written), True (the task's default ranges) or a dict of
 /// ranges by name, each `[lo, hi]` (the others the defaults).
 fn ranges(kind: TaskKind, r: &Bound<'_, PyAny>) -> PyResult<Option<Ranges>> {
-    if let Ok(b) = r.cast::<PyBool>() {
-        return Ok(b.is_true().then(|| Ranges::defaults(kind)));
+    // (A bool, or numpy's: `extract` takes both.)
+    if !r.is_instance_of::<PyDict>()
+        && let Ok(b) = r.extract::<bool>()
+    {
+        return Ok(b.then(|| Ranges::defaults(kind)));
     }
     let Ok(d) = r.cast::<PyDict>() else {
         return Err(PyTypeError::new_err(format!(
@@ -123,7 +126,12 @@ fn ranges(kind: TaskKind, r: &Bound<'_, PyAny>) -> PyResult<Option<Ranges>> {
     };
     let mut ranges = Ranges::defaults(kind);
     for (k, v) in d.iter() {
-        let key: String = k.extract()?;
+        let key: String = k.extract().map_err(|_| {
+            PyTypeError::new_err(format!(
+                "randomize's keys must be names (str), not {}",
+                k.repr().map_or_else(|_| "?".into(), |n| n.to_string())
+            ))
+        })?;
         let pair = v
             .extract::<Vec<f64>>()
             .ok()

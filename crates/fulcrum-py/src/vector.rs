@@ -29,7 +29,7 @@ fn task_error(py: Python<'_>, e: &TaskError, scene: &Path) -> PyErr {
 }
 
 /// The numbers of `info`, in [`INFO_SCALARS`] then [`INFO_VECTORS`] order (3 each).
-const INFO_SCALARS: [&str; 14] = [
+const INFO_SCALARS: [&str; 15] = [
     "is_success",
     "t",
     "env_steps",
@@ -39,6 +39,7 @@ const INFO_SCALARS: [&str; 14] = [
     "contact_share",
     "vibration",
     "error",
+    "body_wall_force",
     Terms::NAMES[0],
     Terms::NAMES[1],
     Terms::NAMES[2],
@@ -60,6 +61,7 @@ fn info_row(i: &TaskInfo, out: &mut [f64]) {
         i.contact_share,
         i.vibration,
         i.error,
+        i.body_wall_force,
         t[0],
         t[1],
         t[2],
@@ -134,6 +136,7 @@ fn describe<'py>(py: Python<'py>, env: &TaskEnv) -> PyResult<Bound<'py, PyDict>>
     let d = PyDict::new(py);
     d.set_item("dim", env.dim())?;
     d.set_item("bounds", PyArray1::from_slice(py, env.bounds()))?;
+    d.set_item("scales", PyArray1::from_slice(py, env.scales()))?;
     let m = env.mask_range();
     d.set_item("mask", (m.start, m.end))?;
     d.set_item("labels", env.labels().to_vec())?;

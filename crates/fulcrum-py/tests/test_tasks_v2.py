@@ -74,6 +74,19 @@ def test_the_drawn_setting_is_the_worlds():
     assert HapticWall().setting is None  # the scene as written
 
 
+def test_every_haptic_wall_v2_episode_starts_in_soft_contact():
+    """The scripted approach along a wall tilted towards the robot's base stopped short of the
+    tilt on about 5 % of the draws (seed 73: the tip 12 mm inside the wall, a breakthrough on the
+    first step whatever the policy); such a start is drawn again from a seed derived from the
+    episode's. 200 seeds, the reset's true penetration within the 0-3 mm contact band."""
+    env = gym.make_vec("fulcrum/HapticWall-v2", num_envs=200, vectorization_mode="vector_entry_point")
+    _, info = env.reset(seed=0)
+    assert ((info["penetration"] >= 0.0) & (info["penetration"] <= 0.003)).all(), info["penetration"]
+    single = HapticWall(randomize=True)
+    _, info = single.reset(seed=73)
+    assert 0.0 <= info["penetration"] <= 0.003
+
+
 def test_randomize_and_response_time_arguments_are_checked():
     with pytest.raises(ValueError, match=r'randomize\["wall_tilt_deg"\] = \[0, 45\] is invalid'):
         HapticWall(randomize={"wall_tilt_deg": [0, 45]})
@@ -83,6 +96,9 @@ def test_randomize_and_response_time_arguments_are_checked():
         HapticWall(randomize={"wall_depth": 0.07})
     with pytest.raises(TypeError, match="randomize must be True, False or a dict"):
         HapticWall(randomize="yes")
+    with pytest.raises(TypeError, match="randomize's keys must be names"):
+        HapticWall(randomize={1: [0, 1]})
+    assert HapticWall(randomize=np.True_).setting is not None  # numpy's bool is a bool
     with pytest.raises(ValueError, match="response_time = -1 is invalid"):
         HapticWall(response_time=-1.0)
     with pytest.raises(ValueError, match="observation = \"metric\" is invalid"):

@@ -214,6 +214,9 @@ struct Episode {
 /// `control_hz` asks.
 pub const MAX_PHYSICS_STEPS_PER_ACTION: u64 = 1000;
 
+/// The most draws of a randomized HapticWall's start (see [`TaskEnv::reset`]).
+pub const MAX_REDRAWS: u32 = 8;
+
 /// One task environment: a world, its episode and the task's settings.
 pub struct TaskEnv {
     scene: CompiledScene,
@@ -331,7 +334,12 @@ impl TaskEnv {
             bounds,
             episodes: 0,
         };
-        env.start_episode(false)?;
+        if env.base.is_some() {
+            // (A randomized start may be drawn again: `begin` builds the world it keeps.)
+            env.begin(seed, false)?;
+        } else {
+            env.start_episode(false)?;
+        }
         Ok(env)
     }
 
@@ -438,16 +446,81 @@ impl TaskEnv {
     /// for bit).
     pub fn reset(&mut self, seed: u64) -> Result<(), TaskError> {
         self.finish_recording()?;
+        self.begin(seed, true)
+    }
+
+    /// Builds the episode of `seed` and starts it. A randomized HapticWall whose scripted
+    /// warm start leaves the tip out of soft contact (about 5 % of the default ranges' draws:
+    /// the approach along a wall tilted towards the robot's base stops short of the tilt) is
+    /// drawn again from a seed derived from `seed` and the attempt, up to [`MAX_REDRAWS`]
+    /// times: the episodes that start well are the ones their seed draws, and the others are
+    /// the same for the same seed.
+    fn begin(&mut self, seed: u64, record: bool) -> Result<(), TaskError> {
+        let mut draw = seed;
+        for attempt in 1..=MAX_REDRAWS {
+            self.build(draw)?;
+            if self.base.is_none() || self.cfg.kind != TaskKind::HapticWall {
+                break;
+            }
+            self.start_episode(false)?;
+            if attempt == MAX_REDRAWS || !self.starts_out_of_contact() {
+                break;
+            }
+            draw = crate::stats::run_seed(seed, attempt as usize, 1);
+        }
+        if self.base.is_some() && self.cfg.kind == TaskKind::HapticWall {
+            // The warm start ran; recorded, it runs again (the same steps) into the recording.
+            if !(record && self.cfg.record.is_some()) {
+                self.episodes += u64::from(record);
+                return Ok(());
+            }
+            self.build(draw)?;
+        }
+        self.start_episode(record)
+    }
+
+    /// Builds the scene and the world of `seed` (randomized: its drawn setting).
+    fn build(&mut self, seed: u64) -> Result<(), TaskError> {
         if self.base.is_some() {
             let (scene, setting) =
                 Self::episode_scene(&self.scene, self.base.as_ref(), &self.cfg, seed)?;
             self.scene = scene;
             self.setting = setting;
+            self.world = World::new(&self.scene).map_err(|e| self.drawn_error(seed, &e))?;
         } else {
             self.scene.set_seed(seed);
+            self.world = World::new(&self.scene)?;
         }
-        self.world = World::new(&self.scene)?;
-        self.start_episode(true)
+        Ok(())
+    }
+
+    /// A drawn setting the world cannot be built in (ranges that fit each field alone, but not
+    /// together: an unreachable start), naming the seed and the values drawn.
+    fn drawn_error(&self, seed: u64, e: &dyn std::fmt::Display) -> TaskError {
+        let values = self.setting.map_or_else(String::new, |s| {
+            Setting::NAMES
+                .iter()
+                .zip(s.values())
+                .map(|(n, v)| format!("{n} = {}", fulcrum_sim::scene::number_text(v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        });
+        TaskError::Argument {
+            field: "randomize",
+            value: format!("the setting drawn for seed {seed} ({values})"),
+            requirement: format!("a scene the world can be built in; {e}"),
+        }
+    }
+
+    /// A randomized HapticWall's warm start that left the true tip out of the contact band.
+    fn starts_out_of_contact(&self) -> bool {
+        let band = self.cfg.haptic.contact_band;
+        let penetration = self
+            .episode
+            .last
+            .and_then(|r| r.wall)
+            .map(|w| w.true_penetration);
+        penetration.is_some_and(|p| !(band[0]..=band[1]).contains(&p))
     }
 
     /// The scene of an episode with `seed`: `scene` itself, or (randomized) `base` with the
@@ -464,7 +537,11 @@ impl TaskEnv {
         let (drawn, setting) = randomize::apply(base, cfg.kind, ranges, seed);
         let compiled = drawn
             .compile(scene.path())
-            .map_err(|e| TaskError::World(e.into()))?;
+            .map_err(|e| TaskError::Argument {
+                field: "randomize",
+                value: format!("the setting drawn for seed {seed}"),
+                requirement: format!("a valid scene; {e}"),
+            })?;
         Ok((compiled.with_seed(seed), Some(setting)))
     }
 
@@ -848,6 +925,7 @@ impl TaskEnv {
             contact_share: share,
             vibration,
             error,
+            body_wall_force: ep.last.map_or(0.0, |r| r.body_wall_force_world.norm()),
             hand_force: ep.hand_force.into(),
             terms: ep.terms,
             ending: ep.ending,
@@ -902,6 +980,8 @@ pub struct TaskInfo {
     pub vibration: f64,
     /// FulcrumCircle: the scored estimate's error, m (capped).
     pub error: f64,
+    /// The body wall's force on the instrument at the incision, N (its magnitude).
+    pub body_wall_force: f64,
     /// The hand's force on the handle, N.
     pub hand_force: [f64; 3],
     /// The last step's reward by term.

@@ -79,6 +79,11 @@ impl TaskEnv {
         &self.bounds
     }
 
+    /// Each value's factor from SI to the unit it is written in (1 for SI observations).
+    pub fn scales(&self) -> &[f64] {
+        &self.scales
+    }
+
     /// The mask's range in the observation (its values are 0 or 1).
     pub fn mask_range(&self) -> std::ops::Range<usize> {
         let f = self.labels.len();

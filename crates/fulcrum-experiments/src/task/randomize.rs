@@ -127,10 +127,13 @@ impl Ranges {
     /// Checks every range against its limits (as [`Ranges::set`] does), so that every value
     /// drawn is valid where it goes.
     pub fn check(&mut self) -> Result<(), String> {
-        for (name, &mut [lo, hi], scale, [least, most]) in self.named() {
-            // (A range set through `set` passes, whatever the rounding of its unit.)
+        for (name, span, scale, [least, most]) in self.named() {
+            let [lo, hi] = *span;
+            // (A range set through `set` passes, whatever the rounding of its unit, and is
+            // then held to the limits exactly.)
             let slack = 1e-9 * most.abs().max(1.0);
             let (a, b) = (lo / scale, hi / scale);
+            *span = [lo.max(least * scale), hi.min(most * scale)];
             if !(a.is_finite()
                 && b.is_finite()
                 && a <= b
@@ -232,6 +235,9 @@ fn draw(rng: &mut ChaCha8Rng, [lo, hi]: Span) -> f64 {
     if hi > lo {
         rng.random_range(lo..=hi)
     } else {
+        // A fixed range draws too (and discards it): fixing one range leaves the other draws
+        // of a seed as they were.
+        let _: f64 = rng.random_range(0.0..=1.0);
         lo
     }
 }

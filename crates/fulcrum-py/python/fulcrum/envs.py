@@ -247,6 +247,8 @@ class _TaskEnv(gym.Env):
         #: Physics steps (of the scene's dt) per env step.
         self.physics_steps_per_action = int(desc["physics_steps_per_action"])
         self._mask = desc["mask"]
+        # Each observation value's factor from SI (1 unless observation="scaled").
+        self._scales = np.asarray(desc["scales"], dtype=np.float64)
         self._last: tuple[np.ndarray, dict[str, Any]] | None = None
 
     def reset(
@@ -288,7 +290,7 @@ class _TaskEnv(gym.Env):
         f = len(self.estimator_labels)
         for k in range(f + f + 2):
             if obs[start + 1 + k] > 0:
-                p = obs[6 + 3 * k : 9 + 3 * k].astype(np.float64)
+                p = obs[6 + 3 * k : 9 + 3 * k].astype(np.float64) / self._scales[6 + 3 * k : 9 + 3 * k]
                 _draw_dot(img, p, (220, 30, 30) if k < f else (240, 150, 20), 1)
         _draw_dot(img, info["true_tip"], (20, 160, 40), 2)
         return img
@@ -365,7 +367,7 @@ class HapticWall(_TaskEnv):
         )
 
     def _wall_z(self) -> float | None:
-        # (A randomized wall is drawn where the episode's setting puts it, level.)
+        # (A randomized wall is drawn at its depth, level: its tilt is not drawn.)
         setting = self.setting
         depth = setting["wall_depth"] if setting else self.scene.get("virtual_wall.depth_below_incision")
         return float(self._last[4]["true_fulcrum"][2]) - float(depth) if self._last else None
