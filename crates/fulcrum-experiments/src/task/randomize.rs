@@ -150,6 +150,18 @@ impl Ranges {
                 ));
             }
         }
+        // FulcrumCircle: the farthest start must leave the tip inside (else every such draw
+        // begins withdrawn).
+        let reach = self.start_height[1].hypot(self.start_offset[1]);
+        if reach >= self.instrument_length[0] - 0.02 {
+            return Err(format!(
+                "randomize[\"start_height\"] and [\"start_offset\"] reach {} m from the \
+                 incision is invalid: it must be at least 2 cm less than the shortest \
+                 instrument_length ({} m)",
+                fulcrum_sim::scene::number_text(reach),
+                fulcrum_sim::scene::number_text(self.instrument_length[0])
+            ));
+        }
         Ok(())
     }
 
@@ -446,6 +458,32 @@ mod tests {
             let noise = c.sensors.wrist_noise_std_deg.get().to_radians();
             prop_assert!(noise >= rc.wrist_noise[0] - 1e-12 && noise <= rc.wrist_noise[1] + 1e-12);
         }
+    }
+
+    #[test]
+    fn fixing_one_range_leaves_the_other_draws_of_a_seed() {
+        let base = scene("haptic-wall.toml");
+        let r = Ranges::defaults(TaskKind::HapticWall);
+        let mut fixed = r;
+        fixed.set("incision_offset", 0.01, 0.01).expect("in range");
+        let (_, a) = apply(&base, TaskKind::HapticWall, &r, 3);
+        let (_, b) = apply(&base, TaskKind::HapticWall, &fixed, 3);
+        assert_eq!(a.instrument_length, b.instrument_length);
+        assert_eq!(a.wall_tilt, b.wall_tilt);
+        assert_eq!(a.body_wall_stiffness, b.body_wall_stiffness);
+        assert!((Vector3::from(b.incision).xy().norm() - 0.01).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ranges_that_cannot_hold_together_are_refused() {
+        let mut r = Ranges::defaults(TaskKind::Circle);
+        r.set("instrument_length", 0.25, 0.25).expect("in range");
+        r.set("start_height", 0.35, 0.35).expect("in range");
+        let e = r.check().expect_err("a start beyond the instrument");
+        assert!(
+            e.contains("start_height") && e.contains("instrument_length"),
+            "{e}"
+        );
     }
 
     #[test]
