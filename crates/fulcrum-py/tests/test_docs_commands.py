@@ -29,6 +29,10 @@ NOT_RUN = {
     "export FULCRUM=": "sets the binary for the Slurm job scripts below",
     "crates/fulcrum-cli/slurm/": "submits to a Slurm cluster: tests/slurm/run runs the scripts on a real one (.ci/run)",
     "sbatch ": "submits to a Slurm cluster: tests/slurm/run runs the scripts on a real one (.ci/run)",
+    "python -m rl_zoo3.train": "trains with the RL Zoo (the rl extra: torch, not installed by CI); "
+    "the benchmark's tuned rows read the same files (test_learning.py reads them without torch)",
+    "python crates/fulcrum-py/examples/train_rllib.py": "RLlib (the rllib extra): "
+    "tests/test_rllib.py runs it wherever the extra is installed",
 }
 
 

@@ -5,6 +5,7 @@ policy by a stated margin. The full task with PPO is `examples/train_ppo.py` (RE
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from fulcrum.envs import HapticWall
 
@@ -64,3 +65,48 @@ def test_cross_entropy_on_a_linear_policy_beats_zero_and_random():
     margin = 5.0
     print(f"CEM: learned {learned:.2f}, zero {zero:.2f}, random {random:.2f}")
     assert learned > max(zero, random) + margin, (learned, zero, random)
+
+
+def test_the_benchmark_makes_its_table_of_baselines(tmp_path):
+    """`examples/benchmark.py --rows baselines` (numpy only): every baseline row of a task, on
+    held-out seeds, in results.md and results.csv; run again, it keeps what it has."""
+    import csv
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "examples" / "benchmark.py"
+    cmd = [sys.executable, str(script), "--out", str(tmp_path), "--tasks", "fulcrum/FulcrumCircle-v2",
+           "--rows", "baselines", "--episodes", "6"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=600)
+    table = (tmp_path / "results.md").read_text()
+    for row in ("zero", "random", "constant (", "circle (the paper's)"):
+        assert f"| fulcrum/FulcrumCircle-v2 | {row}" in table, table
+    rows = list(csv.DictReader(open(tmp_path / "results.csv")))
+    assert len(rows) == 4 and all(int(r["episodes"]) == 6 for r in rows)
+    random = next(r for r in rows if r["row"] == "random")
+    assert float(random["success"]) <= 0.2  # the random motion reaches the tissue
+    kept = (tmp_path / "fulcrum_FulcrumCircle-v2" / "baselines.json").stat().st_mtime_ns
+    subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=600)
+    assert (tmp_path / "fulcrum_FulcrumCircle-v2" / "baselines.json").stat().st_mtime_ns == kept
+
+
+def test_the_zoo_files_have_an_entry_per_task_within_the_benchmarks_budgets():
+    """hyperparams/ppo.yml and sac.yml (the RL Zoo's format, read with its loader) hold an entry
+    for every -v2 task, with the issue's budgets (PPO 300k on HapticWall, SAC 100k) and what the
+    benchmark's learner needs (a policy, n_envs)."""
+    yaml = pytest.importorskip("yaml")
+    from pathlib import Path
+
+    from fulcrum.envs import TASKS
+
+    here = Path(__file__).resolve().parents[1] / "hyperparams"
+    v2 = [t[0] for t in TASKS if t[0].endswith("-v2")]
+    for algo, budget in (("ppo", 3e5), ("sac", 1e5)):
+        table = yaml.load((here / f"{algo}.yml").read_text(), Loader=yaml.UnsafeLoader)
+        assert set(v2) <= set(table), (algo, sorted(table))
+        for task in v2:
+            entry = table[task]
+            assert entry["policy"] == "MlpPolicy" and int(entry["n_envs"]) >= 1, (algo, task)
+            assert isinstance(entry.get("policy_kwargs", ""), str)  # the Zoo evaluates it
+        assert float(table["fulcrum/HapticWall-v2"]["n_timesteps"]) == budget

@@ -1,0 +1,339 @@
+"""The learning benchmark: every task's results table, made by one command.
+
+For each task: the zero, random and constant policies, the scripted subject (HapticWall) or the
+paper's circle (FulcrumCircle), PPO with Stable-Baselines3's default hyperparameters on 5 seeds,
+PPO and SAC with the tuned hyperparameters of ``crates/fulcrum-py/hyperparams/`` (RL Baselines3
+Zoo files) on 5 and 3 seeds; each evaluated deterministically on the same held-out seeds, and
+reported as mean ± std over the seeds' evaluations of the return, the success rate and the
+task's own measure. Learning curves (the training episodes' success rate, as SB3's logger
+reports it, against env steps) for each learner.
+
+Needs the ``rl`` extra (Stable-Baselines3, torch, matplotlib; ``pip install torch --index-url
+https://download.pytorch.org/whl/cpu`` first for torch's CPU build). Usage::
+
+    python crates/fulcrum-py/examples/benchmark.py --out out/benchmark            # everything
+    python crates/fulcrum-py/examples/benchmark.py --out out/b --rows baselines   # numpy only
+    python crates/fulcrum-py/examples/benchmark.py --out out/b --tasks fulcrum/HapticWall-v2 \\
+        --rows ppo-default --seeds 0 1
+
+writes ``<out>/results.md`` (the table docs/python.md shows), ``<out>/results.csv`` (one row per
+policy and seed), ``<out>/<task>/<row>/seed-<k>/`` (``monitor.csv``, ``progress.csv``,
+``model.zip``, ``eval.json``) and ``<out>/<task>-learning.png``. A finished run is kept: the
+command run again resumes where it stopped. ``--jobs`` learners train at once, each in its own
+process with one torch thread (2 on a 2-core machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+HYPERPARAMS = HERE.parent / "hyperparams"
+TASKS = ["fulcrum/HapticWall-v2", "fulcrum/HapticWallHand-v2", "fulcrum/FulcrumCircle-v2"]
+#: The learners: (algorithm, hyperparameters: "default" or the Zoo file's, seeds).
+LEARNERS = {
+    "ppo-default": ("ppo", "default", 5),
+    "ppo-tuned": ("ppo", "tuned", 5),
+    "sac-tuned": ("sac", "tuned", 3),
+}
+#: Env steps of each learner's training (the issue's budgets: 300k for PPO, 100k for SAC).
+STEPS = {"ppo": 300_000, "sac": 100_000}
+#: Held-out episodes per evaluation.
+EPISODES = 50
+
+
+def zoo_config(algo: str, task: str) -> dict:
+    """The task's entry of the Zoo file ``hyperparams/<algo>.yml`` (as rl_zoo3 reads it)."""
+    import yaml
+
+    with open(HYPERPARAMS / f"{algo}.yml") as f:
+        table = yaml.load(f, Loader=yaml.UnsafeLoader)  # the Zoo's own loader (!!float)
+    if task not in table:
+        raise SystemExit(f"{HYPERPARAMS / (algo + '.yml')}: no entry for {task}")
+    return dict(table[task])
+
+
+def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out: Path) -> None:
+    """Trains one learner on one seed and evaluates it on the held-out seeds (in this process)."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import fulcrum  # noqa: F401  (registers the tasks)
+    from fulcrum import baselines
+
+    torch.set_num_threads(1)
+    out.mkdir(parents=True, exist_ok=True)
+    algo_class = {"ppo": PPO, "sac": SAC}[algo]
+    if hyper == "default":
+        cfg = {"n_envs": 4, "policy": "MlpPolicy"}
+    else:
+        cfg = zoo_config(algo, task)
+    cfg.pop("n_timesteps", None)
+    n_envs = int(cfg.pop("n_envs", 1))
+    normalize = cfg.pop("normalize", False)
+    policy = cfg.pop("policy")
+    if isinstance(cfg.get("policy_kwargs"), str):
+        cfg["policy_kwargs"] = eval(cfg["policy_kwargs"], {"nn": torch.nn, "dict": dict})  # as the Zoo does
+    for k in ("learning_rate", "clip_range"):
+        v = cfg.get(k)
+        if isinstance(v, str) and v.startswith("lin_"):
+            start = float(v[4:])
+            cfg[k] = lambda p, s=start: p * s
+    steps = steps or STEPS[algo]
+    venv = make_vec_env(task, n_envs=n_envs, seed=seed,
+                        monitor_dir=str(out), monitor_kwargs={"info_keywords": ("is_success",)})
+    if normalize:
+        kw = normalize if isinstance(normalize, dict) else {}
+        venv = VecNormalize(venv, gamma=cfg.get("gamma", 0.99), **kw)
+    model = algo_class(policy, venv, seed=seed, verbose=0, **cfg)
+    model.set_logger(configure(str(out), ["csv"]))
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    wall = time.perf_counter() - t0
+    model.save(out / "model.zip")
+    if normalize:
+        venv.save(str(out / "vecnormalize.pkl"))
+        venv.training = False
+
+    def act(obs, k):
+        o = venv.normalize_obs(obs) if normalize else obs
+        return model.predict(o, deterministic=True)[0]
+
+    # (One thread: another learner may be training beside this one.)
+    result = baselines.evaluate(task, act, EPISODES, parallel=False)
+    row = dict(result.summary(), train_s=wall, env_steps=steps, fps=steps / wall)
+    (out / "eval.json").write_text(json.dumps(row, indent=2))
+
+
+def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
+    """Evaluates every trained model again on the held-out seeds (the task changed since it was
+    evaluated): its ``eval.json`` keeps the training's figures, the evaluation's are new."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import fulcrum  # noqa: F401
+    from fulcrum import baselines
+
+    torch.set_num_threads(1)
+    for task in tasks:
+        for row in rows:
+            if row not in LEARNERS:
+                continue
+            algo = LEARNERS[row][0]
+            for d in sorted((out / task.replace("/", "_") / row).glob("seed-*")):
+                if not (d / "model.zip").exists() or not (d / "eval.json").exists():
+                    continue
+                model = {"ppo": PPO, "sac": SAC}[algo].load(d / "model.zip", device="cpu")
+                norm = None
+                if (d / "vecnormalize.pkl").exists():
+                    norm = VecNormalize.load(str(d / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make(task)]))
+                    norm.training = False
+
+                def act(obs, k, model=model, norm=norm):
+                    return model.predict(norm.normalize_obs(obs) if norm else obs, deterministic=True)[0]
+
+                old = json.loads((d / "eval.json").read_text())
+                result = baselines.evaluate(task, act, EPISODES)
+                keep = {k: old[k] for k in ("train_s", "env_steps", "fps") if k in old}
+                (d / "eval.json").write_text(json.dumps(dict(result.summary(), **keep), indent=2))
+                print(f"{task} {row} {d.name}: success {old['success']:.2f} -> {result.summary()['success']:.2f}",
+                      flush=True)
+
+
+def baseline_rows(task: str, out: Path) -> list[dict]:
+    """The rows that need no learner, each evaluated on the held-out seeds."""
+    from fulcrum import baselines as b
+
+    path = out / task.replace("/", "_") / "baselines.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    rows = []
+    circle = "Circle" in task
+    best, _ = b.best_constant(task)
+    policies = [
+        ("zero", b.zero, {}),
+        ("random", b.random_policy(0), {}),
+        ("constant (" + ", ".join(f"{x:.2f}" for x in best) + ")", b.constant(best), {}),
+        ("circle (the paper's)", b.circle(), {}) if circle else ("scripted subject", b.zero, {"scripted": True}),
+    ]
+    for name, policy, kw in policies:
+        t0 = time.perf_counter()
+        result = b.evaluate(task, policy, EPISODES, **kw)
+        rows.append(dict(result.summary(), row=name, seed="", eval_s=time.perf_counter() - t0))
+        print(f"{task} {name}: {rows[-1]}", flush=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(rows, indent=2))
+    return rows
+
+
+def run_dir(out: Path, task: str, row: str, seed: int) -> Path:
+    return out / task.replace("/", "_") / row / f"seed-{seed}"
+
+
+def train_all(jobs: list[tuple[str, str, int]], out: Path, n_jobs: int, steps: int | None) -> None:
+    """Runs every learner not yet evaluated, ``n_jobs`` processes at once."""
+    todo = [j for j in jobs if not (run_dir(out, *j) / "eval.json").exists()]
+    running: list[tuple[subprocess.Popen, tuple]] = []
+    while todo or running:
+        while todo and len(running) < n_jobs:
+            task, row, seed = todo.pop(0)
+            algo, hyper, _ = LEARNERS[row]
+            d = run_dir(out, task, row, seed)
+            d.mkdir(parents=True, exist_ok=True)
+            cmd = [sys.executable, __file__, "--train", algo, hyper, task, str(seed), str(d),
+                   "--episodes", str(EPISODES)]
+            if steps:
+                cmd += ["--steps", str(steps)]
+            log = open(d / "train.log", "w")
+            running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), (task, row, seed)))
+            print(f"started {task} {row} seed {seed}", flush=True)
+        time.sleep(2)
+        for p, j in list(running):
+            if p.poll() is not None:
+                running.remove((p, j))
+                state = "done" if p.returncode == 0 else f"FAILED (exit {p.returncode}, {run_dir(out, *j) / 'train.log'})"
+                print(f"{j[0]} {j[1]} seed {j[2]}: {state}", flush=True)
+
+
+def curve(d: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """Env steps and the success rate of the last 100 training episodes, from SB3's CSV log."""
+    path = d / "progress.csv"
+    if not path.exists():
+        return None
+    with open(path) as f:
+        rows = [r for r in csv.DictReader(f) if r.get("rollout/success_rate")]
+    if not rows:
+        return None
+    return (np.array([float(r["time/total_timesteps"]) for r in rows]),
+            np.array([float(r["rollout/success_rate"]) for r in rows]))
+
+
+def report(tasks: list[str], rows: list[str], out: Path, baselines_by_task: dict) -> None:
+    md = ["| task | policy | seeds | return | success | measure |", "|---|---|---|---|---|---|"]
+    flat = []
+    for task in tasks:
+        measure = "error" if "Circle" in task else "slid"
+        unit = ("mm", 1e3)
+        for b in baselines_by_task.get(task, []):
+            md.append(f"| {task} | {b['row']} | – | {b['return']:.1f} ± {b['return_std']:.1f} | "
+                      f"{100 * b['success']:.0f} % | {measure} {unit[1] * b[measure]:.1f} ± {unit[1] * b[measure + '_std']:.1f} {unit[0]}"
+                      + (f", penetration {1e3 * b['penetration']:.2f} mm" if measure == "slid" else "") + " |")
+            flat.append(dict(task=task, **b))
+        for row in rows:
+            if row not in LEARNERS:
+                continue
+            evals = []
+            for seed in range(LEARNERS[row][2]):
+                p = run_dir(out, task, row, seed) / "eval.json"
+                if p.exists():
+                    e = json.loads(p.read_text())
+                    evals.append(e)
+                    flat.append(dict(task=task, row=row, seed=seed, **e))
+            if not evals:
+                continue
+            r = np.array([e["return"] for e in evals])
+            s = np.array([e["success"] for e in evals])
+            m = np.array([e[measure] for e in evals])
+            fps = np.mean([e["fps"] for e in evals])
+            md.append(f"| {task} | {row} ({evals[0]['env_steps'] // 1000}k steps, {fps:.0f} steps/s) | {len(evals)} | "
+                      f"{r.mean():.1f} ± {r.std():.1f} | {100 * s.mean():.0f} ± {100 * s.std():.0f} % "
+                      f"(per seed: {', '.join(f'{100 * x:.0f}' for x in s)}) | {measure} {1e3 * m.mean():.1f} ± {1e3 * m.std():.1f} mm |")
+    (out / "results.md").write_text("\n".join(md) + "\n")
+    keys = sorted({k for r in flat for k in r})
+    with open(out / "results.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(flat)
+    print("\n".join(md))
+    plot(tasks, rows, out)
+
+
+def plot(tasks: list[str], rows: list[str], out: Path) -> None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib not installed: no learning curves")
+        return
+    for task in tasks:
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        drawn = False
+        for row, color in zip(LEARNERS, ["tab:blue", "tab:green", "tab:red"]):
+            if row not in rows:
+                continue
+            for seed in range(LEARNERS[row][2]):
+                c = curve(run_dir(out, task, row, seed))
+                if c is not None:
+                    ax.plot(*c, color=color, alpha=0.7, label=row if seed == 0 else None)
+                    drawn = True
+        if not drawn:
+            plt.close(fig)
+            continue
+        ax.set_xlabel("env steps (50 Hz)")
+        ax.set_ylabel("success rate (last 100 training episodes)")
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_title(task, fontsize=9)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / f"{task.replace('/', '_')}-learning.png", dpi=110)
+        plt.close(fig)
+
+
+def main() -> None:
+    global EPISODES
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, default=Path("out/benchmark"))
+    ap.add_argument("--tasks", nargs="+", default=TASKS)
+    ap.add_argument("--rows", nargs="+", default=["baselines", *LEARNERS],
+                    help="baselines, ppo-default, ppo-tuned, sac-tuned")
+    ap.add_argument("--seeds", nargs="+", type=int, help="the learners' seeds (default: 5 for PPO, 3 for SAC)")
+    ap.add_argument("--steps", type=int, help="env steps per learner (default: PPO 300k, SAC 100k)")
+    ap.add_argument("--episodes", type=int, default=EPISODES, help="held-out episodes per evaluation")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="learners trained at once")
+    ap.add_argument("--reevaluate", action="store_true",
+                    help="evaluate the trained models again (after a change of the task), then report")
+    ap.add_argument("--train", nargs=5, metavar=("ALGO", "HYPER", "TASK", "SEED", "DIR"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    EPISODES = args.episodes
+    if args.train:
+        algo, hyper, task, seed, d = args.train
+        learner(algo, hyper, task, int(seed), args.steps, Path(d))
+        return
+    unknown = [r for r in args.rows if r != "baselines" and r not in LEARNERS]
+    if unknown:
+        ap.error(f"--rows: unknown {unknown}; the rows are baselines, {', '.join(LEARNERS)}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    import fulcrum  # noqa: F401
+
+    if args.reevaluate:
+        reevaluate(args.out, args.tasks, args.rows)
+    base = {t: baseline_rows(t, args.out) for t in args.tasks} if "baselines" in args.rows else {}
+    jobs = [
+        (task, row, seed)
+        for row in args.rows if row in LEARNERS
+        for task in args.tasks
+        for seed in (args.seeds if args.seeds is not None else range(LEARNERS[row][2]))
+    ]
+    train_all(jobs, args.out, args.jobs, args.steps)
+    report(args.tasks, args.rows, args.out, base)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,39 @@
+# PPO (Stable-Baselines3) on the fulcrum tasks, in the RL Baselines3 Zoo's format:
+#
+#   python -m rl_zoo3.train --algo ppo --env fulcrum/HapticWall-v2 --gym-packages fulcrum \
+#       --conf-file crates/fulcrum-py/hyperparams/ppo.yml
+#
+# and crates/fulcrum-py/examples/benchmark.py reads the same entries (its `ppo-tuned` rows).
+# How they were found: docs/python.md, "Tuned hyperparameters".
+fulcrum/HapticWall-v2: &haptic
+  n_envs: 4
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 1024
+  batch_size: 256
+  gamma: 0.995
+  gae_lambda: 0.95
+  n_epochs: 10
+  ent_coef: 0.0
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  policy_kwargs: "dict(log_std_init=-1, net_arch=[64, 64])"
+
+fulcrum/HapticWallHand-v2:
+  <<: *haptic
+
+fulcrum/FulcrumCircle-v2:
+  n_envs: 4
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 512
+  batch_size: 128
+  gamma: 0.98
+  gae_lambda: 0.95
+  n_epochs: 10
+  ent_coef: 0.0
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  policy_kwargs: "dict(log_std_init=-1, net_arch=[64, 64])"
