@@ -124,16 +124,16 @@ class MujocoArm(gym.Env):
     """The circle scene's arm in MuJoCo, stepped from Python: for comparison only.
 
     It has no trocar, no body wall, no estimators (the passive wrist and its instrument swing
-    free under gravity): it is the floor of what the same arm costs in MuJoCo stepped from
-    Python, not a task to learn (fulcrum's tasks do all of that in Rust on top of the physics).
+    free): it is the floor of what the same arm costs in MuJoCo behind a Gymnasium env, not a
+    task to learn (fulcrum's tasks do all of that in Rust on top of the physics).
 
-    1 ms steps, 20 ``mj_step`` per env step (50 Hz). Action in [-1, 1]^3, standing for a
-    wrist-target offset of up to 0.1 m per axis from the start (as FulcrumCircle's), realised
-    IK-free: action ``i`` is an offset of ``joint_offset`` (0.3 rad) per unit of actuated joint
-    ``i``'s angle from its start. A joint-space PD in Python on the three actuated joints, every
-    ``mj_step``: ``kp (q* - q) - kd q' + qfrc_bias`` (``kp`` 100 N m/rad, ``kd`` 5 N m s/rad:
-    about critically damped for the elbow's 0.05 kg m^2, stable explicitly at 1 ms), the bias
-    term (gravity and Coriolis) of the current state, between ``mj_step1`` and ``mj_step2``;
+    1 ms steps, one ``mj_step(..., nstep=20)`` per env step (50 Hz): no Python inside the env
+    step's physics (a PD in Python at every substep made 3/4 of the step's time Python, a
+    review measured). Action in [-1, 1]^3, standing for a wrist-target offset of up to 0.1 m per
+    axis from the start (as FulcrumCircle's), realised IK-free: action ``i`` is an offset of
+    ``joint_offset`` (0.3 rad) per unit of actuated joint ``i``'s angle from its start, held by
+    MuJoCo's position actuators (``kp`` 100 N m/rad, ``kd`` 5 N m s/rad: about critically damped
+    for the elbow's 0.05 kg m^2) with gravity compensation of every body (``body_gravcomp``);
     torques clamped by MuJoCo to the URDF's efforts. Observation (float32): qpos and qvel of all
     six joints. Reward: minus the norm of the actuated joints' error. Truncated after
     ``max_episode_steps`` (150) env steps; terminated only if the state is not finite. Every
@@ -149,6 +149,12 @@ class MujocoArm(gym.Env):
         self.model, self._qpos0 = mujoco_arm_model()
         self.data = mujoco.MjData(self.model)
         m = self.model
+        # Position servos in MuJoCo: force = kp (ctrl - q) - kd q'; gravity compensated.
+        m.actuator_gaintype[:] = mujoco.mjtGain.mjGAIN_FIXED
+        m.actuator_gainprm[:, 0] = kp
+        m.actuator_biastype[:] = mujoco.mjtBias.mjBIAS_AFFINE
+        m.actuator_biasprm[:, :3] = [0.0, -kp, -kd]
+        m.body_gravcomp[:] = 1.0
         joints = [m.actuator_trnid[k, 0] for k in range(m.nu)]
         self._qa = np.array([m.jnt_qposadr[j] for j in joints])
         self._va = np.array([m.jnt_dofadr[j] for j in joints])
@@ -170,12 +176,10 @@ class MujocoArm(gym.Env):
         return self._obs(), {}
 
     def step(self, action):
-        m, d, qa, va = self.model, self.data, self._qa, self._va
+        m, d, qa = self.model, self.data, self._qa
         target = self._start + self.joint_offset * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        for _ in range(self.substeps):
-            mujoco.mj_step1(m, d)  # positions and velocities: qfrc_bias of the current state
-            d.ctrl[:] = self.kp * (target - d.qpos[qa]) - self.kd * d.qvel[va] + d.qfrc_bias[va]
-            mujoco.mj_step2(m, d)
+        d.ctrl[:] = target
+        mujoco.mj_step(m, d, nstep=self.substeps)
         self._t += 1
         reward = -float(np.linalg.norm(target - d.qpos[qa]))
         terminated = not np.isfinite(reward)

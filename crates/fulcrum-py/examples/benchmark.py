@@ -17,7 +17,7 @@ https://download.pytorch.org/whl/cpu`` first for torch's CPU build). Usage::
         --rows ppo-default --seeds 0 1
 
 writes ``<out>/results.md`` (the table docs/python.md shows), ``<out>/results.csv`` (one row per
-policy and seed), ``<out>/<task>/<row>/seed-<k>/`` (``monitor.csv``, ``progress.csv``,
+policy and seed), ``<out>/<task>/<row>/seed-<k>/`` (the envs' ``<i>.monitor.csv``, ``progress.csv``,
 ``model.zip``, ``eval.json``) and ``<out>/<task>-learning.png``. A finished run is kept: the
 command run again resumes where it stopped. ``--jobs`` learners train at once, each in its own
 process with one torch thread (2 on a 2-core machine).
@@ -56,7 +56,7 @@ def zoo_config(algo: str, task: str) -> dict:
     import yaml
 
     with open(HYPERPARAMS / f"{algo}.yml") as f:
-        table = yaml.load(f, Loader=yaml.UnsafeLoader)  # the Zoo's own loader (!!float)
+        table = yaml.safe_load(f)  # as rl_zoo3 reads it (!!float is a standard tag)
     if task not in table:
         raise SystemExit(f"{HYPERPARAMS / (algo + '.yml')}: no entry for {task}")
     return dict(table[task])
@@ -81,9 +81,12 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
         cfg = {"n_envs": 4, "policy": "MlpPolicy"}
     else:
         cfg = zoo_config(algo, task)
-    cfg.pop("n_timesteps", None)
+    # The Zoo file's budget for its rows (what rl_zoo3 trains), STEPS for the default ones.
+    zoo_steps = cfg.pop("n_timesteps", None)
     n_envs = int(cfg.pop("n_envs", 1))
     normalize = cfg.pop("normalize", False)
+    if isinstance(normalize, str):  # as the Zoo does: "dict(norm_obs=True, norm_reward=False)"
+        normalize = eval(normalize, {"dict": dict})
     policy = cfg.pop("policy")
     if isinstance(cfg.get("policy_kwargs"), str):
         cfg["policy_kwargs"] = eval(cfg["policy_kwargs"], {"nn": torch.nn, "dict": dict})  # as the Zoo does
@@ -92,12 +95,13 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
         if isinstance(v, str) and v.startswith("lin_"):
             start = float(v[4:])
             cfg[k] = lambda p, s=start: p * s
-    steps = steps or STEPS[algo]
+    steps = steps or int(zoo_steps or STEPS[algo])
     venv = make_vec_env(task, n_envs=n_envs, seed=seed,
                         monitor_dir=str(out), monitor_kwargs={"info_keywords": ("is_success",)})
     if normalize:
-        kw = normalize if isinstance(normalize, dict) else {}
-        venv = VecNormalize(venv, gamma=cfg.get("gamma", 0.99), **kw)
+        kw = dict(normalize) if isinstance(normalize, dict) else {}
+        kw.setdefault("gamma", cfg.get("gamma", 0.99))
+        venv = VecNormalize(venv, **kw)
     model = algo_class(policy, venv, seed=seed, verbose=0, **cfg)
     model.set_logger(configure(str(out), ["csv"]))
     t0 = time.perf_counter()
@@ -114,7 +118,8 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
 
     # (One thread: another learner may be training beside this one.)
     result = baselines.evaluate(task, act, EPISODES, parallel=False)
-    row = dict(result.summary(), train_s=wall, env_steps=steps, fps=steps / wall)
+    done = int(model.num_timesteps)  # (PPO rounds up to whole rollouts)
+    row = dict(result.summary(), train_s=wall, env_steps=done, steps_asked=steps, fps=done / wall)
     (out / "eval.json").write_text(json.dumps(row, indent=2))
 
 
@@ -161,7 +166,9 @@ def baseline_rows(task: str, out: Path) -> list[dict]:
 
     path = out / task.replace("/", "_") / "baselines.json"
     if path.exists():
-        return json.loads(path.read_text())
+        rows = json.loads(path.read_text())
+        if all(r.get("episodes") == EPISODES for r in rows):
+            return rows
     rows = []
     circle = "Circle" in task
     best, _ = b.best_constant(task)
@@ -185,10 +192,21 @@ def run_dir(out: Path, task: str, row: str, seed: int) -> Path:
     return out / task.replace("/", "_") / row / f"seed-{seed}"
 
 
-def train_all(jobs: list[tuple[str, str, int]], out: Path, n_jobs: int, steps: int | None) -> None:
-    """Runs every learner not yet evaluated, ``n_jobs`` processes at once."""
-    todo = [j for j in jobs if not (run_dir(out, *j) / "eval.json").exists()]
-    running: list[tuple[subprocess.Popen, tuple]] = []
+def finished(d: Path, steps: int | None) -> bool:
+    """A run evaluated on as many episodes as asked, trained as long as asked (``--steps``;
+    without it, any budget the row's file gives)."""
+    p = d / "eval.json"
+    if not p.exists():
+        return False
+    e = json.loads(p.read_text())
+    return e.get("episodes") == EPISODES and (steps is None or e.get("steps_asked", e.get("env_steps")) == steps)
+
+
+def train_all(jobs: list[tuple[str, str, int]], out: Path, n_jobs: int, steps: int | None) -> list[tuple]:
+    """Runs every learner not yet evaluated, ``n_jobs`` processes at once; returns the failed."""
+    todo = [j for j in jobs if not finished(run_dir(out, *j), steps)]
+    running: list[tuple[subprocess.Popen, tuple, object]] = []
+    failed = []
     while todo or running:
         while todo and len(running) < n_jobs:
             task, row, seed = todo.pop(0)
@@ -200,30 +218,53 @@ def train_all(jobs: list[tuple[str, str, int]], out: Path, n_jobs: int, steps: i
             if steps:
                 cmd += ["--steps", str(steps)]
             log = open(d / "train.log", "w")
-            running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), (task, row, seed)))
+            running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), (task, row, seed), log))
             print(f"started {task} {row} seed {seed}", flush=True)
         time.sleep(2)
-        for p, j in list(running):
+        for p, j, log in list(running):
             if p.poll() is not None:
-                running.remove((p, j))
+                running.remove((p, j, log))
+                log.close()
                 state = "done" if p.returncode == 0 else f"FAILED (exit {p.returncode}, {run_dir(out, *j) / 'train.log'})"
+                if p.returncode != 0:
+                    failed.append(j)
                 print(f"{j[0]} {j[1]} seed {j[2]}: {state}", flush=True)
+    return failed
 
 
-def curve(d: Path) -> tuple[np.ndarray, np.ndarray] | None:
-    """Env steps and the success rate of the last 100 training episodes, from SB3's CSV log."""
-    path = d / "progress.csv"
-    if not path.exists():
+def curve(d: Path, window: int = 20) -> tuple[np.ndarray, np.ndarray] | None:
+    """Env steps and the success rate of the last ``window`` training episodes, from the
+    envs' monitor files (SB3's own ``rollout/success_rate`` averages the last 100 episodes:
+    on 1000-step episodes, a third of PPO's budget)."""
+    episodes = []
+    monitors = sorted(d.glob("*.monitor.csv"))
+    for m in monitors:
+        with open(m) as f:
+            f.readline()  # Monitor's JSON header
+            steps = 0
+            for r in csv.DictReader(f):
+                steps += int(r["l"])
+                episodes.append((steps, r["is_success"] in ("True", "1", "1.0")))
+    if len(episodes) < window:
         return None
-    with open(path) as f:
-        rows = [r for r in csv.DictReader(f) if r.get("rollout/success_rate")]
-    if not rows:
-        return None
-    return (np.array([float(r["time/total_timesteps"]) for r in rows]),
-            np.array([float(r["rollout/success_rate"]) for r in rows]))
+    episodes.sort()
+    # The envs step in lockstep: env steps in all = one env's steps times the number of envs.
+    x = np.array([s for s, _ in episodes], float) * len(monitors)
+    ok = np.array([o for _, o in episodes], float)
+    rate = np.convolve(ok, np.ones(window) / window, mode="valid")
+    return x[window - 1 :], rate
 
 
-def report(tasks: list[str], rows: list[str], out: Path, baselines_by_task: dict) -> None:
+def seeds_of(out: Path, task: str, row: str, asked: list[int] | None) -> list[int]:
+    """The seeds asked for, or every seed found."""
+    if asked is not None:
+        return list(asked)
+    found = sorted(int(p.name[5:]) for p in (out / task.replace("/", "_") / row).glob("seed-*"))
+    return found or list(range(LEARNERS[row][2]))
+
+
+def report(tasks: list[str], rows: list[str], out: Path, baselines_by_task: dict,
+           seeds: list[int] | None = None) -> None:
     md = ["| task | policy | seeds | return | success | measure |", "|---|---|---|---|---|---|"]
     flat = []
     for task in tasks:
@@ -238,7 +279,7 @@ def report(tasks: list[str], rows: list[str], out: Path, baselines_by_task: dict
             if row not in LEARNERS:
                 continue
             evals = []
-            for seed in range(LEARNERS[row][2]):
+            for seed in seeds_of(out, task, row, seeds):
                 p = run_dir(out, task, row, seed) / "eval.json"
                 if p.exists():
                     e = json.loads(p.read_text())
@@ -249,10 +290,18 @@ def report(tasks: list[str], rows: list[str], out: Path, baselines_by_task: dict
             r = np.array([e["return"] for e in evals])
             s = np.array([e["success"] for e in evals])
             m = np.array([e[measure] for e in evals])
+            sd = (lambda x: x.std(ddof=1)) if len(evals) > 1 else (lambda x: 0.0)  # noqa: E731
             fps = np.mean([e["fps"] for e in evals])
             md.append(f"| {task} | {row} ({evals[0]['env_steps'] // 1000}k steps, {fps:.0f} steps/s) | {len(evals)} | "
-                      f"{r.mean():.1f} ± {r.std():.1f} | {100 * s.mean():.0f} ± {100 * s.std():.0f} % "
-                      f"(per seed: {', '.join(f'{100 * x:.0f}' for x in s)}) | {measure} {1e3 * m.mean():.1f} ± {1e3 * m.std():.1f} mm |")
+                      f"{r.mean():.1f} ± {sd(r):.1f} | {100 * s.mean():.0f} ± {100 * sd(s):.0f} % "
+                      f"(per seed: {', '.join(f'{100 * x:.0f}' for x in s)}) | {measure} {1e3 * m.mean():.1f} ± {1e3 * sd(m):.1f} mm"
+                      + (f", penetration {1e3 * np.mean([e['penetration'] for e in evals]):.2f} mm" if measure == "slid" else "")
+                      + " |")
+    md.append("")
+    md.append(f"Each row on the same {EPISODES} held-out seeds. Baseline rows: mean ± std over the "
+              "episodes; learner rows: the mean ± std (sample) over the seeds of each seed's mean. "
+              "The measure: the distance slid in soft contact (HapticWall; and the mean true "
+              "penetration) or the fulcrum error at the end (FulcrumCircle).")
     (out / "results.md").write_text("\n".join(md) + "\n")
     keys = sorted({k for r in flat for k in r})
     with open(out / "results.csv", "w", newline="") as f:
@@ -278,16 +327,17 @@ def plot(tasks: list[str], rows: list[str], out: Path) -> None:
         for row, color in zip(LEARNERS, ["tab:blue", "tab:green", "tab:red"]):
             if row not in rows:
                 continue
-            for seed in range(LEARNERS[row][2]):
+            labelled = False
+            for seed in seeds_of(out, task, row, None):
                 c = curve(run_dir(out, task, row, seed))
                 if c is not None:
-                    ax.plot(*c, color=color, alpha=0.7, label=row if seed == 0 else None)
-                    drawn = True
+                    ax.plot(*c, color=color, alpha=0.7, label=None if labelled else row)
+                    labelled = drawn = True
         if not drawn:
             plt.close(fig)
             continue
         ax.set_xlabel("env steps (50 Hz)")
-        ax.set_ylabel("success rate (last 100 training episodes)")
+        ax.set_ylabel("success rate (last 20 training episodes)")
         ax.set_ylim(-0.05, 1.05)
         ax.set_title(task, fontsize=9)
         ax.legend(fontsize=7)
@@ -316,6 +366,8 @@ def main() -> None:
         algo, hyper, task, seed, d = args.train
         learner(algo, hyper, task, int(seed), args.steps, Path(d))
         return
+    if args.jobs < 1 or args.episodes < 1:
+        ap.error("--jobs and --episodes must be at least 1")
     unknown = [r for r in args.rows if r != "baselines" and r not in LEARNERS]
     if unknown:
         ap.error(f"--rows: unknown {unknown}; the rows are baselines, {', '.join(LEARNERS)}")
@@ -324,6 +376,8 @@ def main() -> None:
 
     if args.reevaluate:
         reevaluate(args.out, args.tasks, args.rows)
+        for t in args.tasks:  # the baselines of the changed task too
+            (args.out / t.replace("/", "_") / "baselines.json").unlink(missing_ok=True)
     base = {t: baseline_rows(t, args.out) for t in args.tasks} if "baselines" in args.rows else {}
     jobs = [
         (task, row, seed)
@@ -331,8 +385,10 @@ def main() -> None:
         for task in args.tasks
         for seed in (args.seeds if args.seeds is not None else range(LEARNERS[row][2]))
     ]
-    train_all(jobs, args.out, args.jobs, args.steps)
-    report(args.tasks, args.rows, args.out, base)
+    failed = train_all(jobs, args.out, args.jobs, args.steps)
+    report(args.tasks, args.rows, args.out, base, args.seeds)
+    if failed:
+        sys.exit(f"{len(failed)} learner runs failed: " + ", ".join(f"{t} {r} seed {s}" for t, r, s in failed))
 
 
 if __name__ == "__main__":

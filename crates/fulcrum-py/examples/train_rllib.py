@@ -28,7 +28,8 @@ on the head (``--address ray://<head>:10001`` runs it from a machine outside the
 Ray Client). ``--out`` writes a checkpoint (``algo.save``); restore it with
 ``ray.rllib.algorithms.algorithm.Algorithm.from_checkpoint(path)`` (with ``fulcrum`` importable,
 the env registered again: ``register_fulcrum_env``). Each iteration prints the mean episode return
-(episodes that ended in that iteration) and the env steps sampled; the end, env steps per second.
+(RLlib's moving window over the last 100 episodes, not only the iteration's) and the env steps
+sampled; the end, env steps per second.
 """
 
 from __future__ import annotations

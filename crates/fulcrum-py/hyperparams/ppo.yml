@@ -25,7 +25,7 @@ fulcrum/HapticWallHand-v2:
 
 fulcrum/FulcrumCircle-v2:
   n_envs: 4
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 3e5
   policy: 'MlpPolicy'
   normalize: true
   n_steps: 512

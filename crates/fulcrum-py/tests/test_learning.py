@@ -103,10 +103,10 @@ def test_the_zoo_files_have_an_entry_per_task_within_the_benchmarks_budgets():
     here = Path(__file__).resolve().parents[1] / "hyperparams"
     v2 = [t[0] for t in TASKS if t[0].endswith("-v2")]
     for algo, budget in (("ppo", 3e5), ("sac", 1e5)):
-        table = yaml.load((here / f"{algo}.yml").read_text(), Loader=yaml.UnsafeLoader)
+        table = yaml.safe_load((here / f"{algo}.yml").read_text())  # as rl_zoo3 reads it
         assert set(v2) <= set(table), (algo, sorted(table))
         for task in v2:
             entry = table[task]
             assert entry["policy"] == "MlpPolicy" and int(entry["n_envs"]) >= 1, (algo, task)
             assert isinstance(entry.get("policy_kwargs", ""), str)  # the Zoo evaluates it
-        assert float(table["fulcrum/HapticWall-v2"]["n_timesteps"]) == budget
+            assert float(entry["n_timesteps"]) == budget, (algo, task)

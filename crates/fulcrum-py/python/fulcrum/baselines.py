@@ -126,23 +126,31 @@ def evaluate(env_id: str, policy: Policy, episodes: int, seed: int = HELD_OUT,
     return out
 
 
-def best_constant(env_id: str, episodes: int = 4, seed: int = 0, **kwargs: Any
-                  ) -> tuple[np.ndarray, dict[str, float]]:
+def best_constant(env_id: str, episodes: int = 4, seed: int = 0, finalists: int = 3,
+                  **kwargs: Any) -> tuple[np.ndarray, dict[str, float]]:
     """The constant action of a grid with the highest mean return on training seeds (not the
-    held-out ones): HapticWall eight headings in the skin's plane at three speeds and three
-    slopes into the wall; FulcrumCircle the 27 corners, edges and centre of the action cube."""
+    held-out ones), every action on the same ``episodes`` worlds; the ``finalists`` best scored
+    again on three times as many. HapticWall: eight headings in the skin's plane at two speeds
+    (7 and 10 cm/s: the v1 task's best was 7) and three slopes into or out of the wall;
+    FulcrumCircle: the 27 corners, edges and centre of the action cube."""
     if "Circle" in env_id:
         grid = [np.array([x, y, z]) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)]
     else:
         grid = [
             np.array([s * np.cos(a), s * np.sin(a), dz])
             for a in np.linspace(0, 2 * np.pi, 8, endpoint=False)
-            for s in (0.4, 0.7, 1.0)
-            for dz in (-0.06, -0.03, 0.0)
+            for s in (0.7, 1.0)
+            for dz in (-0.06, 0.0, 0.06)
         ]
-    actions = np.repeat(np.array(grid, np.float32), episodes, axis=0)
-    n = len(actions)
-    result = evaluate(env_id, lambda obs, k: actions, n, seed=seed, **kwargs)
-    returns = np.array(result.returns).reshape(len(grid), episodes).mean(axis=1)
-    best = int(np.argmax(returns))
-    return np.array(grid[best], np.float32), {"return": float(returns[best])}
+    grid = [g.astype(np.float32) for g in grid]
+
+    def score(actions: list[np.ndarray], n: int) -> np.ndarray:
+        # Every action on the same n worlds (common random numbers: the same settings).
+        return np.array([np.mean(evaluate(env_id, constant(a), n, seed=seed, **kwargs).returns)
+                         for a in actions])
+
+    first = score(grid, episodes)
+    top = [grid[i] for i in np.argsort(first)[::-1][:finalists]]
+    again = score(top, 3 * episodes)
+    best = int(np.argmax(again))
+    return top[best], {"return": float(again[best])}
