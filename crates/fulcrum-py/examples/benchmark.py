@@ -357,6 +357,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, help="env steps per learner (default: PPO 300k, SAC 100k)")
     ap.add_argument("--episodes", type=int, default=EPISODES, help="held-out episodes per evaluation")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="learners trained at once")
+    ap.add_argument("--no-train", action="store_true",
+                    help="train nothing: report what is there (with --reevaluate, evaluated again)")
     ap.add_argument("--reevaluate", action="store_true",
                     help="evaluate the trained models again (after a change of the task), then report")
     ap.add_argument("--train", nargs=5, metavar=("ALGO", "HYPER", "TASK", "SEED", "DIR"), help=argparse.SUPPRESS)
@@ -385,7 +387,7 @@ def main() -> None:
         for task in args.tasks
         for seed in (args.seeds if args.seeds is not None else range(LEARNERS[row][2]))
     ]
-    failed = train_all(jobs, args.out, args.jobs, args.steps)
+    failed = [] if args.no_train else train_all(jobs, args.out, args.jobs, args.steps)
     report(args.tasks, args.rows, args.out, base, args.seeds)
     if failed:
         sys.exit(f"{len(failed)} learner runs failed: " + ", ".join(f"{t} {r} seed {s}" for t, r, s in failed))
