@@ -189,19 +189,17 @@ def mujoco_steps(n: int) -> float | None:
     return (time.perf_counter() - t0) / n * 1e6
 
 
-def mujoco_rollout(rounds_of: int = 20) -> float | None:
-    """µs per step of ``mujoco.rollout`` (one thread): the circle scene's arm, free, from
-    fulcrum's start pose, ``rounds_of`` rollouts of 1 s of the circle's torques (open loop)."""
-    try:
-        import mujoco
-        from mujoco import rollout
-    except ImportError:
-        return None
+def arm_model(scene: Path = SCENE):
+    """The scene's arm in MuJoCo and a fulcrum world of the same scene (for its start pose): the
+    URDF through ``MjSpec``, the base placed from the scene's ``[robot]``, a joint motor (gear 1)
+    on each actuated joint, the scene's dt, implicit-fast integration, no contacts, hard Coulomb
+    friction (as fulcrum's). Also ``benches/learners.py``'s ``MujocoArm``."""
+    import mujoco
     import tomllib
 
-    raw = tomllib.loads(SCENE.read_text())
+    raw = tomllib.loads(scene.read_text())
     robot = raw["robot"]
-    spec = mujoco.MjSpec.from_file(str((SCENE.parent / robot["urdf"]).resolve()))
+    spec = mujoco.MjSpec.from_file(str((scene.parent / robot["urdf"]).resolve()))
     base_quat = np.zeros(4)
     mujoco.mju_euler2Quat(base_quat, np.radians(robot.get("base_rpy_deg", [0.0, 0.0, 0.0])), "XYZ")
     for body in spec.worldbody.bodies:  # the URDF's fixed root is fused into the world
@@ -218,7 +216,19 @@ def mujoco_rollout(rounds_of: int = 20) -> float | None:
     model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
     # Coulomb friction, as fulcrum's (tests/test_mujoco.py): MuJoCo's soft default made hard.
     model.dof_solref[:, 0] = 2 * model.opt.timestep
-    world = fulcrum.World(fulcrum.Scene.load(SCENE))
+    world = fulcrum.World(fulcrum.Scene.load(scene))
+    return model, world
+
+
+def mujoco_rollout(rounds_of: int = 20) -> float | None:
+    """µs per step of ``mujoco.rollout`` (one thread): the circle scene's arm, free, from
+    fulcrum's start pose, ``rounds_of`` rollouts of 1 s of the circle's torques (open loop)."""
+    try:
+        import mujoco
+        from mujoco import rollout
+    except ImportError:
+        return None
+    model, world = arm_model()
     data = mujoco.MjData(model)
     for name, q in zip(world.joint_names, world.joint_positions):
         data.qpos[model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)]] = q

@@ -86,34 +86,17 @@ def mujoco_arm_model(scene: Path = SCENE) -> tuple[Any, np.ndarray]:
     """The scene's arm in MuJoCo (one ``MjModel``, shared by every :class:`MujocoArm`) and
     fulcrum's start pose (qpos).
 
-    Copied from ``benches/bench.py``'s ``mujoco_rollout`` (the model is built inline there): the
-    URDF through ``MjSpec``, the base placed from the scene's ``[robot]`` section, a joint motor
+    ``benches/bench.py``'s ``arm_model``, as its ``mujoco_rollout`` uses it: the URDF through
+    ``MjSpec``, the base placed from the scene's ``[robot]`` section, a joint motor
     (gear 1) on each actuated joint, 1 ms, implicit-fast integration, no contacts, hard Coulomb
     friction (as fulcrum's), and the start pose of a fulcrum world of the same scene. The URDF's
     ``effort`` limits arrive as MuJoCo's joint ``actuatorfrcrange`` (20, 20, 15 N m): MuJoCo clamps
     the motors' torques itself.
     """
-    import tomllib
+    sys.path.insert(0, str(Path(__file__).resolve().parent))  # benches/bench.py
+    from bench import arm_model
 
-    raw = tomllib.loads(scene.read_text())
-    robot = raw["robot"]
-    spec = mujoco.MjSpec.from_file(str((scene.parent / robot["urdf"]).resolve()))
-    base_quat = np.zeros(4)
-    mujoco.mju_euler2Quat(base_quat, np.radians(robot.get("base_rpy_deg", [0.0, 0.0, 0.0])), "XYZ")
-    for body in spec.worldbody.bodies:  # the URDF's fixed root is fused into the world
-        pos, quat = np.zeros(3), np.zeros(4)
-        mujoco.mju_rotVecQuat(pos, np.array(body.pos), base_quat)
-        mujoco.mju_mulQuat(quat, base_quat, np.array(body.quat))
-        body.pos = np.array(robot.get("base_position", [0.0, 0.0, 0.0])) + pos
-        body.quat = quat
-    for name in robot["actuated"]:
-        spec.add_actuator(target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-    model = spec.compile()
-    model.opt.timestep = raw.get("dt", 1e-3)
-    model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-    model.dof_solref[:, 0] = 2 * model.opt.timestep
-    world = fulcrum.World(fulcrum.Scene.load(scene))
+    model, world = arm_model(scene)
     qpos = np.zeros(model.nq)
     for name, q in zip(world.joint_names, world.joint_positions):
         qpos[model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)]] = q
