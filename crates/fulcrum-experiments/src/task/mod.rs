@@ -252,7 +252,10 @@ impl TaskEnv {
         let base = cfg.randomize.map(|_| scene.scene().clone());
         let (scene, setting) = Self::episode_scene(scene, base.as_ref(), &cfg, seed)?;
         let path = scene.path().to_owned();
-        let world = World::new(&scene)?;
+        let world = match &setting {
+            Some(drawn) => World::new(&scene).map_err(|e| drawn_error(seed, drawn, &e))?,
+            None => World::new(&scene)?,
+        };
         let (per_action, max_steps) = Self::steps(&cfg, world.dt())?;
         let labels: Vec<String> = world
             .estimators()
@@ -486,30 +489,15 @@ impl TaskEnv {
                 Self::episode_scene(&self.scene, self.base.as_ref(), &self.cfg, seed)?;
             self.scene = scene;
             self.setting = setting;
-            self.world = World::new(&self.scene).map_err(|e| self.drawn_error(seed, &e))?;
+            self.world = World::new(&self.scene).map_err(|e| match &self.setting {
+                Some(drawn) => drawn_error(seed, drawn, &e),
+                None => e.into(),
+            })?;
         } else {
             self.scene.set_seed(seed);
             self.world = World::new(&self.scene)?;
         }
         Ok(())
-    }
-
-    /// A drawn setting the world cannot be built in (ranges that fit each field alone, but not
-    /// together: an unreachable start), naming the seed and the values drawn.
-    fn drawn_error(&self, seed: u64, e: &dyn std::fmt::Display) -> TaskError {
-        let values = self.setting.map_or_else(String::new, |s| {
-            Setting::NAMES
-                .iter()
-                .zip(s.values())
-                .map(|(n, v)| format!("{n} = {}", fulcrum_sim::scene::number_text(v)))
-                .collect::<Vec<_>>()
-                .join(", ")
-        });
-        TaskError::Argument {
-            field: "randomize",
-            value: format!("the setting drawn for seed {seed} ({values})"),
-            requirement: format!("a scene the world can be built in; {e}"),
-        }
     }
 
     /// A randomized HapticWall's warm start that left the true tip out of the contact band.
@@ -937,6 +925,23 @@ impl TaskEnv {
                 Score::Circle(s) => ep.ending.is_none() && s.succeeded(),
             },
         }
+    }
+}
+
+/// A drawn setting the world cannot be built in (ranges that fit each field alone, but not
+/// together: an unreachable start), naming the seed and the values drawn.
+fn drawn_error(seed: u64, drawn: &Setting, e: &dyn std::fmt::Display) -> TaskError {
+    let values = Setting::NAMES
+        .iter()
+        .zip(drawn.values())
+        .filter(|(_, v)| !v.is_nan())
+        .map(|(n, v)| format!("{n} = {}", fulcrum_sim::scene::number_text(v)))
+        .collect::<Vec<_>>()
+        .join(", ");
+    TaskError::Argument {
+        field: "randomize",
+        value: format!("the setting drawn for seed {seed} ({values})"),
+        requirement: format!("a scene the world can be built in; {e}"),
     }
 }
 

@@ -205,11 +205,12 @@ pub struct Setting {
     pub incision: [f64; 3],
     /// The instrument's length, m.
     pub instrument_length: f64,
-    /// The body wall's lateral stiffness, N/m (NaN: the scene's model, not a linear one).
+    /// The body wall's lateral stiffness, N/m (NaN: the scene's model, not a linear one). Each
+    /// value a task does not draw is NaN.
     pub body_wall_stiffness: f64,
     /// The breathing amplitude, m (FulcrumCircle).
     pub breathing_amplitude: f64,
-    /// How far below the tip's start the tissue lies, m (FulcrumCircle; infinite: none).
+    /// How far below the tip's start the tissue lies, m (FulcrumCircle).
     pub tissue_clearance: f64,
 }
 
@@ -270,9 +271,13 @@ const STREAM: u64 = 0x5e77_1a65_d00d_f00d;
 pub fn apply(base: &Scene, kind: TaskKind, ranges: &Ranges, seed: u64) -> (Scene, Setting) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ STREAM);
     let mut scene = base.clone();
+    // What this task does not draw stays NaN.
     let mut setting = Setting {
-        tissue_clearance: f64::INFINITY,
+        wall_depth: f64::NAN,
+        wall_tilt: f64::NAN,
         body_wall_stiffness: f64::NAN,
+        breathing_amplitude: f64::NAN,
+        tissue_clearance: f64::NAN,
         ..Setting::default()
     };
     // Every value is drawn whatever the task, in one order (a struct's fields are evaluated
@@ -472,6 +477,27 @@ mod tests {
         assert_eq!(a.wall_tilt, b.wall_tilt);
         assert_eq!(a.body_wall_stiffness, b.body_wall_stiffness);
         assert!((Vector3::from(b.incision).xy().norm() - 0.01).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_drawn_setting_the_world_cannot_be_built_in_names_the_seed_and_the_values() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/haptic-wall.toml");
+        let scene = Scene::load(&path).expect("a bundled scene");
+        let mut cfg = crate::task::TaskConfig::new(TaskKind::HapticWall);
+        let mut r = Ranges::defaults(TaskKind::HapticWall);
+        r.set("instrument_length", 0.6, 0.6).expect("in range");
+        r.set("wall_depth", 0.03, 0.03).expect("in range");
+        cfg.randomize = Some(r);
+        let e = crate::task::TaskEnv::new(&scene, cfg, 5)
+            .err()
+            .expect("a start beyond the shoulder's reach")
+            .to_string();
+        assert!(
+            e.starts_with("randomize = the setting drawn for seed 5 (wall_depth = 0.03")
+                && e.contains("instrument_length = 0.6")
+                && e.contains("j_shoulder"),
+            "{e}"
+        );
     }
 
     #[test]
