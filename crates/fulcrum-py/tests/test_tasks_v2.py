@@ -40,7 +40,9 @@ def test_the_same_seed_draws_the_same_episode_and_another_seed_another(env_id):
             out.append(np.append(obs, r))
             if te or tr:
                 break
-        return np.concatenate(out), dict(env.unwrapped.setting)
+        setting = env.unwrapped.setting
+        # The drawn values, bit for bit (what a task does not draw is NaN: NaN != NaN).
+        return np.concatenate(out), (tuple(setting), np.array(list(setting.values())).tobytes())
 
     a, sa = run(gym.make(env_id), 5)
     b, sb = run(gym.make(env_id), 5)
@@ -49,7 +51,7 @@ def test_the_same_seed_draws_the_same_episode_and_another_seed_another(env_id):
     c, sc = run(pickle.loads(pickle.dumps(gym.make(env_id).unwrapped)), 5)
     assert c.tobytes() == a.tobytes() and sc == sa
     _, other = run(gym.make(env_id), 6)
-    assert other != sa
+    assert other[0] == sa[0] and other[1] != sa[1]
 
 
 def test_the_drawn_setting_is_the_worlds():
