@@ -93,7 +93,6 @@ def evaluate(env_id: str, policy: Policy, episodes: int, seed: int = HELD_OUT,
     total = np.zeros(n)
     pen_sum, pen_steps = np.zeros(n), np.zeros(n)
     out = Result()
-    last: dict[str, Any] = {}
     finals = [None] * n
     k = 0
     haptic = "penetration" in info
@@ -110,9 +109,7 @@ def evaluate(env_id: str, policy: Policy, episodes: int, seed: int = HELD_OUT,
             finals[i] = {key: (v[i] if isinstance(v, np.ndarray) else v) for key, v in info.items()
                          if not key.startswith("_")}
         done |= ended
-        last = info
     env.close()
-    del last
     for i in range(n):
         f = finals[i]
         out.returns.append(float(total[i]))
