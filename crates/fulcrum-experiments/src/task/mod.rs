@@ -13,9 +13,19 @@
 //!   impedance controller) so that the chosen fulcrum estimate converges; the reward is the
 //!   error it loses.
 
+mod config;
+mod episode;
+mod hand;
+mod info;
 mod observation;
 pub mod randomize;
+mod recording;
 pub mod score;
+
+use config::argument;
+pub use config::{ActionMode, TaskConfig, TaskError, TaskKind};
+use episode::drawn_error;
+pub use info::TaskInfo;
 
 pub use observation::ObservationUnits;
 pub use randomize::{Ranges, Setting};
@@ -25,150 +35,12 @@ pub use score::{
     withdrawn,
 };
 
-use fulcrum_record::{RecordError, RecordOptions, RrdRecorder, RrdTarget};
-use fulcrum_sim::agent::{HandPhase, Impedance, StopCriterion, StopReason, Subject};
+use fulcrum_record::RrdRecorder;
+use fulcrum_sim::agent::{Impedance, StopCriterion, StopReason, Subject};
 use fulcrum_sim::scene::{AgentSection, CompiledScene, Scene};
-use fulcrum_sim::world::{StepInput, StepReport, World, WorldError};
+use fulcrum_sim::world::{StepInput, StepReport, World};
 use nalgebra::{Point3, Vector3};
-use std::path::{Path, PathBuf};
-
-/// Which task.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TaskKind {
-    /// `fulcrum/HapticWall-v1`.
-    HapticWall,
-    /// `fulcrum/FulcrumCircle-v1`.
-    Circle,
-}
-
-/// What a HapticWall action commands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ActionMode {
-    /// The velocity of the tip the hand aims at, `max_speed` per unit of action: the hand holds
-    /// the handle where the instrument, through the incision the person sees, puts its tip
-    /// there (as the scripted subject aims), an impedance pulling the handle towards it.
-    Tip,
-    /// The velocity of the hand's set point (the handle), `max_speed` per unit of action; the
-    /// hand is an impedance pulling the handle towards it (the fulcrum's inversion and scaling
-    /// are the agent's to learn).
-    Hand,
-    /// The force on the handle, `max_force` per unit of action.
-    Force,
-}
-
-/// A task's settings (the Python environments' keyword arguments).
-#[derive(Debug, Clone, PartialEq)]
-pub struct TaskConfig {
-    /// The task.
-    pub kind: TaskKind,
-    /// Env steps per second (default: 50); must divide the scene's physics rate.
-    pub control_hz: f64,
-    /// Env steps of an episode before truncation (default: HapticWall 1000, FulcrumCircle
-    /// 500, randomized 150: 20 s, 10 s and 3 s at 50 Hz).
-    pub max_episode_steps: Option<u64>,
-    /// HapticWall: what the action commands (default: [`ActionMode::Tip`]).
-    pub action: ActionMode,
-    /// HapticWall, hand: the set point's speed at an action of 1, m/s (default: 0.1).
-    pub max_speed: f64,
-    /// HapticWall: the force at an action of 1 (force mode), and the most the hand ever
-    /// pushes, N (default: 20).
-    pub max_force: f64,
-    /// FulcrumCircle: the wrist target's offset at an action of 1, m (default: 0.1).
-    pub max_offset: f64,
-    /// FulcrumCircle: the estimate whose error is scored (default: the first).
-    pub estimator: Option<String>,
-    /// HapticWall: start at the scripted subject's slide (default: true, when the scene has a
-    /// scripted hand).
-    pub warm_start: bool,
-    /// HapticWall: the scene's scripted subject acts and the action is ignored (the baseline
-    /// the tasks' scores are compared with).
-    pub scripted: bool,
-    /// HapticWall's weights.
-    pub haptic: HapticRewards,
-    /// FulcrumCircle's weights.
-    pub circle: CircleRewards,
-    /// Record every episode as `<folder>/<scene>-episode-<k>.rrd`.
-    pub record: Option<PathBuf>,
-    /// Draw each episode's setting from these ranges ([`randomize`]; default: none, the
-    /// scene as written).
-    pub randomize: Option<Ranges>,
-    /// The observation's units (default: SI).
-    pub observation: ObservationUnits,
-    /// The response time of the hand (HapticWall) or of the wrist target (FulcrumCircle) to
-    /// the action: a first-order lag of this time constant, s (default: 0, none; the `-v2`
-    /// tasks 0.2 s, a hand's bandwidth of ~1 Hz).
-    pub response_time: f64,
-}
-
-impl TaskConfig {
-    /// The defaults of `kind`.
-    pub fn new(kind: TaskKind) -> Self {
-        Self {
-            kind,
-            control_hz: 50.0,
-            max_episode_steps: None,
-            action: ActionMode::Tip,
-            max_speed: 0.1,
-            max_force: 20.0,
-            max_offset: 0.1,
-            estimator: None,
-            warm_start: true,
-            scripted: false,
-            haptic: HapticRewards::default(),
-            circle: CircleRewards::default(),
-            record: None,
-            randomize: None,
-            observation: ObservationUnits::Si,
-            response_time: 0.0,
-        }
-    }
-}
-
-/// What a task could not do.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum TaskError {
-    /// A task argument out of its range.
-    #[error("{field} = {value} is invalid: it must be {requirement}")]
-    Argument {
-        /// The argument, as the Python environments name it.
-        field: &'static str,
-        /// Its value, as text.
-        value: String,
-        /// What it must be.
-        requirement: String,
-    },
-    /// The scene or its world.
-    #[error(transparent)]
-    World(#[from] WorldError),
-    /// The episode's recording.
-    #[error(transparent)]
-    Record(#[from] RecordError),
-    /// The recordings' folder.
-    #[error("record = {folder}: cannot create the folder: {message}")]
-    Folder {
-        /// The folder.
-        folder: PathBuf,
-        /// What the file system said.
-        message: String,
-    },
-    /// The warm start did not reach the scripted subject's slide.
-    #[error("{scene}: the warm start ended before the scripted subject's slide: {reason}")]
-    WarmStart {
-        /// The scene file.
-        scene: PathBuf,
-        /// Why.
-        reason: String,
-    },
-}
-
-fn argument(field: &'static str, value: f64, requirement: &str) -> TaskError {
-    TaskError::Argument {
-        field,
-        value: fulcrum_sim::scene::number_text(value),
-        requirement: requirement.to_owned(),
-    }
-}
+use std::path::PathBuf;
 
 /// What one env step did.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -452,213 +324,6 @@ impl TaskEnv {
         self.begin(seed, true)
     }
 
-    /// Builds the episode of `seed` and starts it. A randomized HapticWall whose scripted
-    /// warm start leaves the tip out of soft contact (about 5 % of the default ranges' draws:
-    /// the approach along a wall tilted towards the robot's base stops short of the tilt) is
-    /// drawn again from a seed derived from `seed` and the attempt, up to [`MAX_REDRAWS`]
-    /// times: the episodes that start well are the ones their seed draws, and the others are
-    /// the same for the same seed.
-    fn begin(&mut self, seed: u64, record: bool) -> Result<(), TaskError> {
-        let mut draw = seed;
-        for attempt in 1..=MAX_REDRAWS {
-            self.build(draw)?;
-            if self.base.is_none() || self.cfg.kind != TaskKind::HapticWall {
-                break;
-            }
-            self.start_episode(false)?;
-            if attempt == MAX_REDRAWS || !self.starts_out_of_contact() {
-                break;
-            }
-            draw = crate::stats::run_seed(seed, attempt as usize, 1);
-        }
-        if self.base.is_some() && self.cfg.kind == TaskKind::HapticWall {
-            // The warm start ran; recorded, it runs again (the same steps) into the recording.
-            if !(record && self.cfg.record.is_some()) {
-                self.episodes += u64::from(record);
-                return Ok(());
-            }
-            self.build(draw)?;
-        }
-        self.start_episode(record)
-    }
-
-    /// Builds the scene and the world of `seed` (randomized: its drawn setting).
-    fn build(&mut self, seed: u64) -> Result<(), TaskError> {
-        if self.base.is_some() {
-            let (scene, setting) =
-                Self::episode_scene(&self.scene, self.base.as_ref(), &self.cfg, seed)?;
-            self.scene = scene;
-            self.setting = setting;
-            self.world = World::new(&self.scene).map_err(|e| match &self.setting {
-                Some(drawn) => drawn_error(seed, drawn, &e),
-                None => e.into(),
-            })?;
-        } else {
-            self.scene.set_seed(seed);
-            self.world = World::new(&self.scene)?;
-        }
-        Ok(())
-    }
-
-    /// A randomized HapticWall's warm start that left the true tip out of the contact band.
-    fn starts_out_of_contact(&self) -> bool {
-        let band = self.cfg.haptic.contact_band;
-        let penetration = self
-            .episode
-            .last
-            .and_then(|r| r.wall)
-            .map(|w| w.true_penetration);
-        penetration.is_some_and(|p| !(band[0]..=band[1]).contains(&p))
-    }
-
-    /// The scene of an episode with `seed`: `scene` itself, or (randomized) `base` with the
-    /// setting drawn from `seed`, compiled (every value checked again).
-    fn episode_scene(
-        scene: &CompiledScene,
-        base: Option<&Scene>,
-        cfg: &TaskConfig,
-        seed: u64,
-    ) -> Result<(CompiledScene, Option<Setting>), TaskError> {
-        let (Some(base), Some(ranges)) = (base, cfg.randomize.as_ref()) else {
-            return Ok((scene.clone().with_seed(seed), None));
-        };
-        let (drawn, setting) = randomize::apply(base, cfg.kind, ranges, seed);
-        let compiled = drawn
-            .compile(scene.path())
-            .map_err(|e| TaskError::Argument {
-                field: "randomize",
-                value: format!("the setting drawn for seed {seed}"),
-                requirement: format!("a valid scene; {e}"),
-            })?;
-        Ok((compiled.with_seed(seed), Some(setting)))
-    }
-
-    /// What this episode drew (randomized tasks; `None`: the scene as written).
-    pub fn setting(&self) -> Option<&Setting> {
-        self.setting.as_ref()
-    }
-
-    /// Starts an episode on the world just built; `record`: with its recording (the episodes
-    /// of `reset`, not the one a constructor prepares).
-    fn start_episode(&mut self, record: bool) -> Result<(), TaskError> {
-        self.episode = Self::placeholder(&self.world, &self.cfg, self.criterion)?;
-        if let Some(dir) = self.cfg.record.clone().filter(|_| record) {
-            let file = self.new_recording_file(&dir)?;
-            let name = self.scene.name_or(&self.path);
-            let text = toml::to_string(self.scene.scene()).unwrap_or_default();
-            self.episode.recorder = Some(RrdRecorder::new(
-                &RrdTarget::File(file),
-                &name,
-                &text,
-                &self.world,
-                RecordOptions::default(),
-            )?);
-        }
-        self.episodes += u64::from(record);
-        let warm = self.cfg.kind == TaskKind::HapticWall
-            && (self.cfg.warm_start || self.cfg.scripted)
-            && matches!(self.scene.agent, Some(AgentSection::Scripted(_)));
-        if warm {
-            self.warm_start()?;
-        }
-        let ep = &mut self.episode;
-        ep.start_wrist = self.world.truth().wrist_world;
-        if let Score::Circle(_) = ep.score {
-            let e = self.estimate_error();
-            let mut score = CircleScore::new(self.cfg.circle, e);
-            if let Some(clearance) = self
-                .setting
-                .map(|s| s.tissue_clearance)
-                .filter(|c| c.is_finite())
-            {
-                // The tissue lies `clearance` below where the tip starts.
-                let truth = self.world.truth();
-                let up =
-                    nalgebra::Unit::new_normalize(Vector3::from(self.scene.incision.skin_normal));
-                let depth = (truth.incision_world - truth.tip_world).dot(&up) + clearance;
-                score = score.with_tissue(Tissue { up, depth });
-            }
-            self.episode.score = Score::Circle(score);
-        }
-        Ok(())
-    }
-
-    /// Runs the scene's scripted subject up to the start of its slide.
-    fn warm_start(&mut self) -> Result<(), TaskError> {
-        let limit = fulcrum_sim::run::steps_in(self.scene.duration.get(), self.world.dt());
-        for _ in 0..limit {
-            let report = self.world.step_with(&StepInput::default());
-            self.record(&report)?;
-            let fail = |reason: String| TaskError::WarmStart {
-                scene: self.path.clone(),
-                reason,
-            };
-            if let Some(q) = report.divergence() {
-                return Err(fail(format!("the simulation diverged ({q})")));
-            }
-            let hand = report.hand.as_ref();
-            if let Some(stop) = hand.and_then(|h| h.stop) {
-                return Err(fail(format!("the subject stopped ({})", stop.name())));
-            }
-            self.episode.last = Some(report);
-            if let Some(h) = hand
-                && h.phase == HandPhase::Slide
-            {
-                self.episode.set_point = h.target_world.unwrap_or(report.truth.wrist_world);
-                self.episode.tip_aim = self.aimed_tip(&self.episode.set_point);
-                return Ok(());
-            }
-        }
-        Err(TaskError::WarmStart {
-            scene: self.path.clone(),
-            reason: format!(
-                "no slide within the scene's duration ({} s)",
-                self.scene.duration
-            ),
-        })
-    }
-
-    /// The next free `<scene>-episode-<k>.rrd` of `dir`, claimed (created empty, never an
-    /// existing file): envs sharing a folder, a pickled copy or another process never write
-    /// over each other's episodes.
-    fn new_recording_file(&mut self, dir: &Path) -> Result<PathBuf, TaskError> {
-        let name = self.scene.name_or(&self.path);
-        let folder = |e: std::io::Error| TaskError::Folder {
-            folder: dir.to_owned(),
-            message: e.to_string(),
-        };
-        for _ in 0..1_000_000 {
-            let file = dir.join(format!("{name}-episode-{:04}.rrd", self.episodes));
-            match std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(&file)
-            {
-                Ok(_) => return Ok(file),
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => self.episodes += 1,
-                Err(e) => return Err(folder(e)),
-            }
-        }
-        Err(folder(std::io::Error::other(
-            "a million recordings already",
-        )))
-    }
-
-    fn record(&mut self, report: &StepReport) -> Result<(), TaskError> {
-        if let Some(r) = self.episode.recorder.as_mut() {
-            r.record(report, &self.world)?;
-        }
-        Ok(())
-    }
-
-    /// Closes the episode's recording, if any (done by [`TaskEnv::reset`] and on drop).
-    pub fn finish_recording(&mut self) -> Result<(), TaskError> {
-        if let Some(r) = self.episode.recorder.take() {
-            r.finish()?;
-        }
-        Ok(())
-    }
-
     fn estimate_error(&self) -> Option<f64> {
         let f = self
             .world
@@ -707,78 +372,6 @@ impl TaskEnv {
             truncated,
             ending,
         })
-    }
-
-    /// Where the tip is with the handle at `handle` and the shaft through the incision.
-    fn aimed_tip(&self, handle: &Point3<f64>) -> Point3<f64> {
-        let incision = self.world.truth().incision_world;
-        let u = incision - handle;
-        handle + u * (self.world.arm().instrument_length / u.norm().max(1e-9))
-    }
-
-    /// Where the handle must be for the shaft, through the incision, to put its tip at `tip`.
-    fn handle_for(&self, tip: &Point3<f64>) -> Point3<f64> {
-        let incision = self.world.truth().incision_world;
-        let u = incision - tip;
-        tip + u * (self.world.arm().instrument_length / u.norm().max(1e-9))
-    }
-
-    /// The hand's force this physics step (HapticWall).
-    fn hand_force(&mut self) -> Vector3<f64> {
-        let dt = self.world.dt();
-        let wrist = self.world.truth().wrist_world;
-        let v = self.world.handle_velocity_world();
-        // The set point stays within the reach of the hand's strength (a leash).
-        let reach = self.cfg.max_force / self.hand.stiffness;
-        let leash = |p: Point3<f64>| {
-            let off = p - wrist;
-            if off.norm() > reach {
-                wrist + off * (reach / off.norm())
-            } else {
-                p
-            }
-        };
-        let (target, target_velocity) = match self.cfg.action {
-            ActionMode::Force => return self.episode.response,
-            ActionMode::Hand => {
-                let ep = &mut self.episode;
-                ep.set_point = leash(ep.set_point + ep.response * dt);
-                (ep.set_point, ep.response)
-            }
-            ActionMode::Tip => {
-                // The aim moves; the handle's target follows it through the incision. An aim
-                // the hand cannot reach is pulled back to what the leashed handle reaches.
-                let aim = self.episode.tip_aim + self.episode.response * dt;
-                let wanted = self.handle_for(&aim);
-                let target = leash(wanted);
-                self.episode.tip_aim = if target == wanted {
-                    aim
-                } else {
-                    self.aimed_tip(&target)
-                };
-                let previous = std::mem::replace(&mut self.episode.set_point, target);
-                (target, (target - previous) / dt)
-            }
-        };
-        let f = self.hand.force(&target, &target_velocity, &wrist, &v);
-        let n = f.norm();
-        if n > self.cfg.max_force {
-            f * (self.cfg.max_force / n)
-        } else {
-            f
-        }
-    }
-
-    /// What the hand (or the wrist target) does this physics step: the command through the
-    /// response time's first-order lag (backward Euler: stable for any step), or the command.
-    fn respond(&mut self) {
-        let ep = &mut self.episode;
-        ep.response = if self.cfg.response_time > 0.0 {
-            let dt = self.world.dt();
-            ep.response + (ep.command - ep.response) * (dt / (self.cfg.response_time + dt))
-        } else {
-            ep.command
-        };
     }
 
     fn physics_step(&mut self) -> Result<(Terms, Option<Ending>), TaskError> {
@@ -883,66 +476,6 @@ impl TaskEnv {
     pub fn physics_steps_per_action(&self) -> u64 {
         self.per_action
     }
-
-    /// What `info` holds after the last step.
-    pub fn info(&self) -> TaskInfo {
-        let truth = self.world.truth();
-        let ep = &self.episode;
-        let over = ep.ending.is_some() || ep.env_steps >= self.max_steps;
-        let (penetration, slid, share, vibration, error) = match &ep.score {
-            Score::Haptic(s) => (
-                self.world
-                    .virtual_wall()
-                    .map_or(f64::NAN, |w| w.penetration(&truth.tip_world)),
-                s.slid(),
-                s.contact_share(),
-                s.vibration().unwrap_or(0.0),
-                f64::NAN,
-            ),
-            Score::Circle(s) => (f64::NAN, f64::NAN, f64::NAN, f64::NAN, s.error()),
-        };
-        TaskInfo {
-            t: self.world.steps() as f64 * self.world.dt(),
-            env_steps: ep.env_steps,
-            true_tip: truth.tip_world.into(),
-            true_fulcrum: truth.incision_world.into(),
-            true_wrist: truth.wrist_world.into(),
-            insertion_depth: truth.insertion_depth(),
-            penetration,
-            slid,
-            contact_share: share,
-            vibration,
-            error,
-            body_wall_force: ep.last.map_or(0.0, |r| r.body_wall_force_world.norm()),
-            hand_force: ep.hand_force.into(),
-            terms: ep.terms,
-            ending: ep.ending,
-            over,
-            // Judged on the state, not on who ends the episode: Gymnasium's TimeLimit (through
-            // `gym.make`) truncates an episode that this env, built with 1e8 steps, would not.
-            is_success: match &ep.score {
-                Score::Haptic(_) => ep.ending.is_some_and(Ending::is_success),
-                Score::Circle(s) => ep.ending.is_none() && s.succeeded(),
-            },
-        }
-    }
-}
-
-/// A drawn setting the world cannot be built in (ranges that fit each field alone, but not
-/// together: an unreachable start), naming the seed and the values drawn.
-fn drawn_error(seed: u64, drawn: &Setting, e: &dyn std::fmt::Display) -> TaskError {
-    let values = Setting::NAMES
-        .iter()
-        .zip(drawn.values())
-        .filter(|(_, v)| !v.is_nan())
-        .map(|(n, v)| format!("{n} = {}", fulcrum_sim::scene::number_text(v)))
-        .collect::<Vec<_>>()
-        .join(", ");
-    TaskError::Argument {
-        field: "randomize",
-        value: format!("the setting drawn for seed {seed} ({values})"),
-        requirement: format!("a scene the world can be built in; {e}"),
-    }
 }
 
 /// How the scripted baseline's episode ends where its subject stops.
@@ -958,46 +491,4 @@ impl Drop for TaskEnv {
     fn drop(&mut self) {
         let _ = self.finish_recording();
     }
-}
-
-/// The state reported in `info` after a step (SI, world frame).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TaskInfo {
-    /// Simulated time, s.
-    pub t: f64,
-    /// Env steps of the episode so far.
-    pub env_steps: u64,
-    /// True tip, m.
-    pub true_tip: [f64; 3],
-    /// True fulcrum (incision), m.
-    pub true_fulcrum: [f64; 3],
-    /// True wrist, m.
-    pub true_wrist: [f64; 3],
-    /// Signed insertion depth along the shaft, m.
-    pub insertion_depth: f64,
-    /// HapticWall: true penetration into the wall, m (NaN otherwise).
-    pub penetration: f64,
-    /// HapticWall: new ground slid in soft contact, m.
-    pub slid: f64,
-    /// HapticWall: the share of the reach slid in soft contact.
-    pub contact_share: f64,
-    /// HapticWall: the vibration measure felt at the handle, N.
-    pub vibration: f64,
-    /// FulcrumCircle: the scored estimate's error, m (capped).
-    pub error: f64,
-    /// The body wall's force on the instrument at the incision, N (its magnitude).
-    pub body_wall_force: f64,
-    /// The hand's force on the handle, N.
-    pub hand_force: [f64; 3],
-    /// The last step's reward by term.
-    pub terms: Terms,
-    /// How the episode ended, if it has.
-    pub ending: Option<Ending>,
-    /// The episode is over: ended, or at its length.
-    pub over: bool,
-    /// An episode ending here reached the task's goal (HapticWall: it ended in success;
-    /// FulcrumCircle: it has not ended in failure and the estimate is within `success_error`
-    /// now). The same on every step whatever truncates the episode: this env at its
-    /// `max_steps`, Gymnasium's `TimeLimit`, or the caller.
-    pub is_success: bool,
 }
