@@ -96,7 +96,9 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
             start = float(v[4:])
             cfg[k] = lambda p, s=start: p * s
     steps = steps or int(zoo_steps or STEPS[algo])
-    venv = make_vec_env(task, n_envs=n_envs, seed=seed,
+    # SB3 seeds env i with seed + i: seed * n_envs gives each learner seed its own training
+    # worlds (seed 1's first env would otherwise replay seed 0's second).
+    venv = make_vec_env(task, n_envs=n_envs, seed=seed * n_envs,
                         monitor_dir=str(out), monitor_kwargs={"info_keywords": ("is_success",)})
     if normalize:
         kw = dict(normalize) if isinstance(normalize, dict) else {}
