@@ -2,7 +2,8 @@
 the same setting and episode, bit for bit), the drawn setting is the world's, their arguments
 are checked, ``is_success`` is the same through ``gym.make``, built directly and vectorised,
 and what needs no learner does not solve them: the random policy fails FulcrumCircle-v2 (the
-tissue below), and one constant action does not fit the walls of HapticWall-v2."""
+tissue below), no constant action keeps up with its drifting incision, and one constant action
+does not fit the walls of HapticWall-v2."""
 
 from __future__ import annotations
 
@@ -132,7 +133,7 @@ def test_circle_v2_success_is_the_same_through_gym_make_built_directly_and_vecto
     policy = baselines.circle()
     made = gym.make("fulcrum/FulcrumCircle-v2")
     direct = FulcrumCircle(randomize=True, observation="scaled")
-    seed = 11
+    seed = 17  # (one the circle succeeds on: it succeeds on 10 % of the drifting incisions)
     runs = {}
     for name, env in (("gym.make", made), ("direct", direct)):
         obs, _ = env.reset(seed=seed)
@@ -173,6 +174,16 @@ def test_random_motion_fails_fulcrum_circle_v2():
     result = baselines.evaluate("fulcrum/FulcrumCircle-v2", baselines.random_policy(0), 30)
     assert np.mean(result.successes) <= 0.2, result.summary()
     assert result.endings.count("tissue") >= 24, result.endings
+
+
+def test_no_constant_action_keeps_up_with_the_drifting_incision_of_fulcrum_circle_v2():
+    """A single jump of the wrist target gave the EKF its two axes and succeeded on 82 % of
+    the seeds before the incision drifted; with the drift (2-4 cm sideways, starting at
+    0.5-1 s), an estimate made once is lost. The jump that succeeded then, and the best of
+    the 27-action grid now (measured: 0 of 50 each), must succeed on at most 20 % of 20."""
+    for action in ([1.0, 1.0, 0.0], [1.0, 1.0, -1.0]):
+        result = baselines.evaluate("fulcrum/FulcrumCircle-v2", baselines.constant(action), 20)
+        assert np.mean(result.successes) <= 0.2, (action, result.summary())
 
 
 def test_no_single_constant_fits_every_wall_of_haptic_wall_v2():

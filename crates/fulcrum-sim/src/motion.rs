@@ -1,4 +1,4 @@
-//! Prescribed motions: where the incision is (fixed, step, ramp, breathing, waypoints) and the
+//! Prescribed motions: where the incision is (fixed, step, ramp, breathing, drift, waypoints) and the
 //! paper's wrist circle with holds.
 
 use nalgebra::{Point3, Vector3};
@@ -46,6 +46,24 @@ pub enum IncisionMotion {
         /// Direction of motion (normalised on use).
         direction: [f64; 3],
     },
+    /// Breathing about a mean that moves by `displacement` at constant speed between
+    /// `t_start` and `t_end` (a patient shifted, a port dragged): `Ramp` plus `Breathing`.
+    Drift {
+        /// Mean position before the drift, m.
+        at: [f64; 3],
+        /// Displacement of the mean, m.
+        displacement: [f64; 3],
+        /// Start of the drift, s.
+        t_start: f64,
+        /// End of the drift, s (> `t_start`).
+        t_end: f64,
+        /// Breathing amplitude, m (0: none).
+        amplitude: f64,
+        /// Breathing period, s.
+        period: f64,
+        /// Direction of the breathing (normalised on use).
+        direction: [f64; 3],
+    },
     /// Piecewise-linear through `(t, position)` waypoints, held before the first and after the last.
     Waypoints {
         /// Times, s, strictly increasing.
@@ -89,7 +107,8 @@ impl IncisionMotion {
             Self::Fixed { at }
             | Self::Step { at, .. }
             | Self::Ramp { at, .. }
-            | Self::Breathing { at, .. } => *at = add(at),
+            | Self::Breathing { at, .. }
+            | Self::Drift { at, .. } => *at = add(at),
             Self::Waypoints { positions, .. } => positions.iter_mut().for_each(|p| *p = add(p)),
         }
         m
@@ -105,11 +124,17 @@ impl IncisionMotion {
             })
         };
         match self {
-            Self::Ramp { t_start, t_end, .. } if !(t_end > t_start) => {
+            Self::Ramp { t_start, t_end, .. } | Self::Drift { t_start, t_end, .. }
+                if !(t_end > t_start) =>
+            {
                 bad("t_end", *t_end, "greater than t_start")
             }
-            Self::Breathing { period, .. } if !(*period > 0.0) => bad("period", *period, "> 0"),
-            Self::Breathing { direction, .. } if Vector3::from(*direction).norm() == 0.0 => {
+            Self::Breathing { period, .. } | Self::Drift { period, .. } if !(*period > 0.0) => {
+                bad("period", *period, "> 0")
+            }
+            Self::Breathing { direction, .. } | Self::Drift { direction, .. }
+                if Vector3::from(*direction).norm() == 0.0 =>
+            {
                 bad("direction", 0.0, "a non-zero vector")
             }
             Self::Waypoints { times, positions } => {
@@ -158,6 +183,20 @@ impl IncisionMotion {
             } => {
                 let dir = Vector3::from(*direction).normalize();
                 Point3::from(*at) + dir * (amplitude * (TAU * t / period).sin())
+            }
+            Self::Drift {
+                at,
+                displacement,
+                t_start,
+                t_end,
+                amplitude,
+                period,
+                direction,
+            } => {
+                let dir = Vector3::from(*direction).normalize();
+                Point3::from(*at)
+                    + Vector3::from(*displacement) * smooth_fraction(t, *t_start, *t_end)
+                    + dir * (amplitude * (TAU * t / period).sin())
             }
             Self::Waypoints { times, positions } => {
                 let k = times.partition_point(|&ti| ti <= t);
@@ -263,6 +302,53 @@ mod tests {
         assert_eq!(m.position_world(9.0).x, 0.0);
         assert!((m.position_world(11.0).x - 0.025).abs() < 1e-15);
         assert_eq!(m.position_world(13.0).x, 0.05);
+    }
+
+    #[test]
+    fn a_drift_is_its_ramp_plus_its_breathing() {
+        let (at, d, t0, t1) = ([0.1, 0.0, 0.0], [0.0, 0.03, 0.0], 1.0, 1.5);
+        let (a, period, dir) = (0.002, 4.0, [0.0, 0.0, 2.0]);
+        let drift = IncisionMotion::Drift {
+            at,
+            displacement: d,
+            t_start: t0,
+            t_end: t1,
+            amplitude: a,
+            period,
+            direction: dir,
+        };
+        drift.validate().expect("valid");
+        let ramp = IncisionMotion::Ramp {
+            at,
+            displacement: d,
+            t_start: t0,
+            t_end: t1,
+        };
+        let breathing = IncisionMotion::Breathing {
+            at: [0.0; 3],
+            amplitude: a,
+            period,
+            direction: dir,
+        };
+        for t in [0.0, 0.7, 1.0, 1.2, 1.5, 2.9, 10.0] {
+            let sum = ramp.position_world(t) + breathing.position_world(t).coords;
+            assert!((drift.position_world(t) - sum).norm() < 1e-15, "t = {t}");
+        }
+        // Its mean moved by the displacement; shifted, every position moves.
+        assert!((drift.position_world(3.0).y - 0.03).abs() < 1e-15);
+        let by = Vector3::new(0.0, 0.0, 0.01);
+        let s = drift.shifted(&by);
+        assert!((s.position_world(1.2) - drift.position_world(1.2) - by).norm() < 1e-15);
+        let bad = IncisionMotion::Drift {
+            at,
+            displacement: d,
+            t_start: t1,
+            t_end: t0,
+            amplitude: a,
+            period,
+            direction: dir,
+        };
+        assert!(bad.validate().is_err());
     }
 
     #[test]

@@ -51,7 +51,16 @@ pub struct Ranges {
     /// FulcrumCircle: how far below the tip's start the tissue lies, m (default: 1–3 cm):
     /// the tip reaching it ends the episode (`tissue`).
     pub tissue_clearance: Span,
+    /// FulcrumCircle: how far the incision drifts sideways (horizontal, at a random heading)
+    /// during the episode, m (default: 2–4 cm; the paper's Fig. 3c: 5 cm): an estimate made
+    /// once is lost, and the policy must excite the estimator again.
+    pub drift: Span,
+    /// FulcrumCircle: when the drift starts, s (default: 0.5–1.0 s; it lasts [`DRIFT_S`]).
+    pub drift_start: Span,
 }
+
+/// How long the incision's drift takes, s (FulcrumCircle, randomized).
+pub const DRIFT_S: f64 = 1.0;
 
 impl Ranges {
     /// The defaults of `kind` (see each field).
@@ -71,12 +80,14 @@ impl Ranges {
             breathing_period: [3.0, 5.0],
             wrist_noise: [0.1 * deg, 0.3 * deg],
             tissue_clearance: [0.01, 0.03],
+            drift: [0.02, 0.04],
+            drift_start: [0.5, 1.0],
         }
     }
 
     /// The ranges by the names Python gives them (degrees at this edge: `_deg`), with each
     /// range's limits: `(name, range, scale to SI, [least, most] allowed, in the name's unit)`.
-    pub fn named(&mut self) -> [(&'static str, &mut Span, f64, Span); 12] {
+    pub fn named(&mut self) -> [(&'static str, &mut Span, f64, Span); 14] {
         let deg = std::f64::consts::PI / 180.0;
         [
             ("wall_depth", &mut self.wall_depth, 1.0, [0.03, 0.15]),
@@ -121,6 +132,8 @@ impl Ranges {
                 1.0,
                 [0.002, 0.1],
             ),
+            ("drift", &mut self.drift, 1.0, [0.0, 0.08]),
+            ("drift_start", &mut self.drift_start, 1.0, [0.0, 10.0]),
         ]
     }
 
@@ -212,11 +225,13 @@ pub struct Setting {
     pub breathing_amplitude: f64,
     /// How far below the tip's start the tissue lies, m (FulcrumCircle).
     pub tissue_clearance: f64,
+    /// How far the incision drifts sideways, m (FulcrumCircle).
+    pub drift: f64,
 }
 
 impl Setting {
     /// Names of [`Setting::values`], in order.
-    pub const NAMES: [&'static str; 9] = [
+    pub const NAMES: [&'static str; 10] = [
         "wall_depth",
         "wall_tilt",
         "incision_x",
@@ -226,10 +241,11 @@ impl Setting {
         "body_wall_stiffness",
         "breathing_amplitude",
         "tissue_clearance",
+        "drift",
     ];
 
     /// The values, in [`Setting::NAMES`] order.
-    pub fn values(&self) -> [f64; 9] {
+    pub fn values(&self) -> [f64; 10] {
         [
             self.wall_depth,
             self.wall_tilt,
@@ -240,6 +256,7 @@ impl Setting {
             self.body_wall_stiffness,
             self.breathing_amplitude,
             self.tissue_clearance,
+            self.drift,
         ]
     }
 }
@@ -278,6 +295,7 @@ pub fn apply(base: &Scene, kind: TaskKind, ranges: &Ranges, seed: u64) -> (Scene
         body_wall_stiffness: f64::NAN,
         breathing_amplitude: f64::NAN,
         tissue_clearance: f64::NAN,
+        drift: f64::NAN,
         ..Setting::default()
     };
     // Every value is drawn whatever the task, in one order (a struct's fields are evaluated
@@ -298,6 +316,8 @@ pub fn apply(base: &Scene, kind: TaskKind, ranges: &Ranges, seed: u64) -> (Scene
         period: draw(&mut rng, ranges.breathing_period),
         noise: draw(&mut rng, ranges.wrist_noise),
         clearance: draw(&mut rng, ranges.tissue_clearance),
+        drift: heading(&mut rng) * draw(&mut rng, ranges.drift),
+        drift_start: draw(&mut rng, ranges.drift_start),
     };
     scene.robot.instrument_length = Positive::of(drawn.length);
     setting.instrument_length = drawn.length;
@@ -329,6 +349,8 @@ struct Drawn {
     period: f64,
     noise: f64,
     clearance: f64,
+    drift: Vector3<f64>,
+    drift_start: f64,
 }
 
 /// HapticWall's: the incision moved, the wall tilted and moved, the warm-up, the start.
@@ -365,15 +387,20 @@ fn haptic(scene: &mut Scene, setting: &mut Setting, d: &Drawn) {
     });
 }
 
-/// FulcrumCircle's: the incision breathing where it was moved, the start, the noise, the tissue.
+/// FulcrumCircle's: the incision breathing where it was moved and drifting, the start, the
+/// noise, the tissue.
 fn circle(scene: &mut Scene, setting: &mut Setting, d: &Drawn) {
-    scene.incision.motion = IncisionMotion::Breathing {
+    scene.incision.motion = IncisionMotion::Drift {
         at: d.at.into(),
+        displacement: d.drift.into(),
+        t_start: d.drift_start,
+        t_end: d.drift_start + DRIFT_S,
         amplitude: d.amplitude,
         period: d.period,
         direction: scene.incision.skin_normal,
     };
     setting.breathing_amplitude = d.amplitude;
+    setting.drift = d.drift.norm();
     let up = Unit::new_normalize(Vector3::from(scene.incision.skin_normal));
     let wrist = d.at + d.start + up.into_inner() * d.height;
     scene.start.wrist_world = Some(wrist.into());

@@ -72,7 +72,8 @@ key Stable-Baselines3's ``Monitor`` reads at an episode's end). Through ``gym.ma
     its seed the wall's depth (6-9 cm) and tilt (5-20 degrees, at a random heading), the
     incision's place (within 2 cm), the instrument's length (36-44 cm), the body wall's stiffness
     (1000-4000 N/m) and the start (the warm-up's phase); for FulcrumCircle the wrist's start (0-8
-    cm off, 22-28 cm above the incision), a breathing incision (0-2 mm, 3-5 s), the
+    cm off, 22-28 cm above the incision), a breathing incision (0-2 mm, 3-5 s) that drifts
+    2-4 cm sideways over 1 s from 0.5-1 s (an estimate made once is lost), the
     potentiometers' noise (0.1-0.3 degrees) and tissue 1-3 cm below the tip's start, which the
     tip must not reach (``tissue``, -10): the estimate must converge within 3 s (150 env steps)
     without plunging the tip. ``env.unwrapped.setting`` is what the episode drew;
@@ -302,7 +303,7 @@ class _TaskEnv(gym.Env):
     def setting(self) -> dict[str, float] | None:
         """What this episode drew (a randomized task; SI values by name: ``wall_depth``,
         ``wall_tilt`` (rad), ``incision_x/y/z``, ``instrument_length``, ``body_wall_stiffness``,
-        ``breathing_amplitude``, ``tissue_clearance``), or None."""
+        ``breathing_amplitude``, ``tissue_clearance``, ``drift``), or None."""
         return self._core.setting()
 
     def close(self) -> None:
