@@ -62,6 +62,27 @@ def zoo_config(algo: str, task: str) -> dict:
     return dict(table[task])
 
 
+def evaluate_model(task: str, model, norm, parallel: bool | int = False) -> dict:
+    """A trained model on the held-out seeds: its summary with the policy's mean action
+    (deterministic, as SB3 evaluates), and under ``"sampled"`` with actions drawn from the
+    policy (torch seeded with the held-out seed: the same numbers every time). The two differ
+    where the policy's own noise does the work: on FulcrumCircle it excites the estimator."""
+    import torch
+
+    from fulcrum import baselines
+
+    def policy(deterministic: bool):
+        def act(obs, k):
+            o = norm.normalize_obs(obs) if norm is not None else obs
+            return model.predict(o, deterministic=deterministic)[0]
+        return act
+
+    row = baselines.evaluate(task, policy(True), EPISODES, parallel=parallel).summary()
+    torch.manual_seed(baselines.HELD_OUT)
+    row["sampled"] = baselines.evaluate(task, policy(False), EPISODES, parallel=parallel).summary()
+    return row
+
+
 def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out: Path) -> None:
     """Trains one learner on one seed and evaluates it on the held-out seeds (in this process)."""
     import gymnasium as gym
@@ -72,7 +93,6 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
     from stable_baselines3.common.vec_env import VecNormalize
 
     import fulcrum  # noqa: F401  (registers the tasks)
-    from fulcrum import baselines
 
     torch.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
@@ -113,15 +133,10 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
     if normalize:
         venv.save(str(out / "vecnormalize.pkl"))
         venv.training = False
-
-    def act(obs, k):
-        o = venv.normalize_obs(obs) if normalize else obs
-        return model.predict(o, deterministic=True)[0]
-
     # (One thread: another learner may be training beside this one.)
-    result = baselines.evaluate(task, act, EPISODES, parallel=False)
+    result = evaluate_model(task, model, venv if normalize else None)
     done = int(model.num_timesteps)  # (PPO rounds up to whole rollouts)
-    row = dict(result.summary(), train_s=wall, env_steps=done, steps_asked=steps, fps=done / wall)
+    row = dict(result, train_s=wall, env_steps=done, steps_asked=steps, fps=done / wall)
     (out / "eval.json").write_text(json.dumps(row, indent=2))
 
 
@@ -133,8 +148,7 @@ def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    import fulcrum  # noqa: F401
-    from fulcrum import baselines
+    import fulcrum  # noqa: F401  (registers the tasks)
 
     torch.set_num_threads(1)
     for task in tasks:
@@ -151,15 +165,12 @@ def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
                     norm = VecNormalize.load(str(d / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make(task)]))
                     norm.training = False
 
-                def act(obs, k, model=model, norm=norm):
-                    return model.predict(norm.normalize_obs(obs) if norm else obs, deterministic=True)[0]
-
                 old = json.loads((d / "eval.json").read_text())
-                result = baselines.evaluate(task, act, EPISODES)
-                keep = {k: old[k] for k in ("train_s", "env_steps", "fps") if k in old}
-                (d / "eval.json").write_text(json.dumps(dict(result.summary(), **keep), indent=2))
-                print(f"{task} {row} {d.name}: success {old['success']:.2f} -> {result.summary()['success']:.2f}",
-                      flush=True)
+                result = evaluate_model(task, model, norm)
+                keep = {k: old[k] for k in ("train_s", "env_steps", "steps_asked", "fps") if k in old}
+                (d / "eval.json").write_text(json.dumps(dict(result, **keep), indent=2))
+                print(f"{task} {row} {d.name}: success {old['success']:.2f} -> {result['success']:.2f} "
+                      f"(sampled actions {result['sampled']['success']:.2f})", flush=True)
 
 
 def baseline_rows(task: str, out: Path) -> list[dict]:
@@ -180,6 +191,8 @@ def baseline_rows(task: str, out: Path) -> list[dict]:
         ("constant (" + ", ".join(f"{x:.2f}" for x in best) + ")", b.constant(best), {}),
         ("circle (the paper's)", b.circle(), {}) if circle else ("scripted subject", b.zero, {"scripted": True}),
     ]
+    if circle:  # the same circle twice as fast: the best of the excitations tried by hand
+        policies.append(("circle, 1 s a turn", b.circle(period_s=1.0), {}))
     for name, policy, kw in policies:
         t0 = time.perf_counter()
         result = b.evaluate(task, policy, EPISODES, **kw)
@@ -265,6 +278,18 @@ def seeds_of(out: Path, task: str, row: str, asked: list[int] | None) -> list[in
     return found or list(range(LEARNERS[row][2]))
 
 
+def learner_line(task: str, label: str, evals: list[dict], measure: str) -> str:
+    """One learner row of the table: the mean ± std (sample) over the seeds' evaluations."""
+    r = np.array([e["return"] for e in evals])
+    s = np.array([e["success"] for e in evals])
+    m = np.array([e[measure] for e in evals])
+    sd = (lambda x: x.std(ddof=1)) if len(evals) > 1 else (lambda x: 0.0)  # noqa: E731
+    pen = f", penetration {1e3 * np.mean([e['penetration'] for e in evals]):.2f} mm" if measure == "slid" else ""
+    return (f"| {task} | {label} | {len(evals)} | {r.mean():.1f} ± {sd(r):.1f} | "
+            f"{100 * s.mean():.0f} ± {100 * sd(s):.0f} % (per seed: {', '.join(f'{100 * x:.0f}' for x in s)}) | "
+            f"{measure} {1e3 * m.mean():.1f} ± {1e3 * sd(m):.1f} mm{pen} |")
+
+
 def report(tasks: list[str], rows: list[str], out: Path, baselines_by_task: dict,
            seeds: list[int] | None = None) -> None:
     md = ["| task | policy | seeds | return | success | measure |", "|---|---|---|---|---|---|"]
@@ -286,19 +311,16 @@ def report(tasks: list[str], rows: list[str], out: Path, baselines_by_task: dict
                 if p.exists():
                     e = json.loads(p.read_text())
                     evals.append(e)
-                    flat.append(dict(task=task, row=row, seed=seed, **e))
+                    sampled = {f"sampled_{k}": v for k, v in e.get("sampled", {}).items()}
+                    flat.append(dict(task=task, row=row, seed=seed, **{k: v for k, v in e.items() if k != "sampled"},
+                                     **sampled))
             if not evals:
                 continue
-            r = np.array([e["return"] for e in evals])
-            s = np.array([e["success"] for e in evals])
-            m = np.array([e[measure] for e in evals])
-            sd = (lambda x: x.std(ddof=1)) if len(evals) > 1 else (lambda x: 0.0)  # noqa: E731
             fps = np.mean([e["fps"] for e in evals])
-            md.append(f"| {task} | {row} ({evals[0]['env_steps'] // 1000}k steps, {fps:.0f} steps/s) | {len(evals)} | "
-                      f"{r.mean():.1f} ± {sd(r):.1f} | {100 * s.mean():.0f} ± {100 * sd(s):.0f} % "
-                      f"(per seed: {', '.join(f'{100 * x:.0f}' for x in s)}) | {measure} {1e3 * m.mean():.1f} ± {1e3 * sd(m):.1f} mm"
-                      + (f", penetration {1e3 * np.mean([e['penetration'] for e in evals]):.2f} mm" if measure == "slid" else "")
-                      + " |")
+            md.append(learner_line(task, f"{row} ({evals[0]['env_steps'] // 1000}k steps, {fps:.0f} steps/s)",
+                                   evals, measure))
+            if all("sampled" in e for e in evals):
+                md.append(learner_line(task, f"{row}, sampled actions", [e["sampled"] for e in evals], measure))
     md.append("")
     md.append(f"Each row on the same {EPISODES} held-out seeds. Baseline rows: mean ± std over the "
               "episodes; learner rows: the mean ± std (sample) over the seeds of each seed's mean. "

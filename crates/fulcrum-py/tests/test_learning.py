@@ -80,10 +80,10 @@ def test_the_benchmark_makes_its_table_of_baselines(tmp_path):
            "--rows", "baselines", "--episodes", "6"]
     subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=600)
     table = (tmp_path / "results.md").read_text()
-    for row in ("zero", "random", "constant (", "circle (the paper's)"):
+    for row in ("zero", "random", "constant (", "circle (the paper's)", "circle, 1 s a turn"):
         assert f"| fulcrum/FulcrumCircle-v2 | {row}" in table, table
     rows = list(csv.DictReader(open(tmp_path / "results.csv")))
-    assert len(rows) == 4 and all(int(r["episodes"]) == 6 for r in rows)
+    assert len(rows) == 5 and all(int(r["episodes"]) == 6 for r in rows)
     random = next(r for r in rows if r["row"] == "random")
     assert float(random["success"]) <= 0.2  # the random motion reaches the tissue
     kept = (tmp_path / "fulcrum_FulcrumCircle-v2" / "baselines.json").stat().st_mtime_ns
