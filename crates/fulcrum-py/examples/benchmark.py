@@ -1,10 +1,11 @@
 """The learning benchmark: every task's results table, made by one command.
 
 For each task: the zero, random and constant policies, the scripted subject (HapticWall) or the
-paper's circle (FulcrumCircle), PPO with Stable-Baselines3's default hyperparameters on 5 seeds,
-PPO and SAC with the tuned hyperparameters of ``crates/fulcrum-py/hyperparams/`` (RL Baselines3
-Zoo files) on 5 and 3 seeds; each evaluated deterministically on the same held-out seeds, and
-reported as mean ± std over the seeds' evaluations of the return, the success rate and the
+paper's circle and the same circle twice as fast (FulcrumCircle), PPO with Stable-Baselines3's
+default hyperparameters on 5 seeds, PPO and SAC with the tuned hyperparameters of
+``crates/fulcrum-py/hyperparams/`` (RL Baselines3 Zoo files) on 5 and 3 seeds; each evaluated on
+the same held-out seeds (a learner with its mean action, as SB3 evaluates, and again with
+actions sampled from its policy), and reported as mean ± std over the seeds' evaluations of the return, the success rate and the
 task's own measure. Learning curves (the training episodes' success rate, as SB3's logger
 reports it, against env steps) for each learner.
 
@@ -79,6 +80,8 @@ def evaluate_model(task: str, model, norm, parallel: bool | int = False) -> dict
 
     row = baselines.evaluate(task, policy(True), EPISODES, parallel=parallel).summary()
     torch.manual_seed(baselines.HELD_OUT)
+    if getattr(model, "use_sde", False):  # gSDE's exploration matrix, drawn again from the seed
+        model.policy.reset_noise(EPISODES)
     row["sampled"] = baselines.evaluate(task, policy(False), EPISODES, parallel=parallel).summary()
     return row
 

@@ -110,3 +110,39 @@ def test_the_zoo_files_have_an_entry_per_task_within_the_benchmarks_budgets():
             assert entry["policy"] == "MlpPolicy" and int(entry["n_envs"]) >= 1, (algo, task)
             assert isinstance(entry.get("policy_kwargs", ""), str)  # the Zoo evaluates it
             assert float(entry["n_timesteps"]) == budget, (algo, task)
+
+
+def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(tmp_path):
+    """A learner's evaluation holds both (``eval.json``'s ``sampled``): the table has a row for
+    each, the mean ± std over the seeds of each, and results.csv the sampled figures as
+    ``sampled_*`` columns; a learner evaluated before (no ``sampled``) has the first row only."""
+    import csv
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "benchmark.py"
+    spec = importlib.util.spec_from_file_location("benchmark_under_test", path)
+    bm = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bm)
+    task = "fulcrum/FulcrumCircle-v2"
+    for seed, (mean, sampled) in enumerate([(0.1, 0.5), (0.3, 0.7)]):
+        d = bm.run_dir(tmp_path, task, "ppo-default", seed)
+        d.mkdir(parents=True)
+        summary = lambda s: {"episodes": 50, "return": 10 * s, "return_std": 1.0, "success": s,  # noqa: E731
+                             "error": 0.01, "error_std": 0.001}
+        row = dict(summary(mean), sampled=summary(sampled), train_s=1.0, env_steps=300_000,
+                   steps_asked=300_000, fps=500.0)
+        (d / "eval.json").write_text(json.dumps(row))
+    old = bm.run_dir(tmp_path, task, "ppo-tuned", 0)
+    old.mkdir(parents=True)
+    (old / "eval.json").write_text(json.dumps({"episodes": 50, "return": 1.0, "return_std": 0.0, "success": 0.9,
+                                               "error": 0.002, "error_std": 0.0, "env_steps": 300_000, "fps": 1.0}))
+    bm.report([task], ["ppo-default", "ppo-tuned"], tmp_path, {})
+    table = (tmp_path / "results.md").read_text()
+    assert "| ppo-default (300k steps, 500 steps/s) | 2 | 2.0 ± 1.4 | 20 ± 14 % (per seed: 10, 30) |" in table, table
+    assert "| ppo-default, sampled actions | 2 | 6.0 ± 1.4 | 60 ± 14 % (per seed: 50, 70) |" in table, table
+    assert "ppo-tuned (300k" in table and "ppo-tuned, sampled" not in table, table
+    rows = list(csv.DictReader(open(tmp_path / "results.csv")))
+    assert [float(r["sampled_success"]) for r in rows if r["row"] == "ppo-default"] == [0.5, 0.7]
+    assert all("sampled" not in r for r in rows)

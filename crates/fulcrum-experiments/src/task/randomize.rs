@@ -163,12 +163,12 @@ impl Ranges {
                 ));
             }
         }
-        // FulcrumCircle: the farthest start must leave the tip inside (else every such draw
-        // begins withdrawn).
-        let reach = self.start_height[1].hypot(self.start_offset[1]);
+        // FulcrumCircle: the farthest start, the incision drifted farthest away from it, must
+        // leave the tip inside (else such a draw begins or ends withdrawn).
+        let reach = self.start_height[1].hypot(self.start_offset[1] + self.drift[1]);
         if reach >= self.instrument_length[0] - 0.02 {
             return Err(format!(
-                "randomize[\"start_height\"] and [\"start_offset\"] reach {} m from the \
+                "randomize[\"start_height\"], [\"start_offset\"] and [\"drift\"] reach {} m from the \
                  incision is invalid: it must be at least 2 cm less than the shortest \
                  instrument_length ({} m)",
                 fulcrum_sim::scene::number_text(reach),
@@ -484,6 +484,7 @@ mod tests {
             let rc = Ranges::defaults(TaskKind::Circle);
             prop_assert!(within(rc.breathing_amplitude, cs.breathing_amplitude));
             prop_assert!(within(rc.tissue_clearance, cs.tissue_clearance));
+            prop_assert!(within(rc.drift, cs.drift));
             let wrist = Vector3::from(c.start.wrist_world.expect("a start")) - at;
             prop_assert!(within(rc.start_height, wrist.z));
             prop_assert!(wrist.xy().norm() <= rc.start_offset[1] + 1e-12);
