@@ -63,7 +63,7 @@ pub struct TaskConfig {
     pub circle: CircleRewards,
     /// Record every episode as `<folder>/<scene>-episode-<k>.rrd`.
     pub record: Option<PathBuf>,
-    /// Draw each episode's setting from these ranges ([`randomize`]; default: none, the
+    /// Draw each episode's setting from these ranges ([`super::randomize`]; default: none, the
     /// scene as written).
     pub randomize: Option<Ranges>,
     /// The observation's units (default: SI).
