@@ -19,7 +19,7 @@ use std::sync::Mutex;
 /// A task error as the Python exception of its kind (the CLI's text).
 fn task_error(py: Python<'_>, e: &TaskError, scene: &Path) -> PyErr {
     match e {
-        TaskError::Argument { .. } | TaskError::WarmStart { .. } => {
+        TaskError::Argument { .. } | TaskError::Ranges(_) | TaskError::WarmStart { .. } => {
             PyValueError::new_err(e.to_string())
         }
         TaskError::World(w) => world_error(py, w, scene),

@@ -106,6 +106,13 @@ def test_randomize_and_response_time_arguments_are_checked():
         HapticWall(response_time=-1.0)
     with pytest.raises(ValueError, match="observation = \"metric\" is invalid"):
         HapticWall(observation="metric")
+    # Ranges valid alone but not together: one sentence naming them (the drift counts in the
+    # farthest reach from the incision).
+    with pytest.raises(ValueError) as e:
+        FulcrumCircle(randomize={"drift": [0.05, 0.08], "start_offset": [0, 0.12]})
+    msg = str(e.value)
+    assert msg.startswith('randomize["start_height"], ["start_offset"] and ["drift"] reach 0.344'), msg
+    assert msg.count("is invalid") == 1, msg
     # A range of one value fixes it.
     env = HapticWall(randomize={"wall_tilt_deg": [0, 0], "wall_depth": [0.07, 0.07]})
     env.reset(seed=3)

@@ -112,6 +112,9 @@ pub enum TaskError {
         /// What it must be.
         requirement: String,
     },
+    /// The randomized task's ranges (`randomize`), the message naming the ranges and values.
+    #[error("{0}")]
+    Ranges(String),
     /// The scene or its world.
     #[error(transparent)]
     World(#[from] WorldError),

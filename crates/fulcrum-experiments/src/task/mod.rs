@@ -115,11 +115,7 @@ impl TaskEnv {
     pub fn new(scene: &CompiledScene, cfg: TaskConfig, seed: u64) -> Result<Self, TaskError> {
         let mut cfg = cfg;
         if let Some(r) = cfg.randomize.as_mut() {
-            r.check().map_err(|message| TaskError::Argument {
-                field: "randomize",
-                value: message,
-                requirement: "within the limits it names".into(),
-            })?;
+            r.check().map_err(TaskError::Ranges)?;
         }
         let base = cfg.randomize.map(|_| scene.scene().clone());
         let (scene, setting) = Self::episode_scene(scene, base.as_ref(), &cfg, seed)?;
