@@ -52,6 +52,14 @@ STEPS = {"ppo": 300_000, "sac": 100_000}
 EPISODES = 50
 
 
+def write_json(path: Path, value) -> None:
+    """Writes ``path`` atomically (a temporary file renamed over it): a run interrupted while
+    writing leaves the old file or none, never half of one that a resume would choke on."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(value, indent=2))
+    os.replace(tmp, path)
+
+
 def zoo_config(algo: str, task: str) -> dict:
     """The task's entry of the Zoo file ``hyperparams/<algo>.yml`` (as rl_zoo3 reads it)."""
     import yaml
@@ -140,7 +148,7 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
     result = evaluate_model(task, model, venv if normalize else None)
     done = int(model.num_timesteps)  # (PPO rounds up to whole rollouts)
     row = dict(result, train_s=wall, env_steps=done, steps_asked=steps, fps=done / wall)
-    (out / "eval.json").write_text(json.dumps(row, indent=2))
+    write_json(out / "eval.json", row)
 
 
 def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
@@ -171,7 +179,7 @@ def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
                 old = json.loads((d / "eval.json").read_text())
                 result = evaluate_model(task, model, norm)
                 keep = {k: old[k] for k in ("train_s", "env_steps", "steps_asked", "fps") if k in old}
-                (d / "eval.json").write_text(json.dumps(dict(result, **keep), indent=2))
+                write_json(d / "eval.json", dict(result, **keep))
                 print(f"{task} {row} {d.name}: success {old['success']:.2f} -> {result['success']:.2f} "
                       f"(sampled actions {result['sampled']['success']:.2f})", flush=True)
 
@@ -202,7 +210,7 @@ def baseline_rows(task: str, out: Path) -> list[dict]:
         rows.append(dict(result.summary(), row=name, seed="", eval_s=time.perf_counter() - t0))
         print(f"{task} {name}: {rows[-1]}", flush=True)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(rows, indent=2))
+    write_json(path, rows)
     return rows
 
 

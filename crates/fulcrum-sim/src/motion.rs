@@ -93,6 +93,16 @@ fn smooth_fraction(t: f64, t0: f64, t1: f64) -> f64 {
     ((t - t0) / (t1 - t0)).clamp(0.0, 1.0)
 }
 
+/// A ramp's displacement at `t` (`Ramp`, `Drift`).
+fn ramp_at(displacement: &[f64; 3], t_start: f64, t_end: f64, t: f64) -> Vector3<f64> {
+    Vector3::from(*displacement) * smooth_fraction(t, t_start, t_end)
+}
+
+/// Breathing's displacement at `t` (`Breathing`, `Drift`).
+fn breathing_at(amplitude: f64, period: f64, direction: &[f64; 3], t: f64) -> Vector3<f64> {
+    Vector3::from(*direction).normalize() * (amplitude * (TAU * t / period).sin())
+}
+
 impl IncisionMotion {
     /// A fixed incision.
     pub fn fixed(at: Point3<f64>) -> Self {
@@ -171,19 +181,13 @@ impl IncisionMotion {
                 displacement,
                 t_start,
                 t_end,
-            } => {
-                Point3::from(*at)
-                    + Vector3::from(*displacement) * smooth_fraction(t, *t_start, *t_end)
-            }
+            } => Point3::from(*at) + ramp_at(displacement, *t_start, *t_end, t),
             Self::Breathing {
                 at,
                 amplitude,
                 period,
                 direction,
-            } => {
-                let dir = Vector3::from(*direction).normalize();
-                Point3::from(*at) + dir * (amplitude * (TAU * t / period).sin())
-            }
+            } => Point3::from(*at) + breathing_at(*amplitude, *period, direction, t),
             Self::Drift {
                 at,
                 displacement,
@@ -193,10 +197,9 @@ impl IncisionMotion {
                 period,
                 direction,
             } => {
-                let dir = Vector3::from(*direction).normalize();
                 Point3::from(*at)
-                    + Vector3::from(*displacement) * smooth_fraction(t, *t_start, *t_end)
-                    + dir * (amplitude * (TAU * t / period).sin())
+                    + ramp_at(displacement, *t_start, *t_end, t)
+                    + breathing_at(*amplitude, *period, direction, t)
             }
             Self::Waypoints { times, positions } => {
                 let k = times.partition_point(|&ti| ti <= t);
