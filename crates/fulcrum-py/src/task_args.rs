@@ -102,19 +102,19 @@ fn extras(
     cfg.response_time = response_time.unwrap_or(cfg.response_time);
     cfg.randomize = match randomize {
         None => None,
-        Some(r) => ranges(cfg.kind, r)?,
+        Some(r) => ranges(r)?,
     };
     Ok(())
 }
 
 /// `randomize`: False (the scene as written), True (the task's default ranges) or a dict of
 /// ranges by name, each `[lo, hi]` (the others the defaults).
-fn ranges(kind: TaskKind, r: &Bound<'_, PyAny>) -> PyResult<Option<Ranges>> {
+fn ranges(r: &Bound<'_, PyAny>) -> PyResult<Option<Ranges>> {
     // (A bool, or numpy's: `extract` takes both.)
     if !r.is_instance_of::<PyDict>()
         && let Ok(b) = r.extract::<bool>()
     {
-        return Ok(b.then(|| Ranges::defaults(kind)));
+        return Ok(b.then(|| Ranges::default()));
     }
     let Ok(d) = r.cast::<PyDict>() else {
         return Err(PyTypeError::new_err(format!(
@@ -124,7 +124,7 @@ fn ranges(kind: TaskKind, r: &Bound<'_, PyAny>) -> PyResult<Option<Ranges>> {
                 .map_or_else(|_| "?".into(), |n| n.to_string())
         )));
     };
-    let mut ranges = Ranges::defaults(kind);
+    let mut ranges = Ranges::default();
     for (k, v) in d.iter() {
         let key: String = k.extract().map_err(|_| {
             PyTypeError::new_err(format!(

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import fulcrum  # noqa: F401  (registers the tasks)
+import fulcrum  # registers the tasks
 from fulcrum import baselines
 from fulcrum.envs import TASKS, FulcrumCircle, FulcrumCircleVector, HapticWall
 
@@ -28,6 +28,17 @@ def test_gymnasium_env_checker_passes_without_warnings(env_id):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped)
+
+
+@pytest.mark.parametrize("entry", TASKS, ids=[t[0] for t in TASKS])
+def test_a_registered_episode_is_as_long_as_the_task_built_directly(entry):
+    # The registry's episode length (Gymnasium's TimeLimit through gym.make) and the core's own
+    # default (built directly or vectorised) are written in two places; they must agree, or the
+    # same task would end at two times (the randomized circle's 3 s budget: 150 env steps).
+    env_id, single, _vector, steps, kwargs = entry
+    env = getattr(fulcrum.envs, single)(**kwargs)
+    assert env.max_steps == steps, env_id
+    assert gym.make(env_id).spec.max_episode_steps == steps
 
 
 @pytest.mark.parametrize("env_id", V2)

@@ -62,10 +62,10 @@ pub struct Ranges {
 /// How long the incision's drift takes, s (FulcrumCircle, randomized).
 pub const DRIFT_S: f64 = 1.0;
 
-impl Ranges {
-    /// The defaults of `kind` (see each field).
-    pub fn defaults(kind: TaskKind) -> Self {
-        let _ = kind;
+impl Default for Ranges {
+    /// The default ranges (see each field). One set serves both tasks: each field names the
+    /// task that draws it, and the other task leaves it undrawn.
+    fn default() -> Self {
         let deg = std::f64::consts::PI / 180.0;
         Self {
             wall_depth: [0.06, 0.09],
@@ -84,7 +84,9 @@ impl Ranges {
             drift_start: [0.5, 1.0],
         }
     }
+}
 
+impl Ranges {
     /// The ranges by the names Python gives them (degrees at this edge: `_deg`), with each
     /// range's limits: `(name, range, scale to SI, [least, most] allowed, in the name's unit)`.
     pub fn named(&mut self) -> [(&'static str, &mut Span, f64, Span); 14] {
@@ -431,7 +433,7 @@ mod tests {
     #[test]
     fn the_same_seed_draws_the_same_setting_and_another_seed_another() {
         let base = scene("haptic-wall.toml");
-        let r = Ranges::defaults(TaskKind::HapticWall);
+        let r = Ranges::default();
         let (a, sa) = apply(&base, TaskKind::HapticWall, &r, 7);
         let (b, sb) = apply(&base, TaskKind::HapticWall, &r, 7);
         assert_eq!(a, b);
@@ -444,7 +446,7 @@ mod tests {
     #[test]
     fn fixed_ranges_give_the_scene_as_written_but_the_start() {
         let base = scene("haptic-wall.toml");
-        let mut r = Ranges::defaults(TaskKind::HapticWall);
+        let mut r = Ranges::default();
         for (name, [lo, ..]) in [
             ("wall_depth", [0.075, 0.0]),
             ("wall_tilt_deg", [0.0, 0.0]),
@@ -466,7 +468,7 @@ mod tests {
         #[test]
         fn every_drawn_value_is_in_its_range(seed in any::<u64>()) {
             let base = scene("haptic-wall.toml");
-            let r = Ranges::defaults(TaskKind::HapticWall);
+            let r = Ranges::default();
             let (s, set) = apply(&base, TaskKind::HapticWall, &r, seed);
             let w = s.virtual_wall.as_ref().expect("a wall");
             let n = Vector3::from(w.normal).normalize();
@@ -480,8 +482,8 @@ mod tests {
             prop_assert!(at.xy().norm() <= r.incision_offset[1] + 1e-12);
             prop_assert!(within(r.body_wall_stiffness, set.body_wall_stiffness));
             let circle = scene("circle.toml");
-            let (c, cs) = apply(&circle, TaskKind::Circle, &Ranges::defaults(TaskKind::Circle), seed);
-            let rc = Ranges::defaults(TaskKind::Circle);
+            let (c, cs) = apply(&circle, TaskKind::Circle, &Ranges::default(), seed);
+            let rc = Ranges::default();
             prop_assert!(within(rc.breathing_amplitude, cs.breathing_amplitude));
             prop_assert!(within(rc.tissue_clearance, cs.tissue_clearance));
             prop_assert!(within(rc.drift, cs.drift));
@@ -496,7 +498,7 @@ mod tests {
     #[test]
     fn fixing_one_range_leaves_the_other_draws_of_a_seed() {
         let base = scene("haptic-wall.toml");
-        let r = Ranges::defaults(TaskKind::HapticWall);
+        let r = Ranges::default();
         let mut fixed = r;
         fixed.set("incision_offset", 0.01, 0.01).expect("in range");
         let (_, a) = apply(&base, TaskKind::HapticWall, &r, 3);
@@ -512,7 +514,7 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/haptic-wall.toml");
         let scene = Scene::load(&path).expect("a bundled scene");
         let mut cfg = crate::task::TaskConfig::new(TaskKind::HapticWall);
-        let mut r = Ranges::defaults(TaskKind::HapticWall);
+        let mut r = Ranges::default();
         r.set("instrument_length", 0.6, 0.6).expect("in range");
         r.set("wall_depth", 0.03, 0.03).expect("in range");
         cfg.randomize = Some(r);
@@ -530,7 +532,7 @@ mod tests {
 
     #[test]
     fn ranges_that_cannot_hold_together_are_refused() {
-        let mut r = Ranges::defaults(TaskKind::Circle);
+        let mut r = Ranges::default();
         r.set("instrument_length", 0.25, 0.25).expect("in range");
         r.set("start_height", 0.35, 0.35).expect("in range");
         let e = r.check().expect_err("a start beyond the instrument");
@@ -542,7 +544,7 @@ mod tests {
 
     #[test]
     fn a_range_out_of_its_limits_is_refused_naming_it() {
-        let mut r = Ranges::defaults(TaskKind::HapticWall);
+        let mut r = Ranges::default();
         let e = r.set("wall_tilt_deg", 0.0, 45.0).expect_err("beyond 30°");
         assert!(
             e.contains("randomize[\"wall_tilt_deg\"] = [0, 45]") && e.contains("[0, 30]"),
