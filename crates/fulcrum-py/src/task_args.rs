@@ -114,7 +114,7 @@ fn ranges(r: &Bound<'_, PyAny>) -> PyResult<Option<Ranges>> {
     if !r.is_instance_of::<PyDict>()
         && let Ok(b) = r.extract::<bool>()
     {
-        return Ok(b.then(|| Ranges::default()));
+        return Ok(b.then(Ranges::default));
     }
     let Ok(d) = r.cast::<PyDict>() else {
         return Err(PyTypeError::new_err(format!(
