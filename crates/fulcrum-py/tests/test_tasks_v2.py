@@ -88,6 +88,46 @@ def test_the_drawn_setting_is_the_worlds():
     assert HapticWall().setting is None  # the scene as written
 
 
+@pytest.mark.parametrize("env_id", ["fulcrum/HapticWall-v2", "fulcrum/HapticWallHand-v2"])
+def test_a_randomized_haptic_wall_observes_its_wall_normal(env_id):
+    """The drawn wall's unit normal is the observation's last three values: tilted from up by
+    the drawn `wall_tilt`, at a heading of its own per seed, the same all episode long; the
+    fixed task (-v1) keeps its layout without it."""
+    env = gym.make(env_id)
+    headings = set()
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        n = obs[-3:].astype(float)
+        assert np.linalg.norm(n) == pytest.approx(1.0, abs=1e-6)
+        # float32 values: the angle within ~1e-6 rad.
+        assert np.arccos(np.clip(n[2], -1, 1)) == pytest.approx(env.unwrapped.setting["wall_tilt"], abs=1e-5)
+        for _ in range(3):
+            obs, *_ = env.step(env.action_space.sample())
+            assert obs[-3:].tobytes() == n.astype(np.float32).tobytes()
+        headings.add(round(float(np.arctan2(n[1], n[0])), 6))
+    assert len(headings) == 5
+    assert env.observation_space.shape == (gym.make("fulcrum/HapticWall-v1").observation_space.shape[0] + 3,)
+
+
+def test_fulcrum_circle_v2_observes_the_time_of_its_budget():
+    """The last value is the time since the episode began, s (its success is judged at the end
+    of 3 s): 0 at the reset, one control period more each step, through gym.make and in the
+    vector env alike (whose reset worlds start again from 0); -v1 keeps its layout without it."""
+    env = gym.make("fulcrum/FulcrumCircle-v2")
+    obs, _ = env.reset(seed=2)
+    assert obs[-1] == 0.0
+    for k in range(1, 6):
+        obs, *_ = env.step(np.zeros(3, dtype=np.float32))
+        assert obs[-1] == pytest.approx(k / 50.0, abs=1e-7)
+    vec = gym.make_vec("fulcrum/FulcrumCircle-v2", num_envs=2, vectorization_mode="vector_entry_point")
+    obs, _ = vec.reset(seed=2)
+    assert np.all(obs[:, -1] == 0.0)
+    obs, *_ = vec.step(np.zeros((2, 3), dtype=np.float32))
+    assert obs[:, -1] == pytest.approx([0.02, 0.02], abs=1e-7)
+    v1 = gym.make("fulcrum/FulcrumCircle-v1").observation_space.shape[0]
+    assert env.observation_space.shape == (v1 + 1,)
+
+
 def test_every_haptic_wall_v2_episode_starts_in_soft_contact():
     """The scripted approach along a wall tilted towards the robot's base stopped short of the
     tilt on about 5 % of the draws (seed 73: the tip 12 mm inside the wall, a breakthrough on the

@@ -35,6 +35,25 @@ pub(super) struct Group {
     pub(super) scale: f64,
 }
 
+/// Whether a task observes its virtual wall's normal: HapticWall when randomized, where the
+/// wall's tilt is drawn per episode. The wall is the guidance system's own virtual fixture (it
+/// renders it, and the estimated penetration is measured against it), so its plane is known to
+/// the system; without its normal, the tilt's heading is hidden from a memoryless policy (the
+/// felt force of soft contact, ~1 N, carries its horizontal part only as ~0.1-0.3 N), and which
+/// way to slide decides whether full insertion comes before the instrument lies flat.
+pub(super) fn observes_wall_normal(kind: TaskKind, randomized: bool) -> bool {
+    kind == TaskKind::HapticWall && randomized
+}
+
+/// Whether a task observes the time since its episode began: FulcrumCircle when randomized,
+/// whose success is judged at the end of a 3 s budget. A policy that knows how much of its
+/// budget is left can time its excitation, and a deterministic one can move on when the state
+/// alone would not tell it to (Pardo et al., "Time Limits in Reinforcement Learning", ICML
+/// 2018: a time-limited task without the time in its state is not Markov).
+pub(super) fn observes_time(kind: TaskKind, randomized: bool) -> bool {
+    kind == TaskKind::Circle && randomized
+}
+
 /// The observation's groups, in order.
 pub(super) fn layout(
     kind: TaskKind,
@@ -42,6 +61,7 @@ pub(super) fn layout(
     tips: usize,
     max_offset: f64,
     units: ObservationUnits,
+    randomized: bool,
 ) -> Vec<Group> {
     let scaled = units == ObservationUnits::Scaled;
     let unit = |si: f64| if scaled { 1.0 / si } else { 1.0 };
@@ -63,6 +83,15 @@ pub(super) fn layout(
         ]),
         // The wrist target's offset from the start.
         TaskKind::Circle => groups.push(g(3, max_offset, unit(max_offset))),
+    }
+    // Last, so that every other group keeps its place.
+    if observes_wall_normal(kind, randomized) {
+        // The virtual wall's unit normal, out of the forbidden side.
+        groups.push(g(3, 1.0, 1.0));
+    }
+    if observes_time(kind, randomized) {
+        // The episode's time, s (in s in either units).
+        groups.push(g(1, 100.0, 1.0));
     }
     groups
 }
@@ -160,10 +189,75 @@ impl TaskEnv {
                     ActionMode::Force => Vector3::zeros(),
                 };
                 off.iter().for_each(|&x| put(x));
+                if observes_wall_normal(self.cfg.kind, self.cfg.randomize.is_some()) {
+                    let n = self
+                        .world
+                        .virtual_wall()
+                        .map_or_else(Vector3::zeros, |w| w.normal_world.into_inner());
+                    n.iter().for_each(|&x| put(x));
+                }
             }
             // The wrist target's offset (the command as the response time has it).
-            TaskKind::Circle => ep.response.iter().for_each(|&x| put(x)),
+            TaskKind::Circle => {
+                ep.response.iter().for_each(|&x| put(x));
+                if observes_time(self.cfg.kind, self.cfg.randomize.is_some()) {
+                    put(ep.env_steps as f64 / self.cfg.control_hz);
+                }
+            }
         }
         debug_assert_eq!(k, out.len());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{Ranges, TaskConfig, TaskEnv, TaskKind};
+    use fulcrum_sim::scene::Scene;
+    use std::path::Path;
+
+    fn env(kind: TaskKind, scene: &str, randomized: bool, seed: u64) -> TaskEnv {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenes")
+            .join(scene);
+        let scene = Scene::load(&path).expect("a bundled scene");
+        let mut cfg = TaskConfig::new(kind);
+        cfg.randomize = randomized.then(Ranges::default);
+        TaskEnv::new(&scene, cfg, seed).expect("a valid task")
+    }
+
+    fn observe(e: &TaskEnv) -> Vec<f32> {
+        let mut out = vec![f32::NAN; e.dim()];
+        e.observe(&mut out);
+        out
+    }
+
+    #[test]
+    fn a_randomized_haptic_wall_observes_its_drawn_wall_normal_last() {
+        let fixed = env(TaskKind::HapticWall, "haptic-wall.toml", false, 3);
+        let mut drawn = env(TaskKind::HapticWall, "haptic-wall.toml", true, 3);
+        assert_eq!(drawn.dim(), fixed.dim() + 3);
+        for seed in [3, 4] {
+            drawn.reset(seed).expect("a reset");
+            let n = drawn.world.virtual_wall().expect("a wall").normal_world;
+            // Tilted by the drawn tilt (5-20°): not the scene's vertical normal.
+            assert!(n.z < (5.0f64).to_radians().cos() && n.z > (20.0f64).to_radians().cos());
+            let o = observe(&drawn);
+            assert_eq!(&o[o.len() - 3..], &[n.x as f32, n.y as f32, n.z as f32]);
+        }
+    }
+
+    #[test]
+    fn a_randomized_circle_observes_the_time_since_its_episode_began_last() {
+        let fixed = env(TaskKind::Circle, "circle.toml", false, 1);
+        let mut drawn = env(TaskKind::Circle, "circle.toml", true, 1);
+        assert_eq!(drawn.dim(), fixed.dim() + 1);
+        let period = 1.0 / drawn.config().control_hz;
+        for k in 0..4u32 {
+            let o = observe(&drawn);
+            assert_eq!(o[o.len() - 1], (f64::from(k) * period) as f32);
+            drawn.step(&[0.0; 3]).expect("a step");
+        }
+        drawn.reset(2).expect("a reset");
+        assert_eq!(observe(&drawn).last(), Some(&0.0));
     }
 }

@@ -92,8 +92,11 @@ estimate (3 each: ``raw``, ``filtered``, then one through each fulcrum estimate)
 mask (1 for the sample and each estimate when present, 0 when missing: its values are then 0),
 then for HapticWall the wall force felt at the handle (3, N), the handle's velocity (3, m/s), the
 estimated penetration at the tip the wall is rendered at (1, m) and the hand's set point less
-the handle (3, m); for FulcrumCircle the commanded wrist offset (3, m). Bounds: 2 m for
-positions, 1 for directions and the mask, 1000 N, 10 m/s, 1 m.
+the handle (3, m), and when randomized (the ``-v2`` tasks) the virtual wall's unit normal
+(3: its tilt's heading is drawn, and the wall is the guidance system's own, so its plane is
+known); for FulcrumCircle the commanded wrist offset (3, m), and when randomized the time since
+the episode began (1, s, in either units: success is judged at the end of the 3 s budget).
+Bounds: 2 m for positions, 1 for directions and the mask, 1000 N, 10 m/s, 1 m, 100 s.
 
 ``render_mode="rgb_array"``: a side view (the y-z plane) of the wall, the shaft, the true tip
 and incision, the tip and fulcrum estimates. The rerun recording mode, ``record=folder``: every
