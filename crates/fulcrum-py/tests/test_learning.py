@@ -146,3 +146,29 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
     rows = list(csv.DictReader(open(tmp_path / "results.csv")))
     assert [float(r["sampled_success"]) for r in rows if r["row"] == "ppo-default"] == [0.5, 0.7]
     assert all("sampled" not in r for r in rows)
+
+
+def test_slide_headings_reports_the_heading_slid_and_the_walls_downhill():
+    """`examples/slide_headings.py`'s measure (numpy only, with a policy standing in for a
+    model): a constant aim slides at one heading on every world (its mean resultant length near
+    1), whatever the drawn walls' downhill headings (spread: far from 1), and the cosine is
+    that of the angle between the two."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "slide_headings.py"
+    spec = importlib.util.spec_from_file_location("slide_headings_under_test", path)
+    sh = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sh)
+    assert sh.resultant_length(np.array([0.3, 0.3])) == pytest.approx(1.0)
+    assert sh.resultant_length(np.array([0.0, np.pi])) == pytest.approx(0.0, abs=1e-12)
+    aim = np.array([-0.49, 0.49, -0.06], dtype=np.float32)  # towards 135°, into the wall
+    r = sh.slides("fulcrum/HapticWall-v2", lambda obs: np.tile(aim, (len(obs), 1)), 8)
+    moved = r["distance"] > 0.02
+    assert moved.sum() >= 6, r["distance"]
+    assert sh.resultant_length(r["slide"][moved]) > 0.95
+    assert np.all(np.abs(np.angle(np.exp(1j * (r["slide"][moved] - np.radians(135))))) < np.radians(30))
+    assert sh.resultant_length(r["downhill"]) < 0.8
+    assert r["cos"] == pytest.approx(np.cos(r["slide"] - r["downhill"]))
+    assert set(r["ending"]) <= {"success", "out-of-contact", "withdrawn", "inside-body", "breakthrough",
+                                "unsafe", "diverged", "time limit"}
