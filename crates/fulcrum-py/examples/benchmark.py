@@ -147,7 +147,8 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
     # (One thread: another learner may be training beside this one.)
     result = evaluate_model(task, model, venv if normalize else None)
     done = int(model.num_timesteps)  # (PPO rounds up to whole rollouts)
-    row = dict(result, train_s=wall, env_steps=done, steps_asked=steps, fps=done / wall)
+    row = dict(result, train_s=wall, env_steps=done, steps_asked=steps, fps=done / wall,
+               observation_shape=list(venv.observation_space.shape))
     write_json(out / "eval.json", row)
 
 
@@ -170,15 +171,21 @@ def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
             for d in sorted((out / task.replace("/", "_") / row).glob("seed-*")):
                 if not (d / "model.zip").exists() or not (d / "eval.json").exists():
                     continue
+                old = json.loads((d / "eval.json").read_text())
+                if not current(old, task):
+                    print(f"{task} {row} {d.name}: skipped, trained on an observation of "
+                          f"{old.get('observation_shape', 'unrecorded')} values; {task} observes "
+                          f"{observation_shape(task)} (train it again)", flush=True)
+                    continue
                 model = {"ppo": PPO, "sac": SAC}[algo].load(d / "model.zip", device="cpu")
                 norm = None
                 if (d / "vecnormalize.pkl").exists():
                     norm = VecNormalize.load(str(d / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make(task)]))
                     norm.training = False
 
-                old = json.loads((d / "eval.json").read_text())
                 result = evaluate_model(task, model, norm)
-                keep = {k: old[k] for k in ("train_s", "env_steps", "steps_asked", "fps") if k in old}
+                keep = {k: old[k] for k in ("train_s", "env_steps", "steps_asked", "fps", "observation_shape")
+                        if k in old}
                 write_json(d / "eval.json", dict(result, **keep))
                 print(f"{task} {row} {d.name}: success {old['success']:.2f} -> {result['success']:.2f} "
                       f"(sampled actions {result['sampled']['success']:.2f})", flush=True)
@@ -218,19 +225,40 @@ def run_dir(out: Path, task: str, row: str, seed: int) -> Path:
     return out / task.replace("/", "_") / row / f"seed-{seed}"
 
 
-def finished(d: Path, steps: int | None) -> bool:
-    """A run evaluated on as many episodes as asked, trained as long as asked (``--steps``;
-    without it, any budget the row's file gives)."""
+_SHAPES: dict[str, list[int]] = {}
+
+
+def observation_shape(task: str) -> list[int]:
+    """The task's observation shape as it is now (a model trained on another no longer fits)."""
+    if task not in _SHAPES:
+        import gymnasium as gym
+
+        import fulcrum  # noqa: F401  (registers the tasks)
+
+        _SHAPES[task] = list(gym.make(task).observation_space.shape)
+    return _SHAPES[task]
+
+
+def current(e: dict, task: str) -> bool:
+    """Whether a run's evaluation was of the task's observation as it is now (a run from before
+    a change of the observation, or older than the record of it, is not)."""
+    return e.get("observation_shape") == observation_shape(task)
+
+
+def finished(d: Path, task: str, steps: int | None) -> bool:
+    """A run of the task as it is now, evaluated on as many episodes as asked, trained as long
+    as asked (``--steps``; without it, any budget the row's file gives)."""
     p = d / "eval.json"
     if not p.exists():
         return False
     e = json.loads(p.read_text())
-    return e.get("episodes") == EPISODES and (steps is None or e.get("steps_asked", e.get("env_steps")) == steps)
+    return (e.get("episodes") == EPISODES and current(e, task)
+            and (steps is None or e.get("steps_asked", e.get("env_steps")) == steps))
 
 
 def train_all(jobs: list[tuple[str, str, int]], out: Path, n_jobs: int, steps: int | None) -> list[tuple]:
     """Runs every learner not yet evaluated, ``n_jobs`` processes at once; returns the failed."""
-    todo = [j for j in jobs if not finished(run_dir(out, *j), steps)]
+    todo = [j for j in jobs if not finished(run_dir(out, *j), j[0], steps)]
     running: list[tuple[subprocess.Popen, tuple, object]] = []
     failed = []
     while todo or running:
@@ -321,6 +349,11 @@ def report(tasks: list[str], rows: list[str], out: Path, baselines_by_task: dict
                 p = run_dir(out, task, row, seed) / "eval.json"
                 if p.exists():
                     e = json.loads(p.read_text())
+                    if not current(e, task):
+                        print(f"left out of the table: {p}, trained on an observation of "
+                              f"{e.get('observation_shape', 'unrecorded')} values; {task} observes "
+                              f"{observation_shape(task)} (train it again)", flush=True)
+                        continue
                     evals.append(e)
                     sampled = {f"sampled_{k}": v for k, v in e.get("sampled", {}).items()}
                     flat.append(dict(task=task, row=row, seed=seed, **{k: v for k, v in e.items() if k != "sampled"},

@@ -34,7 +34,7 @@ def slides(task: str, act, episodes: int) -> dict[str, np.ndarray]:
     worlds of ``task`` (one vector env seeded ``HELD_OUT``, as ``fulcrum.baselines.evaluate``):
     per world the heading the true tip slid (start to end, horizontal, rad), the wall's downhill
     heading (the horizontal part of its normal, the observation's last three values), the cosine
-    between them, the success and the ending."""
+    between them, the success and the ending; and the slide's horizontal length and rise, m."""
     import gymnasium as gym
 
     from fulcrum.baselines import HELD_OUT
@@ -60,7 +60,7 @@ def slides(task: str, act, episodes: int) -> dict[str, np.ndarray]:
     d = end - start
     slide = np.arctan2(d[:, 1], d[:, 0])
     return {"slide": slide, "downhill": down, "cos": np.cos(slide - down), "success": success,
-            "ending": ending, "distance": np.hypot(d[:, 0], d[:, 1])}
+            "ending": ending, "distance": np.hypot(d[:, 0], d[:, 1]), "rise": d[:, 2]}
 
 
 def main() -> None:
@@ -89,8 +89,16 @@ def main() -> None:
     model_path = args.run / "model.zip"
     if not model_path.is_file():
         ap.error(f"{model_path}: no such file (a benchmark run's folder holds model.zip)")
-    algo = SAC if "sac" in args.run.parent.name else PPO
-    model = algo.load(model_path, device="cpu")
+    # The benchmark's folders name the row (`ppo-default`, `sac-tuned`, ...); either loads.
+    first, second = (SAC, PPO) if "sac" in args.run.parent.name else (PPO, SAC)
+    try:
+        model = first.load(model_path, device="cpu")
+    except (KeyError, TypeError, ValueError, RuntimeError):
+        model = second.load(model_path, device="cpu")
+    env = gym.make(args.task)
+    if model.observation_space.shape != env.observation_space.shape:
+        ap.error(f"{model_path}: the model reads {model.observation_space.shape[0]} values, {args.task} observes "
+                 f"{env.observation_space.shape[0]} (trained on another version of the task?)")
     norm = None
     if (args.run / "vecnormalize.pkl").exists():
         norm = VecNormalize.load(str(args.run / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make(args.task)]))
@@ -100,10 +108,6 @@ def main() -> None:
         o = norm.normalize_obs(obs) if norm is not None else obs
         return model.predict(o, deterministic=True)[0]
 
-    env = gym.make(args.task)
-    if model.observation_space.shape != env.observation_space.shape:
-        ap.error(f"{model_path}: the model reads {model.observation_space.shape[0]} values, {args.task} observes "
-                 f"{env.observation_space.shape[0]} (trained on another version of the task?)")
     r = slides(args.task, act, args.episodes)
     slide, down, cos, success, ending = r["slide"], r["downhill"], r["cos"], r["success"], r["ending"]
     print(f"{'world':>5} {'slid to':>8} {'downhill':>9} {'cos':>6}  ending")

@@ -107,7 +107,7 @@ fn extras(
     Ok(())
 }
 
-/// `randomize`: False (the scene as written), True (the task's default ranges) or a dict of
+/// `randomize`: False (the scene as written), True (the default ranges) or a dict of
 /// ranges by name, each `[lo, hi]` (the others the defaults).
 fn ranges(r: &Bound<'_, PyAny>) -> PyResult<Option<Ranges>> {
     // (A bool, or numpy's: `extract` takes both.)

@@ -115,7 +115,9 @@ def test_the_zoo_files_have_an_entry_per_task_within_the_benchmarks_budgets():
 def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(tmp_path):
     """A learner's evaluation holds both (``eval.json``'s ``sampled``): the table has a row for
     each, the mean ± std over the seeds of each, and results.csv the sampled figures as
-    ``sampled_*`` columns; a learner evaluated before (no ``sampled``) has the first row only."""
+    ``sampled_*`` columns; a learner evaluated before (no ``sampled``) has the first row only; a
+    run of the task's observation as it was before a change (another shape, or none recorded)
+    is left out of the table and is not finished, so the benchmark trains it again."""
     import csv
     import importlib.util
     import json
@@ -126,18 +128,29 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
     bm = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bm)
     task = "fulcrum/FulcrumCircle-v2"
+    import gymnasium as gym
+
+    shape = list(gym.make(task).observation_space.shape)
     for seed, (mean, sampled) in enumerate([(0.1, 0.5), (0.3, 0.7)]):
         d = bm.run_dir(tmp_path, task, "ppo-default", seed)
         d.mkdir(parents=True)
         summary = lambda s: {"episodes": 50, "return": 10 * s, "return_std": 1.0, "success": s,  # noqa: E731
                              "error": 0.01, "error_std": 0.001}
         row = dict(summary(mean), sampled=summary(sampled), train_s=1.0, env_steps=300_000,
-                   steps_asked=300_000, fps=500.0)
+                   steps_asked=300_000, fps=500.0, observation_shape=shape)
         (d / "eval.json").write_text(json.dumps(row))
+        assert bm.finished(d, task, None) and bm.finished(d, task, 300_000) and not bm.finished(d, task, 100_000)
+    # Runs of the task before its observation changed: one a value short, one unrecorded.
+    for seed, stale in [(2, {"observation_shape": [shape[0] - 1]}), (3, {})]:
+        d = bm.run_dir(tmp_path, task, "ppo-default", seed)
+        d.mkdir(parents=True)
+        (d / "eval.json").write_text(json.dumps(dict(summary(0.9), env_steps=300_000, fps=1.0, **stale)))
+        assert not bm.finished(d, task, None)
     old = bm.run_dir(tmp_path, task, "ppo-tuned", 0)
     old.mkdir(parents=True)
     (old / "eval.json").write_text(json.dumps({"episodes": 50, "return": 1.0, "return_std": 0.0, "success": 0.9,
-                                               "error": 0.002, "error_std": 0.0, "env_steps": 300_000, "fps": 1.0}))
+                                               "error": 0.002, "error_std": 0.0, "env_steps": 300_000, "fps": 1.0,
+                                               "observation_shape": shape}))
     bm.report([task], ["ppo-default", "ppo-tuned"], tmp_path, {})
     table = (tmp_path / "results.md").read_text()
     assert "| ppo-default (300k steps, 500 steps/s) | 2 | 2.0 ± 1.4 | 20 ± 14 % (per seed: 10, 30) |" in table, table
@@ -170,5 +183,10 @@ def test_slide_headings_reports_the_heading_slid_and_the_walls_downhill():
     assert np.all(np.abs(np.angle(np.exp(1j * (r["slide"][moved] - np.radians(135))))) < np.radians(30))
     assert sh.resultant_length(r["downhill"]) < 0.8
     assert r["cos"] == pytest.approx(np.cos(r["slide"] - r["downhill"]))
+    # Downhill is downhill: the tip, kept on the wall, sinks where the slide's cosine with the
+    # downhill heading is positive and rises where it is negative.
+    clear = moved & (np.abs(r["cos"]) > 0.3)
+    assert clear.sum() >= 3, r["cos"]
+    assert np.all(np.sign(r["rise"][clear]) == -np.sign(r["cos"][clear])), (r["rise"], r["cos"])
     assert set(r["ending"]) <= {"success", "out-of-contact", "withdrawn", "inside-body", "breakthrough",
                                 "unsafe", "diverged", "time limit"}

@@ -35,10 +35,9 @@ def test_a_registered_episode_is_as_long_as_the_task_built_directly(entry):
     # The registry's episode length (Gymnasium's TimeLimit through gym.make) and the core's own
     # default (built directly or vectorised) are written in two places; they must agree, or the
     # same task would end at two times (the randomized circle's 3 s budget: 150 env steps).
-    env_id, single, _vector, steps, kwargs = entry
-    env = getattr(fulcrum.envs, single)(**kwargs)
-    assert env.max_steps == steps, env_id
-    assert gym.make(env_id).spec.max_episode_steps == steps
+    env_id, single, vector, steps, kwargs = entry
+    assert getattr(fulcrum.envs, single)(**kwargs).max_steps == steps, env_id
+    assert getattr(fulcrum.envs, vector)(num_envs=2, **kwargs).max_steps == steps, env_id
 
 
 @pytest.mark.parametrize("env_id", V2)
@@ -122,8 +121,13 @@ def test_fulcrum_circle_v2_observes_the_time_of_its_budget():
     vec = gym.make_vec("fulcrum/FulcrumCircle-v2", num_envs=2, vectorization_mode="vector_entry_point")
     obs, _ = vec.reset(seed=2)
     assert np.all(obs[:, -1] == 0.0)
-    obs, *_ = vec.step(np.zeros((2, 3), dtype=np.float32))
-    assert obs[:, -1] == pytest.approx([0.02, 0.02], abs=1e-7)
+    # Still (the zero action): no world ends before the 150-step budget, which truncates both.
+    for k in range(1, 151):
+        obs, _, terminated, truncated, _ = vec.step(np.zeros((2, 3), dtype=np.float32))
+        assert obs[:, -1] == pytest.approx([k / 50.0] * 2, abs=1e-6) and not terminated.any()
+    assert truncated.all()
+    obs, *_ = vec.step(np.zeros((2, 3), dtype=np.float32))  # the autoreset: a new episode's time
+    assert np.all(obs[:, -1] == 0.0)
     v1 = gym.make("fulcrum/FulcrumCircle-v1").observation_space.shape[0]
     assert env.observation_space.shape == (v1 + 1,)
 

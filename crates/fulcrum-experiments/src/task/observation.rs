@@ -12,7 +12,8 @@ pub enum ObservationUnits {
     Si,
     /// Each group in the unit of its typical size: positions in dm, the felt force in N, the
     /// handle's velocity in dm/s, the estimated penetration in mm, the set point's offset in
-    /// cm, the wrist target's offset in units of `max_offset` (the `-v2` tasks).
+    /// cm, the wrist target's offset in units of `max_offset` (the `-v2` tasks). A randomized
+    /// task's last group is the same in either units: the wall's unit normal, or the time in s.
     Scaled,
 }
 

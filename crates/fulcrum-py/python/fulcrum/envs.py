@@ -9,7 +9,7 @@ each reward term (``reward_progress``, ``reward_penetration``, ``reward_vibratio
 (whether an episode ending on this step reached the task's goal, judged on the state, so the
 same whoever truncates the episode: the env, Gymnasium's ``TimeLimit`` or the vector env; the
 key Stable-Baselines3's ``Monitor`` reads at an episode's end). Through ``gym.make`` an episode's length is Gymnasium's ``max_episode_steps``
-(1000 env steps for HapticWall, 500 for FulcrumCircle); built directly, ``max_episode_steps``.
+(1000 env steps for HapticWall, 500 for FulcrumCircle-v1, 150 for FulcrumCircle-v2); built directly, ``max_episode_steps``.
 
 ``fulcrum/HapticWall-v1`` (:class:`HapticWall`)
     The paper's haptic task (Sec. V-D): slide the true tip over the virtual wall (2000 N/m,
@@ -95,7 +95,8 @@ estimated penetration at the tip the wall is rendered at (1, m) and the hand's s
 the handle (3, m), and when randomized (the ``-v2`` tasks) the virtual wall's unit normal
 (3: its tilt's heading is drawn, and the wall is the guidance system's own, so its plane is
 known); for FulcrumCircle the commanded wrist offset (3, m), and when randomized the time since
-the episode began (1, s, in either units: success is judged at the end of the 3 s budget).
+the episode began (1, s, in either units, clipped at 100 s: success is judged at the end of
+the 3 s budget).
 Bounds: 2 m for positions, 1 for directions and the mask, 1000 N, 10 m/s, 1 m, 100 s.
 
 ``render_mode="rgb_array"``: a side view (the y-z plane) of the wall, the shaft, the true tip
