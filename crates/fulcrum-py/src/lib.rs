@@ -14,6 +14,7 @@
 //! [`World::step_with`]: fulcrum_sim::world::World::step_with
 
 mod bundled;
+mod env_core;
 mod errors;
 mod estimators;
 mod models;
@@ -42,7 +43,7 @@ fn _fulcrum(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<estimators::PyRefinement>()?;
     m.add_function(wrap_pyfunction!(estimators::estimate, m)?)?;
     m.add_function(wrap_pyfunction!(estimators::tip_through_fulcrum, m)?)?;
-    m.add_class::<vector::PyEnvCore>()?;
+    m.add_class::<env_core::PyEnvCore>()?;
     m.add_class::<vector::PyVectorCore>()?;
     m.add_function(wrap_pyfunction!(bundled::bundled_scene, m)?)?;
     m.add_function(wrap_pyfunction!(bundled::bundled_scenes, m)?)?;

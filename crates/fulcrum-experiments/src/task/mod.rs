@@ -168,14 +168,7 @@ impl TaskEnv {
         };
         let f = labels.len();
         let t = world.estimators().tip_labels().count();
-        let groups = observation::layout(
-            cfg.kind,
-            f,
-            t,
-            cfg.max_offset,
-            cfg.observation,
-            cfg.randomize.is_some(),
-        );
+        let groups = observation::layout(&cfg, f, t);
         let each = |v: fn(&observation::Group) -> f64| -> Vec<f64> {
             groups
                 .iter()

@@ -2,7 +2,7 @@
 //! each group's unit (so that the values a policy reads are of order 1 without a normalising
 //! wrapper: SB3's defaults learn from them).
 
-use super::{ActionMode, TaskEnv, TaskKind};
+use super::{ActionMode, TaskConfig, TaskEnv, TaskKind};
 use nalgebra::Vector3;
 
 /// The units a task's observation is written in.
@@ -55,16 +55,10 @@ pub(super) fn observes_time(kind: TaskKind, randomized: bool) -> bool {
     kind == TaskKind::Circle && randomized
 }
 
-/// The observation's groups, in order.
-pub(super) fn layout(
-    kind: TaskKind,
-    fulcra: usize,
-    tips: usize,
-    max_offset: f64,
-    units: ObservationUnits,
-    randomized: bool,
-) -> Vec<Group> {
-    let scaled = units == ObservationUnits::Scaled;
+/// The observation's groups, in order, for a task of `fulcra` fulcrum and `tips` tip estimates.
+pub(super) fn layout(cfg: &TaskConfig, fulcra: usize, tips: usize) -> Vec<Group> {
+    let (kind, max_offset, randomized) = (cfg.kind, cfg.max_offset, cfg.randomize.is_some());
+    let scaled = cfg.observation == ObservationUnits::Scaled;
     let unit = |si: f64| if scaled { 1.0 / si } else { 1.0 };
     let g = |len: usize, bound: f64, scale: f64| Group { len, bound, scale };
     let mut groups = vec![
@@ -169,44 +163,56 @@ impl TaskEnv {
             }
             set(mask.start + 1 + g, f64::from(u8::from(p.is_some())));
         }
-        let mut k = mask.end;
-        let mut put = |x: f64| {
-            set(k, x);
-            k += 1;
+        let (tail, len) = self.task_values();
+        for (i, &x) in tail[..len].iter().enumerate() {
+            set(mask.end + i, x);
+        }
+        debug_assert_eq!(mask.end + len, out.len());
+    }
+
+    /// The task's own values after the mask, in SI (HapticWall: 10, or 13 randomized;
+    /// FulcrumCircle: 3, or 4 randomized), and how many there are.
+    fn task_values(&self) -> ([f64; 13], usize) {
+        let ep = &self.episode;
+        let randomized = self.cfg.randomize.is_some();
+        let mut v = [0.0; 13];
+        let mut n = 0;
+        let mut put = |xs: &[f64]| {
+            v[n..n + xs.len()].copy_from_slice(xs);
+            n += xs.len();
         };
         match self.cfg.kind {
             TaskKind::HapticWall => {
+                // Felt handle force, handle velocity, estimated penetration, set point − handle.
                 let wall = ep.last.as_ref().and_then(|r| r.wall);
-                let wrist = self.world.truth().wrist_world;
                 let felt = wall.map_or_else(Vector3::zeros, |w| w.haptic_force_world);
-                felt.iter().for_each(|&x| put(x));
-                self.world
-                    .handle_velocity_world()
-                    .iter()
-                    .for_each(|&x| put(x));
-                put(wall.and_then(|w| w.estimated_penetration).unwrap_or(0.0));
+                put(felt.as_slice());
+                put(self.world.handle_velocity_world().as_slice());
+                put(&[wall.and_then(|w| w.estimated_penetration).unwrap_or(0.0)]);
                 let off = match self.cfg.action {
-                    ActionMode::Hand | ActionMode::Tip => ep.set_point - wrist,
+                    ActionMode::Hand | ActionMode::Tip => {
+                        ep.set_point - self.world.truth().wrist_world
+                    }
                     ActionMode::Force => Vector3::zeros(),
                 };
-                off.iter().for_each(|&x| put(x));
-                if observes_wall_normal(self.cfg.kind, self.cfg.randomize.is_some()) {
+                put(off.as_slice());
+                if observes_wall_normal(self.cfg.kind, randomized) {
                     let n = self
                         .world
                         .virtual_wall()
                         .map_or_else(Vector3::zeros, |w| w.normal_world.into_inner());
-                    n.iter().for_each(|&x| put(x));
+                    put(n.as_slice());
                 }
             }
             // The wrist target's offset (the command as the response time has it).
             TaskKind::Circle => {
-                ep.response.iter().for_each(|&x| put(x));
-                if observes_time(self.cfg.kind, self.cfg.randomize.is_some()) {
-                    put(ep.env_steps as f64 / self.cfg.control_hz);
+                put(ep.response.as_slice());
+                if observes_time(self.cfg.kind, randomized) {
+                    put(&[ep.env_steps as f64 / self.cfg.control_hz]);
                 }
             }
         }
-        debug_assert_eq!(k, out.len());
+        (v, n)
     }
 }
 
