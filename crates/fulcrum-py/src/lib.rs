@@ -19,6 +19,7 @@ mod errors;
 mod estimators;
 mod models;
 mod scene;
+mod step_report;
 mod task_args;
 mod vector;
 mod world;
@@ -35,7 +36,7 @@ fn _fulcrum(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SimulationError", py.get_type::<SimulationError>())?;
     m.add_class::<scene::PyScene>()?;
     m.add_class::<world::PyWorld>()?;
-    m.add_class::<world::PyStepReport>()?;
+    m.add_class::<step_report::PyStepReport>()?;
     m.add_class::<models::PyShaftState>()?;
     m.add_class::<models::PyPerception>()?;
     m.add_class::<estimators::PyEkf>()?;
