@@ -138,6 +138,9 @@ impl TaskEnv {
                 let depth = (truth.incision_world - truth.tip_world).dot(&up) + clearance;
                 score = score.with_tissue(Tissue { up, depth });
             }
+            if self.cfg.randomize.is_some() {
+                score = score.forfeiting();
+            }
             self.episode.score = Score::Circle(score);
         }
         Ok(())

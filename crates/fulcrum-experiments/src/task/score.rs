@@ -383,6 +383,7 @@ pub struct CircleScore {
     rewards: CircleRewards,
     error: Option<f64>,
     tissue: Option<Tissue>,
+    forfeit: bool,
 }
 
 /// The tissue below the instrument (FulcrumCircle, randomized): a plane `depth` below the
@@ -405,7 +406,20 @@ impl CircleScore {
             rewards,
             error,
             tissue: None,
+            forfeit: false,
         }
+    }
+
+    /// The same score where a failed episode forfeits its progress: its last error counts as
+    /// the cap, so that its return is the first error less the cap, plus the failure's penalty
+    /// (at most −10). Without it (the `-v1` task) an episode that ends early keeps what its
+    /// error came down by: once the estimate is good, ending the episode (the tip on the
+    /// tissue) before the incision drifts (and the error grows again) paid more than going on,
+    /// and PPO learned to (FulcrumCircle-v2 with its time observed: episodes of 10-36 of 150
+    /// steps, every one a failure).
+    pub fn forfeiting(mut self) -> Self {
+        self.forfeit = true;
+        self
     }
 
     /// The same score with tissue below the instrument.
@@ -445,6 +459,12 @@ impl CircleScore {
         let ending = left_the_body(s).or(touched.then_some(Ending::Tissue));
         if ending.is_some() {
             terms.ending = r.failure;
+            if self.forfeit {
+                // The progress made so far, given back: the error counts as the cap.
+                let e = self.error.unwrap_or(r.error_cap);
+                terms.ending -= r.progress_per_m * (r.error_cap - e);
+                self.error = Some(r.error_cap);
+            }
         }
         (terms, ending)
     }
@@ -758,5 +778,52 @@ mod tests {
         let mut free = CircleScore::new(CircleRewards::default(), Some(0.05));
         let deep = at(3, Point3::new(0.0, 0.0, -0.2), Vector3::zeros());
         assert_eq!(free.step(&deep, Some(0.04)).1, None);
+    }
+
+    #[test]
+    fn a_forfeiting_circle_pays_nothing_for_ending_early() {
+        // The error came down from 50 to 3 mm; then the tip touches the tissue.
+        let tissue = Tissue {
+            up: Vector3::z_axis(),
+            depth: 0.12,
+        };
+        let r = CircleRewards::default();
+        let above = at(0, Point3::new(0.02, 0.0, -0.1), Vector3::zeros());
+        let on = at(1, Point3::new(0.02, 0.0, -0.12), Vector3::zeros());
+        let episode = |mut c: CircleScore| {
+            let (a, _) = c.step(&above, Some(0.003));
+            let (b, e) = c.step(&on, Some(0.003));
+            assert_eq!(e, Some(Ending::Tissue));
+            (a.total() + b.total(), c.error())
+        };
+        // Kept (-v1's rule): 47 mm of progress less the penalty, 37.
+        let (kept, _) = episode(CircleScore::new(r, Some(0.05)).with_tissue(tissue));
+        assert!((kept - (47.0 + r.failure)).abs() < 1e-9, "{kept}");
+        // Forfeited: the first error less the cap, less the penalty: 50 - 100 - 10 = -60, the
+        // same as an episode whose estimate never came down; and the error reported is the cap.
+        let (lost, error) = episode(
+            CircleScore::new(r, Some(0.05))
+                .with_tissue(tissue)
+                .forfeiting(),
+        );
+        assert!(
+            (lost - (1000.0 * (0.05 - r.error_cap) + r.failure)).abs() < 1e-9,
+            "{lost}"
+        );
+        assert_eq!(error, r.error_cap);
+        // Ending at any error pays at most the failure's penalty less what the start had to go.
+        for err in [0.0, 0.001, 0.05, 0.2] {
+            let mut c = CircleScore::new(r, Some(0.05))
+                .forfeiting()
+                .with_tissue(tissue);
+            let (a, _) = c.step(&above, Some(err));
+            let (b, _) = c.step(&on, Some(err));
+            assert!(a.total() + b.total() <= 1000.0 * (0.05 - r.error_cap) + r.failure + 1e-9);
+        }
+        // An episode that does not end keeps its progress, forfeiting or not.
+        let mut c = CircleScore::new(r, Some(0.05)).forfeiting();
+        let (a, e) = c.step(&above, Some(0.003));
+        assert_eq!(e, None);
+        assert!((a.total() - 47.0).abs() < 1e-9);
     }
 }
