@@ -238,6 +238,26 @@ def test_random_motion_fails_fulcrum_circle_v2():
     assert result.endings.count("tissue") >= 24, result.endings
 
 
+def test_ending_a_fulcrum_circle_v2_episode_on_the_tissue_never_pays():
+    """The cash-out PPO found once the time was observed: excite until the estimate is good, then
+    plunge the tip onto the tissue before the incision drifts. A failed episode forfeits its
+    progress (its last error counts as the 100 mm cap), so its return is at most the -10
+    penalty, below standing still (0) and below exciting on to the end."""
+    circle = baselines.circle(period_s=1.0)
+    dive = np.array([0.0, 0.0, -1.0], dtype=np.float32)
+    for seed in range(4):
+        env = gym.make("fulcrum/FulcrumCircle-v2")
+        obs, _ = env.reset(seed=seed)
+        total, k, ending = 0.0, 0, None
+        while ending is None:
+            obs, r, terminated, truncated, info = env.step(circle(obs[None], k)[0] if k < 40 else dive)
+            total, k = total + r, k + 1
+            ending = info["ending"] if terminated else ("time limit" if truncated else None)
+        assert ending == "tissue", (seed, ending, k)
+        assert total <= -10.0 + 1e-9 and info["error"] == pytest.approx(0.1), (seed, total, info["error"])
+        assert not info["is_success"]
+
+
 def test_no_constant_action_keeps_up_with_the_drifting_incision_of_fulcrum_circle_v2():
     """A single jump of the wrist target gave the EKF its two axes and succeeded on 82 % of
     the seeds before the incision drifted; with the drift (2-4 cm sideways, starting at
