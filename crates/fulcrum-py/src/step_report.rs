@@ -1,7 +1,6 @@
 //! `fulcrum.StepReport`: what one step of a `fulcrum.World` did, as Python reads it.
 
-use crate::world::WorldState;
-use fulcrum_sim::world::{StepReport, WallReport};
+use fulcrum_sim::world::{StepReport, WallReport, World};
 use nalgebra::{Point3, Vector3};
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -14,6 +13,14 @@ fn array3<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
 
 fn opt_point<'py>(py: Python<'py>, p: &Option<Point3<f64>>) -> Option<Bound<'py, PyArray1<f64>>> {
     p.as_ref().map(|p| array3(py, p.coords.as_slice()))
+}
+
+/// The labels a step report names its values by: the fulcrum outputs and the tips (in the
+/// estimator bank's order) and the `[[fixtures]]` (in file order).
+pub(crate) struct Labels<'a> {
+    pub fulcra: &'a Arc<[String]>,
+    pub tips: &'a Arc<[String]>,
+    pub fixtures: &'a Arc<[String]>,
 }
 
 /// What one step did: the truth, what the robot measured, every estimate, the forces. Arrays
@@ -34,17 +41,17 @@ pub struct PyStepReport {
 }
 
 impl PyStepReport {
-    pub(crate) fn new(report: StepReport, state: &WorldState) -> Self {
-        let bank = state.world.estimators();
+    /// The report of `world`'s last step, with the world's labels (a `WorldState`'s).
+    pub(crate) fn new(report: StepReport, world: &World, labels: Labels<'_>) -> Self {
+        let bank = world.estimators();
         Self {
             report,
             fulcrum: bank.outputs().iter().map(|o| o.fulcrum_world).collect(),
             tips: bank.tips().map(|(_, t)| t).collect(),
-            fulcrum_labels: state.fulcrum_labels.clone(),
-            tip_labels: state.tip_labels.clone(),
-            fixtures: state.world.fixtures().iter().map(|f| *f.report()).collect(),
-            contacts: state
-                .world
+            fulcrum_labels: labels.fulcra.clone(),
+            tip_labels: labels.tips.clone(),
+            fixtures: world.fixtures().iter().map(|f| *f.report()).collect(),
+            contacts: world
                 .fixtures()
                 .iter()
                 .map(|f| {
@@ -54,7 +61,7 @@ impl PyStepReport {
                     })
                 })
                 .collect(),
-            fixture_names: state.fixture_names.clone(),
+            fixture_names: labels.fixtures.clone(),
         }
     }
 }

@@ -3,7 +3,7 @@
 use crate::errors::{bad_argument, diverged, runtime, world_error};
 use crate::models::{ErrorSlot, PyBodyWall, PyHand, extract_vec3};
 use crate::scene::PyScene;
-use crate::step_report::PyStepReport;
+use crate::step_report::{Labels, PyStepReport};
 use fulcrum_experiments::ExperimentError;
 use fulcrum_experiments::observers::StepColumns;
 use fulcrum_experiments::writers::Column;
@@ -251,7 +251,12 @@ impl PyWorld {
         let input = step_input(hand_force, wrist_target)?;
         let mut state = self.lock()?;
         let report = state.step(py, &input)?;
-        Ok(PyStepReport::new(report, &state))
+        let labels = Labels {
+            fulcra: &state.fulcrum_labels,
+            tips: &state.tip_labels,
+            fixtures: &state.fixture_names,
+        };
+        Ok(PyStepReport::new(report, &state.world, labels))
     }
 
     /// Runs `seconds` of simulated time (the scene's duration without it) through the
