@@ -392,9 +392,9 @@ impl TaskEnv {
         self.episode.hand_force = hand_force;
         if report.divergence().is_some() {
             self.episode.last = Some(report);
-            let failure = match self.cfg.kind {
-                TaskKind::HapticWall => self.cfg.haptic.failure,
-                TaskKind::Circle => self.cfg.circle.failure,
+            let failure = match &mut self.episode.score {
+                Score::Haptic(_) => self.cfg.haptic.failure,
+                Score::Circle(c) => c.failure(),
             };
             let terms = Terms {
                 ending: failure,

@@ -458,15 +458,22 @@ impl CircleScore {
             .is_some_and(|t| (s.incision_world - s.tip_world).dot(&t.up) >= t.depth);
         let ending = left_the_body(s).or(touched.then_some(Ending::Tissue));
         if ending.is_some() {
-            terms.ending = r.failure;
-            if self.forfeit {
-                // The progress made so far, given back: the error counts as the cap.
-                let e = self.error.unwrap_or(r.error_cap);
-                terms.ending -= r.progress_per_m * (r.error_cap - e);
-                self.error = Some(r.error_cap);
-            }
+            terms.ending = self.failure();
         }
         (terms, ending)
+    }
+
+    /// The ending term of a failure, whichever ended the episode (this score's endings or the
+    /// world's divergence): the penalty, and for a forfeiting score the progress made so far
+    /// given back (the error counts as the cap from then on).
+    pub fn failure(&mut self) -> f64 {
+        let r = &self.rewards;
+        if !self.forfeit {
+            return r.failure;
+        }
+        let e = self.error.unwrap_or(r.error_cap);
+        self.error = Some(r.error_cap);
+        r.failure - r.progress_per_m * (r.error_cap - e)
     }
 }
 
@@ -820,6 +827,12 @@ mod tests {
             let (b, _) = c.step(&on, Some(err));
             assert!(a.total() + b.total() <= 1000.0 * (0.05 - r.error_cap) + r.failure + 1e-9);
         }
+        // A failure the world decides (a diverged simulation) forfeits the same.
+        let mut c = CircleScore::new(r, Some(0.05)).forfeiting();
+        c.step(&above, Some(0.003));
+        assert!((c.failure() - (1000.0 * (0.003 - r.error_cap) + r.failure)).abs() < 1e-9);
+        assert_eq!(c.error(), r.error_cap);
+        assert_eq!(CircleScore::new(r, Some(0.05)).failure(), r.failure);
         // An episode that does not end keeps its progress, forfeiting or not.
         let mut c = CircleScore::new(r, Some(0.05)).forfeiting();
         let (a, e) = c.step(&above, Some(0.003));

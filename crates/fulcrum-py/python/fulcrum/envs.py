@@ -76,8 +76,8 @@ key Stable-Baselines3's ``Monitor`` reads at an episode's end). Through ``gym.ma
     2-4 cm sideways over 1 s from 0.5-1 s (an estimate made once is lost), the
     potentiometers' noise (0.1-0.3 degrees) and tissue 1-3 cm below the tip's start, which the
     tip must not reach (``tissue``, -10): the estimate must converge within 3 s (150 env steps)
-    without plunging the tip. A FulcrumCircle-v2 episode ended by the tissue, a withdrawal or the
-    wrist inside the body forfeits its progress (its last error counts as the 100 mm cap, so its
+    without plunging the tip. A FulcrumCircle-v2 episode ended by any failure (the tissue, a
+    withdrawal, the wrist inside the body, a diverged simulation) forfeits its progress (its last error counts as the 100 mm cap, so its
     return is -10 less what the first error fell short of the cap): ending an episode never
     pays; one that reaches the time limit keeps its progress. ``env.unwrapped.setting`` is what the episode drew;
     ``randomize={"wall_tilt_deg": [0, 10], ...}`` changes ranges (``fulcrum.envs.TASKS`` lists
