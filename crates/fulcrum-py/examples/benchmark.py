@@ -148,13 +148,15 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
     result = evaluate_model(task, model, venv if normalize else None)
     done = int(model.num_timesteps)  # (PPO rounds up to whole rollouts)
     row = dict(result, train_s=wall, env_steps=done, steps_asked=steps, fps=done / wall,
-               observation_shape=list(venv.observation_space.shape))
+               observation_shape=list(venv.observation_space.shape), task_fingerprint=task_fingerprint(task))
     write_json(out / "eval.json", row)
 
 
 def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
-    """Evaluates every trained model again on the held-out seeds (the task changed since it was
-    evaluated): its ``eval.json`` keeps the training's figures, the evaluation's are new."""
+    """Evaluates every trained model of the task as it is now again on the held-out seeds (the
+    evaluation changed: its episodes, its code): its ``eval.json`` keeps the training's figures,
+    the evaluation's are new. A model of another version of the task is skipped (``stale``): a
+    policy trained on one task and scored on another is no row of the table."""
     import gymnasium as gym
     import torch
     from stable_baselines3 import PPO, SAC
@@ -172,10 +174,9 @@ def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
                 if not (d / "model.zip").exists() or not (d / "eval.json").exists():
                     continue
                 old = json.loads((d / "eval.json").read_text())
-                if not current(old, task):
-                    print(f"{task} {row} {d.name}: skipped, trained on an observation of "
-                          f"{old.get('observation_shape', 'unrecorded')} values; {task} observes "
-                          f"{observation_shape(task)} (train it again)", flush=True)
+                why = stale(old, task)
+                if why is not None:
+                    print(f"{task} {row} {d.name}: skipped, {why}", flush=True)
                     continue
                 model = {"ppo": PPO, "sac": SAC}[algo].load(d / "model.zip", device="cpu")
                 norm = None
@@ -184,7 +185,8 @@ def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
                     norm.training = False
 
                 result = evaluate_model(task, model, norm)
-                keep = {k: old[k] for k in ("train_s", "env_steps", "steps_asked", "fps", "observation_shape")
+                keep = {k: old[k] for k in ("train_s", "env_steps", "steps_asked", "fps", "observation_shape",
+                                              "task_fingerprint")
                         if k in old}
                 write_json(d / "eval.json", dict(result, **keep))
                 print(f"{task} {row} {d.name}: success {old['success']:.2f} -> {result['success']:.2f} "
@@ -226,6 +228,10 @@ def run_dir(out: Path, task: str, row: str, seed: int) -> Path:
 
 
 _SHAPES: dict[str, list[int]] = {}
+_FINGERPRINTS: dict[str, str] = {}
+#: Env steps of the rollout a task's fingerprint hashes (through its resets: on HapticWall-v2,
+#: 31 episodes ending in every way, a success among them; 33 on FulcrumCircle-v2, 13 on the tissue).
+FINGERPRINT_STEPS = 3000
 
 
 def observation_shape(task: str) -> list[int]:
@@ -239,10 +245,60 @@ def observation_shape(task: str) -> list[int]:
     return _SHAPES[task]
 
 
+def task_fingerprint(task: str) -> str:
+    """The task as it is now, known by what it does: the SHA-256 of its registered arguments,
+    its time limit, and a seeded rollout (every observation, reward, ending and ``is_success``,
+    through its resets and redraws) in which each episode holds an aim drawn from the action
+    space, with noise: it slides, touches, breaks through, withdraws and succeeds. A change of
+    the observation, the reward, the endings, the dynamics or the drawn settings that the
+    rollout meets changes it, which a comparison of shapes would not see (FulcrumCircle-v2's
+    forfeit kept the shape). Values are hashed as float32: the same on every run on one machine
+    (same seed, same numbers); on another machine's floating point, runs may count as stale."""
+    if task not in _FINGERPRINTS:
+        import hashlib
+
+        import gymnasium as gym
+
+        import fulcrum  # noqa: F401  (registers the tasks)
+
+        env = gym.make(task)
+        h = hashlib.sha256(repr((task, sorted(env.spec.kwargs.items()), env.spec.max_episode_steps)).encode())
+        rng = np.random.default_rng(0)
+        low, high = env.action_space.low, env.action_space.high
+        obs, _ = env.reset(seed=0)
+        aim = rng.uniform(low, high)
+        h.update(np.asarray(obs, np.float32).tobytes())
+        for _ in range(FINGERPRINT_STEPS):
+            action = np.clip(aim + 0.3 * rng.uniform(low, high), low, high).astype(np.float32)
+            obs, r, term, trunc, info = env.step(action)
+            h.update(np.asarray(obs, np.float32).tobytes())
+            h.update(np.array([r, term, trunc, bool(info.get("is_success"))], np.float32).tobytes())
+            if term or trunc:
+                obs, _ = env.reset()
+                aim = rng.uniform(low, high)
+                h.update(np.asarray(obs, np.float32).tobytes())
+        env.close()
+        _FINGERPRINTS[task] = h.hexdigest()
+    return _FINGERPRINTS[task]
+
+
+def stale(e: dict, task: str) -> str | None:
+    """Why a run's evaluation is not of the task as it is now (it must train again), or None."""
+    if e.get("task_fingerprint") == task_fingerprint(task):
+        return None
+    shape = e.get("observation_shape")
+    if "task_fingerprint" not in e:
+        return (f"trained before the benchmark recorded the task's fingerprint (observation of "
+                f"{shape if shape is not None else 'unrecorded'} values; {task} observes "
+                f"{observation_shape(task)}): train it again")
+    if shape != observation_shape(task):
+        return f"trained on an observation of {shape} values; {task} observes {observation_shape(task)}: train it again"
+    return f"trained on another version of {task} (its reward, endings or dynamics changed since): train it again"
+
+
 def current(e: dict, task: str) -> bool:
-    """Whether a run's evaluation was of the task's observation as it is now (a run from before
-    a change of the observation, or older than the record of it, is not)."""
-    return e.get("observation_shape") == observation_shape(task)
+    """Whether a run's evaluation was of the task as it is now (``stale`` says why not)."""
+    return stale(e, task) is None
 
 
 def finished(d: Path, task: str, steps: int | None) -> bool:
@@ -349,10 +405,9 @@ def report(tasks: list[str], rows: list[str], out: Path, baselines_by_task: dict
                 p = run_dir(out, task, row, seed) / "eval.json"
                 if p.exists():
                     e = json.loads(p.read_text())
-                    if not current(e, task):
-                        print(f"left out of the table: {p}, trained on an observation of "
-                              f"{e.get('observation_shape', 'unrecorded')} values; {task} observes "
-                              f"{observation_shape(task)} (train it again)", flush=True)
+                    why = stale(e, task)
+                    if why is not None:
+                        print(f"left out of the table: {p}, {why}", flush=True)
                         continue
                     evals.append(e)
                     sampled = {f"sampled_{k}": v for k, v in e.get("sampled", {}).items()}
@@ -428,7 +483,8 @@ def main() -> None:
     ap.add_argument("--no-train", action="store_true",
                     help="train nothing: report what is there (with --reevaluate, evaluated again)")
     ap.add_argument("--reevaluate", action="store_true",
-                    help="evaluate the trained models again (after a change of the task), then report")
+                    help="evaluate the trained models of the task as it is now again (after a change of the "
+                         "evaluation), then report")
     ap.add_argument("--train", nargs=5, metavar=("ALGO", "HYPER", "TASK", "SEED", "DIR"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     EPISODES = args.episodes

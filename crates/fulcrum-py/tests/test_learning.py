@@ -117,7 +117,8 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
     each, the mean ± std over the seeds of each, and results.csv the sampled figures as
     ``sampled_*`` columns; a learner evaluated before (no ``sampled``) has the first row only; a
     run of the task's observation as it was before a change (another shape, or none recorded)
-    is left out of the table and is not finished, so the benchmark trains it again."""
+    is left out of the table and is not finished, so the benchmark trains it again; so is a run
+    of the same shape but another version of the task (another fingerprint)."""
     import csv
     import importlib.util
     import json
@@ -137,20 +138,28 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
         summary = lambda s: {"episodes": 50, "return": 10 * s, "return_std": 1.0, "success": s,  # noqa: E731
                              "error": 0.01, "error_std": 0.001}
         row = dict(summary(mean), sampled=summary(sampled), train_s=1.0, env_steps=300_000,
-                   steps_asked=300_000, fps=500.0, observation_shape=shape)
+                   steps_asked=300_000, fps=500.0, observation_shape=shape,
+                   task_fingerprint=bm.task_fingerprint(task))
         (d / "eval.json").write_text(json.dumps(row))
         assert bm.finished(d, task, None) and bm.finished(d, task, 300_000) and not bm.finished(d, task, 100_000)
-    # Runs of the task before its observation changed: one a value short, one unrecorded.
-    for seed, stale in [(2, {"observation_shape": [shape[0] - 1]}), (3, {})]:
+    # Runs of another version of the task: a value short, nothing recorded, the same shape but
+    # another fingerprint (a change of the reward, as FulcrumCircle-v2's forfeit was).
+    for seed, stale, why in [(2, {"observation_shape": [shape[0] - 1], "task_fingerprint": "0"},
+                              f"observation of {[shape[0] - 1]} values"),
+                             (3, {}, "before the benchmark recorded the task's fingerprint"),
+                             (4, {"observation_shape": shape, "task_fingerprint": "0"}, "another version")]:
         d = bm.run_dir(tmp_path, task, "ppo-default", seed)
         d.mkdir(parents=True)
-        (d / "eval.json").write_text(json.dumps(dict(summary(0.9), env_steps=300_000, fps=1.0, **stale)))
+        e = dict(summary(0.9), env_steps=300_000, fps=1.0, **stale)
+        (d / "eval.json").write_text(json.dumps(e))
         assert not bm.finished(d, task, None)
+        assert why in bm.stale(e, task), bm.stale(e, task)
     old = bm.run_dir(tmp_path, task, "ppo-tuned", 0)
     old.mkdir(parents=True)
     (old / "eval.json").write_text(json.dumps({"episodes": 50, "return": 1.0, "return_std": 0.0, "success": 0.9,
                                                "error": 0.002, "error_std": 0.0, "env_steps": 300_000, "fps": 1.0,
-                                               "observation_shape": shape}))
+                                               "observation_shape": shape,
+                                               "task_fingerprint": bm.task_fingerprint(task)}))
     bm.report([task], ["ppo-default", "ppo-tuned"], tmp_path, {})
     table = (tmp_path / "results.md").read_text()
     assert "| ppo-default (300k steps, 500 steps/s) | 2 | 2.0 ± 1.4 | 20 ± 14 % (per seed: 10, 30) |" in table, table
@@ -159,6 +168,39 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
     rows = list(csv.DictReader(open(tmp_path / "results.csv")))
     assert [float(r["sampled_success"]) for r in rows if r["row"] == "ppo-default"] == [0.5, 0.7]
     assert all("sampled" not in r for r in rows)
+
+
+def test_a_tasks_fingerprint_is_its_behaviour_a_reward_change_of_the_same_shape_changes_it():
+    """The benchmark's ``task_fingerprint``: the same twice (same seed, same numbers); a change
+    of the reward at the episode's ending only (the observation's shape kept, as FulcrumCircle-
+    v2's forfeit kept it) changes it, so that runs of the task before the change train again."""
+    import importlib.util
+    from pathlib import Path
+
+    import gymnasium as gym
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "benchmark.py"
+    spec = importlib.util.spec_from_file_location("benchmark_fingerprint_under_test", path)
+    bm = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bm)
+
+    class EndingCostsMore(gym.Wrapper):
+        def step(self, action):
+            obs, r, term, trunc, info = self.env.step(action)
+            return obs, r - 1.0 if term else r, term, trunc, info
+
+    task = "fulcrum_test/FingerprintedCircle-v0"
+    made = lambda changed: (EndingCostsMore if changed else (lambda e: e))(  # noqa: E731
+        gym.make("fulcrum/FulcrumCircle-v2").unwrapped)
+    prints = []
+    for changed in (False, False, True):
+        gym.registry.pop(task, None)
+        gym.register(task, entry_point=lambda changed=changed: made(changed), max_episode_steps=150)
+        bm._FINGERPRINTS.clear()
+        prints.append(bm.task_fingerprint(task))
+    gym.registry.pop(task)
+    assert prints[0] == prints[1]
+    assert prints[2] != prints[0]
 
 
 def test_slide_headings_reports_the_heading_slid_and_the_walls_downhill():
