@@ -137,6 +137,7 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
         venv = VecNormalize(venv, **kw)
     model = algo_class(policy, venv, seed=seed, verbose=0, **cfg)
     model.set_logger(configure(str(out), ["csv"]))
+    fingerprint = task_fingerprint(task)  # of the build it trains with (before, not after, it)
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps)
     wall = time.perf_counter() - t0
@@ -148,7 +149,7 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
     result = evaluate_model(task, model, venv if normalize else None)
     done = int(model.num_timesteps)  # (PPO rounds up to whole rollouts)
     row = dict(result, train_s=wall, env_steps=done, steps_asked=steps, fps=done / wall,
-               observation_shape=list(venv.observation_space.shape), task_fingerprint=task_fingerprint(task))
+               observation_shape=list(venv.observation_space.shape), task_fingerprint=fingerprint)
     write_json(out / "eval.json", row)
 
 
