@@ -11,13 +11,16 @@ use fulcrum_estimation::{
 };
 use fulcrum_record::{RecordOptions, RrdTarget};
 use fulcrum_sim::WristCircle;
-use fulcrum_sim::run::{Flow, Observer, Runner};
-use fulcrum_sim::scene::{CompiledScene, Scene};
+use fulcrum_sim::run::{Observer, Runner};
+use fulcrum_sim::scene::Scene;
 use fulcrum_sim::world::World;
 use nalgebra::Point3;
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+mod fixtures;
+use fixtures::fixtures;
 
 /// The most rounds a report runs (each round of each line takes up to seconds).
 pub const MAX_ROUNDS: usize = 1000;
@@ -148,6 +151,18 @@ pub fn run_bench(
             "in (0, 1e7] s",
         ));
     }
+    let mut out = estimator_timings(o.rounds, &mut stage)?;
+    out.extend(scene_timings(o, &mut stage)?);
+    out.extend(sweep_timings(o.rounds, &mut stage)?);
+    Ok(out)
+}
+
+/// The estimators' steps (EKF, Dong at three buffer lengths, the refinement) on the paper's
+/// circle.
+fn estimator_timings(
+    rounds: usize,
+    stage: &mut impl FnMut(&str),
+) -> Result<Vec<Timing>, ExperimentError> {
     let mut out = Vec::new();
     let samples = stream(20_000);
     let n = samples.len();
@@ -155,7 +170,7 @@ pub fn run_bench(
     stage("EKF step");
     let mut ekf = FulcrumEkf::new(EkfParams::default()).map_err(param)?;
     let mut k = 0;
-    let v = per_call(o.rounds, 100_000, || {
+    let v = per_call(rounds, 100_000, || {
         if k == n {
             k = 0;
             ekf.reset();
@@ -179,7 +194,7 @@ pub fn run_bench(
         // the stream on each pass (as the criterion bench does).
         let mut k = 0;
         let mut t0 = samples.last().map_or(0.0, |m| m.t());
-        let v = per_call(o.rounds, 100_000, || {
+        let v = per_call(rounds, 100_000, || {
             if k == n {
                 k = 0;
                 t0 += n as f64 * 1e-3;
@@ -204,7 +219,7 @@ pub fn run_bench(
     let mut refine = FulcrumRefinement::new(0.01).map_err(param)?;
     let f = Point3::new(0.001, 0.0, 0.0);
     let mut k = 0;
-    let v = per_call(o.rounds, 200_000, || {
+    let v = per_call(rounds, 200_000, || {
         k = (k + 1) % n;
         black_box(refine.update(black_box(&f), black_box(&samples[k])));
     });
@@ -214,6 +229,15 @@ pub fn run_bench(
         v.iter().map(|s| s * 1e6).collect(),
     ));
 
+    Ok(out)
+}
+
+/// The default scene's physics step, its stages, the fixtures and the real-time factors.
+fn scene_timings(
+    o: &BenchOptions,
+    stage: &mut impl FnMut(&str),
+) -> Result<Vec<Timing>, ExperimentError> {
+    let mut out = Vec::new();
     stage("physics step of the default scene");
     let scene = Scene::load(&o.scene).map_err(|e| ExperimentError::Scene(e.into()))?;
     let mut world = World::new(&scene).map_err(ExperimentError::Scene)?;
@@ -242,7 +266,7 @@ pub fn run_bench(
     .at_most(8.0);
     let untimed = physics.median;
     out.push(physics);
-    out.extend(stage_breakdown(&mut world, o.rounds, untimed, &mut stage)?);
+    out.extend(stage_breakdown(&mut world, o.rounds, untimed, &mut *stage)?);
 
     let rtf = |outputs: Option<&RunOutputs>| -> Result<Vec<f64>, ExperimentError> {
         (0..o.rounds)
@@ -260,7 +284,7 @@ pub fn run_bench(
             })
             .collect()
     };
-    out.extend(fixtures(o, &mut stage)?);
+    out.extend(fixtures(o, &mut *stage)?);
 
     stage("real-time factor, headless");
     out.push(Timing::of("real-time factor, headless", "×", rtf(None)?).at_least(125.0));
@@ -282,12 +306,21 @@ pub fn run_bench(
         .at_least(20.0),
     );
 
+    Ok(out)
+}
+
+/// The Fig. 3a sweep's wall-clock time and its throughput.
+fn sweep_timings(
+    rounds: usize,
+    stage: &mut impl FnMut(&str),
+) -> Result<Vec<Timing>, ExperimentError> {
+    let mut out = Vec::new();
     stage("Fig. 3a sweep, 20 levels × 20 seeds × 6 s");
     let mut p = SweepParams::paper(SweepKind::Noise);
     p.levels_deg = (0..20).map(|k| k as f64 * 0.25).collect();
     p.seeds = 20;
     let mut secs = Vec::new();
-    for _ in 0..o.rounds.min(3) {
+    for _ in 0..rounds.min(3) {
         let t = Instant::now();
         run_sweep(&p, None, &|| ())?;
         secs.push(t.elapsed().as_secs_f64());
@@ -318,171 +351,6 @@ fn ran_to_the_end(outcome: &fulcrum_sim::run::RunOutcome) -> Result<(), Experime
         ));
     }
     Ok(())
-}
-
-/// A shaft's (top, bottom) points, world frame, m.
-type Segment = (Point3<f64>, Point3<f64>);
-
-/// The true tip's path and the shaft's (top, bottom) below the incision on every step of the
-/// scene's run, through the one driver (its end rules: the hand's stop, a divergence, the
-/// instrument out).
-fn tip_and_shaft_paths(
-    world: &mut World,
-    duration: f64,
-) -> Result<(Vec<Point3<f64>>, Vec<Segment>), ExperimentError> {
-    struct Paths {
-        length: f64,
-        tips: Vec<Point3<f64>>,
-        shafts: Vec<Segment>,
-    }
-    impl Observer<ExperimentError> for Paths {
-        fn step(
-            &mut self,
-            r: &fulcrum_sim::world::StepReport,
-            _: &World,
-        ) -> Result<Flow, ExperimentError> {
-            self.tips.push(r.truth.tip_world);
-            self.shafts.push(r.truth.shaft_below_incision(self.length));
-            Ok(Flow::Continue)
-        }
-    }
-    let mut paths = Paths {
-        length: world.arm().instrument_length,
-        tips: Vec::new(),
-        shafts: Vec::new(),
-    };
-    let outcome = Runner::for_duration(world, duration).run(world, &mut [&mut paths])?;
-    crate::error::check_diverged("the benchmark scene", &outcome, world.dt())?;
-    Ok((paths.tips, paths.shafts))
-}
-
-/// The fixtures' cost: one query of the largest mesh of the fixtures' scene (a tip sliding
-/// over it, near its surface: the 1 kHz loop's case), and the step of the whole haptic trial
-/// with the scene's fixtures against the same trial with the wall alone.
-fn fixtures(
-    o: &BenchOptions,
-    stage: &mut impl FnMut(&str),
-) -> Result<Vec<Timing>, ExperimentError> {
-    let load = |path: &Path| -> Result<CompiledScene, ExperimentError> {
-        Scene::load(path).map_err(|e| ExperimentError::Scene(e.into()))
-    };
-    let scene = load(&o.fixture_scene)?;
-    let mut out = Vec::new();
-    if let Some(mesh) = scene
-        .fixtures
-        .iter()
-        .filter_map(|f| f.mesh.as_deref())
-        .max_by_key(|m| m.triangle_count())
-    {
-        let triangles = mesh.triangle_count();
-        let name = format!("fixture query, {triangles}-triangle mesh");
-        stage(&name);
-        let fixture = fulcrum_sim::fixtures::Fixture::from_mesh(mesh, &Default::default())
-            .map_err(|e| ExperimentError::param("--fixture-scene", e.to_string(), "a mesh"))?;
-        // 1 000 points on a lissajous over the mesh's box, from 1 cm inside to 1 cm outside
-        // its surface along the ray from its centre (the tip's path over an organ).
-        let (lo, hi) = mesh.bounds();
-        let centre = nalgebra::center(&lo, &hi);
-        let points: Vec<Point3<f64>> = (0..1000)
-            .map(|k| {
-                let t = k as f64 * 1e-3 * std::f64::consts::TAU;
-                let d =
-                    nalgebra::Vector3::new(t.cos(), (2.0 * t).sin(), 0.6 + 0.3 * (3.0 * t).sin());
-                let on = fixture
-                    .contact(&(centre + d.normalize().component_mul(&(hi - lo)) * 2.0))
-                    .map_or(centre, |c| c.surface_world);
-                on + (on - centre).normalize() * 0.01 * (5.0 * t).sin()
-            })
-            .collect();
-        let mut k = 0;
-        let v = per_call(o.rounds, 200_000, || {
-            k = (k + 1) % points.len();
-            black_box(fixture.contact(black_box(&points[k])));
-        });
-        out.push(Timing::of(
-            &format!("{name}, ±1 cm, cold"),
-            "µs",
-            v.iter().map(|s| s * 1e6).collect(),
-        ));
-        // As the loop queries it: the true tip's path over the trial (the subject's warm-up,
-        // then the slide across it), each query near the last one's nearest point.
-        let index = scene
-            .fixtures
-            .iter()
-            .position(|f| {
-                f.mesh
-                    .as_ref()
-                    .is_some_and(|m| m.triangle_count() == triangles)
-            })
-            .unwrap_or_default();
-        let mut world = World::new(&scene).map_err(ExperimentError::Scene)?;
-        let (path, shafts) = tip_and_shaft_paths(&mut world, scene.duration.get())?;
-        let placed = world.fixtures()[index].fixture().clone();
-        let (mut k, mut near) = (0, None);
-        let v = per_call(o.rounds, path.len().max(200_000), || {
-            k = (k + 1) % path.len();
-            let c = placed.contact_near(black_box(&path[k]), near.as_ref());
-            near = c.map(|c| c.surface_world);
-        });
-        out.push(
-            Timing::of(
-                &format!("{name}, the tip's path"),
-                "µs",
-                v.iter().map(|s| s * 1e6).collect(),
-            )
-            .at_most(1.0),
-        );
-        // A shaft guard's query on the same path: the capsule of the shaft below the incision
-        // against the mesh (parry's contact, no hint).
-        let radius = scene.robot.instrument_radius.get();
-        let mut k = 0;
-        let v = per_call(o.rounds, shafts.len().max(20_000), || {
-            k = (k + 1) % shafts.len();
-            let (top, bottom) = &shafts[k];
-            black_box(placed.shaft_contact(black_box(top), black_box(bottom), radius));
-        });
-        out.push(Timing::of(
-            &format!("{name}, the shaft's path (a shaft guard)"),
-            "µs",
-            v.iter().map(|s| s * 1e6).collect(),
-        ));
-    }
-    // Each round runs the whole trial of each scene (to its hand's stop), in turn.
-    let wall = load(&o.wall_scene)?;
-    stage("physics step, fixtures against the wall alone");
-    let trial = |scene: &CompiledScene| -> Result<f64, ExperimentError> {
-        let mut world = World::new(scene).map_err(ExperimentError::Scene)?;
-        let none: &mut [&mut dyn Observer<ExperimentError>] = &mut [];
-        let outcome = Runner::for_duration(&world, scene.duration.get()).run(&mut world, none)?;
-        crate::error::check_diverged("the benchmark scene", &outcome, world.dt())?;
-        Ok(outcome.wall_clock / outcome.steps.max(1) as f64 * 1e6)
-    };
-    let (mut with, mut without) = (Vec::new(), Vec::new());
-    for _ in 0..o.rounds {
-        with.push(trial(&scene)?);
-        without.push(trial(&wall)?);
-    }
-    let ratio: Vec<f64> = with.iter().zip(&without).map(|(a, b)| a / b).collect();
-    let label = |s: &Scene, p: &Path| s.name_or(p);
-    out.push(Timing::of(
-        &format!(
-            "physics step, {} ({} fixtures)",
-            label(&scene, &o.fixture_scene),
-            scene.fixtures.len()
-        ),
-        "µs",
-        with,
-    ));
-    out.push(Timing::of(
-        &format!(
-            "physics step, {} (the wall alone)",
-            label(&wall, &o.wall_scene)
-        ),
-        "µs",
-        without,
-    ));
-    out.push(Timing::of("  fixtures' step / the wall's step", "×", ratio).at_most(1.2));
-    Ok(out)
 }
 
 /// The step's time stage by stage ([`fulcrum_sim::stages`]): rounds of 20 000 steps with the
