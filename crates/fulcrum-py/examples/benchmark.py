@@ -137,7 +137,7 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
         venv = VecNormalize(venv, **kw)
     model = algo_class(policy, venv, seed=seed, verbose=0, **cfg)
     model.set_logger(configure(str(out), ["csv"]))
-    fingerprint = task_fingerprint(task)  # of the build it trains with (before, not after, it)
+    fingerprint = task_fingerprint(task)  # the task as this process has it (its build loaded at import)
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps)
     wall = time.perf_counter() - t0
@@ -158,14 +158,6 @@ def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
     evaluation changed: its episodes, its code): its ``eval.json`` keeps the training's figures,
     the evaluation's are new. A model of another version of the task is skipped (``stale``): a
     policy trained on one task and scored on another is no row of the table."""
-    import gymnasium as gym
-    import torch
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    import fulcrum  # noqa: F401  (registers the tasks)
-
-    torch.set_num_threads(1)
     for task in tasks:
         for row in rows:
             if row not in LEARNERS:
@@ -179,19 +171,38 @@ def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
                 if why is not None:
                     print(f"{task} {row} {d.name}: skipped, {why}", flush=True)
                     continue
-                model = {"ppo": PPO, "sac": SAC}[algo].load(d / "model.zip", device="cpu")
-                norm = None
-                if (d / "vecnormalize.pkl").exists():
-                    norm = VecNormalize.load(str(d / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make(task)]))
-                    norm.training = False
-
+                model, norm = load_run(algo, task, d)
                 result = evaluate_model(task, model, norm)
-                keep = {k: old[k] for k in ("train_s", "env_steps", "steps_asked", "fps", "observation_shape",
-                                              "task_fingerprint")
-                        if k in old}
-                write_json(d / "eval.json", dict(result, **keep))
+                write_json(d / "eval.json", dict(result, **training_figures(old)))
                 print(f"{task} {row} {d.name}: success {old['success']:.2f} -> {result['success']:.2f} "
                       f"(sampled actions {result['sampled']['success']:.2f})", flush=True)
+
+
+#: What a run's ``eval.json`` keeps from its training when it is evaluated again.
+TRAINING_KEYS = ("train_s", "env_steps", "steps_asked", "fps", "observation_shape", "task_fingerprint")
+
+
+def training_figures(old: dict) -> dict:
+    """The training's figures of a run's ``eval.json`` (``TRAINING_KEYS``, where recorded)."""
+    return {k: old[k] for k in TRAINING_KEYS if k in old}
+
+
+def load_run(algo: str, task: str, d: Path):
+    """A trained run's model and its ``VecNormalize`` statistics (None without them)."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import fulcrum  # noqa: F401  (registers the tasks)
+
+    torch.set_num_threads(1)
+    model = {"ppo": PPO, "sac": SAC}[algo].load(d / "model.zip", device="cpu")
+    norm = None
+    if (d / "vecnormalize.pkl").exists():
+        norm = VecNormalize.load(str(d / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make(task)]))
+        norm.training = False
+    return model, norm
 
 
 def baseline_rows(task: str, out: Path) -> list[dict]:
@@ -201,8 +212,9 @@ def baseline_rows(task: str, out: Path) -> list[dict]:
     path = out / task.replace("/", "_") / "baselines.json"
     if path.exists():
         rows = json.loads(path.read_text())
-        if all(r.get("episodes") == EPISODES for r in rows):
+        if all(r.get("episodes") == EPISODES and current(r, task) for r in rows):
             return rows
+        print(f"{path}: of another version of {task} or another number of episodes: evaluated again", flush=True)
     rows = []
     circle = "Circle" in task
     best, _ = b.best_constant(task)
@@ -217,7 +229,8 @@ def baseline_rows(task: str, out: Path) -> list[dict]:
     for name, policy, kw in policies:
         t0 = time.perf_counter()
         result = b.evaluate(task, policy, EPISODES, **kw)
-        rows.append(dict(result.summary(), row=name, seed="", eval_s=time.perf_counter() - t0))
+        rows.append(dict(result.summary(), row=name, seed="", eval_s=time.perf_counter() - t0,
+                         task_fingerprint=task_fingerprint(task)))
         print(f"{task} {name}: {rows[-1]}", flush=True)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_json(path, rows)
@@ -230,8 +243,7 @@ def run_dir(out: Path, task: str, row: str, seed: int) -> Path:
 
 _SHAPES: dict[str, list[int]] = {}
 _FINGERPRINTS: dict[str, str] = {}
-#: Env steps of the rollout a task's fingerprint hashes (through its resets: on HapticWall-v2,
-#: 31 episodes ending in every way, a success among them; 33 on FulcrumCircle-v2, 13 on the tissue).
+#: Env steps of the rollout a task's fingerprint hashes, through its resets.
 FINGERPRINT_STEPS = 3000
 
 
@@ -248,39 +260,56 @@ def observation_shape(task: str) -> list[int]:
 
 def task_fingerprint(task: str) -> str:
     """The task as it is now, known by what it does: the SHA-256 of its registered arguments,
-    its time limit, and a seeded rollout (every observation, reward, ending and ``is_success``,
-    through its resets and redraws) in which each episode holds an aim drawn from the action
-    space, with noise: it slides, touches, breaks through, withdraws and succeeds. A change of
-    the observation, the reward, the endings, the dynamics or the drawn settings that the
-    rollout meets changes it, which a comparison of shapes would not see (FulcrumCircle-v2's
-    forfeit kept the shape). Values are hashed as float32: the same on every run on one machine
-    (same seed, same numbers); on another machine's floating point, runs may count as stale."""
+    its time limit, and a seeded rollout of ``FINGERPRINT_STEPS`` env steps (every observation,
+    reward, ending and ``is_success``, through its resets and redraws). Each episode of it holds
+    an aim drawn from the action space, with noise; on a FulcrumCircle every other episode runs
+    the paper's circle at 1 s a turn instead. It is a proxy: a change of the observation, the
+    reward, the endings, the dynamics or the drawn settings is caught where the rollout meets
+    it, which a comparison of shapes would not do (FulcrumCircle-v2's forfeit kept the shape);
+    what the rollout never meets is not (no task diverges in it; ``tests/test_learning.py`` and
+    docs/python.md list what each task's rollout meets). Values are hashed as float32: the same
+    on every run on one machine (same seed, same numbers); on another machine's floating point,
+    or with other versions of numpy or Gymnasium, runs may count as stale and train again."""
     if task not in _FINGERPRINTS:
-        import hashlib
-
-        import gymnasium as gym
-
-        import fulcrum  # noqa: F401  (registers the tasks)
-
-        env = gym.make(task)
-        h = hashlib.sha256(repr((task, sorted(env.spec.kwargs.items()), env.spec.max_episode_steps)).encode())
-        rng = np.random.default_rng(0)
-        low, high = env.action_space.low, env.action_space.high
-        obs, _ = env.reset(seed=0)
-        aim = rng.uniform(low, high)
-        h.update(np.asarray(obs, np.float32).tobytes())
-        for _ in range(FINGERPRINT_STEPS):
-            action = np.clip(aim + 0.3 * rng.uniform(low, high), low, high).astype(np.float32)
-            obs, r, term, trunc, info = env.step(action)
-            h.update(np.asarray(obs, np.float32).tobytes())
-            h.update(np.array([r, term, trunc, bool(info.get("is_success"))], np.float32).tobytes())
-            if term or trunc:
-                obs, _ = env.reset()
-                aim = rng.uniform(low, high)
-                h.update(np.asarray(obs, np.float32).tobytes())
-        env.close()
-        _FINGERPRINTS[task] = h.hexdigest()
+        h, _ = fingerprint_rollout(task)
+        _FINGERPRINTS[task] = h
     return _FINGERPRINTS[task]
+
+
+def fingerprint_rollout(task: str, steps: int = FINGERPRINT_STEPS, env=None) -> tuple[str, list]:
+    """``task_fingerprint``'s hash and the endings its rollout met (``"time limit"`` for a
+    truncation; ``env``: that env instead of ``gym.make(task)``, for tests)."""
+    import hashlib
+
+    import gymnasium as gym
+
+    import fulcrum  # noqa: F401  (registers the tasks)
+    from fulcrum import baselines
+
+    env = env if env is not None else gym.make(task)
+    h = hashlib.sha256(repr((task, sorted(env.spec.kwargs.items()), env.spec.max_episode_steps)).encode())
+    rng = np.random.default_rng(0)
+    low, high = env.action_space.low, env.action_space.high
+    circle = baselines.circle(period_s=1.0) if "Circle" in task else None
+    obs, _ = env.reset(seed=0)
+    aim, episode, k, endings = rng.uniform(low, high), 0, 0, []
+    h.update(np.asarray(obs, np.float32).tobytes())
+    for _ in range(steps):
+        if circle is not None and episode % 2 == 1:
+            action = circle(np.asarray(obs)[None], k)[0]
+        else:
+            action = np.clip(aim + 0.3 * rng.uniform(low, high), low, high).astype(np.float32)
+        obs, r, term, trunc, info = env.step(action)
+        k += 1
+        h.update(np.asarray(obs, np.float32).tobytes())
+        h.update(np.array([r, term, trunc, bool(info.get("is_success"))], np.float32).tobytes())
+        if term or trunc:
+            endings.append((info.get("ending") if term else "time limit", bool(info.get("is_success"))))
+            obs, _ = env.reset()
+            aim, episode, k = rng.uniform(low, high), episode + 1, 0
+            h.update(np.asarray(obs, np.float32).tobytes())
+    env.close()
+    return h.hexdigest(), endings
 
 
 def stale(e: dict, task: str) -> str | None:

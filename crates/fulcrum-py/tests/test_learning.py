@@ -69,7 +69,8 @@ def test_cross_entropy_on_a_linear_policy_beats_zero_and_random():
 
 def test_the_benchmark_makes_its_table_of_baselines(tmp_path):
     """`examples/benchmark.py --rows baselines` (numpy only): every baseline row of a task, on
-    held-out seeds, in results.md and results.csv; run again, it keeps what it has."""
+    held-out seeds, in results.md and results.csv; run again, it keeps what it has, unless its
+    rows were of another version of the task (another fingerprint): then it evaluates again."""
     import csv
     import subprocess
     import sys
@@ -88,7 +89,17 @@ def test_the_benchmark_makes_its_table_of_baselines(tmp_path):
     assert float(random["success"]) <= 0.2  # the random motion reaches the tissue
     kept = (tmp_path / "fulcrum_FulcrumCircle-v2" / "baselines.json").stat().st_mtime_ns
     subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=600)
-    assert (tmp_path / "fulcrum_FulcrumCircle-v2" / "baselines.json").stat().st_mtime_ns == kept
+    path = tmp_path / "fulcrum_FulcrumCircle-v2" / "baselines.json"
+    assert path.stat().st_mtime_ns == kept
+    import json
+
+    old = json.loads(path.read_text())
+    assert len({r["task_fingerprint"] for r in old}) == 1
+    path.write_text(json.dumps([dict(r, task_fingerprint="0", success=0.99) for r in old]))
+    run = subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=600)
+    assert "of another version" in run.stdout, run.stdout
+    timeless = lambda rows: [{k: v for k, v in r.items() if k != "eval_s"} for r in rows]  # noqa: E731
+    assert timeless(json.loads(path.read_text())) == timeless(old)  # evaluated again: the same numbers
 
 
 def test_the_zoo_files_have_an_entry_per_task_within_the_benchmarks_budgets():
@@ -112,7 +123,7 @@ def test_the_zoo_files_have_an_entry_per_task_within_the_benchmarks_budgets():
             assert float(entry["n_timesteps"]) == budget, (algo, task)
 
 
-def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(tmp_path):
+def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(tmp_path, capsys):
     """A learner's evaluation holds both (``eval.json``'s ``sampled``): the table has a row for
     each, the mean ± std over the seeds of each, and results.csv the sampled figures as
     ``sampled_*`` columns; a learner evaluated before (no ``sampled``) has the first row only; a
@@ -152,8 +163,20 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
         d.mkdir(parents=True)
         e = dict(summary(0.9), env_steps=300_000, fps=1.0, **stale)
         (d / "eval.json").write_text(json.dumps(e))
+        (d / "model.zip").write_bytes(b"")  # never loaded: a stale run is skipped first
         assert not bm.finished(d, task, None)
         assert why in bm.stale(e, task), bm.stale(e, task)
+    # --reevaluate skips them (no model is loaded: an empty model.zip would fail to), and leaves
+    # their eval.json as it was; evaluated again, a run keeps its training's figures.
+    before = {s: (bm.run_dir(tmp_path, task, "ppo-default", s) / "eval.json").read_text() for s in (2, 3, 4)}
+    bm.reevaluate(tmp_path, [task], ["ppo-default"])
+    out = capsys.readouterr().out
+    assert out.count("skipped") == 3 and "another version" in out, out
+    assert all((bm.run_dir(tmp_path, task, "ppo-default", s) / "eval.json").read_text() == t
+               for s, t in before.items())
+    kept = bm.training_figures(dict(row, success=0.0))
+    assert kept["task_fingerprint"] == bm.task_fingerprint(task) and "success" not in kept
+    assert set(kept) == set(bm.TRAINING_KEYS)
     old = bm.run_dir(tmp_path, task, "ppo-tuned", 0)
     old.mkdir(parents=True)
     (old / "eval.json").write_text(json.dumps({"episodes": 50, "return": 1.0, "return_std": 0.0, "success": 0.9,
@@ -172,8 +195,10 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
 
 def test_a_tasks_fingerprint_is_its_behaviour_a_reward_change_of_the_same_shape_changes_it():
     """The benchmark's ``task_fingerprint``: the same twice (same seed, same numbers); a change
-    of the reward at the episode's ending only (the observation's shape kept, as FulcrumCircle-
-    v2's forfeit kept it) changes it, so that runs of the task before the change train again."""
+    of the reward at the ending only, and only from the rollout's 15th episode on (the
+    observation's shape kept, as FulcrumCircle-v2's forfeit kept it), changes it, so that runs
+    of the task before the change train again. And what the rollout meets, which docs/python.md
+    states: on FulcrumCircle-v2, the time limit with and without success, and the tissue."""
     import importlib.util
     from pathlib import Path
 
@@ -184,23 +209,36 @@ def test_a_tasks_fingerprint_is_its_behaviour_a_reward_change_of_the_same_shape_
     bm = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bm)
 
-    class EndingCostsMore(gym.Wrapper):
+    class LateEndingsCostMore(gym.Wrapper):
+        resets = 0
+
+        def reset(self, **kwargs):
+            LateEndingsCostMore.resets += 1
+            return self.env.reset(**kwargs)
+
         def step(self, action):
             obs, r, term, trunc, info = self.env.step(action)
-            return obs, r - 1.0 if term else r, term, trunc, info
+            if term and LateEndingsCostMore.resets >= 15:  # a failure of the 15th episode on
+                r -= 1.0
+            return obs, r, term, trunc, info
 
     task = "fulcrum_test/FingerprintedCircle-v0"
-    made = lambda changed: (EndingCostsMore if changed else (lambda e: e))(  # noqa: E731
+    made = lambda changed: (LateEndingsCostMore if changed else (lambda e: e))(  # noqa: E731
         gym.make("fulcrum/FulcrumCircle-v2").unwrapped)
     prints = []
     for changed in (False, False, True):
         gym.registry.pop(task, None)
         gym.register(task, entry_point=lambda changed=changed: made(changed), max_episode_steps=150)
+        LateEndingsCostMore.resets = 0
         bm._FINGERPRINTS.clear()
         prints.append(bm.task_fingerprint(task))
-    gym.registry.pop(task)
+    gym.registry.pop(task, None)
     assert prints[0] == prints[1]
     assert prints[2] != prints[0]
+    # (The wrapper changed something only if a late episode ended on a failure.)
+    _, endings = bm.fingerprint_rollout("fulcrum/FulcrumCircle-v2")
+    assert len(endings) >= 20 and any(e != "time limit" for e, _ in endings[14:]), endings
+    assert ("time limit", True) in endings and ("time limit", False) in endings and ("tissue", False) in endings
 
 
 def test_slide_headings_reports_the_heading_slid_and_the_walls_downhill():
