@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import json
 import os
 import subprocess
@@ -276,17 +277,23 @@ def task_fingerprint(task: str) -> str:
     return _FINGERPRINTS[task]
 
 
-def fingerprint_rollout(task: str, steps: int = FINGERPRINT_STEPS, env=None) -> tuple[str, list]:
-    """``task_fingerprint``'s hash and the endings its rollout met (``"time limit"`` for a
-    truncation; ``env``: that env instead of ``gym.make(task)``, for tests)."""
-    import hashlib
-
+def fingerprint_rollout(task: str, steps: int = FINGERPRINT_STEPS) -> tuple[str, list]:
+    """``task_fingerprint``'s hash and the endings its rollout met, each (ending, is_success)
+    (``"time limit"`` for a truncation)."""
     import gymnasium as gym
 
     import fulcrum  # noqa: F401  (registers the tasks)
+
+    env = gym.make(task)
+    try:
+        return _hash_rollout(env, task, steps)
+    finally:
+        env.close()
+
+
+def _hash_rollout(env, task: str, steps: int) -> tuple[str, list]:
     from fulcrum import baselines
 
-    env = env if env is not None else gym.make(task)
     h = hashlib.sha256(repr((task, sorted(env.spec.kwargs.items()), env.spec.max_episode_steps)).encode())
     rng = np.random.default_rng(0)
     low, high = env.action_space.low, env.action_space.high
@@ -308,7 +315,6 @@ def fingerprint_rollout(task: str, steps: int = FINGERPRINT_STEPS, env=None) -> 
             obs, _ = env.reset()
             aim, episode, k = rng.uniform(low, high), episode + 1, 0
             h.update(np.asarray(obs, np.float32).tobytes())
-    env.close()
     return h.hexdigest(), endings
 
 

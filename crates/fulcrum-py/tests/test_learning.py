@@ -270,3 +270,30 @@ def test_slide_headings_reports_the_heading_slid_and_the_walls_downhill():
     assert np.all(np.sign(r["rise"][clear]) == -np.sign(r["cos"][clear])), (r["rise"], r["cos"])
     assert set(r["ending"]) <= {"success", "out-of-contact", "withdrawn", "inside-body", "breakthrough",
                                 "unsafe", "diverged", "time limit"}
+
+
+def test_heading_ceiling_solves_a_world_at_some_headings_and_not_others():
+    """`examples/heading_ceiling.py` (numpy only): on the first held-out worlds of HapticWall-v2
+    a scripted slide succeeds at some headings and fails at others, each by its own ending
+    (world 1 at 30° succeeds, at 180° ends out of contact; world 0 at 210°, uphill there, lies
+    flat: inside-body), so which way to slide decides a world; and absurd arguments are refused."""
+    import importlib.util
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "heading_ceiling.py"
+    spec = importlib.util.spec_from_file_location("heading_ceiling_under_test", path)
+    hc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hc)
+    import gymnasium as gym
+
+    from fulcrum.baselines import HELD_OUT
+
+    env = gym.make("fulcrum/HapticWall-v2")
+    assert hc.slide(env, HELD_OUT + 1, np.radians(30), 0.5) == (True, "success")
+    assert hc.slide(env, HELD_OUT + 1, np.radians(180), 0.5) == (False, "out-of-contact")
+    assert hc.slide(env, HELD_OUT + 0, np.radians(210), 0.5) == (False, "inside-body")
+    for bad in (["--speed", "nan"], ["--worlds", "0"], ["--headings", "100"], ["--task", "fulcrum/FulcrumCircle-v2"]):
+        run = subprocess.run([sys.executable, str(path), *bad], capture_output=True, text=True, timeout=60)
+        assert run.returncode == 2 and bad[0] in run.stderr, (bad, run.stderr)
