@@ -393,7 +393,7 @@ impl TaskEnv {
         if report.divergence().is_some() {
             self.episode.last = Some(report);
             let failure = match &mut self.episode.score {
-                Score::Haptic(_) => self.cfg.haptic.failure,
+                Score::Haptic(h) => h.ending_term(Ending::Diverged),
                 Score::Circle(c) => c.failure(),
             };
             let terms = Terms {
@@ -430,11 +430,7 @@ impl TaskEnv {
                     && let Some(stop) = scripted_stop
                 {
                     let e = scripted_ending(stop, score.contact_share(), &self.cfg.haptic);
-                    terms.ending = if e.is_success() {
-                        self.cfg.haptic.success
-                    } else {
-                        self.cfg.haptic.failure
-                    };
+                    terms.ending = score.ending_term(e);
                     ending = Some(e);
                 }
                 (terms, ending)

@@ -345,9 +345,19 @@ impl HapticScore {
             None
         };
         if let Some(e) = ending {
-            terms.ending = if e.is_success() { r.success } else { r.failure };
+            terms.ending = self.ending_term(e);
         }
         (terms, ending)
+    }
+
+    /// The ending term of `ending`, whichever decided it (this score, the scripted subject's
+    /// stop, or the world's divergence): the success bonus or the failure's penalty.
+    pub fn ending_term(&self, ending: Ending) -> f64 {
+        if ending.is_success() {
+            self.rewards.success
+        } else {
+            self.rewards.failure
+        }
     }
 }
 
@@ -518,6 +528,26 @@ mod tests {
             1.0 / DT,
         )
         .expect("default criterion")
+    }
+
+    #[test]
+    fn every_haptic_ending_pays_the_configured_bonus_or_penalty() {
+        let rewards = HapticRewards {
+            success: 7.0,
+            failure: -3.0,
+            ..HapticRewards::default()
+        };
+        let s = HapticScore::new(
+            rewards,
+            StopCriterion::default(),
+            Vector3::z_axis(),
+            1.0 / DT,
+        )
+        .expect("default criterion");
+        for e in Ending::ALL {
+            let want = if e == Ending::Success { 7.0 } else { -3.0 };
+            assert_eq!(s.ending_term(e), want, "{}", e.name());
+        }
     }
 
     /// Runs the tip along `path(k)` for `n` steps: (return, ending, steps run).
