@@ -314,6 +314,37 @@ impl<'a> Runner<'a> {
         Ok(None)
     }
 
+    /// Starts every observer, then waits for the hand: how the run ends before its first step
+    /// (`Completed`: it goes on), or the first observer error.
+    fn begin<E>(
+        &self,
+        world: &mut World,
+        observers: &mut [&mut dyn Observer<E>],
+    ) -> Result<StopCause, E> {
+        for o in observers.iter_mut() {
+            o.start(world, self.steps)?;
+        }
+        Ok(self
+            .wait_for_hand(world, observers)?
+            .unwrap_or(StopCause::Completed))
+    }
+
+    /// Every observer's step after `report`: `Stop` if any asked for it (all are called), or
+    /// the first error (those after it are not called).
+    fn observe_step<E>(
+        observers: &mut [&mut dyn Observer<E>],
+        report: &StepReport,
+        world: &World,
+    ) -> Result<Flow, E> {
+        let mut flow = Flow::Continue;
+        for o in observers.iter_mut() {
+            if o.step(report, world)? == Flow::Stop {
+                flow = Flow::Stop;
+            }
+        }
+        Ok(flow)
+    }
+
     /// Runs `world`, calling every observer after each step, and finishes every observer at
     /// the end, however the run ended. The first observer error ends the run and is returned
     /// (after the others were finished, so what ran before is kept).
@@ -324,35 +355,22 @@ impl<'a> Runner<'a> {
     ) -> Result<RunOutcome, E> {
         let dt = world.dt();
         let mut first_error = None;
-        for o in observers.iter_mut() {
-            if let Err(e) = o.start(world, self.steps) {
+        let mut stop = match self.begin(world, observers) {
+            Ok(cause) => cause,
+            Err(e) => {
                 first_error = Some(e);
-                break;
+                StopCause::Failed
             }
-        }
+        };
         let mut done = 0;
-        let mut stop = StopCause::Completed;
         // The paced loop's clock starts at its first step (the observers' start, opening files,
-        // is not a step that was late).
+        // and the wait for the hand are not a step that was late).
         let mut pacer = self
             .paced
             .map(|s| Pacer::new(Duration::from_secs_f64(dt), s));
-        if first_error.is_some() {
-            stop = StopCause::Failed;
-        }
-        if first_error.is_none() {
-            match self.wait_for_hand(world, observers) {
-                Ok(None) => {}
-                Ok(Some(cause)) => stop = cause,
-                Err(e) => {
-                    first_error = Some(e);
-                    stop = StopCause::Failed;
-                }
-            }
-        }
         // The loop's wall clock: a wait for the hand is not the run's time.
         let started = Instant::now();
-        while first_error.is_none() && stop == StopCause::Completed && done < self.steps {
+        while stop == StopCause::Completed && done < self.steps {
             if self.interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
                 stop = StopCause::Interrupted;
                 break;
@@ -371,21 +389,14 @@ impl<'a> Runner<'a> {
                 break;
             }
             done += 1;
-            let mut flow = Flow::Continue;
-            for o in observers.iter_mut() {
-                match o.step(&report, world) {
-                    Ok(Flow::Continue) => {}
-                    Ok(Flow::Stop) => flow = Flow::Stop,
-                    Err(e) => {
-                        first_error = Some(e);
-                        break;
-                    }
+            let flow = match Self::observe_step(observers, &report, world) {
+                Ok(flow) => flow,
+                Err(e) => {
+                    first_error = Some(e);
+                    stop = StopCause::Failed;
+                    break;
                 }
-            }
-            if first_error.is_some() {
-                stop = StopCause::Failed;
-                break;
-            }
+            };
             if let Some(p) = pacer.as_mut() {
                 p.wait_for(done);
             }
@@ -407,6 +418,17 @@ impl<'a> Runner<'a> {
             // A period needs two steps: a paced run that ran fewer has no period to report.
             realtime: pacer.as_ref().and_then(Pacer::stats),
         };
+        Self::finish(observers, outcome, world, first_error)
+    }
+
+    /// Finishes every observer with `outcome`, all of them whichever errs: the run's result,
+    /// the first error (`first_error`, the run's own, before any of theirs).
+    fn finish<E>(
+        observers: &mut [&mut dyn Observer<E>],
+        outcome: RunOutcome,
+        world: &World,
+        mut first_error: Option<E>,
+    ) -> Result<RunOutcome, E> {
         for o in observers.iter_mut() {
             if let Err(e) = o.finish(&outcome, world)
                 && first_error.is_none()

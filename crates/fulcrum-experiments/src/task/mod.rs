@@ -130,34 +130,8 @@ impl TaskEnv {
             .fulcrum_labels()
             .map(String::from)
             .collect();
-        let estimator = match &cfg.estimator {
-            None => 0,
-            Some(l) => labels
-                .iter()
-                .position(|w| w == l)
-                .ok_or_else(|| TaskError::Argument {
-                    field: "estimator",
-                    value: format!("{l:?}"),
-                    requirement: format!(
-                        "one of the scene's fulcrum estimates: {}",
-                        labels.join(", ")
-                    ),
-                })?,
-        };
-        if cfg.kind == TaskKind::HapticWall && world.virtual_wall().is_none() {
-            return Err(TaskError::Argument {
-                field: "scene",
-                value: path.display().to_string(),
-                requirement: "a scene with a [virtual_wall] for HapticWall".into(),
-            });
-        }
-        if cfg.scripted && !matches!(scene.agent, Some(AgentSection::Scripted(_))) {
-            return Err(TaskError::Argument {
-                field: "scripted",
-                value: "True".into(),
-                requirement: "used with a scene whose [agent] is scripted".into(),
-            });
-        }
+        let estimator = Self::chosen_estimator(&cfg, &labels)?;
+        Self::check_scene(&cfg, &scene, &world)?;
         let (subject, criterion) = match &scene.agent {
             Some(AgentSection::Scripted(s)) => (s.subject, s.stop),
             _ => (Subject::default(), StopCriterion::default()),
@@ -166,20 +140,8 @@ impl TaskEnv {
             stiffness: subject.stiffness,
             damping: subject.damping,
         };
-        let f = labels.len();
-        let t = world.estimators().tip_labels().count();
-        let groups = observation::layout(&cfg, f, t);
-        let each = |v: fn(&observation::Group) -> f64| -> Vec<f64> {
-            groups
-                .iter()
-                .flat_map(|g| std::iter::repeat_n(v(g), g.len))
-                .collect()
-        };
-        let scales = each(|g| g.scale);
-        let bounds = each(|g| g.bound * g.scale)
-            .into_iter()
-            .map(|b| b as f32)
-            .collect();
+        let tips = world.estimators().tip_labels().count();
+        let (scales, bounds) = observation::scales_and_bounds(&cfg, labels.len(), tips);
         if let Some(dir) = &cfg.record {
             std::fs::create_dir_all(dir).map_err(|e| TaskError::Folder {
                 folder: dir.clone(),
@@ -212,6 +174,49 @@ impl TaskEnv {
             env.start_episode(false)?;
         }
         Ok(env)
+    }
+
+    /// The index of the fulcrum estimate `cfg.estimator` names among the scene's `labels` (the
+    /// first where it names none).
+    fn chosen_estimator(cfg: &TaskConfig, labels: &[String]) -> Result<usize, TaskError> {
+        match &cfg.estimator {
+            None => Ok(0),
+            Some(l) => labels
+                .iter()
+                .position(|w| w == l)
+                .ok_or_else(|| TaskError::Argument {
+                    field: "estimator",
+                    value: format!("{l:?}"),
+                    requirement: format!(
+                        "one of the scene's fulcrum estimates: {}",
+                        labels.join(", ")
+                    ),
+                }),
+        }
+    }
+
+    /// Whether the scene has what the task needs: a virtual wall for HapticWall, a scripted
+    /// agent for the scripted baseline.
+    fn check_scene(
+        cfg: &TaskConfig,
+        scene: &CompiledScene,
+        world: &World,
+    ) -> Result<(), TaskError> {
+        if cfg.kind == TaskKind::HapticWall && world.virtual_wall().is_none() {
+            return Err(TaskError::Argument {
+                field: "scene",
+                value: scene.path().display().to_string(),
+                requirement: "a scene with a [virtual_wall] for HapticWall".into(),
+            });
+        }
+        if cfg.scripted && !matches!(scene.agent, Some(AgentSection::Scripted(_))) {
+            return Err(TaskError::Argument {
+                field: "scripted",
+                value: "True".into(),
+                requirement: "used with a scene whose [agent] is scripted".into(),
+            });
+        }
+        Ok(())
     }
 
     /// Physics steps per env step and env steps per episode, from the arguments (checked:

@@ -91,6 +91,28 @@ pub(super) fn layout(cfg: &TaskConfig, fulcra: usize, tips: usize) -> Vec<Group>
     groups
 }
 
+/// Each value's factor from SI to its unit, and its bound in that unit (float32), for a task of
+/// `fulcra` fulcrum and `tips` tip estimates.
+pub(super) fn scales_and_bounds(
+    cfg: &TaskConfig,
+    fulcra: usize,
+    tips: usize,
+) -> (Vec<f64>, Vec<f32>) {
+    let groups = layout(cfg, fulcra, tips);
+    let each = |v: fn(&Group) -> f64| -> Vec<f64> {
+        groups
+            .iter()
+            .flat_map(|g| std::iter::repeat_n(v(g), g.len))
+            .collect()
+    };
+    let scales = each(|g| g.scale);
+    let bounds = each(|g| g.bound * g.scale)
+        .into_iter()
+        .map(|b| b as f32)
+        .collect();
+    (scales, bounds)
+}
+
 impl TaskEnv {
     /// The observation's length.
     pub fn dim(&self) -> usize {
