@@ -95,9 +95,11 @@ def evaluate_model(task: str, model, norm, parallel: bool | int = False) -> dict
     return row
 
 
-def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out: Path) -> None:
-    """Trains one learner on one seed and evaluates it on the held-out seeds (in this process)."""
-    import gymnasium as gym
+def build_model(algo: str, cfg: dict, task: str, seed: int, out: Path):
+    """The learner of a Zoo entry ``cfg`` (read as rl_zoo3 reads it: ``n_envs``, ``normalize``,
+    ``env_wrapper``, ``policy_kwargs`` as a string, ``lin_`` schedules) on ``seed``'s training
+    worlds, logging to ``out``: ``(model, venv, normalized, steps)``, ``steps`` the entry's
+    budget (``n_timesteps``) or the benchmark's (STEPS)."""
     import torch
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.env_util import make_vec_env
@@ -109,10 +111,7 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
     torch.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
     algo_class = {"ppo": PPO, "sac": SAC}[algo]
-    if hyper == "default":
-        cfg = {"n_envs": 4, "policy": "MlpPolicy"}
-    else:
-        cfg = zoo_config(algo, task)
+    cfg = dict(cfg)
     # The Zoo file's budget for its rows (what rl_zoo3 trains), STEPS for the default ones.
     zoo_steps = cfg.pop("n_timesteps", None)
     n_envs = int(cfg.pop("n_envs", 1))
@@ -127,10 +126,25 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
         if isinstance(v, str) and v.startswith("lin_"):
             start = float(v[4:])
             cfg[k] = lambda p, s=start: p * s
-    steps = steps or int(zoo_steps or STEPS[algo])
+    wrapper = None
+    if cfg.get("env_wrapper") is not None:  # training-only wrappers (fulcrum.wrappers), as the Zoo applies them
+        import gymnasium as gym
+        from rl_zoo3.utils import get_wrapper_class
+
+        wrapper = get_wrapper_class(cfg)
+        plain = gym.make(task)
+        wrapped = wrapper(gym.make(task))
+        # The evaluation runs the task itself: a training wrapper may reshape the reward only.
+        if (wrapped.observation_space, wrapped.action_space) != (plain.observation_space, plain.action_space):
+            raise SystemExit(f"{task}: env_wrapper {cfg['env_wrapper']!r} changes the observation or action "
+                             "space; the benchmark evaluates the task itself, so a training wrapper may "
+                             "change the reward only")
+        wrapped.close()
+        plain.close()
+    cfg.pop("env_wrapper", None)
     # SB3 seeds env i with seed + i: seed * n_envs gives each learner seed its own training
     # worlds (seed 1's first env would otherwise replay seed 0's second).
-    venv = make_vec_env(task, n_envs=n_envs, seed=seed * n_envs,
+    venv = make_vec_env(task, n_envs=n_envs, seed=seed * n_envs, wrapper_class=wrapper,
                         monitor_dir=str(out), monitor_kwargs={"info_keywords": ("is_success",)})
     if normalize:
         kw = dict(normalize) if isinstance(normalize, dict) else {}
@@ -138,6 +152,14 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
         venv = VecNormalize(venv, **kw)
     model = algo_class(policy, venv, seed=seed, verbose=0, **cfg)
     model.set_logger(configure(str(out), ["csv"]))
+    return model, venv, bool(normalize), int(zoo_steps or STEPS[algo])
+
+
+def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out: Path) -> None:
+    """Trains one learner on one seed and evaluates it on the held-out seeds (in this process)."""
+    cfg = {"n_envs": 4, "policy": "MlpPolicy"} if hyper == "default" else zoo_config(algo, task)
+    model, venv, normalize, budget = build_model(algo, cfg, task, seed, out)
+    steps = steps or budget
     fingerprint = task_fingerprint(task)  # the task as this process has it (its build loaded at import)
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps)

@@ -297,3 +297,71 @@ def test_heading_ceiling_solves_a_world_at_some_headings_and_not_others():
     for bad in (["--speed", "nan"], ["--worlds", "0"], ["--headings", "100"], ["--task", "fulcrum/FulcrumCircle-v2"]):
         run = subprocess.run([sys.executable, str(path), *bad], capture_output=True, text=True, timeout=60)
         assert run.returncode == 2 and bad[0] in run.stderr, (bad, run.stderr)
+
+
+def _ppo_study():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "ppo_study.py"
+    spec = importlib.util.spec_from_file_location("ppo_study_under_test", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod, path
+
+
+def test_the_ppo_studys_first_trial_is_the_shipped_entry_and_absurd_arguments_are_refused():
+    """`examples/ppo_study.py`: its ENTRY, put through its sampler, gives back hyperparams/ppo.yml's
+    HapticWall-v2 entry value for value (so the study's first trial is the shipped recipe, on
+    the same validation worlds as the others); a trial with the depth shaping names the wrapper
+    as the Zoo reads it; and out-of-range arguments exit 2 naming the flag, before any training."""
+    import subprocess
+    import sys
+
+    study, path = _ppo_study()
+    for bad in (["--trials", "0"], ["--episodes", "5"], ["--steps", "100"], ["--worker", "-1"], ["--startup", "0"]):
+        run = subprocess.run([sys.executable, str(path), "--out", "unused", *bad],
+                             capture_output=True, text=True, timeout=60)
+        assert run.returncode == 2 and bad[0] in run.stderr, (bad, run.stderr)
+    optuna = pytest.importorskip("optuna")
+    pytest.importorskip("yaml")
+    shipped = study.benchmark.zoo_config("ppo", "fulcrum/HapticWall-v2")
+    got = study.sample(optuna.trial.FixedTrial(dict(study.ENTRY, depth_shaping_per_m=0.0)))
+    assert "env_wrapper" not in got
+    assert float(got.pop("learning_rate")[4:]) == float(shipped["learning_rate"][4:])
+    kwargs = eval(got.pop("policy_kwargs"), {"dict": dict})  # as the Zoo reads it
+    assert kwargs == {"log_std_init": -1.0, "net_arch": [64, 64]}  # the yml's, with PPO's default net
+    assert eval(shipped["policy_kwargs"], {"dict": dict}) == {"log_std_init": -1}
+    assert got.pop("gamma") == pytest.approx(shipped["gamma"], abs=1e-12)
+    ppo_defaults = {"n_epochs": 10, "clip_range": 0.2}  # SB3's, where the yml leaves them
+    assert got == {k: shipped.get(k, ppo_defaults.get(k)) for k in got}, (got, shipped)
+    shaped = study.sample(optuna.trial.FixedTrial(dict(study.ENTRY, depth_shaping_per_m=100.0)))
+    assert shaped["env_wrapper"] == [{"fulcrum.wrappers.DepthShaping": {"per_m": 100.0}}]
+
+
+def test_the_benchmarks_learner_applies_a_zoo_entrys_training_wrapper_and_refuses_one_that_changes_the_spaces(tmp_path):
+    """`benchmark.build_model` reads ``env_wrapper`` as the Zoo does (a list of ``{class:
+    kwargs}``): DepthShaping is applied to every training env; a wrapper that changes the
+    observation (Gymnasium's TimeAwareObservation) is refused, since the benchmark evaluates the
+    task itself."""
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("rl_zoo3")
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    import benchmark
+
+    from fulcrum.wrappers import DepthShaping
+
+    cfg = {"n_envs": 2, "policy": "MlpPolicy", "n_steps": 64,
+           "env_wrapper": [{"fulcrum.wrappers.DepthShaping": {"per_m": 50.0}}]}
+    model, venv, normalized, _ = benchmark.build_model("ppo", cfg, "fulcrum/HapticWall-v2", 0, tmp_path / "a")
+    shaped = venv.envs[0]
+    while not isinstance(shaped, DepthShaping) and hasattr(shaped, "env"):
+        shaped = shaped.env
+    assert isinstance(shaped, DepthShaping) and shaped.per_m == 50.0 and not normalized
+    venv.close()
+    bad = dict(cfg, env_wrapper="gymnasium.wrappers.TimeAwareObservation")
+    with pytest.raises(SystemExit, match="changes the observation or action space"):
+        benchmark.build_model("ppo", bad, "fulcrum/HapticWall-v2", 0, tmp_path / "b")

@@ -4,7 +4,8 @@ Scenes and worlds (``Scene``, ``World``), the paper's estimators on their own (`
 ``DongLeastSquares``, ``Refinement``, ``tip_through_fulcrum``, ``estimate``) and Gymnasium
 environments (``fulcrum.envs``: ``fulcrum/HapticWall-v1``, ``fulcrum/FulcrumCircle-v1``), on the
 same Rust engine as the ``fulcrum`` command line; ``fulcrum.live`` is a client of a live scene's
-UDP protocol (a haptic device's adapter) and a virtual person to close the loop with. Units are SI (m, s, N) and world frame
+UDP protocol (a haptic device's adapter) and a virtual person to close the loop with. ``fulcrum.wrappers``
+holds the training-only wrappers a tuned recipe names in its RL Zoo entry (``DepthShaping``). Units are SI (m, s, N) and world frame
 throughout; angles appear only as ``*_deg`` configuration keys.
 """
 
