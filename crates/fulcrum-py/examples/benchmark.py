@@ -134,13 +134,15 @@ def build_model(algo: str, cfg: dict, task: str, seed: int, out: Path):
         wrapper = get_wrapper_class(cfg)
         plain = gym.make(task)
         wrapped = wrapper(gym.make(task))
-        # The evaluation runs the task itself: a training wrapper may reshape the reward only.
-        if (wrapped.observation_space, wrapped.action_space) != (plain.observation_space, plain.action_space):
-            raise SystemExit(f"{task}: env_wrapper {cfg['env_wrapper']!r} changes the observation or action "
-                             "space; the benchmark evaluates the task itself, so a training wrapper may "
-                             "change the reward only")
-        wrapped.close()
-        plain.close()
+        try:
+            # The evaluation runs the task itself: a training wrapper may not change its spaces.
+            if (wrapped.observation_space, wrapped.action_space) != (plain.observation_space, plain.action_space):
+                raise SystemExit(f"{task}: env_wrapper {cfg['env_wrapper']!r} changes the observation or action "
+                                 "space; the benchmark evaluates the task itself, so a training wrapper may "
+                                 "change the reward only")
+        finally:
+            wrapped.close()
+            plain.close()
     cfg.pop("env_wrapper", None)
     # SB3 seeds env i with seed + i: seed * n_envs gives each learner seed its own training
     # worlds (seed 1's first env would otherwise replay seed 0's second).

@@ -7,22 +7,27 @@ what a row of the table is: the benchmark's learner (``benchmark.build_model``, 
 entry of ``hyperparams/ppo.yml`` with the trial's values put in), trained for the full budget on
 seed 0, evaluated with its mean action on ``--episodes`` validation worlds (seeded from
 ``VALIDATION``: neither the training worlds nor the benchmark's held-out ones, which stay for the
-table). Optuna's TPE sampler proposes the values around the shipped entry, after
-``--startup`` random trials; the median pruner stops a trial whose validation success at half
-its budget is below the median of the trials before it at that point. Several processes can
-share one study (``--storage``, SQLite): one per core. Needs the ``rl`` extra. Usage::
+table). Optuna's TPE sampler proposes the values around the shipped entry once ``--startup``
+trials have finished (the two entry trials among them: random before); the median pruner stops
+a trial whose validation success at half its budget is below the median of the completed trials
+at that point. Several processes can share the study (``<out>/study.db``, SQLite): one per
+core. Needs the ``rl`` extra. Usage::
 
     # in two shells (one per core), the same storage, --worker 0 and 1:
     python crates/fulcrum-py/examples/ppo_study.py --out out/ppo-study --trials 8 --worker 0
 
-writes ``<out>/trial-<n>/`` (each trial's ``monitor.csv``, ``progress.csv``, ``model.zip``),
-``<out>/study.db`` and, after each trial, ``<out>/trials.csv`` (every trial, best first).
+and, after it, ``python crates/fulcrum-py/examples/ppo_study.py --out out/ppo-study --held-out``
+evaluates every completed trial on the benchmark's held-out worlds (for the record: the study
+chooses nothing by them). It writes ``<out>/trial-<n>/`` (each trial's ``<i>.monitor.csv``, ``progress.csv``, ``model.zip``),
+``<out>/study.db`` and, after each trial, ``<out>/trials.csv`` (every trial: the completed ones
+best first, then the pruned ones by their value at half the budget, then the failed ones).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -38,7 +43,8 @@ ENTRY = {"net_arch": "64x64", "log_std_init": -1.0, "n_steps": 512, "batch_size"
          "one_minus_gamma": 0.005, "gae_lambda": 0.98, "learning_rate": 3e-4, "clip_range": 0.2,
          "sde_sample_freq": 64}
 
-#: The first validation world's seed (training: SB3's seeds 0-19; held out: 1 000 000 on).
+#: The first validation world's seed (a vector env's worlds are drawn from it and their index; the
+#: benchmark's held-out worlds from 1 000 000, training's from SB3's seeds 0-3, then random ones).
 VALIDATION = 2_000_000
 
 
@@ -80,7 +86,9 @@ def objective(trial, task: str, out: Path, episodes: int, steps: int) -> float:
     cfg = dict(benchmark.zoo_config("ppo", task))
     cfg.update(sample(trial))
     cfg.pop("n_timesteps", None)
-    model, _venv, _norm, _budget = benchmark.build_model("ppo", cfg, task, 0, out / f"trial-{trial.number}")
+    if cfg.get("normalize"):
+        raise SystemExit(f"{task}: the study evaluates the raw observation; its entry normalizes it")
+    model, venv, _norm, _budget = benchmark.build_model("ppo", cfg, task, 0, out / f"trial-{trial.number}")
 
     class Halfway(BaseCallback):
         """At half the budget: report the validation success, and stop a trial below the median."""
@@ -101,16 +109,43 @@ def objective(trial, task: str, out: Path, episodes: int, steps: int) -> float:
             return not self.pruned
 
     cb = Halfway()
-    model.learn(total_timesteps=steps, callback=cb)
-    if cb.pruned:
-        raise optuna.TrialPruned()
-    model.save(out / f"trial-{trial.number}" / "model.zip")
-    return validation_success(task, model, episodes)
+    try:
+        model.learn(total_timesteps=steps, callback=cb)
+        if cb.pruned:
+            raise optuna.TrialPruned()
+        model.save(out / f"trial-{trial.number}" / "model.zip")
+        return validation_success(task, model, episodes)
+    finally:
+        venv.close()
 
 
 def write_trials(study, path: Path) -> None:
+    """Every trial of the study: the completed ones best first, then the pruned ones (their value
+    is the one at half the budget), then the rest; written whole or not at all (another worker
+    may be writing it too)."""
     df = study.trials_dataframe(attrs=("number", "value", "state", "params", "user_attrs", "duration"))
-    df.sort_values("value", ascending=False, na_position="last").to_csv(path, index=False)
+    rank = df["state"].map({"COMPLETE": 0, "PRUNED": 1}).fillna(2)
+    df = df.assign(_rank=rank).sort_values(["_rank", "value"], ascending=[True, False], na_position="last")
+    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+    df.drop(columns="_rank").to_csv(tmp, index=False)
+    os.replace(tmp, path)
+
+
+def held_out(out: Path, task: str) -> dict:
+    """Every completed trial's model on the benchmark's held-out worlds, as a row of the table is
+    evaluated (``benchmark.evaluate_model``: the mean action and sampled actions): for the record,
+    after the study; nothing is chosen by it. Written to ``<out>/held-out.json``."""
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    rows = {}
+    for model_zip in sorted(out.glob("trial-*/model.zip"), key=lambda p: int(p.parent.name.split("-")[1])):
+        r = benchmark.evaluate_model(task, PPO.load(model_zip, device="cpu"), None)
+        rows[model_zip.parent.name] = {"success": r["success"], "sampled_success": r["sampled"]["success"]}
+        print(f"{model_zip.parent.name}: held-out success {r['success']:.2f} (sampled {r['sampled']['success']:.2f})")
+    benchmark.write_json(out / "held-out.json", rows)
+    return rows
 
 
 def main() -> None:
@@ -122,13 +157,21 @@ def main() -> None:
     ap.add_argument("--worker", type=int, default=0, help="this process's number: seeds its sampler (0-63)")
     ap.add_argument("--episodes", type=int, default=30, help="validation worlds per evaluation (10-200)")
     ap.add_argument("--steps", type=int, default=300_000, help="env steps per trial (10 000-3 000 000)")
-    ap.add_argument("--startup", type=int, default=6, help="random trials before TPE (1-50)")
+    ap.add_argument("--held-out", action="store_true",
+                    help="run no trial: evaluate every completed trial's model on the benchmark's held-out worlds")
+    ap.add_argument("--startup", type=int, default=6,
+                    help="finished trials (the entry's among them) before TPE proposes (1-50)")
     a = ap.parse_args()
     for name, v, lo, hi in (("--trials", a.trials, 1, 100), ("--worker", a.worker, 0, 63),
                             ("--episodes", a.episodes, 10, 200), ("--steps", a.steps, 10_000, 3_000_000),
                             ("--startup", a.startup, 1, 50)):
         if not lo <= v <= hi:
             ap.error(f"{name} must be in [{lo}, {hi}], got {v}")
+    if a.held_out:
+        if not any(a.out.glob("trial-*/model.zip")):
+            ap.error(f"--held-out: no trial-*/model.zip in {a.out}")
+        held_out(a.out, a.task)
+        return
     import optuna
 
     a.out.mkdir(parents=True, exist_ok=True)
@@ -137,7 +180,9 @@ def main() -> None:
         load_if_exists=True, direction="maximize",
         sampler=optuna.samplers.TPESampler(n_startup_trials=a.startup, seed=a.worker),
         pruner=optuna.pruners.MedianPruner(n_startup_trials=a.startup // 2, n_warmup_steps=0))
-    if a.worker < 2 and not any(t.user_attrs.get("entry") == a.worker for t in study.trials):
+    # The entry's trial of this worker, unless one ran or waits (a stopped one is run again).
+    if a.worker < 2 and not any(t.user_attrs.get("entry") == a.worker and t.state != optuna.trial.TrialState.FAIL
+                                for t in study.trials):
         study.enqueue_trial(dict(ENTRY, depth_shaping_per_m=100.0 * a.worker), user_attrs={"entry": a.worker})
     for _ in range(a.trials):
         study.optimize(lambda t: objective(t, a.task, a.out, a.episodes, a.steps), n_trials=1)

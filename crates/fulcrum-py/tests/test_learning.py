@@ -296,7 +296,7 @@ def test_heading_ceiling_solves_a_world_at_some_headings_and_not_others():
     assert hc.slide(env, HELD_OUT + 0, np.radians(210), 0.5) == (False, "inside-body")
     for bad in (["--speed", "nan"], ["--worlds", "0"], ["--headings", "100"], ["--task", "fulcrum/FulcrumCircle-v2"]):
         run = subprocess.run([sys.executable, str(path), *bad], capture_output=True, text=True, timeout=60)
-        assert run.returncode == 2 and bad[0] in run.stderr, (bad, run.stderr)
+        assert run.returncode == 2 and f"error: {bad[0]} " in run.stderr, (bad, run.stderr)
 
 
 def _ppo_study():
@@ -310,7 +310,7 @@ def _ppo_study():
     return mod, path
 
 
-def test_the_ppo_studys_first_trial_is_the_shipped_entry_and_absurd_arguments_are_refused():
+def test_the_ppo_studys_first_trial_is_the_shipped_entry_and_absurd_arguments_are_refused(tmp_path):
     """`examples/ppo_study.py`: its ENTRY, put through its sampler, gives back hyperparams/ppo.yml's
     HapticWall-v2 entry value for value (so the study's first trial is the shipped recipe, on
     the same validation worlds as the others); a trial with the depth shaping names the wrapper
@@ -320,9 +320,10 @@ def test_the_ppo_studys_first_trial_is_the_shipped_entry_and_absurd_arguments_ar
 
     study, path = _ppo_study()
     for bad in (["--trials", "0"], ["--episodes", "5"], ["--steps", "100"], ["--worker", "-1"], ["--startup", "0"]):
-        run = subprocess.run([sys.executable, str(path), "--out", "unused", *bad],
+        run = subprocess.run([sys.executable, str(path), "--out", str(tmp_path / "study"), *bad],
                              capture_output=True, text=True, timeout=60)
-        assert run.returncode == 2 and bad[0] in run.stderr, (bad, run.stderr)
+        assert run.returncode == 2 and f"{bad[0]} must be in" in run.stderr, (bad, run.stderr)
+    assert not (tmp_path / "study").exists()  # refused before anything was made
     optuna = pytest.importorskip("optuna")
     pytest.importorskip("yaml")
     shipped = study.benchmark.zoo_config("ppo", "fulcrum/HapticWall-v2")

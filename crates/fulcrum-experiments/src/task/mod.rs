@@ -176,8 +176,8 @@ impl TaskEnv {
         Ok(env)
     }
 
-    /// The index of the fulcrum estimate `cfg.estimator` names among the scene's `labels` (the
-    /// first where it names none).
+    /// The index among the scene's `labels` of the fulcrum estimate `cfg.estimator` names: the
+    /// first when it names none, an error when it names one the scene lacks.
     fn chosen_estimator(cfg: &TaskConfig, labels: &[String]) -> Result<usize, TaskError> {
         match &cfg.estimator {
             None => Ok(0),
