@@ -11,7 +11,8 @@ table). Optuna's TPE sampler proposes the values around the shipped entry once `
 trials have finished (the two entry trials among them: random before); the median pruner stops
 a trial whose validation success at half its budget is below the median of the completed trials
 at that point. Several processes can share the study (``<out>/study.db``, SQLite): one per
-core. Needs the ``rl`` extra. Usage::
+core. A trial whose process was stopped is marked failed once it has been silent for 3 minutes
+(Optuna's heartbeat), and a stopped entry trial is run again. Needs the ``rl`` extra. Usage::
 
     # in two shells (one per core), the same storage, --worker 0 and 1:
     python crates/fulcrum-py/examples/ppo_study.py --out out/ppo-study --trials 8 --worker 0
@@ -175,11 +176,15 @@ def main() -> None:
     import optuna
 
     a.out.mkdir(parents=True, exist_ok=True)
+    # A running trial beats every minute; one whose process was stopped (killed, the machine
+    # restarted) is marked failed after 3 silent minutes, when a worker next starts or asks.
+    storage = optuna.storages.RDBStorage(f"sqlite:///{a.out / 'study.db'}", heartbeat_interval=60, grace_period=180)
     study = optuna.create_study(
-        study_name=f"ppo-{a.task.split('/')[-1]}", storage=f"sqlite:///{a.out / 'study.db'}",
+        study_name=f"ppo-{a.task.split('/')[-1]}", storage=storage,
         load_if_exists=True, direction="maximize",
         sampler=optuna.samplers.TPESampler(n_startup_trials=a.startup, seed=a.worker),
         pruner=optuna.pruners.MedianPruner(n_startup_trials=a.startup // 2, n_warmup_steps=0))
+    optuna.storages.fail_stale_trials(study)
     # The entry's trial of this worker, unless one ran or waits (a stopped one is run again).
     if a.worker < 2 and not any(t.user_attrs.get("entry") == a.worker and t.state != optuna.trial.TrialState.FAIL
                                 for t in study.trials):
