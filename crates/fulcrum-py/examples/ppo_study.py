@@ -87,8 +87,6 @@ def objective(trial, task: str, out: Path, episodes: int, steps: int) -> float:
     cfg = dict(benchmark.zoo_config("ppo", task))
     cfg.update(sample(trial))
     cfg.pop("n_timesteps", None)
-    if cfg.get("normalize"):
-        raise SystemExit(f"{task}: the study evaluates the raw observation; its entry normalizes it")
     model, venv, _norm, _budget = benchmark.build_model("ppo", cfg, task, 0, out / f"trial-{trial.number}")
 
     class Halfway(BaseCallback):
@@ -173,6 +171,10 @@ def main() -> None:
             ap.error(f"--held-out: no trial-*/model.zip in {a.out}")
         held_out(a.out, a.task)
         return
+    if benchmark.zoo_config("ppo", a.task).get("normalize"):
+        # Refused here, not in a trial: an exit inside Optuna's loop would leave the trial running.
+        ap.error(f"--task {a.task}: its entry in hyperparams/ppo.yml normalizes the observation, "
+                 "and the study evaluates the raw one")
     import optuna
 
     a.out.mkdir(parents=True, exist_ok=True)
