@@ -6,7 +6,7 @@ use crate::ExperimentError;
 use crate::stats::ErrorAccumulator as Accumulator;
 pub use crate::stats::ErrorStats;
 use crate::trace::TraceWriter;
-use fulcrum_estimation::Sample;
+use fulcrum_estimation::{EstimatorBank, Sample};
 use fulcrum_sim::{DirectionSensor, EstimatorsConfig, IncisionMotion, WristCircle};
 use nalgebra::{Unit, Vector3};
 use rand::SeedableRng;
@@ -78,15 +78,8 @@ pub struct RunOutcome {
     pub series: ErrorSeries,
 }
 
-/// Runs one kinematic experiment. `series_every` decimates the error series (0: none); `trace`
-/// receives every step.
-pub fn run_kinematic(
-    setup: &KinematicSetup,
-    seed: u64,
-    windows: &[Window],
-    series_every: usize,
-    mut trace: Option<&mut TraceWriter>,
-) -> Result<RunOutcome, ExperimentError> {
+/// The setup's estimator bank, once its motions, duration and sample rate are checked.
+fn checked_bank(setup: &KinematicSetup) -> Result<EstimatorBank, ExperimentError> {
     setup.wrist.validate()?;
     setup.incision.validate()?;
     if !(setup.duration > 0.0) {
@@ -98,9 +91,21 @@ pub fn run_kinematic(
         .map_err(|(value, requirement)| {
             ExperimentError::param("estimators.sample_rate_hz", value, requirement)
         })?;
-    let mut bank = setup
+    Ok(setup
         .estimators
-        .build_for(setup.estimators.instrument_length(), rate)?;
+        .build_for(setup.estimators.instrument_length(), rate)?)
+}
+
+/// Runs one kinematic experiment. `series_every` decimates the error series (0: none); `trace`
+/// receives every step.
+pub fn run_kinematic(
+    setup: &KinematicSetup,
+    seed: u64,
+    windows: &[Window],
+    series_every: usize,
+    mut trace: Option<&mut TraceWriter>,
+) -> Result<RunOutcome, ExperimentError> {
+    let mut bank = checked_bank(setup)?;
     let labels: Vec<String> = bank.fulcrum_labels().map(str::to_owned).collect();
     let n_out = labels.len();
     let mut acc = vec![vec![Accumulator::default(); n_out]; windows.len()];

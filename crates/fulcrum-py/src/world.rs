@@ -16,7 +16,7 @@ use numpy::PyArray1;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
@@ -196,6 +196,46 @@ impl PyWorld {
     }
 }
 
+/// A rerun recording of the world's run at `path`, its folder made as `fulcrum run --out`
+/// makes its own.
+fn open_recording(path: &Path, name: &str, state: &WorldState) -> PyResult<RrdRecorder> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| {
+            pyo3::exceptions::PyOSError::new_err(format!(
+                "record = {}: cannot create the folder {}: {e}",
+                path.display(),
+                dir.display()
+            ))
+        })?;
+    }
+    let text = toml::to_string(state.scene.scene()).map_err(|e| runtime(&e))?;
+    RrdRecorder::new(
+        &RrdTarget::File(path.to_path_buf()),
+        name,
+        &text,
+        &state.world,
+        RecordOptions::default(),
+    )
+    .map_err(|e| runtime(&e))
+}
+
+/// `columns`, if a run of `seconds` fits them in memory. They stay in memory: a run whose
+/// columns cannot be allocated is refused with a MemoryError saying what it needs, before
+/// anything runs (not an abort halfway).
+fn columns_that_fit(columns: StepColumns, world: &World, seconds: f64) -> PyResult<StepColumns> {
+    let steps = Runner::for_duration(world, seconds).steps();
+    let bytes = columns.bytes_for(steps);
+    let allocatable = bytes.is_some_and(|b| Vec::<u8>::new().try_reserve_exact(b).is_ok());
+    if !allocatable {
+        return Err(pyo3::exceptions::PyMemoryError::new_err(format!(
+            "World.run(seconds={}): the {steps} steps' columns need {} GB in memory, more than can be allocated here; run shorter pieces (each run() continues the world), or record=… to a file",
+            fulcrum_sim::scene::number_text(seconds),
+            bytes.map_or("over 1e10".into(), |b| format!("{:.1}", b as f64 / 1e9)),
+        )));
+    }
+    Ok(columns)
+}
+
 fn columns_dict<'py>(py: Python<'py>, columns: StepColumns) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, column) in columns.into_columns() {
@@ -281,45 +321,12 @@ impl PyWorld {
         };
         let name = state.scene.name_or(&state.path);
         let mut recorder = match &record {
-            Some(path) => {
-                // The recording's folder is made as `fulcrum run --out` makes its own.
-                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-                    std::fs::create_dir_all(dir).map_err(|e| {
-                        pyo3::exceptions::PyOSError::new_err(format!(
-                            "record = {}: cannot create the folder {}: {e}",
-                            path.display(),
-                            dir.display()
-                        ))
-                    })?;
-                }
-                let text = toml::to_string(state.scene.scene()).map_err(|e| runtime(&e))?;
-                Some(
-                    RrdRecorder::new(
-                        &RrdTarget::File(path.clone()),
-                        &name,
-                        &text,
-                        &state.world,
-                        RecordOptions::default(),
-                    )
-                    .map_err(|e| runtime(&e))?,
-                )
-            }
+            Some(path) => Some(open_recording(path, &name, &state)?),
             None => None,
         };
         let interrupted = Arc::new(AtomicBool::new(false));
-        let mut columns = StepColumns::new(&state.world);
-        // The columns stay in memory: refuse a run whose columns cannot be allocated with a
-        // MemoryError saying what it needs, before anything runs (not an abort halfway).
-        let steps = Runner::for_duration(&state.world, seconds).steps();
-        let bytes = columns.bytes_for(steps);
-        let allocatable = bytes.is_some_and(|b| Vec::<u8>::new().try_reserve_exact(b).is_ok());
-        if !allocatable {
-            return Err(pyo3::exceptions::PyMemoryError::new_err(format!(
-                "World.run(seconds={}): the {steps} steps' columns need {} GB in memory, more than can be allocated here; run shorter pieces (each run() continues the world), or record=… to a file",
-                fulcrum_sim::scene::number_text(seconds),
-                bytes.map_or("over 1e10".into(), |b| format!("{:.1}", b as f64 / 1e9)),
-            )));
-        }
+        let columns = StepColumns::new(&state.world);
+        let mut columns = columns_that_fit(columns, &state.world, seconds)?;
         let mut guard = PythonGuard {
             errors: state.errors.clone(),
             interrupted: interrupted.clone(),

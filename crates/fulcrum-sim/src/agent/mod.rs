@@ -204,98 +204,11 @@ impl AgentSection {
 
     /// The hand this section describes.
     pub fn build(&self, ctx: &HandContext<'_>) -> Result<Box<dyn HandAgent>, HandError> {
-        let scene_path = ctx.scene_path;
-        let invalid = |e: fulcrum_estimation::ParamError| SceneError::Invalid {
-            path: scene_path.to_owned(),
-            field: e.field().to_string(),
-            value: e.value_text(),
-            requirement: e.requirement(),
-        };
-        Ok(match self {
-            AgentSection::Scripted(s) => {
-                let Some(wall) = ctx.wall else {
-                    unreachable!("validate() requires a [virtual_wall] with a scripted hand")
-                };
-                let hand = ScriptedHand::new(
-                    s.subject,
-                    s.gesture.clone(),
-                    s.stop,
-                    wall,
-                    &ctx.incision0_world,
-                    ctx.instrument_length,
-                    ctx.dt,
-                    ctx.seed,
-                )
-                .map_err(invalid)?;
-                match &s.gesture.surface {
-                    Some(name) => {
-                        let Some(f) = ctx.fixtures.iter().find(|f| f.name() == name) else {
-                            unreachable!(
-                                "validate() requires agent.gesture.surface to name a fixture"
-                            )
-                        };
-                        Box::new(hand.following(f.fixture().clone()))
-                    }
-                    None => Box::new(hand),
-                }
-            }
-            AgentSection::Replay(r) => {
-                let path = scene_path
-                    .parent()
-                    .unwrap_or_else(|| Path::new("."))
-                    .join(&r.file);
-                let imp = Impedance {
-                    stiffness: r.stiffness.get(),
-                    damping: r.damping.get(),
-                };
-                Box::new(ReplayHand::from_csv(&path, Some(imp)).map_err(|error| {
-                    HandError::Replay {
-                        scene: scene_path.to_owned(),
-                        file: r.file.display().to_string(),
-                        error: Box::new(error),
-                    }
-                })?)
-            }
-            AgentSection::Live(live) => {
-                let live_err = |message: String| HandError::Live {
-                    scene: scene_path.to_owned(),
-                    address: live.address.clone(),
-                    message,
-                };
-                // Parsed (and checked) when the scene was compiled.
-                let addr = ctx
-                    .live_address
-                    .ok_or_else(|| live_err("not an IP address and port".into()))?;
-                // Checked before the socket is bound: a bad field is the scene's error.
-                let watch = if live.unsafe_stop {
-                    Some(UnsafeWatch::new(live.stop, ctx.dt).map_err(invalid)?)
-                } else {
-                    None
-                };
-                let mut hand = LiveHand::bind(
-                    addr,
-                    Impedance {
-                        stiffness: live.stiffness.get(),
-                        damping: live.damping.get(),
-                    },
-                    std::time::Duration::from_secs_f64(live.stale_after.get()),
-                    std::time::Duration::from_secs_f64(live.wait_first.get()),
-                )
-                .map_err(|e| live_err(e.to_string()))?
-                .with_max_force(live.max_force.get())
-                .with_coupling(Impedance {
-                    stiffness: live.coupling_stiffness.get(),
-                    damping: live.coupling_damping.get(),
-                })
-                .with_max_handle_speed(live.max_handle_speed.get())
-                .with_reply_every(u64::from(live.reply_every))
-                .with_passivity(ctx.dt, live.passivity_controller);
-                if let Some(w) = watch {
-                    hand = hand.with_unsafe_stop(w);
-                }
-                Box::new(hand)
-            }
-        })
+        match self {
+            AgentSection::Scripted(s) => build_scripted(s, ctx),
+            AgentSection::Replay(r) => build_replay(r, ctx),
+            AgentSection::Live(live) => build_live(live, ctx),
+        }
     }
 
     /// How far above the wall the gesture's warm-up keeps the tip, m (the start pose of a hand
@@ -306,6 +219,106 @@ impl AgentSection {
             _ => Gesture::default().warmup_clearance,
         }
     }
+}
+
+/// A section's value error as the scene's error (its file, field and value).
+fn invalid_in(scene_path: &Path) -> impl Fn(fulcrum_estimation::ParamError) -> SceneError + '_ {
+    move |e| SceneError::Invalid {
+        path: scene_path.to_owned(),
+        field: e.field().to_string(),
+        value: e.value_text(),
+        requirement: e.requirement(),
+    }
+}
+
+/// The scripted subject, following a fixture's surface where the gesture names one.
+fn build_scripted(
+    s: &ScriptedSection,
+    ctx: &HandContext<'_>,
+) -> Result<Box<dyn HandAgent>, HandError> {
+    let Some(wall) = ctx.wall else {
+        unreachable!("validate() requires a [virtual_wall] with a scripted hand")
+    };
+    let hand = ScriptedHand::new(
+        s.subject,
+        s.gesture.clone(),
+        s.stop,
+        wall,
+        &ctx.incision0_world,
+        ctx.instrument_length,
+        ctx.dt,
+        ctx.seed,
+    )
+    .map_err(invalid_in(ctx.scene_path))?;
+    Ok(match &s.gesture.surface {
+        Some(name) => {
+            let Some(f) = ctx.fixtures.iter().find(|f| f.name() == name) else {
+                unreachable!("validate() requires agent.gesture.surface to name a fixture")
+            };
+            Box::new(hand.following(f.fixture().clone()))
+        }
+        None => Box::new(hand),
+    })
+}
+
+/// A recorded hand, its file relative to the scene's folder.
+fn build_replay(r: &ReplaySection, ctx: &HandContext<'_>) -> Result<Box<dyn HandAgent>, HandError> {
+    let scene_path = ctx.scene_path;
+    let path = scene_path
+        .parent()
+        .unwrap_or_else(|| Path::new("."))
+        .join(&r.file);
+    let imp = Impedance {
+        stiffness: r.stiffness.get(),
+        damping: r.damping.get(),
+    };
+    let hand = ReplayHand::from_csv(&path, Some(imp)).map_err(|error| HandError::Replay {
+        scene: scene_path.to_owned(),
+        file: r.file.display().to_string(),
+        error: Box::new(error),
+    })?;
+    Ok(Box::new(hand))
+}
+
+/// A live hand, its socket bound (its fields checked first: a bad one is the scene's error).
+fn build_live(live: &LiveSection, ctx: &HandContext<'_>) -> Result<Box<dyn HandAgent>, HandError> {
+    let live_err = |message: String| HandError::Live {
+        scene: ctx.scene_path.to_owned(),
+        address: live.address.clone(),
+        message,
+    };
+    // Parsed (and checked) when the scene was compiled.
+    let addr = ctx
+        .live_address
+        .ok_or_else(|| live_err("not an IP address and port".into()))?;
+    // Checked before the socket is bound: a bad field is the scene's error.
+    let watch = if live.unsafe_stop {
+        Some(UnsafeWatch::new(live.stop, ctx.dt).map_err(invalid_in(ctx.scene_path))?)
+    } else {
+        None
+    };
+    let mut hand = LiveHand::bind(
+        addr,
+        Impedance {
+            stiffness: live.stiffness.get(),
+            damping: live.damping.get(),
+        },
+        std::time::Duration::from_secs_f64(live.stale_after.get()),
+        std::time::Duration::from_secs_f64(live.wait_first.get()),
+    )
+    .map_err(|e| live_err(e.to_string()))?
+    .with_max_force(live.max_force.get())
+    .with_coupling(Impedance {
+        stiffness: live.coupling_stiffness.get(),
+        damping: live.coupling_damping.get(),
+    })
+    .with_max_handle_speed(live.max_handle_speed.get())
+    .with_reply_every(u64::from(live.reply_every))
+    .with_passivity(ctx.dt, live.passivity_controller);
+    if let Some(w) = watch {
+        hand = hand.with_unsafe_stop(w);
+    }
+    Ok(Box::new(hand))
 }
 
 /// What the hand perceives at the start of a step.

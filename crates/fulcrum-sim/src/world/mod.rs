@@ -205,6 +205,18 @@ pub struct HandReport {
     pub target_world: Option<Point3<f64>>,
 }
 
+impl HandReport {
+    /// A force on the handle from outside the scene (a policy's action), for one step.
+    pub fn external(force_world: Vector3<f64>) -> Self {
+        Self {
+            force_world,
+            phase: HandPhase::External,
+            stop: None,
+            target_world: None,
+        }
+    }
+}
+
 /// The simulated world of a scene, in its parts: each is built by its scene section's
 /// `build()` and does one stage of [`World::step`].
 pub struct World {

@@ -17,12 +17,7 @@ impl World {
         let t1 = (self.step + 1) as f64 * self.dt;
         // 1–2. The hand, on what it perceives of the state at t0 (the incision moves with t).
         let hand = match input.hand_force_world {
-            Some(force_world) => Some(HandReport {
-                force_world,
-                phase: HandPhase::External,
-                stop: None,
-                target_world: None,
-            }),
+            Some(force_world) => Some(HandReport::external(force_world)),
             None => self.hand_acts(t0),
         };
         self.clock.lap(Stage::Hand);
@@ -48,24 +43,9 @@ impl World {
                 + self.pose_true.dir_world().into_inner() * self.arm.instrument_length,
             incision_world: self.incision.position_world(t1),
         };
-        if let (Some(w), Some(renderer)) = (wall.as_mut(), self.wall.as_ref()) {
-            renderer.finish(w, &self.truth.tip_world);
-        }
-        let shaft = self.truth.shaft_below_incision(self.arm.instrument_length);
-        for f in &mut self.fixtures {
-            f.finish(&self.truth.tip_world, &shaft);
-        }
-        if let Some(h) = &hand
-            && self
-                .hand
-                .as_ref()
-                .and_then(|a| a.device())
-                .is_some_and(|d| d.wants_feedback())
-        {
-            let state = self.feedback(t1, h, wall.as_ref());
-            if let Some(device) = self.hand.as_mut().and_then(|a| a.device_mut()) {
-                device.feedback(&state);
-            }
+        self.finish_contacts(wall.as_mut());
+        if let Some(h) = &hand {
+            self.feed_back(t1, h, wall.as_ref());
         }
         let report = StepReport {
             step: self.step,
@@ -113,6 +93,32 @@ impl World {
     /// Forgets what the per-stage timers measured.
     pub fn reset_stage_times(&mut self) {
         self.clock.reset();
+    }
+
+    /// The wall's and the fixtures' contacts, judged at the true tip after the physics.
+    fn finish_contacts(&mut self, wall: Option<&mut WallReport>) {
+        if let (Some(w), Some(renderer)) = (wall, self.wall.as_ref()) {
+            renderer.finish(w, &self.truth.tip_world);
+        }
+        let shaft = self.truth.shaft_below_incision(self.arm.instrument_length);
+        for f in &mut self.fixtures {
+            f.finish(&self.truth.tip_world, &shaft);
+        }
+    }
+
+    /// The step's state, sent to a hand's device that wants it (a live hand's reply).
+    fn feed_back(&mut self, t1: f64, hand: &HandReport, wall: Option<&WallReport>) {
+        let wants = self
+            .hand
+            .as_ref()
+            .and_then(|a| a.device())
+            .is_some_and(|d| d.wants_feedback());
+        if wants {
+            let state = self.feedback(t1, hand, wall);
+            if let Some(device) = self.hand.as_mut().and_then(|a| a.device_mut()) {
+                device.feedback(&state);
+            }
+        }
     }
 
     /// What a hand with a device is told after the step that ended at `t1`.

@@ -81,6 +81,7 @@ mod passivity;
 mod protocol;
 mod section;
 mod session;
+mod stats;
 mod transport;
 
 pub use passivity::{CouplingStep, MAX_PASSIVITY_DAMPING, Passivity, PassivityStats};
@@ -90,6 +91,7 @@ pub use protocol::{
 };
 pub use section::LiveSection;
 pub use session::{MAX_SEQ_JUMP, RESYNC_AFTER, Session};
+pub use stats::LiveStats;
 pub use transport::{Link, UdpLink};
 
 use super::{
@@ -101,50 +103,6 @@ use nalgebra::{Point3, Vector3};
 use protocol::{Command, Wire};
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
-
-/// Counts of what the stream delivered.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct LiveStats {
-    /// Datagrams received.
-    pub received: u64,
-    /// Accepted commands.
-    pub accepted: u64,
-    /// Dropped: not a message of the format (a binary frame of a wrong length, kind or version
-    /// too).
-    pub malformed: u64,
-    /// Dropped: a NaN or infinite number, or a position beyond [`MAX_POSITION_M`].
-    pub non_finite: u64,
-    /// Dropped: `seq` not above the last accepted one, or implausibly far above it.
-    pub out_of_order: u64,
-    /// Times the peer's sequence was started afresh after [`RESYNC_AFTER`] out-of-order
-    /// datagrams in a row (the last of them accepted).
-    pub resyncs: u64,
-    /// `position` commands whose velocity disagreed with the velocity their positions show:
-    /// the coupling's damper used none of it.
-    pub implausible_velocity: u64,
-    /// Messages never received: the gaps in `seq` between accepted messages.
-    pub lost: u64,
-    /// Commands whose force was clamped to `max_force` (once per command, however many steps
-    /// it acted).
-    pub clamped: u64,
-    /// Ignored: datagrams from an address other than the peer that has the handle.
-    pub foreign: u64,
-    /// Times a new peer took the handle from one silent for [`LiveHand::handover_after`] (a
-    /// device program restarted on another port).
-    pub handovers: u64,
-    /// State datagrams sent back to the peer.
-    pub replies: u64,
-    /// State datagrams the socket refused to send.
-    pub reply_errors: u64,
-    /// Steps that acted on a command (after the first) with no newer one accepted since the
-    /// last step.
-    pub repeated: u64,
-    /// Steps that acted on a command: their command's age (from its arrival to the step) p50,
-    /// p99 and largest, s.
-    pub command_age_s: [f64; 3],
-    /// The passivity observer on the virtual coupling (and its controller, when on).
-    pub passivity: PassivityStats,
-}
 
 /// Default largest force a live hand applies, N (a firm push on a laparoscopic handle is
 /// tens of newtons).
@@ -173,13 +131,6 @@ const VELOCITY_MIN_INTERVAL_S: f64 = 2e-4;
 /// Two positions farther apart in arrival than this (s) give no velocity either: the estimate is
 /// forgotten (the device paused).
 const VELOCITY_MAX_INTERVAL_S: f64 = 0.1;
-
-impl LiveStats {
-    /// Every dropped message.
-    pub fn dropped(&self) -> u64 {
-        self.malformed + self.non_finite + self.out_of_order
-    }
-}
 
 /// A hand driven by datagrams (UDP in the world: [`UdpLink`]).
 #[derive(Debug)]
@@ -409,6 +360,69 @@ impl LiveHand {
             None => force,
         }
     }
+
+    /// Why the hand must stop now, if it must: the stream went stale (or never began), the
+    /// contact felt unsafe (with `unsafe_stop`), or the handle moved faster than allowed.
+    fn safety_stop(
+        &mut self,
+        p: &Perception,
+        now: Instant,
+        started: Instant,
+    ) -> Option<StopReason> {
+        let stale = match self.session.last_accepted() {
+            Some(t) => now.duration_since(t) > self.stale_after,
+            None => now.duration_since(started) > self.wait_first,
+        };
+        if stale {
+            return Some(StopReason::Stale);
+        }
+        if let Some(watch) = self.watch.as_mut() {
+            if self.contact_since.is_none() && p.haptic_force_world != Vector3::zeros() {
+                self.contact_since = Some(p.t);
+            }
+            if let Some(reason) = watch.push(p, self.contact_since.map(|t0| p.t - t0)) {
+                return Some(reason);
+            }
+        }
+        let speed = p.handle_velocity_world.norm();
+        if !(speed <= self.max_handle_speed) {
+            return Some(StopReason::TooFast {
+                speed,
+                limit: self.max_handle_speed,
+            });
+        }
+        None
+    }
+
+    /// A position command's force on the handle (the virtual coupling, clamped) and the force
+    /// the device displays (with the passivity controller's damping, where it acts).
+    fn position_force(
+        &mut self,
+        x: &Point3<f64>,
+        v: Option<Vector3<f64>>,
+        p: &Perception,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let f = self.coupling.force(
+            x,
+            &v.unwrap_or_else(Vector3::zeros),
+            &p.handle_world,
+            &p.handle_velocity_world,
+        );
+        let f = self.clamp(f);
+        // The device's velocity as believed, else as its positions show it.
+        let v = v.or(self.positions_velocity).unwrap_or_else(Vector3::zeros);
+        let display = match self.passivity.step(&f, &v) {
+            Some(damping) => {
+                // What the display's force limit leaves of it is what is booked.
+                let wanted = -f + damping;
+                let shown = scaled_to(wanted, self.max_force).unwrap_or(wanted);
+                self.passivity.displayed(&(shown + f), &v);
+                shown
+            }
+            None => -f,
+        };
+        (f, display)
+    }
 }
 
 /// `force` scaled down to `max` N in magnitude if it is larger (`None`: it is not). Scaled by
@@ -439,30 +453,9 @@ impl HandAgent for LiveHand {
         let now = Instant::now();
         let started = *self.started.get_or_insert(now);
         self.drain();
-        let stale = match self.session.last_accepted() {
-            Some(t) => now.duration_since(t) > self.stale_after,
-            None => now.duration_since(started) > self.wait_first,
-        };
-        if stale {
+        if let Some(reason) = self.safety_stop(p, now, started) {
             self.device_force = None;
-            return self.stopped.stop(StopReason::Stale);
-        }
-        if let Some(watch) = self.watch.as_mut() {
-            if self.contact_since.is_none() && p.haptic_force_world != Vector3::zeros() {
-                self.contact_since = Some(p.t);
-            }
-            if let Some(reason) = watch.push(p, self.contact_since.map(|t0| p.t - t0)) {
-                self.device_force = None;
-                return self.stopped.stop(reason);
-            }
-        }
-        let speed = p.handle_velocity_world.norm();
-        if !(speed <= self.max_handle_speed) {
-            self.device_force = None;
-            return self.stopped.stop(StopReason::TooFast {
-                speed,
-                limit: self.max_handle_speed,
-            });
+            return self.stopped.stop(reason);
         }
         if let Some(t) = self.session.last_accepted() {
             if !self.fresh && self.stats.accepted > 0 {
@@ -484,25 +477,7 @@ impl HandAgent for LiveHand {
                 (self.clamp(f), None)
             }
             Command::Position(x, v) => {
-                let f = self.coupling.force(
-                    &x,
-                    &v.unwrap_or_else(Vector3::zeros),
-                    &p.handle_world,
-                    &p.handle_velocity_world,
-                );
-                let f = self.clamp(f);
-                // The device's velocity as believed, else as its positions show it.
-                let v = v.or(self.positions_velocity).unwrap_or_else(Vector3::zeros);
-                let display = match self.passivity.step(&f, &v) {
-                    Some(damping) => {
-                        // What the display's force limit leaves of it is what is booked.
-                        let wanted = -f + damping;
-                        let shown = scaled_to(wanted, self.max_force).unwrap_or(wanted);
-                        self.passivity.displayed(&(shown + f), &v);
-                        shown
-                    }
-                    None => -f,
-                };
+                let (f, display) = self.position_force(&x, v, p);
                 (f, Some(display))
             }
             Command::Release => {
