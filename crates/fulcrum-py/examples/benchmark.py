@@ -51,6 +51,8 @@ LEARNERS = {
 STEPS = {"ppo": 300_000, "sac": 100_000}
 #: Held-out episodes per evaluation.
 EPISODES = 50
+#: The ``default`` rows' entry: Stable-Baselines3's defaults on 4 envs.
+DEFAULT_ENTRY = {"n_envs": 4, "policy": "MlpPolicy"}
 
 
 def write_json(path: Path, value) -> None:
@@ -70,6 +72,21 @@ def zoo_config(algo: str, task: str) -> dict:
     if task not in table:
         raise SystemExit(f"{HYPERPARAMS / (algo + '.yml')}: no entry for {task}")
     return dict(table[task])
+
+
+def entry(row: str, task: str) -> dict:
+    """The hyperparameters a learner row trains with on ``task``: ``DEFAULT_ENTRY``, or the
+    task's entry of the row's Zoo file, as JSON has it (what a run's ``eval.json`` records
+    under ``hyperparameters``, and ``stale`` compares)."""
+    algo, hyper, _ = LEARNERS[row]
+    cfg = DEFAULT_ENTRY if hyper == "default" else zoo_config(algo, task)
+    return json.loads(json.dumps(cfg))
+
+
+def entry_source(row: str, task: str) -> str:
+    """Where a row's hyperparameters on ``task`` come from, for messages."""
+    algo, hyper, _ = LEARNERS[row]
+    return "Stable-Baselines3's defaults on 4 envs" if hyper == "default" else f"the {task} entry of {HYPERPARAMS / algo}.yml"
 
 
 def evaluate_model(task: str, model, norm, parallel: bool | int = False) -> dict:
@@ -158,8 +175,10 @@ def build_model(algo: str, cfg: dict, task: str, seed: int, out: Path):
 
 
 def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out: Path) -> None:
-    """Trains one learner on one seed and evaluates it on the held-out seeds (in this process)."""
-    cfg = {"n_envs": 4, "policy": "MlpPolicy"} if hyper == "default" else zoo_config(algo, task)
+    """Trains one learner on one seed and evaluates it on the held-out seeds (in this process);
+    its ``eval.json`` records the hyperparameters it trained with and the task's fingerprint."""
+    row = next(r for r, (a, h, _) in LEARNERS.items() if (a, h) == (algo, hyper))
+    cfg = entry(row, task)
     model, venv, normalize, budget = build_model(algo, cfg, task, seed, out)
     steps = steps or budget
     fingerprint = task_fingerprint(task)  # the task as this process has it (its build loaded at import)
@@ -173,9 +192,10 @@ def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out:
     # (One thread: another learner may be training beside this one.)
     result = evaluate_model(task, model, venv if normalize else None)
     done = int(model.num_timesteps)  # (PPO rounds up to whole rollouts)
-    row = dict(result, train_s=wall, env_steps=done, steps_asked=steps, fps=done / wall,
-               observation_shape=list(venv.observation_space.shape), task_fingerprint=fingerprint)
-    write_json(out / "eval.json", row)
+    record = dict(result, train_s=wall, env_steps=done, steps_asked=steps, fps=done / wall,
+                  observation_shape=list(venv.observation_space.shape), task_fingerprint=fingerprint,
+                  hyperparameters=cfg)
+    write_json(out / "eval.json", record)
 
 
 def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
@@ -192,7 +212,7 @@ def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
                 if not (d / "model.zip").exists() or not (d / "eval.json").exists():
                     continue
                 old = json.loads((d / "eval.json").read_text())
-                why = stale(old, task)
+                why = stale(old, task, row)
                 if why is not None:
                     print(f"{task} {row} {d.name}: skipped, {why}", flush=True)
                     continue
@@ -204,7 +224,8 @@ def reevaluate(out: Path, tasks: list[str], rows: list[str]) -> None:
 
 
 #: What a run's ``eval.json`` keeps from its training when it is evaluated again.
-TRAINING_KEYS = ("train_s", "env_steps", "steps_asked", "fps", "observation_shape", "task_fingerprint")
+TRAINING_KEYS = ("train_s", "env_steps", "steps_asked", "fps", "observation_shape", "task_fingerprint",
+                 "hyperparameters")
 
 
 def training_figures(old: dict) -> dict:
@@ -342,10 +363,28 @@ def _hash_rollout(env, task: str, steps: int) -> tuple[str, list]:
     return h.hexdigest(), endings
 
 
-def stale(e: dict, task: str) -> str | None:
-    """Why a run's evaluation is not of the task as it is now (it must train again), or None."""
-    if e.get("task_fingerprint") == task_fingerprint(task):
+def stale(e: dict, task: str, row: str | None = None) -> str | None:
+    """Why a run's evaluation is not of the task as it is now (it must train again), or None;
+    with a learner ``row``, also why it was not trained with the row's hyperparameters as they
+    are now (an entry of the Zoo file changed since)."""
+    if e.get("task_fingerprint") != task_fingerprint(task):
+        return _other_task(e, task)
+    if row is None:
         return None
+    want, have = entry(row, task), e.get("hyperparameters")
+    if have is None:
+        return (f"trained before the benchmark recorded its hyperparameters ({row}'s are "
+                f"{entry_source(row, task)}): train it again")
+    if have != want:
+        changed = "; ".join(f"{k} {have.get(k, 'unset')!r} -> {want.get(k, 'unset')!r}"
+                            for k in sorted(set(have) | set(want)) if have.get(k) != want.get(k))
+        return (f"trained with other hyperparameters than {row}'s ({entry_source(row, task)}; {changed}): "
+                "train it again")
+    return None
+
+
+def _other_task(e: dict, task: str) -> str:
+    """Why a run of another fingerprint is not of ``task`` as it is now."""
     shape = e.get("observation_shape")
     if "task_fingerprint" not in e:
         return (f"trained before the benchmark recorded the task's fingerprint (observation of "
@@ -356,25 +395,27 @@ def stale(e: dict, task: str) -> str | None:
     return f"trained on another version of {task} (its reward, endings or dynamics changed since): train it again"
 
 
-def current(e: dict, task: str) -> bool:
-    """Whether a run's evaluation was of the task as it is now (``stale`` says why not)."""
-    return stale(e, task) is None
+def current(e: dict, task: str, row: str | None = None) -> bool:
+    """Whether a run's evaluation was of the task (and the row's hyperparameters) as it is now
+    (``stale`` says why not)."""
+    return stale(e, task, row) is None
 
 
-def finished(d: Path, task: str, steps: int | None) -> bool:
-    """A run of the task as it is now, evaluated on as many episodes as asked, trained as long
-    as asked (``--steps``; without it, any budget the row's file gives)."""
+def finished(d: Path, task: str, row: str, steps: int | None) -> bool:
+    """A run of the task and the row's hyperparameters as they are now, evaluated on as many
+    episodes as asked, trained as long as asked (``--steps``; without it, any budget the row's
+    file gives)."""
     p = d / "eval.json"
     if not p.exists():
         return False
     e = json.loads(p.read_text())
-    return (e.get("episodes") == EPISODES and current(e, task)
+    return (e.get("episodes") == EPISODES and current(e, task, row)
             and (steps is None or e.get("steps_asked", e.get("env_steps")) == steps))
 
 
 def train_all(jobs: list[tuple[str, str, int]], out: Path, n_jobs: int, steps: int | None) -> list[tuple]:
     """Runs every learner not yet evaluated, ``n_jobs`` processes at once; returns the failed."""
-    todo = [j for j in jobs if not finished(run_dir(out, *j), j[0], steps)]
+    todo = [j for j in jobs if not finished(run_dir(out, *j), j[0], j[1], steps)]
     running: list[tuple[subprocess.Popen, tuple, object]] = []
     failed = []
     while todo or running:
@@ -465,13 +506,13 @@ def report(tasks: list[str], rows: list[str], out: Path, baselines_by_task: dict
                 p = run_dir(out, task, row, seed) / "eval.json"
                 if p.exists():
                     e = json.loads(p.read_text())
-                    why = stale(e, task)
+                    why = stale(e, task, row)
                     if why is not None:
                         print(f"left out of the table: {p}, {why}", flush=True)
                         continue
                     evals.append(e)
                     sampled = {f"sampled_{k}": v for k, v in e.get("sampled", {}).items()}
-                    flat.append(dict(task=task, row=row, seed=seed, **{k: v for k, v in e.items() if k != "sampled"},
+                    flat.append(dict(task=task, row=row, seed=seed, **{k: v for k, v in e.items() if k not in ("sampled", "hyperparameters")},
                                      **sampled))
             if not evals:
                 continue

@@ -129,7 +129,9 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
     ``sampled_*`` columns; a learner evaluated before (no ``sampled``) has the first row only; a
     run of the task's observation as it was before a change (another shape, or none recorded)
     is left out of the table and is not finished, so the benchmark trains it again; so is a run
-    of the same shape but another version of the task (another fingerprint)."""
+    of the same shape but another version of the task (another fingerprint), and a run of the
+    task as it is but trained with other hyperparameters than its row's entry now has (a Zoo
+    file edited since), or with none recorded."""
     import csv
     import importlib.util
     import json
@@ -150,28 +152,39 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
                              "error": 0.01, "error_std": 0.001}
         row = dict(summary(mean), sampled=summary(sampled), train_s=1.0, env_steps=300_000,
                    steps_asked=300_000, fps=500.0, observation_shape=shape,
-                   task_fingerprint=bm.task_fingerprint(task))
+                   task_fingerprint=bm.task_fingerprint(task), hyperparameters=bm.entry("ppo-default", task))
         (d / "eval.json").write_text(json.dumps(row))
-        assert bm.finished(d, task, None) and bm.finished(d, task, 300_000) and not bm.finished(d, task, 100_000)
+        assert bm.finished(d, task, "ppo-default", None) and bm.finished(d, task, "ppo-default", 300_000)
+        assert not bm.finished(d, task, "ppo-default", 100_000)
+        assert bm.stale(row, task, "ppo-default") is None
+    # The same run read as the tuned row: its entry is not ppo.yml's.
+    why = bm.stale(row, task, "ppo-tuned")
+    assert why is not None and "ppo.yml" in why and "n_steps 'unset' -> 512" in why, why
     # Runs of another version of the task: a value short, nothing recorded, the same shape but
-    # another fingerprint (a change of the reward, as FulcrumCircle-v2's forfeit was).
+    # another fingerprint (a change of the reward, as FulcrumCircle-v2's forfeit was); runs of
+    # the task as it is, trained with another entry (n_envs 8) or with none recorded.
+    now = {"observation_shape": shape, "task_fingerprint": bm.task_fingerprint(task)}
     for seed, stale, why in [(2, {"observation_shape": [shape[0] - 1], "task_fingerprint": "0"},
                               f"observation of {[shape[0] - 1]} values"),
                              (3, {}, "before the benchmark recorded the task's fingerprint"),
-                             (4, {"observation_shape": shape, "task_fingerprint": "0"}, "another version")]:
+                             (4, {"observation_shape": shape, "task_fingerprint": "0"}, "another version"),
+                             (5, dict(now, hyperparameters=dict(bm.DEFAULT_ENTRY, n_envs=8)),
+                              "other hyperparameters than ppo-default's (Stable-Baselines3's defaults on 4 "
+                              "envs; n_envs 8 -> 4)"),
+                             (6, now, "before the benchmark recorded its hyperparameters")]:
         d = bm.run_dir(tmp_path, task, "ppo-default", seed)
         d.mkdir(parents=True)
         e = dict(summary(0.9), env_steps=300_000, fps=1.0, **stale)
         (d / "eval.json").write_text(json.dumps(e))
         (d / "model.zip").write_bytes(b"")  # never loaded: a stale run is skipped first
-        assert not bm.finished(d, task, None)
-        assert why in bm.stale(e, task), bm.stale(e, task)
+        assert not bm.finished(d, task, "ppo-default", None)
+        assert why in bm.stale(e, task, "ppo-default"), bm.stale(e, task, "ppo-default")
     # --reevaluate skips them (no model is loaded: an empty model.zip would fail to), and leaves
     # their eval.json as it was; evaluated again, a run keeps its training's figures.
-    before = {s: (bm.run_dir(tmp_path, task, "ppo-default", s) / "eval.json").read_text() for s in (2, 3, 4)}
+    before = {s: (bm.run_dir(tmp_path, task, "ppo-default", s) / "eval.json").read_text() for s in (2, 3, 4, 5, 6)}
     bm.reevaluate(tmp_path, [task], ["ppo-default"])
     out = capsys.readouterr().out
-    assert out.count("skipped") == 3 and "another version" in out, out
+    assert out.count("skipped") == 5 and "another version" in out and "other hyperparameters" in out, out
     assert all((bm.run_dir(tmp_path, task, "ppo-default", s) / "eval.json").read_text() == t
                for s, t in before.items())
     kept = bm.training_figures(dict(row, success=0.0))
@@ -182,7 +195,8 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
     (old / "eval.json").write_text(json.dumps({"episodes": 50, "return": 1.0, "return_std": 0.0, "success": 0.9,
                                                "error": 0.002, "error_std": 0.0, "env_steps": 300_000, "fps": 1.0,
                                                "observation_shape": shape,
-                                               "task_fingerprint": bm.task_fingerprint(task)}))
+                                               "task_fingerprint": bm.task_fingerprint(task),
+                                               "hyperparameters": bm.entry("ppo-tuned", task)}))
     bm.report([task], ["ppo-default", "ppo-tuned"], tmp_path, {})
     table = (tmp_path / "results.md").read_text()
     assert "| ppo-default (300k steps, 500 steps/s) | 2 | 2.0 ± 1.4 | 20 ± 14 % (per seed: 10, 30) |" in table, table
