@@ -86,7 +86,9 @@ def entry(row: str, task: str) -> dict:
 def entry_source(row: str, task: str) -> str:
     """Where a row's hyperparameters on ``task`` come from, for messages."""
     algo, hyper, _ = LEARNERS[row]
-    return "Stable-Baselines3's defaults on 4 envs" if hyper == "default" else f"the {task} entry of {HYPERPARAMS / algo}.yml"
+    if hyper == "default":
+        return f"Stable-Baselines3's defaults on {DEFAULT_ENTRY['n_envs']} envs"
+    return f"the {task} entry of {HYPERPARAMS / algo}.yml"
 
 
 def evaluate_model(task: str, model, norm, parallel: bool | int = False) -> dict:
@@ -177,7 +179,10 @@ def build_model(algo: str, cfg: dict, task: str, seed: int, out: Path):
 def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out: Path) -> None:
     """Trains one learner on one seed and evaluates it on the held-out seeds (in this process);
     its ``eval.json`` records the hyperparameters it trained with and the task's fingerprint."""
-    row = next(r for r, (a, h, _) in LEARNERS.items() if (a, h) == (algo, hyper))
+    row = next((r for r, (a, h, _) in LEARNERS.items() if (a, h) == (algo, hyper)), None)
+    if row is None:
+        raise SystemExit(f"--train {algo} {hyper}: no row of the benchmark trains so; the rows: "
+                         + ", ".join(f"{r} ({a} {h})" for r, (a, h, _) in LEARNERS.items()))
     cfg = entry(row, task)
     model, venv, normalize, budget = build_model(algo, cfg, task, seed, out)
     steps = steps or budget
@@ -375,12 +380,24 @@ def stale(e: dict, task: str, row: str | None = None) -> str | None:
     if have is None:
         return (f"trained before the benchmark recorded its hyperparameters ({row}'s are "
                 f"{entry_source(row, task)}): train it again")
-    if have != want:
-        changed = "; ".join(f"{k} {have.get(k, 'unset')!r} -> {want.get(k, 'unset')!r}"
-                            for k in sorted(set(have) | set(want)) if have.get(k) != want.get(k))
-        return (f"trained with other hyperparameters than {row}'s ({entry_source(row, task)}; {changed}): "
-                "train it again")
+    have = dict(have)
+    if have.get("n_timesteps") != e.get("steps_asked"):  # trained for --steps: the file's budget was not used
+        have.pop("n_timesteps", None)
+        want.pop("n_timesteps", None)
+    changed = [f"{k} {_shown(have, k)} -> {_shown(want, k)}" for k in sorted(set(have) | set(want))
+               if have.get(k, _UNSET) != want.get(k, _UNSET)]
+    if changed:
+        return (f"trained with other hyperparameters than {row}'s ({entry_source(row, task)}; "
+                f"{'; '.join(changed)}): train it again")
     return None
+
+
+_UNSET = object()
+
+
+def _shown(cfg: dict, key: str) -> str:
+    """An entry's value of ``key`` as a message shows it (``unset`` where it has none)."""
+    return repr(cfg[key]) if key in cfg else "unset"
 
 
 def _other_task(e: dict, task: str) -> str:
@@ -413,6 +430,18 @@ def finished(d: Path, task: str, row: str, steps: int | None) -> bool:
             and (steps is None or e.get("steps_asked", e.get("env_steps")) == steps))
 
 
+#: What a run's training writes; cleared before it trains again (a stale run's statistics or
+#: monitor files would otherwise be read with the new model's).
+TRAINING_FILES = ("model.zip", "vecnormalize.pkl", "progress.csv", "eval.json", "*.monitor.csv")
+
+
+def clear_run(d: Path) -> None:
+    """Removes what an earlier training of run ``d`` wrote (``TRAINING_FILES``)."""
+    for pattern in TRAINING_FILES:
+        for f in d.glob(pattern):
+            f.unlink()
+
+
 def train_all(jobs: list[tuple[str, str, int]], out: Path, n_jobs: int, steps: int | None) -> list[tuple]:
     """Runs every learner not yet evaluated, ``n_jobs`` processes at once; returns the failed."""
     todo = [j for j in jobs if not finished(run_dir(out, *j), j[0], j[1], steps)]
@@ -424,6 +453,7 @@ def train_all(jobs: list[tuple[str, str, int]], out: Path, n_jobs: int, steps: i
             algo, hyper, _ = LEARNERS[row]
             d = run_dir(out, task, row, seed)
             d.mkdir(parents=True, exist_ok=True)
+            clear_run(d)
             cmd = [sys.executable, __file__, "--train", algo, hyper, task, str(seed), str(d),
                    "--episodes", str(EPISODES)]
             if steps:
@@ -512,8 +542,8 @@ def report(tasks: list[str], rows: list[str], out: Path, baselines_by_task: dict
                         continue
                     evals.append(e)
                     sampled = {f"sampled_{k}": v for k, v in e.get("sampled", {}).items()}
-                    flat.append(dict(task=task, row=row, seed=seed, **{k: v for k, v in e.items() if k not in ("sampled", "hyperparameters")},
-                                     **sampled))
+                    kept = {k: v for k, v in e.items() if k not in ("sampled", "hyperparameters")}
+                    flat.append(dict(task=task, row=row, seed=seed, **kept, **sampled))
             if not evals:
                 continue
             fps = np.mean([e["fps"] for e in evals])

@@ -159,7 +159,15 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
         assert bm.stale(row, task, "ppo-default") is None
     # The same run read as the tuned row: its entry is not ppo.yml's.
     why = bm.stale(row, task, "ppo-tuned")
-    assert why is not None and "ppo.yml" in why and "n_steps 'unset' -> 512" in why, why
+    assert why is not None and "ppo.yml" in why and "n_steps unset -> 512" in why, why
+    # A key set to null counts, and says so; a run trained for --steps is not held to the file's
+    # budget (n_timesteps), a run trained to it is.
+    why = bm.stale(dict(row, hyperparameters=dict(row["hyperparameters"], env_wrapper=None)), task, "ppo-default")
+    assert why is not None and "env_wrapper None -> unset" in why, why
+    tuned = bm.entry("ppo-tuned", task)
+    for steps_asked, budget, is_stale in [(2048, 1e6, False), (1_000_000, 1e6, True), (300_000, 3e5, False)]:
+        e = dict(row, steps_asked=steps_asked, hyperparameters=dict(tuned, n_timesteps=budget))
+        assert (bm.stale(e, task, "ppo-tuned") is not None) == is_stale, (steps_asked, budget, bm.stale(e, task, "ppo-tuned"))
     # Runs of another version of the task: a value short, nothing recorded, the same shape but
     # another fingerprint (a change of the reward, as FulcrumCircle-v2's forfeit was); runs of
     # the task as it is, trained with another entry (n_envs 8) or with none recorded.
@@ -189,6 +197,7 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
                for s, t in before.items())
     kept = bm.training_figures(dict(row, success=0.0))
     assert kept["task_fingerprint"] == bm.task_fingerprint(task) and "success" not in kept
+    assert kept["hyperparameters"] == bm.entry("ppo-default", task)
     assert set(kept) == set(bm.TRAINING_KEYS)
     old = bm.run_dir(tmp_path, task, "ppo-tuned", 0)
     old.mkdir(parents=True)
@@ -204,7 +213,60 @@ def test_the_benchmark_reports_a_learner_with_its_mean_and_its_sampled_actions(t
     assert "ppo-tuned (300k" in table and "ppo-tuned, sampled" not in table, table
     rows = list(csv.DictReader(open(tmp_path / "results.csv")))
     assert [float(r["sampled_success"]) for r in rows if r["row"] == "ppo-default"] == [0.5, 0.7]
+    assert all("hyperparameters" not in r for r in rows)  # a dict per row: the same for every seed
     assert all("sampled" not in r for r in rows)
+
+
+def test_the_benchmarks_learner_records_its_entry_and_a_retrained_run_starts_clean(tmp_path):
+    """``learner`` records the hyperparameters it trained with, so its own run is current (the
+    learner, its model and the evaluation stubbed: no SB3 needed); a run trained again first
+    loses what its earlier training wrote (an old ``vecnormalize.pkl`` would be loaded with the
+    new model, old monitor files read into its learning curve), and keeps nothing else away."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "benchmark.py"
+    spec = importlib.util.spec_from_file_location("benchmark_learner_under_test", path)
+    bm = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bm)
+    task = "fulcrum/FulcrumCircle-v2"
+    import gymnasium as gym
+
+    space = gym.make(task).observation_space
+    built = []
+
+    class Model:
+        num_timesteps = 0
+
+        def learn(self, total_timesteps):
+            self.num_timesteps = total_timesteps
+
+        def save(self, p):
+            Path(p).write_bytes(b"model")
+
+    class Venv:
+        observation_space = space
+
+    def build_model(algo, cfg, task_, seed, out):
+        built.append(cfg)
+        return Model(), Venv(), False, 300_000
+
+    bm.build_model = build_model
+    bm.evaluate_model = lambda task_, model, norm: {"episodes": bm.EPISODES, "success": 0.5}
+    d = tmp_path / "run"
+    d.mkdir()
+    bm.learner("ppo", "tuned", task, 0, None, d)
+    e = json.loads((d / "eval.json").read_text())
+    assert built == [bm.entry("ppo-tuned", task)] and e["hyperparameters"] == built[0]
+    assert bm.stale(e, task, "ppo-tuned") is None and bm.finished(d, task, "ppo-tuned", None)
+    assert "other hyperparameters" in bm.stale(e, task, "ppo-default")
+    with pytest.raises(SystemExit, match="no row of the benchmark trains so"):
+        bm.learner("sac", "default", task, 0, None, d)
+    for name in ("vecnormalize.pkl", "progress.csv", "0.monitor.csv", "7.monitor.csv", "train.log", "notes.txt"):
+        (d / name).write_text("old")
+    bm.clear_run(d)
+    assert sorted(f.name for f in d.iterdir()) == ["notes.txt", "train.log"]
 
 
 def test_a_tasks_fingerprint_is_its_behaviour_a_reward_change_of_the_same_shape_changes_it():

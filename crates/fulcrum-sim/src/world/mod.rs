@@ -207,7 +207,7 @@ pub struct HandReport {
 
 impl HandReport {
     /// A force on the handle from outside the scene (a policy's action), for one step.
-    pub fn external(force_world: Vector3<f64>) -> Self {
+    pub(crate) fn external(force_world: Vector3<f64>) -> Self {
         Self {
             force_world,
             phase: HandPhase::External,

@@ -45,7 +45,7 @@ impl World {
         };
         self.finish_contacts(wall.as_mut());
         if let Some(h) = &hand {
-            self.feed_back(t1, h, wall.as_ref());
+            self.send_feedback(t1, h, wall.as_ref());
         }
         let report = StepReport {
             step: self.step,
@@ -107,7 +107,7 @@ impl World {
     }
 
     /// The step's state, sent to a hand's device that wants it (a live hand's reply).
-    fn feed_back(&mut self, t1: f64, hand: &HandReport, wall: Option<&WallReport>) {
+    fn send_feedback(&mut self, t1: f64, hand: &HandReport, wall: Option<&WallReport>) {
         let wants = self
             .hand
             .as_ref()

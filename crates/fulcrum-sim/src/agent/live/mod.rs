@@ -362,7 +362,8 @@ impl LiveHand {
     }
 
     /// Why the hand must stop now, if it must: the stream went stale (or never began), the
-    /// contact felt unsafe (with `unsafe_stop`), or the handle moved faster than allowed.
+    /// contact felt unsafe (with `unsafe_stop`: this step's perception is fed to the watch, and
+    /// the contact's start recorded), or the handle moved faster than allowed.
     fn safety_stop(
         &mut self,
         p: &Perception,

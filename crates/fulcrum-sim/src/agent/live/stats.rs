@@ -12,12 +12,13 @@ pub struct LiveStats {
     /// Dropped: not a message of the format (a binary frame of a wrong length, kind or version
     /// too).
     pub malformed: u64,
-    /// Dropped: a NaN or infinite number, or a position beyond [`MAX_POSITION_M`](super::MAX_POSITION_M).
+    /// Dropped: a NaN or infinite number, or a position beyond
+    /// [`MAX_POSITION_M`](super::MAX_POSITION_M).
     pub non_finite: u64,
     /// Dropped: `seq` not above the last accepted one, or implausibly far above it.
     pub out_of_order: u64,
-    /// Times the peer's sequence was started afresh after [`RESYNC_AFTER`](super::RESYNC_AFTER) out-of-order
-    /// datagrams in a row (the last of them accepted).
+    /// Times the peer's sequence was started afresh after [`RESYNC_AFTER`](super::RESYNC_AFTER)
+    /// out-of-order datagrams in a row (the last of them accepted).
     pub resyncs: u64,
     /// `position` commands whose velocity disagreed with the velocity their positions show:
     /// the coupling's damper used none of it.
@@ -29,8 +30,9 @@ pub struct LiveStats {
     pub clamped: u64,
     /// Ignored: datagrams from an address other than the peer that has the handle.
     pub foreign: u64,
-    /// Times a new peer took the handle from one silent for [`LiveHand::handover_after`](super::LiveHand::handover_after) (a
-    /// device program restarted on another port).
+    /// Times a new peer took the handle from one silent for
+    /// [`LiveHand::handover_after`](super::LiveHand::handover_after) (a device program restarted
+    /// on another port).
     pub handovers: u64,
     /// State datagrams sent back to the peer.
     pub replies: u64,
