@@ -176,13 +176,11 @@ def build_model(algo: str, cfg: dict, task: str, seed: int, out: Path):
     return model, venv, bool(normalize), int(zoo_steps or STEPS[algo])
 
 
-def learner(algo: str, hyper: str, task: str, seed: int, steps: int | None, out: Path) -> None:
-    """Trains one learner on one seed and evaluates it on the held-out seeds (in this process);
-    its ``eval.json`` records the hyperparameters it trained with and the task's fingerprint."""
-    row = next((r for r, (a, h, _) in LEARNERS.items() if (a, h) == (algo, hyper)), None)
-    if row is None:
-        raise SystemExit(f"--train {algo} {hyper}: no row of the benchmark trains so; the rows: "
-                         + ", ".join(f"{r} ({a} {h})" for r, (a, h, _) in LEARNERS.items()))
+def learner(row: str, task: str, seed: int, steps: int | None, out: Path) -> None:
+    """Trains one learner row (of ``LEARNERS``) on one seed and evaluates it on the held-out
+    seeds (in this process); its ``eval.json`` records the hyperparameters it trained with and
+    the task's fingerprint."""
+    algo = LEARNERS[row][0]
     cfg = entry(row, task)
     model, venv, normalize, budget = build_model(algo, cfg, task, seed, out)
     steps = steps or budget
@@ -450,11 +448,10 @@ def train_all(jobs: list[tuple[str, str, int]], out: Path, n_jobs: int, steps: i
     while todo or running:
         while todo and len(running) < n_jobs:
             task, row, seed = todo.pop(0)
-            algo, hyper, _ = LEARNERS[row]
             d = run_dir(out, task, row, seed)
             d.mkdir(parents=True, exist_ok=True)
             clear_run(d)
-            cmd = [sys.executable, __file__, "--train", algo, hyper, task, str(seed), str(d),
+            cmd = [sys.executable, __file__, "--train", row, task, str(seed), str(d),
                    "--episodes", str(EPISODES)]
             if steps:
                 cmd += ["--steps", str(steps)]
@@ -616,12 +613,14 @@ def main() -> None:
     ap.add_argument("--reevaluate", action="store_true",
                     help="evaluate the trained models of the task as it is now again (after a change of the "
                          "evaluation), then report")
-    ap.add_argument("--train", nargs=5, metavar=("ALGO", "HYPER", "TASK", "SEED", "DIR"), help=argparse.SUPPRESS)
+    ap.add_argument("--train", nargs=4, metavar=("ROW", "TASK", "SEED", "DIR"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     EPISODES = args.episodes
     if args.train:
-        algo, hyper, task, seed, d = args.train
-        learner(algo, hyper, task, int(seed), args.steps, Path(d))
+        row, task, seed, d = args.train
+        if row not in LEARNERS:
+            ap.error(f"--train: unknown row {row!r}; the rows are {', '.join(LEARNERS)}")
+        learner(row, task, int(seed), args.steps, Path(d))
         return
     if args.jobs < 1 or args.episodes < 1:
         ap.error("--jobs and --episodes must be at least 1")

@@ -194,7 +194,10 @@ def main() -> None:
     for _ in range(a.trials):
         study.optimize(lambda t: objective(t, a.task, a.out, a.episodes, a.steps), n_trials=1)
         write_trials(study, a.out / "trials.csv")
-    best = study.best_trial
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    if not done:  # every trial pruned, failed or still running elsewhere (Optuna's best_trial would raise)
+        sys.exit(f"no completed trial in {a.out / 'study.db'} yet: see {a.out / 'trials.csv'}")
+    best = max(done, key=lambda t: t.value)
     print(f"best trial {best.number}: validation success {best.value:.2f}; {best.params}")
     if not math.isfinite(best.value):
         sys.exit(1)

@@ -256,13 +256,11 @@ def test_the_benchmarks_learner_records_its_entry_and_a_retrained_run_starts_cle
     bm.evaluate_model = lambda task_, model, norm: {"episodes": bm.EPISODES, "success": 0.5}
     d = tmp_path / "run"
     d.mkdir()
-    bm.learner("ppo", "tuned", task, 0, None, d)
+    bm.learner("ppo-tuned", task, 0, None, d)
     e = json.loads((d / "eval.json").read_text())
     assert built == [bm.entry("ppo-tuned", task)] and e["hyperparameters"] == built[0]
     assert bm.stale(e, task, "ppo-tuned") is None and bm.finished(d, task, "ppo-tuned", None)
     assert "other hyperparameters" in bm.stale(e, task, "ppo-default")
-    with pytest.raises(SystemExit, match="no row of the benchmark trains so"):
-        bm.learner("sac", "default", task, 0, None, d)
     for name in ("vecnormalize.pkl", "progress.csv", "0.monitor.csv", "7.monitor.csv", "train.log", "notes.txt"):
         (d / name).write_text("old")
     bm.clear_run(d)
